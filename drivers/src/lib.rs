@@ -1,0 +1,26 @@
+//! underfoot's shared vocabulary and vendor formats.
+//!
+//! The lowest crate of the workspace: the 23-segment Xsens body model, the skeleton,
+//! motion and insole samples, subject metadata, and readers and writers for the
+//! files the devices' software exports (MVNX, OpenGo text) and for the UnderPressure
+//! dataset layout (`subjects.csv`, `sync.csv`). Device drivers for live streams will
+//! sit behind cargo features so that crates needing only the vocabulary do not
+//! compile serial or Bluetooth stacks.
+//!
+//! Conventions: metres, seconds, Z up, quaternions w, x, y, z (glam stores x, y, z, w);
+//! pressures in N/cm², accelerations in g, angular rates in dps.
+
+pub mod body;
+pub mod insole;
+pub mod motion;
+pub mod mvnx;
+pub mod opengo;
+pub mod skeleton;
+pub mod subject;
+pub mod underpressure;
+
+pub use body::{SEGMENT_COUNT, Segment, Side};
+pub use insole::{CELL_COUNT, InsoleSample};
+pub use motion::MotionSample;
+pub use skeleton::Skeleton;
+pub use subject::{Sex, Subject};

@@ -1,0 +1,19 @@
+//! MVNX, the XML export of Xsens MVN (versions 3 and 4): a streaming reader that
+//! never holds more than one frame, and a writer of version-4 files.
+//!
+//! Layout: `mvnx > subject > segments, sensors, joints, ..., frames > frame*`.
+//! Calibration frames (v3 `npose`/`tpose`, v4 `identity`/`tpose`/`tpose-isb`) come
+//! before the `normal` frames; the reader keeps them apart.
+
+mod error;
+mod model;
+mod reader;
+mod writer;
+
+pub use error::{MvnxError, MvnxErrorKind};
+pub use model::{
+    Element, ElementGroup, FrameCounts, FrameType, MvnxFile, MvnxFrame, MvnxHeader, PointInfo,
+    JointInfo, SegmentInfo, BodyError,
+};
+pub use reader::{MvnxReader, read_mvnx};
+pub use writer::{MvnxWriter, write_mvnx};

@@ -1,0 +1,467 @@
+use std::fs::File;
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+
+use glam::Vec3;
+use quick_xml::XmlVersion;
+use quick_xml::events::{BytesStart, Event};
+use quick_xml::reader::Reader;
+
+use super::error::{Counted, MvnxError, MvnxErrorKind};
+use super::model::{Element, FrameType, JointInfo, MvnxFile, MvnxFrame, MvnxHeader, PointInfo, SegmentInfo};
+
+/// Streaming MVNX reader. [`MvnxReader::open`] parses the header and the
+/// calibration frames; iterating yields the `normal` frames one at a time, so a
+/// file of any size is read in memory bounded by one frame.
+pub struct MvnxReader<R: BufRead> {
+    xml: Reader<R>,
+    buf: Vec<u8>,
+    file: String,
+    header: MvnxHeader,
+    calibration: Vec<MvnxFrame>,
+    /// The first normal frame, read while looking for the end of the calibration frames.
+    pending: Option<MvnxFrame>,
+    finished: bool,
+}
+
+/// Reads a whole file into memory.
+pub fn read_mvnx(path: impl AsRef<Path>) -> Result<MvnxFile, MvnxError> {
+    let mut reader = MvnxReader::open(path)?;
+    let mut frames = Vec::new();
+    for frame in &mut reader {
+        frames.push(frame?);
+    }
+    let (header, calibration) = reader.into_parts();
+    Ok(MvnxFile { header, calibration, frames })
+}
+
+impl MvnxReader<BufReader<File>> {
+    pub fn open(path: impl AsRef<Path>) -> Result<Self, MvnxError> {
+        let path = path.as_ref();
+        let name = path.display().to_string();
+        let file = File::open(path).map_err(|e| MvnxError { file: name.clone(), offset: 0, kind: e.into() })?;
+        MvnxReader::new(BufReader::with_capacity(1 << 16, file), name)
+    }
+}
+
+impl<R: BufRead> MvnxReader<R> {
+    /// Reads from any buffered source; `file` names it in errors.
+    pub fn new(source: R, file: impl Into<String>) -> Result<Self, MvnxError> {
+        let mut xml = Reader::from_reader(source);
+        xml.config_mut().trim_text(true);
+        let mut reader = MvnxReader {
+            xml,
+            buf: Vec::with_capacity(1 << 14),
+            file: file.into(),
+            header: MvnxHeader::default(),
+            calibration: Vec::new(),
+            pending: None,
+            finished: false,
+        };
+        reader.read_header()?;
+        // Calibration frames precede the normal ones: read up to the first normal frame.
+        while let Some(frame) = reader.read_frame()? {
+            if frame.frame_type.is_calibration() {
+                reader.calibration.push(frame);
+            } else {
+                reader.pending = Some(frame);
+                break;
+            }
+        }
+        Ok(reader)
+    }
+
+    pub fn header(&self) -> &MvnxHeader {
+        &self.header
+    }
+
+    /// Calibration frames seen so far (all of them once iteration has ended; MVN
+    /// writes them first, so in practice all of them right after `open`).
+    pub fn calibration(&self) -> &[MvnxFrame] {
+        &self.calibration
+    }
+
+    /// The first normal frame without consuming it.
+    pub fn peek(&self) -> Option<&MvnxFrame> {
+        self.pending.as_ref()
+    }
+
+    pub fn into_parts(self) -> (MvnxHeader, Vec<MvnxFrame>) {
+        (self.header, self.calibration)
+    }
+
+    /// Byte offset of the reader in the source.
+    pub fn position(&self) -> u64 {
+        self.xml.buffer_position()
+    }
+
+    fn err(&self, offset: u64, kind: MvnxErrorKind) -> MvnxError {
+        MvnxError { file: self.file.clone(), offset, kind }
+    }
+
+    fn next_event(&mut self) -> Result<Event<'_>, MvnxError> {
+        self.buf.clear();
+        let offset = self.xml.buffer_position();
+        match self.xml.read_event_into(&mut self.buf) {
+            Ok(ev) => Ok(ev),
+            Err(e) => Err(MvnxError {
+                file: self.file.clone(),
+                offset: self.xml.error_position().max(offset),
+                kind: MvnxErrorKind::Xml(e.to_string()),
+            }),
+        }
+    }
+
+    fn read_header(&mut self) -> Result<(), MvnxError> {
+        // Element names from the root down to the current one, for context.
+        let mut stack: Vec<String> = Vec::new();
+        let mut segment: Option<SegmentInfo> = None;
+        let mut point_label: Option<String> = None;
+        let mut joint: Option<JointInfo> = None;
+        loop {
+            let offset = self.xml.buffer_position();
+            let (start, empty) = match self.next_event()? {
+                Event::Start(e) => (owned_start(&e), false),
+                Event::Empty(e) => (owned_start(&e), true),
+                Event::End(_) => {
+                    let name = stack.pop().unwrap_or_default();
+                    match name.as_str() {
+                        "segment" => {
+                            if let Some(s) = segment.take() {
+                                self.header.segments.push(s);
+                            }
+                        }
+                        "joint" => {
+                            if let Some(j) = joint.take() {
+                                self.header.joints.push(j);
+                            }
+                        }
+                        "point" => point_label = None,
+                        "mvnx" => return Err(self.err(offset, MvnxErrorKind::NoFrames)),
+                        _ => {}
+                    }
+                    continue;
+                }
+                Event::Eof => {
+                    let inside = stack.last().cloned().unwrap_or_else(|| "mvnx".into());
+                    return Err(self.err(offset, MvnxErrorKind::Truncated(inside)));
+                }
+                _ => continue,
+            };
+            let (name, attrs) = start;
+            if stack.is_empty() && name != "mvnx" {
+                return Err(self.err(offset, MvnxErrorKind::NotMvnx(name)));
+            }
+            let attr = |key: &str| attrs.iter().find(|(k, _)| k == key).map(|(_, v)| v.clone());
+            match name.as_str() {
+                "mvnx" => self.header.version = self.parse_attr(offset, &name, &attrs, "version", "an integer version")?.unwrap_or(0),
+                "mvn" => {
+                    self.header.mvn_version = attr("version");
+                    self.header.mvn_build = attr("build");
+                }
+                "comment" if !empty => {
+                    let text = self.read_text("comment")?;
+                    if stack.last().map(String::as_str) == Some("subject") {
+                        self.header.subject_comment = Some(text);
+                    } else {
+                        self.header.comment = Some(text);
+                    }
+                    continue;
+                }
+                "subject" => {
+                    self.header.subject_label = attr("label");
+                    self.header.frame_rate_hz =
+                        self.parse_attr(offset, &name, &attrs, "frameRate", "a frame rate in Hz")?.unwrap_or(0.0);
+                    self.header.frame_counts.segments =
+                        self.parse_attr(offset, &name, &attrs, "segmentCount", "a segment count")?.unwrap_or(0);
+                    self.header.rec_date = attr("recDate");
+                    self.header.rec_date_ms = self.parse_attr(offset, &name, &attrs, "recDateMSecsSinceEpoch", "Unix milliseconds")?;
+                    self.header.original_filename = attr("originalFilename");
+                }
+                "segment" => {
+                    let id = self.parse_attr(offset, &name, &attrs, "id", "a segment ID")?.unwrap_or(0);
+                    let s = SegmentInfo { label: attr("label").unwrap_or_default(), id, points: Vec::new() };
+                    if empty {
+                        self.header.segments.push(s);
+                    } else {
+                        segment = Some(s);
+                    }
+                }
+                "point" => point_label = attr("label"),
+                "pos_s" | "pos_b" if !empty => {
+                    let text = self.read_text(&name)?;
+                    let values = parse_floats(&text).map_err(|token| {
+                        self.err(offset, MvnxErrorKind::NotNumber { element: name.clone(), token })
+                    })?;
+                    if values.len() != 3 {
+                        return Err(self.err(
+                            offset,
+                            MvnxErrorKind::Count { frame: 0, element: name, found: values.len(), expected: 3, what: Counted::Fixed },
+                        ));
+                    }
+                    if let Some(s) = segment.as_mut() {
+                        s.points.push(PointInfo {
+                            label: point_label.clone().unwrap_or_default(),
+                            position_m: Vec3::from_slice(&values),
+                        });
+                    }
+                    continue;
+                }
+                "sensor" => self.header.sensors.push(attr("label").unwrap_or_default()),
+                "joint" => {
+                    let j = JointInfo { label: attr("label").unwrap_or_default(), connector1: String::new(), connector2: String::new() };
+                    if empty {
+                        self.header.joints.push(j);
+                    } else {
+                        joint = Some(j);
+                    }
+                }
+                "connector1" | "connector2" if !empty => {
+                    let text = self.read_text(&name)?;
+                    if let Some(j) = joint.as_mut() {
+                        if name == "connector1" {
+                            j.connector1 = text;
+                        } else {
+                            j.connector2 = text;
+                        }
+                    }
+                    continue;
+                }
+                "ergonomicJointAngle" => self.header.ergonomic_joints.push(attr("label").unwrap_or_default()),
+                "contactDefinition" => self.header.foot_contacts.push(attr("label").unwrap_or_default()),
+                "frames" => {
+                    let counts = &mut self.header.frame_counts;
+                    let declared = counts.segments;
+                    let seg = attrs.iter().find(|(k, _)| k == "segmentCount").map(|(_, v)| v.clone());
+                    let parse = |key: &'static str, v: Option<String>| -> Result<Option<usize>, MvnxErrorKind> {
+                        v.map(|v| {
+                            v.trim().parse::<usize>().map_err(|_| MvnxErrorKind::Attribute {
+                                element: "frames".into(),
+                                attribute: key,
+                                expected: "a count",
+                                found: v.clone(),
+                            })
+                        })
+                        .transpose()
+                    };
+                    let seg = parse("segmentCount", seg).map_err(|k| MvnxError { file: self.file.clone(), offset, kind: k })?;
+                    let sen = parse("sensorCount", attr("sensorCount")).map_err(|k| MvnxError { file: self.file.clone(), offset, kind: k })?;
+                    let joi = parse("jointCount", attr("jointCount")).map_err(|k| MvnxError { file: self.file.clone(), offset, kind: k })?;
+                    let counts = &mut self.header.frame_counts;
+                    counts.segments = seg.unwrap_or(if declared > 0 { declared } else { self.header.segments.len() });
+                    counts.sensors = sen.unwrap_or(self.header.sensors.len());
+                    counts.joints = joi.unwrap_or(self.header.joints.len());
+                    if empty {
+                        self.finished = true;
+                    }
+                    return Ok(());
+                }
+                _ => {}
+            }
+            if !empty {
+                stack.push(name);
+            }
+        }
+    }
+
+    fn parse_attr<T: std::str::FromStr>(
+        &self,
+        offset: u64,
+        element: &str,
+        attrs: &[(String, String)],
+        key: &'static str,
+        expected: &'static str,
+    ) -> Result<Option<T>, MvnxError> {
+        match attrs.iter().find(|(k, _)| k == key) {
+            None => Ok(None),
+            Some((_, v)) => v.trim().parse::<T>().map(Some).map_err(|_| {
+                self.err(offset, MvnxErrorKind::Attribute { element: element.into(), attribute: key, expected, found: v.clone() })
+            }),
+        }
+    }
+
+    /// Text content up to the end of `element`, entities resolved.
+    fn read_text(&mut self, element: &str) -> Result<String, MvnxError> {
+        let mut text = String::new();
+        loop {
+            let offset = self.xml.buffer_position();
+            match self.next_event()? {
+                Event::Text(t) => text.push_str(&t.xml_content(XmlVersion::Implicit1_0)),
+                Event::CData(t) => text.push_str(&t),
+                Event::GeneralRef(r) => {
+                    if let Ok(Some(c)) = r.resolve_char_ref() {
+                        text.push(c);
+                    } else if let Some(s) = quick_xml::escape::resolve_predefined_entity(&r) {
+                        text.push_str(s);
+                    }
+                }
+                Event::End(_) => return Ok(text),
+                Event::Eof => return Err(self.err(offset, MvnxErrorKind::Truncated(element.to_string()))),
+                _ => {}
+            }
+        }
+    }
+
+    /// The next frame of any type, or `None` after `</frames>`.
+    fn read_frame(&mut self) -> Result<Option<MvnxFrame>, MvnxError> {
+        if self.finished {
+            return Ok(None);
+        }
+        loop {
+            let offset = self.xml.buffer_position();
+            match self.next_event()? {
+                Event::Start(e) if e.name().as_ref() == "frame" => {
+                    let (name, attrs) = owned_start(&e);
+                    let frame = self.frame_attributes(offset, &name, &attrs)?;
+                    return self.frame_body(offset, frame).map(Some);
+                }
+                Event::Empty(e) if e.name().as_ref() == "frame" => {
+                    let (name, attrs) = owned_start(&e);
+                    return self.frame_attributes(offset, &name, &attrs).map(Some);
+                }
+                Event::End(e) if e.name().as_ref() == "frames" => {
+                    self.finished = true;
+                    self.read_trailer()?;
+                    return Ok(None);
+                }
+                Event::Eof => return Err(self.err(offset, MvnxErrorKind::Truncated("frames".into()))),
+                _ => {}
+            }
+        }
+    }
+
+    /// After `</frames>`: the rest must close properly, or the file was cut.
+    fn read_trailer(&mut self) -> Result<(), MvnxError> {
+        loop {
+            let offset = self.xml.buffer_position();
+            match self.next_event()? {
+                Event::End(e) if e.name().as_ref() == "mvnx" => return Ok(()),
+                Event::Eof => return Err(self.err(offset, MvnxErrorKind::Truncated("subject".into()))),
+                _ => {}
+            }
+        }
+    }
+
+    fn frame_attributes(&self, offset: u64, name: &str, attrs: &[(String, String)]) -> Result<MvnxFrame, MvnxError> {
+        let frame_type = attrs.iter().find(|(k, _)| k == "type").map(|(_, v)| FrameType::parse(v)).unwrap_or(FrameType::Normal);
+        let time_ms = self.parse_attr(offset, name, attrs, "time", "milliseconds")?.unwrap_or(0.0);
+        let index = self.parse_attr(offset, name, attrs, "index", "an integer frame index")?.unwrap_or(0);
+        let mut frame = MvnxFrame::new(frame_type, time_ms, index);
+        frame.tc = attrs.iter().find(|(k, _)| k == "tc").map(|(_, v)| v.clone());
+        frame.ms = self.parse_attr(offset, name, attrs, "ms", "Unix milliseconds")?;
+        Ok(frame)
+    }
+
+    fn frame_body(&mut self, frame_offset: u64, mut frame: MvnxFrame) -> Result<MvnxFrame, MvnxError> {
+        loop {
+            let offset = self.xml.buffer_position();
+            let (tag, empty) = match self.next_event()? {
+                Event::Start(e) => (e.name().as_ref().to_string(), false),
+                Event::Empty(e) => (e.name().as_ref().to_string(), true),
+                Event::End(_) => return Ok(frame),
+                Event::Eof => {
+                    let _ = frame_offset;
+                    return Err(self.err(offset, MvnxErrorKind::Truncated("frame".into())));
+                }
+                _ => continue,
+            };
+            let Some(element) = Element::from_tag(&tag) else {
+                let text = if empty { String::new() } else { self.read_text(&tag)? };
+                frame.unknown.push((tag, text));
+                continue;
+            };
+            let mut values = Vec::new();
+            if !empty {
+                loop {
+                    let text_offset = self.xml.buffer_position();
+                    match self.next_event()? {
+                        Event::Text(t) => {
+                            let parsed = parse_floats_into(t.as_bytes(), &mut values);
+                            if let Err(token) = parsed {
+                                return Err(self.err(text_offset, MvnxErrorKind::NotNumber { element: tag, token }));
+                            }
+                        }
+                        Event::End(_) => break,
+                        Event::Eof => return Err(self.err(text_offset, MvnxErrorKind::Truncated(tag))),
+                        _ => {}
+                    }
+                }
+            }
+            if let Some((expected, what)) = self.header.expected_count(element) {
+                if values.len() != expected {
+                    return Err(self.err(
+                        offset,
+                        MvnxErrorKind::Count { frame: frame.index, element: tag, found: values.len(), expected, what },
+                    ));
+                }
+            } else if element == Element::CenterOfMass && values.len() % 3 != 0 {
+                return Err(self.err(
+                    offset,
+                    MvnxErrorKind::Count { frame: frame.index, element: tag, found: values.len(), expected: 3, what: Counted::MultipleOf(3) },
+                ));
+            }
+            frame.elements.push((element, values));
+        }
+    }
+}
+
+impl<R: BufRead> Iterator for MvnxReader<R> {
+    type Item = Result<MvnxFrame, MvnxError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if let Some(frame) = self.pending.take() {
+            return Some(Ok(frame));
+        }
+        loop {
+            match self.read_frame() {
+                Ok(Some(frame)) if frame.frame_type.is_calibration() => self.calibration.push(frame),
+                Ok(Some(frame)) => return Some(Ok(frame)),
+                Ok(None) => return None,
+                Err(e) => {
+                    // Stop after an error: the XML state is unknown.
+                    self.finished = true;
+                    return Some(Err(e));
+                }
+            }
+        }
+    }
+}
+
+fn owned_start(e: &BytesStart<'_>) -> (String, Vec<(String, String)>) {
+    let name = e.local_name().as_ref().to_string();
+    let attrs = e
+        .attributes()
+        .flatten()
+        .map(|a| {
+            let value = a.normalized_value(XmlVersion::Implicit1_0).map(|v| v.into_owned()).unwrap_or_else(|_| a.value.to_string());
+            (a.key.local_name().as_ref().to_string(), value)
+        })
+        .collect();
+    (name, attrs)
+}
+
+fn parse_floats(text: &str) -> Result<Vec<f32>, String> {
+    let mut out = Vec::new();
+    parse_floats_into(text.as_bytes(), &mut out)?;
+    Ok(out)
+}
+
+/// Appends the whitespace-separated floats of `bytes`; on failure returns the
+/// offending token.
+pub(crate) fn parse_floats_into(bytes: &[u8], out: &mut Vec<f32>) -> Result<(), String> {
+    let mut i = 0;
+    while i < bytes.len() {
+        if bytes[i].is_ascii_whitespace() {
+            i += 1;
+            continue;
+        }
+        let end = bytes[i..].iter().position(|b| b.is_ascii_whitespace()).map_or(bytes.len(), |p| i + p);
+        let token = &bytes[i..end];
+        match fast_float2::parse::<f32, _>(token) {
+            Ok(v) => out.push(v),
+            Err(_) => return Err(String::from_utf8_lossy(token).into_owned()),
+        }
+        i = end;
+    }
+    Ok(())
+}

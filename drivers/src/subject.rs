@@ -1,0 +1,85 @@
+//! Subject metadata: who wore the suit and the insoles.
+
+use std::fmt;
+
+use thiserror::Error;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Sex {
+    Female,
+    Male,
+}
+
+impl Sex {
+    /// One-letter code as in UnderPressure's `subjects.csv` ("F", "M").
+    pub fn code(self) -> &'static str {
+        match self {
+            Sex::Female => "F",
+            Sex::Male => "M",
+        }
+    }
+
+    pub fn from_code(code: &str) -> Option<Sex> {
+        match code.trim() {
+            "F" | "f" => Some(Sex::Female),
+            "M" | "m" => Some(Sex::Male),
+            _ => None,
+        }
+    }
+}
+
+impl fmt::Display for Sex {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.code())
+    }
+}
+
+/// A subject of a capture session.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Subject {
+    /// Identifier, e.g. "S1".
+    pub id: String,
+    pub sex: Sex,
+    pub age_years: u32,
+    pub height_cm: f32,
+    pub shoe_length_cm: f32,
+    pub arm_span_cm: f32,
+    /// Weight with the full equipment on, kg: the vGRF normalisation.
+    pub weight_kg: f32,
+    /// Moticon insole size (1..=8 for OpenGo).
+    pub insole_size: u8,
+}
+
+#[derive(Debug, Error, PartialEq)]
+pub enum SubjectError {
+    #[error("subject {id}: {field} must be a positive finite number, got {value}")]
+    NotPositive { id: String, field: &'static str, value: f32 },
+    #[error("subject {id}: insole size {size} is outside the OpenGo range 1..=8")]
+    InsoleSize { id: String, size: u8 },
+    #[error("subject id is empty")]
+    EmptyId,
+}
+
+impl Subject {
+    /// Checks the physical plausibility that later stages rely on (a weight of zero
+    /// would make every vGRF infinite).
+    pub fn validate(&self) -> Result<(), SubjectError> {
+        if self.id.trim().is_empty() {
+            return Err(SubjectError::EmptyId);
+        }
+        for (field, value) in [
+            ("height_cm", self.height_cm),
+            ("shoe_length_cm", self.shoe_length_cm),
+            ("arm_span_cm", self.arm_span_cm),
+            ("weight_kg", self.weight_kg),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(SubjectError::NotPositive { id: self.id.clone(), field, value });
+            }
+        }
+        if !(1..=8).contains(&self.insole_size) {
+            return Err(SubjectError::InsoleSize { id: self.id.clone(), size: self.insole_size });
+        }
+        Ok(())
+    }
+}
