@@ -47,8 +47,9 @@ impl MvnxReader<BufReader<File>> {
 impl<R: BufRead> MvnxReader<R> {
     /// Reads from any buffered source; `file` names it in errors.
     pub fn new(source: R, file: impl Into<String>) -> Result<Self, MvnxError> {
-        let mut xml = Reader::from_reader(source);
-        xml.config_mut().trim_text(true);
+        // No `trim_text`: it would also trim the text around entity references
+        // (`a &lt; b` -> `a<b`). Whitespace between elements is skipped instead.
+        let xml = Reader::from_reader(source);
         let mut reader = MvnxReader {
             xml,
             buf: Vec::with_capacity(1 << 14),
@@ -295,7 +296,7 @@ impl<R: BufRead> MvnxReader<R> {
                         text.push_str(s);
                     }
                 }
-                Event::End(_) => return Ok(text),
+                Event::End(_) => return Ok(text.trim().to_string()),
                 Event::Eof => return Err(self.err(offset, MvnxErrorKind::Truncated(element.to_string()))),
                 _ => {}
             }
