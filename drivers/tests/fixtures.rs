@@ -161,3 +161,17 @@ fn opengo_230927_current_format() {
     }
     assert_eq!(filled[0], left_p1.values[50]);
 }
+
+#[test]
+fn opengo_230927_rewrites_byte_for_byte() {
+    let Some(path) = fixture("moticon/opengo_230927_102114.txt") else { return };
+    let original = std::fs::read(&path).unwrap();
+    let e = read_opengo(&path).unwrap();
+    let mut out = Vec::new();
+    underfoot_drivers::opengo::write_opengo_to(&mut out, &e, underfoot_drivers::opengo::Decimals::Moticon).unwrap();
+    if out != original {
+        let (a, b) = (String::from_utf8_lossy(&out), String::from_utf8_lossy(&original));
+        let line = a.lines().zip(b.lines()).position(|(x, y)| x != y);
+        panic!("first differing line: {line:?}\nours:     {:?}\noriginal: {:?}", line.map(|l| a.lines().nth(l)), line.map(|l| b.lines().nth(l)));
+    }
+}
