@@ -1,1 +1,56 @@
-fn main(){}
+//! `underfoot`: the command-line program (inspect files, run the demo, benchmarks).
+
+mod bench;
+mod demo;
+mod inspect;
+mod standing;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(name = "underfoot", version, about = "Motion capture synchronised with pressure insoles, from device bytes to trained models")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run the longest pipeline that exists on embedded defaults and report.
+    Demo {
+        /// Folder for the demo's files (a temporary folder by default).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Summarise any supported file (MVNX, OpenGo text, subjects.csv, sync.csv).
+    Inspect {
+        file: PathBuf,
+        /// Print one JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Measure throughputs.
+    Bench {
+        #[command(subcommand)]
+        what: bench::Bench,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Demo { out } => demo::run(out),
+        Command::Inspect { file, json } => inspect::run(&file, json),
+        Command::Bench { what } => bench::run(what),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
