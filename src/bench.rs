@@ -10,7 +10,9 @@ use clap::Subcommand;
 use underfoot_drivers::mvnx::{FrameType, MvnxReader, MvnxWriter};
 use underfoot_drivers::opengo::{Decimals, read_opengo, write_opengo};
 
-use crate::standing::{calibration_frame, default_skeleton, mvnx_header, standing_export, standing_frame};
+use crate::standing::{
+    calibration_frame, default_skeleton, mvnx_header, standing_export, standing_frame,
+};
 
 #[derive(Subcommand)]
 pub enum Bench {
@@ -30,7 +32,11 @@ pub enum Bench {
 
 pub fn run(what: Bench) -> Result<()> {
     match what {
-        Bench::Formats { mvnx_mb, text_mb, runs } => formats(mvnx_mb, text_mb, runs.max(1)),
+        Bench::Formats {
+            mvnx_mb,
+            text_mb,
+            runs,
+        } => formats(mvnx_mb, text_mb, runs.max(1)),
     }
 }
 
@@ -75,7 +81,9 @@ fn formats(mvnx_mb: u64, text_mb: u64, runs: usize) -> Result<()> {
         rows as f64 / best
     );
     if let Some(peak) = peak_rss_mb() {
-        println!("peak resident memory of this process: {peak:.0} MB (the MVNX reader holds one frame at a time)");
+        println!(
+            "peak resident memory of this process: {peak:.0} MB (the MVNX reader holds one frame at a time)"
+        );
     }
     Ok(())
 }

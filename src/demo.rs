@@ -13,10 +13,14 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, ensure};
 use underfoot_drivers::mvnx::{FrameType, MvnxReader, MvnxWriter};
 use underfoot_drivers::opengo::{Decimals, gaps, read_opengo, write_opengo};
-use underfoot_drivers::underpressure::{Span, SyncSpans, read_subjects, read_sync, write_subjects, write_sync};
+use underfoot_drivers::underpressure::{
+    Span, SyncSpans, read_subjects, read_sync, write_subjects, write_sync,
+};
 use underfoot_drivers::{Segment, Sex, Side, Subject};
 
-use crate::standing::{calibration_frame, default_skeleton, mvnx_header, standing_export, standing_frame};
+use crate::standing::{
+    calibration_frame, default_skeleton, mvnx_header, standing_export, standing_frame,
+};
 
 pub fn run(out: Option<PathBuf>) -> Result<()> {
     let _tmp;
@@ -59,20 +63,39 @@ pub fn run(out: Option<PathBuf>) -> Result<()> {
     std::io::Write::flush(&mut w.finish()?)?;
 
     let txt_path = take.join("moticon.txt/standing.txt");
-    write_opengo(&txt_path, &standing_export(100 * seconds, subject.insole_size, 97), Decimals::Moticon)?;
+    write_opengo(
+        &txt_path,
+        &standing_export(100 * seconds, subject.insole_size, 97),
+        Decimals::Moticon,
+    )?;
     let spans = SyncSpans {
-        mocap: Span { start: 0, stop: frames as i64 - 1 },
-        left_insole: Span { start: 0, stop: 100 * seconds as i64 - 1 },
-        right_insole: Span { start: 0, stop: 100 * seconds as i64 - 1 },
+        mocap: Span {
+            start: 0,
+            stop: frames as i64 - 1,
+        },
+        left_insole: Span {
+            start: 0,
+            stop: 100 * seconds as i64 - 1,
+        },
+        right_insole: Span {
+            start: 0,
+            stop: 100 * seconds as i64 - 1,
+        },
     };
     write_sync(take.join("sync.csv/standing.csv"), &spans)?;
 
     // Read everything back.
     let subjects = read_subjects(dir.join("subjects.csv"))?;
     ensure!(subjects == [subject], "subjects.csv did not read back");
-    ensure!(read_sync(take.join("sync.csv/standing.csv"))? == spans, "sync.csv did not read back");
+    ensure!(
+        read_sync(take.join("sync.csv/standing.csv"))? == spans,
+        "sync.csv did not read back"
+    );
     let mut reader = MvnxReader::open(&mvnx_path)?;
-    let recovered = reader.header().skeleton(reader.calibration()).context("skeleton from the identity frame")?;
+    let recovered = reader
+        .header()
+        .skeleton(reader.calibration())
+        .context("skeleton from the identity frame")?;
     let worst = Segment::ALL
         .iter()
         .map(|s| (recovered.offsets_m[s.index()] - skeleton.offsets_m[s.index()]).length())
@@ -82,28 +105,57 @@ pub fn run(out: Option<PathBuf>) -> Result<()> {
     let read_header = reader.header().clone();
     for frame in &mut reader {
         let frame = frame?;
-        let sample = read_header.motion_sample(&frame).with_context(|| format!("{}: frame {}", mvnx_path.display(), frame.index))?;
+        let sample = read_header
+            .motion_sample(&frame)
+            .with_context(|| format!("{}: frame {}", mvnx_path.display(), frame.index))?;
         lowest_toe = lowest_toe.min(sample.position(Segment::LeftToe).z);
         read += 1;
     }
     ensure!(read == frames, "wrote {frames} MVNX frames, read {read}");
     let export = read_opengo(&txt_path)?;
-    let right_p1 = export.channel(Side::Right, underfoot_drivers::opengo::Quantity::Pressure(1)).context("right pressure 1")?;
+    let right_p1 = export
+        .channel(
+            Side::Right,
+            underfoot_drivers::opengo::Quantity::Pressure(1),
+        )
+        .context("right pressure 1")?;
     let (_, filled) = gaps::fill(right_p1, &export.time_s, gaps::GapFill::Linear);
 
-    println!("underfoot demo: file formats (simulator, sync, dataset and models are not built yet)");
+    println!(
+        "underfoot demo: file formats (simulator, sync, dataset and models are not built yet)"
+    );
     println!("  folder            {}", dir.display());
-    println!("  MVNX 4            {} frames at {} Hz, {:.1} s, {} segments; {} calibration frames", read, reader.header().frame_rate_hz, read as f64 / 240.0, reader.header().segments.len(), reader.calibration().len());
-    println!("  skeleton          recovered from the identity frame, worst offset error {:.1e} m; left leg {:.3} m", worst, recovered.bone_length_m(Segment::LeftLowerLeg) + recovered.bone_length_m(Segment::LeftFoot));
+    println!(
+        "  MVNX 4            {} frames at {} Hz, {:.1} s, {} segments; {} calibration frames",
+        read,
+        reader.header().frame_rate_hz,
+        read as f64 / 240.0,
+        reader.header().segments.len(),
+        reader.calibration().len()
+    );
+    println!(
+        "  skeleton          recovered from the identity frame, worst offset error {:.1e} m; left leg {:.3} m",
+        worst,
+        recovered.bone_length_m(Segment::LeftLowerLeg) + recovered.bone_length_m(Segment::LeftFoot)
+    );
     println!("  lowest toe        z = {lowest_toe:.4} m (ground at 0)");
     println!(
         "  OpenGo text       {} rows at {} Hz, insole size {}; right insole {} missing rows, {} filled by linear interpolation",
         export.rows(),
-        export.frame_rate_hz().context("no time step in the export")?,
-        export.header.insole_size.context("no insole size in the export")?,
+        export
+            .frame_rate_hz()
+            .context("no time step in the export")?,
+        export
+            .header
+            .insole_size
+            .context("no insole size in the export")?,
         export.missing_rows(Side::Right),
         filled.iter().filter(|f| **f).count()
     );
-    println!("  subjects.csv      {} subject(s), sync.csv spans {} output frames at 100 Hz", subjects.len(), spans.output_frames(240.0, 100.0));
+    println!(
+        "  subjects.csv      {} subject(s), sync.csv spans {} output frames at 100 Hz",
+        subjects.len(),
+        spans.output_frames(240.0, 100.0)
+    );
     Ok(())
 }

@@ -26,7 +26,11 @@ fn sniff(path: &Path) -> Result<&'static str> {
     let mut head = vec![0; 4096];
     let n = File::open(path)?.read(&mut head)?;
     let head = String::from_utf8_lossy(&head[..n]);
-    let first = head.lines().next().unwrap_or("").trim_start_matches('\u{feff}');
+    let first = head
+        .lines()
+        .next()
+        .unwrap_or("")
+        .trim_start_matches('\u{feff}');
     Ok(if head.contains("<mvnx") {
         "mvnx"
     } else if first.starts_with('#') {
@@ -36,7 +40,9 @@ fn sniff(path: &Path) -> Result<&'static str> {
     } else if first.starts_with("Id,") {
         "underpressure-subjects-csv"
     } else {
-        bail!("unknown format: expected MVNX (XML with <mvnx>), an OpenGo text export (`#` header lines), sync.csv or subjects.csv")
+        bail!(
+            "unknown format: expected MVNX (XML with <mvnx>), an OpenGo text export (`#` header lines), sync.csv or subjects.csv"
+        )
     })
 }
 
@@ -83,7 +89,12 @@ fn mvnx(path: &Path) -> Result<Value> {
         frames += 1;
         first_ms.get_or_insert(frame.time_ms);
         last_ms = frame.time_ms;
-        nan_values += frame.elements.iter().flat_map(|(_, v)| v).filter(|v| v.is_nan()).count();
+        nan_values += frame
+            .elements
+            .iter()
+            .flat_map(|(_, v)| v)
+            .filter(|v| v.is_nan())
+            .count();
     }
     let h = reader.header();
     let rate = h.frame_rate_hz;
@@ -110,7 +121,8 @@ fn opengo(path: &Path) -> Result<Value> {
     let e = read_opengo(path)?;
     let h = &e.header;
     let rate = e.frame_rate_hz();
-    let per_side = |f: &dyn Fn(Side) -> Value| json!({"left": f(Side::Left), "right": f(Side::Right)});
+    let per_side =
+        |f: &dyn Fn(Side) -> Value| json!({"left": f(Side::Left), "right": f(Side::Right)});
     let duration = match (e.time_s.first(), e.time_s.last(), rate) {
         (Some(a), Some(b), Some(r)) => b - a + 1.0 / r,
         _ => 0.0,
@@ -137,7 +149,15 @@ fn print_text(v: &Value) {
         let text = match value {
             Value::String(s) => s.clone(),
             Value::Array(items) if items.iter().all(Value::is_string) => {
-                format!("{} [{}]", items.len(), items.iter().filter_map(Value::as_str).collect::<Vec<_>>().join(", "))
+                format!(
+                    "{} [{}]",
+                    items.len(),
+                    items
+                        .iter()
+                        .filter_map(Value::as_str)
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )
             }
             other => other.to_string(),
         };

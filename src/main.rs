@@ -11,7 +11,11 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "underfoot", version, about = "Motion capture synchronised with pressure insoles, from device bytes to trained models")]
+#[command(
+    name = "underfoot",
+    version,
+    about = "Motion capture synchronised with pressure insoles, from device bytes to trained models"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

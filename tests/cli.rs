@@ -6,12 +6,21 @@ use std::process::Command;
 use serde_json::Value;
 
 fn underfoot(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_underfoot")).args(args).output().expect("run underfoot");
-    (out.status.success(), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+    let out = Command::new(env!("CARGO_BIN_EXE_underfoot"))
+        .args(args)
+        .output()
+        .expect("run underfoot");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
 }
 
 fn fixture(rel: &str) -> Option<String> {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/fixtures").join(rel);
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/fixtures")
+        .join(rel);
     if p.exists() {
         Some(p.display().to_string())
     } else {
@@ -22,7 +31,9 @@ fn fixture(rel: &str) -> Option<String> {
 
 #[test]
 fn inspect_mvnx_json() {
-    let Some(path) = fixture("mvnx/Meri-020.mvnx") else { return };
+    let Some(path) = fixture("mvnx/Meri-020.mvnx") else {
+        return;
+    };
     let (ok, out, err) = underfoot(&["inspect", &path, "--json"]);
     assert!(ok, "{err}");
     let v: Value = serde_json::from_str(&out).unwrap();
@@ -35,12 +46,17 @@ fn inspect_mvnx_json() {
     assert_eq!(v["segments"][22], "LeftToe");
     assert_eq!(v["sensors"].as_array().unwrap().len(), 17);
     assert_eq!(v["joints"].as_array().unwrap().len(), 22);
-    assert_eq!(v["calibration_frames"], serde_json::json!(["npose", "tpose"]));
+    assert_eq!(
+        v["calibration_frames"],
+        serde_json::json!(["npose", "tpose"])
+    );
 }
 
 #[test]
 fn inspect_opengo_json() {
-    let Some(path) = fixture("moticon/opengo_230927_102114.txt") else { return };
+    let Some(path) = fixture("moticon/opengo_230927_102114.txt") else {
+        return;
+    };
     let (ok, out, err) = underfoot(&["inspect", &path, "--json"]);
     assert!(ok, "{err}");
     let v: Value = serde_json::from_str(&out).unwrap();
@@ -50,24 +66,40 @@ fn inspect_opengo_json() {
     assert_eq!(v["frames"], 1750);
     assert_eq!(v["insole_size"], 7);
     assert_eq!(v["sides"], serde_json::json!(["left", "right"]));
-    assert_eq!(v["serial_numbers"], serde_json::json!({"left": "SN5968", "right": "SN9171"}));
-    assert_eq!(v["missing_rows"], serde_json::json!({"left": 63, "right": 13}));
+    assert_eq!(
+        v["serial_numbers"],
+        serde_json::json!({"left": "SN5968", "right": "SN9171"})
+    );
+    assert_eq!(
+        v["missing_rows"],
+        serde_json::json!({"left": 63, "right": 13})
+    );
 }
 
 #[test]
 fn inspect_bad_input_fails_with_the_position() {
     let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("bad.txt");
-    std::fs::write(&bad, "# Size: 6\n# time\tleft pressure 1[N/cm²]\n0.00\t1.25\n0.01\tabc\n").unwrap();
+    std::fs::write(
+        &bad,
+        "# Size: 6\n# time\tleft pressure 1[N/cm²]\n0.00\t1.25\n0.01\tabc\n",
+    )
+    .unwrap();
     let (ok, _, err) = underfoot(&["inspect", bad.to_str().unwrap()]);
     assert!(!ok);
-    assert!(err.contains("bad.txt: line 4: column 2 `left pressure 1[N/cm²]`: `abc` is not a number"), "{err}");
+    assert!(
+        err.contains("bad.txt: line 4: column 2 `left pressure 1[N/cm²]`: `abc` is not a number"),
+        "{err}"
+    );
 
     let cut = dir.path().join("cut.mvnx");
     std::fs::write(&cut, "<?xml version=\"1.0\"?>\n<mvnx version=\"4\"><subject frameRate=\"240\" segmentCount=\"1\"><segments>").unwrap();
     let (ok, _, err) = underfoot(&["inspect", cut.to_str().unwrap(), "--json"]);
     assert!(!ok);
-    assert!(err.contains("cut.mvnx: byte") && err.contains("truncated"), "{err}");
+    assert!(
+        err.contains("cut.mvnx: byte") && err.contains("truncated"),
+        "{err}"
+    );
 
     let (ok, _, err) = underfoot(&["inspect", dir.path().join("absent.mvnx").to_str().unwrap()]);
     assert!(!ok);
@@ -80,17 +112,37 @@ fn demo_writes_and_reads_the_raw_layout() {
     let (ok, out, err) = underfoot(&["demo", "--out", dir.path().to_str().unwrap()]);
     assert!(ok, "{err}");
     assert!(out.contains("2400 frames at 240 Hz"), "{out}");
-    for rel in ["subjects.csv", "S1/xsens.mvnx/standing.mvnx", "S1/moticon.txt/standing.txt", "S1/sync.csv/standing.csv"] {
+    for rel in [
+        "subjects.csv",
+        "S1/xsens.mvnx/standing.mvnx",
+        "S1/moticon.txt/standing.txt",
+        "S1/sync.csv/standing.csv",
+    ] {
         assert!(dir.path().join(rel).exists(), "{rel}");
     }
     // Every file the demo writes is one `inspect` understands.
-    let (ok, out, err) = underfoot(&["inspect", dir.path().join("S1/xsens.mvnx/standing.mvnx").to_str().unwrap(), "--json"]);
+    let (ok, out, err) = underfoot(&[
+        "inspect",
+        dir.path()
+            .join("S1/xsens.mvnx/standing.mvnx")
+            .to_str()
+            .unwrap(),
+        "--json",
+    ]);
     assert!(ok, "{err}");
     let v: Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v["version"], 4);
-    assert_eq!(v["calibration_frames"], serde_json::json!(["identity", "tpose", "tpose-isb"]));
-    for rel in ["subjects.csv", "S1/sync.csv/standing.csv", "S1/moticon.txt/standing.txt"] {
-        let (ok, _, err) = underfoot(&["inspect", dir.path().join(rel).to_str().unwrap(), "--json"]);
+    assert_eq!(
+        v["calibration_frames"],
+        serde_json::json!(["identity", "tpose", "tpose-isb"])
+    );
+    for rel in [
+        "subjects.csv",
+        "S1/sync.csv/standing.csv",
+        "S1/moticon.txt/standing.txt",
+    ] {
+        let (ok, _, err) =
+            underfoot(&["inspect", dir.path().join(rel).to_str().unwrap(), "--json"]);
         assert!(ok, "{rel}: {err}");
     }
 }

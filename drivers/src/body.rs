@@ -112,7 +112,10 @@ impl Segment {
     }
 
     pub fn from_wire_id(id: u32) -> Option<Segment> {
-        usize::try_from(id).ok()?.checked_sub(1).and_then(Self::from_index)
+        usize::try_from(id)
+            .ok()?
+            .checked_sub(1)
+            .and_then(Self::from_index)
     }
 
     /// The label MVN uses in MVNX files and in the network stream's metadata.
@@ -121,7 +124,10 @@ impl Segment {
     }
 
     pub fn from_label(label: &str) -> Option<Segment> {
-        LABELS.iter().position(|l| *l == label).map(|i| Self::ALL[i])
+        LABELS
+            .iter()
+            .position(|l| *l == label)
+            .map(|i| Self::ALL[i])
     }
 
     /// The joint name the UnderPressure code base uses for this segment's origin.
@@ -312,7 +318,10 @@ mod tests {
                 assert!(p.index() < s.index(), "{s} before its parent {p}");
             }
         }
-        assert_eq!(Segment::ALL.iter().filter(|s| s.parent().is_none()).count(), 1);
+        assert_eq!(
+            Segment::ALL.iter().filter(|s| s.parent().is_none()).count(),
+            1
+        );
         assert_eq!(RightShoulder.parent(), Some(T8));
         assert_eq!(LeftUpperLeg.parent(), Some(Pelvis));
         assert_eq!(LeftToe.parent(), Some(LeftFoot));

@@ -30,9 +30,14 @@ impl Skeleton {
     /// quaternions) and global positions, both in segment order: each segment's
     /// offset is its position relative to its parent, rotated back into the parent's
     /// frame. In the identity pose this is just the position difference.
-    pub fn from_pose(orientations: &[Quat], positions_m: &[Vec3]) -> Result<Skeleton, SkeletonError> {
+    pub fn from_pose(
+        orientations: &[Quat],
+        positions_m: &[Vec3],
+    ) -> Result<Skeleton, SkeletonError> {
         if orientations.len() != SEGMENT_COUNT || positions_m.len() != SEGMENT_COUNT {
-            return Err(SkeletonError::NotFullBody(orientations.len().min(positions_m.len())));
+            return Err(SkeletonError::NotFullBody(
+                orientations.len().min(positions_m.len()),
+            ));
         }
         let mut offsets_m = [Vec3::ZERO; SEGMENT_COUNT];
         for s in Segment::ALL {
@@ -61,7 +66,11 @@ impl Skeleton {
     }
 
     /// Global segment origins from global orientations and the root's position.
-    pub fn forward_kinematics(&self, root_position_m: Vec3, orientations: &[Quat; SEGMENT_COUNT]) -> [Vec3; SEGMENT_COUNT] {
+    pub fn forward_kinematics(
+        &self,
+        root_position_m: Vec3,
+        orientations: &[Quat; SEGMENT_COUNT],
+    ) -> [Vec3; SEGMENT_COUNT] {
         let mut out = [Vec3::ZERO; SEGMENT_COUNT];
         // Segment order lists every parent before its children.
         for s in Segment::ALL {
@@ -81,7 +90,9 @@ mod tests {
 
     #[test]
     fn identity_pose_offsets_are_position_differences() {
-        let positions: Vec<Vec3> = (0..SEGMENT_COUNT).map(|i| Vec3::new(i as f32, 0.5 * i as f32, 1.0)).collect();
+        let positions: Vec<Vec3> = (0..SEGMENT_COUNT)
+            .map(|i| Vec3::new(i as f32, 0.5 * i as f32, 1.0))
+            .collect();
         let sk = Skeleton::from_pose(&[Quat::IDENTITY; SEGMENT_COUNT], &positions).unwrap();
         assert_eq!(sk.offsets_m[0], Vec3::new(0.0, 0.0, 1.0));
         // LeftToe (22) hangs from LeftFoot (21).
@@ -91,7 +102,9 @@ mod tests {
 
     #[test]
     fn forward_kinematics_inverts_from_pose() {
-        let positions: Vec<Vec3> = (0..SEGMENT_COUNT).map(|i| Vec3::new((i as f32).sin(), (i as f32).cos(), 0.1 * i as f32)).collect();
+        let positions: Vec<Vec3> = (0..SEGMENT_COUNT)
+            .map(|i| Vec3::new((i as f32).sin(), (i as f32).cos(), 0.1 * i as f32))
+            .collect();
         let orientations: Vec<Quat> = (0..SEGMENT_COUNT)
             .map(|i| Quat::from_axis_angle(Vec3::new(1.0, 2.0, 3.0).normalize(), 0.3 * i as f32))
             .collect();

@@ -53,7 +53,11 @@ pub struct Subject {
 #[derive(Debug, Error, PartialEq)]
 pub enum SubjectError {
     #[error("subject {id}: {field} must be a positive finite number, got {value}")]
-    NotPositive { id: String, field: &'static str, value: f32 },
+    NotPositive {
+        id: String,
+        field: &'static str,
+        value: f32,
+    },
     #[error("subject {id}: insole size {size} is outside the OpenGo range 1..=8")]
     InsoleSize { id: String, size: u8 },
     #[error("subject id is empty")]
@@ -74,11 +78,18 @@ impl Subject {
             ("weight_kg", self.weight_kg),
         ] {
             if !(value.is_finite() && value > 0.0) {
-                return Err(SubjectError::NotPositive { id: self.id.clone(), field, value });
+                return Err(SubjectError::NotPositive {
+                    id: self.id.clone(),
+                    field,
+                    value,
+                });
             }
         }
         if !(1..=8).contains(&self.insole_size) {
-            return Err(SubjectError::InsoleSize { id: self.id.clone(), size: self.insole_size });
+            return Err(SubjectError::InsoleSize {
+                id: self.id.clone(),
+                size: self.insole_size,
+            });
         }
         Ok(())
     }

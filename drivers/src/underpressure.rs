@@ -31,7 +31,11 @@ pub enum LayoutErrorKind {
     #[error("missing column `{0}`")]
     MissingColumn(&'static str),
     #[error("column `{column}`: expected {expected}, found `{value}`")]
-    Value { column: &'static str, expected: &'static str, value: String },
+    Value {
+        column: &'static str,
+        expected: &'static str,
+        value: String,
+    },
     #[error("{0}")]
     Subject(#[from] crate::subject::SubjectError),
     #[error("unknown device `{0}`, expected mocap, left_insole or right_insole")]
@@ -41,30 +45,58 @@ pub enum LayoutErrorKind {
     #[error("no row for device `{0}`")]
     MissingDevice(&'static str),
     #[error("device `{device}`: stop {stop} is before start {start}")]
-    EmptySpan { device: &'static str, start: i64, stop: i64 },
+    EmptySpan {
+        device: &'static str,
+        start: i64,
+        stop: i64,
+    },
 }
 
-const SUBJECT_COLUMNS: [&str; 8] = ["Id", "Gender", "Age", "Height", "Shoe Length", "Arm Length", "Weight", "Insoles Size"];
+const SUBJECT_COLUMNS: [&str; 8] = [
+    "Id",
+    "Gender",
+    "Age",
+    "Height",
+    "Shoe Length",
+    "Arm Length",
+    "Weight",
+    "Insoles Size",
+];
 
 fn open(path: &Path) -> Result<(String, File), LayoutError> {
     let name = path.display().to_string();
     match File::open(path) {
         Ok(f) => Ok((name, f)),
-        Err(e) => Err(LayoutError { file: name, line: 0, kind: e.into() }),
+        Err(e) => Err(LayoutError {
+            file: name,
+            line: 0,
+            kind: e.into(),
+        }),
     }
 }
 
 fn csv_reader(source: impl Read) -> csv::Reader<impl Read> {
-    csv::ReaderBuilder::new().trim(csv::Trim::All).flexible(false).from_reader(source)
+    csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .flexible(false)
+        .from_reader(source)
 }
 
 fn csv_error(file: &str, e: csv::Error) -> LayoutError {
     let line = e.position().map_or(0, |p| p.line());
-    LayoutError { file: file.to_string(), line, kind: LayoutErrorKind::Csv(e.to_string()) }
+    LayoutError {
+        file: file.to_string(),
+        line,
+        kind: LayoutErrorKind::Csv(e.to_string()),
+    }
 }
 
 /// Column indices of `names` in a header, by name.
-fn columns<const N: usize>(file: &str, header: &csv::StringRecord, names: [&'static str; N]) -> Result<[usize; N], LayoutError> {
+fn columns<const N: usize>(
+    file: &str,
+    header: &csv::StringRecord,
+    names: [&'static str; N],
+) -> Result<[usize; N], LayoutError> {
     let mut out = [0; N];
     for (slot, name) in out.iter_mut().zip(names) {
         *slot = header.iter().position(|h| h == name).ok_or(LayoutError {
@@ -89,16 +121,26 @@ pub fn read_subjects_from(source: impl Read, file: &str) -> Result<Vec<Subject>,
     for record in rdr.records() {
         let record = record.map_err(|e| csv_error(file, e))?;
         let line = record.position().map_or(0, |p| p.line());
-        let err = |kind| LayoutError { file: file.to_string(), line, kind };
+        let err = |kind| LayoutError {
+            file: file.to_string(),
+            line,
+            kind,
+        };
         let field = |i: usize| record.get(cols[i]).unwrap_or("");
         let bad = |i: usize, expected: &'static str| {
-            err(LayoutErrorKind::Value { column: SUBJECT_COLUMNS[i], expected, value: field(i).to_string() })
+            err(LayoutErrorKind::Value {
+                column: SUBJECT_COLUMNS[i],
+                expected,
+                value: field(i).to_string(),
+            })
         };
         let num = |i: usize| field(i).parse::<f32>().map_err(|_| bad(i, "a number"));
         let subject = Subject {
             id: field(0).to_string(),
             sex: Sex::from_code(field(1)).ok_or_else(|| bad(1, "M or F"))?,
-            age_years: field(2).parse().map_err(|_| bad(2, "an age in whole years"))?,
+            age_years: field(2)
+                .parse()
+                .map_err(|_| bad(2, "an age in whole years"))?,
             height_cm: num(3)?,
             shoe_length_cm: num(4)?,
             arm_span_cm: num(5)?,
@@ -162,7 +204,9 @@ impl SyncSpans {
     /// Output frames at `target_hz` from mocap at `mocap_hz`:
     /// `round((mocap.stop - mocap.start) * target_hz / mocap_hz)` (UnderPressure uses 100 and 240).
     pub fn output_frames(&self, mocap_hz: f64, target_hz: f64) -> usize {
-        ((self.mocap.stop - self.mocap.start) as f64 * target_hz / mocap_hz).round().max(0.0) as usize
+        ((self.mocap.stop - self.mocap.start) as f64 * target_hz / mocap_hz)
+            .round()
+            .max(0.0) as usize
     }
 }
 
@@ -181,25 +225,53 @@ pub fn read_sync_from(source: impl Read, file: &str) -> Result<SyncSpans, Layout
         let record = record.map_err(|e| csv_error(file, e))?;
         let line = record.position().map_or(0, |p| p.line());
         last_line = line;
-        let err = |kind| LayoutError { file: file.to_string(), line, kind };
+        let err = |kind| LayoutError {
+            file: file.to_string(),
+            line,
+            kind,
+        };
         let obj = record.get(cols[0]).unwrap_or("");
-        let device = DEVICES.iter().position(|d| *d == obj).ok_or_else(|| err(LayoutErrorKind::UnknownDevice(obj.to_string())))?;
+        let device = DEVICES
+            .iter()
+            .position(|d| *d == obj)
+            .ok_or_else(|| err(LayoutErrorKind::UnknownDevice(obj.to_string())))?;
         let index = |i: usize, column: &'static str| {
             let v = record.get(cols[i]).unwrap_or("");
-            v.parse::<i64>().map_err(|_| err(LayoutErrorKind::Value { column, expected: "an integer frame index", value: v.to_string() }))
+            v.parse::<i64>().map_err(|_| {
+                err(LayoutErrorKind::Value {
+                    column,
+                    expected: "an integer frame index",
+                    value: v.to_string(),
+                })
+            })
         };
-        let span = Span { start: index(1, "start")?, stop: index(2, "stop")? };
+        let span = Span {
+            start: index(1, "start")?,
+            stop: index(2, "stop")?,
+        };
         if span.stop < span.start {
-            return Err(err(LayoutErrorKind::EmptySpan { device: DEVICES[device], start: span.start, stop: span.stop }));
+            return Err(err(LayoutErrorKind::EmptySpan {
+                device: DEVICES[device],
+                start: span.start,
+                stop: span.stop,
+            }));
         }
         if spans[device].replace(span).is_some() {
             return Err(err(LayoutErrorKind::DuplicateDevice(obj.to_string())));
         }
     }
     let get = |i: usize| {
-        spans[i].ok_or(LayoutError { file: file.to_string(), line: last_line, kind: LayoutErrorKind::MissingDevice(DEVICES[i]) })
+        spans[i].ok_or(LayoutError {
+            file: file.to_string(),
+            line: last_line,
+            kind: LayoutErrorKind::MissingDevice(DEVICES[i]),
+        })
     };
-    Ok(SyncSpans { mocap: get(0)?, left_insole: get(1)?, right_insole: get(2)? })
+    Ok(SyncSpans {
+        mocap: get(0)?,
+        left_insole: get(1)?,
+        right_insole: get(2)?,
+    })
 }
 
 pub fn write_sync(path: impl AsRef<Path>, spans: &SyncSpans) -> io::Result<()> {
@@ -208,7 +280,10 @@ pub fn write_sync(path: impl AsRef<Path>, spans: &SyncSpans) -> io::Result<()> {
 
 pub fn write_sync_to(mut out: impl Write, spans: &SyncSpans) -> io::Result<()> {
     writeln!(out, "obj,start,stop")?;
-    for (name, s) in DEVICES.iter().zip([spans.mocap, spans.left_insole, spans.right_insole]) {
+    for (name, s) in DEVICES
+        .iter()
+        .zip([spans.mocap, spans.left_insole, spans.right_insole])
+    {
         writeln!(out, "{name},{},{}", s.start, s.stop)?;
     }
     Ok(())
@@ -247,20 +322,33 @@ mod tests {
         let text = "Id,Gender,Age,Height,Shoe Length,Arm Length,Weight,Insoles Size\nS1,M,48,175,28,173,-91,6\n";
         let e = read_subjects_from(text.as_bytes(), "subjects.csv").unwrap_err();
         assert_eq!(e.line, 2);
-        assert_eq!(e.to_string(), "subjects.csv: line 2: subject S1: weight_kg must be a positive finite number, got -91");
+        assert_eq!(
+            e.to_string(),
+            "subjects.csv: line 2: subject S1: weight_kg must be a positive finite number, got -91"
+        );
     }
 
     #[test]
     fn missing_column_is_named() {
         let e = read_subjects_from("Id,Gender\nS1,M\n".as_bytes(), "s.csv").unwrap_err();
-        assert!(matches!(e.kind, LayoutErrorKind::MissingColumn("Age")), "{e}");
+        assert!(
+            matches!(e.kind, LayoutErrorKind::MissingColumn("Age")),
+            "{e}"
+        );
     }
 
     #[test]
     fn sync_round_trip_and_index_mapping() {
-        let text = "obj,start,stop\nmocap,480,24480\nleft_insole,190,10190\nright_insole,195,10195\n";
+        let text =
+            "obj,start,stop\nmocap,480,24480\nleft_insole,190,10190\nright_insole,195,10195\n";
         let s = read_sync_from(text.as_bytes(), "sync.csv").unwrap();
-        assert_eq!(s.mocap, Span { start: 480, stop: 24480 });
+        assert_eq!(
+            s.mocap,
+            Span {
+                start: 480,
+                stop: 24480
+            }
+        );
         assert_eq!(s.output_frames(240.0, 100.0), 10000);
         assert_eq!(s.left_insole.source_index(5000, 10000), 5190.0);
         assert_eq!(s.mocap.source_index(1, 10000), 482.4);
@@ -271,10 +359,24 @@ mod tests {
 
     #[test]
     fn sync_errors() {
-        let e = read_sync_from("obj,start,stop\nmocap,1,2\nleft_insole,x,3\n".as_bytes(), "a.csv").unwrap_err();
-        assert_eq!(e.to_string(), "a.csv: line 3: column `start`: expected an integer frame index, found `x`");
-        let e = read_sync_from("obj,start,stop\nmocap,1,2\nleft_insole,1,3\n".as_bytes(), "a.csv").unwrap_err();
-        assert!(matches!(e.kind, LayoutErrorKind::MissingDevice("right_insole")), "{e}");
+        let e = read_sync_from(
+            "obj,start,stop\nmocap,1,2\nleft_insole,x,3\n".as_bytes(),
+            "a.csv",
+        )
+        .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "a.csv: line 3: column `start`: expected an integer frame index, found `x`"
+        );
+        let e = read_sync_from(
+            "obj,start,stop\nmocap,1,2\nleft_insole,1,3\n".as_bytes(),
+            "a.csv",
+        )
+        .unwrap_err();
+        assert!(
+            matches!(e.kind, LayoutErrorKind::MissingDevice("right_insole")),
+            "{e}"
+        );
         let e = read_sync_from("obj,start,stop\nsuit,1,2\n".as_bytes(), "a.csv").unwrap_err();
         assert!(matches!(e.kind, LayoutErrorKind::UnknownDevice(_)), "{e}");
         let e = read_sync_from("obj,start,stop\nmocap,5,2\n".as_bytes(), "a.csv").unwrap_err();

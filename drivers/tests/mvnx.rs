@@ -3,8 +3,8 @@
 use glam::{Quat, Vec3};
 use proptest::prelude::*;
 use underfoot_drivers::mvnx::{
-    BodyError, Element, FrameCounts, FrameType, JointInfo, MvnxErrorKind, MvnxFile, MvnxFrame, MvnxHeader, MvnxReader, MvnxWriter,
-    PointInfo, SegmentInfo,
+    BodyError, Element, FrameCounts, FrameType, JointInfo, MvnxErrorKind, MvnxFile, MvnxFrame,
+    MvnxHeader, MvnxReader, MvnxWriter, PointInfo, SegmentInfo,
 };
 use underfoot_drivers::{SEGMENT_COUNT, Segment};
 
@@ -26,17 +26,35 @@ fn header(labels: &[&str], sensors: usize) -> MvnxHeader {
             .map(|(i, l)| SegmentInfo {
                 label: l.to_string(),
                 id: i as u32 + 1,
-                points: vec![PointInfo { label: format!("p{l}"), position_m: Vec3::new(0.1, -0.2, 0.3 * i as f32) }],
+                points: vec![PointInfo {
+                    label: format!("p{l}"),
+                    position_m: Vec3::new(0.1, -0.2, 0.3 * i as f32),
+                }],
             })
             .collect(),
-        sensors: (0..sensors).map(|i| labels[i % labels.len()].to_string()).collect(),
+        sensors: (0..sensors)
+            .map(|i| labels[i % labels.len()].to_string())
+            .collect(),
         joints: labels
             .windows(2)
-            .map(|w| JointInfo { label: format!("j{}", w[1]), connector1: format!("{}/j", w[0]), connector2: format!("{}/j", w[1]) })
+            .map(|w| JointInfo {
+                label: format!("j{}", w[1]),
+                connector1: format!("{}/j", w[0]),
+                connector2: format!("{}/j", w[1]),
+            })
             .collect(),
         ergonomic_joints: vec![],
-        foot_contacts: vec!["LeftFoot_Heel".into(), "LeftFoot_Toe".into(), "RightFoot_Heel".into(), "RightFoot_Toe".into()],
-        frame_counts: FrameCounts { segments: labels.len(), sensors, joints: labels.len().saturating_sub(1) },
+        foot_contacts: vec![
+            "LeftFoot_Heel".into(),
+            "LeftFoot_Toe".into(),
+            "RightFoot_Heel".into(),
+            "RightFoot_Toe".into(),
+        ],
+        frame_counts: FrameCounts {
+            segments: labels.len(),
+            sensors,
+            joints: labels.len().saturating_sub(1),
+        },
     }
 }
 
@@ -47,22 +65,44 @@ fn full_header() -> MvnxHeader {
 
 fn frame(h: &MvnxHeader, frame_type: FrameType, index: i64, seed: f32) -> MvnxFrame {
     let n = h.frame_counts.segments;
-    let mut f = MvnxFrame::new(frame_type.clone(), index.max(0) as f64 * 1000.0 / 240.0, index);
+    let mut f = MvnxFrame::new(
+        frame_type.clone(),
+        index.max(0) as f64 * 1000.0 / 240.0,
+        index,
+    );
     f.tc = Some("10:00:00:000".into());
     f.ms = Some(1_796_000_000_000.0 + index as f64);
     let q: Vec<f32> = (0..n)
         .flat_map(|i| {
-            let q = if frame_type == FrameType::Identity { Quat::IDENTITY } else { Quat::from_rotation_z(seed + i as f32 * 0.1) };
+            let q = if frame_type == FrameType::Identity {
+                Quat::IDENTITY
+            } else {
+                Quat::from_rotation_z(seed + i as f32 * 0.1)
+            };
             [q.w, q.x, q.y, q.z]
         })
         .collect();
     f.set(Element::Orientation, q);
-    f.set(Element::Position, (0..3 * n).map(|i| seed + i as f32 * 0.01).collect());
+    f.set(
+        Element::Position,
+        (0..3 * n).map(|i| seed + i as f32 * 0.01).collect(),
+    );
     if frame_type == FrameType::Normal {
-        f.set(Element::Velocity, (0..3 * n).map(|i| -(i as f32) * 0.5).collect());
+        f.set(
+            Element::Velocity,
+            (0..3 * n).map(|i| -(i as f32) * 0.5).collect(),
+        );
         f.set(Element::FootContacts, vec![1.0, 0.0, 0.0, 1.0]);
-        f.set(Element::SensorFreeAcceleration, (0..3 * h.frame_counts.sensors).map(|i| i as f32).collect());
-        f.set(Element::JointAngle, (0..3 * h.frame_counts.joints).map(|i| i as f32 * 1.5).collect());
+        f.set(
+            Element::SensorFreeAcceleration,
+            (0..3 * h.frame_counts.sensors).map(|i| i as f32).collect(),
+        );
+        f.set(
+            Element::JointAngle,
+            (0..3 * h.frame_counts.joints)
+                .map(|i| i as f32 * 1.5)
+                .collect(),
+        );
         f.set(Element::CenterOfMass, vec![0.1, 0.2, 0.9]);
     }
     f
@@ -73,8 +113,14 @@ fn file(h: MvnxHeader, normal: usize) -> MvnxFile {
         .into_iter()
         .map(|t| frame(&h, t, -1, 0.0))
         .collect();
-    let frames = (0..normal).map(|i| frame(&h, FrameType::Normal, i as i64, 0.25 * i as f32)).collect();
-    MvnxFile { header: h, calibration, frames }
+    let frames = (0..normal)
+        .map(|i| frame(&h, FrameType::Normal, i as i64, 0.25 * i as f32))
+        .collect();
+    MvnxFile {
+        header: h,
+        calibration,
+        frames,
+    }
 }
 
 fn write(file: &MvnxFile) -> Vec<u8> {
@@ -89,7 +135,11 @@ fn read(bytes: &[u8]) -> Result<MvnxFile, underfoot_drivers::mvnx::MvnxError> {
     let mut r = MvnxReader::new(bytes, "mem.mvnx")?;
     let frames = r.by_ref().collect::<Result<Vec<_>, _>>()?;
     let (header, calibration) = r.into_parts();
-    Ok(MvnxFile { header, calibration, frames })
+    Ok(MvnxFile {
+        header,
+        calibration,
+        frames,
+    })
 }
 
 #[test]
@@ -97,7 +147,10 @@ fn v4_round_trip_is_exact() {
     let f = file(full_header(), 5);
     let back = read(&write(&f)).unwrap();
     assert_eq!(back, f);
-    assert_eq!(back.frames[2].foot_contacts(), Some(vec![true, false, false, true]));
+    assert_eq!(
+        back.frames[2].foot_contacts(),
+        Some(vec![true, false, false, true])
+    );
 }
 
 #[test]
@@ -113,12 +166,21 @@ fn v4_identity_frame_gives_the_skeleton() {
 
 #[test]
 fn upper_body_reads_and_full_body_code_refuses_it() {
-    let f = file(header(&["Pelvis", "L5", "L3", "T12", "T8", "Neck", "Head"], 3), 2);
+    let f = file(
+        header(&["Pelvis", "L5", "L3", "T12", "T8", "Neck", "Head"], 3),
+        2,
+    );
     let back = read(&write(&f)).unwrap();
     assert_eq!(back, f);
-    assert_eq!(back.frames[0].get(Element::Orientation).unwrap().len(), 7 * 4);
+    assert_eq!(
+        back.frames[0].get(Element::Orientation).unwrap().len(),
+        7 * 4
+    );
     let err = back.header.motion_sample(&back.frames[0]).unwrap_err();
-    assert!(matches!(&err, BodyError::NotFullBody { found: 7, missing } if missing.len() == 16), "{err}");
+    assert!(
+        matches!(&err, BodyError::NotFullBody { found: 7, missing } if missing.len() == 16),
+        "{err}"
+    );
     assert!(err.to_string().contains("full 23-segment"), "{err}");
 }
 
@@ -131,24 +193,50 @@ fn frame_with_22_quaternions_is_refused_with_its_offset() {
     let start = at + text[at..].find("<orientation>").unwrap();
     let end = start + text[start..].find("</orientation>").unwrap();
     let values: Vec<&str> = text[start + 13..end].split(' ').collect();
-    let cut = format!("{}{}{}", &text[..start + 13], values[..22 * 4].join(" "), &text[end..]);
+    let cut = format!(
+        "{}{}{}",
+        &text[..start + 13],
+        values[..22 * 4].join(" "),
+        &text[end..]
+    );
     let err = read(cut.as_bytes()).unwrap_err();
     match &err.kind {
-        MvnxErrorKind::Count { frame, element, found, expected, .. } => {
-            assert_eq!((*frame, element.as_str(), *found, *expected), (1, "orientation", 88, 92));
+        MvnxErrorKind::Count {
+            frame,
+            element,
+            found,
+            expected,
+            ..
+        } => {
+            assert_eq!(
+                (*frame, element.as_str(), *found, *expected),
+                (1, "orientation", 88, 92)
+            );
         }
         other => panic!("{other}"),
     }
     assert_eq!(err.offset, start as u64);
-    assert_eq!(err.to_string(), format!("mem.mvnx: byte {start}: frame 1: <orientation> holds 88 values, expected 92 (23 segments x 4)"));
+    assert_eq!(
+        err.to_string(),
+        format!(
+            "mem.mvnx: byte {start}: frame 1: <orientation> holds 88 values, expected 92 (23 segments x 4)"
+        )
+    );
 }
 
 #[test]
 fn non_numeric_value_is_named() {
     let f = file(full_header(), 1);
-    let text = String::from_utf8(write(&f)).unwrap().replacen("<centerOfMass>0.1 ", "<centerOfMass>0.1x ", 1);
+    let text = String::from_utf8(write(&f)).unwrap().replacen(
+        "<centerOfMass>0.1 ",
+        "<centerOfMass>0.1x ",
+        1,
+    );
     let err = read(text.as_bytes()).unwrap_err();
-    assert!(matches!(&err.kind, MvnxErrorKind::NotNumber { element, token } if element == "centerOfMass" && token == "0.1x"), "{err}");
+    assert!(
+        matches!(&err.kind, MvnxErrorKind::NotNumber { element, token } if element == "centerOfMass" && token == "0.1x"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -156,7 +244,10 @@ fn truncated_file_says_so() {
     let bytes = write(&file(full_header(), 3));
     let cut = &bytes[..bytes.len() * 2 / 3];
     let err = read(cut).unwrap_err();
-    assert!(err.to_string().contains("truncated") || matches!(err.kind, MvnxErrorKind::Xml(_)), "{err}");
+    assert!(
+        err.to_string().contains("truncated") || matches!(err.kind, MvnxErrorKind::Xml(_)),
+        "{err}"
+    );
     // Cut right after a complete frame: every frame before the cut is still delivered.
     let text = String::from_utf8(bytes.clone()).unwrap();
     let end_of_frame_1 = text.match_indices("</frame>").nth(4).unwrap().0 + "</frame>".len();
@@ -164,16 +255,31 @@ fn truncated_file_says_so() {
     assert_eq!(r.next().unwrap().unwrap().index, 0);
     assert_eq!(r.next().unwrap().unwrap().index, 1);
     let e = r.next().unwrap().unwrap_err();
-    assert!(matches!(&e.kind, MvnxErrorKind::Truncated(el) if el == "frames"), "{e}");
+    assert!(
+        matches!(&e.kind, MvnxErrorKind::Truncated(el) if el == "frames"),
+        "{e}"
+    );
     assert!(r.next().is_none());
 }
 
 #[test]
 fn not_mvnx_is_refused() {
     let err = read(b"<?xml version=\"1.0\"?><svg></svg>").unwrap_err();
-    assert!(matches!(&err.kind, MvnxErrorKind::NotMvnx(n) if n == "svg"), "{err}");
+    assert!(
+        matches!(&err.kind, MvnxErrorKind::NotMvnx(n) if n == "svg"),
+        "{err}"
+    );
     let err = read(b"<mvnx version=\"four\"></mvnx>").unwrap_err();
-    assert!(matches!(&err.kind, MvnxErrorKind::Attribute { attribute: "version", .. }), "{err}");
+    assert!(
+        matches!(
+            &err.kind,
+            MvnxErrorKind::Attribute {
+                attribute: "version",
+                ..
+            }
+        ),
+        "{err}"
+    );
 }
 
 #[test]
@@ -184,7 +290,10 @@ fn written_file_is_plain_mvnx_v4() {
     assert!(text.contains("<pos_b>0.1 -0.2 0</pos_b>"));
     assert!(text.contains("a &lt;quoted&gt; &amp; escaped comment"));
     assert!(text.contains(r#"<frames segmentCount="23" sensorCount="17" jointCount="22">"#));
-    let types: Vec<&str> = text.match_indices(r#"type=""#).map(|(i, _)| &text[i + 6..i + 6 + text[i + 6..].find('"').unwrap()]).collect();
+    let types: Vec<&str> = text
+        .match_indices(r#"type=""#)
+        .map(|(i, _)| &text[i + 6..i + 6 + text[i + 6..].find('"').unwrap()])
+        .collect();
     assert_eq!(types, ["identity", "tpose", "tpose-isb", "normal"]);
 }
 
@@ -195,7 +304,11 @@ fn writer_refuses_a_short_element() {
     f.set(Element::Position, vec![0.0; 3 * (SEGMENT_COUNT - 1)]);
     let mut w = MvnxWriter::new(Vec::new(), &h).unwrap();
     let err = w.write_frame(&f).unwrap_err();
-    assert!(err.to_string().contains("<position> holds 66 values, expected 69"), "{err}");
+    assert!(
+        err.to_string()
+            .contains("<position> holds 66 values, expected 69"),
+        "{err}"
+    );
 }
 
 proptest! {

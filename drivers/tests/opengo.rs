@@ -4,8 +4,8 @@
 use proptest::prelude::*;
 use underfoot_drivers::Side;
 use underfoot_drivers::opengo::{
-    Channel, Decimals, ExtraColumn, ExtraColumns, OpenGoErrorKind, OpenGoExport, OpenGoFormat, OpenGoHeader, Quantity, ReadOptions,
-    read_opengo_from, write_opengo_to,
+    Channel, Decimals, ExtraColumn, ExtraColumns, OpenGoErrorKind, OpenGoExport, OpenGoFormat,
+    OpenGoHeader, Quantity, ReadOptions, read_opengo_from, write_opengo_to,
 };
 
 fn read(text: &str) -> Result<OpenGoExport, underfoot_drivers::opengo::OpenGoError> {
@@ -13,14 +13,20 @@ fn read(text: &str) -> Result<OpenGoExport, underfoot_drivers::opengo::OpenGoErr
 }
 
 fn columns(side: &str) -> String {
-    Quantity::all().map(|q| format!("{side} {}", q.column_name())).collect::<Vec<_>>().join("\t")
+    Quantity::all()
+        .map(|q| format!("{side} {}", q.column_name()))
+        .collect::<Vec<_>>()
+        .join("\t")
 }
 
 const HEADER: &str = "# Start timestamp: 1663250316241\n# Start time: 15.09.2022 15:58:36.241\n# Duration: 00:04.990\n# Sensor insoles: Left SN5392, Right SN6181\n# Size: 3\n# Recording type: live\n# Name: walking\n# Notes:\n# Tag:\n";
 
 fn row(t: &str, left: Option<f32>, right: Option<f32>) -> String {
     let side = |v: Option<f32>| match v {
-        Some(v) => (0..25).map(|i| format!("{:.2}", v + i as f32 * 0.25)).collect::<Vec<_>>().join("\t"),
+        Some(v) => (0..25)
+            .map(|i| format!("{:.2}", v + i as f32 * 0.25))
+            .collect::<Vec<_>>()
+            .join("\t"),
         None => vec![""; 25].join("\t"),
     };
     format!("{t}\t{}\t{}", side(left), side(right))
@@ -45,9 +51,19 @@ fn current_format_header_and_values() {
     assert_eq!(h.start_timestamp_ms, Some(1663250316241));
     assert_eq!(h.start_time.unwrap().to_string(), "2022-09-15 15:58:36.241");
     assert_eq!(h.duration_s, Some(4.99));
-    assert_eq!((h.left_serial.as_deref(), h.right_serial.as_deref()), (Some("SN5392"), Some("SN6181")));
+    assert_eq!(
+        (h.left_serial.as_deref(), h.right_serial.as_deref()),
+        (Some("SN5392"), Some("SN6181"))
+    );
     assert_eq!(h.insole_size, Some(3));
-    assert_eq!((h.recording_type.as_deref(), h.name.as_deref(), h.notes.as_deref()), (Some("live"), Some("walking"), None));
+    assert_eq!(
+        (
+            h.recording_type.as_deref(),
+            h.name.as_deref(),
+            h.notes.as_deref()
+        ),
+        (Some("live"), Some("walking"), None)
+    );
     assert_eq!(e.time_s, [0.0, 0.01, 0.02]);
     assert_eq!(e.frame_rate_hz(), Some(100.0));
     let s = e.sample(Side::Right, 1).unwrap();
@@ -58,7 +74,10 @@ fn current_format_header_and_values() {
     assert_eq!(s.cop.y, 1.5 + 24.0 * 0.25);
     assert!(e.sample(Side::Left, 0).is_none());
     assert!(e.sample(Side::Right, 2).is_none());
-    assert_eq!((e.missing_rows(Side::Left), e.missing_rows(Side::Right)), (1, 1));
+    assert_eq!(
+        (e.missing_rows(Side::Left), e.missing_rows(Side::Right)),
+        (1, 1)
+    );
     let ch = e.channel(Side::Left, Quantity::Pressure(1)).unwrap();
     assert_eq!(ch.present, [false, true, true]);
     assert!(ch.values[0].is_nan());
@@ -67,7 +86,9 @@ fn current_format_header_and_values() {
 #[test]
 fn columns_are_matched_by_name_not_position() {
     // Right block first, extra columns in between: same values.
-    let mut cols: Vec<String> = Quantity::all().map(|q| format!("right {}", q.column_name())).collect();
+    let mut cols: Vec<String> = Quantity::all()
+        .map(|q| format!("right {}", q.column_name()))
+        .collect();
     cols.insert(3, "right steps[]".into());
     cols.extend(Quantity::all().map(|q| format!("left {}", q.column_name())));
     cols.push("Events label[]".into());
@@ -77,18 +98,42 @@ fn columns_are_matched_by_name_not_position() {
     fields.extend((0..25).map(|i| format!("{}", 100 + i)));
     fields.push("heel strike".into());
     fields.push(String::new());
-    let text = format!("# Size: 4\n# time\t{}\n0.5\t{}\n", cols.join("\t"), fields.join("\t"));
+    let text = format!(
+        "# Size: 4\n# time\t{}\n0.5\t{}\n",
+        cols.join("\t"),
+        fields.join("\t")
+    );
     let e = read(&text).unwrap();
     assert_eq!(e.sample(Side::Right, 0).unwrap().pressure_n_cm2[3], 13.0);
     assert_eq!(e.sample(Side::Left, 0).unwrap().pressure_n_cm2[0], 100.0);
-    let extras: Vec<(&str, Option<&str>)> = e.extras.iter().map(|x| (x.name.as_str(), x.values[0].as_deref())).collect();
-    assert_eq!(extras, [("right steps[]", Some("21.00")), ("Events label[]", Some("heel strike")), ("Events[]", None)]);
+    let extras: Vec<(&str, Option<&str>)> = e
+        .extras
+        .iter()
+        .map(|x| (x.name.as_str(), x.values[0].as_deref()))
+        .collect();
+    assert_eq!(
+        extras,
+        [
+            ("right steps[]", Some("21.00")),
+            ("Events label[]", Some("heel strike")),
+            ("Events[]", None)
+        ]
+    );
 
-    let keep_steps = ReadOptions { extra_columns: ExtraColumns::Named(vec!["right steps[]".into()]) };
+    let keep_steps = ReadOptions {
+        extra_columns: ExtraColumns::Named(vec!["right steps[]".into()]),
+    };
     let e = read_opengo_from(text.as_bytes(), "t.txt", &keep_steps).unwrap();
     assert_eq!(e.extras.len(), 1);
-    let none = ReadOptions { extra_columns: ExtraColumns::None };
-    assert!(read_opengo_from(text.as_bytes(), "t.txt", &none).unwrap().extras.is_empty());
+    let none = ReadOptions {
+        extra_columns: ExtraColumns::None,
+    };
+    assert!(
+        read_opengo_from(text.as_bytes(), "t.txt", &none)
+            .unwrap()
+            .extras
+            .is_empty()
+    );
 }
 
 #[test]
@@ -99,7 +144,15 @@ fn legacy_measurement_format() {
             format!("External Input left {name}")
         })
         .collect();
-    let values: Vec<String> = (0..25).map(|i| if i >= 23 { "-12.5".into() } else { format!("{i}") }).collect();
+    let values: Vec<String> = (0..25)
+        .map(|i| {
+            if i >= 23 {
+                "-12.5".into()
+            } else {
+                format!("{i}")
+            }
+        })
+        .collect();
     let text = format!(
         "# Measurement Wed, 12 Jan 2022 - 14:03:22.123 (01:23.456) left and right, size 6, 100 Hz\n# time[s]\t{}\n0.00\t{}\n0.01\t{}\n",
         cols.join("\t"),
@@ -109,7 +162,10 @@ fn legacy_measurement_format() {
     let e = read(&text).unwrap();
     assert_eq!(e.header.format, OpenGoFormat::Legacy);
     assert_eq!(e.header.insole_size, Some(6));
-    assert_eq!(e.header.start_time.unwrap().to_string(), "2022-01-12 14:03:22.123");
+    assert_eq!(
+        e.header.start_time.unwrap().to_string(),
+        "2022-01-12 14:03:22.123"
+    );
     assert_eq!(e.header.duration_s, Some(83.456));
     assert_eq!(e.sides(), [Side::Left]);
     let s = e.sample(Side::Left, 1).unwrap();
@@ -131,20 +187,41 @@ fn errors_name_the_line_and_what_was_expected() {
     let short = lines[11].rsplit_once('\t').unwrap().0.to_string();
     let e = read(&with(11, &short)).unwrap_err();
     assert_eq!(e.line, 12);
-    assert!(matches!(e.kind, OpenGoErrorKind::FieldCount { found: 50, expected: 51 }), "{e}");
-    assert_eq!(e.to_string(), "take.txt: line 12: 50 fields, expected 51 (one per column of the header)");
+    assert!(
+        matches!(
+            e.kind,
+            OpenGoErrorKind::FieldCount {
+                found: 50,
+                expected: 51
+            }
+        ),
+        "{e}"
+    );
+    assert_eq!(
+        e.to_string(),
+        "take.txt: line 12: 50 fields, expected 51 (one per column of the header)"
+    );
     // A non-numeric value.
     let bad = lines[11].replacen("\t2.00\t", "\t2,00\t", 1);
     let e = read(&with(11, &bad)).unwrap_err();
-    assert_eq!(e.to_string(), "take.txt: line 12: column 2 `left pressure 1[N/cm²]`: `2,00` is not a number");
+    assert_eq!(
+        e.to_string(),
+        "take.txt: line 12: column 2 `left pressure 1[N/cm²]`: `2,00` is not a number"
+    );
     // An unknown unit.
     let header = lines[9].replace("left total force[N]", "left total force[kgf]");
     let e = read(&with(9, &header)).unwrap_err();
-    assert!(matches!(&e.kind, OpenGoErrorKind::UnknownUnit { column: 24, unit, .. } if unit == "kgf"), "{e}");
+    assert!(
+        matches!(&e.kind, OpenGoErrorKind::UnknownUnit { column: 24, unit, .. } if unit == "kgf"),
+        "{e}"
+    );
     assert_eq!(e.line, 10);
     // A malformed header value.
     let e = read(&with(4, "# Size: large")).unwrap_err();
-    assert_eq!(e.to_string(), "take.txt: line 5: header `Size`: expected an insole size 1..8, found `large`");
+    assert_eq!(
+        e.to_string(),
+        "take.txt: line 5: header `Size`: expected an insole size 1..8, found `large`"
+    );
     // No column header at all.
     let e = read("# Size: 3\n0.00\t1\n").unwrap_err();
     assert!(matches!(e.kind, OpenGoErrorKind::NoColumnHeader), "{e}");
@@ -160,7 +237,9 @@ fn export(rows: usize, values: &[f32], present: &[bool], rate_hz: f64) -> OpenGo
     header.left_serial = Some("SN1".into());
     header.right_serial = Some("SN2".into());
     header.insole_size = Some(6);
-    header.start_time = chrono::NaiveDateTime::parse_from_str("01.02.2026 03:04:05.678", "%d.%m.%Y %H:%M:%S%.f").ok();
+    header.start_time =
+        chrono::NaiveDateTime::parse_from_str("01.02.2026 03:04:05.678", "%d.%m.%Y %H:%M:%S%.f")
+            .ok();
     header.duration_s = Some(rows as f64 / rate_hz);
     header.name = Some("walk".into());
     let channels = Side::BOTH
@@ -169,13 +248,32 @@ fn export(rows: usize, values: &[f32], present: &[bool], rate_hz: f64) -> OpenGo
         .enumerate()
         .map(|(c, (side, quantity))| {
             let idx = |i: usize| (c * rows + i) % values.len();
-            let present: Vec<bool> = (0..rows).map(|i| present[(c * rows + i) % present.len()]).collect();
-            let values = (0..rows).map(|i| if present[i] { values[idx(i)] } else { f32::NAN }).collect();
-            Channel { side, quantity, values, present }
+            let present: Vec<bool> = (0..rows)
+                .map(|i| present[(c * rows + i) % present.len()])
+                .collect();
+            let values = (0..rows)
+                .map(|i| if present[i] { values[idx(i)] } else { f32::NAN })
+                .collect();
+            Channel {
+                side,
+                quantity,
+                values,
+                present,
+            }
         })
         .collect();
-    let extras = vec![ExtraColumn { name: "left steps[]".into(), values: (0..rows).map(|i| (i % 3 == 0).then(|| "11.00".into())).collect() }];
-    OpenGoExport { header, time_s: (0..rows).map(|i| i as f64 / rate_hz).collect(), channels, extras }
+    let extras = vec![ExtraColumn {
+        name: "left steps[]".into(),
+        values: (0..rows)
+            .map(|i| (i % 3 == 0).then(|| "11.00".into()))
+            .collect(),
+    }];
+    OpenGoExport {
+        header,
+        time_s: (0..rows).map(|i| i as f64 / rate_hz).collect(),
+        channels,
+        extras,
+    }
 }
 
 /// NaN != NaN: compare with missing values blanked.

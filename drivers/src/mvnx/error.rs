@@ -24,11 +24,22 @@ pub enum MvnxErrorKind {
     #[error("no <frames> element: the file holds no motion")]
     NoFrames,
     #[error("<{element}> attribute `{attribute}`: expected {expected}, found `{found}`")]
-    Attribute { element: String, attribute: &'static str, expected: &'static str, found: String },
+    Attribute {
+        element: String,
+        attribute: &'static str,
+        expected: &'static str,
+        found: String,
+    },
     #[error("<{element}>: `{token}` is not a number")]
     NotNumber { element: String, token: String },
     #[error("frame {frame}: <{element}> holds {found} values, expected {expected} ({what})")]
-    Count { frame: i64, element: String, found: usize, expected: usize, what: Counted },
+    Count {
+        frame: i64,
+        element: String,
+        found: usize,
+        expected: usize,
+        what: Counted,
+    },
 }
 
 /// What an element's value count is checked against.
@@ -48,7 +59,9 @@ impl fmt::Display for Counted {
             Counted::Segments { count, width } => write!(f, "{count} segments x {width}"),
             Counted::Sensors { count, width } => write!(f, "{count} sensors x {width}"),
             Counted::Joints { count, width } => write!(f, "{count} joints x {width}"),
-            Counted::ErgonomicJoints { count, width } => write!(f, "{count} ergonomic joints x {width}"),
+            Counted::ErgonomicJoints { count, width } => {
+                write!(f, "{count} ergonomic joints x {width}")
+            }
             Counted::Fixed => write!(f, "fixed size"),
             Counted::MultipleOf(n) => write!(f, "a multiple of {n}"),
         }

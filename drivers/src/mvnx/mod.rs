@@ -12,8 +12,8 @@ mod writer;
 
 pub use error::{MvnxError, MvnxErrorKind};
 pub use model::{
-    Element, ElementGroup, FrameCounts, FrameType, MvnxFile, MvnxFrame, MvnxHeader, PointInfo,
-    JointInfo, SegmentInfo, BodyError,
+    BodyError, Element, ElementGroup, FrameCounts, FrameType, JointInfo, MvnxFile, MvnxFrame,
+    MvnxHeader, PointInfo, SegmentInfo,
 };
 pub use reader::{MvnxReader, read_mvnx};
 pub use writer::{MvnxWriter, write_mvnx};

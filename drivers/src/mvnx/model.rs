@@ -211,10 +211,13 @@ impl Element {
     pub fn group(self) -> ElementGroup {
         use Element::*;
         match self {
-            Orientation | Position | Velocity | Acceleration | AngularVelocity | AngularAcceleration => ElementGroup::Segments,
-            SensorFreeAcceleration | SensorAcceleration | SensorAngularVelocity | SensorMagneticField | SensorOrientation => {
-                ElementGroup::Sensors
-            }
+            Orientation | Position | Velocity | Acceleration | AngularVelocity
+            | AngularAcceleration => ElementGroup::Segments,
+            SensorFreeAcceleration
+            | SensorAcceleration
+            | SensorAngularVelocity
+            | SensorMagneticField
+            | SensorOrientation => ElementGroup::Sensors,
             JointAngle | JointAngleXzy => ElementGroup::Joints,
             JointAngleErgo | JointAngleErgoXzy => ElementGroup::ErgonomicJoints,
             FootContacts => ElementGroup::FootContacts,
@@ -252,11 +255,22 @@ pub struct MvnxFrame {
 
 impl MvnxFrame {
     pub fn new(frame_type: FrameType, time_ms: f64, index: i64) -> MvnxFrame {
-        MvnxFrame { frame_type, time_ms, index, tc: None, ms: None, elements: Vec::new(), unknown: Vec::new() }
+        MvnxFrame {
+            frame_type,
+            time_ms,
+            index,
+            tc: None,
+            ms: None,
+            elements: Vec::new(),
+            unknown: Vec::new(),
+        }
     }
 
     pub fn get(&self, element: Element) -> Option<&[f32]> {
-        self.elements.iter().find(|(e, _)| *e == element).map(|(_, v)| v.as_slice())
+        self.elements
+            .iter()
+            .find(|(e, _)| *e == element)
+            .map(|(_, v)| v.as_slice())
     }
 
     /// Sets an element, replacing a previous value of the same element.
@@ -270,7 +284,11 @@ impl MvnxFrame {
     /// Quaternions of an orientation element (w, x, y, z in the file).
     pub fn quats(&self, element: Element) -> Option<Vec<Quat>> {
         let v = self.get(element)?;
-        Some(v.chunks_exact(4).map(|c| quat_wxyz(c[0], c[1], c[2], c[3])).collect())
+        Some(
+            v.chunks_exact(4)
+                .map(|c| quat_wxyz(c[0], c[1], c[2], c[3]))
+                .collect(),
+        )
     }
 
     /// Vectors of a 3-wide element.
@@ -281,7 +299,12 @@ impl MvnxFrame {
 
     /// Foot contacts as booleans, in the order of the header's `foot_contacts`.
     pub fn foot_contacts(&self) -> Option<Vec<bool>> {
-        Some(self.get(Element::FootContacts)?.iter().map(|v| *v >= 0.5).collect())
+        Some(
+            self.get(Element::FootContacts)?
+                .iter()
+                .map(|v| *v >= 0.5)
+                .collect(),
+        )
     }
 }
 
@@ -297,8 +320,13 @@ pub struct MvnxFile {
 /// Errors of code that needs the full 23-segment body.
 #[derive(Debug, Error, PartialEq)]
 pub enum BodyError {
-    #[error("this needs the full 23-segment MVN body; the file has {found} segments and lacks {missing:?}")]
-    NotFullBody { found: usize, missing: Vec<&'static str> },
+    #[error(
+        "this needs the full 23-segment MVN body; the file has {found} segments and lacks {missing:?}"
+    )]
+    NotFullBody {
+        found: usize,
+        missing: Vec<&'static str>,
+    },
     #[error("frame {frame}: no <{element}> element")]
     MissingElement { frame: i64, element: &'static str },
     #[error("no frame with orientations and positions to take the skeleton from")]
@@ -322,26 +350,73 @@ impl MvnxHeader {
         if missing.is_empty() {
             Ok(columns)
         } else {
-            Err(BodyError::NotFullBody { found: self.segments.len(), missing })
+            Err(BodyError::NotFullBody {
+                found: self.segments.len(),
+                missing,
+            })
+        }
+    }
+
+    /// Checks the value count of a frame element against the header; on a
+    /// mismatch returns the expected count and what it counts.
+    pub(crate) fn check_count(
+        &self,
+        element: Element,
+        found: usize,
+    ) -> Result<(), (usize, Counted)> {
+        match self.expected_count(element) {
+            Some((expected, what)) if found != expected => Err((expected, what)),
+            None if element == Element::CenterOfMass && !found.is_multiple_of(3) => {
+                Err((3, Counted::MultipleOf(3)))
+            }
+            _ => Ok(()),
         }
     }
 
     /// How many values a frame element must hold, if the header says.
-    pub(crate) fn expected_count(&self, element: Element) -> Option<(usize, Counted)> {
+    fn expected_count(&self, element: Element) -> Option<(usize, Counted)> {
         let w = element.width();
         let n = |count: usize| count * w;
         Some(match element.group() {
-            ElementGroup::Segments => (n(self.frame_counts.segments), Counted::Segments { count: self.frame_counts.segments, width: w }),
-            ElementGroup::Sensors => (n(self.frame_counts.sensors), Counted::Sensors { count: self.frame_counts.sensors, width: w }),
-            ElementGroup::Joints => (n(self.frame_counts.joints), Counted::Joints { count: self.frame_counts.joints, width: w }),
+            ElementGroup::Segments => (
+                n(self.frame_counts.segments),
+                Counted::Segments {
+                    count: self.frame_counts.segments,
+                    width: w,
+                },
+            ),
+            ElementGroup::Sensors => (
+                n(self.frame_counts.sensors),
+                Counted::Sensors {
+                    count: self.frame_counts.sensors,
+                    width: w,
+                },
+            ),
+            ElementGroup::Joints => (
+                n(self.frame_counts.joints),
+                Counted::Joints {
+                    count: self.frame_counts.joints,
+                    width: w,
+                },
+            ),
             ElementGroup::ErgonomicJoints => {
                 if self.ergonomic_joints.is_empty() {
                     return None;
                 }
-                (n(self.ergonomic_joints.len()), Counted::ErgonomicJoints { count: self.ergonomic_joints.len(), width: w })
+                (
+                    n(self.ergonomic_joints.len()),
+                    Counted::ErgonomicJoints {
+                        count: self.ergonomic_joints.len(),
+                        width: w,
+                    },
+                )
             }
             ElementGroup::FootContacts => {
-                let count = if self.foot_contacts.is_empty() { 4 } else { self.foot_contacts.len() };
+                let count = if self.foot_contacts.is_empty() {
+                    4
+                } else {
+                    self.foot_contacts.len()
+                };
                 (count, Counted::Fixed)
             }
             ElementGroup::CenterOfMass => return None,
@@ -351,9 +426,16 @@ impl MvnxHeader {
     /// A frame's motion as a [`MotionSample`] of the 23-segment body.
     pub fn motion_sample(&self, frame: &MvnxFrame) -> Result<MotionSample, BodyError> {
         let columns = self.body_columns()?;
-        let missing = |element: Element| BodyError::MissingElement { frame: frame.index, element: element.tag() };
-        let q = frame.get(Element::Orientation).ok_or_else(|| missing(Element::Orientation))?;
-        let p = frame.get(Element::Position).ok_or_else(|| missing(Element::Position))?;
+        let missing = |element: Element| BodyError::MissingElement {
+            frame: frame.index,
+            element: element.tag(),
+        };
+        let q = frame
+            .get(Element::Orientation)
+            .ok_or_else(|| missing(Element::Orientation))?;
+        let p = frame
+            .get(Element::Position)
+            .ok_or_else(|| missing(Element::Position))?;
         let mut sample = MotionSample {
             device_time_s: frame.time_ms / 1000.0,
             orientations: [Quat::IDENTITY; SEGMENT_COUNT],
@@ -370,7 +452,10 @@ impl MvnxHeader {
     /// The skeleton's rest offsets: from the `identity` calibration frame when
     /// there is one (v4), otherwise computed from the first frame that has
     /// orientations and positions by rotating back with each parent's orientation.
-    pub fn skeleton<'a>(&self, frames: impl IntoIterator<Item = &'a MvnxFrame>) -> Result<Skeleton, BodyError> {
+    pub fn skeleton<'a>(
+        &self,
+        frames: impl IntoIterator<Item = &'a MvnxFrame>,
+    ) -> Result<Skeleton, BodyError> {
         let mut first = None;
         for frame in frames {
             if frame.get(Element::Orientation).is_none() || frame.get(Element::Position).is_none() {
@@ -384,12 +469,16 @@ impl MvnxHeader {
         }
         let frame = first.ok_or(BodyError::NoPose)?;
         let sample = self.motion_sample(frame)?;
-        Ok(Skeleton::from_pose(&sample.orientations, &sample.positions_m)?)
+        Ok(Skeleton::from_pose(
+            &sample.orientations,
+            &sample.positions_m,
+        )?)
     }
 }
 
 impl MvnxFile {
     pub fn skeleton(&self) -> Result<Skeleton, BodyError> {
-        self.header.skeleton(self.calibration.iter().chain(self.frames.iter()))
+        self.header
+            .skeleton(self.calibration.iter().chain(self.frames.iter()))
     }
 }

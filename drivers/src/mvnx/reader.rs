@@ -8,7 +8,9 @@ use quick_xml::events::{BytesStart, Event};
 use quick_xml::reader::Reader;
 
 use super::error::{Counted, MvnxError, MvnxErrorKind};
-use super::model::{Element, FrameType, JointInfo, MvnxFile, MvnxFrame, MvnxHeader, PointInfo, SegmentInfo};
+use super::model::{
+    Element, FrameType, JointInfo, MvnxFile, MvnxFrame, MvnxHeader, PointInfo, SegmentInfo,
+};
 
 /// Streaming MVNX reader. [`MvnxReader::open`] parses the header and the
 /// calibration frames; iterating yields the `normal` frames one at a time, so a
@@ -32,14 +34,22 @@ pub fn read_mvnx(path: impl AsRef<Path>) -> Result<MvnxFile, MvnxError> {
         frames.push(frame?);
     }
     let (header, calibration) = reader.into_parts();
-    Ok(MvnxFile { header, calibration, frames })
+    Ok(MvnxFile {
+        header,
+        calibration,
+        frames,
+    })
 }
 
 impl MvnxReader<BufReader<File>> {
     pub fn open(path: impl AsRef<Path>) -> Result<Self, MvnxError> {
         let path = path.as_ref();
         let name = path.display().to_string();
-        let file = File::open(path).map_err(|e| MvnxError { file: name.clone(), offset: 0, kind: e.into() })?;
+        let file = File::open(path).map_err(|e| MvnxError {
+            file: name.clone(),
+            offset: 0,
+            kind: e.into(),
+        })?;
         MvnxReader::new(BufReader::with_capacity(1 << 16, file), name)
     }
 }
@@ -97,7 +107,11 @@ impl<R: BufRead> MvnxReader<R> {
     }
 
     fn err(&self, offset: u64, kind: MvnxErrorKind) -> MvnxError {
-        MvnxError { file: self.file.clone(), offset, kind }
+        MvnxError {
+            file: self.file.clone(),
+            offset,
+            kind,
+        }
     }
 
     fn next_event(&mut self) -> Result<Event<'_>, MvnxError> {
@@ -155,7 +169,11 @@ impl<R: BufRead> MvnxReader<R> {
             }
             let attr = |key: &str| attrs.iter().find(|(k, _)| k == key).map(|(_, v)| v.clone());
             match name.as_str() {
-                "mvnx" => self.header.version = self.parse_attr(offset, &name, &attrs, "version", "an integer version")?.unwrap_or(0),
+                "mvnx" => {
+                    self.header.version = self
+                        .parse_attr(offset, &name, &attrs, "version", "an integer version")?
+                        .unwrap_or(0)
+                }
                 "mvn" => {
                     self.header.mvn_version = attr("version");
                     self.header.mvn_build = attr("build");
@@ -171,17 +189,31 @@ impl<R: BufRead> MvnxReader<R> {
                 }
                 "subject" => {
                     self.header.subject_label = attr("label");
-                    self.header.frame_rate_hz =
-                        self.parse_attr(offset, &name, &attrs, "frameRate", "a frame rate in Hz")?.unwrap_or(0.0);
-                    self.header.frame_counts.segments =
-                        self.parse_attr(offset, &name, &attrs, "segmentCount", "a segment count")?.unwrap_or(0);
+                    self.header.frame_rate_hz = self
+                        .parse_attr(offset, &name, &attrs, "frameRate", "a frame rate in Hz")?
+                        .unwrap_or(0.0);
+                    self.header.frame_counts.segments = self
+                        .parse_attr(offset, &name, &attrs, "segmentCount", "a segment count")?
+                        .unwrap_or(0);
                     self.header.rec_date = attr("recDate");
-                    self.header.rec_date_ms = self.parse_attr(offset, &name, &attrs, "recDateMSecsSinceEpoch", "Unix milliseconds")?;
+                    self.header.rec_date_ms = self.parse_attr(
+                        offset,
+                        &name,
+                        &attrs,
+                        "recDateMSecsSinceEpoch",
+                        "Unix milliseconds",
+                    )?;
                     self.header.original_filename = attr("originalFilename");
                 }
                 "segment" => {
-                    let id = self.parse_attr(offset, &name, &attrs, "id", "a segment ID")?.unwrap_or(0);
-                    let s = SegmentInfo { label: attr("label").unwrap_or_default(), id, points: Vec::new() };
+                    let id = self
+                        .parse_attr(offset, &name, &attrs, "id", "a segment ID")?
+                        .unwrap_or(0);
+                    let s = SegmentInfo {
+                        label: attr("label").unwrap_or_default(),
+                        id,
+                        points: Vec::new(),
+                    };
                     if empty {
                         self.header.segments.push(s);
                     } else {
@@ -192,12 +224,24 @@ impl<R: BufRead> MvnxReader<R> {
                 "pos_s" | "pos_b" if !empty => {
                     let text = self.read_text(&name)?;
                     let values = parse_floats(&text).map_err(|token| {
-                        self.err(offset, MvnxErrorKind::NotNumber { element: name.clone(), token })
+                        self.err(
+                            offset,
+                            MvnxErrorKind::NotNumber {
+                                element: name.clone(),
+                                token,
+                            },
+                        )
                     })?;
                     if values.len() != 3 {
                         return Err(self.err(
                             offset,
-                            MvnxErrorKind::Count { frame: 0, element: name, found: values.len(), expected: 3, what: Counted::Fixed },
+                            MvnxErrorKind::Count {
+                                frame: 0,
+                                element: name,
+                                found: values.len(),
+                                expected: 3,
+                                what: Counted::Fixed,
+                            },
                         ));
                     }
                     if let Some(s) = segment.as_mut() {
@@ -210,7 +254,11 @@ impl<R: BufRead> MvnxReader<R> {
                 }
                 "sensor" => self.header.sensors.push(attr("label").unwrap_or_default()),
                 "joint" => {
-                    let j = JointInfo { label: attr("label").unwrap_or_default(), connector1: String::new(), connector2: String::new() };
+                    let j = JointInfo {
+                        label: attr("label").unwrap_or_default(),
+                        connector1: String::new(),
+                        connector2: String::new(),
+                    };
                     if empty {
                         self.header.joints.push(j);
                     } else {
@@ -228,30 +276,33 @@ impl<R: BufRead> MvnxReader<R> {
                     }
                     continue;
                 }
-                "ergonomicJointAngle" => self.header.ergonomic_joints.push(attr("label").unwrap_or_default()),
-                "contactDefinition" => self.header.foot_contacts.push(attr("label").unwrap_or_default()),
+                "ergonomicJointAngle" => self
+                    .header
+                    .ergonomic_joints
+                    .push(attr("label").unwrap_or_default()),
+                "contactDefinition" => self
+                    .header
+                    .foot_contacts
+                    .push(attr("label").unwrap_or_default()),
                 "frames" => {
-                    let counts = &mut self.header.frame_counts;
-                    let declared = counts.segments;
-                    let seg = attrs.iter().find(|(k, _)| k == "segmentCount").map(|(_, v)| v.clone());
-                    let parse = |key: &'static str, v: Option<String>| -> Result<Option<usize>, MvnxErrorKind> {
-                        v.map(|v| {
-                            v.trim().parse::<usize>().map_err(|_| MvnxErrorKind::Attribute {
-                                element: "frames".into(),
-                                attribute: key,
-                                expected: "a count",
-                                found: v.clone(),
-                            })
-                        })
-                        .transpose()
+                    let count = |key: &'static str| {
+                        self.parse_attr::<usize>(offset, &name, &attrs, key, "a count")
                     };
-                    let seg = parse("segmentCount", seg).map_err(|k| MvnxError { file: self.file.clone(), offset, kind: k })?;
-                    let sen = parse("sensorCount", attr("sensorCount")).map_err(|k| MvnxError { file: self.file.clone(), offset, kind: k })?;
-                    let joi = parse("jointCount", attr("jointCount")).map_err(|k| MvnxError { file: self.file.clone(), offset, kind: k })?;
+                    let (segments, sensors, joints) = (
+                        count("segmentCount")?,
+                        count("sensorCount")?,
+                        count("jointCount")?,
+                    );
+                    // Without counts on <frames>, trust the subject and the header lists.
+                    let declared = self.header.frame_counts.segments;
                     let counts = &mut self.header.frame_counts;
-                    counts.segments = seg.unwrap_or(if declared > 0 { declared } else { self.header.segments.len() });
-                    counts.sensors = sen.unwrap_or(self.header.sensors.len());
-                    counts.joints = joi.unwrap_or(self.header.joints.len());
+                    counts.segments = segments.unwrap_or(if declared > 0 {
+                        declared
+                    } else {
+                        self.header.segments.len()
+                    });
+                    counts.sensors = sensors.unwrap_or(self.header.sensors.len());
+                    counts.joints = joints.unwrap_or(self.header.joints.len());
                     if empty {
                         self.finished = true;
                     }
@@ -276,7 +327,15 @@ impl<R: BufRead> MvnxReader<R> {
         match attrs.iter().find(|(k, _)| k == key) {
             None => Ok(None),
             Some((_, v)) => v.trim().parse::<T>().map(Some).map_err(|_| {
-                self.err(offset, MvnxErrorKind::Attribute { element: element.into(), attribute: key, expected, found: v.clone() })
+                self.err(
+                    offset,
+                    MvnxErrorKind::Attribute {
+                        element: element.into(),
+                        attribute: key,
+                        expected,
+                        found: v.clone(),
+                    },
+                )
             }),
         }
     }
@@ -297,7 +356,9 @@ impl<R: BufRead> MvnxReader<R> {
                     }
                 }
                 Event::End(_) => return Ok(text.trim().to_string()),
-                Event::Eof => return Err(self.err(offset, MvnxErrorKind::Truncated(element.to_string()))),
+                Event::Eof => {
+                    return Err(self.err(offset, MvnxErrorKind::Truncated(element.to_string())));
+                }
                 _ => {}
             }
         }
@@ -325,7 +386,9 @@ impl<R: BufRead> MvnxReader<R> {
                     self.read_trailer()?;
                     return Ok(None);
                 }
-                Event::Eof => return Err(self.err(offset, MvnxErrorKind::Truncated("frames".into()))),
+                Event::Eof => {
+                    return Err(self.err(offset, MvnxErrorKind::Truncated("frames".into())));
+                }
                 _ => {}
             }
         }
@@ -337,23 +400,45 @@ impl<R: BufRead> MvnxReader<R> {
             let offset = self.xml.buffer_position();
             match self.next_event()? {
                 Event::End(e) if e.name().as_ref() == "mvnx" => return Ok(()),
-                Event::Eof => return Err(self.err(offset, MvnxErrorKind::Truncated("subject".into()))),
+                Event::Eof => {
+                    return Err(self.err(offset, MvnxErrorKind::Truncated("subject".into())));
+                }
                 _ => {}
             }
         }
     }
 
-    fn frame_attributes(&self, offset: u64, name: &str, attrs: &[(String, String)]) -> Result<MvnxFrame, MvnxError> {
-        let frame_type = attrs.iter().find(|(k, _)| k == "type").map(|(_, v)| FrameType::parse(v)).unwrap_or(FrameType::Normal);
-        let time_ms = self.parse_attr(offset, name, attrs, "time", "milliseconds")?.unwrap_or(0.0);
-        let index = self.parse_attr(offset, name, attrs, "index", "an integer frame index")?.unwrap_or(0);
+    fn frame_attributes(
+        &self,
+        offset: u64,
+        name: &str,
+        attrs: &[(String, String)],
+    ) -> Result<MvnxFrame, MvnxError> {
+        let frame_type = attrs
+            .iter()
+            .find(|(k, _)| k == "type")
+            .map(|(_, v)| FrameType::parse(v))
+            .unwrap_or(FrameType::Normal);
+        let time_ms = self
+            .parse_attr(offset, name, attrs, "time", "milliseconds")?
+            .unwrap_or(0.0);
+        let index = self
+            .parse_attr(offset, name, attrs, "index", "an integer frame index")?
+            .unwrap_or(0);
         let mut frame = MvnxFrame::new(frame_type, time_ms, index);
-        frame.tc = attrs.iter().find(|(k, _)| k == "tc").map(|(_, v)| v.clone());
+        frame.tc = attrs
+            .iter()
+            .find(|(k, _)| k == "tc")
+            .map(|(_, v)| v.clone());
         frame.ms = self.parse_attr(offset, name, attrs, "ms", "Unix milliseconds")?;
         Ok(frame)
     }
 
-    fn frame_body(&mut self, frame_offset: u64, mut frame: MvnxFrame) -> Result<MvnxFrame, MvnxError> {
+    fn frame_body(
+        &mut self,
+        frame_offset: u64,
+        mut frame: MvnxFrame,
+    ) -> Result<MvnxFrame, MvnxError> {
         loop {
             let offset = self.xml.buffer_position();
             let (tag, empty) = match self.next_event()? {
@@ -367,7 +452,11 @@ impl<R: BufRead> MvnxReader<R> {
                 _ => continue,
             };
             let Some(element) = Element::from_tag(&tag) else {
-                let text = if empty { String::new() } else { self.read_text(&tag)? };
+                let text = if empty {
+                    String::new()
+                } else {
+                    self.read_text(&tag)?
+                };
                 frame.unknown.push((tag, text));
                 continue;
             };
@@ -379,27 +468,33 @@ impl<R: BufRead> MvnxReader<R> {
                         Event::Text(t) => {
                             let parsed = parse_floats_into(t.as_bytes(), &mut values);
                             if let Err(token) = parsed {
-                                return Err(self.err(text_offset, MvnxErrorKind::NotNumber { element: tag, token }));
+                                return Err(self.err(
+                                    text_offset,
+                                    MvnxErrorKind::NotNumber {
+                                        element: tag,
+                                        token,
+                                    },
+                                ));
                             }
                         }
                         Event::End(_) => break,
-                        Event::Eof => return Err(self.err(text_offset, MvnxErrorKind::Truncated(tag))),
+                        Event::Eof => {
+                            return Err(self.err(text_offset, MvnxErrorKind::Truncated(tag)));
+                        }
                         _ => {}
                     }
                 }
             }
-            if let Some((expected, what)) = self.header.expected_count(element) {
-                if values.len() != expected {
-                    return Err(self.err(
-                        offset,
-                        MvnxErrorKind::Count { frame: frame.index, element: tag, found: values.len(), expected, what },
-                    ));
-                }
-            } else if element == Element::CenterOfMass && values.len() % 3 != 0 {
-                return Err(self.err(
-                    offset,
-                    MvnxErrorKind::Count { frame: frame.index, element: tag, found: values.len(), expected: 3, what: Counted::MultipleOf(3) },
-                ));
+            if let Err((expected, what)) = self.header.check_count(element, values.len()) {
+                let found = values.len();
+                let kind = MvnxErrorKind::Count {
+                    frame: frame.index,
+                    element: tag,
+                    found,
+                    expected,
+                    what,
+                };
+                return Err(self.err(offset, kind));
             }
             frame.elements.push((element, values));
         }
@@ -415,7 +510,9 @@ impl<R: BufRead> Iterator for MvnxReader<R> {
         }
         loop {
             match self.read_frame() {
-                Ok(Some(frame)) if frame.frame_type.is_calibration() => self.calibration.push(frame),
+                Ok(Some(frame)) if frame.frame_type.is_calibration() => {
+                    self.calibration.push(frame)
+                }
                 Ok(Some(frame)) => return Some(Ok(frame)),
                 Ok(None) => return None,
                 Err(e) => {
@@ -434,7 +531,10 @@ fn owned_start(e: &BytesStart<'_>) -> (String, Vec<(String, String)>) {
         .attributes()
         .flatten()
         .map(|a| {
-            let value = a.normalized_value(XmlVersion::Implicit1_0).map(|v| v.into_owned()).unwrap_or_else(|_| a.value.to_string());
+            let value = a
+                .normalized_value(XmlVersion::Implicit1_0)
+                .map(|v| v.into_owned())
+                .unwrap_or_else(|_| a.value.to_string());
             (a.key.local_name().as_ref().to_string(), value)
         })
         .collect();
@@ -456,7 +556,10 @@ pub(crate) fn parse_floats_into(bytes: &[u8], out: &mut Vec<f32>) -> Result<(), 
             i += 1;
             continue;
         }
-        let end = bytes[i..].iter().position(|b| b.is_ascii_whitespace()).map_or(bytes.len(), |p| i + p);
+        let end = bytes[i..]
+            .iter()
+            .position(|b| b.is_ascii_whitespace())
+            .map_or(bytes.len(), |p| i + p);
         let token = &bytes[i..end];
         match fast_float2::parse::<f32, _>(token) {
             Ok(v) => out.push(v),

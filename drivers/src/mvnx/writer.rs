@@ -48,9 +48,17 @@ impl<W: Write> MvnxWriter<W> {
         }
         write!(out, "    <subject")?;
         opt_attr(&mut out, "label", &h.subject_label)?;
-        write!(out, r#" frameRate="{}" segmentCount="{}""#, h.frame_rate_hz, h.frame_counts.segments)?;
+        write!(
+            out,
+            r#" frameRate="{}" segmentCount="{}""#,
+            h.frame_rate_hz, h.frame_counts.segments
+        )?;
         opt_attr(&mut out, "recDate", &h.rec_date)?;
-        opt_attr(&mut out, "recDateMSecsSinceEpoch", &h.rec_date_ms.map(|v| v.to_string()))?;
+        opt_attr(
+            &mut out,
+            "recDateMSecsSinceEpoch",
+            &h.rec_date_ms.map(|v| v.to_string()),
+        )?;
         opt_attr(&mut out, "originalFilename", &h.original_filename)?;
         writeln!(out, ">")?;
         if let Some(c) = &h.subject_comment {
@@ -58,12 +66,25 @@ impl<W: Write> MvnxWriter<W> {
         }
         writeln!(out, "        <segments>")?;
         for s in &h.segments {
-            writeln!(out, r#"            <segment label="{}" id="{}">"#, escape(s.label.as_str()), s.id)?;
+            writeln!(
+                out,
+                r#"            <segment label="{}" id="{}">"#,
+                escape(s.label.as_str()),
+                s.id
+            )?;
             writeln!(out, "                <points>")?;
             for p in &s.points {
                 let v = p.position_m;
-                writeln!(out, r#"                    <point label="{}">"#, escape(p.label.as_str()))?;
-                writeln!(out, "                        <pos_b>{} {} {}</pos_b>", v.x, v.y, v.z)?;
+                writeln!(
+                    out,
+                    r#"                    <point label="{}">"#,
+                    escape(p.label.as_str())
+                )?;
+                writeln!(
+                    out,
+                    "                        <pos_b>{} {} {}</pos_b>",
+                    v.x, v.y, v.z
+                )?;
                 writeln!(out, "                    </point>")?;
             }
             writeln!(out, "                </points>")?;
@@ -72,54 +93,88 @@ impl<W: Write> MvnxWriter<W> {
         writeln!(out, "        </segments>")?;
         writeln!(out, "        <sensors>")?;
         for s in &h.sensors {
-            writeln!(out, r#"            <sensor label="{}"/>"#, escape(s.as_str()))?;
+            writeln!(
+                out,
+                r#"            <sensor label="{}"/>"#,
+                escape(s.as_str())
+            )?;
         }
         writeln!(out, "        </sensors>")?;
         writeln!(out, "        <joints>")?;
         for j in &h.joints {
-            writeln!(out, r#"            <joint label="{}">"#, escape(j.label.as_str()))?;
-            writeln!(out, "                <connector1>{}</connector1>", escape(j.connector1.as_str()))?;
-            writeln!(out, "                <connector2>{}</connector2>", escape(j.connector2.as_str()))?;
+            writeln!(
+                out,
+                r#"            <joint label="{}">"#,
+                escape(j.label.as_str())
+            )?;
+            writeln!(
+                out,
+                "                <connector1>{}</connector1>",
+                escape(j.connector1.as_str())
+            )?;
+            writeln!(
+                out,
+                "                <connector2>{}</connector2>",
+                escape(j.connector2.as_str())
+            )?;
             writeln!(out, "            </joint>")?;
         }
         writeln!(out, "        </joints>")?;
         if !h.ergonomic_joints.is_empty() {
             writeln!(out, "        <ergonomicJointAngles>")?;
             for (i, label) in h.ergonomic_joints.iter().enumerate() {
-                writeln!(out, r#"            <ergonomicJointAngle label="{}" index="{i}"/>"#, escape(label.as_str()))?;
+                writeln!(
+                    out,
+                    r#"            <ergonomicJointAngle label="{}" index="{i}"/>"#,
+                    escape(label.as_str())
+                )?;
             }
             writeln!(out, "        </ergonomicJointAngles>")?;
         }
         if !h.foot_contacts.is_empty() {
             writeln!(out, "        <footContactDefinition>")?;
             for (i, label) in h.foot_contacts.iter().enumerate() {
-                writeln!(out, r#"            <contactDefinition index="{i}" label="{}"/>"#, escape(label.as_str()))?;
+                writeln!(
+                    out,
+                    r#"            <contactDefinition index="{i}" label="{}"/>"#,
+                    escape(label.as_str())
+                )?;
             }
             writeln!(out, "        </footContactDefinition>")?;
         }
         let c = h.frame_counts;
-        writeln!(out, r#"        <frames segmentCount="{}" sensorCount="{}" jointCount="{}">"#, c.segments, c.sensors, c.joints)?;
-        Ok(MvnxWriter { out, header: h.clone(), line: String::with_capacity(1 << 12) })
+        writeln!(
+            out,
+            r#"        <frames segmentCount="{}" sensorCount="{}" jointCount="{}">"#,
+            c.segments, c.sensors, c.joints
+        )?;
+        Ok(MvnxWriter {
+            out,
+            header: h.clone(),
+            line: String::with_capacity(1 << 12),
+        })
     }
 
     /// Writes one frame; refuses elements whose value count disagrees with the header.
     pub fn write_frame(&mut self, frame: &MvnxFrame) -> io::Result<()> {
         use std::fmt::Write as _;
         for (element, values) in &frame.elements {
-            if let Some((expected, what)) = self.header.expected_count(*element) {
-                if values.len() != expected {
-                    return Err(invalid(format!(
-                        "frame {}: <{}> holds {} values, expected {expected} ({what})",
-                        frame.index,
-                        element.tag(),
-                        values.len()
-                    )));
-                }
+            if let Err((expected, what)) = self.header.check_count(*element, values.len()) {
+                return Err(invalid(format!(
+                    "frame {}: <{}> holds {} values, expected {expected} ({what})",
+                    frame.index,
+                    element.tag(),
+                    values.len()
+                )));
             }
         }
         let line = &mut self.line;
         line.clear();
-        let _ = write!(line, r#"            <frame time="{}" index="{}""#, frame.time_ms, frame.index);
+        let _ = write!(
+            line,
+            r#"            <frame time="{}" index="{}""#,
+            frame.time_ms, frame.index
+        );
         if let Some(tc) = &frame.tc {
             let _ = write!(line, r#" tc="{}""#, escape(tc.as_str()));
         }
@@ -139,7 +194,11 @@ impl<W: Write> MvnxWriter<W> {
             let _ = writeln!(line, "</{tag}>");
         }
         for (tag, text) in &frame.unknown {
-            let _ = writeln!(line, "                <{tag}>{}</{tag}>", escape(text.as_str()));
+            let _ = writeln!(
+                line,
+                "                <{tag}>{}</{tag}>",
+                escape(text.as_str())
+            );
         }
         line.push_str("            </frame>\n");
         self.out.write_all(line.as_bytes())

@@ -25,7 +25,12 @@ pub fn fill(channel: &Channel, time_s: &[f64], method: GapFill) -> (Vec<f32>, Ve
     fill_values(&channel.values, &channel.present, time_s, method)
 }
 
-pub fn fill_values(values: &[f32], present: &[bool], time_s: &[f64], method: GapFill) -> (Vec<f32>, Vec<bool>) {
+pub fn fill_values(
+    values: &[f32],
+    present: &[bool],
+    time_s: &[f64],
+    method: GapFill,
+) -> (Vec<f32>, Vec<bool>) {
     let n = values.len();
     let mut out = values.to_vec();
     let mut filled = vec![false; n];
@@ -39,7 +44,11 @@ pub fn fill_values(values: &[f32], present: &[bool], time_s: &[f64], method: Gap
                 let (t0, t1) = (time_s[last], time_s[i]);
                 let (v0, v1) = (values[last], values[i]);
                 for j in last + 1..i {
-                    let a = if t1 > t0 { ((time_s[j] - t0) / (t1 - t0)) as f32 } else { 0.5 };
+                    let a = if t1 > t0 {
+                        ((time_s[j] - t0) / (t1 - t0)) as f32
+                    } else {
+                        0.5
+                    };
                     out[j] = v0 + a * (v1 - v0);
                 }
             }
@@ -79,14 +88,24 @@ mod tests {
     #[test]
     fn previous_repeats_last_value() {
         let nan = f32::NAN;
-        let (v, f) = fill_values(&[nan, 2.0, nan, 5.0], &[false, true, false, true], &[0.0, 1.0, 2.0, 3.0], GapFill::Previous);
+        let (v, f) = fill_values(
+            &[nan, 2.0, nan, 5.0],
+            &[false, true, false, true],
+            &[0.0, 1.0, 2.0, 3.0],
+            GapFill::Previous,
+        );
         assert_eq!(v, [2.0, 2.0, 2.0, 5.0]);
         assert_eq!(f, [true, false, true, false]);
     }
 
     #[test]
     fn all_missing_stays_missing() {
-        let (v, f) = fill_values(&[f32::NAN; 3], &[false; 3], &[0.0, 1.0, 2.0], GapFill::Linear);
+        let (v, f) = fill_values(
+            &[f32::NAN; 3],
+            &[false; 3],
+            &[0.0, 1.0, 2.0],
+            GapFill::Linear,
+        );
         assert!(v.iter().all(|x| x.is_nan()));
         assert_eq!(f, [false; 3]);
     }

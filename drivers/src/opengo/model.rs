@@ -158,12 +158,17 @@ impl OpenGoExport {
     }
 
     pub fn channel(&self, side: Side, quantity: Quantity) -> Option<&Channel> {
-        self.channels.iter().find(|c| c.side == side && c.quantity == quantity)
+        self.channels
+            .iter()
+            .find(|c| c.side == side && c.quantity == quantity)
     }
 
     /// Sides with at least one column in the export.
     pub fn sides(&self) -> Vec<Side> {
-        Side::BOTH.into_iter().filter(|s| self.channels.iter().any(|c| c.side == *s)).collect()
+        Side::BOTH
+            .into_iter()
+            .filter(|s| self.channels.iter().any(|c| c.side == *s))
+            .collect()
     }
 
     /// Rows where every column of `side` is empty (the insole had not started or
@@ -173,12 +178,19 @@ impl OpenGoExport {
         if cols.is_empty() {
             return self.rows();
         }
-        (0..self.rows()).filter(|&i| cols.iter().all(|c| !c.present[i])).count()
+        (0..self.rows())
+            .filter(|&i| cols.iter().all(|c| !c.present[i]))
+            .count()
     }
 
     /// Frame rate from the timestamps: the reciprocal of the median time step.
     pub fn frame_rate_hz(&self) -> Option<f64> {
-        let mut dt: Vec<f64> = self.time_s.windows(2).map(|w| w[1] - w[0]).filter(|d| *d > 0.0).collect();
+        let mut dt: Vec<f64> = self
+            .time_s
+            .windows(2)
+            .map(|w| w[1] - w[0])
+            .filter(|d| *d > 0.0)
+            .collect();
         if dt.is_empty() {
             return None;
         }

@@ -27,8 +27,16 @@ pub struct ReadOptions {
 pub fn read_opengo(path: impl AsRef<Path>) -> Result<OpenGoExport, OpenGoError> {
     let path = path.as_ref();
     let name = path.display().to_string();
-    let file = File::open(path).map_err(|e| OpenGoError { file: name.clone(), line: 0, kind: e.into() })?;
-    read_opengo_from(BufReader::with_capacity(1 << 16, file), &name, &ReadOptions::default())
+    let file = File::open(path).map_err(|e| OpenGoError {
+        file: name.clone(),
+        line: 0,
+        kind: e.into(),
+    })?;
+    read_opengo_from(
+        BufReader::with_capacity(1 << 16, file),
+        &name,
+        &ReadOptions::default(),
+    )
 }
 
 /// How a column's text becomes values.
@@ -40,8 +48,16 @@ enum Column {
 }
 
 /// Reads an export from any buffered source; `file` names it in errors.
-pub fn read_opengo_from(mut source: impl BufRead, file: &str, options: &ReadOptions) -> Result<OpenGoExport, OpenGoError> {
-    let err = |line: usize, kind: OpenGoErrorKind| OpenGoError { file: file.to_string(), line, kind };
+pub fn read_opengo_from(
+    mut source: impl BufRead,
+    file: &str,
+    options: &ReadOptions,
+) -> Result<OpenGoExport, OpenGoError> {
+    let err = |line: usize, kind: OpenGoErrorKind| OpenGoError {
+        file: file.to_string(),
+        line,
+        kind,
+    };
     let mut header = OpenGoHeader::new(OpenGoFormat::Current);
     let mut raw = Vec::with_capacity(1024);
     let mut line_no = 0;
@@ -53,7 +69,11 @@ pub fn read_opengo_from(mut source: impl BufRead, file: &str, options: &ReadOpti
     loop {
         raw.clear();
         line_no += 1;
-        if source.read_until(b'\n', &mut raw).map_err(|e| err(line_no, e.into()))? == 0 {
+        if source
+            .read_until(b'\n', &mut raw)
+            .map_err(|e| err(line_no, e.into()))?
+            == 0
+        {
             return Err(err(line_no, OpenGoErrorKind::NoColumnHeader));
         }
         let line = std::str::from_utf8(&raw).map_err(|_| err(line_no, OpenGoErrorKind::NotUtf8))?;
@@ -67,7 +87,8 @@ pub fn read_opengo_from(mut source: impl BufRead, file: &str, options: &ReadOpti
         let body = body.trim_start_matches(' ');
         let first = body.split('\t').next().unwrap_or("");
         if first == "time" || first.starts_with("time[") {
-            columns = parse_columns(body, options, &mut channels, &mut extras).map_err(|k| err(line_no, k))?;
+            columns = parse_columns(body, options, &mut channels, &mut extras)
+                .map_err(|k| err(line_no, k))?;
             break;
         }
         parse_header_line(body, &mut header).map_err(|k| err(line_no, k))?;
@@ -78,7 +99,11 @@ pub fn read_opengo_from(mut source: impl BufRead, file: &str, options: &ReadOpti
     loop {
         raw.clear();
         line_no += 1;
-        if source.read_until(b'\n', &mut raw).map_err(|e| err(line_no, e.into()))? == 0 {
+        if source
+            .read_until(b'\n', &mut raw)
+            .map_err(|e| err(line_no, e.into()))?
+            == 0
+        {
             break;
         }
         let mut line: &[u8] = &raw;
@@ -94,14 +119,23 @@ pub fn read_opengo_from(mut source: impl BufRead, file: &str, options: &ReadOpti
             found += 1;
             // Fields past the last column are counted and refused below (a
             // trailing tab excepted).
-            let Some(column) = columns.get(i) else { continue };
+            let Some(column) = columns.get(i) else {
+                continue;
+            };
             match column {
                 Column::Time => {
                     if field.is_empty() {
                         return Err(err(line_no, OpenGoErrorKind::MissingTime));
                     }
                     let t = fast_float2::parse::<f64, _>(field).map_err(|_| {
-                        err(line_no, OpenGoErrorKind::NotNumber { column: 1, name: "time".into(), value: lossy(field) })
+                        err(
+                            line_no,
+                            OpenGoErrorKind::NotNumber {
+                                column: 1,
+                                name: "time".into(),
+                                value: lossy(field),
+                            },
+                        )
                     })?;
                     time = Some(t);
                 }
@@ -113,25 +147,44 @@ pub fn read_opengo_from(mut source: impl BufRead, file: &str, options: &ReadOpti
                     } else {
                         let v = fast_float2::parse::<f32, _>(field).map_err(|_| {
                             let name = format!("{} {}", ch.side, ch.quantity.column_name());
-                            err(line_no, OpenGoErrorKind::NotNumber { column: i + 1, name, value: lossy(field) })
+                            err(
+                                line_no,
+                                OpenGoErrorKind::NotNumber {
+                                    column: i + 1,
+                                    name,
+                                    value: lossy(field),
+                                },
+                            )
                         })?;
                         ch.values.push(v * scale);
                         ch.present.push(true);
                     }
                 }
                 Column::Extra(index) => {
-                    extras[*index].values.push(if field.is_empty() { None } else { Some(lossy(field)) });
+                    extras[*index].values.push(if field.is_empty() {
+                        None
+                    } else {
+                        Some(lossy(field))
+                    });
                 }
                 Column::Skipped => {}
             }
         }
         let trailing_tab = found == expected + 1 && line.last() == Some(&b'\t');
         if found != expected && !trailing_tab {
-            return Err(err(line_no, OpenGoErrorKind::FieldCount { found, expected }));
+            return Err(err(
+                line_no,
+                OpenGoErrorKind::FieldCount { found, expected },
+            ));
         }
         time_s.push(time.ok_or_else(|| err(line_no, OpenGoErrorKind::MissingTime))?);
     }
-    Ok(OpenGoExport { header, time_s, channels, extras })
+    Ok(OpenGoExport {
+        header,
+        time_s,
+        channels,
+        extras,
+    })
 }
 
 fn lossy(b: &[u8]) -> String {
@@ -157,11 +210,25 @@ fn parse_columns(
         }
         match classify(column, name)? {
             Some((side, quantity, scale)) => {
-                if channels.iter().any(|c| c.side == side && c.quantity == quantity) {
-                    return Err(OpenGoErrorKind::DuplicateColumn { column, name: name.to_string() });
+                if channels
+                    .iter()
+                    .any(|c| c.side == side && c.quantity == quantity)
+                {
+                    return Err(OpenGoErrorKind::DuplicateColumn {
+                        column,
+                        name: name.to_string(),
+                    });
                 }
-                channels.push(Channel { side, quantity, values: Vec::new(), present: Vec::new() });
-                columns.push(Column::Channel { index: channels.len() - 1, scale });
+                channels.push(Channel {
+                    side,
+                    quantity,
+                    values: Vec::new(),
+                    present: Vec::new(),
+                });
+                columns.push(Column::Channel {
+                    index: channels.len() - 1,
+                    scale,
+                });
             }
             None => {
                 let keep = match &options.extra_columns {
@@ -170,7 +237,10 @@ fn parse_columns(
                     super::ExtraColumns::Named(names) => names.iter().any(|n| n == name),
                 };
                 if keep {
-                    extras.push(ExtraColumn { name: name.to_string(), values: Vec::new() });
+                    extras.push(ExtraColumn {
+                        name: name.to_string(),
+                        values: Vec::new(),
+                    });
                     columns.push(Column::Extra(extras.len() - 1));
                 } else {
                     columns.push(Column::Skipped);
@@ -184,7 +254,10 @@ fn parse_columns(
 /// `quantity[unit]` -> (`quantity`, `unit`).
 fn split_unit(name: &str) -> (&str, Option<&str>) {
     match (name.rfind('['), name.ends_with(']')) {
-        (Some(open), true) => (name[..open].trim_end(), Some(&name[open + 1..name.len() - 1])),
+        (Some(open), true) => (
+            name[..open].trim_end(),
+            Some(&name[open + 1..name.len() - 1]),
+        ),
         _ => (name.trim_end(), None),
     }
 }
@@ -221,14 +294,21 @@ fn classify(column: usize, name: &str) -> Result<Option<(Side, Quantity, f32)>, 
         Quantity::AngularRate(a)
     } else if rest == "total force" {
         Quantity::TotalForce
-    } else if let Some(a) = rest.strip_prefix("center of pressure ").and_then(|a| axis(a, 2)) {
+    } else if let Some(a) = rest
+        .strip_prefix("center of pressure ")
+        .and_then(|a| axis(a, 2))
+    {
         Quantity::Cop(a)
     } else {
         return Ok(None);
     };
     let unit = unit.unwrap_or("");
     let (scale, what, expected) = match quantity {
-        Quantity::Pressure(_) => (matches!(unit, "N/cm²" | "N/cm2").then_some(1.0), "pressure", "N/cm²"),
+        Quantity::Pressure(_) => (
+            matches!(unit, "N/cm²" | "N/cm2").then_some(1.0),
+            "pressure",
+            "N/cm²",
+        ),
         Quantity::Acceleration(_) => ((unit == "g").then_some(1.0), "acceleration", "g"),
         Quantity::AngularRate(_) => ((unit == "dps").then_some(1.0), "angular rate", "dps"),
         Quantity::TotalForce => ((unit == "N").then_some(1.0), "total force", "N"),
@@ -245,7 +325,13 @@ fn classify(column: usize, name: &str) -> Result<Option<(Side, Quantity, f32)>, 
     };
     match scale {
         Some(s) => Ok(Some((side, quantity, s))),
-        None => Err(OpenGoErrorKind::UnknownUnit { column, name: name.to_string(), unit: unit.to_string(), quantity: what, expected }),
+        None => Err(OpenGoErrorKind::UnknownUnit {
+            column,
+            name: name.to_string(),
+            unit: unit.to_string(),
+            quantity: what,
+            expected,
+        }),
     }
 }
 
@@ -263,16 +349,25 @@ fn parse_header_line(body: &str, header: &mut OpenGoHeader) -> Result<(), OpenGo
         return Ok(());
     };
     let value = value.trim();
-    let bad = |expected: &'static str| OpenGoErrorKind::Header { key: key.to_string(), expected, value: value.to_string() };
+    let bad = |expected: &'static str| OpenGoErrorKind::Header {
+        key: key.to_string(),
+        expected,
+        value: value.to_string(),
+    };
     let text = || (!value.is_empty()).then(|| value.to_string());
     match key.trim() {
-        "Start timestamp" => header.start_timestamp_ms = Some(value.parse().map_err(|_| bad("Unix milliseconds"))?),
+        "Start timestamp" => {
+            header.start_timestamp_ms = Some(value.parse().map_err(|_| bad("Unix milliseconds"))?)
+        }
         "Start time" => {
             header.start_time = Some(
-                NaiveDateTime::parse_from_str(value, "%d.%m.%Y %H:%M:%S%.f").map_err(|_| bad("DD.MM.YYYY HH:MM:SS.fff"))?,
+                NaiveDateTime::parse_from_str(value, "%d.%m.%Y %H:%M:%S%.f")
+                    .map_err(|_| bad("DD.MM.YYYY HH:MM:SS.fff"))?,
             )
         }
-        "Duration" => header.duration_s = Some(parse_duration(value).ok_or_else(|| bad("[HH:]MM:SS.fff"))?),
+        "Duration" => {
+            header.duration_s = Some(parse_duration(value).ok_or_else(|| bad("[HH:]MM:SS.fff"))?)
+        }
         "Sensor insoles" => {
             for part in value.split(',') {
                 let part = part.trim();
@@ -321,7 +416,10 @@ fn parse_measurement(rest: &str, header: &mut OpenGoHeader) -> Result<(), OpenGo
     }
     let lower = rest.to_ascii_lowercase();
     if let Some(at) = lower.find("size ") {
-        let digits: String = lower[at + 5..].chars().take_while(|c| c.is_ascii_digit()).collect();
+        let digits: String = lower[at + 5..]
+            .chars()
+            .take_while(|c| c.is_ascii_digit())
+            .collect();
         header.insole_size = Some(digits.parse().map_err(|_| OpenGoErrorKind::Header {
             key: "Measurement".into(),
             expected: "`size N` with an insole size",

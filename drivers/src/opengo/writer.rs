@@ -18,20 +18,33 @@ pub enum Decimals {
 }
 
 /// Writes an export in the current format (`# Start time` header block).
-pub fn write_opengo(path: impl AsRef<Path>, export: &OpenGoExport, decimals: Decimals) -> io::Result<()> {
+pub fn write_opengo(
+    path: impl AsRef<Path>,
+    export: &OpenGoExport,
+    decimals: Decimals,
+) -> io::Result<()> {
     let mut out = BufWriter::new(File::create(path)?);
     write_opengo_to(&mut out, export, decimals)?;
     out.flush()
 }
 
-pub fn write_opengo_to(out: &mut impl Write, export: &OpenGoExport, decimals: Decimals) -> io::Result<()> {
+pub fn write_opengo_to(
+    out: &mut impl Write,
+    export: &OpenGoExport,
+    decimals: Decimals,
+) -> io::Result<()> {
     let h = &export.header;
     let rows = export.rows();
     for c in &export.channels {
         if c.values.len() != rows || c.present.len() != rows {
             return Err(io::Error::new(
                 io::ErrorKind::InvalidInput,
-                format!("{} {}: {} values for {rows} rows", c.side, c.quantity.column_name(), c.values.len()),
+                format!(
+                    "{} {}: {} values for {rows} rows",
+                    c.side,
+                    c.quantity.column_name(),
+                    c.values.len()
+                ),
             ));
         }
     }
@@ -43,7 +56,13 @@ pub fn write_opengo_to(out: &mut impl Write, export: &OpenGoExport, decimals: De
     }
     if let Some(d) = h.duration_s {
         let ms = (d * 1000.0).round() as i64;
-        writeln!(out, "# Duration: {:02}:{:02}.{:03}", ms / 60_000, (ms / 1000) % 60, ms % 1000)?;
+        writeln!(
+            out,
+            "# Duration: {:02}:{:02}.{:03}",
+            ms / 60_000,
+            (ms / 1000) % 60,
+            ms % 1000
+        )?;
     }
     let serials: Vec<String> = [("Left", &h.left_serial), ("Right", &h.right_serial)]
         .iter()
@@ -53,7 +72,12 @@ pub fn write_opengo_to(out: &mut impl Write, export: &OpenGoExport, decimals: De
     if let Some(size) = h.insole_size {
         writeln!(out, "# Size: {size}")?;
     }
-    for (key, value) in [("Recording type", &h.recording_type), ("Name", &h.name), ("Notes", &h.notes), ("Tag", &h.tag)] {
+    for (key, value) in [
+        ("Recording type", &h.recording_type),
+        ("Name", &h.name),
+        ("Notes", &h.notes),
+        ("Tag", &h.tag),
+    ] {
         writeln!(out, "# {key}: {}", value.as_deref().unwrap_or(""))?;
     }
     let mut line = String::from("# time");
@@ -80,7 +104,9 @@ pub fn write_opengo_to(out: &mut impl Write, export: &OpenGoExport, decimals: De
                 let v = c.values[i];
                 match (decimals, c.quantity) {
                     (Decimals::Exact, _) => write!(line, "{v}"),
-                    (Decimals::Moticon, Quantity::Pressure(_) | Quantity::TotalForce) => write!(line, "{v:.2}"),
+                    (Decimals::Moticon, Quantity::Pressure(_) | Quantity::TotalForce) => {
+                        write!(line, "{v:.2}")
+                    }
                     (Decimals::Moticon, _) => write!(line, "{v:.6}"),
                 }
                 .expect("writing to a String cannot fail");
