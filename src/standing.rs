@@ -63,6 +63,16 @@ pub fn default_skeleton() -> Skeleton {
     Skeleton { offsets_m }
 }
 
+/// The ergonomic joint angles of an MVN full-body export.
+const ERGONOMIC_JOINTS: [&str; 6] = [
+    "T8_Head",
+    "T8_LeftUpperArm",
+    "T8_RightUpperArm",
+    "Pelvis_T8",
+    "Vertical_Pelvis",
+    "Vertical_T8",
+];
+
 /// MVN writes six decimals; so do we, so that file sizes and parse costs are MVN's.
 fn six(v: f32) -> f32 {
     (v * 1e6).round() / 1e6
@@ -205,6 +215,10 @@ pub fn standing_frame(skeleton: &Skeleton, i: usize, full: bool) -> MvnxFrame {
         f.set(
             Element::JointAngleXzy,
             wobble(3 * (SEGMENT_COUNT - 1), 12.0),
+        );
+        f.set(
+            Element::JointAngleErgo,
+            wobble(3 * ERGONOMIC_JOINTS.len(), 9.0),
         );
         f.set(
             Element::CenterOfMass,

@@ -20,6 +20,9 @@ fn header(labels: &[&str], sensors: usize) -> MvnxHeader {
         rec_date_ms: Some(1_796_000_000_000),
         original_filename: Some(r"C:\captures\S1\walk.mvn".into()),
         subject_comment: None,
+        configuration: Some("FullBody".into()),
+        user_scenario: Some("noLevel".into()),
+        security_code: Some("999f80c6".into()),
         segments: labels
             .iter()
             .enumerate()

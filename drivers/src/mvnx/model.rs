@@ -28,6 +28,12 @@ pub struct MvnxHeader {
     pub original_filename: Option<String>,
     /// The `subject > comment`.
     pub subject_comment: Option<String>,
+    /// `subject[configuration]`, e.g. `FullBody`.
+    pub configuration: Option<String>,
+    /// `subject[userScenario]`, e.g. `noLevel`.
+    pub user_scenario: Option<String>,
+    /// `securityCode[code]`, after `</subject>`: known once every frame is read.
+    pub security_code: Option<String>,
     pub segments: Vec<SegmentInfo>,
     /// Sensor labels, in the order of the per-frame sensor elements.
     pub sensors: Vec<String>,
@@ -162,6 +168,7 @@ pub enum ElementGroup {
 }
 
 impl Element {
+    /// Every element, in the order MVN writes them within a frame.
     pub const ALL: [Element; 17] = [
         Element::Orientation,
         Element::Position,
@@ -247,7 +254,9 @@ pub struct MvnxFrame {
     pub tc: Option<String>,
     /// `ms`: Unix epoch milliseconds.
     pub ms: Option<f64>,
-    /// Elements in file order, values flattened (e.g. 23 x 4 for orientation).
+    /// Elements in MVN's order ([`Element::ALL`]), values flattened (e.g. 23 x 4
+    /// for orientation). Parsers that index elements by position (as some
+    /// published Python ones do) rely on that order.
     pub elements: Vec<(Element, Vec<f32>)>,
     /// Elements this reader does not know, kept by tag with their raw text.
     pub unknown: Vec<(String, String)>,
@@ -273,11 +282,16 @@ impl MvnxFrame {
             .map(|(_, v)| v.as_slice())
     }
 
-    /// Sets an element, replacing a previous value of the same element.
+    /// Sets an element, replacing a previous value of the same element and
+    /// keeping MVN's element order.
     pub fn set(&mut self, element: Element, values: Vec<f32>) {
-        match self.elements.iter_mut().find(|(e, _)| *e == element) {
-            Some(slot) => slot.1 = values,
-            None => self.elements.push((element, values)),
+        let rank = |e: Element| Element::ALL.iter().position(|x| *x == e);
+        match self
+            .elements
+            .binary_search_by_key(&rank(element), |(e, _)| rank(*e))
+        {
+            Ok(i) => self.elements[i].1 = values,
+            Err(i) => self.elements.insert(i, (element, values)),
         }
     }
 

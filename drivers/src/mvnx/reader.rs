@@ -167,7 +167,13 @@ impl<R: BufRead> MvnxReader<R> {
             if stack.is_empty() && name != "mvnx" {
                 return Err(self.err(offset, MvnxErrorKind::NotMvnx(name)));
             }
-            let attr = |key: &str| attrs.iter().find(|(k, _)| k == key).map(|(_, v)| v.clone());
+            // An empty attribute says nothing: read it as absent.
+            let attr = |key: &str| {
+                attrs
+                    .iter()
+                    .find(|(k, v)| k == key && !v.is_empty())
+                    .map(|(_, v)| v.clone())
+            };
             match name.as_str() {
                 "mvnx" => {
                     self.header.version = self
@@ -180,10 +186,11 @@ impl<R: BufRead> MvnxReader<R> {
                 }
                 "comment" if !empty => {
                     let text = self.read_text("comment")?;
+                    let text = (!text.is_empty()).then_some(text);
                     if stack.last().map(String::as_str) == Some("subject") {
-                        self.header.subject_comment = Some(text);
+                        self.header.subject_comment = text;
                     } else {
-                        self.header.comment = Some(text);
+                        self.header.comment = text;
                     }
                     continue;
                 }
@@ -204,6 +211,8 @@ impl<R: BufRead> MvnxReader<R> {
                         "Unix milliseconds",
                     )?;
                     self.header.original_filename = attr("originalFilename");
+                    self.header.configuration = attr("configuration");
+                    self.header.user_scenario = attr("userScenario");
                 }
                 "segment" => {
                     let id = self
@@ -400,6 +409,13 @@ impl<R: BufRead> MvnxReader<R> {
             let offset = self.xml.buffer_position();
             match self.next_event()? {
                 Event::End(e) if e.name().as_ref() == "mvnx" => return Ok(()),
+                Event::Start(e) | Event::Empty(e) if e.name().as_ref() == "securityCode" => {
+                    let (_, attrs) = owned_start(&e);
+                    self.header.security_code = attrs
+                        .into_iter()
+                        .find(|(k, v)| k == "code" && !v.is_empty())
+                        .map(|(_, v)| v);
+                }
                 Event::Eof => {
                     return Err(self.err(offset, MvnxErrorKind::Truncated("subject".into())));
                 }
@@ -496,7 +512,7 @@ impl<R: BufRead> MvnxReader<R> {
                 };
                 return Err(self.err(offset, kind));
             }
-            frame.elements.push((element, values));
+            frame.set(element, values);
         }
     }
 }

@@ -39,31 +39,39 @@ impl<W: Write> MvnxWriter<W> {
             out,
             r#"<mvnx xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" xmlns="http://www.xsens.com/mvn/mvnx" xsi:schemaLocation="http://www.xsens.com/mvn/mvnx schema.xsd" version="4">"#
         )?;
+        // Every element and attribute MVN writes is written, empty where unknown:
+        // published Python parsers index children by position and attributes by name.
         write!(out, "    <mvn")?;
-        opt_attr(&mut out, "version", &h.mvn_version)?;
-        opt_attr(&mut out, "build", &h.mvn_build)?;
+        attr(&mut out, "version", &h.mvn_version)?;
+        attr(&mut out, "build", &h.mvn_build)?;
         writeln!(out, "/>")?;
-        if let Some(c) = &h.comment {
-            writeln!(out, "    <comment>{}</comment>", escape(c.as_str()))?;
-        }
+        writeln!(
+            out,
+            "    <comment>{}</comment>",
+            escape(h.comment.as_deref().unwrap_or(""))
+        )?;
         write!(out, "    <subject")?;
-        opt_attr(&mut out, "label", &h.subject_label)?;
+        attr(&mut out, "label", &h.subject_label)?;
         write!(
             out,
             r#" frameRate="{}" segmentCount="{}""#,
             h.frame_rate_hz, h.frame_counts.segments
         )?;
-        opt_attr(&mut out, "recDate", &h.rec_date)?;
+        attr(&mut out, "recDate", &h.rec_date)?;
         opt_attr(
             &mut out,
             "recDateMSecsSinceEpoch",
             &h.rec_date_ms.map(|v| v.to_string()),
         )?;
         opt_attr(&mut out, "originalFilename", &h.original_filename)?;
+        attr(&mut out, "configuration", &h.configuration)?;
+        attr(&mut out, "userScenario", &h.user_scenario)?;
         writeln!(out, ">")?;
-        if let Some(c) = &h.subject_comment {
-            writeln!(out, "        <comment>{}</comment>", escape(c.as_str()))?;
-        }
+        writeln!(
+            out,
+            "        <comment>{}</comment>",
+            escape(h.subject_comment.as_deref().unwrap_or(""))
+        )?;
         writeln!(out, "        <segments>")?;
         for s in &h.segments {
             writeln!(
@@ -120,7 +128,7 @@ impl<W: Write> MvnxWriter<W> {
             writeln!(out, "            </joint>")?;
         }
         writeln!(out, "        </joints>")?;
-        if !h.ergonomic_joints.is_empty() {
+        {
             writeln!(out, "        <ergonomicJointAngles>")?;
             for (i, label) in h.ergonomic_joints.iter().enumerate() {
                 writeln!(
@@ -131,7 +139,7 @@ impl<W: Write> MvnxWriter<W> {
             }
             writeln!(out, "        </ergonomicJointAngles>")?;
         }
-        if !h.foot_contacts.is_empty() {
+        {
             writeln!(out, "        <footContactDefinition>")?;
             for (i, label) in h.foot_contacts.iter().enumerate() {
                 writeln!(
@@ -208,9 +216,22 @@ impl<W: Write> MvnxWriter<W> {
     pub fn finish(mut self) -> io::Result<W> {
         writeln!(self.out, "        </frames>")?;
         writeln!(self.out, "    </subject>")?;
+        writeln!(
+            self.out,
+            r#"    <securityCode code="{}"/>"#,
+            escape(self.header.security_code.as_deref().unwrap_or(""))
+        )?;
         writeln!(self.out, "</mvnx>")?;
         Ok(self.out)
     }
+}
+
+fn attr(out: &mut impl Write, key: &str, value: &Option<String>) -> io::Result<()> {
+    write!(
+        out,
+        r#" {key}="{}""#,
+        escape(value.as_deref().unwrap_or(""))
+    )
 }
 
 fn opt_attr(out: &mut impl Write, key: &str, value: &Option<String>) -> io::Result<()> {
