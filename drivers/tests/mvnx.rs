@@ -345,3 +345,15 @@ proptest! {
         let _ = read(&bytes);
     }
 }
+
+#[test]
+fn duplicate_element_is_refused_not_overwritten() {
+    let text = String::from_utf8(write(&file(full_header(), 1))).unwrap();
+    let com = "<centerOfMass>0.1 0.2 0.9</centerOfMass>";
+    let doubled = text.replacen(com, &format!("{com}{com}"), 1);
+    let err = read(doubled.as_bytes()).unwrap_err();
+    assert!(
+        matches!(&err.kind, MvnxErrorKind::Duplicate { frame: 0, element } if element == "centerOfMass"),
+        "{err}"
+    );
+}

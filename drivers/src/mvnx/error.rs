@@ -32,6 +32,8 @@ pub enum MvnxErrorKind {
     },
     #[error("<{element}>: `{token}` is not a number")]
     NotNumber { element: String, token: String },
+    #[error("frame {frame}: <{element}> appears twice")]
+    Duplicate { frame: i64, element: String },
     #[error("frame {frame}: <{element}> holds {found} values, expected {expected} ({what})")]
     Count {
         frame: i64,

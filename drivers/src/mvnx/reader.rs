@@ -512,6 +512,13 @@ impl<R: BufRead> MvnxReader<R> {
                 };
                 return Err(self.err(offset, kind));
             }
+            if frame.get(element).is_some() {
+                let kind = MvnxErrorKind::Duplicate {
+                    frame: frame.index,
+                    element: tag,
+                };
+                return Err(self.err(offset, kind));
+            }
             frame.set(element, values);
         }
     }

@@ -128,28 +128,24 @@ impl<W: Write> MvnxWriter<W> {
             writeln!(out, "            </joint>")?;
         }
         writeln!(out, "        </joints>")?;
-        {
-            writeln!(out, "        <ergonomicJointAngles>")?;
-            for (i, label) in h.ergonomic_joints.iter().enumerate() {
-                writeln!(
-                    out,
-                    r#"            <ergonomicJointAngle label="{}" index="{i}"/>"#,
-                    escape(label.as_str())
-                )?;
-            }
-            writeln!(out, "        </ergonomicJointAngles>")?;
+        writeln!(out, "        <ergonomicJointAngles>")?;
+        for (i, label) in h.ergonomic_joints.iter().enumerate() {
+            writeln!(
+                out,
+                r#"            <ergonomicJointAngle label="{}" index="{i}"/>"#,
+                escape(label.as_str())
+            )?;
         }
-        {
-            writeln!(out, "        <footContactDefinition>")?;
-            for (i, label) in h.foot_contacts.iter().enumerate() {
-                writeln!(
-                    out,
-                    r#"            <contactDefinition index="{i}" label="{}"/>"#,
-                    escape(label.as_str())
-                )?;
-            }
-            writeln!(out, "        </footContactDefinition>")?;
+        writeln!(out, "        </ergonomicJointAngles>")?;
+        writeln!(out, "        <footContactDefinition>")?;
+        for (i, label) in h.foot_contacts.iter().enumerate() {
+            writeln!(
+                out,
+                r#"            <contactDefinition index="{i}" label="{}"/>"#,
+                escape(label.as_str())
+            )?;
         }
+        writeln!(out, "        </footContactDefinition>")?;
         let c = h.frame_counts;
         writeln!(
             out,
