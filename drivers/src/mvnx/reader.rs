@@ -384,7 +384,7 @@ impl<R: BufRead> MvnxReader<R> {
                 Event::Start(e) if e.name().as_ref() == "frame" => {
                     let (name, attrs) = owned_start(&e);
                     let frame = self.frame_attributes(offset, &name, &attrs)?;
-                    return self.frame_body(offset, frame).map(Some);
+                    return self.frame_body(frame).map(Some);
                 }
                 Event::Empty(e) if e.name().as_ref() == "frame" => {
                     let (name, attrs) = owned_start(&e);
@@ -450,11 +450,7 @@ impl<R: BufRead> MvnxReader<R> {
         Ok(frame)
     }
 
-    fn frame_body(
-        &mut self,
-        frame_offset: u64,
-        mut frame: MvnxFrame,
-    ) -> Result<MvnxFrame, MvnxError> {
+    fn frame_body(&mut self, mut frame: MvnxFrame) -> Result<MvnxFrame, MvnxError> {
         loop {
             let offset = self.xml.buffer_position();
             let (tag, empty) = match self.next_event()? {
@@ -462,8 +458,8 @@ impl<R: BufRead> MvnxReader<R> {
                 Event::Empty(e) => (e.name().as_ref().to_string(), true),
                 Event::End(_) => return Ok(frame),
                 Event::Eof => {
-                    let _ = frame_offset;
-                    return Err(self.err(offset, MvnxErrorKind::Truncated("frame".into())));
+                    let inside = format!("frame index=\"{}\"", frame.index);
+                    return Err(self.err(offset, MvnxErrorKind::Truncated(inside)));
                 }
                 _ => continue,
             };
