@@ -7,12 +7,10 @@ use std::time::Instant;
 
 use anyhow::Result;
 use clap::Subcommand;
-use underfoot_drivers::mvnx::{FrameType, MvnxReader, MvnxWriter};
+use underfoot_drivers::mvnx::MvnxReader;
 use underfoot_drivers::opengo::{Decimals, read_opengo, write_opengo};
 
-use crate::standing::{
-    calibration_frame, default_skeleton, mvnx_header, standing_export, standing_frame,
-};
+use crate::standing::{default_skeleton, standing_export, write_standing_mvnx};
 
 #[derive(Subcommand)]
 pub enum Bench {
@@ -90,23 +88,11 @@ fn formats(mvnx_mb: u64, text_mb: u64, runs: usize) -> Result<()> {
 
 fn write_mvnx(path: &Path, bytes: u64) -> Result<usize> {
     let skeleton = default_skeleton();
-    let mut w = MvnxWriter::new(BufWriter::new(File::create(path)?), &mvnx_header(&skeleton))?;
-    for t in [FrameType::Identity, FrameType::TPose, FrameType::TPoseIsb] {
-        w.write_frame(&calibration_frame(&skeleton, t))?;
-    }
     // Frame size is about constant: measure one, then write enough.
-    let one = {
-        let probe = MvnxWriter::new(Vec::new(), &mvnx_header(&skeleton))?;
-        let before = probe.finish()?.len();
-        let mut probe = MvnxWriter::new(Vec::new(), &mvnx_header(&skeleton))?;
-        probe.write_frame(&standing_frame(&skeleton, 1000, true))?;
-        (probe.finish()?.len() - before).max(1)
-    };
-    let frames = (bytes as usize / one).max(1);
-    for i in 0..frames {
-        w.write_frame(&standing_frame(&skeleton, i, true))?;
-    }
-    std::io::Write::flush(&mut w.finish()?)?;
+    let one = write_standing_mvnx(Vec::new(), &skeleton, 1)?.len()
+        - write_standing_mvnx(Vec::new(), &skeleton, 0)?.len();
+    let frames = (bytes as usize / one.max(1)).max(1);
+    write_standing_mvnx(BufWriter::new(File::create(path)?), &skeleton, frames)?;
     Ok(frames)
 }
 

@@ -11,16 +11,14 @@ use std::io::BufWriter;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, ensure};
-use underfoot_drivers::mvnx::{FrameType, MvnxReader, MvnxWriter};
+use underfoot_drivers::mvnx::MvnxReader;
 use underfoot_drivers::opengo::{Decimals, gaps, read_opengo, write_opengo};
 use underfoot_drivers::underpressure::{
     Span, SyncSpans, read_subjects, read_sync, write_subjects, write_sync,
 };
 use underfoot_drivers::{Segment, Sex, Side, Subject};
 
-use crate::standing::{
-    calibration_frame, default_skeleton, mvnx_header, standing_export, standing_frame,
-};
+use crate::standing::{default_skeleton, standing_export, write_standing_mvnx};
 
 pub fn run(out: Option<PathBuf>) -> Result<()> {
     let _tmp;
@@ -51,16 +49,8 @@ pub fn run(out: Option<PathBuf>) -> Result<()> {
 
     let skeleton = default_skeleton();
     let mvnx_path = take.join("xsens.mvnx/standing.mvnx");
-    let header = mvnx_header(&skeleton);
-    let mut w = MvnxWriter::new(BufWriter::new(File::create(&mvnx_path)?), &header)?;
-    for t in [FrameType::Identity, FrameType::TPose, FrameType::TPoseIsb] {
-        w.write_frame(&calibration_frame(&skeleton, t))?;
-    }
     let frames = 240 * seconds;
-    for i in 0..frames {
-        w.write_frame(&standing_frame(&skeleton, i, true))?;
-    }
-    std::io::Write::flush(&mut w.finish()?)?;
+    write_standing_mvnx(BufWriter::new(File::create(&mvnx_path)?), &skeleton, frames)?;
 
     let txt_path = take.join("moticon.txt/standing.txt");
     write_opengo(

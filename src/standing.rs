@@ -2,9 +2,12 @@
 //! real MVNX and OpenGo writers: the demo's input and the parse benchmark's
 //! corpus until the simulator crate generates real activities.
 
+use std::io::{self, Write};
+
 use glam::{Quat, Vec3};
 use underfoot_drivers::mvnx::{
-    Element, FrameCounts, FrameType, JointInfo, MvnxFrame, MvnxHeader, PointInfo, SegmentInfo,
+    Element, FrameCounts, FrameType, JointInfo, MvnxFrame, MvnxHeader, MvnxWriter, PointInfo,
+    SegmentInfo,
 };
 use underfoot_drivers::opengo::{
     Channel, ExtraColumn, OpenGoExport, OpenGoFormat, OpenGoHeader, Quantity,
@@ -226,6 +229,21 @@ pub fn standing_frame(skeleton: &Skeleton, i: usize, full: bool) -> MvnxFrame {
         );
     }
     f
+}
+
+/// A whole MVNX 4 take: the three v4 calibration frames, then `frames` standing
+/// frames with every element. Returns the sink, flushed.
+pub fn write_standing_mvnx<W: Write>(out: W, skeleton: &Skeleton, frames: usize) -> io::Result<W> {
+    let mut w = MvnxWriter::new(out, &mvnx_header(skeleton))?;
+    for t in [FrameType::Identity, FrameType::TPose, FrameType::TPoseIsb] {
+        w.write_frame(&calibration_frame(skeleton, t))?;
+    }
+    for i in 0..frames {
+        w.write_frame(&standing_frame(skeleton, i, true))?;
+    }
+    let mut out = w.finish()?;
+    out.flush()?;
+    Ok(out)
 }
 
 /// A 100 Hz OpenGo export of quiet standing: pressures on Moticon's 0.25 N/cm²
