@@ -1,5 +1,33 @@
-//! underfoot-sim: simulated subjects and takes written as the devices' own files
-//! and streams, with known ground truth, so that everything downstream is tested
-//! without hardware.
+//! underfoot-sim: simulated subjects and takes written as the devices' own files,
+//! with known ground truth, so that everything downstream is tested without
+//! hardware.
 //!
-//! Not built yet: the crate exists so that the workspace has its final shape.
+//! A take is planned as footholds and a centre-of-mass reference
+//! ([`plan`]), the vertical force is integrated into the centre of mass's motion
+//! ([`vertical`]), and any instant of the body ([`pose`]), of the ground reaction
+//! forces ([`loads`]) and of the insoles' sensors ([`insole`]) is a pure function
+//! of the plan and the time. The suit samples that body at 240 Hz on its clock;
+//! each insole samples it at its own jittered instants ([`clock`]). Everything is
+//! deterministic in the seed.
+//!
+//! Units: metres, seconds, newtons, N/cm², g, dps; Z up; quaternions w, x, y, z.
+
+pub mod activity;
+pub mod anthropometry;
+pub mod clock;
+pub mod curve;
+pub mod feet;
+pub mod insole;
+pub mod loads;
+pub mod plan;
+pub mod pose;
+pub mod session;
+pub mod suit;
+pub mod take;
+pub mod truth;
+pub mod vertical;
+
+pub use activity::Activity;
+pub use anthropometry::{SimSubject, random_subject};
+pub use session::{SessionConfig, simulate_session};
+pub use take::{Take, TakeConfig};

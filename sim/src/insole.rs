@@ -1,0 +1,176 @@
+//! What an insole measures: cell pressures on Moticon's 0.25 N/cm² grid and its
+//! IMU in the insole frame (the foot segment's axes), quantised as Moticon's
+//! (1/2048 g, 0.07 dps), with sensor noise, biases and heel-strike transients.
+
+use glam::{Quat, Vec2, Vec3};
+use rand::Rng;
+use rand_distr::{Distribution, Normal};
+use underfoot_drivers::insole::CELL_CENTRES;
+use underfoot_drivers::{CELL_COUNT, InsoleSample, Side};
+
+use crate::anthropometry::SimSubject;
+use crate::loads::CellPatterns;
+use crate::plan::{G, Plan, side_index};
+
+/// Sensor noise and artefacts of one insole.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct InsoleNoise {
+    /// Pressure noise: `base + per_unit * p` standard deviation, N/cm².
+    pub pressure_std_n_cm2: f32,
+    pub pressure_std_per_n_cm2: f32,
+    pub acceleration_std_g: f32,
+    pub angular_rate_std_dps: f32,
+    /// Constant offsets drawn per take with these standard deviations.
+    pub acceleration_bias_std_g: f32,
+    pub angular_rate_bias_std_dps: f32,
+    /// Peak of the decaying vertical vibration after each touchdown, g: the
+    /// insole feels the impact that the suit's filtered kinematics do not show.
+    pub impact_g: f32,
+}
+
+impl Default for InsoleNoise {
+    fn default() -> Self {
+        InsoleNoise {
+            pressure_std_n_cm2: 0.06,
+            pressure_std_per_n_cm2: 0.02,
+            acceleration_std_g: 0.01,
+            angular_rate_std_dps: 0.6,
+            acceleration_bias_std_g: 0.01,
+            angular_rate_bias_std_dps: 1.0,
+            impact_g: 1.0,
+        }
+    }
+}
+
+pub const ACCELERATION_STEP_G: f32 = 1.0 / 2048.0;
+pub const ANGULAR_RATE_STEP_DPS: f32 = 0.07;
+pub const PRESSURE_STEP_N_CM2: f32 = 0.25;
+
+/// Moticon reports the centre of pressure as (0, 0) below this total force.
+pub const COP_MIN_FORCE_N: f32 = 50.0;
+
+fn quantise(x: f32, step: f32) -> f32 {
+    (x / step).round() * step
+}
+
+/// The IMU's true reading at `t`: acceleration in g including gravity and angular
+/// rate in dps, both in the insole (foot segment) frame. The IMU sits at the
+/// insole's centre.
+pub fn imu_truth(plan: &Plan, subject: &SimSubject, side: Side, t: f64) -> (Vec3, Vec3) {
+    let h = 0.002;
+    let imu = subject.foot.insole_point(0.0, 0.0, side == Side::Left);
+    let at = |t: f64| {
+        let f = plan.foot(subject, side, t);
+        (f.ankle_m + f.foot * imu, f.foot)
+    };
+    let (p0, q0) = at(t - h);
+    let (p1, q1) = at(t);
+    let (p2, q2) = at(t + h);
+    let acc_world = (p2 - 2.0 * p1 + p0) / (h * h) as f32;
+    let specific = acc_world + Vec3::new(0.0, 0.0, G as f32);
+    let acc_g = q1.inverse() * specific / G as f32;
+    let omega_world = angular_velocity(q0, q2, 2.0 * h);
+    let gyro_dps = (q1.inverse() * omega_world).to_array().map(f32::to_degrees);
+    (acc_g, Vec3::from(gyro_dps))
+}
+
+/// World-frame angular velocity (rad/s) turning `a` into `b` over `dt` seconds.
+pub fn angular_velocity(a: Quat, b: Quat, dt: f64) -> Vec3 {
+    let mut d = b * a.inverse();
+    if d.w < 0.0 {
+        d = -d;
+    }
+    let (axis, angle) = d.to_axis_angle();
+    if angle.abs() < 1e-9 {
+        return Vec3::ZERO;
+    }
+    axis * angle / dt as f32
+}
+
+/// One insole's sensors for a take: noise generator and per-take biases.
+pub struct InsoleSensor {
+    pub side: Side,
+    noise: InsoleNoise,
+    acc_bias: Vec3,
+    gyro_bias: Vec3,
+    normal: Normal<f32>,
+}
+
+impl InsoleSensor {
+    pub fn new(side: Side, noise: &InsoleNoise, rng: &mut impl Rng) -> InsoleSensor {
+        let normal = Normal::new(0.0f32, 1.0).expect("unit normal");
+        let mut n3 = |s: f32| Vec3::new(normal.sample(rng), normal.sample(rng), normal.sample(rng)) * s;
+        InsoleSensor {
+            side,
+            acc_bias: n3(noise.acceleration_bias_std_g),
+            gyro_bias: n3(noise.angular_rate_bias_std_dps),
+            noise: noise.clone(),
+            normal,
+        }
+    }
+
+    /// The sample the insole records at suit time `t`, stamped `device_time_s`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn measure(
+        &self,
+        rng: &mut impl Rng,
+        plan: &Plan,
+        subject: &SimSubject,
+        patterns: &CellPatterns,
+        cells_n: &[f32; CELL_COUNT],
+        t: f64,
+        device_time_s: f64,
+    ) -> InsoleSample {
+        let n = &self.noise;
+        let mut pressure = [0.0f32; CELL_COUNT];
+        for i in 0..CELL_COUNT {
+            let p = cells_n[i] / patterns.areas_cm2[i];
+            let std = n.pressure_std_n_cm2 + n.pressure_std_per_n_cm2 * p;
+            let noisy = p + std * self.normal.sample(rng);
+            pressure[i] = quantise(noisy.max(0.0), PRESSURE_STEP_N_CM2);
+        }
+        let (acc, gyro) = imu_truth(plan, subject, self.side, t);
+        let impact = self.impact(plan, t);
+        let mut g = |s: f32| self.normal.sample(rng) * s;
+        let acc = acc + self.acc_bias + Vec3::new(g(n.acceleration_std_g), g(n.acceleration_std_g), g(n.acceleration_std_g) + impact);
+        let gyro = gyro + self.gyro_bias + Vec3::new(g(n.angular_rate_std_dps), g(n.angular_rate_std_dps), g(n.angular_rate_std_dps));
+        let acceleration_g = acc.clamp(Vec3::splat(-16.0), Vec3::splat(16.0)).to_array().map(|x| quantise(x, ACCELERATION_STEP_G));
+        let angular_rate_dps = gyro.clamp(Vec3::splat(-2000.0), Vec3::splat(2000.0)).to_array().map(|x| quantise(x, ANGULAR_RATE_STEP_DPS));
+        let total: f32 = pressure.iter().zip(&patterns.areas_cm2).map(|(p, a)| p * a).sum();
+        let cop = if total > COP_MIN_FORCE_N {
+            let mut c = Vec2::ZERO;
+            for i in 0..CELL_COUNT {
+                c += pressure[i] * patterns.areas_cm2[i] * Vec2::from(CELL_CENTRES[i]);
+            }
+            c / total
+        } else {
+            Vec2::ZERO
+        };
+        InsoleSample {
+            side: self.side,
+            device_time_s,
+            pressure_n_cm2: pressure,
+            acceleration_g: Vec3::from(acceleration_g),
+            angular_rate_dps: Vec3::from(angular_rate_dps),
+            total_force_n: total.round(),
+            cop,
+        }
+    }
+
+    fn impact(&self, plan: &Plan, t: f64) -> f32 {
+        if self.noise.impact_g == 0.0 {
+            return 0.0;
+        }
+        let stances = plan.stances(self.side);
+        let i = stances.partition_point(|s| s.t_on <= t);
+        let Some(s) = i.checked_sub(1).map(|i| &stances[i]) else {
+            return 0.0;
+        };
+        let dt = t - s.t_on;
+        if !(0.0..0.06).contains(&dt) || s.pitch_on_rad == 0.0 {
+            return 0.0;
+        }
+        let _ = side_index(self.side);
+        self.noise.impact_g * (-(dt / 0.012)).exp() as f32 * (2.0 * std::f64::consts::PI * 35.0 * dt).sin() as f32
+    }
+}

@@ -1,0 +1,214 @@
+//! A capture session on disk: subjects and their takes in the UnderPressure raw
+//! layout, plus the truth beside them.
+//!
+//! ```text
+//! DIR/subjects.csv
+//! DIR/S<n>/xsens.mvnx/<take>.mvnx     MVNX 4, 240 Hz, calibration frames first
+//! DIR/S<n>/moticon.txt/<take>.txt     OpenGo text export, both insoles
+//! DIR/S<n>/truth/<take>.json          clocks, artefacts, spans (TakeTruth)
+//! DIR/S<n>/truth/<take>.csv           100 Hz truth frames (TruthFrame)
+//! ```
+
+use std::fs::{self, File};
+use std::io::{self, BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use thiserror::Error;
+use underfoot_drivers::opengo::{Decimals, write_opengo_to};
+use underfoot_drivers::underpressure::write_subjects_to;
+
+use crate::activity::Activity;
+use crate::anthropometry::{SimSubject, random_subject};
+use crate::clock::ClockConfig;
+use crate::insole::InsoleNoise;
+use crate::take::{Take, TakeConfig};
+use crate::truth::{FilesTruth, TruthFrame};
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct SessionConfig {
+    pub subjects: usize,
+    pub activities: Vec<Activity>,
+    /// Activity seconds per take.
+    pub seconds: f64,
+    pub seed: u64,
+    pub derivatives: bool,
+    pub clock: ClockConfig,
+    pub noise: InsoleNoise,
+}
+
+impl SessionConfig {
+    pub fn new(subjects: usize, activities: Vec<Activity>, seconds: f64, seed: u64) -> Self {
+        SessionConfig {
+            subjects,
+            activities,
+            seconds,
+            seed,
+            derivatives: true,
+            clock: ClockConfig::default(),
+            noise: InsoleNoise::default(),
+        }
+    }
+
+    pub fn take_config(&self, activity: Activity) -> TakeConfig {
+        TakeConfig {
+            clock: self.clock.clone(),
+            noise: self.noise.clone(),
+            derivatives: self.derivatives,
+            ..TakeConfig::new(activity, self.seconds)
+        }
+    }
+}
+
+#[derive(Debug, Error)]
+#[error("cannot write {}: {source}", path.display())]
+pub struct SimError {
+    pub path: PathBuf,
+    #[source]
+    pub source: io::Error,
+}
+
+fn at(path: &Path) -> impl FnOnce(io::Error) -> SimError + '_ {
+    move |source| SimError {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// The subjects of a session: the same seed gives the same people.
+pub fn session_subjects(count: usize, seed: u64) -> Vec<SimSubject> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (1..=count).map(|i| random_subject(&mut rng, &format!("S{i}"))).collect()
+}
+
+/// The seed of one take, independent of how many takes come before it in other
+/// subjects, so that adding subjects does not change existing takes.
+pub fn take_seed(seed: u64, subject: usize, take: usize) -> u64 {
+    // SplitMix64 finaliser over the three numbers.
+    let mut z = seed
+        .wrapping_add((subject as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15))
+        .wrapping_add((take as u64 + 1).wrapping_mul(0xD1B5_4A32_D192_ED03));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Progress of a session, reported after each take.
+#[derive(Clone, Debug)]
+pub struct Progress {
+    pub takes_done: usize,
+    pub takes_total: usize,
+    pub last_take: String,
+    /// Suit seconds simulated so far.
+    pub seconds_done: f64,
+}
+
+/// What a session wrote.
+#[derive(Clone, Debug, Default)]
+pub struct SessionSummary {
+    pub takes: Vec<TakeSummary>,
+}
+
+#[derive(Clone, Debug)]
+pub struct TakeSummary {
+    pub subject: String,
+    pub take: String,
+    pub seconds: f64,
+    pub mvnx_bytes: u64,
+    pub text_bytes: u64,
+}
+
+/// Writes a whole session under `dir`. Files are written under a temporary name
+/// and renamed when complete, so an interrupted run leaves no half file.
+pub fn simulate_session(
+    cfg: &SessionConfig,
+    dir: &Path,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<SessionSummary, SimError> {
+    fs::create_dir_all(dir).map_err(at(dir))?;
+    let subjects = session_subjects(cfg.subjects, cfg.seed);
+    let people: Vec<_> = subjects.iter().map(|s| s.subject.clone()).collect();
+    let csv = dir.join("subjects.csv");
+    atomic_write(&csv, |out| write_subjects_to(out, &people))?;
+    let total = cfg.subjects * cfg.activities.len();
+    let mut summary = SessionSummary::default();
+    let mut seconds_done = 0.0;
+    for (si, subject) in subjects.iter().enumerate() {
+        let id = &subject.subject.id;
+        let base = dir.join(id);
+        for sub in ["xsens.mvnx", "moticon.txt", "truth"] {
+            let d = base.join(sub);
+            fs::create_dir_all(&d).map_err(at(&d))?;
+        }
+        for (ti, name) in take_names(&cfg.activities).iter().enumerate() {
+            let activity = cfg.activities[ti];
+            let take = Take::new(subject, name, &cfg.take_config(activity), take_seed(cfg.seed, si, ti));
+            let t = write_take(&take, dir)?;
+            seconds_done += t.seconds;
+            summary.takes.push(t);
+            progress(&Progress {
+                takes_done: summary.takes.len(),
+                takes_total: total,
+                last_take: format!("{id}/{name}"),
+                seconds_done,
+            });
+        }
+    }
+    Ok(summary)
+}
+
+/// Take names of an activity list: `<activity>_<k>`, counting repeats.
+pub fn take_names(activities: &[Activity]) -> Vec<String> {
+    let mut names = Vec::with_capacity(activities.len());
+    for (i, a) in activities.iter().enumerate() {
+        let k = activities[..=i].iter().filter(|b| *b == a).count();
+        names.push(format!("{}_{k}", a.name()));
+    }
+    names
+}
+
+/// Writes one take's four files under the session folder `dir`.
+pub fn write_take(take: &Take, dir: &Path) -> Result<TakeSummary, SimError> {
+    let id = &take.subject.subject.id;
+    let rel = |sub: &str, ext: &str| format!("{id}/{sub}/{}.{ext}", take.name);
+    let files = FilesTruth {
+        mvnx: rel("xsens.mvnx", "mvnx"),
+        opengo: rel("moticon.txt", "txt"),
+        frames: rel("truth", "csv"),
+    };
+    let mvnx = dir.join(&files.mvnx);
+    atomic_write(&mvnx, |out| take.write_mvnx(out).map(|_| ()))?;
+    let text = dir.join(&files.opengo);
+    let export = take.opengo();
+    atomic_write(&text, |out| write_opengo_to(out, &export, Decimals::Moticon))?;
+    let frames = dir.join(&files.frames);
+    let truth_frames = take.truth_frames();
+    atomic_write(&frames, |out| TruthFrame::write_csv(out, &truth_frames))?;
+    let json = dir.join(rel("truth", "json"));
+    let truth = take.truth(files);
+    atomic_write(&json, |out| {
+        serde_json::to_writer_pretty(&mut *out, &truth).map_err(io::Error::other)?;
+        writeln!(out)
+    })?;
+    let size = |p: &Path| fs::metadata(p).map(|m| m.len()).unwrap_or(0);
+    Ok(TakeSummary {
+        subject: id.clone(),
+        take: take.name.clone(),
+        seconds: take.duration_s(),
+        mvnx_bytes: size(&mvnx),
+        text_bytes: size(&text),
+    })
+}
+
+fn atomic_write(path: &Path, write: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>) -> Result<(), SimError> {
+    let mut part = path.as_os_str().to_owned();
+    part.push(".part");
+    let part = PathBuf::from(part);
+    let file = File::create(&part).map_err(at(&part))?;
+    let mut out = BufWriter::with_capacity(1 << 20, file);
+    write(&mut out).map_err(at(&part))?;
+    out.flush().map_err(at(&part))?;
+    drop(out);
+    fs::rename(&part, path).map_err(at(path))
+}
