@@ -189,7 +189,7 @@ impl Activity {
                 duty: 0.64,
                 pitch_on_rad: if self == Activity::StairsUp { 0.05 } else { -0.2 },
                 pitch_off_rad: -0.4,
-                clearance_m: 0.07,
+                clearance_m: 0.1,
                 sway_m: 0.02,
                 bounce_m: 0.01,
                 lean_rad: if self == Activity::StairsUp { 0.15 } else { 0.0 },

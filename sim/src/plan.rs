@@ -274,9 +274,39 @@ impl Plan {
     /// Lowers the mean pelvis height by `dz` metres at each `(t, dz)`: where the
     /// integrated body would stretch a supporting leg beyond its reach.
     pub fn lower_pelvis(&mut self, fixes: &[(f64, f64)]) {
+        // Lower a whole neighbourhood by the largest need in it: a violation at a
+        // touchdown after a flight is fixed by pushing off less before it, and a
+        // plateau keeps the flights ballistic with respect to the reference.
+        const REACH_S: f64 = 0.5;
+        const STEP_S: f64 = 0.05;
+        let mut times: Vec<f64> = Vec::new();
+        for &(t, _) in fixes {
+            let mut k = ((t - REACH_S) / STEP_S).floor() as i64;
+            while (k as f64) * STEP_S <= t + REACH_S {
+                let x = k as f64 * STEP_S;
+                if times.last().is_none_or(|l| x > *l + 1e-9) {
+                    times.push(x);
+                }
+                k += 1;
+            }
+        }
+        times.sort_by(f64::total_cmp);
+        times.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+        let lowered: Vec<(f64, f64)> = times
+            .iter()
+            .map(|&t| {
+                let dz = fixes
+                    .iter()
+                    .filter(|(f, _)| (f - t).abs() <= REACH_S)
+                    .map(|f| f.1)
+                    .fold(0.0, f64::max)
+                    .min(0.03);
+                (t, self.pelvis_z.at(t) - dz)
+            })
+            .collect();
         let mut keys = std::mem::take(&mut self.pelvis_z_keys);
-        keys.retain(|(t, _)| !fixes.iter().any(|(f, _)| (f - t).abs() < 0.03));
-        keys.extend(fixes.iter().map(|&(t, dz)| (t, self.pelvis_z.at(t) - dz)));
+        keys.retain(|(t, _)| !lowered.iter().any(|(f, _)| (f - t).abs() < STEP_S / 2.0));
+        keys.extend(lowered);
         keys.sort_by(|a, b| a.0.total_cmp(&b.0));
         self.pelvis_z = Curve::new(keys.clone());
         self.pelvis_z_keys = keys;
@@ -703,8 +733,8 @@ impl<'a> PlanBuilder<'a> {
                 _ => 0.5,
             };
             let rise = match gait.terrain {
-                TerrainKind::Stairs { up: true, .. } => (0.0, 0.6),
-                TerrainKind::Stairs { up: false, .. } => (0.4, 1.0),
+                TerrainKind::Stairs { up: true, .. } => (0.0, 0.45),
+                TerrainKind::Stairs { up: false, .. } => (0.55, 1.0),
                 _ => (0.0, 1.0),
             };
             let swing = Swing::Step { lift_m, peak, rise };
@@ -807,11 +837,13 @@ impl<'a> PlanBuilder<'a> {
         let t_end = t_settle + 0.6;
         self.keys.v.push((t_settle - 0.1, v_stand + over));
         self.keys.bias.extend([(t_settle - 0.05, if hop == Side::Left { 0.95 } else { 0.05 })]);
+        // Every hop has its full flight, so the bounce is at full amplitude from
+        // the first push-off to the last landing.
         let ramp_curve = Curve::new(vec![
-            (t_first - 0.3, 0.0),
-            (t_first + 2.0 * p, 1.0),
-            (t_last_on - 2.0 * p, 1.0),
-            (t_last_on + ts, 0.0),
+            (t_first - 0.45, 0.0),
+            (t_first - 0.5 * ts, 1.0),
+            (t_last_on + 0.5 * ts, 1.0),
+            (t_last_on + ts + 0.3, 0.0),
         ]);
         self.oscillations.push(Oscillation::Bounce {
             period_s: p,
@@ -984,6 +1016,19 @@ fn reach_limited(plan: &Plan, subject: &SimSubject, mut keys: Vec<(f64, f64)>) -
     if extra.is_empty() {
         return keys;
     }
+    // The lowest limit within 0.6 s holds: a gait's hips stay at one level
+    // instead of bobbing from one event to the next.
+    let extra: Vec<(f64, f64)> = extra
+        .iter()
+        .map(|&(t, _)| {
+            let low = extra
+                .iter()
+                .filter(|(u, _)| (u - t).abs() <= 0.6)
+                .map(|e| e.1)
+                .fold(f64::INFINITY, f64::min);
+            (t, low)
+        })
+        .collect();
     // Keep the nominal keyframes where they do not conflict, then add the limits.
     let limits = extra.clone();
     keys.retain(|(t, _)| {

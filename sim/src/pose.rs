@@ -19,19 +19,21 @@ pub struct Pose {
     pub feet: [FootState; 2],
 }
 
-/// The rotation that takes a rest frame (bone direction `rest_dir`, forward
-/// `rest_fwd`) onto a target frame (`dir`, `fwd`).
-fn frame_rotation(rest_dir: Vec3, rest_fwd: Vec3, dir: Vec3, fwd: Vec3) -> Quat {
-    let basis = |a: Vec3, f: Vec3| {
+/// The rotation that takes a rest frame (bone direction `rest_dir`, lateral axis
+/// `rest_side`) onto a target frame (`dir`, `side`). The lateral axis of a leg is
+/// the knee's hinge axis, perpendicular to both bones in every pose, so the frame
+/// stays well conditioned even when a bone points along the foot (deep crouch).
+fn frame_rotation(rest_dir: Vec3, rest_side: Vec3, dir: Vec3, side: Vec3) -> Quat {
+    let basis = |a: Vec3, l: Vec3| {
         let a = a.normalize();
-        let mut b = f - f.dot(a) * a;
-        if b.length_squared() < 1e-10 {
-            b = a.any_orthonormal_vector();
+        let mut l = l - l.dot(a) * a;
+        if l.length_squared() < 1e-10 {
+            l = a.any_orthonormal_vector();
         }
-        let b = b.normalize();
-        Mat3::from_cols(a, b, a.cross(b))
+        let l = l.normalize();
+        Mat3::from_cols(a, l, a.cross(l))
     };
-    let r = basis(dir, fwd) * basis(rest_dir, rest_fwd).transpose();
+    let r = basis(dir, side) * basis(rest_dir, rest_side).transpose();
     Quat::from_mat3(&r).normalize()
 }
 
@@ -110,8 +112,15 @@ pub fn body_at(plan: &Plan, subject: &SimSubject, t: f64, pelvis_z: f32) -> Pose
         let shank_rest = sk.offsets_m[foot.index()];
         let hint = f.foot * Vec3::X;
         let k = knee(hip, f.ankle_m, thigh_rest.length(), shank_rest.length(), hint);
-        set(&mut q, upper, frame_rotation(thigh_rest, Vec3::X, k - hip, hint));
-        set(&mut q, lower, frame_rotation(shank_rest, Vec3::X, f.ankle_m - k, hint));
+        // The knee's hinge: perpendicular to the plane of hip, knee and ankle.
+        let hinge = (k - hip).cross(f.ankle_m - k);
+        let hinge = if hinge.length_squared() > 1e-12 {
+            -hinge.normalize()
+        } else {
+            (f.foot * Vec3::Y).normalize()
+        };
+        set(&mut q, upper, frame_rotation(thigh_rest, Vec3::Y, k - hip, hinge));
+        set(&mut q, lower, frame_rotation(shank_rest, Vec3::Y, f.ankle_m - k, hinge));
         set(&mut q, foot, f.foot);
         set(&mut q, toe, f.toe);
     }

@@ -14,6 +14,7 @@ pub const STEP_S: f64 = 1.0 / 2400.0;
 
 const STIFFNESS_HZ: f64 = 4.0;
 const DAMPING_RATIO: f64 = 0.9;
+const MAX_CORRECTION: f64 = 1.0 * G;
 
 /// The integrated vertical motion over a time range, evaluable at any instant.
 #[derive(Clone, Debug)]
@@ -54,7 +55,10 @@ impl Vertical {
             let t = t0 + i as f64 * STEP_S;
             let (zr, vr, ar) = reference(t);
             let f = if plan.supported(t) {
-                (mass_kg * (G + ar + kp * (zr - z) + kd * (vr - v))).max(0.0)
+                // The correction is bounded: a late landing is absorbed over a few
+                // tens of milliseconds, as legs do, not by an impulse.
+                let correction = (kp * (zr - z) + kd * (vr - v)).clamp(-MAX_CORRECTION, MAX_CORRECTION);
+                (mass_kg * (G + ar + correction)).max(0.0)
             } else {
                 0.0
             };

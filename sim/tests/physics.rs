@@ -63,7 +63,12 @@ fn metrics(take: &Take) -> Metrics {
             let (heel, toe) = loads.contacts(side, mass);
             for (k, on) in [heel, toe].into_iter().enumerate() {
                 if on {
-                    let v = (b[side][k] - a[side][k]).length() / (2.0 * h) as f32;
+                    // The slower of the two one-sided speeds: at touchdown the frame
+                    // before is still in the air, at lift-off the frame after.
+                    let here = points(&p)[side][k];
+                    let back = (here - a[side][k]).length();
+                    let ahead = (b[side][k] - here).length();
+                    let v = back.min(ahead) / h as f32;
                     if v > max_speed {
                         max_speed = v;
                         worst_planted = format!("t={t:.3} side={side} point={k}");
@@ -161,8 +166,39 @@ fn debug_at() {
         let p = take.pose(t);
         let l = take.loads(t);
         println!("t {t:.3} F {:.0} feet {:?} pelvis {:?} knees {:?} {:?}", take.vertical.force_n(t), l.foot_n, p.positions_m[0], p.positions_m[Segment::LeftLowerLeg.index()], p.positions_m[Segment::RightLowerLeg.index()]);
+        println!("    fk-plan L {:?} R {:?}", p.positions_m[Segment::LeftFoot.index()] - p.feet[0].ankle_m, p.positions_m[Segment::RightFoot.index()] - p.feet[1].ankle_m);
         for f in &p.feet {
             println!("    ankle {:?} on {} heel {} ball {} hs {:.2} load {:.2}", f.ankle_m, f.on_ground, f.heel_down, f.ball_down, f.heel_share, f.loading);
         }
+    }
+}
+
+#[test]
+#[ignore]
+fn debug_z() {
+    let activity: Activity = std::env::var("ACT").unwrap_or("walk".into()).parse().unwrap();
+    let seed: u64 = std::env::var("SEED").unwrap_or("101".into()).parse().unwrap();
+    let t0: f64 = std::env::var("T").unwrap_or("5".into()).parse().unwrap();
+    let take = take(activity, 12.0, seed);
+    for i in 0..40 {
+        let t = t0 - 0.4 + i as f64 * 0.02;
+        let zm = take.plan.pelvis_z.at(t);
+        let osc: f64 = take.plan.oscillations.iter().map(|o| o.eval(t).0).sum();
+        println!("t {t:.3} F {:7.0} com {:.4} ref {:.4} (mean {:.4} osc {:+.4}) sup {}", take.vertical.force_n(t), take.vertical.com_z(t), zm + osc + take.com_above_pelvis_m, zm, osc, take.plan.supported(t));
+    }
+}
+
+#[test]
+#[ignore]
+fn debug_frames() {
+    let activity: Activity = std::env::var("ACT").unwrap_or("walk".into()).parse().unwrap();
+    let seed: u64 = std::env::var("SEED").unwrap_or("101".into()).parse().unwrap();
+    let t0: f64 = std::env::var("T").unwrap_or("5".into()).parse().unwrap();
+    let take = take(activity, 12.0, seed);
+    let i0 = (t0 * 240.0).round() as i64;
+    for i in i0 - 3..=i0 + 3 {
+        let t = i as f64 / 240.0;
+        let p = take.pose(t);
+        println!("i {i} t {t:.5} rtoe {:?} rfoot {:?} q {:?}", p.positions_m[Segment::RightToe.index()], p.positions_m[Segment::RightFoot.index()], p.orientations[Segment::RightFoot.index()]);
     }
 }
