@@ -3,6 +3,7 @@
 mod bench;
 mod demo;
 mod inspect;
+mod sim;
 mod standing;
 
 use std::path::PathBuf;
@@ -36,6 +37,8 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Simulate a capture session (suit MVNX, insole text exports, truth).
+    Sim(sim::SimArgs),
     /// Measure throughputs.
     Bench {
         #[command(subcommand)]
@@ -48,6 +51,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Demo { out } => demo::run(out),
         Command::Inspect { file, json } => inspect::run(&file, json),
+        Command::Sim(args) => sim::run(args),
         Command::Bench { what } => bench::run(what),
     };
     match result {

@@ -187,14 +187,22 @@ impl Activity {
                 speed_mps: 0.0, // set by the tread and the cadence
                 cadence_hz: 1.5,
                 duty: 0.64,
-                pitch_on_rad: if self == Activity::StairsUp { 0.05 } else { -0.2 },
+                pitch_on_rad: if self == Activity::StairsUp {
+                    0.05
+                } else {
+                    -0.2
+                },
                 pitch_off_rad: -0.4,
                 clearance_m: 0.1,
                 sway_m: 0.02,
                 bounce_m: 0.01,
-                lean_rad: if self == Activity::StairsUp { 0.15 } else { 0.0 },
+                lean_rad: if self == Activity::StairsUp {
+                    0.15
+                } else {
+                    0.0
+                },
                 terrain: TerrainKind::Stairs {
-                    rise_m: 0.17,
+                    rise_m: 0.16,
                     up: self == Activity::StairsUp,
                 },
                 ..walk
@@ -254,7 +262,10 @@ pub enum Direction {
 pub enum TerrainKind {
     Flat,
     /// One straight flight, one foot per stair; the tread fits the shoe.
-    Stairs { rise_m: f32, up: bool },
+    Stairs {
+        rise_m: f32,
+        up: bool,
+    },
     /// Boxes to step over, one every `every_steps` steps.
     Obstacles {
         height_m: f32,

@@ -172,14 +172,23 @@ impl SimSubject {
             let s = Segment::ALL[i];
             let children: Vec<Vec3> = Segment::ALL
                 .iter()
-                .filter(|c| c.parent() == Some(s) && !matches!(c, Segment::LeftUpperLeg | Segment::RightUpperLeg))
+                .filter(|c| {
+                    c.parent() == Some(s)
+                        && !matches!(c, Segment::LeftUpperLeg | Segment::RightUpperLeg)
+                })
                 .map(|c| skeleton.offsets_m[c.index()])
                 .collect();
             match s {
                 Segment::Head => Vec3::new(0.0, 0.0, 0.11 * height_scale),
-                Segment::LeftHand | Segment::RightHand => 0.4 * skeleton.offsets_m[i].normalize() * 0.19 * height_scale,
-                Segment::LeftToe | Segment::RightToe => Vec3::new(0.5 * foot.toe_length_m, 0.0, 0.01),
-                Segment::LeftFoot | Segment::RightFoot => Vec3::new(0.3 * foot.ball_forward_m, 0.0, -0.5 * foot.ankle_height_m),
+                Segment::LeftHand | Segment::RightHand => {
+                    0.4 * skeleton.offsets_m[i].normalize() * 0.19 * height_scale
+                }
+                Segment::LeftToe | Segment::RightToe => {
+                    Vec3::new(0.5 * foot.toe_length_m, 0.0, 0.01)
+                }
+                Segment::LeftFoot | Segment::RightFoot => {
+                    Vec3::new(0.3 * foot.ball_forward_m, 0.0, -0.5 * foot.ankle_height_m)
+                }
                 _ if children.is_empty() => Vec3::ZERO,
                 _ => 0.5 * children.iter().copied().sum::<Vec3>() / children.len() as f32,
             }
@@ -193,12 +202,23 @@ impl SimSubject {
         }
     }
 
+    /// Hip-to-ankle length of the shorter leg, metres: what reach limits use.
+    pub fn leg_m(&self) -> f32 {
+        let sk = &self.skeleton;
+        (sk.bone_length_m(Segment::LeftLowerLeg) + sk.bone_length_m(Segment::LeftFoot))
+            .min(sk.bone_length_m(Segment::RightLowerLeg) + sk.bone_length_m(Segment::RightFoot))
+    }
+
     pub fn mass_kg(&self) -> f32 {
         self.subject.weight_kg
     }
 
     /// Centre of mass from global segment poses, metres.
-    pub fn centre_of_mass(&self, orientations: &[glam::Quat; SEGMENT_COUNT], positions: &[Vec3; SEGMENT_COUNT]) -> Vec3 {
+    pub fn centre_of_mass(
+        &self,
+        orientations: &[glam::Quat; SEGMENT_COUNT],
+        positions: &[Vec3; SEGMENT_COUNT],
+    ) -> Vec3 {
         let mut sum = Vec3::ZERO;
         for i in 0..SEGMENT_COUNT {
             sum += self.mass_fraction[i] * (positions[i] + orientations[i] * self.com_offsets_m[i]);
@@ -252,15 +272,15 @@ impl BoneScale {
             thigh: f(),
             shank: f(),
             ankle: f(),
-            asymmetry: (f() - 1.0) * 0.2,
+            asymmetry: (f() - 1.0) * 0.1,
         }
     }
 
     fn factor(&self, s: Segment) -> f32 {
         use Segment::*;
         let side = match s.side() {
-            Some(underfoot_drivers::Side::Left) => 1.0 + self.asymmetry,
-            Some(underfoot_drivers::Side::Right) => 1.0 - self.asymmetry,
+            Some(underfoot_drivers::Side::Left) => 1.0 + 0.5 * self.asymmetry,
+            Some(underfoot_drivers::Side::Right) => 1.0 - 0.5 * self.asymmetry,
             None => 1.0,
         };
         // A segment's offset is the bone that ends at its origin: the forearm's
@@ -291,11 +311,15 @@ pub fn random_subject(rng: &mut impl Rng, id: &str) -> SimSubject {
         .expect("finite")
         .sample(rng)
         .clamp(mean - 2.5 * std, mean + 2.5 * std);
-    let bmi: f32 = Normal::new(24.5f32, 2.8).expect("finite").sample(rng).clamp(19.0, 31.0);
+    let bmi: f32 = Normal::new(24.5f32, 2.8)
+        .expect("finite")
+        .sample(rng)
+        .clamp(19.0, 31.0);
     let h_m = height_cm / 100.0;
     let equipment_kg = 2.5;
     let weight_kg = (bmi * h_m * h_m + equipment_kg).round();
-    let shoe_length_cm = (0.166 * height_cm + Normal::new(0.0f32, 0.6).expect("finite").sample(rng)).round();
+    let shoe_length_cm =
+        (0.166 * height_cm + Normal::new(0.0f32, 0.6).expect("finite").sample(rng)).round();
     let arm_span_cm = (height_cm * Normal::new(1.0f32, 0.02).expect("finite").sample(rng)).round();
     let insole_size = insole_size_for_shoe(shoe_length_cm);
     let subject = Subject {
@@ -312,16 +336,14 @@ pub fn random_subject(rng: &mut impl Rng, id: &str) -> SimSubject {
     SimSubject::new(subject, &bones)
 }
 
-/// The OpenGo size (3..=7) whose insole is about 3 cm shorter than the shoe.
+/// The largest OpenGo size (3..=7) whose insole is at least 2 cm shorter than the
+/// shoe (UnderPressure: 27–28 cm shoes wore size 4, 30 cm size 6).
 pub fn insole_size_for_shoe(shoe_length_cm: f32) -> u8 {
-    let target = shoe_length_cm / 100.0 - 0.03;
+    let room = shoe_length_cm / 100.0 - 0.02;
     (3u8..=7)
-        .min_by(|a, b| {
-            let la = outline_m(*a).map_or(f32::MAX, |o| (o.0 - target).abs());
-            let lb = outline_m(*b).map_or(f32::MAX, |o| (o.0 - target).abs());
-            la.total_cmp(&lb)
-        })
-        .unwrap_or(6)
+        .rev()
+        .find(|s| outline_m(*s).is_some_and(|(length, _)| length <= room))
+        .unwrap_or(3)
 }
 
 #[cfg(test)]
@@ -342,9 +364,14 @@ mod tests {
             let s = random_subject(&mut rng, &format!("S{i}"));
             let q = [glam::Quat::IDENTITY; SEGMENT_COUNT];
             let p = s.skeleton.forward_kinematics(s.skeleton.offsets_m[0], &q);
-            for toe in [Segment::LeftToe, Segment::RightToe] {
-                assert!(p[toe.index()].z.abs() < 1e-5, "{}", p[toe.index()].z);
-            }
+            // The left leg sets the hip height; the right one differs by the
+            // subject's leg-length asymmetry (below 1 %).
+            assert!(
+                p[Segment::LeftToe.index()].z.abs() < 1e-5,
+                "{}",
+                p[Segment::LeftToe.index()].z
+            );
+            assert!(p[Segment::RightToe.index()].z.abs() < 0.01);
             s.subject.validate().unwrap();
             assert!((3..=7).contains(&s.subject.insole_size));
         }
@@ -352,9 +379,10 @@ mod tests {
 
     #[test]
     fn shoe_sizes_map_to_underpressure_insoles() {
-        // UnderPressure: 27 cm shoes wore size 4, 30-31 cm size 6.
+        // UnderPressure: 27-28 cm shoes wore size 4, 30 cm size 6.
         assert_eq!(insole_size_for_shoe(27.0), 4);
+        assert_eq!(insole_size_for_shoe(28.0), 4);
         assert_eq!(insole_size_for_shoe(30.0), 6);
-        assert_eq!(insole_size_for_shoe(31.0), 6);
+        assert_eq!(insole_size_for_shoe(22.0), 3);
     }
 }

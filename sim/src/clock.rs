@@ -115,7 +115,12 @@ impl InsoleSchedule {
 
     /// Draws the clocks and artefacts for an export covering suit times
     /// `[app.offset, suit_end_s]`, with the app clock given.
-    pub fn draw(cfg: &ClockConfig, app: ClockModel, suit_end_s: f64, rng: &mut impl Rng) -> InsoleSchedule {
+    pub fn draw(
+        cfg: &ClockConfig,
+        app: ClockModel,
+        suit_end_s: f64,
+        rng: &mut impl Rng,
+    ) -> InsoleSchedule {
         let rows = (app.from_suit(suit_end_s) * INSOLE_RATE_HZ).ceil().max(1.0) as usize;
         let mut grid: Vec<f64> = (0..rows).map(|j| j as f64 / INSOLE_RATE_HZ).collect();
         let mut skipped_s = Vec::new();
@@ -127,14 +132,20 @@ impl InsoleSchedule {
             skipped_s.push(grid.remove(j));
         }
         skipped_s.sort_by(f64::total_cmp);
-        let late_side = if rng.random_bool(0.5) { Side::Left } else { Side::Right };
-        let late_rows = (rng.random_range(0.2..cfg.late_start_max_s.max(0.21)) * INSOLE_RATE_HZ) as usize;
+        let late_side = if rng.random_bool(0.5) {
+            Side::Left
+        } else {
+            Side::Right
+        };
+        let late_rows =
+            (rng.random_range(0.2..cfg.late_start_max_s.max(0.21)) * INSOLE_RATE_HZ) as usize;
         let jitter = Normal::new(0.0, cfg.jitter_std_s.max(0.0)).expect("finite jitter");
         let minutes = grid.len() as f64 / INSOLE_RATE_HZ / 60.0;
         let timing = |side: Side, rng: &mut dyn rand::RngCore| {
             let residual = ClockModel {
                 offset_s: rng.random_range(-cfg.residual_offset_max_s..=cfg.residual_offset_max_s),
-                drift_ppm: rng.random_range(-cfg.residual_drift_max_ppm..=cfg.residual_drift_max_ppm),
+                drift_ppm: rng
+                    .random_range(-cfg.residual_drift_max_ppm..=cfg.residual_drift_max_ppm),
             };
             let clock = ClockModel {
                 offset_s: app.offset_s + residual.offset_s,
@@ -153,14 +164,20 @@ impl InsoleSchedule {
                     break;
                 }
                 let at = rng.random_range(first_row + 200..grid.len() - 200);
-                gaps.push(Gap { first_row: at, rows: len });
+                gaps.push(Gap {
+                    first_row: at,
+                    rows: len,
+                });
             }
             gaps.sort_by_key(|g| g.first_row);
             let instants: Vec<Option<f64>> = grid
                 .iter()
                 .enumerate()
                 .map(|(j, &t)| {
-                    let missing = j < first_row || gaps.iter().any(|g| j >= g.first_row && j < g.first_row + g.rows);
+                    let missing = j < first_row
+                        || gaps
+                            .iter()
+                            .any(|g| j >= g.first_row && j < g.first_row + g.rows);
                     let dt = jitter.sample(rng);
                     (!missing).then(|| clock.to_suit(t) + dt)
                 })

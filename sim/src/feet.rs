@@ -112,7 +112,8 @@ impl Plan {
             let load_in = (0.05f64).min(0.3 * duration);
             let load_out = (0.08f64).min(0.3 * duration);
             let loading = (smoothstep(cur.t_on, cur.t_on + load_in, t)
-                * (1.0 - smoothstep(cur.t_off - load_out, cur.t_off, t))) as f32;
+                * (1.0 - smoothstep(cur.t_off - load_out, cur.t_off, t)))
+                as f32;
             let heel = heel_share(cur, t, pitch);
             let toe_share = 0.2 + 0.5 * smoothstep(0.0, 0.6, f64::from(-pitch)) as f32;
             return FootState {
@@ -143,8 +144,16 @@ impl Plan {
         let v1 = (p1b - p1) / h as f32;
         let th0 = a.pitch_off_rad;
         let th1 = b.pitch_on_rad;
-        let dth0 = if a.t_off > a.t_heel_off { 2.0 * th0 / (a.t_off - a.t_heel_off) as f32 } else { 0.0 };
-        let dth1 = if b.t_flat > b.t_on { -2.0 * th1 / (b.t_flat - b.t_on) as f32 } else { 0.0 };
+        let dth0 = if a.t_off > a.t_heel_off {
+            2.0 * th0 / (a.t_off - a.t_heel_off) as f32
+        } else {
+            0.0
+        };
+        let dth1 = if b.t_flat > b.t_on {
+            -2.0 * th1 / (b.t_flat - b.t_on) as f32
+        } else {
+            0.0
+        };
         let s = ((t - t0) / dur).clamp(0.0, 1.0) as f32;
         let (s2, s3) = (s * s, s * s * s);
         let h00 = 2.0 * s3 - 3.0 * s2 + 1.0;
@@ -160,24 +169,32 @@ impl Plan {
             Swing::Step { lift_m, peak, rise } => {
                 // Height change over the rise window instead of the plain cubic.
                 let cubic = h01;
-                let windowed = smoothstep(f64::from(rise.0), f64::from(rise.1), f64::from(s)) as f32;
+                let windowed =
+                    smoothstep(f64::from(rise.0), f64::from(rise.1), f64::from(s)) as f32;
                 ankle.z += (p1.z - p0.z) * (windowed - cubic);
                 let ground_a = self.terrain.along(p0.truncate());
                 let ground_b = self.terrain.along(p1.truncate());
                 let highest = self.terrain.max_between(ground_a, ground_b);
                 let over = (highest - a.heel_m.z.max(b.heel_m.z)).max(0.0);
-                let sigma = if s < peak { 0.5 * s / peak } else { 0.5 + 0.5 * (s - peak) / (1.0 - peak) };
+                let sigma = if s < peak {
+                    0.5 * s / peak
+                } else {
+                    0.5 + 0.5 * (s - peak) / (1.0 - peak)
+                };
                 let bump = 16.0 * sigma * sigma * (1.0 - sigma) * (1.0 - sigma);
                 let _ = over;
                 ankle.z += lift_m * bump;
             }
             Swing::Carried { back_m, up_m } => {
-                let hold = (smoothstep(t0, t0 + 0.4, t) * (1.0 - smoothstep(t1 - 0.4, t1, t))) as f32;
+                let hold =
+                    (smoothstep(t0, t0 + 0.4, t) * (1.0 - smoothstep(t1 - 0.4, t1, t))) as f32;
                 let pelvis = self.pelvis_xy(t);
                 let fwd = Vec2::new(self.facing_rad.cos(), self.facing_rad.sin());
-                let carried_xy = pelvis - fwd * back_m + (p0.truncate() - pelvis).dot(fwd.perp()) * fwd.perp();
+                let carried_xy =
+                    pelvis - fwd * back_m + (p0.truncate() - pelvis).dot(fwd.perp()) * fwd.perp();
                 let ground = self.terrain.height_m(carried_xy);
-                let carried = Vec3::new(carried_xy.x, carried_xy.y, ground + g.ankle_height_m + up_m);
+                let carried =
+                    Vec3::new(carried_xy.x, carried_xy.y, ground + g.ankle_height_m + up_m);
                 ankle = ankle.lerp(carried, hold);
             }
         }
@@ -186,7 +203,8 @@ impl Plan {
         // straightens in the air.
         let r0 = if th0 < 0.0 { -th0 } else { 0.0 };
         let r1 = if th1 < 0.0 { -th1 } else { 0.0 };
-        let rel = r0 * (1.0 - smoothstep(0.0, 0.5, f64::from(s)) as f32) + r1 * smoothstep(0.5, 1.0, f64::from(s)) as f32;
+        let rel = r0 * (1.0 - smoothstep(0.0, 0.5, f64::from(s)) as f32)
+            + r1 * smoothstep(0.5, 1.0, f64::from(s)) as f32;
         let toe = foot_rotation(yaw, pitch + rel);
         let _ = side;
         FootState {

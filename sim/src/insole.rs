@@ -99,7 +99,8 @@ pub struct InsoleSensor {
 impl InsoleSensor {
     pub fn new(side: Side, noise: &InsoleNoise, rng: &mut impl Rng) -> InsoleSensor {
         let normal = Normal::new(0.0f32, 1.0).expect("unit normal");
-        let mut n3 = |s: f32| Vec3::new(normal.sample(rng), normal.sample(rng), normal.sample(rng)) * s;
+        let mut n3 =
+            |s: f32| Vec3::new(normal.sample(rng), normal.sample(rng), normal.sample(rng)) * s;
         InsoleSensor {
             side,
             acc_bias: n3(noise.acceleration_bias_std_g),
@@ -132,11 +133,33 @@ impl InsoleSensor {
         let (acc, gyro) = imu_truth(plan, subject, self.side, t);
         let impact = self.impact(plan, t);
         let mut g = |s: f32| self.normal.sample(rng) * s;
-        let acc = acc + self.acc_bias + Vec3::new(g(n.acceleration_std_g), g(n.acceleration_std_g), g(n.acceleration_std_g) + impact);
-        let gyro = gyro + self.gyro_bias + Vec3::new(g(n.angular_rate_std_dps), g(n.angular_rate_std_dps), g(n.angular_rate_std_dps));
-        let acceleration_g = acc.clamp(Vec3::splat(-16.0), Vec3::splat(16.0)).to_array().map(|x| quantise(x, ACCELERATION_STEP_G));
-        let angular_rate_dps = gyro.clamp(Vec3::splat(-2000.0), Vec3::splat(2000.0)).to_array().map(|x| quantise(x, ANGULAR_RATE_STEP_DPS));
-        let total: f32 = pressure.iter().zip(&patterns.areas_cm2).map(|(p, a)| p * a).sum();
+        let acc = acc
+            + self.acc_bias
+            + Vec3::new(
+                g(n.acceleration_std_g),
+                g(n.acceleration_std_g),
+                g(n.acceleration_std_g) + impact,
+            );
+        let gyro = gyro
+            + self.gyro_bias
+            + Vec3::new(
+                g(n.angular_rate_std_dps),
+                g(n.angular_rate_std_dps),
+                g(n.angular_rate_std_dps),
+            );
+        let acceleration_g = acc
+            .clamp(Vec3::splat(-16.0), Vec3::splat(16.0))
+            .to_array()
+            .map(|x| quantise(x, ACCELERATION_STEP_G));
+        let angular_rate_dps = gyro
+            .clamp(Vec3::splat(-2000.0), Vec3::splat(2000.0))
+            .to_array()
+            .map(|x| quantise(x, ANGULAR_RATE_STEP_DPS));
+        let total: f32 = pressure
+            .iter()
+            .zip(&patterns.areas_cm2)
+            .map(|(p, a)| p * a)
+            .sum();
         let cop = if total > COP_MIN_FORCE_N {
             let mut c = Vec2::ZERO;
             for i in 0..CELL_COUNT {
@@ -171,6 +194,8 @@ impl InsoleSensor {
             return 0.0;
         }
         let _ = side_index(self.side);
-        self.noise.impact_g * (-(dt / 0.012)).exp() as f32 * (2.0 * std::f64::consts::PI * 35.0 * dt).sin() as f32
+        self.noise.impact_g
+            * (-(dt / 0.012)).exp() as f32
+            * (2.0 * std::f64::consts::PI * 35.0 * dt).sin() as f32
     }
 }

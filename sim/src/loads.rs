@@ -3,8 +3,8 @@
 //! forefoot and toe pattern that moves the centre of pressure from heel to toes.
 
 use glam::Vec2;
-use underfoot_drivers::insole::{CELL_CENTRES, HEEL_CELLS, TOE_CELLS, cell_areas_cm2};
 use underfoot_drivers::CELL_COUNT;
+use underfoot_drivers::insole::{CELL_CENTRES, HEEL_CELLS, TOE_CELLS, cell_areas_cm2};
 
 use crate::feet::FootState;
 use crate::plan::{G, Plan};
@@ -55,7 +55,9 @@ impl CellPatterns {
         let h = foot.heel_share;
         let f = (1.0 - h) * (1.0 - foot.toe_share);
         let t = (1.0 - h) * foot.toe_share;
-        std::array::from_fn(|i| force_n * (h * self.heel[i] + f * self.forefoot[i] + t * self.toes[i]))
+        std::array::from_fn(|i| {
+            force_n * (h * self.heel[i] + f * self.forefoot[i] + t * self.toes[i])
+        })
     }
 }
 
@@ -101,18 +103,35 @@ impl Loads {
             return (false, false);
         }
         let k = total / (heel + toe);
-        (heel * k >= LOCATION_CONTACT_BW, toe * k >= LOCATION_CONTACT_BW)
+        (
+            heel * k >= LOCATION_CONTACT_BW,
+            toe * k >= LOCATION_CONTACT_BW,
+        )
     }
 }
 
 /// The loads at `t` given the total vertical force and both feet.
-pub fn loads(plan: &Plan, patterns: &CellPatterns, total_n: f64, feet: &[FootState; 2], t: f64) -> Loads {
+pub fn loads(
+    plan: &Plan,
+    patterns: &CellPatterns,
+    total_n: f64,
+    feet: &[FootState; 2],
+    t: f64,
+) -> Loads {
     let chair_n = (plan.chair.at(t).clamp(0.0, 1.0) * total_n) as f32;
     let on_feet = (total_n as f32 - chair_n).max(0.0);
     let bias = plan.left_bias.at(t).clamp(0.02, 0.98) as f32;
     let mut w = [
-        if feet[0].on_ground { feet[0].loading * bias } else { 0.0 },
-        if feet[1].on_ground { feet[1].loading * (1.0 - bias) } else { 0.0 },
+        if feet[0].on_ground {
+            feet[0].loading * bias
+        } else {
+            0.0
+        },
+        if feet[1].on_ground {
+            feet[1].loading * (1.0 - bias)
+        } else {
+            0.0
+        },
     ];
     if w[0] + w[1] <= 1e-9 {
         w = [
@@ -127,7 +146,10 @@ pub fn loads(plan: &Plan, patterns: &CellPatterns, total_n: f64, feet: &[FootSta
         [0.0, 0.0]
     };
     Loads {
-        cells_n: [patterns.cells_n(foot_n[0], &feet[0]), patterns.cells_n(foot_n[1], &feet[1])],
+        cells_n: [
+            patterns.cells_n(foot_n[0], &feet[0]),
+            patterns.cells_n(foot_n[1], &feet[1]),
+        ],
         foot_n,
         chair_n: if sum > 0.0 { chair_n } else { total_n as f32 },
     }

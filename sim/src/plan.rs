@@ -122,8 +122,9 @@ impl Terrain {
 /// value, velocity and acceleration are known exactly.
 #[derive(Clone, Debug)]
 pub enum Oscillation {
-    /// Walking: lowest in double support, `-amplitude * cos(2 pi (t - t_mid) / period)`
-    /// with `t_mid` a mid-stance instant.
+    /// Walking: the inverted pendulum, highest at mid-stance and lowest in double
+    /// support, `amplitude * cos(2 pi (t - t_mid) / period)` with `t_mid` a
+    /// mid-stance instant.
     Walk {
         amplitude_m: f64,
         period_s: f64,
@@ -156,9 +157,9 @@ impl Oscillation {
                 let w = 2.0 * std::f64::consts::PI / period_s;
                 let x = w * (t - t_mid);
                 let (z, v, a) = (
-                    -amplitude_m * x.cos(),
-                    amplitude_m * w * x.sin(),
-                    amplitude_m * w * w * x.cos(),
+                    amplitude_m * x.cos(),
+                    -amplitude_m * w * x.sin(),
+                    -amplitude_m * w * w * x.cos(),
                 );
                 ramped(ramp, t, (z, v, a))
             }
@@ -250,10 +251,12 @@ pub struct Plan {
     /// its left), metres.
     pub pelvis_u: Curve,
     pub pelvis_v: Curve,
-    /// Mean pelvis height, world metres; the centre of mass tracks it plus the
-    /// oscillations, offset by the standing pelvis-to-COM height.
-    pub pelvis_z: Curve,
-    pelvis_z_keys: Vec<(f64, f64)>,
+    /// Ground height under the body (through the footholds), world metres.
+    pub ground_z: Curve,
+    /// Mean pelvis height above `ground_z`, metres; the centre of mass tracks
+    /// the sum plus the oscillations, offset by the standing pelvis-to-COM height.
+    pub pelvis_offset: Curve,
+    pelvis_offset_keys: Vec<(f64, f64)>,
     pub oscillations: Vec<Oscillation>,
     /// Trunk pitch forward, radians.
     pub lean: Curve,
@@ -301,15 +304,26 @@ impl Plan {
                     .map(|f| f.1)
                     .fold(0.0, f64::max)
                     .min(0.03);
-                (t, self.pelvis_z.at(t) - dz)
+                (t, self.pelvis_offset.at(t) - dz)
             })
             .collect();
-        let mut keys = std::mem::take(&mut self.pelvis_z_keys);
+        let mut keys = std::mem::take(&mut self.pelvis_offset_keys);
         keys.retain(|(t, _)| !lowered.iter().any(|(f, _)| (f - t).abs() < STEP_S / 2.0));
         keys.extend(lowered);
         keys.sort_by(|a, b| a.0.total_cmp(&b.0));
-        self.pelvis_z = Curve::new(keys.clone());
-        self.pelvis_z_keys = keys;
+        self.pelvis_offset = smooth_below(&keys);
+        self.pelvis_offset_keys = keys;
+    }
+
+    /// Mean pelvis height (world metres) with its first and second derivatives.
+    pub fn pelvis_z3(&self, t: f64) -> (f64, f64, f64) {
+        let (g, g1, g2) = self.ground_z.eval3(t);
+        let (o, o1, o2) = self.pelvis_offset.eval3(t);
+        (g + o, g1 + o1, g2 + o2)
+    }
+
+    pub fn pelvis_z(&self, t: f64) -> f64 {
+        self.pelvis_z3(t).0
     }
 
     pub fn stances(&self, side: Side) -> &[Stance] {
@@ -329,11 +343,7 @@ impl Plan {
 
     /// Whether any foot is on the ground or the chair carries weight.
     pub fn supported(&self, t: f64) -> bool {
-        self.chair.at(t) > 1e-6
-            || self
-                .feet
-                .iter()
-                .any(|st| stance_at(st, t).is_some())
+        self.chair.at(t) > 1e-6 || self.feet.iter().any(|st| stance_at(st, t).is_some())
     }
 }
 
@@ -385,6 +395,7 @@ struct Keys {
     u: Vec<(f64, f64)>,
     v: Vec<(f64, f64)>,
     z: Vec<(f64, f64)>,
+    ground: Vec<(f64, f64)>,
     lean: Vec<(f64, f64)>,
     arm_forward: Vec<(f64, f64)>,
     arm_gain: Vec<(f64, f64)>,
@@ -400,7 +411,13 @@ const TOE_OUT: f32 = 0.08;
 impl<'a> PlanBuilder<'a> {
     /// Starts standing at time `t0` at `origin` facing `facing_rad`, on ground of
     /// height `ground_m`.
-    pub fn new(subject: &'a SimSubject, t0: f64, origin: Vec2, facing_rad: f32, ground_m: f32) -> Self {
+    pub fn new(
+        subject: &'a SimSubject,
+        t0: f64,
+        origin: Vec2,
+        facing_rad: f32,
+        ground_m: f32,
+    ) -> Self {
         let mut b = PlanBuilder {
             subject,
             t: t0,
@@ -454,12 +471,14 @@ impl<'a> PlanBuilder<'a> {
     }
 
     fn half_width(&self) -> f32 {
-        self.subject.skeleton.offsets_m[Segment::LeftUpperLeg.index()].y.abs() + 0.015
+        self.subject.skeleton.offsets_m[Segment::LeftUpperLeg.index()]
+            .y
+            .abs()
+            + 0.015
     }
 
     fn leg_m(&self) -> f32 {
-        let sk = &self.subject.skeleton;
-        sk.bone_length_m(Segment::LeftLowerLeg) + sk.bone_length_m(Segment::LeftFoot)
+        self.subject.leg_m()
     }
 
     /// Pelvis height of quiet standing on ground of height `ground`: knees nearly straight.
@@ -488,6 +507,7 @@ impl<'a> PlanBuilder<'a> {
         k.u.push((t, f64::from(self.centre.x)));
         k.v.push((t, f64::from(self.centre.y)));
         k.z.push((t, z));
+        k.ground.push((t, f64::from(self.ground)));
         k.lean.push((t, 0.0));
         k.arm_forward.push((t, 0.0));
         k.arm_gain.push((t, 0.0));
@@ -514,7 +534,16 @@ impl<'a> PlanBuilder<'a> {
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn land(&mut self, side: Side, t_on: f64, t_flat: f64, pitch_on: f32, heel: Vec3, yaw: f32, swing_in: Swing) {
+    fn land(
+        &mut self,
+        side: Side,
+        t_on: f64,
+        t_flat: f64,
+        pitch_on: f32,
+        heel: Vec3,
+        yaw: f32,
+        swing_in: Swing,
+    ) {
         self.open[side_index(side)] = Open {
             t_on,
             t_flat: t_flat.max(t_on),
@@ -531,8 +560,13 @@ impl<'a> PlanBuilder<'a> {
         let steps = (seconds / 1.5).floor().max(1.0) as usize;
         for i in 1..steps {
             let t = t0 + seconds * i as f64 / steps as f64;
-            self.keys.v.push((t, f64::from(self.centre.y) + rng.random_range(-0.008..0.008)));
-            self.keys.bias.push((t, 0.5 + rng.random_range(-0.05..0.05)));
+            self.keys.v.push((
+                t,
+                f64::from(self.centre.y) + rng.random_range(-0.008..0.008),
+            ));
+            self.keys
+                .bias
+                .push((t, 0.5 + rng.random_range(-0.05..0.05)));
         }
         self.t += seconds;
         self.stand_keys(self.t);
@@ -573,11 +607,18 @@ impl<'a> PlanBuilder<'a> {
             self.land(side, t_land, t_land + 0.1, -0.35, heel, yaw, swing);
         }
         let k = &mut self.keys;
-        k.lean.extend([(t_low, 0.35), (t_to, 0.05), (t_absorb, 0.3), (t_end, 0.0)]);
-        k.arm_forward.extend([(t_low, -0.6), (t_to, 1.2), (t_land, 0.5), (t_end, 0.0)]);
-        k.elbow.extend([(t_low, 0.3), (t_to, 0.5), (t_end, STAND_ELBOW)]);
+        k.lean
+            .extend([(t_low, 0.35), (t_to, 0.05), (t_absorb, 0.3), (t_end, 0.0)]);
+        k.arm_forward
+            .extend([(t_low, -0.6), (t_to, 1.2), (t_land, 0.5), (t_end, 0.0)]);
+        k.elbow
+            .extend([(t_low, 0.3), (t_to, 0.5), (t_end, STAND_ELBOW)]);
         let (u0, v0c) = (f64::from(self.centre.x), f64::from(self.centre.y));
-        k.u.extend([(t_low, u0 - 0.03), (t_to, u0), (t_land, f64::from(landing_centre.x))]);
+        k.u.extend([
+            (t_low, u0 - 0.03),
+            (t_to, u0),
+            (t_land, f64::from(landing_centre.x)),
+        ]);
         k.v.extend([(t_to, v0c), (t_land, f64::from(landing_centre.y))]);
         k.z.push((t_end, z_stand));
         self.centre = landing_centre;
@@ -616,14 +657,20 @@ impl<'a> PlanBuilder<'a> {
                 }
             }
         };
-        let tread = sole + 0.04;
+        let tread = sole + 0.07;
         let step_len = match gait.terrain {
             TerrainKind::Stairs { .. } => f64::from(tread),
             _ => gait.speed_mps * p,
         };
         let n_ramp = ((1.0 / p).round() as usize).max(2);
-        let steps = ((seconds / p).floor() as usize).saturating_sub(2).max(2 * n_ramp + 1);
-        let mut lead = if rng.random_bool(0.5) { Side::Left } else { Side::Right };
+        let steps = ((seconds / p).floor() as usize)
+            .saturating_sub(2)
+            .max(2 * n_ramp + 1);
+        let mut lead = if rng.random_bool(0.5) {
+            Side::Left
+        } else {
+            Side::Right
+        };
         if let TerrainKind::Stairs { .. } = gait.terrain {
             lead = Side::Right;
         }
@@ -695,7 +742,9 @@ impl<'a> PlanBuilder<'a> {
             let mut k = n_ramp + 1;
             while k + n_ramp + 2 < steps {
                 let mid = 0.5 * (centres[k] + centres[k + 1]);
-                self.terrain.breaks.push((mid - depth_m / 2.0, self.ground + height_m));
+                self.terrain
+                    .breaks
+                    .push((mid - depth_m / 2.0, self.ground + height_m));
                 self.terrain.breaks.push((mid + depth_m / 2.0, self.ground));
                 obstacle_at[k + 1] = Some(mid);
                 obstacle_at[k + 2] = Some(mid);
@@ -706,11 +755,25 @@ impl<'a> PlanBuilder<'a> {
         let t_mid0 = t_a + 2.0 * p - ts0 / 2.0;
         let other = lead.other();
         // Standing stances end: the lead foot first, the other one step later.
-        let frac_off = if gait.pitch_off_rad.abs() > 0.02 { 0.4 } else { 0.0 };
+        let frac_off = if gait.pitch_off_rad.abs() > 0.02 {
+            0.4
+        } else {
+            0.0
+        };
         let frac_on = 0.12;
         let ts_first = 2.0 * p * 0.62;
-        self.lift(lead, t_a - frac_off * ts_first * 0.5, t_a, gait.pitch_off_rad * 0.6);
-        self.lift(other, t_a + p - frac_off * ts_first * 0.5, t_a + p, gait.pitch_off_rad * 0.8);
+        self.lift(
+            lead,
+            t_a - frac_off * ts_first * 0.5,
+            t_a,
+            gait.pitch_off_rad * 0.6,
+        );
+        self.lift(
+            other,
+            t_a + p - frac_off * ts_first * 0.5,
+            t_a + p,
+            gait.pitch_off_rad * 0.8,
+        );
         let side_of = |k: usize| if k % 2 == 0 { lead } else { other };
         let mut prev_centre = [c_init, c_init];
         for k in 0..=steps {
@@ -739,7 +802,11 @@ impl<'a> PlanBuilder<'a> {
             };
             let swing = Swing::Step { lift_m, peak, rise };
             let closing = k == steps;
-            let pitch_on = if closing { 0.0 } else { gait.pitch_on_rad * ramp(k).max(0.5) as f32 };
+            let pitch_on = if closing {
+                0.0
+            } else {
+                gait.pitch_on_rad * ramp(k).max(0.5) as f32
+            };
             self.land(side, t_on, t_on + frac_on * ts, pitch_on, heel, yaw, swing);
             if !closing && k + 2 <= steps {
                 let pitch_off = gait.pitch_off_rad * ramp(k).max(0.5) as f32;
@@ -755,12 +822,18 @@ impl<'a> PlanBuilder<'a> {
             self.keys.u.push((t_mid, f64::from(centre_local.x)));
             self.keys.v.push((t_mid, f64::from(centre_local.y) + sway));
             self.keys.z.push((t_mid, self.stand_z(ground[k]) - 0.02));
+            self.keys.ground.push((t_mid, f64::from(ground[k])));
         }
         let t_last_mid = t_mid0 + steps as f64 * p;
         let t_end = t_last_mid + 0.6;
         let t_full = t_a + n_ramp as f64 * p;
         let t_fade = t_mid0 + (steps - n_ramp) as f64 * p;
-        let ramp_curve = Curve::new(vec![(t_a, 0.0), (t_full, 1.0), (t_fade, 1.0), (t_last_mid, 0.0)]);
+        let ramp_curve = Curve::new(vec![
+            (t_a, 0.0),
+            (t_full, 1.0),
+            (t_fade, 1.0),
+            (t_last_mid, 0.0),
+        ]);
         if gait.duty >= 0.5 {
             self.oscillations.push(Oscillation::Walk {
                 amplitude_m: gait.bounce_m,
@@ -777,9 +850,14 @@ impl<'a> PlanBuilder<'a> {
             });
         }
         let k = &mut self.keys;
-        k.lean.extend([(t_full, gait.lean_rad), (t_fade, gait.lean_rad)]);
-        k.arm_gain.extend([(t_full, gait.arm_gain_rad_per_m), (t_fade, gait.arm_gain_rad_per_m)]);
-        k.elbow.extend([(t_full, gait.elbow_rad), (t_fade, gait.elbow_rad)]);
+        k.lean
+            .extend([(t_full, gait.lean_rad), (t_fade, gait.lean_rad)]);
+        k.arm_gain.extend([
+            (t_full, gait.arm_gain_rad_per_m),
+            (t_fade, gait.arm_gain_rad_per_m),
+        ]);
+        k.elbow
+            .extend([(t_full, gait.elbow_rad), (t_fade, gait.elbow_rad)]);
         let final_centre = local(centres[steps]);
         self.centre = final_centre;
         self.ground = ground[steps];
@@ -791,7 +869,11 @@ impl<'a> PlanBuilder<'a> {
         let t_a = self.t;
         let p = 1.0 / gait.cadence_hz;
         let ts = gait.duty * p;
-        let hop = if rng.random_bool(0.5) { Side::Left } else { Side::Right };
+        let hop = if rng.random_bool(0.5) {
+            Side::Left
+        } else {
+            Side::Right
+        };
         let free = hop.other();
         let sign = if hop == Side::Left { 1.0 } else { -1.0 };
         let n = ((seconds - 1.5) / p).floor().max(4.0) as usize;
@@ -800,7 +882,10 @@ impl<'a> PlanBuilder<'a> {
         let over = f64::from(sign * self.half_width()) * 0.8;
         let v_stand = f64::from(self.centre.y);
         self.keys.v.push((t_a + 0.5, v_stand + over));
-        self.keys.bias.extend([(t_a, 0.5), (t_a + 0.5, if hop == Side::Left { 0.95 } else { 0.05 })]);
+        self.keys.bias.extend([
+            (t_a, 0.5),
+            (t_a + 0.5, if hop == Side::Left { 0.95 } else { 0.05 }),
+        ]);
         self.lift(free, t_a + 0.5, t_a + 0.6, 0.0);
         let t_first = t_a + 1.2;
         self.lift(hop, t_first - 0.12, t_first, gait.pitch_off_rad * 0.7);
@@ -823,7 +908,15 @@ impl<'a> PlanBuilder<'a> {
                 peak: 0.5,
                 rise: (0.0, 1.0),
             };
-            self.land(hop, t_on, t_on + 0.1 * ts, gait.pitch_on_rad, heel, yaw, swing);
+            self.land(
+                hop,
+                t_on,
+                t_on + 0.1 * ts,
+                gait.pitch_on_rad,
+                heel,
+                yaw,
+                swing,
+            );
             if k + 1 < n {
                 self.lift(hop, t_off - 0.45 * ts, t_off, gait.pitch_off_rad);
             }
@@ -833,10 +926,23 @@ impl<'a> PlanBuilder<'a> {
         let t_settle = t_last_on + 0.6;
         let centre = Vec2::new(c as f32, self.centre.y);
         let (heel, yaw) = self.foothold(free, centre, self.ground);
-        self.land(free, t_settle, t_settle, 0.0, heel, yaw, Swing::Carried { back_m: 0.25, up_m: 0.25 });
+        self.land(
+            free,
+            t_settle,
+            t_settle,
+            0.0,
+            heel,
+            yaw,
+            Swing::Carried {
+                back_m: 0.25,
+                up_m: 0.25,
+            },
+        );
         let t_end = t_settle + 0.6;
         self.keys.v.push((t_settle - 0.1, v_stand + over));
-        self.keys.bias.extend([(t_settle - 0.05, if hop == Side::Left { 0.95 } else { 0.05 })]);
+        self.keys
+            .bias
+            .extend([(t_settle - 0.05, if hop == Side::Left { 0.95 } else { 0.05 })]);
         // Every hop has its full flight, so the bounce is at full amplitude from
         // the first push-off to the last landing.
         let ramp_curve = Curve::new(vec![
@@ -854,8 +960,10 @@ impl<'a> PlanBuilder<'a> {
         let z_hop = self.stand_z(self.ground) - 0.03;
         let k = &mut self.keys;
         k.z.extend([(t_first, z_hop), (t_last_on, z_hop)]);
-        k.lean.extend([(t_first, gait.lean_rad), (t_last_on, gait.lean_rad)]);
-        k.elbow.extend([(t_first, gait.elbow_rad), (t_last_on, gait.elbow_rad)]);
+        k.lean
+            .extend([(t_first, gait.lean_rad), (t_last_on, gait.lean_rad)]);
+        k.elbow
+            .extend([(t_first, gait.elbow_rad), (t_last_on, gait.elbow_rad)]);
         self.centre = centre;
         self.t = t_end;
         self.stand_keys(t_end);
@@ -872,9 +980,13 @@ impl<'a> PlanBuilder<'a> {
             let shift: f64 = rng.random_range(0.08..0.2);
             let bias = if left { 0.5 + shift } else { 0.5 - shift };
             self.keys.bias.push((t, bias));
-            self.keys.v.push((t, f64::from(self.centre.y) + (bias - 0.5) * 2.0 * w * 0.5));
+            self.keys
+                .v
+                .push((t, f64::from(self.centre.y) + (bias - 0.5) * 2.0 * w * 0.5));
             self.keys.lean.push((t, rng.random_range(-0.03..0.04)));
-            self.keys.z.push((t, self.stand_z(self.ground) - rng.random_range(0.0..0.01)));
+            self.keys
+                .z
+                .push((t, self.stand_z(self.ground) - rng.random_range(0.0..0.01)));
             left = !left;
         }
         self.t = t0 + seconds;
@@ -895,12 +1007,41 @@ impl<'a> PlanBuilder<'a> {
             let u0 = f64::from(self.centre.x);
             let hold = 3.0 + rng.random_range(-0.5..0.5);
             let k = &mut self.keys;
-            k.lean.extend([(t + 1.0, 0.55), (t + 2.0, 0.15), (t + 2.0 + hold, 0.15), (t + 2.6 + hold, 0.6), (t + 4.0 + hold, 0.0)]);
-            k.u.extend([(t + 1.2, u0 - 0.5 * back), (t + 2.0, u0 - back), (t + 2.0 + hold, u0 - back), (t + 3.0 + hold, u0 - 0.4 * back)]);
-            k.z.extend([(t + 1.2, 0.5 * (z_stand + seat)), (t + 2.0, seat), (t + 2.0 + hold, seat), (t + 3.0 + hold, 0.5 * (z_stand + seat))]);
-            k.chair.extend([(t + 1.6, 0.0), (t + 2.0, 0.78), (t + 2.0 + hold, 0.78), (t + 2.3 + hold, 0.0)]);
-            k.arm_forward.extend([(t + 2.0, 0.35), (t + 2.0 + hold, 0.35), (t + 4.0 + hold, 0.0)]);
-            k.elbow.extend([(t + 2.0, 0.7), (t + 2.0 + hold, 0.7), (t + 4.0 + hold, STAND_ELBOW)]);
+            k.lean.extend([
+                (t + 1.0, 0.55),
+                (t + 2.0, 0.15),
+                (t + 2.0 + hold, 0.15),
+                (t + 2.6 + hold, 0.6),
+                (t + 4.0 + hold, 0.0),
+            ]);
+            k.u.extend([
+                (t + 1.2, u0 - 0.5 * back),
+                (t + 2.0, u0 - back),
+                (t + 2.0 + hold, u0 - back),
+                (t + 3.0 + hold, u0 - 0.4 * back),
+            ]);
+            k.z.extend([
+                (t + 1.2, 0.5 * (z_stand + seat)),
+                (t + 2.0, seat),
+                (t + 2.0 + hold, seat),
+                (t + 3.0 + hold, 0.5 * (z_stand + seat)),
+            ]);
+            k.chair.extend([
+                (t + 1.6, 0.0),
+                (t + 2.0, 0.78),
+                (t + 2.0 + hold, 0.78),
+                (t + 2.3 + hold, 0.0),
+            ]);
+            k.arm_forward.extend([
+                (t + 2.0, 0.35),
+                (t + 2.0 + hold, 0.35),
+                (t + 4.0 + hold, 0.0),
+            ]);
+            k.elbow.extend([
+                (t + 2.0, 0.7),
+                (t + 2.0 + hold, 0.7),
+                (t + 4.0 + hold, STAND_ELBOW),
+            ]);
             self.t = t + 4.0 + hold;
             self.stand_keys(self.t);
             self.t += (cycle - 4.0 - hold).max(1.0);
@@ -922,7 +1063,8 @@ impl<'a> PlanBuilder<'a> {
             k.lean.extend([(t + 1.5, 0.75), (t + 1.5 + hold, 0.75)]);
             k.u.extend([(t + 1.5, u0 - 0.12), (t + 1.5 + hold, u0 - 0.12)]);
             k.z.extend([(t + 1.5, low), (t + 1.5 + hold, low)]);
-            k.arm_forward.extend([(t + 1.5, 0.9), (t + 1.5 + hold, 0.9)]);
+            k.arm_forward
+                .extend([(t + 1.5, 0.9), (t + 1.5 + hold, 0.9)]);
             self.t = t + 3.0 + hold;
             self.stand_keys(self.t);
             self.t += (cycle - 3.0 - hold).max(1.0);
@@ -948,8 +1090,9 @@ impl<'a> PlanBuilder<'a> {
             origin_m: self.origin,
             pelvis_u: sorted(keys.u),
             pelvis_v: sorted(keys.v),
-            pelvis_z: Curve::default(),
-            pelvis_z_keys: Vec::new(),
+            ground_z: sorted(keys.ground),
+            pelvis_offset: Curve::default(),
+            pelvis_offset_keys: Vec::new(),
             oscillations: self.oscillations,
             lean: sorted(keys.lean),
             arm_forward: sorted(keys.arm_forward),
@@ -960,8 +1103,12 @@ impl<'a> PlanBuilder<'a> {
             jumps: self.jumps,
             activity_s: self.activity,
         };
-        plan.pelvis_z_keys = reach_limited(&plan, self.subject, keys.z);
-        plan.pelvis_z = Curve::new(plan.pelvis_z_keys.clone());
+        let absolute = reach_limited(&plan, self.subject, keys.z);
+        plan.pelvis_offset_keys = absolute
+            .iter()
+            .map(|&(t, z)| (t, z - plan.ground_z.at(t)))
+            .collect();
+        plan.pelvis_offset = smooth_below(&plan.pelvis_offset_keys);
         plan
     }
 }
@@ -972,8 +1119,9 @@ impl<'a> PlanBuilder<'a> {
 fn reach_limited(plan: &Plan, subject: &SimSubject, mut keys: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
     keys.sort_by(|a, b| a.0.total_cmp(&b.0));
     let nominal = Curve::new(keys.clone());
+    let _ = &plan.ground_z;
     let sk = &subject.skeleton;
-    let reach = 0.975 * (sk.bone_length_m(Segment::LeftLowerLeg) + sk.bone_length_m(Segment::LeftFoot));
+    let reach = 0.975 * subject.leg_m();
     let mut events: Vec<f64> = plan
         .feet
         .iter()
@@ -1029,14 +1177,64 @@ fn reach_limited(plan: &Plan, subject: &SimSubject, mut keys: Vec<(f64, f64)>) -
             (t, low)
         })
         .collect();
-    // Keep the nominal keyframes where they do not conflict, then add the limits.
+    // Nominal keyframes near a limit obey it too, so that the limited stretch is
+    // a plateau rather than a dip at every event.
     let limits = extra.clone();
-    keys.retain(|(t, _)| {
-        !limits
+    keys.retain(|(t, _)| !limits.iter().any(|(e, _)| (e - t).abs() < 0.05));
+    for (t, z) in keys.iter_mut() {
+        let low = limits
             .iter()
-            .any(|(e, _)| (e - t).abs() < 0.05)
-    });
+            .filter(|(e, _)| (e - *t).abs() <= 0.6)
+            .map(|e| e.1)
+            .fold(f64::INFINITY, f64::min);
+        *z = z.min(low);
+    }
     keys.extend(extra);
     keys.sort_by(|a, b| a.0.total_cmp(&b.0));
     keys
+}
+
+/// The mean pelvis height through keyframes, eroded then smoothed: never above
+/// the keyed curve (so reach limits hold) and with accelerations of a few
+/// hundredths of g (the height a person carries changes slowly; the gait's own
+/// bounce comes from the oscillations).
+fn smooth_below(keys: &[(f64, f64)]) -> Curve {
+    const DT: f64 = 0.05;
+    const ERODE: usize = 10; // 0.5 s either side
+    const SIGMA: f64 = 0.15;
+    let raw = Curve::new(keys.to_vec());
+    let finite: Vec<&(f64, f64)> = keys
+        .iter()
+        .filter(|k| k.0.abs() < FOREVER_S / 2.0)
+        .collect();
+    let (Some(first), Some(last)) = (finite.first(), finite.last()) else {
+        return raw;
+    };
+    let t0 = first.0 - 2.0;
+    let n = ((last.0 + 2.0 - t0) / DT).ceil() as usize + 1;
+    let z: Vec<f64> = (0..n).map(|i| raw.at(t0 + i as f64 * DT)).collect();
+    let eroded: Vec<f64> = (0..n)
+        .map(|i| {
+            let lo = i.saturating_sub(ERODE);
+            let hi = (i + ERODE).min(n - 1);
+            z[lo..=hi].iter().copied().fold(f64::INFINITY, f64::min)
+        })
+        .collect();
+    let half = (3.0 * SIGMA / DT).floor() as isize;
+    let weights: Vec<f64> = (-half..=half)
+        .map(|k| (-0.5 * (k as f64 * DT / SIGMA).powi(2)).exp())
+        .collect();
+    let total: f64 = weights.iter().sum();
+    let mut out = Vec::with_capacity(n + 2);
+    out.push((-FOREVER_S, raw.at(-FOREVER_S)));
+    for i in 0..n {
+        let mut acc = 0.0;
+        for (w, k) in weights.iter().zip(-half..=half) {
+            let j = (i as isize + k).clamp(0, n as isize - 1) as usize;
+            acc += w * eroded[j];
+        }
+        out.push((t0 + i as f64 * DT, acc / total));
+    }
+    out.push((FOREVER_S, raw.at(FOREVER_S)));
+    Curve::new(out)
 }

@@ -44,7 +44,8 @@ fn knee(hip: Vec3, ankle: Vec3, thigh: f32, shank: f32, hint: Vec3) -> Vec3 {
         .length()
         .clamp((thigh - shank).abs() + 1e-4, thigh + shank - 1e-6);
     let u = d.normalize_or(Vec3::NEG_Z);
-    let cos_a = ((thigh * thigh + dist * dist - shank * shank) / (2.0 * thigh * dist)).clamp(-1.0, 1.0);
+    let cos_a =
+        ((thigh * thigh + dist * dist - shank * shank) / (2.0 * thigh * dist)).clamp(-1.0, 1.0);
     let mut h = hint - hint.dot(u) * u;
     if h.length_squared() < 1e-10 {
         h = u.any_orthonormal_vector();
@@ -53,19 +54,48 @@ fn knee(hip: Vec3, ankle: Vec3, thigh: f32, shank: f32, hint: Vec3) -> Vec3 {
 }
 
 const LEGS: [(Side, Segment, Segment, Segment, Segment); 2] = [
-    (Side::Left, Segment::LeftUpperLeg, Segment::LeftLowerLeg, Segment::LeftFoot, Segment::LeftToe),
-    (Side::Right, Segment::RightUpperLeg, Segment::RightLowerLeg, Segment::RightFoot, Segment::RightToe),
+    (
+        Side::Left,
+        Segment::LeftUpperLeg,
+        Segment::LeftLowerLeg,
+        Segment::LeftFoot,
+        Segment::LeftToe,
+    ),
+    (
+        Side::Right,
+        Segment::RightUpperLeg,
+        Segment::RightLowerLeg,
+        Segment::RightFoot,
+        Segment::RightToe,
+    ),
 ];
 
 const ARMS: [(Side, Segment, Segment, Segment, Segment, f32); 2] = [
-    (Side::Left, Segment::LeftShoulder, Segment::LeftUpperArm, Segment::LeftForeArm, Segment::LeftHand, -1.0),
-    (Side::Right, Segment::RightShoulder, Segment::RightUpperArm, Segment::RightForeArm, Segment::RightHand, 1.0),
+    (
+        Side::Left,
+        Segment::LeftShoulder,
+        Segment::LeftUpperArm,
+        Segment::LeftForeArm,
+        Segment::LeftHand,
+        -1.0,
+    ),
+    (
+        Side::Right,
+        Segment::RightShoulder,
+        Segment::RightUpperArm,
+        Segment::RightForeArm,
+        Segment::RightHand,
+        1.0,
+    ),
 ];
 
 /// The body with the pelvis at the given height.
 pub fn body_at(plan: &Plan, subject: &SimSubject, t: f64, pelvis_z: f32) -> Pose {
     let sk = &subject.skeleton;
-    let feet = [plan.foot(subject, Side::Left, t), plan.foot(subject, Side::Right, t)];
+    let feet = [
+        plan.foot(subject, Side::Left, t),
+        plan.foot(subject, Side::Right, t),
+    ];
     let psi = plan.facing_rad;
     let fwd = Vec3::new(psi.cos(), psi.sin(), 0.0);
     let pelvis_xy: Vec2 = plan.pelvis_xy(t);
@@ -85,7 +115,11 @@ pub fn body_at(plan: &Plan, subject: &SimSubject, t: f64, pelvis_z: f32) -> Pose
         (Segment::T12, 0.75, 0.85),
         (Segment::T8, 1.0, 1.0),
     ] {
-        set(&mut q, s, yp(yaw_pelvis + k * (yaw_thorax - yaw_pelvis), f * lean));
+        set(
+            &mut q,
+            s,
+            yp(yaw_pelvis + k * (yaw_thorax - yaw_pelvis), f * lean),
+        );
     }
     set(&mut q, Segment::Neck, yp(psi, 0.5 * lean));
     set(&mut q, Segment::Head, yp(psi, 0.2 * lean));
@@ -111,7 +145,13 @@ pub fn body_at(plan: &Plan, subject: &SimSubject, t: f64, pelvis_z: f32) -> Pose
         let thigh_rest = sk.offsets_m[lower.index()];
         let shank_rest = sk.offsets_m[foot.index()];
         let hint = f.foot * Vec3::X;
-        let k = knee(hip, f.ankle_m, thigh_rest.length(), shank_rest.length(), hint);
+        let k = knee(
+            hip,
+            f.ankle_m,
+            thigh_rest.length(),
+            shank_rest.length(),
+            hint,
+        );
         // The knee's hinge: perpendicular to the plane of hip, knee and ankle.
         let hinge = (k - hip).cross(f.ankle_m - k);
         let hinge = if hinge.length_squared() > 1e-12 {
@@ -119,8 +159,16 @@ pub fn body_at(plan: &Plan, subject: &SimSubject, t: f64, pelvis_z: f32) -> Pose
         } else {
             (f.foot * Vec3::Y).normalize()
         };
-        set(&mut q, upper, frame_rotation(thigh_rest, Vec3::Y, k - hip, hinge));
-        set(&mut q, lower, frame_rotation(shank_rest, Vec3::Y, f.ankle_m - k, hinge));
+        set(
+            &mut q,
+            upper,
+            frame_rotation(thigh_rest, Vec3::Y, k - hip, hinge),
+        );
+        set(
+            &mut q,
+            lower,
+            frame_rotation(shank_rest, Vec3::Y, f.ankle_m - k, hinge),
+        );
         set(&mut q, foot, f.foot);
         set(&mut q, toe, f.toe);
     }
@@ -137,7 +185,13 @@ pub fn body_at(plan: &Plan, subject: &SimSubject, t: f64, pelvis_z: f32) -> Pose
 /// The body at `t` with its centre of mass at the integrated height: the pelvis
 /// height is found by fixed-point iteration (the legs' pose changes the centre of
 /// mass a little as the pelvis moves).
-pub fn pose(plan: &Plan, subject: &SimSubject, vertical: &Vertical, com_above_pelvis_m: f64, t: f64) -> Pose {
+pub fn pose(
+    plan: &Plan,
+    subject: &SimSubject,
+    vertical: &Vertical,
+    com_above_pelvis_m: f64,
+    t: f64,
+) -> Pose {
     let target = vertical.com_z(t);
     let mut z = (target - com_above_pelvis_m) as f32;
     let mut p = body_at(plan, subject, t, z);
@@ -151,7 +205,7 @@ pub fn pose(plan: &Plan, subject: &SimSubject, vertical: &Vertical, com_above_pe
 /// Height of the centre of mass above the pelvis in quiet standing, metres.
 pub fn standing_com_above_pelvis(plan: &Plan, subject: &SimSubject) -> f64 {
     let t = -1e6;
-    let z = plan.pelvis_z.at(t) as f32;
+    let z = plan.pelvis_z(t) as f32;
     let p = body_at(plan, subject, t, z);
     f64::from(p.com_m.z - z)
 }
@@ -167,8 +221,7 @@ pub fn reach_violations(
     (t0, t1): (f64, f64),
     step_s: f64,
 ) -> Vec<(f64, f64)> {
-    let sk = &subject.skeleton;
-    let leg = sk.bone_length_m(Segment::LeftLowerLeg) + sk.bone_length_m(Segment::LeftFoot);
+    let leg = subject.leg_m();
     let mut out = Vec::new();
     let n = ((t1 - t0) / step_s).ceil() as usize;
     for i in 0..=n {

@@ -79,7 +79,9 @@ fn at(path: &Path) -> impl FnOnce(io::Error) -> SimError + '_ {
 /// The subjects of a session: the same seed gives the same people.
 pub fn session_subjects(count: usize, seed: u64) -> Vec<SimSubject> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    (1..=count).map(|i| random_subject(&mut rng, &format!("S{i}"))).collect()
+    (1..=count)
+        .map(|i| random_subject(&mut rng, &format!("S{i}")))
+        .collect()
 }
 
 /// The seed of one take, independent of how many takes come before it in other
@@ -143,7 +145,12 @@ pub fn simulate_session(
         }
         for (ti, name) in take_names(&cfg.activities).iter().enumerate() {
             let activity = cfg.activities[ti];
-            let take = Take::new(subject, name, &cfg.take_config(activity), take_seed(cfg.seed, si, ti));
+            let take = Take::new(
+                subject,
+                name,
+                &cfg.take_config(activity),
+                take_seed(cfg.seed, si, ti),
+            );
             let t = write_take(&take, dir)?;
             seconds_done += t.seconds;
             summary.takes.push(t);
@@ -181,7 +188,9 @@ pub fn write_take(take: &Take, dir: &Path) -> Result<TakeSummary, SimError> {
     atomic_write(&mvnx, |out| take.write_mvnx(out).map(|_| ()))?;
     let text = dir.join(&files.opengo);
     let export = take.opengo();
-    atomic_write(&text, |out| write_opengo_to(out, &export, Decimals::Moticon))?;
+    atomic_write(&text, |out| {
+        write_opengo_to(out, &export, Decimals::Moticon)
+    })?;
     let frames = dir.join(&files.frames);
     let truth_frames = take.truth_frames();
     atomic_write(&frames, |out| TruthFrame::write_csv(out, &truth_frames))?;
@@ -201,7 +210,10 @@ pub fn write_take(take: &Take, dir: &Path) -> Result<TakeSummary, SimError> {
     })
 }
 
-fn atomic_write(path: &Path, write: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>) -> Result<(), SimError> {
+fn atomic_write(
+    path: &Path,
+    write: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>,
+) -> Result<(), SimError> {
     let mut part = path.as_os_str().to_owned();
     part.push(".part");
     let part = PathBuf::from(part);

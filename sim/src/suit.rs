@@ -101,18 +101,30 @@ pub fn calibration_frame(skeleton: &Skeleton, frame_type: FrameType) -> MvnxFram
 }
 
 /// The three calibration frames MVNX 4 writes before the normal frames.
-pub const CALIBRATION: [FrameType; 3] = [FrameType::Identity, FrameType::TPose, FrameType::TPoseIsb];
+pub const CALIBRATION: [FrameType; 3] =
+    [FrameType::Identity, FrameType::TPose, FrameType::TPoseIsb];
 
 /// Frame `index` of a take from the poses at frames `index - 2 ..= index + 2`
 /// (the derivatives are central differences at 240 Hz). `epoch_ms` is the
 /// recording's start as Unix milliseconds.
-pub fn normal_frame(window: &[Pose; 5], index: usize, epoch_ms: f64, derivatives: bool) -> MvnxFrame {
+pub fn normal_frame(
+    window: &[Pose; 5],
+    index: usize,
+    epoch_ms: f64,
+    derivatives: bool,
+) -> MvnxFrame {
     let h = 1.0 / SUIT_RATE_HZ;
     let time_ms = (index as f64 * 1000.0 / SUIT_RATE_HZ).floor();
     let mut f = MvnxFrame::new(FrameType::Normal, time_ms, index as i64);
     let frames = index % SUIT_RATE_HZ as usize;
     let secs = index / SUIT_RATE_HZ as usize;
-    f.tc = Some(format!("{:02}:{:02}:{:02}:{:03}", secs / 3600, (secs / 60) % 60, secs % 60, frames));
+    f.tc = Some(format!(
+        "{:02}:{:02}:{:02}:{:03}",
+        secs / 3600,
+        (secs / 60) % 60,
+        secs % 60,
+        frames
+    ));
     f.ms = Some(epoch_ms + time_ms);
     let c = &window[2];
     f.set(
@@ -133,7 +145,8 @@ pub fn normal_frame(window: &[Pose; 5], index: usize, epoch_ms: f64, derivatives
             std::array::from_fn(|s| (b.positions_m[s] - a.positions_m[s]) / (2.0 * h) as f32)
         };
         let acc: [Vec3; SEGMENT_COUNT] = std::array::from_fn(|s| {
-            (window[3].positions_m[s] - 2.0 * c.positions_m[s] + window[1].positions_m[s]) / (h * h) as f32
+            (window[3].positions_m[s] - 2.0 * c.positions_m[s] + window[1].positions_m[s])
+                / (h * h) as f32
         });
         let omega = |a: &Pose, b: &Pose| -> [Vec3; SEGMENT_COUNT] {
             std::array::from_fn(|s| angular_velocity(a.orientations[s], b.orientations[s], 2.0 * h))
@@ -141,7 +154,8 @@ pub fn normal_frame(window: &[Pose; 5], index: usize, epoch_ms: f64, derivatives
         let w_prev = omega(&window[0], &window[2]);
         let w_here = omega(&window[1], &window[3]);
         let w_next = omega(&window[2], &window[4]);
-        let alpha: [Vec3; SEGMENT_COUNT] = std::array::from_fn(|s| (w_next[s] - w_prev[s]) / (2.0 * h) as f32);
+        let alpha: [Vec3; SEGMENT_COUNT] =
+            std::array::from_fn(|s| (w_next[s] - w_prev[s]) / (2.0 * h) as f32);
         f.set(Element::Velocity, flat(&vel(&window[1], &window[3])));
         f.set(Element::Acceleration, flat(&acc));
         f.set(Element::AngularVelocity, flat(&w_here));
@@ -155,7 +169,10 @@ pub fn normal_frame(window: &[Pose; 5], index: usize, epoch_ms: f64, derivatives
     ];
     f.set(
         Element::FootContacts,
-        contacts.iter().map(|&b| if b { 1.0 } else { 0.0 }).collect(),
+        contacts
+            .iter()
+            .map(|&b| if b { 1.0 } else { 0.0 })
+            .collect(),
     );
     let com_v = (window[3].com_m - window[1].com_m) / (2.0 * h) as f32;
     let com_a = (window[3].com_m - 2.0 * c.com_m + window[1].com_m) / (h * h) as f32;

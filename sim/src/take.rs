@@ -135,7 +135,14 @@ impl Take {
         // Where the body would overstretch a supporting leg, lower the plan and
         // integrate again, so that the feet never slide to follow the hips.
         for _ in 0..3 {
-            let fixes = reach_violations(&plan, subject, &vertical, com_above_pelvis_m, (t0, t1), 0.02);
+            let fixes = reach_violations(
+                &plan,
+                subject,
+                &vertical,
+                com_above_pelvis_m,
+                (t0, t1),
+                0.02,
+            );
             if fixes.is_empty() {
                 break;
             }
@@ -171,7 +178,13 @@ impl Take {
     }
 
     pub fn pose(&self, t: f64) -> Pose {
-        pose(&self.plan, &self.subject, &self.vertical, self.com_above_pelvis_m, t)
+        pose(
+            &self.plan,
+            &self.subject,
+            &self.vertical,
+            self.com_above_pelvis_m,
+            t,
+        )
     }
 
     /// The true loads at suit time `t`.
@@ -180,7 +193,13 @@ impl Take {
             self.plan.foot(&self.subject, Side::Left, t),
             self.plan.foot(&self.subject, Side::Right, t),
         ];
-        loads(&self.plan, &self.patterns, self.vertical.force_n(t), &feet, t)
+        loads(
+            &self.plan,
+            &self.patterns,
+            self.vertical.force_n(t),
+            &feet,
+            t,
+        )
     }
 
     /// Writes the suit's MVNX 4 file, frame by frame; returns the sink.
@@ -217,7 +236,8 @@ impl Take {
             InsoleSensor::new(Side::Right, &self.config.noise, &mut rng),
         ];
         let rows = self.schedule.time_s.len();
-        let mut samples: [Vec<Option<InsoleSample>>; 2] = [Vec::with_capacity(rows), Vec::with_capacity(rows)];
+        let mut samples: [Vec<Option<InsoleSample>>; 2] =
+            [Vec::with_capacity(rows), Vec::with_capacity(rows)];
         for j in 0..rows {
             for (s, sensor) in sensors.iter().enumerate() {
                 let sample = self.schedule.instants[s][j].map(|t| {
@@ -236,7 +256,8 @@ impl Take {
             }
         }
         let mut header = OpenGoHeader::new(OpenGoFormat::Current);
-        let app_start = self.start + TimeDelta::milliseconds((self.schedule.app.offset_s * 1000.0).round() as i64);
+        let app_start = self.start
+            + TimeDelta::milliseconds((self.schedule.app.offset_s * 1000.0).round() as i64);
         header.start_time = Some(app_start);
         header.duration_s = self.schedule.time_s.last().copied();
         header.left_serial = Some(self.serials[0].clone());
@@ -290,7 +311,12 @@ impl Take {
                     force_bw: [l.foot_n[0] / bw, l.foot_n[1] / bw],
                     chair_bw: l.chair_n / bw,
                     cop: cop.map(|c| c.to_array()),
-                    cop_mm: cop.map(|c| [c.x * f.insole_length_m * 1000.0, c.y * f.insole_width_m * 1000.0]),
+                    cop_mm: cop.map(|c| {
+                        [
+                            c.x * f.insole_length_m * 1000.0,
+                            c.y * f.insole_width_m * 1000.0,
+                        ]
+                    }),
                     contact: contacts.map(|(h, t)| [h, t]),
                     com_z_m: self.vertical.com_z(t) as f32,
                     activity: t >= a0 && t < a1,
@@ -323,7 +349,12 @@ impl Take {
                 takeoff_s: j.takeoff_s,
                 landing_s: j.landing_s,
                 end_s: j.end_s,
-                mocap_frames: [frame(j.start_s), frame(j.takeoff_s), frame(j.landing_s), frame(j.end_s)],
+                mocap_frames: [
+                    frame(j.start_s),
+                    frame(j.takeoff_s),
+                    frame(j.landing_s),
+                    frame(j.end_s),
+                ],
                 left_insole_s: [
                     s.left.clock.from_suit(j.takeoff_s),
                     s.left.clock.from_suit(j.landing_s),
@@ -359,8 +390,14 @@ impl Take {
             activity_span: SpanTruth {
                 start_s: a0,
                 stop_s: a1,
-                mocap_frames: [(a0 * SUIT_RATE_HZ).ceil() as usize, (a1 * SUIT_RATE_HZ).ceil() as usize],
-                truth_frames: [(a0 * TRUTH_RATE_HZ).ceil() as usize, (a1 * TRUTH_RATE_HZ).ceil() as usize],
+                mocap_frames: [
+                    (a0 * SUIT_RATE_HZ).ceil() as usize,
+                    (a1 * SUIT_RATE_HZ).ceil() as usize,
+                ],
+                truth_frames: [
+                    (a0 * TRUTH_RATE_HZ).ceil() as usize,
+                    (a1 * TRUTH_RATE_HZ).ceil() as usize,
+                ],
             },
             files,
             clock_config: self.config.clock.clone(),

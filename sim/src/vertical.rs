@@ -29,10 +29,16 @@ pub struct Vertical {
 impl Vertical {
     /// Integrates from `t0` to `t1` (seconds). `com_above_pelvis_m` turns the plan's
     /// pelvis heights into centre-of-mass heights.
-    pub fn integrate(plan: &Plan, mass_kg: f64, com_above_pelvis_m: f64, t0: f64, t1: f64) -> Vertical {
+    pub fn integrate(
+        plan: &Plan,
+        mass_kg: f64,
+        com_above_pelvis_m: f64,
+        t0: f64,
+        t1: f64,
+    ) -> Vertical {
         let n = ((t1 - t0) / STEP_S).ceil() as usize + 2;
         let reference = |t: f64| {
-            let (mut z, mut v, mut a) = plan.pelvis_z.eval3(t);
+            let (mut z, mut v, mut a) = plan.pelvis_z3(t);
             for o in &plan.oscillations {
                 let (oz, ov, oa) = o.eval(t);
                 z += oz;
@@ -57,7 +63,8 @@ impl Vertical {
             let f = if plan.supported(t) {
                 // The correction is bounded: a late landing is absorbed over a few
                 // tens of milliseconds, as legs do, not by an impulse.
-                let correction = (kp * (zr - z) + kd * (vr - v)).clamp(-MAX_CORRECTION, MAX_CORRECTION);
+                let correction =
+                    (kp * (zr - z) + kd * (vr - v)).clamp(-MAX_CORRECTION, MAX_CORRECTION);
                 (mass_kg * (G + ar + correction)).max(0.0)
             } else {
                 0.0

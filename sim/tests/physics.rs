@@ -3,15 +3,19 @@
 //! the weight, stretching bones) fail here.
 
 use glam::Vec3;
-use underfoot_drivers::{SEGMENT_COUNT, Segment, Side};
-use underfoot_sim::plan::G;
+use underfoot_drivers::Segment;
 use underfoot_sim::session::session_subjects;
 use underfoot_sim::suit::SUIT_RATE_HZ;
 use underfoot_sim::{Activity, Take, TakeConfig};
 
 fn take(activity: Activity, seconds: f64, seed: u64) -> Take {
     let subject = &session_subjects(3, seed)[(seed % 3) as usize];
-    Take::new(subject, activity.name(), &TakeConfig::new(activity, seconds), seed)
+    Take::new(
+        subject,
+        activity.name(),
+        &TakeConfig::new(activity, seconds),
+        seed,
+    )
 }
 
 struct Metrics {
@@ -43,11 +47,13 @@ fn metrics(take: &Take) -> Metrics {
     let points = |p: &underfoot_sim::pose::Pose| {
         [
             [
-                p.positions_m[Segment::LeftFoot.index()] + p.orientations[Segment::LeftFoot.index()] * heel_local,
+                p.positions_m[Segment::LeftFoot.index()]
+                    + p.orientations[Segment::LeftFoot.index()] * heel_local,
                 p.positions_m[Segment::LeftToe.index()],
             ],
             [
-                p.positions_m[Segment::RightFoot.index()] + p.orientations[Segment::RightFoot.index()] * heel_local,
+                p.positions_m[Segment::RightFoot.index()]
+                    + p.orientations[Segment::RightFoot.index()] * heel_local,
                 p.positions_m[Segment::RightToe.index()],
             ],
         ]
@@ -106,99 +112,40 @@ fn metrics(take: &Take) -> Metrics {
 fn every_activity_is_physical() {
     let mut failures = Vec::new();
     for (i, activity) in Activity::ALL.into_iter().enumerate() {
-        let take = take(activity, 12.0, 100 + i as u64);
-        let m = metrics(&take);
-        println!(
-            "{:14} mean vGRF {:.4} BW  planted {:.4} m/s ({})  clearance {:+.4} m ({})  bone {:.2e} m",
-            activity.name(),
-            m.mean_force_bw,
-            m.max_planted_speed_mps,
-            m.worst_planted,
-            m.min_clearance_m,
-            m.worst_clearance,
-            m.max_bone_error_m
-        );
-        // Tolerances: 2 % of body weight; 1 cm/s; 1 mm below the ground (the
-        // files round to micrometres); bone lengths to 10 micrometres.
-        if (m.mean_force_bw - 1.0).abs() > 0.02 {
-            failures.push(format!("{activity}: mean vGRF {:.4} BW", m.mean_force_bw));
-        }
-        if m.max_planted_speed_mps > 0.01 {
-            failures.push(format!("{activity}: planted foot at {:.4} m/s ({})", m.max_planted_speed_mps, m.worst_planted));
-        }
-        if m.min_clearance_m < -0.001 {
-            failures.push(format!("{activity}: {}", m.worst_clearance));
-        }
-        if m.max_bone_error_m > 1e-5 {
-            failures.push(format!("{activity}: bone length error {} m", m.max_bone_error_m));
+        for seed in [100 + i as u64, 200 + i as u64] {
+            let take = take(activity, 12.0, seed);
+            let m = metrics(&take);
+            println!(
+                "{:14} mean vGRF {:.4} BW  planted {:.4} m/s ({})  clearance {:+.4} m ({})  bone {:.2e} m",
+                activity.name(),
+                m.mean_force_bw,
+                m.max_planted_speed_mps,
+                m.worst_planted,
+                m.min_clearance_m,
+                m.worst_clearance,
+                m.max_bone_error_m
+            );
+            // Tolerances: 2 % of body weight; 1 cm/s; 1 mm below the ground (the
+            // files round to micrometres); bone lengths to 10 micrometres.
+            if (m.mean_force_bw - 1.0).abs() > 0.02 {
+                failures.push(format!("{activity}: mean vGRF {:.4} BW", m.mean_force_bw));
+            }
+            if m.max_planted_speed_mps > 0.01 {
+                failures.push(format!(
+                    "{activity}: planted foot at {:.4} m/s ({})",
+                    m.max_planted_speed_mps, m.worst_planted
+                ));
+            }
+            if m.min_clearance_m < -0.001 {
+                failures.push(format!("{activity}: {}", m.worst_clearance));
+            }
+            if m.max_bone_error_m > 1e-5 {
+                failures.push(format!(
+                    "{activity}: bone length error {} m",
+                    m.max_bone_error_m
+                ));
+            }
         }
     }
     assert!(failures.is_empty(), "{failures:#?}");
-    let _ = (G, SEGMENT_COUNT, Side::Left);
-}
-
-#[test]
-#[ignore]
-fn debug_dump() {
-    let activity: Activity = std::env::var("ACT").unwrap_or("walk".into()).parse().unwrap();
-    let take = take(activity, 12.0, 101);
-    for side in Side::BOTH {
-        for s in take.plan.stances(side).iter().take(8) {
-            println!("{side} on {:.3} flat {:.3} ho {:.3} off {:.3} pon {:.2} poff {:.2} heel {:?}", s.t_on, s.t_flat, s.t_heel_off, s.t_off, s.pitch_on_rad, s.pitch_off_rad, s.heel_m);
-        }
-    }
-    for i in 0..40 {
-        let t = 4.0 + i as f64 * 0.1;
-        let p = take.pose(t);
-        println!("t {t:.2} F {:.1} com {:.3} pelvis {:?} lfoot {:?} rfoot {:?}", take.vertical.force_n(t), take.vertical.com_z(t), p.positions_m[0], p.feet[0].ankle_m, p.feet[1].ankle_m);
-    }
-}
-
-#[test]
-#[ignore]
-fn debug_at() {
-    let activity: Activity = std::env::var("ACT").unwrap_or("walk".into()).parse().unwrap();
-    let seed: u64 = std::env::var("SEED").unwrap_or("101".into()).parse().unwrap();
-    let t0: f64 = std::env::var("T").unwrap_or("5".into()).parse().unwrap();
-    let take = take(activity, 12.0, seed);
-    for i in 0..12 {
-        let t = t0 - 0.05 + i as f64 * 0.01;
-        let p = take.pose(t);
-        let l = take.loads(t);
-        println!("t {t:.3} F {:.0} feet {:?} pelvis {:?} knees {:?} {:?}", take.vertical.force_n(t), l.foot_n, p.positions_m[0], p.positions_m[Segment::LeftLowerLeg.index()], p.positions_m[Segment::RightLowerLeg.index()]);
-        println!("    fk-plan L {:?} R {:?}", p.positions_m[Segment::LeftFoot.index()] - p.feet[0].ankle_m, p.positions_m[Segment::RightFoot.index()] - p.feet[1].ankle_m);
-        for f in &p.feet {
-            println!("    ankle {:?} on {} heel {} ball {} hs {:.2} load {:.2}", f.ankle_m, f.on_ground, f.heel_down, f.ball_down, f.heel_share, f.loading);
-        }
-    }
-}
-
-#[test]
-#[ignore]
-fn debug_z() {
-    let activity: Activity = std::env::var("ACT").unwrap_or("walk".into()).parse().unwrap();
-    let seed: u64 = std::env::var("SEED").unwrap_or("101".into()).parse().unwrap();
-    let t0: f64 = std::env::var("T").unwrap_or("5".into()).parse().unwrap();
-    let take = take(activity, 12.0, seed);
-    for i in 0..40 {
-        let t = t0 - 0.4 + i as f64 * 0.02;
-        let zm = take.plan.pelvis_z.at(t);
-        let osc: f64 = take.plan.oscillations.iter().map(|o| o.eval(t).0).sum();
-        println!("t {t:.3} F {:7.0} com {:.4} ref {:.4} (mean {:.4} osc {:+.4}) sup {}", take.vertical.force_n(t), take.vertical.com_z(t), zm + osc + take.com_above_pelvis_m, zm, osc, take.plan.supported(t));
-    }
-}
-
-#[test]
-#[ignore]
-fn debug_frames() {
-    let activity: Activity = std::env::var("ACT").unwrap_or("walk".into()).parse().unwrap();
-    let seed: u64 = std::env::var("SEED").unwrap_or("101".into()).parse().unwrap();
-    let t0: f64 = std::env::var("T").unwrap_or("5".into()).parse().unwrap();
-    let take = take(activity, 12.0, seed);
-    let i0 = (t0 * 240.0).round() as i64;
-    for i in i0 - 3..=i0 + 3 {
-        let t = i as f64 / 240.0;
-        let p = take.pose(t);
-        println!("i {i} t {t:.5} rtoe {:?} rfoot {:?} q {:?}", p.positions_m[Segment::RightToe.index()], p.positions_m[Segment::RightFoot.index()], p.orientations[Segment::RightFoot.index()]);
-    }
 }

@@ -1,0 +1,112 @@
+//! `underfoot sim`: a simulated capture session in the UnderPressure raw layout.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use underfoot_sim::session::{SessionSummary, simulate_session};
+use underfoot_sim::{Activity, SessionConfig};
+
+#[derive(Args)]
+pub struct SimArgs {
+    /// Session folder to write (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Number of subjects (S1, S2, ...).
+    #[arg(long, default_value_t = 1)]
+    pub subjects: usize,
+    /// Activities, one take each per subject, comma-separated
+    /// (walk-slow, walk, walk-fast, run, walk-backward, run-backward, run-sideways,
+    /// hop, stairs-up, stairs-down, obstacle, idle, sit, crouch, jump; or "all").
+    #[arg(long, default_value = "walk,run", value_delimiter = ',')]
+    pub activities: Vec<String>,
+    /// Seconds of activity per take (the sync jumps and quiet standing come on top).
+    #[arg(long, default_value_t = 30.0)]
+    pub seconds: f64,
+    /// Random seed: the same seed writes the same bytes.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Leave MVN's velocity and acceleration elements out of the MVNX files.
+    #[arg(long)]
+    pub no_derivatives: bool,
+}
+
+pub fn parse_activities(names: &[String]) -> Result<Vec<Activity>> {
+    let mut out = Vec::new();
+    for n in names {
+        if n.trim() == "all" {
+            out.extend(Activity::ALL);
+        } else {
+            out.push(n.parse::<Activity>()?);
+        }
+    }
+    anyhow::ensure!(!out.is_empty(), "no activity given");
+    Ok(out)
+}
+
+pub fn config(args: &SimArgs) -> Result<SessionConfig> {
+    anyhow::ensure!(args.subjects > 0, "--subjects must be at least 1");
+    anyhow::ensure!(
+        args.seconds.is_finite() && args.seconds >= 5.0,
+        "--seconds must be at least 5 (got {})",
+        args.seconds
+    );
+    let mut cfg = SessionConfig::new(
+        args.subjects,
+        parse_activities(&args.activities)?,
+        args.seconds,
+        args.seed,
+    );
+    cfg.derivatives = !args.no_derivatives;
+    Ok(cfg)
+}
+
+/// Runs a session with a progress bar; returns what was written.
+pub fn simulate(cfg: &SessionConfig, out: &std::path::Path, quiet: bool) -> Result<SessionSummary> {
+    let total = (cfg.subjects * cfg.activities.len()) as u64;
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(total)
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{bar:30} {pos}/{len} takes  {msg}  [{elapsed_precise} < {eta}]",
+        )
+        .expect("valid template"),
+    );
+    let summary = simulate_session(cfg, out, &mut |p| {
+        bar.set_position(p.takes_done as u64);
+        bar.set_message(format!(
+            "{} ({:.0} s simulated)",
+            p.last_take, p.seconds_done
+        ));
+    })
+    .with_context(|| format!("simulating into {}", out.display()))?;
+    bar.finish_and_clear();
+    Ok(summary)
+}
+
+pub fn run(args: SimArgs) -> Result<()> {
+    let cfg = config(&args)?;
+    let start = Instant::now();
+    let summary = simulate(&cfg, &args.out, false)?;
+    let elapsed = start.elapsed().as_secs_f64();
+    let seconds: f64 = summary.takes.iter().map(|t| t.seconds).sum();
+    let mvnx: u64 = summary.takes.iter().map(|t| t.mvnx_bytes).sum();
+    let text: u64 = summary.takes.iter().map(|t| t.text_bytes).sum();
+    println!(
+        "wrote {} takes of {} subject(s) to {}: {:.1} min recorded, MVNX {:.1} MB, text {:.1} MB, in {:.1} s ({:.0}x real time)",
+        summary.takes.len(),
+        cfg.subjects,
+        args.out.display(),
+        seconds / 60.0,
+        mvnx as f64 / 1e6,
+        text as f64 / 1e6,
+        elapsed,
+        seconds / elapsed.max(1e-9)
+    );
+    Ok(())
+}
