@@ -128,17 +128,17 @@ impl Plan {
                 loading,
             };
         }
-        self.swing(subject, side, cur, &stances[i], t)
+        self.swing(subject, cur, &stances[i], t)
     }
 
-    fn swing(&self, subject: &SimSubject, side: Side, a: &Stance, b: &Stance, t: f64) -> FootState {
+    fn swing(&self, subject: &SimSubject, a: &Stance, b: &Stance, t: f64) -> FootState {
         let g = &subject.foot;
         let (t0, t1) = (a.t_off, b.t_on);
         let dur = t1 - t0;
         let h = 1e-4;
-        let (p0, q0, _) = planted(g, a, a.pitch_off_rad);
+        let (p0, _, _) = planted(g, a, a.pitch_off_rad);
         let (p0b, _, _) = planted(g, a, pitch_in_stance(a, t0 - h));
-        let (p1, q1, _) = planted(g, b, b.pitch_on_rad);
+        let (p1, _, _) = planted(g, b, b.pitch_on_rad);
         let (p1b, _, _) = planted(g, b, pitch_in_stance(b, t1 + h));
         let v0 = (p0 - p0b) / h as f32;
         let v1 = (p1b - p1) / h as f32;
@@ -164,7 +164,6 @@ impl Plan {
         let mut ankle = p0 * h00 + v0 * d * h10 + p1 * h01 + v1 * d * h11;
         let pitch = th0 * h00 + dth0 * d * h10 + th1 * h01 + dth1 * d * h11;
         let yaw = a.yaw_rad + (b.yaw_rad - a.yaw_rad) * (3.0 * s2 - 2.0 * s3);
-        let _ = (q0, q1);
         match b.swing_in {
             Swing::Step { lift_m, peak, rise } => {
                 // Height change over the rise window instead of the plain cubic.
@@ -172,17 +171,12 @@ impl Plan {
                 let windowed =
                     smoothstep(f64::from(rise.0), f64::from(rise.1), f64::from(s)) as f32;
                 ankle.z += (p1.z - p0.z) * (windowed - cubic);
-                let ground_a = self.terrain.along(p0.truncate());
-                let ground_b = self.terrain.along(p1.truncate());
-                let highest = self.terrain.max_between(ground_a, ground_b);
-                let over = (highest - a.heel_m.z.max(b.heel_m.z)).max(0.0);
                 let sigma = if s < peak {
                     0.5 * s / peak
                 } else {
                     0.5 + 0.5 * (s - peak) / (1.0 - peak)
                 };
                 let bump = 16.0 * sigma * sigma * (1.0 - sigma) * (1.0 - sigma);
-                let _ = over;
                 ankle.z += lift_m * bump;
             }
             Swing::Carried { back_m, up_m } => {
@@ -206,7 +200,6 @@ impl Plan {
         let rel = r0 * (1.0 - smoothstep(0.0, 0.5, f64::from(s)) as f32)
             + r1 * smoothstep(0.5, 1.0, f64::from(s)) as f32;
         let toe = foot_rotation(yaw, pitch + rel);
-        let _ = side;
         FootState {
             ankle_m: ankle,
             foot,

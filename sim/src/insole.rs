@@ -10,7 +10,7 @@ use underfoot_drivers::{CELL_COUNT, InsoleSample, Side};
 
 use crate::anthropometry::SimSubject;
 use crate::loads::CellPatterns;
-use crate::plan::{G, Plan, side_index};
+use crate::plan::{G, Plan};
 
 /// Sensor noise and artefacts of one insole.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -193,7 +193,6 @@ impl InsoleSensor {
         if !(0.0..0.06).contains(&dt) || s.pitch_on_rad == 0.0 {
             return 0.0;
         }
-        let _ = side_index(self.side);
         self.noise.impact_g
             * (-(dt / 0.012)).exp() as f32
             * (2.0 * std::f64::consts::PI * 35.0 * dt).sin() as f32

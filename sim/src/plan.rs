@@ -78,15 +78,6 @@ pub struct Terrain {
 }
 
 impl Terrain {
-    pub fn flat() -> Terrain {
-        Terrain {
-            origin_m: Vec2::ZERO,
-            axis: Vec2::X,
-            base_m: 0.0,
-            breaks: Vec::new(),
-        }
-    }
-
     pub fn along(&self, p: Vec2) -> f32 {
         (p - self.origin_m).dot(self.axis)
     }
@@ -103,18 +94,6 @@ impl Terrain {
     /// Ground height under a world point, metres.
     pub fn height_m(&self, p: Vec2) -> f32 {
         self.height_along(self.along(p))
-    }
-
-    /// Highest ground between two along-axis positions.
-    pub fn max_between(&self, a0: f32, a1: f32) -> f32 {
-        let (lo, hi) = if a0 <= a1 { (a0, a1) } else { (a1, a0) };
-        let mut h = self.height_along(lo);
-        for &(a, z) in &self.breaks {
-            if a > lo && a <= hi {
-                h = h.max(z);
-            }
-        }
-        h
     }
 }
 
@@ -774,7 +753,7 @@ impl<'a> PlanBuilder<'a> {
             t_a + p,
             gait.pitch_off_rad * 0.8,
         );
-        let side_of = |k: usize| if k % 2 == 0 { lead } else { other };
+        let side_of = |k: usize| if k.is_multiple_of(2) { lead } else { other };
         let mut prev_centre = [c_init, c_init];
         for k in 0..=steps {
             let side = side_of(k);
@@ -815,7 +794,7 @@ impl<'a> PlanBuilder<'a> {
             prev_centre[side_index(side)] = c;
             // The pelvis passes over each foothold at mid-stance, swaying toward it.
             let sway = if lateral_sway && !closing {
-                f64::from(sign) * gait.sway_m * ramp(k)
+                sign * gait.sway_m * ramp(k)
             } else {
                 0.0
             };
@@ -1119,7 +1098,6 @@ impl<'a> PlanBuilder<'a> {
 fn reach_limited(plan: &Plan, subject: &SimSubject, mut keys: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
     keys.sort_by(|a, b| a.0.total_cmp(&b.0));
     let nominal = Curve::new(keys.clone());
-    let _ = &plan.ground_z;
     let sk = &subject.skeleton;
     let reach = 0.975 * subject.leg_m();
     let mut events: Vec<f64> = plan
@@ -1134,7 +1112,6 @@ fn reach_limited(plan: &Plan, subject: &SimSubject, mut keys: Vec<(f64, f64)>) -
     for &t in &events {
         // Just before and just after the event: the supporting feet differ.
         let mut ceiling = f64::INFINITY;
-        let mut osc_at = 0.0;
         for probe in [t - 1e-4, t + 1e-4] {
             let osc: f64 = plan.oscillations.iter().map(|o| o.eval(probe).0).sum();
             let pelvis = plan.pelvis_xy(probe);
@@ -1150,13 +1127,9 @@ fn reach_limited(plan: &Plan, subject: &SimSubject, mut keys: Vec<(f64, f64)>) -
                 let d = (f.ankle_m.truncate() - hip).length();
                 let up = (reach * reach - d * d).max(0.0).sqrt();
                 let limit = f64::from(f.ankle_m.z + up) - osc;
-                if limit < ceiling {
-                    ceiling = limit;
-                    osc_at = osc;
-                }
+                ceiling = ceiling.min(limit);
             }
         }
-        let _ = osc_at;
         if nominal.at(t) > ceiling {
             extra.push((t, ceiling));
         }
