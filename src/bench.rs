@@ -10,7 +10,8 @@ use clap::Subcommand;
 use underfoot_drivers::mvnx::MvnxReader;
 use underfoot_drivers::opengo::{Decimals, read_opengo, write_opengo};
 
-use crate::standing::{default_skeleton, standing_export, write_standing_mvnx};
+use underfoot_sim::session::session_subjects;
+use underfoot_sim::{Activity, Take, TakeConfig};
 
 #[derive(Subcommand)]
 pub enum Bench {
@@ -26,6 +27,19 @@ pub enum Bench {
         #[arg(long, default_value_t = 3)]
         runs: usize,
     },
+    /// Simulating and writing one subject-hour: every activity, MVNX 240 Hz with
+    /// all kinematic elements, text export and truth, on disk.
+    Sim {
+        /// Minutes of recording to simulate.
+        #[arg(long, default_value_t = 60.0)]
+        minutes: f64,
+        /// Worker threads (0: one per core).
+        #[arg(long, default_value_t = 0)]
+        jobs: usize,
+        /// Folder to write into (a temporary folder by default, removed after).
+        #[arg(long)]
+        out: Option<std::path::PathBuf>,
+    },
 }
 
 pub fn run(what: Bench) -> Result<()> {
@@ -35,6 +49,7 @@ pub fn run(what: Bench) -> Result<()> {
             text_mb,
             runs,
         } => formats(mvnx_mb, text_mb, runs.max(1)),
+        Bench::Sim { minutes, jobs, out } => sim(minutes, jobs, out),
     }
 }
 
@@ -63,11 +78,10 @@ fn formats(mvnx_mb: u64, text_mb: u64, runs: usize) -> Result<()> {
     );
 
     let txt = dir.path().join("bench.txt");
-    // Row size is about constant: measure 1000 rows, then write enough.
-    write_opengo(&txt, &standing_export(1000, 6, 97), Decimals::Moticon)?;
-    let per_row = std::fs::metadata(&txt)?.len() as f64 / 1000.0;
-    let rows = ((text_mb as f64 * MB / per_row) as usize).max(1);
-    write_opengo(&txt, &standing_export(rows, 6, 97), Decimals::Moticon)?;
+    // About 2 MB of text per minute of walking (both insoles at 100 Hz).
+    let export = corpus_take((text_mb as f64 / 2.0 * 60.0).max(10.0)).opengo();
+    let rows = export.rows();
+    write_opengo(&txt, &export, Decimals::Moticon)?;
     let size = std::fs::metadata(&txt)?.len() as f64;
     let (best, count) = best_of(runs, || Ok(read_opengo(&txt)?.rows()))?;
     anyhow::ensure!(count == rows, "read {count} of {rows} rows");
@@ -86,14 +100,64 @@ fn formats(mvnx_mb: u64, text_mb: u64, runs: usize) -> Result<()> {
     Ok(())
 }
 
+/// A simulated walking take of about `seconds` of activity: the corpus.
+fn corpus_take(seconds: f64) -> Take {
+    let subject = &session_subjects(1, 1)[0];
+    Take::new(
+        subject,
+        "bench",
+        &TakeConfig::new(Activity::Walk, seconds),
+        1,
+    )
+}
+
 fn write_mvnx(path: &Path, bytes: u64) -> Result<usize> {
-    let skeleton = default_skeleton();
-    // Frame size is about constant: measure one, then write enough.
-    let one = write_standing_mvnx(Vec::new(), &skeleton, 1)?.len()
-        - write_standing_mvnx(Vec::new(), &skeleton, 0)?.len();
-    let frames = (bytes as usize / one.max(1)).max(1);
-    write_standing_mvnx(BufWriter::new(File::create(path)?), &skeleton, frames)?;
-    Ok(frames)
+    // About 57 MB per minute with every kinematic element.
+    let take = corpus_take((bytes as f64 / 57e6 * 60.0 - 12.0).max(10.0));
+    take.write_mvnx(BufWriter::new(File::create(path)?))?;
+    Ok(take.suit_frames)
+}
+
+fn sim(minutes: f64, jobs: usize, out: Option<std::path::PathBuf>) -> Result<()> {
+    let _tmp;
+    let dir = match out {
+        Some(d) => d,
+        None => {
+            _tmp = tempfile::tempdir()?;
+            _tmp.path().to_path_buf()
+        }
+    };
+    let activities = Activity::ALL.to_vec();
+    // Each take adds about 12 s of sync jumps and quiet standing to its activity.
+    let per_take = (minutes * 60.0 / activities.len() as f64 - 12.0).max(5.0);
+    let cfg = underfoot_sim::SessionConfig::new(1, activities, per_take, 1);
+    let start = Instant::now();
+    let summary = crate::sim::simulate(&cfg, &dir, jobs, true)?;
+    let wall = start.elapsed().as_secs_f64();
+    let recorded: f64 = summary.takes.iter().map(|t| t.seconds).sum::<f64>() / 60.0;
+    let mvnx: f64 = summary.takes.iter().map(|t| t.mvnx_bytes as f64).sum();
+    let text: f64 = summary.takes.iter().map(|t| t.text_bytes as f64).sum();
+    let threads = if jobs == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        jobs
+    };
+    println!(
+        "sim   {:.1} min recorded ({} takes, {threads} threads) in {wall:.1} s: {:.0}x real time; one subject-hour in {:.1} s",
+        recorded,
+        summary.takes.len(),
+        recorded * 60.0 / wall,
+        wall * 60.0 / recorded
+    );
+    println!(
+        "      MVNX {:.1} MB/min of recording ({:.0} MB), text {:.2} MB/min ({:.0} MB); written at {:.0} MB/s",
+        mvnx / MB / recorded,
+        mvnx / MB,
+        text / MB / recorded,
+        text / MB,
+        (mvnx + text) / MB / wall
+    );
+    Ok(())
 }
 
 fn best_of(runs: usize, mut f: impl FnMut() -> Result<usize>) -> Result<(f64, usize)> {

@@ -1,24 +1,38 @@
 //! `underfoot demo`: the longest chain that exists, on embedded defaults.
 //!
-//! Today that is the file formats: a quiet-standing take on the default skeleton
-//! is written as MVNX 4 and as an OpenGo text export, with `subjects.csv` and
-//! `sync.csv`, then read back through the streaming readers; the skeleton is
-//! recovered from the identity frame and compared with the one written. The
-//! simulator, sync, dataset and model stages join this chain as they land.
+//! Today that is simulator to files and back: a small session (two subjects, a
+//! few activities) is simulated into the UnderPressure raw layout, and every file
+//! is read back through the `drivers` readers and checked against the truth the
+//! simulator wrote beside it. Sync, dataset and model stages join this chain as
+//! they land.
 
-use std::fs::File;
-use std::io::BufWriter;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 use anyhow::{Context, Result, ensure};
+use serde_json::Value;
+use underfoot_drivers::Side;
 use underfoot_drivers::mvnx::MvnxReader;
-use underfoot_drivers::opengo::{Decimals, gaps, read_opengo, write_opengo};
-use underfoot_drivers::underpressure::{
-    Span, SyncSpans, read_subjects, read_sync, write_subjects, write_sync,
-};
-use underfoot_drivers::{Segment, Sex, Side, Subject};
+use underfoot_drivers::opengo::{Quantity, gaps, read_opengo};
+use underfoot_drivers::underpressure::{read_subjects, read_sync};
+use underfoot_sim::{Activity, SessionConfig};
 
-use crate::standing::{default_skeleton, standing_export, write_standing_mvnx};
+/// The demo's session: embedded defaults, deterministic.
+pub fn session() -> SessionConfig {
+    let mut cfg = SessionConfig::new(
+        2,
+        vec![
+            Activity::Walk,
+            Activity::Run,
+            Activity::StairsUp,
+            Activity::Sit,
+        ],
+        20.0,
+        2026,
+    );
+    cfg.sync_csv = true;
+    cfg
+}
 
 pub fn run(out: Option<PathBuf>) -> Result<()> {
     let _tmp;
@@ -29,123 +43,167 @@ pub fn run(out: Option<PathBuf>) -> Result<()> {
             _tmp.path().to_path_buf()
         }
     };
-    let take = dir.join("S1");
-    std::fs::create_dir_all(take.join("xsens.mvnx"))?;
-    std::fs::create_dir_all(take.join("moticon.txt"))?;
-    std::fs::create_dir_all(take.join("sync.csv"))?;
-    let seconds = 10;
-
-    let subject = Subject {
-        id: "S1".into(),
-        sex: Sex::Female,
-        age_years: 30,
-        height_cm: 175.0,
-        shoe_length_cm: 27.0,
-        arm_span_cm: 174.0,
-        weight_kg: 70.0,
-        insole_size: 6,
-    };
-    write_subjects(dir.join("subjects.csv"), std::slice::from_ref(&subject))?;
-
-    let skeleton = default_skeleton();
-    let mvnx_path = take.join("xsens.mvnx/standing.mvnx");
-    let frames = 240 * seconds;
-    write_standing_mvnx(BufWriter::new(File::create(&mvnx_path)?), &skeleton, frames)?;
-
-    let txt_path = take.join("moticon.txt/standing.txt");
-    write_opengo(
-        &txt_path,
-        &standing_export(100 * seconds, subject.insole_size, 97),
-        Decimals::Moticon,
-    )?;
-    let spans = SyncSpans {
-        mocap: Span {
-            start: 0,
-            stop: frames as i64 - 1,
-        },
-        left_insole: Span {
-            start: 0,
-            stop: 100 * seconds as i64 - 1,
-        },
-        right_insole: Span {
-            start: 0,
-            stop: 100 * seconds as i64 - 1,
-        },
-    };
-    write_sync(take.join("sync.csv/standing.csv"), &spans)?;
-
-    // Read everything back.
-    let subjects = read_subjects(dir.join("subjects.csv"))?;
-    ensure!(subjects == [subject], "subjects.csv did not read back");
-    ensure!(
-        read_sync(take.join("sync.csv/standing.csv"))? == spans,
-        "sync.csv did not read back"
+    let cfg = session();
+    let start = Instant::now();
+    let summary = crate::sim::simulate(&cfg, &dir, 0, false)?;
+    let sim_s = start.elapsed().as_secs_f64();
+    let recorded: f64 = summary.takes.iter().map(|t| t.seconds).sum();
+    println!(
+        "underfoot demo: simulator -> raw layout -> readers (sync, dataset and models are not built yet)"
     );
-    let mut reader = MvnxReader::open(&mvnx_path)?;
-    let recovered = reader
-        .header()
+    println!("  folder   {}", dir.display());
+    println!(
+        "  simulated {} subjects x {} activities: {:.1} min recorded in {:.1} s ({:.0}x real time)",
+        cfg.subjects,
+        cfg.activities.len(),
+        recorded / 60.0,
+        sim_s,
+        recorded / sim_s.max(1e-9)
+    );
+    let subjects = read_subjects(dir.join("subjects.csv"))?;
+    ensure!(
+        subjects.len() == cfg.subjects,
+        "subjects.csv holds {} subjects",
+        subjects.len()
+    );
+    for s in &subjects {
+        println!(
+            "  {} {} {} cm {} kg, shoe {} cm, insole size {}",
+            s.id, s.sex, s.height_cm, s.weight_kg, s.shoe_length_cm, s.insole_size
+        );
+    }
+    println!(
+        "  {:<7} {:<13} {:>7} {:>6} {:>10} {:>10} {:>8} {:>7} {:>8}",
+        "subject", "take", "frames", "rows", "L off ms", "R ppm", "filled", "vGRF", "contact"
+    );
+    for t in &summary.takes {
+        check_take(&dir, &t.subject, &t.take)?;
+    }
+    Ok(())
+}
+
+/// Reads one take's files back and prints a line of what they hold.
+fn check_take(dir: &Path, subject: &str, take: &str) -> Result<()> {
+    let base = dir.join(subject);
+    let mvnx = base.join(format!("xsens.mvnx/{take}.mvnx"));
+    let mut reader = MvnxReader::open(&mvnx)?;
+    let header = reader.header().clone();
+    header
         .skeleton(reader.calibration())
-        .context("skeleton from the identity frame")?;
-    let worst = Segment::ALL
-        .iter()
-        .map(|s| (recovered.offsets_m[s.index()] - skeleton.offsets_m[s.index()]).length())
-        .fold(0.0f32, f32::max);
-    let mut read = 0;
-    let mut lowest_toe = f32::INFINITY;
-    let read_header = reader.header().clone();
+        .with_context(|| format!("{}: skeleton from the identity frame", mvnx.display()))?;
+    let mut frames = 0usize;
+    let mut lowest = f32::INFINITY;
     for frame in &mut reader {
         let frame = frame?;
-        let sample = read_header
+        let sample = header
             .motion_sample(&frame)
-            .with_context(|| format!("{}: frame {}", mvnx_path.display(), frame.index))?;
-        lowest_toe = lowest_toe.min(sample.position(Segment::LeftToe).z);
-        read += 1;
+            .with_context(|| format!("{}: frame {}", mvnx.display(), frame.index))?;
+        lowest = lowest.min(
+            sample
+                .positions_m
+                .iter()
+                .map(|p| p.z)
+                .fold(f32::INFINITY, f32::min),
+        );
+        frames += 1;
     }
-    ensure!(read == frames, "wrote {frames} MVNX frames, read {read}");
-    let export = read_opengo(&txt_path)?;
-    let right_p1 = export
-        .channel(
-            Side::Right,
-            underfoot_drivers::opengo::Quantity::Pressure(1),
-        )
-        .context("right pressure 1")?;
-    let (_, filled) = gaps::fill(right_p1, &export.time_s, gaps::GapFill::Linear);
-
-    println!(
-        "underfoot demo: file formats (simulator, sync, dataset and models are not built yet)"
+    let text = base.join(format!("moticon.txt/{take}.txt"));
+    let export = read_opengo(&text)?;
+    let truth_path = base.join(format!("truth/{take}.json"));
+    let truth: Value = serde_json::from_str(
+        &std::fs::read_to_string(&truth_path).with_context(|| truth_path.display().to_string())?,
+    )
+    .with_context(|| truth_path.display().to_string())?;
+    ensure!(
+        truth["suit"]["frames"].as_u64() == Some(frames as u64),
+        "{}: {frames} frames but the truth says {}",
+        mvnx.display(),
+        truth["suit"]["frames"]
     );
-    println!("  folder            {}", dir.display());
-    println!(
-        "  MVNX 4            {} frames at {} Hz, {:.1} s, {} segments; {} calibration frames",
-        read,
-        reader.header().frame_rate_hz,
-        read as f64 / 240.0,
-        reader.header().segments.len(),
-        reader.calibration().len()
+    let mut missing = 0;
+    for side in Side::BOTH {
+        let channel = export
+            .channel(side, Quantity::Pressure(1))
+            .with_context(|| format!("{}: no {side} insole", text.display()))?;
+        let (_, filled) = gaps::fill(channel, &export.time_s, gaps::GapFill::Linear);
+        missing += filled.iter().filter(|f| **f).count();
+    }
+    let sync = read_sync(base.join(format!("sync.csv/{take}.csv")))?;
+    ensure!(
+        sync.mocap.stop < frames as i64,
+        "sync.csv past the end of the MVNX"
     );
+    let (force, contact) = truth_summary(&base.join(format!("truth/{take}.csv")))?;
     println!(
-        "  skeleton          recovered from the identity frame, worst offset error {:.1e} m; left leg {:.3} m",
-        worst,
-        recovered.bone_length_m(Segment::LeftLowerLeg) + recovered.bone_length_m(Segment::LeftFoot)
-    );
-    println!("  lowest toe        z = {lowest_toe:.4} m (ground at 0)");
-    println!(
-        "  OpenGo text       {} rows at {} Hz, insole size {}; right insole {} missing rows, {} filled by linear interpolation",
+        "  {:<7} {:<13} {:>7} {:>6} {:>+10.1} {:>+10.1} {:>8} {:>7.3} {:>7.0}%",
+        subject,
+        take,
+        frames,
         export.rows(),
-        export
-            .frame_rate_hz()
-            .context("no time step in the export")?,
-        export
-            .header
-            .insole_size
-            .context("no insole size in the export")?,
-        export.missing_rows(Side::Right),
-        filled.iter().filter(|f| **f).count()
+        truth["left_insole"]["clock"]["offset_s"]
+            .as_f64()
+            .unwrap_or(f64::NAN)
+            * 1000.0,
+        truth["right_insole"]["clock"]["drift_ppm"]
+            .as_f64()
+            .unwrap_or(f64::NAN),
+        missing,
+        force,
+        contact * 100.0
     );
-    println!(
-        "  subjects.csv      {} subject(s), sync.csv spans {} output frames at 100 Hz",
-        subjects.len(),
-        spans.output_frames(240.0, 100.0)
+    ensure!(
+        lowest > -0.6,
+        "{}: a segment at z = {lowest} m",
+        mvnx.display()
     );
     Ok(())
+}
+
+/// Mean total vGRF (feet and chair, body weights) and the fraction of frames
+/// with any contact, from a truth CSV.
+fn truth_summary(path: &Path) -> Result<(f64, f64)> {
+    let text = std::fs::read_to_string(path).with_context(|| path.display().to_string())?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines
+        .next()
+        .context("empty truth file")?
+        .split(',')
+        .collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .with_context(|| format!("{}: no column {name}", path.display()))
+    };
+    let (fl, fr, ch) = (
+        col("force_left_bw")?,
+        col("force_right_bw")?,
+        col("chair_bw")?,
+    );
+    let contacts = [
+        col("contact_left_heel")?,
+        col("contact_left_toe")?,
+        col("contact_right_heel")?,
+        col("contact_right_toe")?,
+    ];
+    let (mut sum, mut on, mut n) = (0.0, 0usize, 0usize);
+    for (i, line) in lines.enumerate() {
+        let f: Vec<&str> = line.split(',').collect();
+        let num = |c: usize| -> Result<f64> {
+            f.get(c).and_then(|v| v.parse().ok()).with_context(|| {
+                format!(
+                    "{}: line {}: column {c} is not a number",
+                    path.display(),
+                    i + 2
+                )
+            })
+        };
+        sum += num(fl)? + num(fr)? + num(ch)?;
+        if contacts.iter().any(|&c| f.get(c) == Some(&"1")) {
+            on += 1;
+        }
+        n += 1;
+    }
+    ensure!(n > 0, "{}: no frames", path.display());
+    Ok((sum / n as f64, on as f64 / n as f64))
 }

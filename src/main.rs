@@ -4,7 +4,6 @@ mod bench;
 mod demo;
 mod inspect;
 mod sim;
-mod standing;
 
 use std::path::PathBuf;
 use std::process::ExitCode;

@@ -28,6 +28,12 @@ pub struct SimArgs {
     /// Random seed: the same seed writes the same bytes.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Worker threads (0: one per core); the output does not depend on it.
+    #[arg(long, default_value_t = 0)]
+    pub jobs: usize,
+    /// Also write each take's true `sync.csv` (UnderPressure's manual alignment).
+    #[arg(long)]
+    pub sync_csv: bool,
     /// Leave MVN's velocity and acceleration elements out of the MVNX files.
     #[arg(long)]
     pub no_derivatives: bool,
@@ -60,11 +66,17 @@ pub fn config(args: &SimArgs) -> Result<SessionConfig> {
         args.seed,
     );
     cfg.derivatives = !args.no_derivatives;
+    cfg.sync_csv = args.sync_csv;
     Ok(cfg)
 }
 
 /// Runs a session with a progress bar; returns what was written.
-pub fn simulate(cfg: &SessionConfig, out: &std::path::Path, quiet: bool) -> Result<SessionSummary> {
+pub fn simulate(
+    cfg: &SessionConfig,
+    out: &std::path::Path,
+    jobs: usize,
+    quiet: bool,
+) -> Result<SessionSummary> {
     let total = (cfg.subjects * cfg.activities.len()) as u64;
     let bar = if quiet {
         ProgressBar::hidden()
@@ -77,7 +89,7 @@ pub fn simulate(cfg: &SessionConfig, out: &std::path::Path, quiet: bool) -> Resu
         )
         .expect("valid template"),
     );
-    let summary = simulate_session(cfg, out, &mut |p| {
+    let summary = simulate_session(cfg, out, jobs, &mut |p| {
         bar.set_position(p.takes_done as u64);
         bar.set_message(format!(
             "{} ({:.0} s simulated)",
@@ -92,7 +104,7 @@ pub fn simulate(cfg: &SessionConfig, out: &std::path::Path, quiet: bool) -> Resu
 pub fn run(args: SimArgs) -> Result<()> {
     let cfg = config(&args)?;
     let start = Instant::now();
-    let summary = simulate(&cfg, &args.out, false)?;
+    let summary = simulate(&cfg, &args.out, args.jobs, false)?;
     let elapsed = start.elapsed().as_secs_f64();
     let seconds: f64 = summary.takes.iter().map(|t| t.seconds).sum();
     let mvnx: u64 = summary.takes.iter().map(|t| t.mvnx_bytes).sum();

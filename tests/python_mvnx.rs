@@ -8,7 +8,7 @@ const SCRIPT: &str = r#"
 import sys, mvnx
 m = mvnx.load(sys.argv[1])
 print(m.frameRate, m.segmentCount, len(m.segments), len(m.sensors), len(m.joints))
-print(m.orientation.shape, m.position.shape, m.jointAngleErgo.shape, m.centerOfMass.shape)
+print(m.orientation.shape, m.position.shape, m.velocity.shape, m.footContacts.shape)
 print(len(m.time), m.time[1], m.position[1][2])
 "#;
 
@@ -29,7 +29,7 @@ fn python_mvnx_reads_our_files() {
         "{}",
         String::from_utf8_lossy(&run.stderr)
     );
-    let file = dir.path().join("S1/xsens.mvnx/standing.mvnx");
+    let file = dir.path().join("S1/xsens.mvnx/walk_1.mvnx");
     let out = Command::new("python3")
         .args(["-c", SCRIPT, file.to_str().unwrap()])
         .output()
@@ -43,10 +43,11 @@ fn python_mvnx_reads_our_files() {
     let ours = underfoot_drivers::mvnx::read_mvnx(&file).unwrap();
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines[0], "240 23 23 17 22");
-    assert_eq!(lines[1], "(2400, 92) (2400, 69) (2400, 18) (2400, 3)");
+    let n = ours.frames.len();
+    assert_eq!(lines[1], format!("({n}, 92) ({n}, 69) ({n}, 69) ({n}, 4)"));
     let z = ours.frames[1]
         .get(underfoot_drivers::mvnx::Element::Position)
         .unwrap()[2];
     // Python prints the float64 of our shortest f32 text: the same digits.
-    assert_eq!(lines[2], format!("2400 {} {z}", ours.frames[1].time_ms));
+    assert_eq!(lines[2], format!("{n} {} {z}", ours.frames[1].time_ms));
 }

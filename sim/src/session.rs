@@ -12,12 +12,14 @@
 use std::fs::{self, File};
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::mpsc;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use thiserror::Error;
 use underfoot_drivers::opengo::{Decimals, write_opengo_to};
-use underfoot_drivers::underpressure::write_subjects_to;
+use underfoot_drivers::underpressure::{write_subjects_to, write_sync_to};
 
 use crate::activity::Activity;
 use crate::anthropometry::{SimSubject, random_subject};
@@ -34,6 +36,9 @@ pub struct SessionConfig {
     pub seconds: f64,
     pub seed: u64,
     pub derivatives: bool,
+    /// Also write `S<n>/sync.csv/<take>.csv` with the true spans of the activity
+    /// (UnderPressure's manual alignment format).
+    pub sync_csv: bool,
     pub clock: ClockConfig,
     pub noise: InsoleNoise,
 }
@@ -46,6 +51,7 @@ impl SessionConfig {
             seconds,
             seed,
             derivatives: true,
+            sync_csv: false,
             clock: ClockConfig::default(),
             noise: InsoleNoise::default(),
         }
@@ -121,11 +127,14 @@ pub struct TakeSummary {
     pub text_bytes: u64,
 }
 
-/// Writes a whole session under `dir`. Files are written under a temporary name
-/// and renamed when complete, so an interrupted run leaves no half file.
+/// Writes a whole session under `dir`, takes in parallel on `jobs` threads (0:
+/// one per core). Files are written under a temporary name and renamed when
+/// complete, so an interrupted run leaves no half file. The bytes do not depend
+/// on `jobs`: every take has its own seed.
 pub fn simulate_session(
     cfg: &SessionConfig,
     dir: &Path,
+    jobs: usize,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<SessionSummary, SimError> {
     fs::create_dir_all(dir).map_err(at(dir))?;
@@ -133,36 +142,84 @@ pub fn simulate_session(
     let people: Vec<_> = subjects.iter().map(|s| s.subject.clone()).collect();
     let csv = dir.join("subjects.csv");
     atomic_write(&csv, |out| write_subjects_to(out, &people))?;
-    let total = cfg.subjects * cfg.activities.len();
-    let mut summary = SessionSummary::default();
-    let mut seconds_done = 0.0;
+    let names = take_names(&cfg.activities);
+    let mut work = Vec::new();
     for (si, subject) in subjects.iter().enumerate() {
-        let id = &subject.subject.id;
-        let base = dir.join(id);
-        for sub in ["xsens.mvnx", "moticon.txt", "truth"] {
+        let base = dir.join(&subject.subject.id);
+        for sub in ["xsens.mvnx", "moticon.txt", "truth", "sync.csv"] {
+            if sub == "sync.csv" && !cfg.sync_csv {
+                continue;
+            }
             let d = base.join(sub);
             fs::create_dir_all(&d).map_err(at(&d))?;
         }
-        for (ti, name) in take_names(&cfg.activities).iter().enumerate() {
-            let activity = cfg.activities[ti];
-            let take = Take::new(
-                subject,
-                name,
-                &cfg.take_config(activity),
-                take_seed(cfg.seed, si, ti),
-            );
-            let t = write_take(&take, dir)?;
-            seconds_done += t.seconds;
-            summary.takes.push(t);
-            progress(&Progress {
-                takes_done: summary.takes.len(),
-                takes_total: total,
-                last_take: format!("{id}/{name}"),
-                seconds_done,
-            });
+        for ti in 0..names.len() {
+            work.push((si, ti));
         }
     }
-    Ok(summary)
+    let total = work.len();
+    let jobs = if jobs == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        jobs
+    }
+    .clamp(1, total.max(1));
+    let next = AtomicUsize::new(0);
+    let (tx, rx) = mpsc::channel::<(usize, Result<TakeSummary, SimError>)>();
+    let mut results: Vec<Option<TakeSummary>> = vec![None; total];
+    let mut first_error = None;
+    std::thread::scope(|scope| {
+        for _ in 0..jobs {
+            let tx = tx.clone();
+            let (work, next, subjects, names) = (&work, &next, &subjects, &names);
+            scope.spawn(move || {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(&(si, ti)) = work.get(i) else { break };
+                    let activity = cfg.activities[ti];
+                    let take = Take::new(
+                        &subjects[si],
+                        &names[ti],
+                        &cfg.take_config(activity),
+                        take_seed(cfg.seed, si, ti),
+                    );
+                    let failed = tx.send((i, write_take(&take, dir, cfg.sync_csv))).is_err();
+                    if failed {
+                        break;
+                    }
+                }
+            });
+        }
+        drop(tx);
+        let mut done = 0;
+        let mut seconds_done = 0.0;
+        for (i, result) in rx {
+            match result {
+                Ok(t) => {
+                    done += 1;
+                    seconds_done += t.seconds;
+                    progress(&Progress {
+                        takes_done: done,
+                        takes_total: total,
+                        last_take: format!("{}/{}", t.subject, t.take),
+                        seconds_done,
+                    });
+                    results[i] = Some(t);
+                }
+                Err(e) => {
+                    // Stop handing out work; finish what is running.
+                    next.store(total, Ordering::Relaxed);
+                    first_error.get_or_insert(e);
+                }
+            }
+        }
+    });
+    if let Some(e) = first_error {
+        return Err(e);
+    }
+    Ok(SessionSummary {
+        takes: results.into_iter().flatten().collect(),
+    })
 }
 
 /// Take names of an activity list: `<activity>_<k>`, counting repeats.
@@ -175,8 +232,9 @@ pub fn take_names(activities: &[Activity]) -> Vec<String> {
     names
 }
 
-/// Writes one take's four files under the session folder `dir`.
-pub fn write_take(take: &Take, dir: &Path) -> Result<TakeSummary, SimError> {
+/// Writes one take's files under the session folder `dir` (with `sync_csv`, its
+/// true `sync.csv` too).
+pub fn write_take(take: &Take, dir: &Path, sync_csv: bool) -> Result<TakeSummary, SimError> {
     let id = &take.subject.subject.id;
     let rel = |sub: &str, ext: &str| format!("{id}/{sub}/{}.{ext}", take.name);
     let files = FilesTruth {
@@ -194,6 +252,11 @@ pub fn write_take(take: &Take, dir: &Path) -> Result<TakeSummary, SimError> {
     let frames = dir.join(&files.frames);
     let truth_frames = take.truth_frames();
     atomic_write(&frames, |out| TruthFrame::write_csv(out, &truth_frames))?;
+    if sync_csv {
+        let path = dir.join(rel("sync.csv", "csv"));
+        let spans = take.true_sync_spans();
+        atomic_write(&path, |out| write_sync_to(out, &spans))?;
+    }
     let json = dir.join(rel("truth", "json"));
     let truth = take.truth(files);
     atomic_write(&json, |out| {

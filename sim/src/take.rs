@@ -10,6 +10,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use underfoot_drivers::mvnx::MvnxWriter;
 use underfoot_drivers::opengo::{Channel, OpenGoExport, OpenGoFormat, OpenGoHeader, Quantity};
+use underfoot_drivers::underpressure::{Span, SyncSpans};
 use underfoot_drivers::{CELL_COUNT, InsoleSample, Side};
 
 use crate::activity::Activity;
@@ -402,6 +403,41 @@ impl Take {
             files,
             clock_config: self.config.clock.clone(),
             insole_noise: self.config.noise.clone(),
+        }
+    }
+}
+
+impl Take {
+    /// The activity span as UnderPressure's `sync.csv` states it: first and last
+    /// frame of each device inside the span. Insole rows count the rows of the
+    /// file, so after a skipped timestamp the published linear index mapping is
+    /// one row (10 ms) off; that is the format's limit, not the truth's.
+    pub fn true_sync_spans(&self) -> SyncSpans {
+        let (a0, a1) = self.plan.activity_s;
+        let mocap = Span {
+            start: (a0 * SUIT_RATE_HZ).ceil() as i64,
+            stop: ((a1 * SUIT_RATE_HZ).floor() as i64).min(self.suit_frames as i64 - 1),
+        };
+        let insole = |side: Side| {
+            let clock = self.schedule.timing(side).clock;
+            let times = &self.schedule.time_s;
+            let start = times
+                .iter()
+                .position(|&t| clock.to_suit(t) >= a0)
+                .unwrap_or(0);
+            let stop = times
+                .iter()
+                .rposition(|&t| clock.to_suit(t) <= a1)
+                .unwrap_or(times.len().saturating_sub(1));
+            Span {
+                start: start as i64,
+                stop: stop as i64,
+            }
+        };
+        SyncSpans {
+            mocap,
+            left_insole: insole(Side::Left),
+            right_insole: insole(Side::Right),
         }
     }
 }

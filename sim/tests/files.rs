@@ -210,11 +210,11 @@ fn truth_records_jumps_and_flight() {
 
 #[test]
 fn same_seed_same_bytes_other_seed_other_takes() {
-    let write = |seed: u64| {
+    let write = |seed: u64, jobs: usize| {
         let dir = tempfile::tempdir().unwrap();
-        let mut cfg = SessionConfig::new(1, vec![Activity::Walk], 6.0, seed);
+        let mut cfg = SessionConfig::new(1, vec![Activity::Walk, Activity::Hop], 6.0, seed);
         cfg.clock = ClockConfig::default();
-        simulate_session(&cfg, dir.path(), &mut |_| {}).unwrap();
+        simulate_session(&cfg, dir.path(), jobs, &mut |_| {}).unwrap();
         let read = |p: &str| std::fs::read(dir.path().join(p)).unwrap();
         [
             read("subjects.csv"),
@@ -222,11 +222,13 @@ fn same_seed_same_bytes_other_seed_other_takes() {
             read("S1/moticon.txt/walk_1.txt"),
             read("S1/truth/walk_1.json"),
             read("S1/truth/walk_1.csv"),
+            read("S1/xsens.mvnx/hop_1.mvnx"),
         ]
     };
-    let a = write(5);
-    let b = write(5);
-    let c = write(6);
+    // One thread or two: the same bytes.
+    let a = write(5, 1);
+    let b = write(5, 2);
+    let c = write(6, 2);
     for i in 0..a.len() {
         assert!(
             a[i] == b[i],
