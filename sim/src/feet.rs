@@ -16,6 +16,8 @@ pub struct FootState {
     pub ankle_m: Vec3,
     pub foot: Quat,
     pub toe: Quat,
+    /// Heading of the foot, radians about Z (its pitch aside).
+    pub yaw_rad: f32,
     pub on_ground: bool,
     /// Heel / ball of the foot touching the ground (geometric contact).
     pub heel_down: bool,
@@ -63,6 +65,9 @@ fn planted(g: &FootGeometry, s: &Stance, pitch: f32) -> (Vec3, Quat, Quat) {
         (ankle, q, flat)
     }
 }
+
+/// Bound on the foot's pitch rate carried into a swing, rad/s.
+const MAX_SWING_PITCH_RATE: f32 = 6.0;
 
 /// Lowest heel share at the end of a forefoot-first stance and highest after a
 /// heel strike; quiet standing carries a little more on the heel.
@@ -120,6 +125,7 @@ impl Plan {
                 ankle_m: ankle,
                 foot,
                 toe,
+                yaw_rad: cur.yaw_rad,
                 on_ground: true,
                 heel_down: pitch >= -1e-4,
                 ball_down: pitch <= 1e-4,
@@ -144,13 +150,16 @@ impl Plan {
         let v1 = (p1b - p1) / h as f32;
         let th0 = a.pitch_off_rad;
         let th1 = b.pitch_on_rad;
+        // The pitch rates carry on from the stances, bounded so that a short
+        // swing cannot whip the foot over.
+        let rate = |r: f32| r.clamp(-MAX_SWING_PITCH_RATE, MAX_SWING_PITCH_RATE);
         let dth0 = if a.t_off > a.t_heel_off {
-            2.0 * th0 / (a.t_off - a.t_heel_off) as f32
+            rate(2.0 * th0 / (a.t_off - a.t_heel_off) as f32)
         } else {
             0.0
         };
         let dth1 = if b.t_flat > b.t_on {
-            -2.0 * th1 / (b.t_flat - b.t_on) as f32
+            rate(-2.0 * th1 / (b.t_flat - b.t_on) as f32)
         } else {
             0.0
         };
@@ -204,6 +213,7 @@ impl Plan {
             ankle_m: ankle,
             foot,
             toe,
+            yaw_rad: yaw,
             on_ground: false,
             heel_down: false,
             ball_down: false,

@@ -890,7 +890,7 @@ impl<'a> PlanBuilder<'a> {
             self.land(
                 hop,
                 t_on,
-                t_on + 0.1 * ts,
+                t_on + 0.25 * ts,
                 gait.pitch_on_rad,
                 heel,
                 yaw,

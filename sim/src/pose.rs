@@ -144,7 +144,9 @@ pub fn body_at(plan: &Plan, subject: &SimSubject, t: f64, pelvis_z: f32) -> Pose
         let hip = pelvis + q_pelvis * sk.offsets_m[upper.index()];
         let thigh_rest = sk.offsets_m[lower.index()];
         let shank_rest = sk.offsets_m[foot.index()];
-        let hint = f.foot * Vec3::X;
+        // The knee points where the foot heads, horizontally: the foot's own pitch
+        // can line its axis up with the leg (a toe-first step down).
+        let hint = Vec3::new(f.yaw_rad.cos(), f.yaw_rad.sin(), 0.0);
         let k = knee(
             hip,
             f.ankle_m,

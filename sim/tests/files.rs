@@ -209,6 +209,33 @@ fn truth_records_jumps_and_flight() {
 }
 
 #[test]
+fn centre_of_pressure_rolls_from_heel_to_toes() {
+    let take = take_with(Activity::Walk, 10.0, 15, InsoleNoise::default());
+    let (a0, a1) = take.plan.activity_s;
+    let mut rolled = 0;
+    for side in Side::BOTH {
+        for st in take.plan.stances(side) {
+            // Steady steps: heel strike and toe-off, well inside the activity.
+            if st.t_on < a0 + 1.5 || st.t_off > a1 - 1.5 || st.pitch_on_rad <= 0.0 {
+                continue;
+            }
+            let d = st.t_off - st.t_on;
+            let si = if side == Side::Left { 0 } else { 1 };
+            let cop = |f: f64| take.loads(st.t_on + f * d).cop(si).x;
+            // Normalised insole frame: heel cells near -0.4, toes near +0.4.
+            assert!(cop(0.05) < -0.3, "{side} early stance COP {}", cop(0.05));
+            assert!(
+                cop(0.5) > cop(0.05) && cop(0.95) > cop(0.5),
+                "not rolling forward"
+            );
+            assert!(cop(0.95) > 0.2, "{side} late stance COP {}", cop(0.95));
+            rolled += 1;
+        }
+    }
+    assert!(rolled >= 6, "{rolled} steady steps");
+}
+
+#[test]
 fn same_seed_same_bytes_other_seed_other_takes() {
     let write = |seed: u64, jobs: usize| {
         let dir = tempfile::tempdir().unwrap();

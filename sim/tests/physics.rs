@@ -25,6 +25,11 @@ struct Metrics {
     min_clearance_m: f32,
     worst_clearance: String,
     max_bone_error_m: f32,
+    /// Fastest any segment origin moves from one frame to the next, m/s, and
+    /// fastest any segment turns, rad/s: transitions have no jumps.
+    max_speed_mps: f32,
+    max_turn_rad_s: f32,
+    worst_motion: String,
 }
 
 fn metrics(take: &Take) -> Metrics {
@@ -44,6 +49,10 @@ fn metrics(take: &Take) -> Metrics {
     let mut min_clearance = f32::INFINITY;
     let mut worst_clearance = String::new();
     let mut max_bone = 0.0f32;
+    let mut max_speed_mps = 0.0f32;
+    let mut max_turn_rad_s = 0.0f32;
+    let mut previous: Option<underfoot_sim::pose::Pose> = None;
+    let mut worst_motion = String::new();
     let points = |p: &underfoot_sim::pose::Pose| {
         [
             [
@@ -97,6 +106,18 @@ fn metrics(take: &Take) -> Metrics {
         for q in &p.orientations {
             assert!((q.length() - 1.0).abs() < 1e-4);
         }
+        if let Some(prev) = &previous {
+            for s in 0..p.positions_m.len() {
+                let v = (p.positions_m[s] - prev.positions_m[s]).length() / h as f32;
+                if v > max_speed_mps {
+                    max_speed_mps = v;
+                    worst_motion = format!("t={t:.3} {:?}", Segment::ALL[s]);
+                }
+                let turn = prev.orientations[s].angle_between(p.orientations[s]) / h as f32;
+                max_turn_rad_s = max_turn_rad_s.max(turn);
+            }
+        }
+        previous = Some(p);
     }
     Metrics {
         mean_force_bw,
@@ -105,6 +126,9 @@ fn metrics(take: &Take) -> Metrics {
         min_clearance_m: min_clearance,
         worst_clearance,
         max_bone_error_m: max_bone,
+        max_speed_mps,
+        max_turn_rad_s,
+        worst_motion,
     }
 }
 
@@ -116,14 +140,16 @@ fn every_activity_is_physical() {
             let take = take(activity, 12.0, seed);
             let m = metrics(&take);
             println!(
-                "{:14} mean vGRF {:.4} BW  planted {:.4} m/s ({})  clearance {:+.4} m ({})  bone {:.2e} m",
+                "{:14} mean vGRF {:.4} BW  planted {:.4} m/s ({})  clearance {:+.4} m ({})  bone {:.2e} m  fastest {:.1} m/s {:.1} rad/s",
                 activity.name(),
                 m.mean_force_bw,
                 m.max_planted_speed_mps,
                 m.worst_planted,
                 m.min_clearance_m,
                 m.worst_clearance,
-                m.max_bone_error_m
+                m.max_bone_error_m,
+                m.max_speed_mps,
+                m.max_turn_rad_s
             );
             // Tolerances: 2 % of body weight; 1 cm/s; 1 mm below the ground (the
             // files round to micrometres); bone lengths to 10 micrometres.
@@ -138,6 +164,14 @@ fn every_activity_is_physical() {
             }
             if m.min_clearance_m < -0.001 {
                 failures.push(format!("{activity}: {}", m.worst_clearance));
+            }
+            // A hand or foot of a sprinting human moves at up to about 10 m/s and
+            // turns at up to about 25 rad/s; a jump between frames is far beyond.
+            if m.max_speed_mps > 12.0 || m.max_turn_rad_s > 30.0 {
+                failures.push(format!(
+                    "{activity}: {:.1} m/s, {:.1} rad/s between frames ({})",
+                    m.max_speed_mps, m.max_turn_rad_s, m.worst_motion
+                ));
             }
             if m.max_bone_error_m > 1e-5 {
                 failures.push(format!(
