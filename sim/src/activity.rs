@@ -212,7 +212,7 @@ impl Activity {
                 cadence_hz: 1.6,
                 duty: 0.64,
                 terrain: TerrainKind::Obstacles {
-                    height_m: 0.28,
+                    height_m: 0.2,
                     depth_m: 0.1,
                     every_steps: 6,
                 },

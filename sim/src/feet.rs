@@ -7,7 +7,7 @@ use underfoot_drivers::Side;
 
 use crate::anthropometry::{FootGeometry, SimSubject};
 use crate::curve::smoothstep;
-use crate::plan::{Plan, Stance, Swing, side_index};
+use crate::plan::{Plan, Stance, Swing, side_index, swing_bump};
 
 /// One foot at one instant, world frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -65,9 +65,6 @@ fn planted(g: &FootGeometry, s: &Stance, pitch: f32) -> (Vec3, Quat, Quat) {
         (ankle, q, flat)
     }
 }
-
-/// Bound on the foot's pitch rate carried into a swing, rad/s.
-const MAX_SWING_PITCH_RATE: f32 = 6.0;
 
 /// Lowest heel share at the end of a forefoot-first stance and highest after a
 /// heel strike; quiet standing carries a little more on the heel.
@@ -150,16 +147,15 @@ impl Plan {
         let v1 = (p1b - p1) / h as f32;
         let th0 = a.pitch_off_rad;
         let th1 = b.pitch_on_rad;
-        // The pitch rates carry on from the stances, bounded so that a short
-        // swing cannot whip the foot over.
-        let rate = |r: f32| r.clamp(-MAX_SWING_PITCH_RATE, MAX_SWING_PITCH_RATE);
+        // The pitch rates carry on from the stances: no angular-velocity step at
+        // lift-off or touchdown for the insole's gyroscope to see.
         let dth0 = if a.t_off > a.t_heel_off {
-            rate(2.0 * th0 / (a.t_off - a.t_heel_off) as f32)
+            2.0 * th0 / (a.t_off - a.t_heel_off) as f32
         } else {
             0.0
         };
         let dth1 = if b.t_flat > b.t_on {
-            rate(-2.0 * th1 / (b.t_flat - b.t_on) as f32)
+            -2.0 * th1 / (b.t_flat - b.t_on) as f32
         } else {
             0.0
         };
@@ -180,13 +176,7 @@ impl Plan {
                 let windowed =
                     smoothstep(f64::from(rise.0), f64::from(rise.1), f64::from(s)) as f32;
                 ankle.z += (p1.z - p0.z) * (windowed - cubic);
-                let sigma = if s < peak {
-                    0.5 * s / peak
-                } else {
-                    0.5 + 0.5 * (s - peak) / (1.0 - peak)
-                };
-                let bump = 16.0 * sigma * sigma * (1.0 - sigma) * (1.0 - sigma);
-                ankle.z += lift_m * bump;
+                ankle.z += lift_m * swing_bump(s, peak);
             }
             Swing::Carried { back_m, up_m } => {
                 let hold =

@@ -766,13 +766,16 @@ impl<'a> PlanBuilder<'a> {
             let centre_local = local(c);
             let (heel, yaw) = self.foothold(side, centre_local, ground[k]);
             let from = prev_centre[side_index(side)];
-            let lift_m = match (gait.terrain, obstacle_at[k]) {
-                (TerrainKind::Obstacles { height_m, .. }, Some(_)) => height_m + 0.1,
-                _ => gait.clearance_m,
-            };
-            let peak = match obstacle_at[k] {
-                Some(mid) if (c - from).abs() > 1e-3 => ((mid - from) / (c - from)).clamp(0.2, 0.8),
-                _ => 0.5,
+            // Over an obstacle the swing peaks toward it (not all the way: a late
+            // peak would slam the foot down) and is lifted so that the sole clears
+            // the box by 8 cm where it crosses.
+            let (lift_m, peak) = match (gait.terrain, obstacle_at[k]) {
+                (TerrainKind::Obstacles { height_m, .. }, Some(mid)) if (c - from).abs() > 1e-3 => {
+                    let at = (mid - from) / (c - from);
+                    let peak = at.clamp(0.35, 0.65);
+                    ((height_m + 0.08) / swing_bump(at, peak), peak)
+                }
+                _ => (gait.clearance_m, 0.5),
             };
             let rise = match gait.terrain {
                 TerrainKind::Stairs { up: true, .. } => (0.0, 0.45),
@@ -1210,4 +1213,15 @@ fn smooth_below(keys: &[(f64, f64)]) -> Curve {
     }
     out.push((FOREVER_S, raw.at(FOREVER_S)));
     Curve::new(out)
+}
+
+/// The swing's lift profile (0 at lift-off and touchdown, 1 at `peak`), at the
+/// swing fraction `s`: a smooth bump warped so that its top sits at `peak`.
+pub fn swing_bump(s: f32, peak: f32) -> f32 {
+    let sigma = if s < peak {
+        0.5 * s / peak
+    } else {
+        0.5 + 0.5 * (s - peak) / (1.0 - peak)
+    };
+    16.0 * sigma * sigma * (1.0 - sigma) * (1.0 - sigma)
 }
