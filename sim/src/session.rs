@@ -68,7 +68,7 @@ impl SessionConfig {
 }
 
 #[derive(Debug, Error)]
-#[error("cannot write {}: {source}", path.display())]
+#[error("cannot write {}", path.display())]
 pub struct SimError {
     pub path: PathBuf,
     #[source]
