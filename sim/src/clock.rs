@@ -24,7 +24,9 @@ pub struct ClockConfig {
     pub app_drift_max_ppm: f64,
     pub residual_offset_max_s: f64,
     pub residual_drift_max_ppm: f64,
-    /// Standard deviation of each sample's instant around its grid time, seconds.
+    /// Standard deviation of each sample's instant around its grid time, seconds:
+    /// the insole's oscillator and the app's assignment of samples to rows. The
+    /// export's time column itself is regular, as Moticon's is.
     pub jitter_std_s: f64,
     /// The late side starts up to this long after the other.
     pub late_start_max_s: f64,
@@ -41,7 +43,7 @@ impl Default for ClockConfig {
             app_drift_max_ppm: 100.0,
             residual_offset_max_s: 0.04,
             residual_drift_max_ppm: 5.0,
-            jitter_std_s: 0.0015,
+            jitter_std_s: 0.0003,
             late_start_max_s: 1.5,
             gaps_per_minute: 2.0,
             gap_max_rows: 7,

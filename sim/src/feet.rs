@@ -167,7 +167,7 @@ impl Plan {
         let h11 = s3 - s2;
         let d = dur as f32;
         let mut ankle = p0 * h00 + v0 * d * h10 + p1 * h01 + v1 * d * h11;
-        let pitch = th0 * h00 + dth0 * d * h10 + th1 * h01 + dth1 * d * h11;
+        let mut pitch = th0 * h00 + dth0 * d * h10 + th1 * h01 + dth1 * d * h11;
         let yaw = a.yaw_rad + (b.yaw_rad - a.yaw_rad) * (3.0 * s2 - 2.0 * s3);
         match b.swing_in {
             Swing::Step { lift_m, peak, rise } => {
@@ -177,6 +177,19 @@ impl Plan {
                     smoothstep(f64::from(rise.0), f64::from(rise.1), f64::from(s)) as f32;
                 ankle.z += (p1.z - p0.z) * (windowed - cubic);
                 ankle.z += lift_m * swing_bump(s, peak);
+            }
+            Swing::Ballistic => {
+                // Free fall from lift-off to touchdown, the foot turning gently;
+                // the push-off and the landing blend into it over a few tens of
+                // milliseconds, as a foot's velocity cannot change at once.
+                let tau = (t - t0).clamp(0.0, dur) as f32;
+                let g = crate::plan::G as f32;
+                let vz = (p1.z - p0.z) / d + 0.5 * g * d;
+                let mut free = p0.lerp(p1, tau / d);
+                free.z = p0.z + vz * tau - 0.5 * g * tau * tau;
+                let w = (smoothstep(t0, t0 + 0.04, t) * (1.0 - smoothstep(t1 - 0.03, t1, t))) as f32;
+                ankle = ankle.lerp(free, w);
+                pitch += w * (th0 + (th1 - th0) * (3.0 * s2 - 2.0 * s3) - pitch);
             }
             Swing::Carried { back_m, up_m } => {
                 let hold =

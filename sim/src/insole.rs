@@ -53,11 +53,17 @@ fn quantise(x: f32, step: f32) -> f32 {
     (x / step).round() * step
 }
 
+/// Half-width of the IMU's own averaging, seconds: a second difference over
+/// ±10 ms is the acceleration averaged with a triangle of that half-width (its
+/// response falls to half near 44 Hz), as an inertial sensor's digital low-pass
+/// does before it is read at 100 Hz.
+pub const IMU_AVERAGING_S: f64 = 0.01;
+
 /// The IMU's true reading at `t`: acceleration in g including gravity and angular
-/// rate in dps, both in the insole (foot segment) frame. The IMU sits at the
-/// insole's centre.
+/// rate in dps, both in the insole (foot segment) frame, averaged over
+/// ±[`IMU_AVERAGING_S`]. The IMU sits at the insole's centre.
 pub fn imu_truth(plan: &Plan, subject: &SimSubject, side: Side, t: f64) -> (Vec3, Vec3) {
-    let h = 0.002;
+    let h = IMU_AVERAGING_S;
     let imu = subject.foot.insole_point(0.0, 0.0, side == Side::Left);
     let at = |t: f64| {
         let f = plan.foot(subject, side, t);

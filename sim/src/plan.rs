@@ -54,6 +54,9 @@ pub enum Swing {
     },
     /// The foot is carried off the ground behind the pelvis (the free leg of a hop).
     Carried { back_m: f32, up_m: f32 },
+    /// The foot flies with the body, in free fall (a double-leg jump): what makes
+    /// an accelerometer in the insole read about 0 g.
+    Ballistic,
 }
 
 impl Swing {
@@ -578,12 +581,7 @@ impl<'a> PlanBuilder<'a> {
         for side in Side::BOTH {
             self.lift(side, t_to - 0.16, t_to, -0.5);
             let (heel, yaw) = self.foothold(side, landing_centre, self.ground);
-            let swing = Swing::Step {
-                lift_m: (0.5 * height_m) as f32,
-                peak: 0.5,
-                rise: (0.0, 1.0),
-            };
-            self.land(side, t_land, t_land + 0.1, -0.35, heel, yaw, swing);
+            self.land(side, t_land, t_land + 0.1, -0.35, heel, yaw, Swing::Ballistic);
         }
         let k = &mut self.keys;
         k.lean

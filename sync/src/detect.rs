@@ -1,0 +1,214 @@
+//! Finding the sync jumps: both feet in free fall at once.
+//!
+//! In flight an accelerometer reads about 0 g; ordinary steps never put both feet
+//! there together, and a take's larger peaks (running, hopping landings) do not
+//! matter because detection looks for the absence of force, not for a peak. The
+//! sync jumps are the first and the last such flight, each bracketed by quiet
+//! standing; a hop bout or an activity of jumps in between is not mistaken for
+//! them.
+
+use serde::Serialize;
+
+/// Below this the foot is taken to be in free fall, g.
+pub const FLIGHT_G: f32 = 0.35;
+/// Takeoff and landing are where the signal crosses this level, g.
+const EDGE_G: f32 = 0.5;
+const MIN_FLIGHT_S: f64 = 0.15;
+const MAX_FLIGHT_S: f64 = 0.7;
+/// Feet leave and land together within this, seconds (one clock).
+const TOGETHER_S: f64 = 0.1;
+
+/// A free fall of one foot's signal.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Flight {
+    pub takeoff_s: f64,
+    pub landing_s: f64,
+    pub min_g: f32,
+}
+
+/// A jump seen by one device (both feet in flight), on that device's clock.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct JumpEvent {
+    pub takeoff_s: f64,
+    pub landing_s: f64,
+    /// 0..1: depth of the free fall, agreement of the feet, quiet standing around.
+    pub quality: f64,
+}
+
+impl JumpEvent {
+    pub fn centre_s(&self) -> f64 {
+        0.5 * (self.takeoff_s + self.landing_s)
+    }
+
+    pub fn flight_s(&self) -> f64 {
+        self.landing_s - self.takeoff_s
+    }
+}
+
+/// Free falls of a signal sampled at `t` (NaN where missing; gaps of up to three
+/// samples inside a flight are bridged).
+pub fn flights(t: &[f64], g: &[f32]) -> Vec<Flight> {
+    let n = t.len().min(g.len());
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < n {
+        if !(g[i] < FLIGHT_G) {
+            i += 1;
+            continue;
+        }
+        let start = i;
+        let mut end = i;
+        let mut missing = 0;
+        let mut j = i + 1;
+        while j < n {
+            if g[j] < FLIGHT_G {
+                end = j;
+                missing = 0;
+            } else if g[j].is_nan() && missing < 3 {
+                missing += 1;
+            } else {
+                break;
+            }
+            j += 1;
+        }
+        i = end + 1;
+        let takeoff = crossing_before(t, g, start);
+        let landing = crossing_after(t, g, end);
+        let (Some(takeoff), Some(landing)) = (takeoff, landing) else {
+            continue;
+        };
+        let d = landing - takeoff;
+        if (MIN_FLIGHT_S..=MAX_FLIGHT_S).contains(&d) {
+            let min_g = g[start..=end].iter().copied().filter(|x| !x.is_nan()).fold(f32::INFINITY, f32::min);
+            out.push(Flight {
+                takeoff_s: takeoff,
+                landing_s: landing,
+                min_g,
+            });
+        }
+    }
+    out
+}
+
+/// Time where the signal falls through `EDGE_G` just before sample `i`.
+fn crossing_before(t: &[f64], g: &[f32], i: usize) -> Option<f64> {
+    let mut k = i;
+    while k > 0 {
+        let (a, b) = (g[k - 1], g[k]);
+        if a.is_nan() {
+            return None;
+        }
+        if a >= EDGE_G && b < EDGE_G {
+            return Some(lerp_time(t[k - 1], t[k], a, b));
+        }
+        k -= 1;
+        if i - k > 20 {
+            return None;
+        }
+    }
+    None
+}
+
+/// Time where the signal rises through `EDGE_G` just after sample `i`.
+fn crossing_after(t: &[f64], g: &[f32], i: usize) -> Option<f64> {
+    let n = t.len().min(g.len());
+    let mut k = i;
+    while k + 1 < n {
+        let (a, b) = (g[k], g[k + 1]);
+        if b.is_nan() {
+            return None;
+        }
+        if a < EDGE_G && b >= EDGE_G {
+            return Some(lerp_time(t[k], t[k + 1], a, b));
+        }
+        k += 1;
+        if k - i > 20 {
+            return None;
+        }
+    }
+    None
+}
+
+fn lerp_time(t0: f64, t1: f64, a: f32, b: f32) -> f64 {
+    let f = f64::from((EDGE_G - a) / (b - a));
+    t0 + f.clamp(0.0, 1.0) * (t1 - t0)
+}
+
+/// Standard deviation of the signal over `[a, b]` (seconds), or `None` without data.
+fn spread(t: &[f64], g: &[f32], a: f64, b: f64) -> Option<f64> {
+    let lo = t.partition_point(|x| *x < a);
+    let hi = t.partition_point(|x| *x <= b);
+    let v: Vec<f64> = g[lo..hi.min(g.len())].iter().filter(|x| !x.is_nan()).map(|x| f64::from(*x)).collect();
+    if v.len() < 5 {
+        return None;
+    }
+    let m = v.iter().sum::<f64>() / v.len() as f64;
+    Some((v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / v.len() as f64).sqrt())
+}
+
+/// Quiet standing score of a window: 1 when the signal is still, 0 when it moves.
+fn quiet(t: &[f64], g: &[f32], a: f64, b: f64) -> f64 {
+    spread(t, g, a, b).map_or(0.0, |s| (-s / 0.05).exp())
+}
+
+/// Jumps of a device with two feet: flights of both feet at once, each scored.
+/// Each foot is `(times, signal)` on the device's clock.
+pub fn jumps(feet: [(&[f64], &[f32]); 2]) -> Vec<JumpEvent> {
+    let left = flights(feet[0].0, feet[0].1);
+    let right = flights(feet[1].0, feet[1].1);
+    let mut out = Vec::new();
+    for l in &left {
+        let Some(r) = right.iter().find(|r| (r.takeoff_s - l.takeoff_s).abs() < TOGETHER_S && (r.landing_s - l.landing_s).abs() < TOGETHER_S) else {
+            continue;
+        };
+        let takeoff = 0.5 * (l.takeoff_s + r.takeoff_s);
+        let landing = 0.5 * (l.landing_s + r.landing_s);
+        let depth = f64::from(1.0 - l.min_g.max(r.min_g) / FLIGHT_G).clamp(0.0, 1.0);
+        let together = 1.0 - ((l.takeoff_s - r.takeoff_s).abs() + (l.landing_s - r.landing_s).abs()) / (2.0 * TOGETHER_S);
+        // Quiet standing before the countermovement and after the recovery.
+        let before = feet.map(|(t, g)| quiet(t, g, takeoff - 2.0, takeoff - 1.1));
+        let after = feet.map(|(t, g)| quiet(t, g, landing + 1.0, landing + 1.7));
+        let quiet_before = before[0].min(before[1]);
+        let quiet_after = after[0].min(after[1]);
+        out.push(JumpEvent {
+            takeoff_s: takeoff,
+            landing_s: landing,
+            quality: depth * together.max(0.0) * quiet_before.max(quiet_after),
+        });
+    }
+    out
+}
+
+/// The sync jumps among a device's jumps: the first and the last of those with
+/// quiet standing around them (the same one if there is only one).
+pub fn sync_jumps(all: &[JumpEvent]) -> Vec<JumpEvent> {
+    let good: Vec<&JumpEvent> = all.iter().filter(|j| j.quality > 0.2).collect();
+    match good.as_slice() {
+        [] => Vec::new(),
+        [one] => vec![**one],
+        [first, .., last] => vec![**first, **last],
+    }
+}
+
+/// A short description of what a device's signals show, for error messages.
+pub fn describe(feet: [(&[f64], &[f32]); 2], all: &[JumpEvent]) -> String {
+    let lows: Vec<String> = feet
+        .iter()
+        .zip(["left", "right"])
+        .map(|((t, g), name)| {
+            let (mut lo, mut at) = (f32::INFINITY, 0.0);
+            for (x, y) in t.iter().zip(g.iter()) {
+                if *y < lo {
+                    lo = *y;
+                    at = *x;
+                }
+            }
+            format!("{name} foot lowest {lo:.2} g at {at:.2} s, {} free falls", flights(t, g).len())
+        })
+        .collect();
+    let jumps: Vec<String> = all
+        .iter()
+        .map(|j| format!("{:.2}-{:.2} s (quality {:.2})", j.takeoff_s, j.landing_s, j.quality))
+        .collect();
+    format!("{}; both feet together: [{}]", lows.join(", "), jumps.join(", "))
+}
