@@ -40,6 +40,19 @@ pub enum Bench {
         #[arg(long)]
         out: Option<std::path::PathBuf>,
     },
+    /// Sync accuracy against the simulator's truth over many seeds, and the time
+    /// a sync of a 60 s take takes (files already read).
+    Sync {
+        /// Simulated takes for the timing errors (activities in turn).
+        #[arg(long, default_value_t = 120)]
+        seeds: u64,
+        /// Activity seconds of those takes.
+        #[arg(long, default_value_t = 15.0)]
+        seconds: f64,
+        /// Takes with 60 s of activity for the drift errors.
+        #[arg(long, default_value_t = 12)]
+        long_takes: u64,
+    },
 }
 
 pub fn run(what: Bench) -> Result<()> {
@@ -50,6 +63,11 @@ pub fn run(what: Bench) -> Result<()> {
             runs,
         } => formats(mvnx_mb, text_mb, runs.max(1)),
         Bench::Sim { minutes, jobs, out } => sim(minutes, jobs, out),
+        Bench::Sync {
+            seeds,
+            seconds,
+            long_takes,
+        } => crate::sync_bench::run(seeds, seconds, long_takes),
     }
 }
 

@@ -4,6 +4,8 @@ mod bench;
 mod demo;
 mod inspect;
 mod sim;
+mod sync;
+mod sync_bench;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -38,6 +40,8 @@ enum Command {
     },
     /// Simulate a capture session (suit MVNX, insole text exports, truth).
     Sim(sim::SimArgs),
+    /// Align a take: the suit's MVNX and the insoles' text export.
+    Sync(sync::SyncArgs),
     /// Measure throughputs.
     Bench {
         #[command(subcommand)]
@@ -51,6 +55,7 @@ fn main() -> ExitCode {
         Command::Demo { out } => demo::run(out),
         Command::Inspect { file, json } => inspect::run(&file, json),
         Command::Sim(args) => sim::run(args),
+        Command::Sync(args) => sync::run(args),
         Command::Bench { what } => bench::run(what),
     };
     match result {

@@ -187,7 +187,8 @@ impl Plan {
                 let vz = (p1.z - p0.z) / d + 0.5 * g * d;
                 let mut free = p0.lerp(p1, tau / d);
                 free.z = p0.z + vz * tau - 0.5 * g * tau * tau;
-                let w = (smoothstep(t0, t0 + 0.04, t) * (1.0 - smoothstep(t1 - 0.03, t1, t))) as f32;
+                let w =
+                    (smoothstep(t0, t0 + 0.04, t) * (1.0 - smoothstep(t1 - 0.03, t1, t))) as f32;
                 ankle = ankle.lerp(free, w);
                 pitch += w * (th0 + (th1 - th0) * (3.0 * s2 - 2.0 * s3) - pitch);
             }

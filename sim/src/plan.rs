@@ -581,7 +581,15 @@ impl<'a> PlanBuilder<'a> {
         for side in Side::BOTH {
             self.lift(side, t_to - 0.16, t_to, -0.5);
             let (heel, yaw) = self.foothold(side, landing_centre, self.ground);
-            self.land(side, t_land, t_land + 0.1, -0.35, heel, yaw, Swing::Ballistic);
+            self.land(
+                side,
+                t_land,
+                t_land + 0.1,
+                -0.35,
+                heel,
+                yaw,
+                Swing::Ballistic,
+            );
         }
         let k = &mut self.keys;
         k.lean

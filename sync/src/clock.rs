@@ -118,19 +118,22 @@ pub fn refine(
         Some(total / channels.len() as f64)
     };
     const STEP: f64 = 0.001;
-    let costs: Vec<Option<f64>> = (-span_ms..=span_ms).map(|k| cost(f64::from(k) * STEP)).collect();
+    let costs: Vec<Option<f64>> = (-span_ms..=span_ms)
+        .map(|k| cost(f64::from(k) * STEP))
+        .collect();
     let (best, c0) = costs
         .iter()
         .enumerate()
         .filter_map(|(i, c)| c.map(|c| (i, c)))
         .min_by(|a, b| a.1.total_cmp(&b.1))?;
     let mut lag = (best as i32 - span_ms) as f64 * STEP;
-    if best > 0 && best + 1 < costs.len() {
-        if let (Some(cm), Some(cp)) = (costs[best - 1], costs[best + 1]) {
-            let denom = cm - 2.0 * c0 + cp;
-            if denom > 0.0 {
-                lag += 0.5 * STEP * (cm - cp) / denom;
-            }
+    if best > 0
+        && best + 1 < costs.len()
+        && let (Some(cm), Some(cp)) = (costs[best - 1], costs[best + 1])
+    {
+        let denom = cm - 2.0 * c0 + cp;
+        if denom > 0.0 {
+            lag += 0.5 * STEP * (cm - cp) / denom;
         }
     }
     Some((lag, (1.0 - c0).clamp(0.0, 1.0), total_var))
@@ -172,7 +175,13 @@ mod tests {
         assert!((m.drift_ppm - truth.drift_ppm).abs() < 1e-6);
         assert!((m.from_suit(m.to_suit(42.0)) - 42.0).abs() < 1e-12);
         let one = ClockModel::through(&[(3.0, 5.5)]);
-        assert_eq!(one, ClockModel { offset_s: 2.5, drift_ppm: 0.0 });
+        assert_eq!(
+            one,
+            ClockModel {
+                offset_s: 2.5,
+                drift_ppm: 0.0
+            }
+        );
     }
 
     #[test]
@@ -184,7 +193,10 @@ mod tests {
         let suit = |t: f64| Some(f64::from(bump(t)));
         let dt: Vec<f64> = (0..400).map(|i| i as f64 / 100.0).collect();
         let dy: Vec<f32> = dt.iter().map(|t| bump(t + 0.0073)).collect();
-        let model = ClockModel { offset_s: 0.0, drift_ppm: 0.0 };
+        let model = ClockModel {
+            offset_s: 0.0,
+            drift_ppm: 0.0,
+        };
         let (lag, score, _) = refine(&[(&suit, &dy)], &dt, (1.5, 2.5), &model, 60).unwrap();
         assert!((lag - 0.0073).abs() < 2e-4, "{lag}");
         assert!(score > 0.99);

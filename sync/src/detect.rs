@@ -52,7 +52,7 @@ pub fn flights(t: &[f64], g: &[f32]) -> Vec<Flight> {
     let mut out = Vec::new();
     let mut i = 0;
     while i < n {
-        if !(g[i] < FLIGHT_G) {
+        if g[i].is_nan() || g[i] >= FLIGHT_G {
             i += 1;
             continue;
         }
@@ -79,7 +79,11 @@ pub fn flights(t: &[f64], g: &[f32]) -> Vec<Flight> {
         };
         let d = landing - takeoff;
         if (MIN_FLIGHT_S..=MAX_FLIGHT_S).contains(&d) {
-            let min_g = g[start..=end].iter().copied().filter(|x| !x.is_nan()).fold(f32::INFINITY, f32::min);
+            let min_g = g[start..=end]
+                .iter()
+                .copied()
+                .filter(|x| !x.is_nan())
+                .fold(f32::INFINITY, f32::min);
             out.push(Flight {
                 takeoff_s: takeoff,
                 landing_s: landing,
@@ -138,7 +142,11 @@ fn lerp_time(t0: f64, t1: f64, a: f32, b: f32) -> f64 {
 fn spread(t: &[f64], g: &[f32], a: f64, b: f64) -> Option<f64> {
     let lo = t.partition_point(|x| *x < a);
     let hi = t.partition_point(|x| *x <= b);
-    let v: Vec<f64> = g[lo..hi.min(g.len())].iter().filter(|x| !x.is_nan()).map(|x| f64::from(*x)).collect();
+    let v: Vec<f64> = g[lo..hi.min(g.len())]
+        .iter()
+        .filter(|x| !x.is_nan())
+        .map(|x| f64::from(*x))
+        .collect();
     if v.len() < 5 {
         return None;
     }
@@ -158,13 +166,18 @@ pub fn jumps(feet: [(&[f64], &[f32]); 2]) -> Vec<JumpEvent> {
     let right = flights(feet[1].0, feet[1].1);
     let mut out = Vec::new();
     for l in &left {
-        let Some(r) = right.iter().find(|r| (r.takeoff_s - l.takeoff_s).abs() < TOGETHER_S && (r.landing_s - l.landing_s).abs() < TOGETHER_S) else {
+        let Some(r) = right.iter().find(|r| {
+            (r.takeoff_s - l.takeoff_s).abs() < TOGETHER_S
+                && (r.landing_s - l.landing_s).abs() < TOGETHER_S
+        }) else {
             continue;
         };
         let takeoff = 0.5 * (l.takeoff_s + r.takeoff_s);
         let landing = 0.5 * (l.landing_s + r.landing_s);
         let depth = f64::from(1.0 - l.min_g.max(r.min_g) / FLIGHT_G).clamp(0.0, 1.0);
-        let together = 1.0 - ((l.takeoff_s - r.takeoff_s).abs() + (l.landing_s - r.landing_s).abs()) / (2.0 * TOGETHER_S);
+        let together = 1.0
+            - ((l.takeoff_s - r.takeoff_s).abs() + (l.landing_s - r.landing_s).abs())
+                / (2.0 * TOGETHER_S);
         // Quiet standing before the countermovement and after the recovery.
         let before = feet.map(|(t, g)| quiet(t, g, takeoff - 2.0, takeoff - 1.1));
         let after = feet.map(|(t, g)| quiet(t, g, landing + 1.0, landing + 1.7));
@@ -203,12 +216,24 @@ pub fn describe(feet: [(&[f64], &[f32]); 2], all: &[JumpEvent]) -> String {
                     at = *x;
                 }
             }
-            format!("{name} foot lowest {lo:.2} g at {at:.2} s, {} free falls", flights(t, g).len())
+            format!(
+                "{name} foot lowest {lo:.2} g at {at:.2} s, {} free falls",
+                flights(t, g).len()
+            )
         })
         .collect();
     let jumps: Vec<String> = all
         .iter()
-        .map(|j| format!("{:.2}-{:.2} s (quality {:.2})", j.takeoff_s, j.landing_s, j.quality))
+        .map(|j| {
+            format!(
+                "{:.2}-{:.2} s (quality {:.2})",
+                j.takeoff_s, j.landing_s, j.quality
+            )
+        })
         .collect();
-    format!("{}; both feet together: [{}]", lows.join(", "), jumps.join(", "))
+    format!(
+        "{}; both feet together: [{}]",
+        lows.join(", "),
+        jumps.join(", ")
+    )
 }

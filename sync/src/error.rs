@@ -6,6 +6,8 @@ const HINT: &str = "align this take by hand with a sync.csv (--sync-csv FILE)";
 
 #[derive(Debug, Error)]
 pub enum SyncError {
+    #[error(transparent)]
+    Mvnx(#[from] underfoot_drivers::mvnx::MvnxError),
     #[error("{file}: {what}")]
     Input { file: String, what: String },
     #[error(

@@ -113,14 +113,20 @@ pub fn sync_take(
     options: &SyncOptions,
 ) -> Result<SyncResult, SyncError> {
     let suit_t: Vec<f64> = (0..motion.len()).map(|i| motion.time_s(i)).collect();
-    let suit_feet = [signal::foot_origin_g(motion, 0), signal::foot_origin_g(motion, 1)];
+    let suit_feet = [
+        signal::foot_origin_g(motion, 0),
+        signal::foot_origin_g(motion, 1),
+    ];
     let suit_all = detect::jumps([(&suit_t, &suit_feet[0]), (&suit_t, &suit_feet[1])]);
     let suit_jumps = detect::sync_jumps(&suit_all);
     if suit_jumps.is_empty() {
         return Err(SyncError::NoJump {
             take: take.to_string(),
             device: format!("suit ({})", motion.source),
-            seen: detect::describe([(&suit_t, &suit_feet[0]), (&suit_t, &suit_feet[1])], &suit_all),
+            seen: detect::describe(
+                [(&suit_t, &suit_feet[0]), (&suit_t, &suit_feet[1])],
+                &suit_all,
+            ),
         });
     }
     let devices = [
@@ -158,7 +164,10 @@ pub fn sync_take(
             device: "insoles".into(),
             seen: format!(
                 "no jump of the suit ({}) matches one of the insoles ({}) in flight time",
-                detect::describe([(&suit_t, &suit_feet[0]), (&suit_t, &suit_feet[1])], &suit_all),
+                detect::describe(
+                    [(&suit_t, &suit_feet[0]), (&suit_t, &suit_feet[1])],
+                    &suit_all
+                ),
                 detect::describe(feet, &insole_all)
             ),
         });
@@ -177,8 +186,30 @@ pub fn sync_take(
             insole_jumps.len()
         ));
     }
-    let imus = [signal::VirtualImu::new(motion, 0), signal::VirtualImu::new(motion, 1)];
-    let gyros = [signal::insole_dps(insoles[0]), signal::insole_dps(insoles[1])];
+    let imus = [
+        signal::VirtualImu::new(motion, 0),
+        signal::VirtualImu::new(motion, 1),
+    ];
+    // The suit's versions of each insole's two signals, tabulated at 2 ms (both
+    // are averages over ±10 ms, so linear interpolation on that grid is far
+    // below the match's resolution) and blurred by the insoles' jitter where it
+    // matters: below 1 ms it changes these averaged signals by nothing
+    // measurable.
+    let (t_lo, t_hi) = (motion.time_s(0), motion.end_s());
+    let sigma = if options.jitter_s >= 0.001 {
+        options.jitter_s
+    } else {
+        0.0
+    };
+    let tab = |f: &dyn Fn(f64) -> Option<f64>| {
+        signal::Tabulated::new(|t| blurred(f, t, sigma), t_lo, t_hi, 0.002)
+    };
+    let suit_acc = [0, 1].map(|k| tab(&|t| imus[k].g_at(t)));
+    let suit_gyro = [0, 1].map(|k| tab(&|t| imus[k].dps_at(t)));
+    let gyros = [
+        signal::insole_dps(insoles[0]),
+        signal::insole_dps(insoles[1]),
+    ];
     let mut fits = Vec::new();
     let mut per_device_jumps = Vec::new();
     for (k, dev) in devices.iter().enumerate() {
@@ -189,7 +220,11 @@ pub fn sync_take(
             .map(|&(s, j)| {
                 let f = own
                     .iter()
-                    .min_by(|a, b| (a.takeoff_s - j.takeoff_s).abs().total_cmp(&(b.takeoff_s - j.takeoff_s).abs()))
+                    .min_by(|a, b| {
+                        (a.takeoff_s - j.takeoff_s)
+                            .abs()
+                            .total_cmp(&(b.takeoff_s - j.takeoff_s).abs())
+                    })
                     .filter(|f| (f.takeoff_s - j.takeoff_s).abs() < 0.1)
                     .map_or(j, |f| JumpEvent {
                         takeoff_s: f.takeoff_s,
@@ -199,7 +234,12 @@ pub fn sync_take(
                 (s, f)
             })
             .collect();
-        let mut model = ClockModel::through(&mine.iter().map(|(s, d)| (d.centre_s(), s.centre_s())).collect::<Vec<_>>());
+        let mut model = ClockModel::through(
+            &mine
+                .iter()
+                .map(|(s, d)| (d.centre_s(), s.centre_s()))
+                .collect::<Vec<_>>(),
+        );
         let mut refinement = vec![0.0; mine.len()];
         let mut scores = vec![0.0; mine.len()];
         for _ in 0..2 {
@@ -207,8 +247,8 @@ pub fn sync_take(
             for (n, (_, d)) in mine.iter().enumerate() {
                 let window = (d.takeoff_s - 0.6, d.landing_s + 0.6);
                 let centre = d.centre_s();
-                let acc = |t: f64| blurred(|x| imus[k].g_at(x), t, options.jitter_s);
-                let gyro = |t: f64| blurred(|x| imus[k].dps_at(x), t, options.jitter_s);
+                let acc = |t: f64| suit_acc[k].at(t);
+                let gyro = |t: f64| suit_gyro[k].at(t);
                 let channels: [clock::Channel<'_>; 2] = [(&acc, &dev.g), (&gyro, &gyros[k])];
                 match clock::refine(&channels, &dev.track.time_s, window, &model, 60) {
                     Some((lag, score, _)) => {
@@ -233,22 +273,23 @@ pub fn sync_take(
             let mut a = first;
             while a + WINDOW_S <= last {
                 let w = (a, a + WINDOW_S);
-                let acc = |t: f64| blurred(|x| imus[k].g_at(x), t, options.jitter_s);
-                let gyro = |t: f64| blurred(|x| imus[k].dps_at(x), t, options.jitter_s);
+                let acc = |t: f64| suit_acc[k].at(t);
+                let gyro = |t: f64| suit_gyro[k].at(t);
                 let channels: [clock::Channel<'_>; 2] = [(&acc, &dev.g), (&gyro, &gyros[k])];
-                if let Some((lag, score, var)) = clock::refine(&channels, t, w, &model, 6) {
-                    if score > 0.5 && lag.abs() < 0.0055 {
-                        let centre = 0.5 * (w.0 + w.1);
-                        anchors.push((centre, model.to_suit(centre) + lag, var * score));
-                    }
+                if let Some((lag, score, var)) = clock::refine(&channels, t, w, &model, 6)
+                    && score > 0.5
+                    && lag.abs() < 0.0055
+                {
+                    let centre = 0.5 * (w.0 + w.1);
+                    anchors.push((centre, model.to_suit(centre) + lag, var * score));
                 }
                 a += WINDOW_S / 2.0;
             }
-            if anchors.len() >= 3 {
-                if let Some(m) = clock::fit_line(&anchors) {
-                    model = m;
-                    windows_used = anchors.len();
-                }
+            if anchors.len() >= 3
+                && let Some(m) = clock::fit_line(&anchors)
+            {
+                model = m;
+                windows_used = anchors.len();
             }
         }
         if model.drift_ppm.abs() > MAX_DRIFT_PPM {
@@ -258,7 +299,9 @@ pub fn sync_take(
                 drift_ppm: model.drift_ppm,
                 seen: mine
                     .iter()
-                    .map(|(s, d)| format!("suit {:.3} s / insole {:.3} s", s.centre_s(), d.centre_s()))
+                    .map(|(s, d)| {
+                        format!("suit {:.3} s / insole {:.3} s", s.centre_s(), d.centre_s())
+                    })
                     .collect::<Vec<_>>()
                     .join(", "),
             });
@@ -308,14 +351,24 @@ pub fn sync_take(
     let first = (lo * ALIGNED_RATE_HZ).ceil() as i64;
     let last = (hi * ALIGNED_RATE_HZ).floor() as i64;
     let time_s: Vec<f64> = (first..=last).map(|k| k as f64 / ALIGNED_RATE_HZ).collect();
-    let motion_x: Vec<f64> = time_s.iter().map(|t| (t - motion.t0_s) * motion.rate_hz).collect();
+    let motion_x: Vec<f64> = time_s
+        .iter()
+        .map(|t| (t - motion.t0_s) * motion.rate_hz)
+        .collect();
     let rows: [Vec<f64>; 2] = [0, 1].map(|k| {
         time_s
             .iter()
             .map(|t| resample::row_position(&insoles[k].time_s, models[k].from_suit(*t)))
             .collect()
     });
-    let (aligned, missing) = resample::resample(motion, insoles, time_s, &motion_x, [&rows[0], &rows[1]], options.max_gap_rows);
+    let (aligned, missing) = resample::resample(
+        motion,
+        insoles,
+        time_s,
+        &motion_x,
+        [&rows[0], &rows[1]],
+        options.max_gap_rows,
+    );
     let trimmed = vec![
         TimeSpan {
             start_s: motion.time_s(0),
@@ -337,18 +390,24 @@ pub fn sync_take(
             right_insole: per_device_jumps[1].clone(),
         },
         quality,
-        activity: TimeSpan { start_s: lo, stop_s: hi },
+        activity: TimeSpan {
+            start_s: lo,
+            stop_s: hi,
+        },
         trimmed,
         frames: aligned.frames(),
         missing,
         notes,
     };
-    Ok(SyncResult { take: aligned, report })
+    Ok(SyncResult {
+        take: aligned,
+        report,
+    })
 }
 
 /// A signal's expected value under Gaussian timing jitter of `sigma` seconds (five
 /// taps at 0, ±1 and ±2 standard deviations).
-fn blurred(f: impl Fn(f64) -> Option<f64>, t: f64, sigma: f64) -> Option<f64> {
+fn blurred(f: &dyn Fn(f64) -> Option<f64>, t: f64, sigma: f64) -> Option<f64> {
     if sigma <= 0.0 {
         return f(t);
     }
@@ -413,7 +472,10 @@ pub fn sync_with_spans(
     };
     let check = |name: &str, s: &Span, len: usize| {
         if s.start < 0 || s.stop <= s.start || s.stop as usize >= len {
-            Err(err(format!("{name} span {}..{} is outside the {len} frames of the device", s.start, s.stop)))
+            Err(err(format!(
+                "{name} span {}..{} is outside the {len} frames of the device",
+                s.start, s.stop
+            )))
         } else {
             Ok(())
         }
@@ -424,9 +486,19 @@ pub fn sync_with_spans(
     let n = spans.output_frames(motion.rate_hz, ALIGNED_RATE_HZ);
     let idx = |s: &Span| -> Vec<f64> { (0..n).map(|k| s.source_index(k, n)).collect() };
     let motion_x = idx(&spans.mocap);
-    let time_s: Vec<f64> = motion_x.iter().map(|x| motion.t0_s + x / motion.rate_hz).collect();
+    let time_s: Vec<f64> = motion_x
+        .iter()
+        .map(|x| motion.t0_s + x / motion.rate_hz)
+        .collect();
     let rows = [idx(&spans.left_insole), idx(&spans.right_insole)];
-    let (aligned, missing) = resample::resample(motion, insoles, time_s, &motion_x, [&rows[0], &rows[1]], options.max_gap_rows);
+    let (aligned, missing) = resample::resample(
+        motion,
+        insoles,
+        time_s,
+        &motion_x,
+        [&rows[0], &rows[1]],
+        options.max_gap_rows,
+    );
     // The clock each span implies, for the report.
     let fit = |s: &Span, t: &InsoleTrack| {
         let suit = |i: i64| motion.time_s(i as usize);
@@ -443,7 +515,10 @@ pub fn sync_with_spans(
             windows_used: 0,
         }
     };
-    let (a, b) = (motion.time_s(spans.mocap.start as usize), motion.time_s(spans.mocap.stop as usize));
+    let (a, b) = (
+        motion.time_s(spans.mocap.start as usize),
+        motion.time_s(spans.mocap.stop as usize),
+    );
     let report = SyncReport {
         take: take.to_string(),
         method: "sync.csv".into(),
@@ -455,7 +530,10 @@ pub fn sync_with_spans(
             right_insole: Vec::new(),
         },
         quality: 1.0,
-        activity: TimeSpan { start_s: a, stop_s: b },
+        activity: TimeSpan {
+            start_s: a,
+            stop_s: b,
+        },
         trimmed: vec![
             TimeSpan {
                 start_s: motion.time_s(0),
@@ -470,12 +548,19 @@ pub fn sync_with_spans(
         missing,
         notes: vec!["aligned by sync.csv; nothing detected".into()],
     };
-    Ok(SyncResult { take: aligned, report })
+    Ok(SyncResult {
+        take: aligned,
+        report,
+    })
 }
 
 /// A detected alignment as UnderPressure's `sync.csv`: the first and last frame
 /// of each device inside the aligned span.
-pub fn spans_of(report: &SyncReport, motion: &MotionTrack, insoles: [&InsoleTrack; 2]) -> SyncSpans {
+pub fn spans_of(
+    report: &SyncReport,
+    motion: &MotionTrack,
+    insoles: [&InsoleTrack; 2],
+) -> SyncSpans {
     let (a, b) = (report.activity.start_s, report.activity.stop_s);
     let mocap = Span {
         start: ((a - motion.t0_s) * motion.rate_hz).ceil() as i64,

@@ -44,14 +44,19 @@ impl AlignedTake {
 }
 
 /// Poses at fractional frame position `x` (0 = first frame).
-pub fn motion_at(m: &MotionTrack, x: f64) -> ([Quat; SEGMENT_COUNT], [Vec3; SEGMENT_COUNT], f32, usize) {
+pub fn motion_at(
+    m: &MotionTrack,
+    x: f64,
+) -> ([Quat; SEGMENT_COUNT], [Vec3; SEGMENT_COUNT], f32, usize) {
     let last = m.len() - 1;
     let x = x.clamp(0.0, last as f64);
     let i = (x.floor() as usize).min(last.saturating_sub(1));
     let f = (x - i as f64) as f32;
     let j = (i + 1).min(last);
-    let q: [Quat; SEGMENT_COUNT] = std::array::from_fn(|s| slerp_shortest(m.orientations[i][s], m.orientations[j][s], f));
-    let p: [Vec3; SEGMENT_COUNT] = std::array::from_fn(|s| m.positions_m[i][s].lerp(m.positions_m[j][s], f));
+    let q: [Quat; SEGMENT_COUNT] =
+        std::array::from_fn(|s| slerp_shortest(m.orientations[i][s], m.orientations[j][s], f));
+    let p: [Vec3; SEGMENT_COUNT] =
+        std::array::from_fn(|s| m.positions_m[i][s].lerp(m.positions_m[j][s], f));
     (q, p, f, i)
 }
 
@@ -121,8 +126,13 @@ pub fn insole_at(track: &InsoleTrack, x: f64, max_gap_rows: usize) -> Option<Ins
     // Positions along the rows; a skipped timestamp is one more row of time.
     let ta = track.time_s[a];
     let tb = track.time_s[b];
-    let tx = track.time_s[i] + (x - i as f64) * (track.time_s[(i + 1).min(n - 1)] - track.time_s[i]);
-    let f = if tb > ta { ((tx - ta) / (tb - ta)) as f32 } else { 0.0 };
+    let tx =
+        track.time_s[i] + (x - i as f64) * (track.time_s[(i + 1).min(n - 1)] - track.time_s[i]);
+    let f = if tb > ta {
+        ((tx - ta) / (tb - ta)) as f32
+    } else {
+        0.0
+    };
     let filled = b - a > 1 || (tb - ta) > 0.015;
     Some(value(track, a, b, f, filled))
 }

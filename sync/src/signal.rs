@@ -56,24 +56,6 @@ pub fn foot_origin_g(motion: &MotionTrack, foot: usize) -> Vec<f32> {
         .collect()
 }
 
-/// |a + g| / g at the insole's IMU (the foot frame point `imu_in_foot_m`), per
-/// suit frame: what the insole's accelerometer would read, to cross-correlate.
-pub fn foot_imu_g(motion: &MotionTrack, foot: usize) -> Vec<f32> {
-    let s = FEET[foot].index();
-    let r = motion.imu_in_foot_m[foot];
-    let p: Vec<Vec3> = motion
-        .positions_m
-        .iter()
-        .zip(&motion.orientations)
-        .map(|(pos, q)| pos[s] + q[s] * r)
-        .collect();
-    let g = Vec3::new(0.0, 0.0, G);
-    second_difference(&p, motion.rate_hz)
-        .iter()
-        .map(|a| (*a + g).length() / G)
-        .collect()
-}
-
 fn second_difference(p: &[Vec3], rate_hz: f64) -> Vec<Vec3> {
     let n = p.len();
     let k = (rate_hz * rate_hz) as f32;
@@ -130,8 +112,18 @@ impl VirtualImu {
         }
         let i = x.floor() as usize;
         let f = (x - i as f64) as f32;
-        let [p0, p1, p2, p3] = [self.points[i - 1], self.points[i], self.points[i + 1], self.points[i + 2]];
-        Some(p1 + 0.5 * f * (p2 - p0 + f * (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3 + f * (3.0 * (p1 - p2) + p3 - p0))))
+        let [p0, p1, p2, p3] = [
+            self.points[i - 1],
+            self.points[i],
+            self.points[i + 1],
+            self.points[i + 2],
+        ];
+        Some(
+            p1 + 0.5
+                * f
+                * (p2 - p0
+                    + f * (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3 + f * (3.0 * (p1 - p2) + p3 - p0))),
+        )
     }
 
     fn orientation(&self, t: f64) -> Option<glam::Quat> {
@@ -164,8 +156,45 @@ impl VirtualImu {
     /// |a + g| / g at suit time `t`.
     pub fn g_at(&self, t: f64) -> Option<f64> {
         let h = INSOLE_AVERAGING_S;
-        let (a, b, c) = (self.position(t - h)?, self.position(t)?, self.position(t + h)?);
+        let (a, b, c) = (
+            self.position(t - h)?,
+            self.position(t)?,
+            self.position(t + h)?,
+        );
         let acc = (a - 2.0 * b + c) / (h * h) as f32 + Vec3::new(0.0, 0.0, G);
         Some(f64::from(acc.length() / G))
+    }
+}
+
+/// A suit-side signal tabulated on a fine regular grid, read back by linear
+/// interpolation: matching evaluates it millions of times.
+pub struct Tabulated {
+    t0_s: f64,
+    step_s: f64,
+    values: Vec<f64>,
+}
+
+impl Tabulated {
+    /// `f` over `[t0, t1]` every `step_s` seconds (NaN where `f` has no value).
+    pub fn new(f: impl Fn(f64) -> Option<f64>, t0: f64, t1: f64, step_s: f64) -> Tabulated {
+        let n = ((t1 - t0) / step_s).ceil().max(0.0) as usize + 1;
+        Tabulated {
+            t0_s: t0,
+            step_s,
+            values: (0..n)
+                .map(|i| f(t0 + i as f64 * step_s).unwrap_or(f64::NAN))
+                .collect(),
+        }
+    }
+
+    pub fn at(&self, t: f64) -> Option<f64> {
+        let x = (t - self.t0_s) / self.step_s;
+        if x < 0.0 {
+            return None;
+        }
+        let i = x.floor() as usize;
+        let (a, b) = (*self.values.get(i)?, *self.values.get(i + 1)?);
+        let v = a + (b - a) * (x - i as f64);
+        v.is_finite().then_some(v)
     }
 }

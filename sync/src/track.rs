@@ -2,7 +2,7 @@
 //! samples, each on its own clock.
 
 use glam::{Quat, Vec3};
-use underfoot_drivers::mvnx::{Element, MvnxFrame, MvnxHeader};
+use underfoot_drivers::mvnx::{Element, MvnxFrame, MvnxHeader, MvnxReader};
 use underfoot_drivers::opengo::{OpenGoExport, Quantity};
 use underfoot_drivers::{CELL_COUNT, SEGMENT_COUNT, Segment, Side};
 
@@ -96,6 +96,14 @@ impl MotionTrack {
         })
     }
 
+    /// Reads an MVNX file's frames from any buffered source.
+    pub fn read(source: impl std::io::BufRead, name: &str) -> Result<MotionTrack, SyncError> {
+        let mut reader = MvnxReader::new(source, name)?;
+        let frames: Vec<MvnxFrame> = (&mut reader).collect::<Result<_, _>>()?;
+        let (header, calibration) = reader.into_parts();
+        MotionTrack::from_mvnx(name, &header, &calibration, &frames)
+    }
+
     pub fn len(&self) -> usize {
         self.positions_m.len()
     }
@@ -130,7 +138,11 @@ pub struct InsoleTrack {
 }
 
 impl InsoleTrack {
-    pub fn from_export(source: &str, export: &OpenGoExport, side: Side) -> Result<InsoleTrack, SyncError> {
+    pub fn from_export(
+        source: &str,
+        export: &OpenGoExport,
+        side: Side,
+    ) -> Result<InsoleTrack, SyncError> {
         let rows = export.rows();
         let channel = |q: Quantity| {
             export.channel(side, q).ok_or_else(|| SyncError::Input {
@@ -153,7 +165,10 @@ impl InsoleTrack {
             cells.push(channel(Quantity::Pressure(c))?);
         }
         let force = channel(Quantity::TotalForce).ok();
-        let cop = [channel(Quantity::Cop(0)).ok(), channel(Quantity::Cop(1)).ok()];
+        let cop = [
+            channel(Quantity::Cop(0)).ok(),
+            channel(Quantity::Cop(1)).ok(),
+        ];
         // A row is this side's sample when its IMU and pressures are all there.
         let present: Vec<bool> = (0..rows)
             .map(|i| acc.iter().chain(&gyro).chain(&cells).all(|c| c.present[i]))
@@ -165,15 +180,27 @@ impl InsoleTrack {
             source: source.to_string(),
             side,
             time_s: export.time_s.clone(),
-            pressure_n_cm2: (0..rows).map(|i| std::array::from_fn(|c| cells[c].values[i])).collect(),
+            pressure_n_cm2: (0..rows)
+                .map(|i| std::array::from_fn(|c| cells[c].values[i]))
+                .collect(),
             acceleration_g: (0..rows).map(|i| v3(&acc, i)).collect(),
             angular_rate_dps: (0..rows).map(|i| v3(&gyro, i)).collect(),
-            total_force_n: (0..rows).map(|i| force.map_or(f32::NAN, |c| c.values[i])).collect(),
+            total_force_n: (0..rows)
+                .map(|i| force.map_or(f32::NAN, |c| c.values[i]))
+                .collect(),
             cop: (0..rows)
                 .map(|i| [0, 1].map(|a| cop[a].map_or(f32::NAN, |c| c.values[i])))
                 .collect(),
             present,
         })
+    }
+
+    /// Both insoles of an export, left then right.
+    pub fn pair(source: &str, export: &OpenGoExport) -> Result<[InsoleTrack; 2], SyncError> {
+        Ok([
+            InsoleTrack::from_export(source, export, Side::Left)?,
+            InsoleTrack::from_export(source, export, Side::Right)?,
+        ])
     }
 
     pub fn rows(&self) -> usize {

@@ -35,7 +35,13 @@ fn movement(m: &MotionTrack) -> Vec<f32> {
 
 /// First movement after a quiet standing, scanning from frame `from` in
 /// direction `step` (+1 forward, -1 backward), within `limit` frames.
-fn edge(moving: &[bool], from: usize, step: isize, quiet_frames: usize, limit: usize) -> Option<usize> {
+fn edge(
+    moving: &[bool],
+    from: usize,
+    step: isize,
+    quiet_frames: usize,
+    limit: usize,
+) -> Option<usize> {
     let n = moving.len() as isize;
     let mut i = from as isize;
     let mut k = 0;
@@ -64,7 +70,11 @@ fn edge(moving: &[bool], from: usize, step: isize, quiet_frames: usize, limit: u
 /// the first jump when it opens the take, before the last when it closes it.
 pub fn activity_span(m: &MotionTrack, jumps: &[JumpEvent]) -> (f64, f64) {
     let moving: Vec<bool> = movement(m).iter().map(|v| *v > STILL_MPS).collect();
-    let frame = |t: f64| ((t - m.t0_s) * m.rate_hz).round().clamp(0.0, (m.len() - 1) as f64) as usize;
+    let frame = |t: f64| {
+        ((t - m.t0_s) * m.rate_hz)
+            .round()
+            .clamp(0.0, (m.len() - 1) as f64) as usize
+    };
     let quiet_frames = (QUIET_S * m.rate_hz) as usize;
     let limit = (SEARCH_S * m.rate_hz) as usize;
     let (mut start, mut stop) = (m.time_s(0), m.end_s());

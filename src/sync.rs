@@ -1,0 +1,199 @@
+//! `underfoot sync`: align one take's MVNX and OpenGo text export.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use clap::Args;
+use underfoot_drivers::opengo::read_opengo;
+use underfoot_drivers::underpressure::{read_sync, write_sync};
+use underfoot_drivers::{SEGMENT_COUNT, Segment};
+use underfoot_sync::{
+    AlignedTake, InsoleTrack, MotionTrack, SyncOptions, SyncResult, spans_of, sync_take,
+    sync_with_spans,
+};
+
+#[derive(Args)]
+pub struct SyncArgs {
+    /// The suit's MVNX file.
+    pub mvnx: PathBuf,
+    /// The insoles' OpenGo text export (both sides).
+    pub text: PathBuf,
+    /// Align by UnderPressure's sync.csv instead of detecting the jumps.
+    #[arg(long)]
+    pub sync_csv: Option<PathBuf>,
+    /// Print one JSON object (clock models, jumps, quality) instead of text.
+    #[arg(long)]
+    pub json: bool,
+    /// Write the aligned take (100 Hz CSV, see the README) here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Write the detected alignment as a sync.csv here, for review.
+    #[arg(long)]
+    pub write_sync_csv: Option<PathBuf>,
+    /// Keep the sync jumps and the quiet standing around them.
+    #[arg(long)]
+    pub no_trim: bool,
+}
+
+/// Reads a take's two files into the sync's inputs.
+pub fn load(mvnx: &Path, text: &Path) -> Result<(MotionTrack, [InsoleTrack; 2])> {
+    let file = std::fs::File::open(mvnx).with_context(|| mvnx.display().to_string())?;
+    let name = mvnx.display().to_string();
+    let motion = MotionTrack::read(std::io::BufReader::with_capacity(1 << 16, file), &name)?;
+    let export = read_opengo(text)?;
+    let insoles = InsoleTrack::pair(&text.display().to_string(), &export)?;
+    Ok((motion, insoles))
+}
+
+pub fn align(args: &SyncArgs) -> Result<(SyncResult, MotionTrack, [InsoleTrack; 2])> {
+    let (motion, insoles) = load(&args.mvnx, &args.text)?;
+    let take = args
+        .mvnx
+        .file_stem()
+        .map_or_else(|| "take".to_string(), |s| s.to_string_lossy().into_owned());
+    let options = SyncOptions {
+        trim: !args.no_trim,
+        ..SyncOptions::default()
+    };
+    let result = match &args.sync_csv {
+        Some(path) => {
+            let spans = read_sync(path)?;
+            sync_with_spans(&take, &motion, [&insoles[0], &insoles[1]], &spans, &options)
+                .with_context(|| path.display().to_string())?
+        }
+        None => sync_take(&take, &motion, [&insoles[0], &insoles[1]], &options)?,
+    };
+    Ok((result, motion, insoles))
+}
+
+pub fn run(args: SyncArgs) -> Result<()> {
+    let (result, motion, insoles) = align(&args)?;
+    let r = &result.report;
+    if let Some(path) = &args.write_sync_csv {
+        write_sync(path, &spans_of(r, &motion, [&insoles[0], &insoles[1]]))
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let Some(path) = &args.out {
+        write_aligned(path, &result.take).with_context(|| format!("writing {}", path.display()))?;
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(r)?);
+        return Ok(());
+    }
+    println!(
+        "take {} aligned by {} (quality {:.2})",
+        r.take, r.method, r.quality
+    );
+    for (name, fit) in [
+        ("left insole", &r.left_insole),
+        ("right insole", &r.right_insole),
+    ] {
+        println!(
+            "  {name:12}  t_suit = t_insole * (1 {:+.2e}) {:+.4} s   ({:+.1} ppm; {} jumps, {} windows)",
+            fit.model.drift_ppm * 1e-6,
+            fit.model.offset_s,
+            fit.model.drift_ppm,
+            fit.jumps_used,
+            fit.windows_used
+        );
+    }
+    for j in &r.jumps.suit {
+        println!(
+            "  jump (suit)   takeoff {:.3} s, landing {:.3} s, quality {:.2}",
+            j.takeoff_s, j.landing_s, j.quality
+        );
+    }
+    println!(
+        "  activity      {:.2}-{:.2} s on the suit clock: {} frames at 100 Hz",
+        r.activity.start_s, r.activity.stop_s, r.frames
+    );
+    for m in &r.missing {
+        println!(
+            "  missing       {} insole {:.2}-{:.2} s ({} frames)",
+            m.side, m.start_s, m.stop_s, m.frames
+        );
+    }
+    for n in &r.notes {
+        println!("  note          {n}");
+    }
+    Ok(())
+}
+
+/// The aligned take as CSV: `time_s`, then per segment (body-model order)
+/// `<segment>_x/_y/_z` in metres and `<segment>_qw/_qx/_qy/_qz`, then per insole
+/// `<side>_pressure_1..16` (N/cm²), `<side>_acc_x/y/z` (g), `<side>_gyro_x/y/z`
+/// (dps), `<side>_force` (N), `<side>_cop_x/y`, `<side>_present`, `<side>_filled`.
+/// Missing insole values are empty fields.
+pub fn write_aligned(path: &Path, take: &AlignedTake) -> std::io::Result<()> {
+    let mut out = std::io::BufWriter::new(std::fs::File::create(path)?);
+    let mut header = vec!["time_s".to_string()];
+    for s in Segment::ALL {
+        for a in ["x", "y", "z"] {
+            header.push(format!("{}_{a}", s.label()));
+        }
+    }
+    for s in Segment::ALL {
+        for a in ["qw", "qx", "qy", "qz"] {
+            header.push(format!("{}_{a}", s.label()));
+        }
+    }
+    for side in ["left", "right"] {
+        for c in 1..=16 {
+            header.push(format!("{side}_pressure_{c}"));
+        }
+        for q in [
+            "acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z", "force", "cop_x", "cop_y",
+            "present", "filled",
+        ] {
+            header.push(format!("{side}_{q}"));
+        }
+    }
+    writeln!(out, "{}", header.join(","))?;
+    let num = |x: f32| {
+        if x.is_finite() {
+            x.to_string()
+        } else {
+            String::new()
+        }
+    };
+    for k in 0..take.frames() {
+        let mut line = format!("{:.4}", take.time_s[k]);
+        for s in 0..SEGMENT_COUNT {
+            for v in take.positions_m[k][s].to_array() {
+                line.push(',');
+                line += &v.to_string();
+            }
+        }
+        for s in 0..SEGMENT_COUNT {
+            let q = take.orientations[k][s];
+            for v in [q.w, q.x, q.y, q.z] {
+                line.push(',');
+                line += &v.to_string();
+            }
+        }
+        for ins in &take.insoles {
+            for p in ins.pressure_n_cm2[k] {
+                line.push(',');
+                line += &num(p);
+            }
+            for v in ins.acceleration_g[k]
+                .to_array()
+                .into_iter()
+                .chain(ins.angular_rate_dps[k].to_array())
+            {
+                line.push(',');
+                line += &num(v);
+            }
+            line.push(',');
+            line += &num(ins.total_force_n[k]);
+            for v in ins.cop[k] {
+                line.push(',');
+                line += &num(v);
+            }
+            line += &format!(",{},{}", u8::from(ins.present[k]), u8::from(ins.filled[k]));
+        }
+        writeln!(out, "{line}")?;
+    }
+    out.flush()
+}
