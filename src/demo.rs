@@ -1,10 +1,11 @@
 //! `underfoot demo`: the longest chain that exists, on embedded defaults.
 //!
-//! Today that is simulator to files and back: a small session (two subjects, a
-//! few activities) is simulated into the UnderPressure raw layout, and every file
-//! is read back through the `drivers` readers and checked against the truth the
-//! simulator wrote beside it. Sync, dataset and model stages join this chain as
-//! they land.
+//! Today that is simulator to files to aligned takes: a small session (two
+//! subjects, a few activities) is simulated into the UnderPressure raw layout,
+//! every file is read back through the `drivers` readers and checked against the
+//! truth the simulator wrote beside it, and every take is synchronised from its
+//! jumps and its clocks compared with the truth. Dataset and model stages join
+//! this chain as they land.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -49,7 +50,7 @@ pub fn run(out: Option<PathBuf>) -> Result<()> {
     let sim_s = start.elapsed().as_secs_f64();
     let recorded: f64 = summary.takes.iter().map(|t| t.seconds).sum();
     println!(
-        "underfoot demo: simulator -> raw layout -> readers (sync, dataset and models are not built yet)"
+        "underfoot demo: simulator -> raw layout -> readers -> sync (dataset and models are not built yet)"
     );
     println!("  folder   {}", dir.display());
     println!(
@@ -79,6 +80,47 @@ pub fn run(out: Option<PathBuf>) -> Result<()> {
     for t in &summary.takes {
         check_take(&dir, &t.subject, &t.take)?;
     }
+    println!("  sync from the jumps, against the truth (error of t_suit mid-take, drift error):");
+    println!(
+        "  {:<7} {:<13} {:>7} {:>9} {:>9} {:>9} {:>9} {:>7} {:>7}",
+        "subject", "take", "quality", "L ms", "R ms", "L ppm", "R ppm", "frames", "sync ms"
+    );
+    for t in &summary.takes {
+        sync_take_report(&dir, &t.subject, &t.take)?;
+    }
+    Ok(())
+}
+
+/// Synchronises one take from its files and compares its clocks with the truth.
+fn sync_take_report(dir: &Path, subject: &str, take: &str) -> Result<()> {
+    let base = dir.join(subject);
+    let (motion, insoles) = crate::sync::load(
+        &base.join(format!("xsens.mvnx/{take}.mvnx")),
+        &base.join(format!("moticon.txt/{take}.txt")),
+    )?;
+    let start = Instant::now();
+    let result = underfoot_sync::sync_take(take, &motion, [&insoles[0], &insoles[1]], &underfoot_sync::SyncOptions::default())?;
+    let ms = start.elapsed().as_secs_f64() * 1000.0;
+    let truth_path = base.join(format!("truth/{take}.json"));
+    let truth: Value = serde_json::from_str(&std::fs::read_to_string(&truth_path)?)
+        .with_context(|| truth_path.display().to_string())?;
+    let r = &result.report;
+    let mid = 0.5 * (r.activity.start_s + r.activity.stop_s);
+    let error = |name: &str, fit: &underfoot_sync::ClockFit| -> Result<(f64, f64)> {
+        let c = &truth[name]["clock"];
+        let (o, d) = (
+            c["offset_s"].as_f64().context("truth offset")?,
+            c["drift_ppm"].as_f64().context("truth drift")?,
+        );
+        let tau = (mid - o) / (1.0 + d * 1e-6);
+        Ok(((fit.model.to_suit(tau) - mid) * 1000.0, fit.model.drift_ppm - d))
+    };
+    let (le, ld) = error("left_insole", &r.left_insole)?;
+    let (re, rd) = error("right_insole", &r.right_insole)?;
+    println!(
+        "  {:<7} {:<13} {:>7.2} {:>+9.3} {:>+9.3} {:>+9.2} {:>+9.2} {:>7} {:>7.1}",
+        subject, take, r.quality, le, re, ld, rd, r.frames, ms
+    );
     Ok(())
 }
 
