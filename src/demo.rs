@@ -99,7 +99,12 @@ fn sync_take_report(dir: &Path, subject: &str, take: &str) -> Result<()> {
         &base.join(format!("moticon.txt/{take}.txt")),
     )?;
     let start = Instant::now();
-    let result = underfoot_sync::sync_take(take, &motion, [&insoles[0], &insoles[1]], &underfoot_sync::SyncOptions::default())?;
+    let result = underfoot_sync::sync_take(
+        take,
+        &motion,
+        [&insoles[0], &insoles[1]],
+        &underfoot_sync::SyncOptions::default(),
+    )?;
     let ms = start.elapsed().as_secs_f64() * 1000.0;
     let truth_path = base.join(format!("truth/{take}.json"));
     let truth: Value = serde_json::from_str(&std::fs::read_to_string(&truth_path)?)
@@ -113,7 +118,10 @@ fn sync_take_report(dir: &Path, subject: &str, take: &str) -> Result<()> {
             c["drift_ppm"].as_f64().context("truth drift")?,
         );
         let tau = (mid - o) / (1.0 + d * 1e-6);
-        Ok(((fit.model.to_suit(tau) - mid) * 1000.0, fit.model.drift_ppm - d))
+        Ok((
+            (fit.model.to_suit(tau) - mid) * 1000.0,
+            fit.model.drift_ppm - d,
+        ))
     };
     let (le, ld) = error("left_insole", &r.left_insole)?;
     let (re, rd) = error("right_insole", &r.right_insole)?;

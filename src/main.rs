@@ -6,6 +6,7 @@ mod inspect;
 mod sim;
 mod sync;
 mod sync_bench;
+mod sync_plot;
 
 use std::path::PathBuf;
 use std::process::ExitCode;

@@ -34,6 +34,10 @@ pub struct SyncArgs {
     /// Keep the sync jumps and the quiet standing around them.
     #[arg(long)]
     pub no_trim: bool,
+    /// Draw the feet's specific force around both jumps, before and after
+    /// alignment, as a PNG.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
 }
 
 /// Reads a take's two files into the sync's inputs.
@@ -76,6 +80,9 @@ pub fn run(args: SyncArgs) -> Result<()> {
     }
     if let Some(path) = &args.out {
         write_aligned(path, &result.take).with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let Some(path) = &args.plot {
+        crate::sync_plot::plot(path, r, &motion, [&insoles[0], &insoles[1]])?;
     }
     if args.json {
         println!("{}", serde_json::to_string_pretty(r)?);

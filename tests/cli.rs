@@ -199,3 +199,94 @@ fn sim_writes_the_requested_session_and_refuses_bad_arguments() {
     assert!(!ok);
     assert!(err.contains("--seconds must be at least 5"), "{err}");
 }
+
+#[test]
+fn sync_aligns_a_simulated_take_and_reports_json() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let (ok, _, err) = underfoot(&[
+        "sim",
+        "--out",
+        out,
+        "--activities",
+        "walk",
+        "--seconds",
+        "10",
+        "--seed",
+        "8",
+        "--sync-csv",
+    ]);
+    assert!(ok, "{err}");
+    let mvnx = dir.path().join("S1/xsens.mvnx/walk_1.mvnx");
+    let text = dir.path().join("S1/moticon.txt/walk_1.txt");
+    let aligned = dir.path().join("aligned.csv");
+    let review = dir.path().join("review.csv");
+    let (ok, json, err) = underfoot(&[
+        "sync",
+        mvnx.to_str().unwrap(),
+        text.to_str().unwrap(),
+        "--json",
+        "--out",
+        aligned.to_str().unwrap(),
+        "--write-sync-csv",
+        review.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let v: Value = serde_json::from_str(&json).unwrap();
+    let truth: Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("S1/truth/walk_1.json")).unwrap(),
+    )
+    .unwrap();
+    for side in ["left_insole", "right_insole"] {
+        let got = v[side]["offset_s"].as_f64().unwrap();
+        let want = truth[side]["clock"]["offset_s"].as_f64().unwrap();
+        // Offsets are referred to the insole's time 0, seconds before the jumps:
+        // a drift error of tens of ppm there is well under a millisecond.
+        assert!((got - want).abs() < 0.002, "{side}: {got} vs {want}");
+        assert!(v[side]["drift_ppm"].is_number());
+    }
+    assert_eq!(v["jumps"]["suit"].as_array().unwrap().len(), 2);
+    assert!(v["quality"].as_f64().unwrap() > 0.0);
+    let frames = v["frames"].as_u64().unwrap() as usize;
+    let csv = std::fs::read_to_string(&aligned).unwrap();
+    assert_eq!(csv.lines().count(), frames + 1);
+    assert!(
+        csv.lines()
+            .next()
+            .unwrap()
+            .starts_with("time_s,Pelvis_x,Pelvis_y,Pelvis_z")
+    );
+    // The detected alignment reads back as a sync.csv and aligns the take again.
+    let (ok, _, err) = underfoot(&["inspect", review.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    let (ok, text_out, err) = underfoot(&[
+        "sync",
+        mvnx.to_str().unwrap(),
+        text.to_str().unwrap(),
+        "--sync-csv",
+        review.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(text_out.contains("aligned by sync.csv"), "{text_out}");
+
+    let plot = dir.path().join("jumps.png");
+    let (ok, _, err) = underfoot(&[
+        "sync",
+        mvnx.to_str().unwrap(),
+        text.to_str().unwrap(),
+        "--plot",
+        plot.to_str().unwrap(),
+    ]);
+    if !ok && err.contains("needs a TrueType font") {
+        eprintln!("skipped the plot: {err}");
+    } else {
+        assert!(ok, "{err}");
+        let png = std::fs::read(&plot).unwrap();
+        assert_eq!(&png[1..4], b"PNG");
+    }
+
+    // A file that is not an MVNX fails with its name.
+    let (ok, _, err) = underfoot(&["sync", text.to_str().unwrap(), text.to_str().unwrap()]);
+    assert!(!ok);
+    assert!(err.contains("walk_1.txt"), "{err}");
+}
