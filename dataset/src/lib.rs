@@ -2,4 +2,11 @@
 //! fractions), heel/toe contact labels and centres of pressure from aligned takes,
 //! written as Parquet with full metadata; subject-wise splits and exports.
 //!
-//! Not built yet: the crate exists so that the workspace has its final shape.
+//! Built so far: vGRF from pressures ([`vgrf`]) and the contact function Γ
+//! ([`contact`]). Parquet takes, the dataset layout and the commands are not
+//! built yet.
+
+pub mod contact;
+pub mod vgrf;
+
+pub use contact::{ContactParams, FootContacts, contacts};

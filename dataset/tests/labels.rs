@@ -1,0 +1,108 @@
+//! Contact labels from simulated pressures (through the files and the sync)
+//! against the simulator's truth: they agree on at least 99 % of frames.
+
+use underfoot_dataset::vgrf::vgrf;
+use underfoot_dataset::{ContactParams, contacts};
+use underfoot_drivers::CELL_COUNT;
+use underfoot_drivers::opengo::{Decimals, ReadOptions, read_opengo_from, write_opengo_to};
+use underfoot_sim::session::session_subjects;
+use underfoot_sim::{Activity, Take, TakeConfig};
+use underfoot_sync::{InsoleTrack, MotionTrack, SyncOptions, sync_take};
+
+#[test]
+fn labels_from_pressures_agree_with_the_truth() {
+    let mut agree = 0usize;
+    let mut total = 0usize;
+    let mut all_agree = 0usize;
+    let mut frames_total = 0usize;
+    for (i, activity) in [
+        Activity::Walk,
+        Activity::Run,
+        Activity::Hop,
+        Activity::StairsDown,
+        Activity::Idle,
+        Activity::Sit,
+        Activity::WalkBackward,
+        Activity::Obstacle,
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let seed = 40 + i as u64;
+        let subject = &session_subjects(3, seed)[i % 3];
+        let take = Take::new(
+            subject,
+            activity.name(),
+            &TakeConfig::new(activity, 15.0),
+            seed,
+        );
+        let bytes = take.write_mvnx(Vec::new()).unwrap();
+        let motion = MotionTrack::read(&bytes[..], "take.mvnx").unwrap();
+        let mut text = Vec::new();
+        write_opengo_to(&mut text, &take.opengo(), Decimals::Moticon).unwrap();
+        let export = read_opengo_from(&text[..], "take.txt", &ReadOptions::default()).unwrap();
+        let insoles = InsoleTrack::pair("take.txt", &export).unwrap();
+        let r = sync_take(
+            activity.name(),
+            &motion,
+            [&insoles[0], &insoles[1]],
+            &SyncOptions::default(),
+        )
+        .unwrap();
+        let truth = take.truth_frames();
+        let a = &r.take;
+        let size = subject.subject.insole_size;
+        let mass = subject.subject.weight_kg;
+        let labels: Vec<_> = a
+            .insoles
+            .iter()
+            .map(|ins| {
+                let v: Vec<[f32; CELL_COUNT]> = ins
+                    .pressure_n_cm2
+                    .iter()
+                    .map(|p| {
+                        vgrf(p, size, mass)
+                            .unwrap()
+                            .map(|x| if x.is_finite() { x } else { 0.0 })
+                    })
+                    .collect();
+                contacts(&v, &ContactParams::default())
+            })
+            .collect();
+        let (mut take_agree, mut take_total) = (0, 0);
+        for k in 0..a.frames() {
+            if !(a.insoles[0].present[k] && a.insoles[1].present[k]) {
+                continue;
+            }
+            let t = truth[(a.time_s[k] * 100.0).round() as usize].contact;
+            let ours = [
+                [labels[0].heel[k], labels[0].toe[k]],
+                [labels[1].heel[k], labels[1].toe[k]],
+            ];
+            let same = (0..2)
+                .flat_map(|s| (0..2).map(move |l| (s, l)))
+                .filter(|&(s, l)| ours[s][l] == t[s][l])
+                .count();
+            take_agree += same;
+            take_total += 4;
+            all_agree += usize::from(same == 4);
+            frames_total += 1;
+        }
+        println!(
+            "{:13} labels agree on {:.2} % of {} label-frames",
+            activity.name(),
+            100.0 * take_agree as f64 / take_total as f64,
+            take_total
+        );
+        agree += take_agree;
+        total += take_total;
+    }
+    let rate = agree as f64 / total as f64;
+    let frame_rate = all_agree as f64 / frames_total as f64;
+    println!(
+        "overall: {:.2} % of labels, {:.2} % of frames with all four",
+        100.0 * rate,
+        100.0 * frame_rate
+    );
+    assert!(rate >= 0.99, "labels agree on {:.2} %", 100.0 * rate);
+}
