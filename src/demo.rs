@@ -3,9 +3,9 @@
 //! Today that is simulator to files to aligned takes: a small session (two
 //! subjects, a few activities) is simulated into the UnderPressure raw layout,
 //! every file is read back through the `drivers` readers and checked against the
-//! truth the simulator wrote beside it, and every take is synchronised from its
-//! jumps and its clocks compared with the truth. Dataset and model stages join
-//! this chain as they land.
+//! truth the simulator wrote beside it, every take is synchronised from its
+//! jumps and its clocks compared with the truth, and the dataset is built as
+//! Parquet. The model stage joins this chain when it lands.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -50,7 +50,7 @@ pub fn run(out: Option<PathBuf>) -> Result<()> {
     let sim_s = start.elapsed().as_secs_f64();
     let recorded: f64 = summary.takes.iter().map(|t| t.seconds).sum();
     println!(
-        "underfoot demo: simulator -> raw layout -> readers -> sync (dataset and models are not built yet)"
+        "underfoot demo: simulator -> raw layout -> readers -> sync -> dataset (models are not built yet)"
     );
     println!("  folder   {}", dir.display());
     println!(
@@ -88,6 +88,37 @@ pub fn run(out: Option<PathBuf>) -> Result<()> {
     for t in &summary.takes {
         sync_take_report(&dir, &t.subject, &t.take)?;
     }
+    let dataset = dir.join("dataset");
+    let start = Instant::now();
+    let reports = underfoot_dataset::build::build(
+        &dir,
+        &dataset,
+        &underfoot_dataset::build::BuildOptions::default(),
+        &mut |_, _, _| {},
+    )?;
+    let mut frames = 0;
+    for r in &reports {
+        match &r.outcome {
+            underfoot_dataset::build::Outcome::Built { frames: f }
+            | underfoot_dataset::build::Outcome::Unchanged { frames: f } => frames += f,
+            underfoot_dataset::build::Outcome::Failed(e) => {
+                anyhow::bail!("{}/{}: {e}", r.subject, r.take)
+            }
+        }
+    }
+    let bytes: u64 = reports
+        .iter()
+        .filter_map(|r| std::fs::metadata(dataset.join(&r.path)).ok())
+        .map(|m| m.len())
+        .sum();
+    println!(
+        "  dataset   {}: {} takes, {} frames at 100 Hz, {:.1} MB of Parquet (zstd), built in {:.1} s",
+        dataset.display(),
+        reports.len(),
+        frames,
+        bytes as f64 / 1e6,
+        start.elapsed().as_secs_f64()
+    );
     Ok(())
 }
 

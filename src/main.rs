@@ -1,6 +1,7 @@
 //! `underfoot`: the command-line program (inspect files, run the demo, benchmarks).
 
 mod bench;
+mod build;
 mod demo;
 mod inspect;
 mod sim;
@@ -43,6 +44,8 @@ enum Command {
     Sim(sim::SimArgs),
     /// Align a take: the suit's MVNX and the insoles' text export.
     Sync(sync::SyncArgs),
+    /// Build a dataset (Parquet) from the UnderPressure raw layout.
+    Build(build::BuildArgs),
     /// Measure throughputs.
     Bench {
         #[command(subcommand)]
@@ -57,6 +60,7 @@ fn main() -> ExitCode {
         Command::Inspect { file, json } => inspect::run(&file, json),
         Command::Sim(args) => sim::run(args),
         Command::Sync(args) => sync::run(args),
+        Command::Build(args) => build::run(args),
         Command::Bench { what } => bench::run(what),
     };
     match result {

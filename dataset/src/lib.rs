@@ -2,11 +2,17 @@
 //! fractions), heel/toe contact labels and centres of pressure from aligned takes,
 //! written as Parquet with full metadata; subject-wise splits and exports.
 //!
-//! Built so far: vGRF from pressures ([`vgrf`]) and the contact function Γ
-//! ([`contact`]). Parquet takes, the dataset layout and the commands are not
-//! built yet.
+//! Built so far: vGRF from pressures ([`vgrf`]), the contact function Γ
+//! ([`contact`]), and a take's derived quantities written as Parquet with its
+//! metadata ([`take`]), and a dataset built from the raw layout ([`build`]).
+//! Statistics, exports and validation are not built yet.
 
+pub mod build;
 pub mod contact;
+pub mod error;
+pub mod take;
 pub mod vgrf;
+
+pub use error::DatasetError;
 
 pub use contact::{ContactParams, FootContacts, contacts};

@@ -1,0 +1,468 @@
+//! Building a dataset from the UnderPressure raw layout: every take synchronised,
+//! derived and written as Parquet, in parallel, incrementally, failures reported
+//! and the build going on.
+
+use std::fs::File;
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, mpsc};
+
+use arrow_array::{ArrayRef, Float64Array, Int64Array, RecordBatch, StringArray, UInt32Array};
+use arrow_schema::{Field, Schema};
+use parquet::arrow::ArrowWriter;
+use parquet::file::reader::{FileReader, SerializedFileReader};
+use serde::Serialize;
+use underfoot_drivers::Subject;
+use underfoot_drivers::opengo::read_opengo;
+use underfoot_drivers::underpressure::{read_subjects, read_sync};
+use underfoot_sync::{InsoleTrack, MotionTrack, SyncOptions, sync_take, sync_with_spans};
+
+use crate::contact::ContactParams;
+use crate::error::DatasetError;
+use crate::take::{
+    SCHEMA_VERSION, SourceFile, SubjectMeta, TakeMetadata, UNITS, derive, segment_names, write_take,
+};
+
+#[derive(Clone, Debug)]
+pub struct BuildOptions {
+    /// Worker threads (0: one per core).
+    pub jobs: usize,
+    pub sync: SyncOptions,
+    pub contact: ContactParams,
+    /// Fraction of the subjects (the last ones by id) held out as the test split.
+    pub test_fraction: f64,
+}
+
+impl Default for BuildOptions {
+    fn default() -> Self {
+        BuildOptions {
+            jobs: 0,
+            sync: SyncOptions::default(),
+            contact: ContactParams::default(),
+            test_fraction: 0.3,
+        }
+    }
+}
+
+/// What happened to one take.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Outcome {
+    Built {
+        frames: usize,
+    },
+    /// Its sources have not changed since it was built.
+    Unchanged {
+        frames: usize,
+    },
+    Failed(String),
+}
+
+#[derive(Clone, Debug)]
+pub struct TakeReport {
+    pub subject: String,
+    pub take: String,
+    pub path: String,
+    pub outcome: Outcome,
+}
+
+struct Job {
+    subject: Subject,
+    take: String,
+    mvnx: PathBuf,
+    text: PathBuf,
+    sync_csv: Option<PathBuf>,
+    out: PathBuf,
+}
+
+fn io(path: &Path) -> impl Fn(std::io::Error) -> DatasetError + '_ {
+    move |e| DatasetError::Io {
+        path: path.display().to_string(),
+        source: e,
+    }
+}
+
+/// The activity of a take name: the name without a trailing `_<number>`.
+pub fn activity_of(take: &str) -> &str {
+    match take.rsplit_once('_') {
+        Some((head, tail)) if !tail.is_empty() && tail.chars().all(|c| c.is_ascii_digit()) => head,
+        _ => take,
+    }
+}
+
+/// Builds `out` from the raw layout under `raw`; `progress` hears of every take.
+pub fn build(
+    raw: &Path,
+    out: &Path,
+    options: &BuildOptions,
+    progress: &mut dyn FnMut(&TakeReport, usize, usize),
+) -> Result<Vec<TakeReport>, DatasetError> {
+    let subjects_csv = raw.join("subjects.csv");
+    let subjects = read_subjects(&subjects_csv).map_err(|e| DatasetError::Parquet {
+        path: subjects_csv.display().to_string(),
+        what: e.to_string(),
+    })?;
+    let mut jobs = Vec::new();
+    for subject in &subjects {
+        let dir = raw.join(&subject.id).join("xsens.mvnx");
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        let mut names: Vec<String> = entries
+            .filter_map(|e| e.ok())
+            .filter_map(|e| {
+                let p = e.path();
+                if p.extension()? != "mvnx" {
+                    return None;
+                }
+                Some(p.file_stem()?.to_string_lossy().into_owned())
+            })
+            .collect();
+        names.sort();
+        for take in names {
+            let base = raw.join(&subject.id);
+            let sync_csv = base.join("sync.csv").join(format!("{take}.csv"));
+            jobs.push(Job {
+                subject: subject.clone(),
+                mvnx: base.join("xsens.mvnx").join(format!("{take}.mvnx")),
+                text: base.join("moticon.txt").join(format!("{take}.txt")),
+                sync_csv: sync_csv.exists().then_some(sync_csv),
+                out: out
+                    .join("data")
+                    .join(format!("subject={}", subject.id))
+                    .join(format!("{take}.parquet")),
+                take,
+            });
+        }
+    }
+    for j in &jobs {
+        let d = j.out.parent().expect("has a folder");
+        std::fs::create_dir_all(d).map_err(io(d))?;
+    }
+    let total = jobs.len();
+    let threads = if options.jobs == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        options.jobs
+    }
+    .clamp(1, total.max(1));
+    let next = AtomicUsize::new(0);
+    let (tx, rx) = mpsc::channel::<(usize, TakeReport)>();
+    let mut reports: Vec<Option<TakeReport>> = vec![None; total];
+    std::thread::scope(|scope| {
+        for _ in 0..threads {
+            let tx = tx.clone();
+            let (jobs, next) = (&jobs, &next);
+            scope.spawn(move || {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(job) = jobs.get(i) else { break };
+                    let outcome = match build_take(job, options) {
+                        Ok(o) => o,
+                        Err(e) => Outcome::Failed(e.to_string()),
+                    };
+                    let report = TakeReport {
+                        subject: job.subject.id.clone(),
+                        take: job.take.clone(),
+                        path: job
+                            .out
+                            .strip_prefix(out)
+                            .unwrap_or(&job.out)
+                            .display()
+                            .to_string(),
+                        outcome,
+                    };
+                    if tx.send((i, report)).is_err() {
+                        break;
+                    }
+                }
+            });
+        }
+        drop(tx);
+        let mut done = 0;
+        for (i, report) in rx {
+            done += 1;
+            progress(&report, done, total);
+            reports[i] = Some(report);
+        }
+    });
+    let reports: Vec<TakeReport> = reports.into_iter().flatten().collect();
+    write_tables(out, &subjects, &reports, options)?;
+    Ok(reports)
+}
+
+/// The sources recorded in an existing take file, if it has our metadata.
+fn recorded_sources(path: &Path) -> Option<(Vec<SourceFile>, usize)> {
+    let reader = SerializedFileReader::new(File::open(path).ok()?).ok()?;
+    let meta = reader.metadata().file_metadata();
+    let kv = meta
+        .key_value_metadata()?
+        .iter()
+        .find(|kv| kv.key == "underfoot")?;
+    let v: serde_json::Value = serde_json::from_str(kv.value.as_deref()?).ok()?;
+    if v["schema_version"].as_u64()? != u64::from(SCHEMA_VERSION) {
+        return None;
+    }
+    let sources = serde_json::from_value(v["sources"].clone()).ok()?;
+    Some((sources, meta.num_rows() as usize))
+}
+
+fn build_take(job: &Job, options: &BuildOptions) -> Result<Outcome, DatasetError> {
+    let mut sources = vec![SourceFile::of(&job.mvnx)?, SourceFile::of(&job.text)?];
+    if let Some(s) = &job.sync_csv {
+        sources.push(SourceFile::of(s)?);
+    }
+    if let Some((old, frames)) = recorded_sources(&job.out)
+        && old == sources
+    {
+        return Ok(Outcome::Unchanged { frames });
+    }
+    let file = File::open(&job.mvnx).map_err(io(&job.mvnx))?;
+    let name = job.mvnx.display().to_string();
+    let fail = |e: &dyn std::fmt::Display| DatasetError::Parquet {
+        path: name.clone(),
+        what: e.to_string(),
+    };
+    let motion =
+        MotionTrack::read(BufReader::with_capacity(1 << 16, file), &name).map_err(|e| fail(&e))?;
+    let export = read_opengo(&job.text).map_err(|e| fail(&e))?;
+    let insoles =
+        InsoleTrack::pair(&job.text.display().to_string(), &export).map_err(|e| fail(&e))?;
+    let pair = [&insoles[0], &insoles[1]];
+    let result = match &job.sync_csv {
+        Some(path) => {
+            let spans = read_sync(path).map_err(|e| fail(&e))?;
+            sync_with_spans(&job.take, &motion, pair, &spans, &options.sync)
+        }
+        None => sync_take(&job.take, &motion, pair, &options.sync),
+    }
+    .map_err(|e| fail(&e))?;
+    let derived = derive(&result.take, &job.subject, &options.contact)?;
+    let skeleton = motion_skeleton(&job.mvnx);
+    let meta = TakeMetadata {
+        schema_version: SCHEMA_VERSION,
+        underfoot_version: env!("CARGO_PKG_VERSION"),
+        subject: SubjectMeta::of(&job.subject),
+        take: &job.take,
+        activity: Some(activity_of(&job.take)),
+        frame_rate_hz: result.take.rate_hz,
+        units: UNITS.to_vec(),
+        segments: segment_names(),
+        skeleton_offsets_m: skeleton,
+        sync: &result.report,
+        contact_params: &options.contact,
+        sources: &sources,
+    };
+    write_take(&job.out, &result.take, &derived, &meta)?;
+    Ok(Outcome::Built {
+        frames: result.take.frames(),
+    })
+}
+
+/// The skeleton's rest offsets from the MVNX calibration (empty if none).
+fn motion_skeleton(mvnx: &Path) -> Vec<[f32; 3]> {
+    let Ok(reader) = underfoot_drivers::mvnx::MvnxReader::open(mvnx) else {
+        return Vec::new();
+    };
+    reader
+        .header()
+        .skeleton(reader.calibration())
+        .map(|s| s.offsets_m.iter().map(|v| v.to_array()).collect())
+        .unwrap_or_default()
+}
+
+#[derive(Serialize)]
+struct Info<'a> {
+    schema_version: u32,
+    underfoot_version: &'static str,
+    frame_rate_hz: f64,
+    units: Vec<(&'static str, &'static str)>,
+    segments: Vec<&'static str>,
+    subjects: usize,
+    takes: usize,
+    frames: usize,
+    failed: Vec<String>,
+    contact_params: &'a ContactParams,
+    splits: Vec<(String, String)>,
+}
+
+fn split_of(subjects: &[Subject], test_fraction: f64) -> Vec<(String, String)> {
+    let n = subjects.len();
+    let test = ((n as f64 * test_fraction).round() as usize).min(n.saturating_sub(1));
+    subjects
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            (
+                s.id.clone(),
+                if i >= n - test { "test" } else { "train" }.to_string(),
+            )
+        })
+        .collect()
+}
+
+fn write_parquet(path: &Path, columns: Vec<(&str, ArrayRef)>) -> Result<(), DatasetError> {
+    let fields: Vec<Field> = columns
+        .iter()
+        .map(|(n, a)| Field::new(*n, a.data_type().clone(), false))
+        .collect();
+    let schema = Arc::new(Schema::new(fields));
+    let perr = |e: &dyn std::fmt::Display| DatasetError::Parquet {
+        path: path.display().to_string(),
+        what: e.to_string(),
+    };
+    let batch = RecordBatch::try_new(schema.clone(), columns.into_iter().map(|c| c.1).collect())
+        .map_err(|e| perr(&e))?;
+    let part = path.with_extension("parquet.part");
+    let mut w = ArrowWriter::try_new(File::create(&part).map_err(io(&part))?, schema, None)
+        .map_err(|e| perr(&e))?;
+    w.write(&batch).map_err(|e| perr(&e))?;
+    w.close().map_err(|e| perr(&e))?;
+    std::fs::rename(&part, path).map_err(io(path))
+}
+
+fn write_tables(
+    out: &Path,
+    subjects: &[Subject],
+    reports: &[TakeReport],
+    options: &BuildOptions,
+) -> Result<(), DatasetError> {
+    let splits = split_of(subjects, options.test_fraction);
+    let split = |id: &str| {
+        splits
+            .iter()
+            .find(|s| s.0 == id)
+            .map_or("train", |s| s.1.as_str())
+            .to_string()
+    };
+    let s = |v: Vec<String>| -> ArrayRef { Arc::new(StringArray::from(v)) };
+    write_parquet(
+        &out.join("subjects.parquet"),
+        vec![
+            ("id", s(subjects.iter().map(|x| x.id.clone()).collect())),
+            (
+                "sex",
+                s(subjects.iter().map(|x| x.sex.code().to_string()).collect()),
+            ),
+            (
+                "age_years",
+                Arc::new(UInt32Array::from(
+                    subjects.iter().map(|x| x.age_years).collect::<Vec<_>>(),
+                )),
+            ),
+            (
+                "height_cm",
+                Arc::new(Float64Array::from(
+                    subjects
+                        .iter()
+                        .map(|x| f64::from(x.height_cm))
+                        .collect::<Vec<_>>(),
+                )),
+            ),
+            (
+                "shoe_length_cm",
+                Arc::new(Float64Array::from(
+                    subjects
+                        .iter()
+                        .map(|x| f64::from(x.shoe_length_cm))
+                        .collect::<Vec<_>>(),
+                )),
+            ),
+            (
+                "arm_span_cm",
+                Arc::new(Float64Array::from(
+                    subjects
+                        .iter()
+                        .map(|x| f64::from(x.arm_span_cm))
+                        .collect::<Vec<_>>(),
+                )),
+            ),
+            (
+                "weight_kg",
+                Arc::new(Float64Array::from(
+                    subjects
+                        .iter()
+                        .map(|x| f64::from(x.weight_kg))
+                        .collect::<Vec<_>>(),
+                )),
+            ),
+            (
+                "insole_size",
+                Arc::new(UInt32Array::from(
+                    subjects
+                        .iter()
+                        .map(|x| u32::from(x.insole_size))
+                        .collect::<Vec<_>>(),
+                )),
+            ),
+            ("split", s(subjects.iter().map(|x| split(&x.id)).collect())),
+        ],
+    )?;
+    let ok: Vec<(&TakeReport, usize)> = reports
+        .iter()
+        .filter_map(|r| match r.outcome {
+            Outcome::Built { frames } | Outcome::Unchanged { frames } => Some((r, frames)),
+            Outcome::Failed(_) => None,
+        })
+        .collect();
+    write_parquet(
+        &out.join("takes.parquet"),
+        vec![
+            (
+                "subject",
+                s(ok.iter().map(|(r, _)| r.subject.clone()).collect()),
+            ),
+            ("take", s(ok.iter().map(|(r, _)| r.take.clone()).collect())),
+            (
+                "activity",
+                s(ok.iter()
+                    .map(|(r, _)| activity_of(&r.take).to_string())
+                    .collect()),
+            ),
+            (
+                "frames",
+                Arc::new(Int64Array::from(
+                    ok.iter().map(|(_, f)| *f as i64).collect::<Vec<_>>(),
+                )),
+            ),
+            (
+                "seconds",
+                Arc::new(Float64Array::from(
+                    ok.iter()
+                        .map(|(_, f)| *f as f64 / 100.0)
+                        .collect::<Vec<_>>(),
+                )),
+            ),
+            ("path", s(ok.iter().map(|(r, _)| r.path.clone()).collect())),
+            (
+                "split",
+                s(ok.iter().map(|(r, _)| split(&r.subject)).collect()),
+            ),
+        ],
+    )?;
+    let info = Info {
+        schema_version: SCHEMA_VERSION,
+        underfoot_version: env!("CARGO_PKG_VERSION"),
+        frame_rate_hz: 100.0,
+        units: UNITS.to_vec(),
+        segments: segment_names(),
+        subjects: subjects.len(),
+        takes: ok.len(),
+        frames: ok.iter().map(|x| x.1).sum(),
+        failed: reports
+            .iter()
+            .filter(|r| matches!(r.outcome, Outcome::Failed(_)))
+            .map(|r| format!("{}/{}", r.subject, r.take))
+            .collect(),
+        contact_params: &options.contact,
+        splits,
+    };
+    let path = out.join("info.json");
+    let text = serde_json::to_string_pretty(&info).map_err(|e| DatasetError::Parquet {
+        path: path.display().to_string(),
+        what: e.to_string(),
+    })?;
+    let part = path.with_extension("json.part");
+    std::fs::write(&part, text + "\n").map_err(io(&part))?;
+    std::fs::rename(&part, &path).map_err(io(&path))
+}

@@ -1,0 +1,404 @@
+//! One take of the dataset: derived quantities from an aligned take, and the
+//! Parquet file with its metadata.
+
+use std::fs::File;
+use std::path::Path;
+use std::sync::Arc;
+
+use arrow_array::{
+    ArrayRef, BooleanArray, FixedSizeListArray, Float32Array, Float64Array, Int32Array, RecordBatch,
+};
+use arrow_schema::{DataType, Field, Schema};
+use parquet::arrow::ArrowWriter;
+use parquet::basic::{Compression, ZstdLevel};
+use parquet::file::metadata::KeyValue;
+use parquet::file::properties::WriterProperties;
+use serde::Serialize;
+use sha2::{Digest, Sha256};
+use underfoot_drivers::insole::{CELL_CENTRES, outline_m};
+use underfoot_drivers::{CELL_COUNT, SEGMENT_COUNT, Segment, Subject};
+use underfoot_sync::{AlignedTake, SyncReport};
+
+use crate::contact::{ContactParams, contacts};
+use crate::error::DatasetError;
+use crate::vgrf::vgrf;
+
+/// Version of the take files' schema; bumped on any change of columns or metadata.
+pub const SCHEMA_VERSION: u32 = 1;
+
+/// Rows per Parquet row group: a minute at 100 Hz.
+const ROW_GROUP: usize = 6000;
+
+/// What the dataset derives from an aligned take, per frame and side (left, right).
+#[derive(Clone, Debug)]
+pub struct Derived {
+    pub pressure: [Vec<[f32; CELL_COUNT]>; 2],
+    pub vgrf: [Vec<[f32; CELL_COUNT]>; 2],
+    /// Per-foot total vGRF, body weights.
+    pub force: [Vec<f32>; 2],
+    /// Centre of pressure in the insole frame, mm (X toward the toes, Y medial);
+    /// NaN when the foot carries nothing.
+    pub cop_mm: [Vec<[f32; 2]>; 2],
+    pub acc: [Vec<[f32; 3]>; 2],
+    pub gyro: [Vec<[f32; 3]>; 2],
+    /// Filled by the sync (short gaps) or here (long gaps, edges replicated).
+    pub filled: [Vec<bool>; 2],
+    /// Heel, toe per side.
+    pub contact: [[Vec<bool>; 2]; 2],
+}
+
+/// Fills NaN runs linearly between the nearest values, replicating the edges
+/// (UnderPressure's convention); returns which entries were filled.
+fn fill(values: &mut [f32]) -> Vec<bool> {
+    let n = values.len();
+    let mut filled = vec![false; n];
+    let known: Vec<usize> = (0..n).filter(|&i| values[i].is_finite()).collect();
+    let (Some(&first), Some(&last)) = (known.first(), known.last()) else {
+        values.iter_mut().for_each(|v| *v = 0.0);
+        filled.iter_mut().for_each(|f| *f = true);
+        return filled;
+    };
+    for i in 0..first {
+        values[i] = values[first];
+        filled[i] = true;
+    }
+    for i in last + 1..n {
+        values[i] = values[last];
+        filled[i] = true;
+    }
+    for w in known.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        for i in a + 1..b {
+            let f = (i - a) as f32 / (b - a) as f32;
+            values[i] = values[a] + (values[b] - values[a]) * f;
+            filled[i] = true;
+        }
+    }
+    filled
+}
+
+/// Derives every per-frame quantity of a take for a subject.
+pub fn derive(
+    take: &AlignedTake,
+    subject: &Subject,
+    params: &ContactParams,
+) -> Result<Derived, DatasetError> {
+    let n = take.frames();
+    let (length_m, width_m) =
+        outline_m(subject.insole_size).ok_or_else(|| DatasetError::Subject {
+            id: subject.id.clone(),
+            what: format!("insole size {} has no outline", subject.insole_size),
+        })?;
+    let mut out_pressure: [Vec<[f32; CELL_COUNT]>; 2] = Default::default();
+    let mut out_vgrf: [Vec<[f32; CELL_COUNT]>; 2] = Default::default();
+    let mut force: [Vec<f32>; 2] = Default::default();
+    let mut cop_mm: [Vec<[f32; 2]>; 2] = Default::default();
+    let mut acc: [Vec<[f32; 3]>; 2] = Default::default();
+    let mut gyro: [Vec<[f32; 3]>; 2] = Default::default();
+    let mut filled: [Vec<bool>; 2] = Default::default();
+    let mut contact: [[Vec<bool>; 2]; 2] = Default::default();
+    for (s, ins) in take.insoles.iter().enumerate() {
+        let mut mask: Vec<bool> = ins.filled.clone();
+        // Channel by channel: pressures, accelerations, angular rates.
+        let mut columns: Vec<Vec<f32>> = Vec::with_capacity(CELL_COUNT + 6);
+        for c in 0..CELL_COUNT {
+            columns.push(ins.pressure_n_cm2.iter().map(|p| p[c]).collect());
+        }
+        for a in 0..3 {
+            columns.push(ins.acceleration_g.iter().map(|v| v[a]).collect());
+        }
+        for a in 0..3 {
+            columns.push(ins.angular_rate_dps.iter().map(|v| v[a]).collect());
+        }
+        for col in &mut columns {
+            for (m, f) in mask.iter_mut().zip(fill(col)) {
+                *m |= f;
+            }
+        }
+        let pressure: Vec<[f32; CELL_COUNT]> = (0..n)
+            .map(|k| std::array::from_fn(|c| columns[c][k]))
+            .collect();
+        let v: Vec<[f32; CELL_COUNT]> = pressure
+            .iter()
+            .map(|p| vgrf(p, subject.insole_size, subject.weight_kg))
+            .collect::<Result<_, _>>()
+            .map_err(|e| DatasetError::Subject {
+                id: subject.id.clone(),
+                what: e.to_string(),
+            })?;
+        force[s] = v.iter().map(|f| f.iter().sum()).collect();
+        cop_mm[s] = v
+            .iter()
+            .map(|f| {
+                let total: f32 = f.iter().sum();
+                if total <= 0.0 {
+                    return [f32::NAN; 2];
+                }
+                let (mut x, mut y) = (0.0, 0.0);
+                for (fi, c) in f.iter().zip(CELL_CENTRES) {
+                    x += fi * c[0];
+                    y += fi * c[1];
+                }
+                [x / total * length_m * 1000.0, y / total * width_m * 1000.0]
+            })
+            .collect();
+        acc[s] = (0..n)
+            .map(|k| [columns[16][k], columns[17][k], columns[18][k]])
+            .collect();
+        gyro[s] = (0..n)
+            .map(|k| [columns[19][k], columns[20][k], columns[21][k]])
+            .collect();
+        let c = contacts(&v, params);
+        contact[s] = [c.heel, c.toe];
+        out_pressure[s] = pressure;
+        out_vgrf[s] = v;
+        filled[s] = mask;
+    }
+    Ok(Derived {
+        pressure: out_pressure,
+        vgrf: out_vgrf,
+        force,
+        cop_mm,
+        acc,
+        gyro,
+        filled,
+        contact,
+    })
+}
+
+/// A source file of a take, identified by content.
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
+pub struct SourceFile {
+    pub path: String,
+    pub bytes: u64,
+    pub sha256: String,
+}
+
+impl SourceFile {
+    pub fn of(path: &Path) -> Result<SourceFile, DatasetError> {
+        let io = |e| DatasetError::Io {
+            path: path.display().to_string(),
+            source: e,
+        };
+        let mut file = File::open(path).map_err(io)?;
+        let mut hasher = Sha256::new();
+        let bytes = std::io::copy(&mut file, &mut hasher).map_err(io)?;
+        Ok(SourceFile {
+            path: path.display().to_string(),
+            bytes,
+            sha256: format!("{:x}", hasher.finalize()),
+        })
+    }
+}
+
+/// The metadata every take file carries (key `underfoot`, JSON).
+#[derive(Clone, Debug, Serialize)]
+pub struct TakeMetadata<'a> {
+    pub schema_version: u32,
+    pub underfoot_version: &'static str,
+    pub subject: SubjectMeta,
+    pub take: &'a str,
+    pub activity: Option<&'a str>,
+    pub frame_rate_hz: f64,
+    pub units: Vec<(&'static str, &'static str)>,
+    pub segments: Vec<&'static str>,
+    pub skeleton_offsets_m: Vec<[f32; 3]>,
+    pub sync: &'a SyncReport,
+    pub contact_params: &'a ContactParams,
+    pub sources: &'a [SourceFile],
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct SubjectMeta {
+    pub id: String,
+    pub sex: &'static str,
+    pub age_years: u32,
+    pub height_cm: f32,
+    pub shoe_length_cm: f32,
+    pub arm_span_cm: f32,
+    pub weight_kg: f32,
+    pub insole_size: u8,
+}
+
+impl SubjectMeta {
+    pub fn of(s: &Subject) -> SubjectMeta {
+        SubjectMeta {
+            id: s.id.clone(),
+            sex: s.sex.code(),
+            age_years: s.age_years,
+            height_cm: s.height_cm,
+            shoe_length_cm: s.shoe_length_cm,
+            arm_span_cm: s.arm_span_cm,
+            weight_kg: s.weight_kg,
+            insole_size: s.insole_size,
+        }
+    }
+}
+
+/// Units of every column of a take file.
+pub const UNITS: [(&str, &str); 22] = [
+    ("frame", "index at 100 Hz"),
+    ("time_s", "s, suit clock"),
+    ("position", "m, Z up, 23 segments x (x, y, z)"),
+    ("orientation", "unit quaternion, 23 segments x (w, x, y, z)"),
+    ("pressure_left", "N/cm2, cells 1-16"),
+    ("pressure_right", "N/cm2, cells 1-16"),
+    ("vgrf_left", "body-weight fraction, cells 1-16"),
+    ("vgrf_right", "body-weight fraction, cells 1-16"),
+    ("force_left", "body-weight fraction"),
+    ("force_right", "body-weight fraction"),
+    ("cop_left", "mm, insole frame (x toward the toes, y medial)"),
+    (
+        "cop_right",
+        "mm, insole frame (x toward the toes, y medial)",
+    ),
+    ("acc_left", "g, insole frame, gravity included"),
+    ("acc_right", "g, insole frame, gravity included"),
+    ("gyro_left", "dps, insole frame"),
+    ("gyro_right", "dps, insole frame"),
+    ("filled_left", "true where interpolated"),
+    ("filled_right", "true where interpolated"),
+    ("contact_left_heel", "contact function, heel"),
+    ("contact_left_toe", "contact function, toes"),
+    ("contact_right_heel", "contact function, heel"),
+    ("contact_right_toe", "contact function, toes"),
+];
+
+fn list(name: &str, width: usize, values: Vec<f32>) -> (Field, ArrayRef) {
+    let item = Arc::new(Field::new("item", DataType::Float32, false));
+    let array = FixedSizeListArray::new(
+        item.clone(),
+        width as i32,
+        Arc::new(Float32Array::from(values)),
+        None,
+    );
+    (
+        Field::new(name, DataType::FixedSizeList(item, width as i32), false),
+        Arc::new(array),
+    )
+}
+
+fn flat<const N: usize>(rows: &[[f32; N]]) -> Vec<f32> {
+    rows.iter().flat_map(|r| r.iter().copied()).collect()
+}
+
+/// Writes a take file (zstd, row groups of a minute) under a temporary name and
+/// renames it into place.
+pub fn write_take(
+    path: &Path,
+    take: &AlignedTake,
+    derived: &Derived,
+    meta: &TakeMetadata<'_>,
+) -> Result<(), DatasetError> {
+    let n = take.frames();
+    let mut fields = vec![
+        Field::new("frame", DataType::Int32, false),
+        Field::new("time_s", DataType::Float64, false),
+    ];
+    let mut columns: Vec<ArrayRef> = vec![
+        Arc::new(Int32Array::from_iter_values(0..n as i32)),
+        Arc::new(Float64Array::from(take.time_s.clone())),
+    ];
+    let mut push = |(f, c): (Field, ArrayRef)| {
+        fields.push(f);
+        columns.push(c);
+    };
+    push(list(
+        "position",
+        3 * SEGMENT_COUNT,
+        take.positions_m
+            .iter()
+            .flat_map(|p| p.iter().flat_map(|v| v.to_array()))
+            .collect(),
+    ));
+    push(list(
+        "orientation",
+        4 * SEGMENT_COUNT,
+        take.orientations
+            .iter()
+            .flat_map(|q| q.iter().flat_map(|q| [q.w, q.x, q.y, q.z]))
+            .collect(),
+    ));
+    let sides = ["left", "right"];
+    for (s, side) in sides.iter().enumerate() {
+        push(list(
+            &format!("pressure_{side}"),
+            CELL_COUNT,
+            flat(&derived.pressure[s]),
+        ));
+    }
+    for (s, side) in sides.iter().enumerate() {
+        push(list(
+            &format!("vgrf_{side}"),
+            CELL_COUNT,
+            flat(&derived.vgrf[s]),
+        ));
+    }
+    for (s, side) in sides.iter().enumerate() {
+        push((
+            Field::new(format!("force_{side}"), DataType::Float32, false),
+            Arc::new(Float32Array::from(derived.force[s].clone())),
+        ));
+    }
+    for (s, side) in sides.iter().enumerate() {
+        push(list(&format!("cop_{side}"), 2, flat(&derived.cop_mm[s])));
+    }
+    for (s, side) in sides.iter().enumerate() {
+        push(list(&format!("acc_{side}"), 3, flat(&derived.acc[s])));
+    }
+    for (s, side) in sides.iter().enumerate() {
+        push(list(&format!("gyro_{side}"), 3, flat(&derived.gyro[s])));
+    }
+    for (s, side) in sides.iter().enumerate() {
+        push((
+            Field::new(format!("filled_{side}"), DataType::Boolean, false),
+            Arc::new(BooleanArray::from(derived.filled[s].clone())),
+        ));
+    }
+    for (s, side) in sides.iter().enumerate() {
+        for (l, loc) in ["heel", "toe"].iter().enumerate() {
+            push((
+                Field::new(format!("contact_{side}_{loc}"), DataType::Boolean, false),
+                Arc::new(BooleanArray::from(derived.contact[s][l].clone())),
+            ));
+        }
+    }
+    let schema = Arc::new(Schema::new(fields));
+    let batch =
+        RecordBatch::try_new(schema.clone(), columns).map_err(|e| DatasetError::Parquet {
+            path: path.display().to_string(),
+            what: e.to_string(),
+        })?;
+    let json = serde_json::to_string(meta).map_err(|e| DatasetError::Parquet {
+        path: path.display().to_string(),
+        what: e.to_string(),
+    })?;
+    let props = WriterProperties::builder()
+        .set_compression(Compression::ZSTD(
+            ZstdLevel::try_new(3).expect("valid level"),
+        ))
+        .set_max_row_group_row_count(Some(ROW_GROUP))
+        .set_key_value_metadata(Some(vec![KeyValue::new("underfoot".to_string(), json)]))
+        .build();
+    let part = path.with_extension("parquet.part");
+    let perr = |e: parquet::errors::ParquetError| DatasetError::Parquet {
+        path: part.display().to_string(),
+        what: e.to_string(),
+    };
+    let file = File::create(&part).map_err(|e| DatasetError::Io {
+        path: part.display().to_string(),
+        source: e,
+    })?;
+    let mut writer = ArrowWriter::try_new(file, schema, Some(props)).map_err(perr)?;
+    writer.write(&batch).map_err(perr)?;
+    writer.close().map_err(perr)?;
+    std::fs::rename(&part, path).map_err(|e| DatasetError::Io {
+        path: path.display().to_string(),
+        source: e,
+    })
+}
+
+/// Segment labels in the body model's order (the position/orientation layout).
+pub fn segment_names() -> Vec<&'static str> {
+    Segment::ALL.iter().map(|s| s.label()).collect()
+}

@@ -1,0 +1,138 @@
+//! A dataset built from a simulated raw layout: the files, their schema and
+//! metadata, incremental rebuilds, and a broken take reported while the build
+//! goes on.
+
+use std::fs::File;
+
+use parquet::file::reader::{FileReader, SerializedFileReader};
+use underfoot_dataset::build::{BuildOptions, Outcome, build};
+use underfoot_sim::session::simulate_session;
+use underfoot_sim::{Activity, SessionConfig};
+
+#[test]
+fn builds_reads_back_and_rebuilds_incrementally() {
+    let raw = tempfile::tempdir().unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let cfg = SessionConfig::new(2, vec![Activity::Walk, Activity::Hop], 8.0, 12);
+    simulate_session(&cfg, raw.path(), 2, &mut |_| {}).unwrap();
+    // A broken take: a truncated MVNX.
+    let broken = raw.path().join("S2/xsens.mvnx/broken_1.mvnx");
+    let whole = std::fs::read(raw.path().join("S2/xsens.mvnx/walk_1.mvnx")).unwrap();
+    std::fs::write(&broken, &whole[..whole.len() / 2]).unwrap();
+    std::fs::copy(
+        raw.path().join("S2/moticon.txt/walk_1.txt"),
+        raw.path().join("S2/moticon.txt/broken_1.txt"),
+    )
+    .unwrap();
+
+    let options = BuildOptions::default();
+    let reports = build(raw.path(), out.path(), &options, &mut |_, _, _| {}).unwrap();
+    assert_eq!(reports.len(), 5);
+    let failed: Vec<_> = reports
+        .iter()
+        .filter(|r| matches!(r.outcome, Outcome::Failed(_)))
+        .collect();
+    assert_eq!(failed.len(), 1);
+    let Outcome::Failed(why) = &failed[0].outcome else {
+        unreachable!()
+    };
+    assert!(
+        why.contains("broken_1.mvnx") && why.contains("truncated"),
+        "{why}"
+    );
+    assert!(!out.path().join("data/subject=S2/broken_1.parquet").exists());
+
+    let path = out.path().join("data/subject=S1/walk_1.parquet");
+    let reader = SerializedFileReader::new(File::open(&path).unwrap()).unwrap();
+    let meta = reader.metadata().file_metadata();
+    let names: Vec<String> = meta
+        .schema_descr()
+        .root_schema()
+        .get_fields()
+        .iter()
+        .map(|f| f.name().to_string())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "frame",
+            "time_s",
+            "position",
+            "orientation",
+            "pressure_left",
+            "pressure_right",
+            "vgrf_left",
+            "vgrf_right",
+            "force_left",
+            "force_right",
+            "cop_left",
+            "cop_right",
+            "acc_left",
+            "acc_right",
+            "gyro_left",
+            "gyro_right",
+            "filled_left",
+            "filled_right",
+            "contact_left_heel",
+            "contact_left_toe",
+            "contact_right_heel",
+            "contact_right_toe",
+        ]
+    );
+    let kv = meta.key_value_metadata().unwrap();
+    let json = kv
+        .iter()
+        .find(|k| k.key == "underfoot")
+        .unwrap()
+        .value
+        .clone()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(v["schema_version"], 1);
+    assert_eq!(v["subject"]["id"], "S1");
+    assert_eq!(v["activity"], "walk");
+    assert_eq!(v["segments"].as_array().unwrap().len(), 23);
+    assert_eq!(v["skeleton_offsets_m"].as_array().unwrap().len(), 23);
+    assert_eq!(v["sources"].as_array().unwrap().len(), 2);
+    assert_eq!(v["sources"][0]["sha256"].as_str().unwrap().len(), 64);
+    assert!(v["sync"]["left_insole"]["offset_s"].is_number());
+    let rows = meta.num_rows() as usize;
+    let Outcome::Built { frames } = reports
+        .iter()
+        .find(|r| r.subject == "S1" && r.take == "walk_1")
+        .unwrap()
+        .outcome
+    else {
+        panic!("walk_1 not built")
+    };
+    assert_eq!(rows, frames);
+    for f in ["info.json", "subjects.parquet", "takes.parquet"] {
+        assert!(out.path().join(f).exists(), "{f}");
+    }
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.path().join("info.json")).unwrap())
+            .unwrap();
+    assert_eq!(info["takes"], 4);
+    assert_eq!(info["failed"], serde_json::json!(["S2/broken_1"]));
+
+    // Nothing changed: nothing rebuilt. A changed source: that take alone.
+    std::fs::remove_file(&broken).unwrap();
+    let again = build(raw.path(), out.path(), &options, &mut |_, _, _| {}).unwrap();
+    assert!(
+        again
+            .iter()
+            .all(|r| matches!(r.outcome, Outcome::Unchanged { .. })),
+        "{again:?}"
+    );
+    let text = raw.path().join("S1/moticon.txt/hop_1.txt");
+    let mut t = std::fs::read_to_string(&text).unwrap();
+    t = t.replacen("# Notes: ", "# Notes: edited ", 1);
+    std::fs::write(&text, t).unwrap();
+    let third = build(raw.path(), out.path(), &options, &mut |_, _, _| {}).unwrap();
+    let rebuilt: Vec<_> = third
+        .iter()
+        .filter(|r| matches!(r.outcome, Outcome::Built { .. }))
+        .map(|r| format!("{}/{}", r.subject, r.take))
+        .collect();
+    assert_eq!(rebuilt, ["S1/hop_1"]);
+}

@@ -1,0 +1,71 @@
+//! `underfoot build`: a dataset from the UnderPressure raw layout.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Result, bail};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use underfoot_dataset::build::{BuildOptions, Outcome, build};
+
+#[derive(Args)]
+pub struct BuildArgs {
+    /// The raw layout: subjects.csv and S<n>/{xsens.mvnx,moticon.txt,sync.csv}.
+    pub raw: PathBuf,
+    /// The dataset folder to write (updated in place: unchanged takes are kept).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Worker threads (0: one per core).
+    #[arg(long, default_value_t = 0)]
+    pub jobs: usize,
+}
+
+pub fn run(args: BuildArgs) -> Result<()> {
+    let options = BuildOptions {
+        jobs: args.jobs,
+        ..BuildOptions::default()
+    };
+    let bar = ProgressBar::new(0);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{bar:30} {pos}/{len} takes  {msg}  [{elapsed_precise} < {eta}]",
+        )
+        .expect("valid template"),
+    );
+    let start = Instant::now();
+    let reports = build(&args.raw, &args.out, &options, &mut |r, done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+        bar.set_message(format!("{}/{}", r.subject, r.take));
+        if let Outcome::Failed(e) = &r.outcome {
+            bar.println(format!("failed: {}/{}: {e}", r.subject, r.take));
+        }
+    })?;
+    bar.finish_and_clear();
+    let count = |f: fn(&Outcome) -> bool| reports.iter().filter(|r| f(&r.outcome)).count();
+    let built = count(|o| matches!(o, Outcome::Built { .. }));
+    let unchanged = count(|o| matches!(o, Outcome::Unchanged { .. }));
+    let failed = count(|o| matches!(o, Outcome::Failed(_)));
+    let frames: usize = reports
+        .iter()
+        .map(|r| match r.outcome {
+            Outcome::Built { frames } | Outcome::Unchanged { frames } => frames,
+            Outcome::Failed(_) => 0,
+        })
+        .sum();
+    println!(
+        "dataset {}: {built} takes built, {unchanged} unchanged, {failed} failed; {:.1} min at 100 Hz; {:.1} s",
+        args.out.display(),
+        frames as f64 / 6000.0,
+        start.elapsed().as_secs_f64()
+    );
+    for r in &reports {
+        if let Outcome::Failed(e) = &r.outcome {
+            println!("  failed {}/{}: {e}", r.subject, r.take);
+        }
+    }
+    if failed > 0 {
+        bail!("{failed} of {} takes failed", reports.len());
+    }
+    Ok(())
+}
