@@ -40,6 +40,16 @@ pub enum Bench {
         #[arg(long)]
         out: Option<std::path::PathBuf>,
     },
+    /// Building a dataset from a simulated UnderPressure-sized subject (about 34
+    /// minutes of takes): raw input MB/s.
+    Build {
+        /// Minutes of recording to simulate.
+        #[arg(long, default_value_t = 34.0)]
+        minutes: f64,
+        /// Worker threads for the build (0: one per core).
+        #[arg(long, default_value_t = 0)]
+        jobs: usize,
+    },
     /// Sync accuracy against the simulator's truth over many seeds, and the time
     /// a sync of a 60 s take takes (files already read).
     Sync {
@@ -63,6 +73,7 @@ pub fn run(what: Bench) -> Result<()> {
             runs,
         } => formats(mvnx_mb, text_mb, runs.max(1)),
         Bench::Sim { minutes, jobs, out } => sim(minutes, jobs, out),
+        Bench::Build { minutes, jobs } => build(minutes, jobs),
         Bench::Sync {
             seeds,
             seconds,
@@ -174,6 +185,41 @@ fn sim(minutes: f64, jobs: usize, out: Option<std::path::PathBuf>) -> Result<()>
         text / MB / recorded,
         text / MB,
         (mvnx + text) / MB / wall
+    );
+    Ok(())
+}
+
+fn build(minutes: f64, jobs: usize) -> Result<()> {
+    let raw = tempfile::tempdir()?;
+    let out = tempfile::tempdir()?;
+    let activities = Activity::ALL.to_vec();
+    let per_take = (minutes * 60.0 / activities.len() as f64 - 12.0).max(5.0);
+    let cfg = underfoot_sim::SessionConfig::new(1, activities, per_take, 3);
+    let summary = crate::sim::simulate(&cfg, raw.path(), 0, true)?;
+    let bytes: u64 = summary.takes.iter().map(|t| t.mvnx_bytes + t.text_bytes).sum();
+    let recorded: f64 = summary.takes.iter().map(|t| t.seconds).sum::<f64>() / 60.0;
+    let options = underfoot_dataset::build::BuildOptions {
+        jobs,
+        ..Default::default()
+    };
+    let start = Instant::now();
+    let reports = underfoot_dataset::build::build(raw.path(), out.path(), &options, &mut |_, _, _| {})?;
+    let wall = start.elapsed().as_secs_f64();
+    let failed = reports
+        .iter()
+        .filter(|r| matches!(r.outcome, underfoot_dataset::build::Outcome::Failed(_)))
+        .count();
+    anyhow::ensure!(failed == 0, "{failed} takes failed");
+    let threads = if jobs == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        jobs
+    };
+    println!(
+        "build {recorded:.1} min recorded ({} takes, {:.0} MB of MVNX and text) in {wall:.2} s on {threads} threads: {:.0} MB/s of raw input",
+        reports.len(),
+        bytes as f64 / MB,
+        bytes as f64 / MB / wall
     );
     Ok(())
 }
