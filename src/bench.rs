@@ -196,14 +196,19 @@ fn build(minutes: f64, jobs: usize) -> Result<()> {
     let per_take = (minutes * 60.0 / activities.len() as f64 - 12.0).max(5.0);
     let cfg = underfoot_sim::SessionConfig::new(1, activities, per_take, 3);
     let summary = crate::sim::simulate(&cfg, raw.path(), 0, true)?;
-    let bytes: u64 = summary.takes.iter().map(|t| t.mvnx_bytes + t.text_bytes).sum();
+    let bytes: u64 = summary
+        .takes
+        .iter()
+        .map(|t| t.mvnx_bytes + t.text_bytes)
+        .sum();
     let recorded: f64 = summary.takes.iter().map(|t| t.seconds).sum::<f64>() / 60.0;
     let options = underfoot_dataset::build::BuildOptions {
         jobs,
         ..Default::default()
     };
     let start = Instant::now();
-    let reports = underfoot_dataset::build::build(raw.path(), out.path(), &options, &mut |_, _, _| {})?;
+    let reports =
+        underfoot_dataset::build::build(raw.path(), out.path(), &options, &mut |_, _, _| {})?;
     let wall = start.elapsed().as_secs_f64();
     let failed = reports
         .iter()

@@ -8,6 +8,7 @@ mod sim;
 mod sync;
 mod sync_bench;
 mod sync_plot;
+mod validate;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -46,6 +47,8 @@ enum Command {
     Sync(sync::SyncArgs),
     /// Build a dataset (Parquet) from the UnderPressure raw layout.
     Build(build::BuildArgs),
+    /// Check a built dataset: schema, metadata, units, ranges, NaNs, split leaks.
+    Validate(validate::ValidateArgs),
     /// Measure throughputs.
     Bench {
         #[command(subcommand)]
@@ -61,6 +64,7 @@ fn main() -> ExitCode {
         Command::Sim(args) => sim::run(args),
         Command::Sync(args) => sync::run(args),
         Command::Build(args) => build::run(args),
+        Command::Validate(args) => validate::run(args),
         Command::Bench { what } => bench::run(what),
     };
     match result {

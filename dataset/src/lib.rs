@@ -5,12 +5,14 @@
 //! Built so far: vGRF from pressures ([`vgrf`]), the contact function Γ
 //! ([`contact`]), and a take's derived quantities written as Parquet with its
 //! metadata ([`take`]), and a dataset built from the raw layout ([`build`]).
-//! Statistics, exports and validation are not built yet.
+//! Validation of a built dataset ([`validate`]). Statistics and exports are not
+//! built yet.
 
 pub mod build;
 pub mod contact;
 pub mod error;
 pub mod take;
+pub mod validate;
 pub mod vgrf;
 
 pub use error::DatasetError;

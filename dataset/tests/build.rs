@@ -115,6 +115,11 @@ fn builds_reads_back_and_rebuilds_incrementally() {
     assert_eq!(info["takes"], 4);
     assert_eq!(info["failed"], serde_json::json!(["S2/broken_1"]));
 
+    assert_eq!(
+        underfoot_dataset::validate::validate(out.path()),
+        Vec::<String>::new()
+    );
+
     // Nothing changed: nothing rebuilt. A changed source: that take alone.
     std::fs::remove_file(&broken).unwrap();
     let again = build(raw.path(), out.path(), &options, &mut |_, _, _| {}).unwrap();
@@ -135,4 +140,13 @@ fn builds_reads_back_and_rebuilds_incrementally() {
         .map(|r| format!("{}/{}", r.subject, r.take))
         .collect();
     assert_eq!(rebuilt, ["S1/hop_1"]);
+
+    // A take file gone: validation names it.
+    std::fs::remove_file(out.path().join("data/subject=S2/hop_1.parquet")).unwrap();
+    let problems = underfoot_dataset::validate::validate(out.path());
+    assert_eq!(problems.len(), 1, "{problems:?}");
+    assert!(
+        problems[0].contains("subject=S2/hop_1.parquet: missing"),
+        "{problems:?}"
+    );
 }

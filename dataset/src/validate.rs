@@ -1,0 +1,282 @@
+//! Checking a built dataset: schema, metadata, units, ranges, NaNs and leaks
+//! between splits. Every problem is listed with the file it is in.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::path::Path;
+
+use arrow_array::{
+    Array, BooleanArray, FixedSizeListArray, Float32Array, Float64Array, Int32Array, RecordBatch,
+    StringArray,
+};
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use parquet::file::reader::{FileReader, SerializedFileReader};
+
+use crate::take::{SCHEMA_VERSION, UNITS};
+
+/// The take files' columns and, for lists, their widths (0 for scalars).
+const COLUMNS: [(&str, usize); 22] = [
+    ("frame", 0),
+    ("time_s", 0),
+    ("position", 69),
+    ("orientation", 92),
+    ("pressure_left", 16),
+    ("pressure_right", 16),
+    ("vgrf_left", 16),
+    ("vgrf_right", 16),
+    ("force_left", 0),
+    ("force_right", 0),
+    ("cop_left", 2),
+    ("cop_right", 2),
+    ("acc_left", 3),
+    ("acc_right", 3),
+    ("gyro_left", 3),
+    ("gyro_right", 3),
+    ("filled_left", 0),
+    ("filled_right", 0),
+    ("contact_left_heel", 0),
+    ("contact_left_toe", 0),
+    ("contact_right_heel", 0),
+    ("contact_right_toe", 0),
+];
+
+fn read(path: &Path) -> Result<Vec<RecordBatch>, String> {
+    let file = File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let reader = ParquetRecordBatchReaderBuilder::try_new(file)
+        .and_then(|b| b.build())
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    reader
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| format!("{}: {e}", path.display()))
+}
+
+fn strings(batches: &[RecordBatch], name: &str) -> Option<Vec<String>> {
+    let mut out = Vec::new();
+    for b in batches {
+        let c = b
+            .column_by_name(name)?
+            .as_any()
+            .downcast_ref::<StringArray>()?;
+        out.extend((0..c.len()).map(|i| c.value(i).to_string()));
+    }
+    Some(out)
+}
+
+/// Every problem found in the dataset at `root`; empty when it is sound.
+pub fn validate(root: &Path) -> Vec<String> {
+    let mut problems = Vec::new();
+    let info_path = root.join("info.json");
+    match std::fs::read_to_string(&info_path).map(|t| serde_json::from_str::<serde_json::Value>(&t))
+    {
+        Ok(Ok(v)) if v["schema_version"] == SCHEMA_VERSION => {}
+        Ok(Ok(v)) => problems.push(format!(
+            "{}: schema version {} (expected {SCHEMA_VERSION})",
+            info_path.display(),
+            v["schema_version"]
+        )),
+        Ok(Err(e)) => problems.push(format!("{}: {e}", info_path.display())),
+        Err(e) => problems.push(format!("{}: {e}", info_path.display())),
+    }
+    let subjects = match read(&root.join("subjects.parquet")) {
+        Ok(b) => b,
+        Err(e) => {
+            problems.push(e);
+            return problems;
+        }
+    };
+    let takes = match read(&root.join("takes.parquet")) {
+        Ok(b) => b,
+        Err(e) => {
+            problems.push(e);
+            return problems;
+        }
+    };
+    let subject_split: BTreeMap<String, String> =
+        match (strings(&subjects, "id"), strings(&subjects, "split")) {
+            (Some(ids), Some(splits)) => ids.into_iter().zip(splits).collect(),
+            _ => {
+                problems.push("subjects.parquet: no id or split column".into());
+                BTreeMap::new()
+            }
+        };
+    let (Some(t_subject), Some(t_take), Some(t_path), Some(t_split)) = (
+        strings(&takes, "subject"),
+        strings(&takes, "take"),
+        strings(&takes, "path"),
+        strings(&takes, "split"),
+    ) else {
+        problems.push("takes.parquet: missing subject, take, path or split column".into());
+        return problems;
+    };
+    for i in 0..t_subject.len() {
+        // A subject's takes all sit in its split: no subject leaks between splits.
+        match subject_split.get(&t_subject[i]) {
+            Some(s) if *s == t_split[i] => {}
+            Some(s) => problems.push(format!(
+                "takes.parquet: {}/{} is in {} but subject {} is in {s}",
+                t_subject[i], t_take[i], t_split[i], t_subject[i]
+            )),
+            None => problems.push(format!(
+                "takes.parquet: subject {} is not in subjects.parquet",
+                t_subject[i]
+            )),
+        }
+        problems.extend(check_take(&root.join(&t_path[i])));
+    }
+    problems
+}
+
+fn check_take(path: &Path) -> Vec<String> {
+    let name = path.display().to_string();
+    let mut problems = Vec::new();
+    let Ok(file) = File::open(path) else {
+        return vec![format!("{name}: missing")];
+    };
+    let Ok(reader) = SerializedFileReader::new(file) else {
+        return vec![format!("{name}: not a Parquet file")];
+    };
+    let meta = reader.metadata().file_metadata();
+    match meta
+        .key_value_metadata()
+        .and_then(|kv| kv.iter().find(|k| k.key == "underfoot"))
+        .and_then(|k| k.value.as_deref())
+        .map(serde_json::from_str::<serde_json::Value>)
+    {
+        Some(Ok(v)) => {
+            for key in [
+                "schema_version",
+                "subject",
+                "take",
+                "frame_rate_hz",
+                "units",
+                "segments",
+                "skeleton_offsets_m",
+                "sync",
+                "contact_params",
+                "sources",
+                "underfoot_version",
+            ] {
+                if v.get(key).is_none() {
+                    problems.push(format!("{name}: metadata has no {key}"));
+                }
+            }
+            let units: Vec<String> = v["units"]
+                .as_array()
+                .map(|u| {
+                    u.iter()
+                        .filter_map(|p| p[0].as_str().map(String::from))
+                        .collect()
+                })
+                .unwrap_or_default();
+            for (col, _) in UNITS {
+                if !units.iter().any(|u| u == col) {
+                    problems.push(format!("{name}: metadata gives no unit for {col}"));
+                }
+            }
+        }
+        _ => problems.push(format!("{name}: no `underfoot` metadata")),
+    }
+    let batches = match read(path) {
+        Ok(b) => b,
+        Err(e) => return vec![e],
+    };
+    let mut next_frame = 0i32;
+    let mut last_time = f64::NEG_INFINITY;
+    for b in &batches {
+        for (col, width) in COLUMNS {
+            let Some(c) = b.column_by_name(col) else {
+                problems.push(format!("{name}: no column {col}"));
+                continue;
+            };
+            let ok = match width {
+                0 => {
+                    c.as_any().is::<Int32Array>()
+                        || c.as_any().is::<Float64Array>()
+                        || c.as_any().is::<Float32Array>()
+                        || c.as_any().is::<BooleanArray>()
+                }
+                w => c
+                    .as_any()
+                    .downcast_ref::<FixedSizeListArray>()
+                    .is_some_and(|l| l.value_length() as usize == w),
+            };
+            if !ok {
+                problems.push(format!("{name}: column {col} has type {}", c.data_type()));
+            }
+        }
+        if let Some(f) = b
+            .column_by_name("frame")
+            .and_then(|c| c.as_any().downcast_ref::<Int32Array>())
+        {
+            for v in f.values() {
+                if *v != next_frame {
+                    problems.push(format!("{name}: frame {v} where {next_frame} was expected"));
+                    break;
+                }
+                next_frame += 1;
+            }
+        }
+        if let Some(t) = b
+            .column_by_name("time_s")
+            .and_then(|c| c.as_any().downcast_ref::<Float64Array>())
+        {
+            for v in t.values() {
+                if !(v.is_finite() && *v > last_time) {
+                    problems.push(format!("{name}: time_s {v} does not increase"));
+                    break;
+                }
+                last_time = *v;
+            }
+        }
+        // Values that must be finite and within physical ranges.
+        for (col, lo, hi) in [
+            ("position", -1e4f32, 1e4f32),
+            ("pressure_left", 0.0, 100.0),
+            ("pressure_right", 0.0, 100.0),
+            ("vgrf_left", 0.0, 10.0),
+            ("vgrf_right", 0.0, 10.0),
+            ("acc_left", -16.5, 16.5),
+            ("acc_right", -16.5, 16.5),
+            ("gyro_left", -2100.0, 2100.0),
+            ("gyro_right", -2100.0, 2100.0),
+        ] {
+            let values = b
+                .column_by_name(col)
+                .and_then(|c| c.as_any().downcast_ref::<FixedSizeListArray>())
+                .and_then(|l| l.values().as_any().downcast_ref::<Float32Array>().cloned());
+            let bad = values.and_then(|v| {
+                v.values()
+                    .iter()
+                    .copied()
+                    .find(|x| !(x.is_finite() && *x >= lo && *x <= hi))
+            });
+            if let Some(bad) = bad {
+                problems.push(format!(
+                    "{name}: {col} holds {bad}, outside {lo}..{hi} or not a number"
+                ));
+            }
+        }
+        let quats = b
+            .column_by_name("orientation")
+            .and_then(|c| c.as_any().downcast_ref::<FixedSizeListArray>())
+            .and_then(|l| l.values().as_any().downcast_ref::<Float32Array>().cloned());
+        let off_unit = quats.and_then(|q| {
+            q.values()
+                .chunks(4)
+                .find(|c| (c.iter().map(|x| x * x).sum::<f32>().sqrt() - 1.0).abs() > 1e-3)
+                .map(|c| c.to_vec())
+        });
+        if let Some(bad) = off_unit {
+            problems.push(format!(
+                "{name}: orientation {bad:?} is not a unit quaternion"
+            ));
+        }
+    }
+    if next_frame as i64 != meta.num_rows() {
+        problems.push(format!(
+            "{name}: {next_frame} frames read, {} in the footer",
+            meta.num_rows()
+        ));
+    }
+    problems
+}
