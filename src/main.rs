@@ -5,6 +5,7 @@ mod build;
 mod demo;
 mod inspect;
 mod sim;
+mod stats;
 mod sync;
 mod sync_bench;
 mod sync_plot;
@@ -47,6 +48,8 @@ enum Command {
     Sync(sync::SyncArgs),
     /// Build a dataset (Parquet) from the UnderPressure raw layout.
     Build(build::BuildArgs),
+    /// Minutes per activity and subject, contact ratios, vGRF distribution.
+    Stats(stats::StatsArgs),
     /// Check a built dataset: schema, metadata, units, ranges, NaNs, split leaks.
     Validate(validate::ValidateArgs),
     /// Measure throughputs.
@@ -65,6 +68,7 @@ fn main() -> ExitCode {
         Command::Sync(args) => sync::run(args),
         Command::Build(args) => build::run(args),
         Command::Validate(args) => validate::run(args),
+        Command::Stats(args) => stats::run(args),
         Command::Bench { what } => bench::run(what),
     };
     match result {
