@@ -3,6 +3,7 @@
 mod bench;
 mod build;
 mod demo;
+mod export;
 mod inspect;
 mod sim;
 mod stats;
@@ -48,6 +49,8 @@ enum Command {
     Sync(sync::SyncArgs),
     /// Build a dataset (Parquet) from the UnderPressure raw layout.
     Build(build::BuildArgs),
+    /// Export a split as fixed-length windows (sharded Parquet, dataset card).
+    Export(export::ExportArgs),
     /// Minutes per activity and subject, contact ratios, vGRF distribution.
     Stats(stats::StatsArgs),
     /// Check a built dataset: schema, metadata, units, ranges, NaNs, split leaks.
@@ -69,6 +72,7 @@ fn main() -> ExitCode {
         Command::Build(args) => build::run(args),
         Command::Validate(args) => validate::run(args),
         Command::Stats(args) => stats::run(args),
+        Command::Export(args) => export::run(args),
         Command::Bench { what } => bench::run(what),
     };
     match result {

@@ -1,5 +1,6 @@
 //! A dataset we build reads in pyarrow and pandas without our code (hive
-//! partitions as one table, fixed-size lists, units in the metadata, splits).
+//! partitions as one table, fixed-size lists, units in the metadata, splits),
+//! and so does an export of its training split.
 //! `.ci/run` installs pyarrow and pandas; elsewhere the test skips with the reason.
 
 use std::process::Command;
@@ -20,6 +21,9 @@ meta = json.loads(pq.read_metadata(root + "/" + takes["path"][0]).metadata[b"und
 units = dict(meta["units"])
 assert units["vgrf_left"].startswith("body-weight"), units
 subjects = pd.read_parquet(root + "/subjects.parquet")
+windows = pd.read_parquet(sys.argv[2] + "/data")
+assert len(windows) > 0 and len(windows["position"][0]) == 240 * 69
+assert "configs:" in open(sys.argv[2] + "/README.md").read()
 print(table.num_rows, len(takes), len(subjects), units["position"])
 "#;
 
@@ -56,8 +60,30 @@ fn pyarrow_reads_the_dataset() {
         "9",
     ]);
     run(&["build", raw_s, "--out", out_s]);
+    let export = tempfile::tempdir().unwrap();
+    let export_s = export.path().to_str().unwrap();
+    run(&[
+        "export",
+        out_s,
+        "--split",
+        "train",
+        "--out",
+        export_s,
+        "--shard-windows",
+        "4",
+    ]);
+    let shards: Vec<String> = std::fs::read_dir(export.path().join("data"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(
+        shards
+            .iter()
+            .all(|s| s.starts_with("train-") && s.contains("-of-")),
+        "{shards:?}"
+    );
     let o = Command::new("python3")
-        .args(["-c", SCRIPT, out_s])
+        .args(["-c", SCRIPT, out_s, export_s])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -5,12 +5,13 @@
 //! Built so far: vGRF from pressures ([`vgrf`]), the contact function Γ
 //! ([`contact`]), and a take's derived quantities written as Parquet with its
 //! metadata ([`take`]), and a dataset built from the raw layout ([`build`]).
-//! Validation of a built dataset ([`validate`]) and its statistics ([`stats`]).
-//! Exports are not built yet.
+//! Validation of a built dataset ([`validate`]), its statistics ([`stats`]) and
+//! window exports as sharded Parquet ([`export`]).
 
 pub mod build;
 pub mod contact;
 pub mod error;
+pub mod export;
 pub mod stats;
 pub mod take;
 pub mod validate;

@@ -1,0 +1,304 @@
+//! Exports of a split as fixed-length windows, for training elsewhere: sharded
+//! Parquet in Hugging Face datasets' naming with a dataset card.
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use arrow_array::{
+    Array, ArrayRef, BooleanArray, FixedSizeListArray, Float32Array, Int32Array, RecordBatch,
+    StringArray,
+};
+use arrow_schema::{DataType, Field, Schema};
+use parquet::arrow::ArrowWriter;
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use parquet::basic::{Compression, ZstdLevel};
+use parquet::file::properties::WriterProperties;
+
+use crate::error::DatasetError;
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExportOptions {
+    pub split: String,
+    /// Frames per window (240 = 2.4 s, UnderPressure's training windows).
+    pub window: usize,
+    pub stride: usize,
+    /// Windows per shard.
+    pub shard_windows: usize,
+}
+
+fn err(path: &Path, e: impl std::fmt::Display) -> DatasetError {
+    DatasetError::Parquet {
+        path: path.display().to_string(),
+        what: e.to_string(),
+    }
+}
+
+fn read(path: &Path) -> Result<Vec<RecordBatch>, DatasetError> {
+    let file = File::open(path).map_err(|e| DatasetError::Io {
+        path: path.display().to_string(),
+        source: e,
+    })?;
+    ParquetRecordBatchReaderBuilder::try_new(file)
+        .and_then(|b| b.build())
+        .map_err(|e| err(path, e))?
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| err(path, e))
+}
+
+/// One take's columns, concatenated over its row groups.
+struct TakeColumns {
+    position: Vec<f32>,
+    orientation: Vec<f32>,
+    vgrf: [Vec<f32>; 2],
+    force: [Vec<f32>; 2],
+    contact: [Vec<bool>; 4],
+    frames: usize,
+}
+
+fn floats(b: &RecordBatch, name: &str, path: &Path) -> Result<Vec<f32>, DatasetError> {
+    let c = b
+        .column_by_name(name)
+        .ok_or_else(|| err(path, format!("no column {name}")))?;
+    let values: &Float32Array = if let Some(l) = c.as_any().downcast_ref::<FixedSizeListArray>() {
+        l.values()
+            .as_any()
+            .downcast_ref::<Float32Array>()
+            .ok_or_else(|| err(path, format!("{name} is not float32")))?
+    } else {
+        c.as_any()
+            .downcast_ref::<Float32Array>()
+            .ok_or_else(|| err(path, format!("{name} is not float32")))?
+    };
+    Ok(values.values().to_vec())
+}
+
+fn bools(b: &RecordBatch, name: &str, path: &Path) -> Result<Vec<bool>, DatasetError> {
+    let c = b
+        .column_by_name(name)
+        .and_then(|c| c.as_any().downcast_ref::<BooleanArray>())
+        .ok_or_else(|| err(path, format!("no boolean column {name}")))?;
+    Ok((0..c.len()).map(|i| c.value(i)).collect())
+}
+
+fn take_columns(path: &Path) -> Result<TakeColumns, DatasetError> {
+    let mut t = TakeColumns {
+        position: Vec::new(),
+        orientation: Vec::new(),
+        vgrf: Default::default(),
+        force: Default::default(),
+        contact: Default::default(),
+        frames: 0,
+    };
+    for b in read(path)? {
+        t.frames += b.num_rows();
+        t.position.extend(floats(&b, "position", path)?);
+        t.orientation.extend(floats(&b, "orientation", path)?);
+        for (s, side) in ["left", "right"].iter().enumerate() {
+            t.vgrf[s].extend(floats(&b, &format!("vgrf_{side}"), path)?);
+            t.force[s].extend(floats(&b, &format!("force_{side}"), path)?);
+            for (l, loc) in ["heel", "toe"].iter().enumerate() {
+                t.contact[2 * s + l].extend(bools(&b, &format!("contact_{side}_{loc}"), path)?);
+            }
+        }
+    }
+    Ok(t)
+}
+
+#[derive(Default)]
+struct Windows {
+    subject: Vec<String>,
+    take: Vec<String>,
+    activity: Vec<String>,
+    start: Vec<i32>,
+    position: Vec<f32>,
+    orientation: Vec<f32>,
+    vgrf: Vec<f32>,
+    force: Vec<f32>,
+    contact: Vec<bool>,
+}
+
+impl Windows {
+    fn len(&self) -> usize {
+        self.start.len()
+    }
+}
+
+fn list(name: &str, width: usize, values: Vec<f32>) -> (Field, ArrayRef) {
+    let item = Arc::new(Field::new("item", DataType::Float32, false));
+    let a = FixedSizeListArray::new(
+        item.clone(),
+        width as i32,
+        Arc::new(Float32Array::from(values)),
+        None,
+    );
+    (
+        Field::new(name, DataType::FixedSizeList(item, width as i32), false),
+        Arc::new(a),
+    )
+}
+
+fn write_shard(path: &Path, w: Windows, window: usize) -> Result<(), DatasetError> {
+    let bool_item = Arc::new(Field::new("item", DataType::Boolean, false));
+    let contact = FixedSizeListArray::new(
+        bool_item.clone(),
+        (4 * window) as i32,
+        Arc::new(BooleanArray::from(w.contact)),
+        None,
+    );
+    let mut fields = vec![
+        Field::new("subject", DataType::Utf8, false),
+        Field::new("take", DataType::Utf8, false),
+        Field::new("activity", DataType::Utf8, false),
+        Field::new("start_frame", DataType::Int32, false),
+    ];
+    let mut columns: Vec<ArrayRef> = vec![
+        Arc::new(StringArray::from(w.subject)),
+        Arc::new(StringArray::from(w.take)),
+        Arc::new(StringArray::from(w.activity)),
+        Arc::new(Int32Array::from(w.start)),
+    ];
+    for (f, c) in [
+        list("position", window * 69, w.position),
+        list("orientation", window * 92, w.orientation),
+        list("vgrf", window * 32, w.vgrf),
+        list("force", window * 2, w.force),
+    ] {
+        fields.push(f);
+        columns.push(c);
+    }
+    fields.push(Field::new(
+        "contact",
+        DataType::FixedSizeList(bool_item, (4 * window) as i32),
+        false,
+    ));
+    columns.push(Arc::new(contact));
+    let schema = Arc::new(Schema::new(fields));
+    let batch = RecordBatch::try_new(schema.clone(), columns).map_err(|e| err(path, e))?;
+    let props = WriterProperties::builder()
+        .set_compression(Compression::ZSTD(
+            ZstdLevel::try_new(3).expect("valid level"),
+        ))
+        .build();
+    let part = path.with_extension("parquet.part");
+    let file = File::create(&part).map_err(|e| DatasetError::Io {
+        path: part.display().to_string(),
+        source: e,
+    })?;
+    let mut writer = ArrowWriter::try_new(file, schema, Some(props)).map_err(|e| err(path, e))?;
+    writer.write(&batch).map_err(|e| err(path, e))?;
+    writer.close().map_err(|e| err(path, e))?;
+    std::fs::rename(&part, path).map_err(|e| DatasetError::Io {
+        path: path.display().to_string(),
+        source: e,
+    })
+}
+
+/// Exports a split's windows under `out`: `data/<split>-NNNNN-of-MMMMM.parquet`
+/// and a `README.md` dataset card with the `configs` block. Each row is one
+/// window: `position` (window x 69, m), `orientation` (window x 92), `vgrf`
+/// (window x 32, left cells 1-16 then right, body weights), `force` (window x 2),
+/// `contact` (window x 4: left heel, left toe, right heel, right toe), frame-major.
+pub fn export(
+    dataset: &Path,
+    out: &Path,
+    options: &ExportOptions,
+) -> Result<Vec<PathBuf>, DatasetError> {
+    let takes_path = dataset.join("takes.parquet");
+    let mut rows: Vec<(String, String, String, String)> = Vec::new();
+    for b in read(&takes_path)? {
+        let col = |n: &str| -> Result<&StringArray, DatasetError> {
+            b.column_by_name(n)
+                .and_then(|c| c.as_any().downcast_ref::<StringArray>())
+                .ok_or_else(|| err(&takes_path, format!("no column {n}")))
+        };
+        let (s, t, a, p, sp) = (
+            col("subject")?,
+            col("take")?,
+            col("activity")?,
+            col("path")?,
+            col("split")?,
+        );
+        for i in 0..b.num_rows() {
+            if sp.value(i) == options.split {
+                rows.push((
+                    s.value(i).into(),
+                    t.value(i).into(),
+                    a.value(i).into(),
+                    p.value(i).into(),
+                ));
+            }
+        }
+    }
+    if rows.is_empty() {
+        return Err(err(
+            &takes_path,
+            format!("no take in split {:?}", options.split),
+        ));
+    }
+    let (w, stride) = (options.window.max(1), options.stride.max(1));
+    let mut all = Windows::default();
+    for (subject, take, activity, path) in &rows {
+        let t = take_columns(&dataset.join(path))?;
+        let mut start = 0;
+        while start + w <= t.frames {
+            all.subject.push(subject.clone());
+            all.take.push(take.clone());
+            all.activity.push(activity.clone());
+            all.start.push(start as i32);
+            all.position
+                .extend_from_slice(&t.position[start * 69..(start + w) * 69]);
+            all.orientation
+                .extend_from_slice(&t.orientation[start * 92..(start + w) * 92]);
+            for k in start..start + w {
+                all.vgrf.extend_from_slice(&t.vgrf[0][k * 16..(k + 1) * 16]);
+                all.vgrf.extend_from_slice(&t.vgrf[1][k * 16..(k + 1) * 16]);
+                all.force.extend([t.force[0][k], t.force[1][k]]);
+                all.contact.extend([
+                    t.contact[0][k],
+                    t.contact[1][k],
+                    t.contact[2][k],
+                    t.contact[3][k],
+                ]);
+            }
+            start += stride;
+        }
+    }
+    let data = out.join("data");
+    std::fs::create_dir_all(&data).map_err(|e| DatasetError::Io {
+        path: data.display().to_string(),
+        source: e,
+    })?;
+    let per = options.shard_windows.max(1);
+    let total = all.len();
+    let shards = total.div_ceil(per).max(1);
+    let mut paths = Vec::new();
+    for s in 0..shards {
+        let (a, b) = (s * per, ((s + 1) * per).min(total));
+        let shard = Windows {
+            subject: all.subject[a..b].to_vec(),
+            take: all.take[a..b].to_vec(),
+            activity: all.activity[a..b].to_vec(),
+            start: all.start[a..b].to_vec(),
+            position: all.position[a * w * 69..b * w * 69].to_vec(),
+            orientation: all.orientation[a * w * 92..b * w * 92].to_vec(),
+            vgrf: all.vgrf[a * w * 32..b * w * 32].to_vec(),
+            force: all.force[a * w * 2..b * w * 2].to_vec(),
+            contact: all.contact[a * w * 4..b * w * 4].to_vec(),
+        };
+        let path = data.join(format!("{}-{s:05}-of-{shards:05}.parquet", options.split));
+        write_shard(&path, shard, w)?;
+        paths.push(path);
+    }
+    let card = format!(
+        "---\nconfigs:\n- config_name: default\n  data_files:\n  - split: {split}\n    path: data/{split}-*.parquet\n---\n\n# underfoot export: {split}\n\n{total} windows of {w} frames at 100 Hz (stride {stride}) from {takes} takes, in {shards} shard(s).\n\nColumns: `subject`, `take`, `activity`, `start_frame`; `position` ({w} x 69, metres, Z up, 23 segments x (x, y, z)), `orientation` ({w} x 92, quaternions w, x, y, z), `vgrf` ({w} x 32, body-weight fractions, left cells 1-16 then right), `force` ({w} x 2, body weights), `contact` ({w} x 4: left heel, left toe, right heel, right toe), frame-major.\n",
+        split = options.split,
+        takes = rows.len(),
+    );
+    let readme = out.join("README.md");
+    std::fs::write(&readme, card).map_err(|e| DatasetError::Io {
+        path: readme.display().to_string(),
+        source: e,
+    })?;
+    Ok(paths)
+}

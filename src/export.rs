@@ -1,0 +1,44 @@
+//! `underfoot export`: a split as fixed-length windows in sharded Parquet.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::Args;
+use underfoot_dataset::export::{ExportOptions, export};
+
+#[derive(Args)]
+pub struct ExportArgs {
+    /// The dataset folder (from `underfoot build`).
+    pub dataset: PathBuf,
+    /// Which split to export (train, test).
+    #[arg(long)]
+    pub split: String,
+    /// Frames per window.
+    #[arg(long, default_value_t = 240)]
+    pub window: usize,
+    /// Frames between window starts.
+    #[arg(long, default_value_t = 120)]
+    pub stride: usize,
+    /// Windows per shard.
+    #[arg(long, default_value_t = 2000)]
+    pub shard_windows: usize,
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+pub fn run(args: ExportArgs) -> Result<()> {
+    let options = ExportOptions {
+        split: args.split.clone(),
+        window: args.window,
+        stride: args.stride,
+        shard_windows: args.shard_windows,
+    };
+    let paths = export(&args.dataset, &args.out, &options)?;
+    println!(
+        "exported split {} to {} in {} shard(s)",
+        args.split,
+        args.out.display(),
+        paths.len()
+    );
+    Ok(())
+}
