@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use underfoot_dataset::export::{ExportOptions, export};
+use underfoot_dataset::export::{ExportFormat, ExportOptions, export};
 
 #[derive(Args)]
 pub struct ExportArgs {
@@ -22,13 +22,22 @@ pub struct ExportArgs {
     /// Windows per shard.
     #[arg(long, default_value_t = 2000)]
     pub shard_windows: usize,
+    /// `parquet` (sharded, with a dataset card) or `npz` (one NumPy archive).
+    #[arg(long, default_value = "parquet")]
+    pub format: String,
     #[arg(long)]
     pub out: PathBuf,
 }
 
 pub fn run(args: ExportArgs) -> Result<()> {
+    let format = match args.format.as_str() {
+        "parquet" => ExportFormat::Parquet,
+        "npz" => ExportFormat::Npz,
+        other => anyhow::bail!("--format {other:?}: expected parquet or npz"),
+    };
     let options = ExportOptions {
         split: args.split.clone(),
+        format,
         window: args.window,
         stride: args.stride,
         shard_windows: args.shard_windows,

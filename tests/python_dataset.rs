@@ -24,6 +24,12 @@ subjects = pd.read_parquet(root + "/subjects.parquet")
 windows = pd.read_parquet(sys.argv[2] + "/data")
 assert len(windows) > 0 and len(windows["position"][0]) == 240 * 69
 assert "configs:" in open(sys.argv[2] + "/README.md").read()
+import numpy as np
+z = np.load(sys.argv[3] + "/train.npz")
+assert z["position"].shape[1:] == (240, 69) and z["position"].dtype == np.float32
+assert z["contact"].dtype == np.bool_ and z["contact"].shape[0] == len(windows)
+assert str(z["subject"][0]).startswith("S")
+assert np.allclose(z["vgrf"][0], np.stack(windows["vgrf"][0]).reshape(240, 32))
 print(table.num_rows, len(takes), len(subjects), units["position"])
 "#;
 
@@ -82,8 +88,13 @@ fn pyarrow_reads_the_dataset() {
             .all(|s| s.starts_with("train-") && s.contains("-of-")),
         "{shards:?}"
     );
+    let npz = tempfile::tempdir().unwrap();
+    let npz_s = npz.path().to_str().unwrap();
+    run(&[
+        "export", out_s, "--split", "train", "--out", npz_s, "--format", "npz",
+    ]);
     let o = Command::new("python3")
-        .args(["-c", SCRIPT, out_s, export_s])
+        .args(["-c", SCRIPT, out_s, export_s, npz_s])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

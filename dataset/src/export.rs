@@ -17,9 +17,19 @@ use parquet::file::properties::WriterProperties;
 
 use crate::error::DatasetError;
 
+/// What an export writes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ExportFormat {
+    /// Sharded Parquet with a dataset card (Hugging Face datasets' layout).
+    Parquet,
+    /// One NumPy `.npz` archive per split (uncompressed).
+    Npz,
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct ExportOptions {
     pub split: String,
+    pub format: ExportFormat,
     /// Frames per window (240 = 2.4 s, UnderPressure's training windows).
     pub window: usize,
     pub stride: usize,
@@ -264,6 +274,15 @@ pub fn export(
             start += stride;
         }
     }
+    if options.format == ExportFormat::Npz {
+        std::fs::create_dir_all(out).map_err(|e| DatasetError::Io {
+            path: out.display().to_string(),
+            source: e,
+        })?;
+        let path = out.join(format!("{}.npz", options.split));
+        write_npz(&path, &all, w)?;
+        return Ok(vec![path]);
+    }
     let data = out.join("data");
     std::fs::create_dir_all(&data).map_err(|e| DatasetError::Io {
         path: data.display().to_string(),
@@ -301,4 +320,100 @@ pub fn export(
         source: e,
     })?;
     Ok(paths)
+}
+
+/// One `.npy` array: a version 1.0 header, then the raw little-endian data.
+fn npy(descr: &str, shape: &[usize], data: &[u8]) -> Vec<u8> {
+    let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
+    let shape = if dims.len() == 1 {
+        format!("({},)", dims[0])
+    } else {
+        format!("({})", dims.join(", "))
+    };
+    let mut header = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}");
+    // Magic (6) + version (2) + length (2) + header, padded to 64 bytes, newline-ended.
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut out = Vec::with_capacity(10 + header.len() + data.len());
+    out.extend_from_slice(b"\x93NUMPY\x01\x00");
+    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    out.extend_from_slice(header.as_bytes());
+    out.extend_from_slice(data);
+    out
+}
+
+fn f32_bytes(v: &[f32]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_le_bytes()).collect()
+}
+
+/// Fixed-width UTF-32 strings, as NumPy's `<U` arrays hold them.
+fn unicode(v: &[String]) -> (String, Vec<u8>) {
+    let width = v
+        .iter()
+        .map(|s| s.chars().count())
+        .max()
+        .unwrap_or(1)
+        .max(1);
+    let mut bytes = Vec::with_capacity(v.len() * width * 4);
+    for s in v {
+        let mut n = 0;
+        for c in s.chars() {
+            bytes.extend_from_slice(&(c as u32).to_le_bytes());
+            n += 1;
+        }
+        bytes.extend(std::iter::repeat_n(0u8, (width - n) * 4));
+    }
+    (format!("<U{width}"), bytes)
+}
+
+fn write_npz(path: &Path, w: &Windows, window: usize) -> Result<(), DatasetError> {
+    use std::io::Write;
+    use zip::write::SimpleFileOptions;
+    let n = w.len();
+    let io = |e: std::io::Error| DatasetError::Io {
+        path: path.display().to_string(),
+        source: e,
+    };
+    let part = path.with_extension("npz.part");
+    let file = File::create(&part).map_err(io)?;
+    let mut zip = zip::ZipWriter::new(file);
+    let opts = SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Stored)
+        .large_file(true);
+    let (sd, sb) = unicode(&w.subject);
+    let (td, tb) = unicode(&w.take);
+    let (ad, ab) = unicode(&w.activity);
+    let starts: Vec<u8> = w.start.iter().flat_map(|x| x.to_le_bytes()).collect();
+    let contact: Vec<u8> = w.contact.iter().map(|b| u8::from(*b)).collect();
+    let arrays: Vec<(&str, Vec<u8>)> = vec![
+        ("subject.npy", npy(&sd, &[n], &sb)),
+        ("take.npy", npy(&td, &[n], &tb)),
+        ("activity.npy", npy(&ad, &[n], &ab)),
+        ("start_frame.npy", npy("<i4", &[n], &starts)),
+        (
+            "position.npy",
+            npy("<f4", &[n, window, 69], &f32_bytes(&w.position)),
+        ),
+        (
+            "orientation.npy",
+            npy("<f4", &[n, window, 92], &f32_bytes(&w.orientation)),
+        ),
+        (
+            "vgrf.npy",
+            npy("<f4", &[n, window, 32], &f32_bytes(&w.vgrf)),
+        ),
+        (
+            "force.npy",
+            npy("<f4", &[n, window, 2], &f32_bytes(&w.force)),
+        ),
+        ("contact.npy", npy("|b1", &[n, window, 4], &contact)),
+    ];
+    for (name, bytes) in arrays {
+        zip.start_file(name, opts).map_err(|e| err(path, e))?;
+        zip.write_all(&bytes).map_err(io)?;
+    }
+    zip.finish().map_err(|e| err(path, e))?;
+    std::fs::rename(&part, path).map_err(io)
 }
