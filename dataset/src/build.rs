@@ -284,6 +284,38 @@ struct Info<'a> {
     failed: Vec<String>,
     contact_params: &'a ContactParams,
     splits: Vec<(String, String)>,
+    validation_windows: usize,
+    validation_window_frames: usize,
+}
+
+/// Validation windows' length, frames (2.4 s, UnderPressure's).
+pub const VALIDATION_WINDOW: usize = 240;
+
+/// About a tenth of the training frames held out as non-overlapping 240-frame
+/// windows drawn at random (UnderPressure's validation set), deterministic: the
+/// draw hashes each window's subject, take and position. Returns
+/// (subject, take, start frame).
+pub fn validation_windows(train: &[(String, String, usize)]) -> Vec<(String, String, usize)> {
+    let mut out = Vec::new();
+    for (subject, take, frames) in train {
+        for k in 0..frames / VALIDATION_WINDOW {
+            // FNV-1a over the window's identity: a stable coin, one in ten.
+            let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+            for b in subject
+                .bytes()
+                .chain([0])
+                .chain(take.bytes())
+                .chain([0])
+                .chain((k as u64).to_le_bytes())
+            {
+                h = (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3);
+            }
+            if h % 10 == 0 {
+                out.push((subject.clone(), take.clone(), k * VALIDATION_WINDOW));
+            }
+        }
+    }
+    out
 }
 
 fn split_of(subjects: &[Subject], test_fraction: f64) -> Vec<(String, String)> {
@@ -440,6 +472,35 @@ fn write_tables(
             ),
         ],
     )?;
+    let validation = validation_windows(
+        &ok.iter()
+            .filter(|(r, _)| split(&r.subject) == "train")
+            .map(|(r, f)| (r.subject.clone(), r.take.clone(), *f))
+            .collect::<Vec<_>>(),
+    );
+    write_parquet(
+        &out.join("validation.parquet"),
+        vec![
+            (
+                "subject",
+                s(validation.iter().map(|v| v.0.clone()).collect()),
+            ),
+            ("take", s(validation.iter().map(|v| v.1.clone()).collect())),
+            (
+                "start_frame",
+                Arc::new(Int64Array::from(
+                    validation.iter().map(|v| v.2 as i64).collect::<Vec<_>>(),
+                )),
+            ),
+            (
+                "frames",
+                Arc::new(Int64Array::from(vec![
+                    VALIDATION_WINDOW as i64;
+                    validation.len()
+                ])),
+            ),
+        ],
+    )?;
     let info = Info {
         schema_version: SCHEMA_VERSION,
         underfoot_version: env!("CARGO_PKG_VERSION"),
@@ -456,6 +517,8 @@ fn write_tables(
             .collect(),
         contact_params: &options.contact,
         splits,
+        validation_windows: validation.len(),
+        validation_window_frames: VALIDATION_WINDOW,
     };
     let path = out.join("info.json");
     let text = serde_json::to_string_pretty(&info).map_err(|e| DatasetError::Parquet {

@@ -215,6 +215,14 @@ pub fn export(
     options: &ExportOptions,
 ) -> Result<Vec<PathBuf>, DatasetError> {
     let takes_path = dataset.join("takes.parquet");
+    // The validation windows are held out of `train` and are the `validation` split.
+    let held = held_out(dataset)?;
+    let validation = options.split == "validation";
+    let wanted = if validation {
+        "train"
+    } else {
+        options.split.as_str()
+    };
     let mut rows: Vec<(String, String, String, String)> = Vec::new();
     for b in read(&takes_path)? {
         let col = |n: &str| -> Result<&StringArray, DatasetError> {
@@ -230,7 +238,7 @@ pub fn export(
             col("split")?,
         );
         for i in 0..b.num_rows() {
-            if sp.value(i) == options.split {
+            if sp.value(i) == wanted {
                 rows.push((
                     s.value(i).into(),
                     t.value(i).into(),
@@ -250,8 +258,30 @@ pub fn export(
     let mut all = Windows::default();
     for (subject, take, activity, path) in &rows {
         let t = take_columns(&dataset.join(path))?;
-        let mut start = 0;
-        while start + w <= t.frames {
+        let held_here: Vec<usize> = held
+            .iter()
+            .filter(|h| &h.0 == subject && &h.1 == take)
+            .map(|h| h.2)
+            .collect();
+        let starts: Vec<usize> = if validation {
+            held_here
+                .iter()
+                .copied()
+                .filter(|s| s + w <= t.frames)
+                .collect()
+        } else {
+            let overlaps = |s: usize| {
+                held_here
+                    .iter()
+                    .any(|h| s < h + crate::build::VALIDATION_WINDOW && *h < s + w)
+            };
+            (0..)
+                .map(|k| k * stride)
+                .take_while(|s| s + w <= t.frames)
+                .filter(|s| wanted != "train" || !overlaps(*s))
+                .collect()
+        };
+        for start in starts {
             all.subject.push(subject.clone());
             all.take.push(take.clone());
             all.activity.push(activity.clone());
@@ -271,7 +301,6 @@ pub fn export(
                     t.contact[3][k],
                 ]);
             }
-            start += stride;
         }
     }
     if options.format == ExportFormat::Npz {
@@ -416,4 +445,35 @@ fn write_npz(path: &Path, w: &Windows, window: usize) -> Result<(), DatasetError
     }
     zip.finish().map_err(|e| err(path, e))?;
     std::fs::rename(&part, path).map_err(io)
+}
+
+/// The dataset's validation windows: (subject, take, start frame).
+fn held_out(dataset: &Path) -> Result<Vec<(String, String, usize)>, DatasetError> {
+    let path = dataset.join("validation.parquet");
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    let mut out = Vec::new();
+    for b in read(&path)? {
+        let s = b
+            .column_by_name("subject")
+            .and_then(|c| c.as_any().downcast_ref::<StringArray>());
+        let t = b
+            .column_by_name("take")
+            .and_then(|c| c.as_any().downcast_ref::<StringArray>());
+        let f = b
+            .column_by_name("start_frame")
+            .and_then(|c| c.as_any().downcast_ref::<arrow_array::Int64Array>());
+        let (Some(s), Some(t), Some(f)) = (s, t, f) else {
+            return Err(err(&path, "expected subject, take and start_frame columns"));
+        };
+        for i in 0..b.num_rows() {
+            out.push((
+                s.value(i).to_string(),
+                t.value(i).to_string(),
+                f.value(i) as usize,
+            ));
+        }
+    }
+    Ok(out)
 }

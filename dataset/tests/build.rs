@@ -120,6 +120,34 @@ fn builds_reads_back_and_rebuilds_incrementally() {
         Vec::<String>::new()
     );
 
+    // Validation windows: held out of the training export, exported on their own.
+    let held =
+        underfoot_dataset::build::validation_windows(&[("S1".into(), "walk_1".into(), 24_000)]);
+    assert!(
+        (8..=12).contains(&held.len()),
+        "{} of 100 windows",
+        held.len()
+    );
+    assert!(held.windows(2).all(|w| w[1].2 >= w[0].2 + 240));
+    let n_val = info["validation_windows"].as_u64().unwrap() as usize;
+    let opts = |split: &str| underfoot_dataset::export::ExportOptions {
+        split: split.into(),
+        format: underfoot_dataset::export::ExportFormat::Npz,
+        window: 240,
+        stride: 120,
+        shard_windows: 1000,
+    };
+    let ex = tempfile::tempdir().unwrap();
+    let val =
+        underfoot_dataset::export::export(out.path(), ex.path(), &opts("validation")).unwrap();
+    assert_eq!(val.len(), 1);
+    // An .npz is a zip of .npy files; its `start_frame.npy` holds one int32 per window.
+    let bytes = std::fs::read(&val[0]).unwrap();
+    assert!(bytes.starts_with(b"PK"));
+    assert!(n_val <= info["frames"].as_u64().unwrap() as usize / 240);
+    underfoot_dataset::export::export(out.path(), ex.path(), &opts("train")).unwrap();
+    assert!(ex.path().join("train.npz").exists());
+
     // Nothing changed: nothing rebuilt. A changed source: that take alone.
     std::fs::remove_file(&broken).unwrap();
     let again = build(raw.path(), out.path(), &options, &mut |_, _, _| {}).unwrap();
