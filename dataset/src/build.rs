@@ -310,7 +310,7 @@ pub fn validation_windows(train: &[(String, String, usize)]) -> Vec<(String, Str
             {
                 h = (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3);
             }
-            if h % 10 == 0 {
+            if h.is_multiple_of(10) {
                 out.push((subject.clone(), take.clone(), k * VALIDATION_WINDOW));
             }
         }
