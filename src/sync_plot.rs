@@ -14,7 +14,7 @@ const FONT_PATHS: [&str; 2] = [
 ];
 
 /// Registers a TrueType font for the labels (plotters draws no text without one).
-fn register_font() -> Result<()> {
+pub fn register_font() -> Result<()> {
     let candidates: Vec<String> = std::env::var("UNDERFOOT_FONT")
         .ok()
         .into_iter()

@@ -290,3 +290,43 @@ fn sync_aligns_a_simulated_take_and_reports_json() {
     assert!(!ok);
     assert!(err.contains("walk_1.txt"), "{err}");
 }
+
+#[test]
+fn build_stats_validate_on_a_simulated_session() {
+    let raw = tempfile::tempdir().unwrap();
+    let ds = tempfile::tempdir().unwrap();
+    let (raw_s, ds_s) = (raw.path().to_str().unwrap(), ds.path().to_str().unwrap());
+    let (ok, _, err) = underfoot(&[
+        "sim",
+        "--out",
+        raw_s,
+        "--subjects",
+        "2",
+        "--activities",
+        "walk",
+        "--seconds",
+        "6",
+        "--seed",
+        "4",
+    ]);
+    assert!(ok, "{err}");
+    let (ok, out, err) = underfoot(&["build", raw_s, "--out", ds_s]);
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("2 takes built, 0 unchanged, 0 failed"),
+        "{out}"
+    );
+    let (ok, out, err) = underfoot(&["validate", ds_s]);
+    assert!(ok, "{err}");
+    assert!(out.contains("sound"), "{out}");
+    let (ok, json, err) = underfoot(&["stats", ds_s, "--json"]);
+    assert!(ok, "{err}");
+    let v: Value = serde_json::from_str(&json).unwrap();
+    assert!(v["minutes"]["walk"]["S1"].as_f64().unwrap() > 0.05);
+    assert_eq!(v["contact_ratio"].as_object().unwrap().len(), 4);
+    // A broken dataset: non-zero exit naming the problem.
+    std::fs::remove_file(ds.path().join("data/subject=S1/walk_1.parquet")).unwrap();
+    let (ok, out, _) = underfoot(&["validate", ds_s]);
+    assert!(!ok);
+    assert!(out.contains("walk_1.parquet: missing"), "{out}");
+}
