@@ -18,11 +18,21 @@ pub struct BuildArgs {
     /// Worker threads (0: one per core).
     #[arg(long, default_value_t = 0)]
     pub jobs: usize,
+    /// Fill insole gaps by `linear` interpolation with edges replicated
+    /// (UnderPressure) or with the `previous` sample (Moticon's library).
+    #[arg(long, default_value = "linear")]
+    pub gap_fill: String,
 }
 
 pub fn run(args: BuildArgs) -> Result<()> {
+    let gap_fill = match args.gap_fill.as_str() {
+        "linear" => underfoot_drivers::opengo::gaps::GapFill::Linear,
+        "previous" => underfoot_drivers::opengo::gaps::GapFill::Previous,
+        other => bail!("--gap-fill {other:?}: expected linear or previous"),
+    };
     let options = BuildOptions {
         jobs: args.jobs,
+        gap_fill,
         ..BuildOptions::default()
     };
     let bar = ProgressBar::new(0);

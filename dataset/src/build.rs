@@ -14,6 +14,7 @@ use parquet::arrow::ArrowWriter;
 use parquet::file::reader::{FileReader, SerializedFileReader};
 use serde::Serialize;
 use underfoot_drivers::Subject;
+use underfoot_drivers::opengo::gaps::GapFill;
 use underfoot_drivers::opengo::read_opengo;
 use underfoot_drivers::underpressure::{read_subjects, read_sync};
 use underfoot_sync::{InsoleTrack, MotionTrack, SyncOptions, sync_take, sync_with_spans};
@@ -21,7 +22,8 @@ use underfoot_sync::{InsoleTrack, MotionTrack, SyncOptions, sync_take, sync_with
 use crate::contact::ContactParams;
 use crate::error::DatasetError;
 use crate::take::{
-    SCHEMA_VERSION, SourceFile, SubjectMeta, TakeMetadata, UNITS, derive, segment_names, write_take,
+    SCHEMA_VERSION, SourceFile, SubjectMeta, TakeMetadata, UNITS, cell_areas_source, derive,
+    segment_names, write_take,
 };
 
 #[derive(Clone, Debug)]
@@ -32,6 +34,9 @@ pub struct BuildOptions {
     pub contact: ContactParams,
     /// Fraction of the subjects (the last ones by id) held out as the test split.
     pub test_fraction: f64,
+    /// How insole gaps the sync left are filled (linear with edges replicated,
+    /// UnderPressure's convention, by default).
+    pub gap_fill: GapFill,
 }
 
 impl Default for BuildOptions {
@@ -41,6 +46,7 @@ impl Default for BuildOptions {
             sync: SyncOptions::default(),
             contact: ContactParams::default(),
             test_fraction: 0.3,
+            gap_fill: GapFill::Linear,
         }
     }
 }
@@ -237,7 +243,12 @@ fn build_take(job: &Job, options: &BuildOptions) -> Result<Outcome, DatasetError
         None => sync_take(&job.take, &motion, pair, &options.sync),
     }
     .map_err(|e| fail(&e))?;
-    let derived = derive(&result.take, &job.subject, &options.contact)?;
+    let derived = derive(
+        &result.take,
+        &job.subject,
+        &options.contact,
+        options.gap_fill,
+    )?;
     let skeleton = motion_skeleton(&job.mvnx);
     let meta = TakeMetadata {
         schema_version: SCHEMA_VERSION,
@@ -251,6 +262,11 @@ fn build_take(job: &Job, options: &BuildOptions) -> Result<Outcome, DatasetError
         skeleton_offsets_m: skeleton,
         sync: &result.report,
         contact_params: &options.contact,
+        gap_fill: match options.gap_fill {
+            GapFill::Linear => "linear, edges replicated",
+            GapFill::Previous => "previous sample",
+        },
+        cell_areas: cell_areas_source(job.subject.insole_size),
         sources: &sources,
     };
     write_take(&job.out, &result.take, &derived, &meta)?;

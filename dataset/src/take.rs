@@ -15,7 +15,8 @@ use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
 use serde::Serialize;
 use sha2::{Digest, Sha256};
-use underfoot_drivers::insole::{CELL_CENTRES, outline_m};
+use underfoot_drivers::insole::{CELL_CENTRES, areas_are_published, outline_m};
+use underfoot_drivers::opengo::gaps::{GapFill, fill_values};
 use underfoot_drivers::{CELL_COUNT, SEGMENT_COUNT, Segment, Subject};
 use underfoot_sync::{AlignedTake, SyncReport};
 
@@ -47,33 +48,17 @@ pub struct Derived {
     pub contact: [[Vec<bool>; 2]; 2],
 }
 
-/// Fills NaN runs linearly between the nearest values, replicating the edges
-/// (UnderPressure's convention); returns which entries were filled.
-fn fill(values: &mut [f32]) -> Vec<bool> {
-    let n = values.len();
-    let mut filled = vec![false; n];
-    let known: Vec<usize> = (0..n).filter(|&i| values[i].is_finite()).collect();
-    let (Some(&first), Some(&last)) = (known.first(), known.last()) else {
+/// Fills the NaN runs of one aligned channel with the drivers' gap filling (one
+/// implementation for raw exports and aligned takes); returns which entries were
+/// filled. A channel with no value at all becomes zeros, all flagged.
+fn fill(values: &mut [f32], time_s: &[f64], method: GapFill) -> Vec<bool> {
+    let present: Vec<bool> = values.iter().map(|v| v.is_finite()).collect();
+    if !present.iter().any(|p| *p) {
         values.iter_mut().for_each(|v| *v = 0.0);
-        filled.iter_mut().for_each(|f| *f = true);
-        return filled;
-    };
-    for i in 0..first {
-        values[i] = values[first];
-        filled[i] = true;
+        return vec![true; values.len()];
     }
-    for i in last + 1..n {
-        values[i] = values[last];
-        filled[i] = true;
-    }
-    for w in known.windows(2) {
-        let (a, b) = (w[0], w[1]);
-        for i in a + 1..b {
-            let f = (i - a) as f32 / (b - a) as f32;
-            values[i] = values[a] + (values[b] - values[a]) * f;
-            filled[i] = true;
-        }
-    }
+    let (filled_values, filled) = fill_values(values, &present, time_s, method);
+    values.copy_from_slice(&filled_values);
     filled
 }
 
@@ -82,6 +67,7 @@ pub fn derive(
     take: &AlignedTake,
     subject: &Subject,
     params: &ContactParams,
+    gap_fill: GapFill,
 ) -> Result<Derived, DatasetError> {
     let n = take.frames();
     let (length_m, width_m) =
@@ -111,7 +97,7 @@ pub fn derive(
             columns.push(ins.angular_rate_dps.iter().map(|v| v[a]).collect());
         }
         for col in &mut columns {
-            for (m, f) in mask.iter_mut().zip(fill(col)) {
+            for (m, f) in mask.iter_mut().zip(fill(col, &take.time_s, gap_fill)) {
                 *m |= f;
             }
         }
@@ -205,7 +191,21 @@ pub struct TakeMetadata<'a> {
     pub skeleton_offsets_m: Vec<[f32; 3]>,
     pub sync: &'a SyncReport,
     pub contact_params: &'a ContactParams,
+    /// How insole gaps longer than the sync fills were filled.
+    pub gap_fill: &'static str,
+    /// "published" for Moticon's size-4 and size-6 cell areas, "derived" for
+    /// sizes scaled from them by the outline chart.
+    pub cell_areas: &'static str,
     pub sources: &'a [SourceFile],
+}
+
+/// The metadata's name of a cell-area source for an insole size.
+pub fn cell_areas_source(size: u8) -> &'static str {
+    if areas_are_published(size) {
+        "published"
+    } else {
+        "derived"
+    }
 }
 
 #[derive(Clone, Debug, Serialize)]
