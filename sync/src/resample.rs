@@ -82,6 +82,10 @@ pub fn row_position(time_s: &[f64], t: f64) -> f64 {
         return (n - 1) as f64 + (t - time_s[n - 1]) / 0.01;
     }
     let (a, b) = (time_s[j - 1], time_s[j]);
+    // A repeated timestamp (a malformed export) must not make the position NaN.
+    if b <= a {
+        return (j - 1) as f64;
+    }
     (j - 1) as f64 + (t - a) / (b - a)
 }
 
@@ -274,5 +278,7 @@ mod tests {
         assert!((row_position(&t, 0.015) - 1.5).abs() < 1e-9);
         assert!((row_position(&t, 0.03) - 2.5).abs() < 1e-9);
         assert!((row_position(&t, 0.05) - 4.0).abs() < 1e-9);
+        let repeated = [0.0, 0.01, 0.01, 0.02];
+        assert!(row_position(&repeated, 0.01).is_finite());
     }
 }
