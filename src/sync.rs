@@ -5,7 +5,6 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Args;
-use underfoot_drivers::opengo::read_opengo;
 use underfoot_drivers::underpressure::{read_sync, write_sync};
 use underfoot_drivers::{SEGMENT_COUNT, Segment};
 use underfoot_sync::{
@@ -42,12 +41,7 @@ pub struct SyncArgs {
 
 /// Reads a take's two files into the sync's inputs.
 pub fn load(mvnx: &Path, text: &Path) -> Result<(MotionTrack, [InsoleTrack; 2])> {
-    let file = std::fs::File::open(mvnx).with_context(|| mvnx.display().to_string())?;
-    let name = mvnx.display().to_string();
-    let motion = MotionTrack::read(std::io::BufReader::with_capacity(1 << 16, file), &name)?;
-    let export = read_opengo(text)?;
-    let insoles = InsoleTrack::pair(&text.display().to_string(), &export)?;
-    Ok((motion, insoles))
+    Ok(underfoot_sync::open_take(mvnx, text)?)
 }
 
 pub fn align(args: &SyncArgs) -> Result<(SyncResult, MotionTrack, [InsoleTrack; 2])> {

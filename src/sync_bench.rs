@@ -4,10 +4,9 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use underfoot_drivers::Side;
-use underfoot_drivers::opengo::{Decimals, ReadOptions, read_opengo_from, write_opengo_to};
 use underfoot_sim::session::session_subjects;
 use underfoot_sim::{Activity, Take, TakeConfig};
-use underfoot_sync::{InsoleTrack, MotionTrack, SyncOptions, SyncResult, sync_take};
+use underfoot_sync::{InsoleTrack, MotionTrack, SyncOptions, SyncResult, read_take, sync_take};
 
 const ACTIVITIES: [Activity; 8] = [
     Activity::Walk,
@@ -33,12 +32,8 @@ pub fn simulate_and_sync(
         &TakeConfig::new(activity, seconds),
         seed,
     );
-    let bytes = take.write_mvnx(Vec::new())?;
-    let motion = MotionTrack::read(&bytes[..], "take.mvnx")?;
-    let mut text = Vec::new();
-    write_opengo_to(&mut text, &take.opengo(), Decimals::Moticon)?;
-    let export = read_opengo_from(&text[..], "take.txt", &ReadOptions::default())?;
-    let insoles = InsoleTrack::pair("take.txt", &export)?;
+    let (mvnx, text) = take.file_bytes()?;
+    let (motion, insoles) = read_take(&mvnx[..], "take.mvnx", &text[..], "take.txt")?;
     let result = sync_take(
         activity.name(),
         &motion,

@@ -3,7 +3,6 @@
 //! and the build going on.
 
 use std::fs::File;
-use std::io::BufReader;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, mpsc};
@@ -15,9 +14,8 @@ use parquet::file::reader::{FileReader, SerializedFileReader};
 use serde::Serialize;
 use underfoot_drivers::Subject;
 use underfoot_drivers::opengo::gaps::GapFill;
-use underfoot_drivers::opengo::read_opengo;
 use underfoot_drivers::underpressure::{read_subjects, read_sync};
-use underfoot_sync::{InsoleTrack, MotionTrack, SyncOptions, sync_take, sync_with_spans};
+use underfoot_sync::{SyncOptions, open_take, sync_take, sync_with_spans};
 
 use crate::contact::ContactParams;
 use crate::error::DatasetError;
@@ -223,17 +221,12 @@ fn build_take(job: &Job, options: &BuildOptions) -> Result<Outcome, DatasetError
     {
         return Ok(Outcome::Unchanged { frames });
     }
-    let file = File::open(&job.mvnx).map_err(io(&job.mvnx))?;
     let name = job.mvnx.display().to_string();
     let fail = |e: &dyn std::fmt::Display| DatasetError::Parquet {
         path: name.clone(),
         what: e.to_string(),
     };
-    let motion =
-        MotionTrack::read(BufReader::with_capacity(1 << 16, file), &name).map_err(|e| fail(&e))?;
-    let export = read_opengo(&job.text).map_err(|e| fail(&e))?;
-    let insoles =
-        InsoleTrack::pair(&job.text.display().to_string(), &export).map_err(|e| fail(&e))?;
+    let (motion, insoles) = open_take(&job.mvnx, &job.text).map_err(|e| fail(&e))?;
     let pair = [&insoles[0], &insoles[1]];
     let result = match &job.sync_csv {
         Some(path) => {

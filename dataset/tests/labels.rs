@@ -4,10 +4,9 @@
 use underfoot_dataset::vgrf::vgrf;
 use underfoot_dataset::{ContactParams, contacts};
 use underfoot_drivers::CELL_COUNT;
-use underfoot_drivers::opengo::{Decimals, ReadOptions, read_opengo_from, write_opengo_to};
 use underfoot_sim::session::session_subjects;
 use underfoot_sim::{Activity, Take, TakeConfig};
-use underfoot_sync::{InsoleTrack, MotionTrack, SyncOptions, sync_take};
+use underfoot_sync::{SyncOptions, read_take, sync_take};
 
 #[test]
 fn labels_from_pressures_agree_with_the_truth() {
@@ -36,12 +35,8 @@ fn labels_from_pressures_agree_with_the_truth() {
             &TakeConfig::new(activity, 15.0),
             seed,
         );
-        let bytes = take.write_mvnx(Vec::new()).unwrap();
-        let motion = MotionTrack::read(&bytes[..], "take.mvnx").unwrap();
-        let mut text = Vec::new();
-        write_opengo_to(&mut text, &take.opengo(), Decimals::Moticon).unwrap();
-        let export = read_opengo_from(&text[..], "take.txt", &ReadOptions::default()).unwrap();
-        let insoles = InsoleTrack::pair("take.txt", &export).unwrap();
+        let (mvnx, text) = take.file_bytes().unwrap();
+        let (motion, insoles) = read_take(&mvnx[..], "take.mvnx", &text[..], "take.txt").unwrap();
         let r = sync_take(
             activity.name(),
             &motion,

@@ -228,6 +228,19 @@ impl Take {
         w.finish()
     }
 
+    /// The take's two device files as bytes: the MVNX and the text export (with
+    /// Moticon's decimals), as `write_take` writes them.
+    pub fn file_bytes(&self) -> io::Result<(Vec<u8>, Vec<u8>)> {
+        let mvnx = self.write_mvnx(Vec::new())?;
+        let mut text = Vec::new();
+        underfoot_drivers::opengo::write_opengo_to(
+            &mut text,
+            &self.opengo(),
+            underfoot_drivers::opengo::Decimals::Moticon,
+        )?;
+        Ok((mvnx, text))
+    }
+
     /// The insoles' text export: both sides on the app's time axis, with the late
     /// start, gaps and skipped timestamp of the schedule.
     pub fn opengo(&self) -> OpenGoExport {

@@ -8,6 +8,8 @@ const HINT: &str = "align this take by hand with a sync.csv (--sync-csv FILE)";
 pub enum SyncError {
     #[error(transparent)]
     Mvnx(#[from] underfoot_drivers::mvnx::MvnxError),
+    #[error(transparent)]
+    OpenGo(#[from] underfoot_drivers::opengo::OpenGoError),
     #[error("{file}: {what}")]
     Input { file: String, what: String },
     #[error(

@@ -26,7 +26,7 @@ pub use clock::{ClockFit, ClockModel};
 pub use detect::JumpEvent;
 pub use error::SyncError;
 pub use resample::{AlignedInsole, AlignedTake, MissingSpan};
-pub use track::{InsoleTrack, MotionTrack};
+pub use track::{InsoleTrack, MotionTrack, open_take, read_take};
 
 /// Rate of the aligned timeline, Hz (the insoles').
 pub const ALIGNED_RATE_HZ: f64 = 100.0;

@@ -3,7 +3,7 @@
 
 use glam::{Quat, Vec3};
 use underfoot_drivers::mvnx::{Element, MvnxFrame, MvnxHeader, MvnxReader};
-use underfoot_drivers::opengo::{OpenGoExport, Quantity};
+use underfoot_drivers::opengo::{OpenGoExport, Quantity, ReadOptions, read_opengo_from};
 use underfoot_drivers::{CELL_COUNT, SEGMENT_COUNT, Segment, Side};
 
 use crate::error::SyncError;
@@ -206,4 +206,38 @@ impl InsoleTrack {
     pub fn rows(&self) -> usize {
         self.time_s.len()
     }
+}
+
+/// A take's suit and insoles from the bytes of its MVNX file and its OpenGo text
+/// export; the names are for messages.
+pub fn read_take(
+    mvnx: impl std::io::BufRead,
+    mvnx_name: &str,
+    text: impl std::io::BufRead,
+    text_name: &str,
+) -> Result<(MotionTrack, [InsoleTrack; 2]), SyncError> {
+    let motion = MotionTrack::read(mvnx, mvnx_name)?;
+    let export = read_opengo_from(text, text_name, &ReadOptions::default())?;
+    Ok((motion, InsoleTrack::pair(text_name, &export)?))
+}
+
+/// A take's suit and insoles from its two files.
+pub fn open_take(
+    mvnx: &std::path::Path,
+    text: &std::path::Path,
+) -> Result<(MotionTrack, [InsoleTrack; 2]), SyncError> {
+    let open = |p: &std::path::Path| {
+        std::fs::File::open(p)
+            .map(|f| std::io::BufReader::with_capacity(1 << 16, f))
+            .map_err(|e| SyncError::Input {
+                file: p.display().to_string(),
+                what: e.to_string(),
+            })
+    };
+    read_take(
+        open(mvnx)?,
+        &mvnx.display().to_string(),
+        open(text)?,
+        &text.display().to_string(),
+    )
 }
