@@ -7,9 +7,9 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, mpsc};
 
-use arrow_array::{ArrayRef, Float64Array, Int64Array, RecordBatch, StringArray, UInt32Array};
-use arrow_schema::{Field, Schema};
-use parquet::arrow::ArrowWriter;
+use arrow_array::{ArrayRef, Float64Array, Int64Array, StringArray, UInt32Array};
+use arrow_schema::Field;
+use parquet::file::properties::WriterProperties;
 use parquet::file::reader::{FileReader, SerializedFileReader};
 use serde::Serialize;
 use underfoot_drivers::Subject;
@@ -343,23 +343,12 @@ fn split_of(subjects: &[Subject], test_fraction: f64) -> Vec<(String, String)> {
 }
 
 fn write_parquet(path: &Path, columns: Vec<(&str, ArrayRef)>) -> Result<(), DatasetError> {
-    let fields: Vec<Field> = columns
+    let fields = columns
         .iter()
         .map(|(n, a)| Field::new(*n, a.data_type().clone(), false))
         .collect();
-    let schema = Arc::new(Schema::new(fields));
-    let perr = |e: &dyn std::fmt::Display| DatasetError::Parquet {
-        path: path.display().to_string(),
-        what: e.to_string(),
-    };
-    let batch = RecordBatch::try_new(schema.clone(), columns.into_iter().map(|c| c.1).collect())
-        .map_err(|e| perr(&e))?;
-    let part = path.with_extension("parquet.part");
-    let mut w = ArrowWriter::try_new(File::create(&part).map_err(io(&part))?, schema, None)
-        .map_err(|e| perr(&e))?;
-    w.write(&batch).map_err(|e| perr(&e))?;
-    w.close().map_err(|e| perr(&e))?;
-    std::fs::rename(&part, path).map_err(io(path))
+    let arrays = columns.into_iter().map(|c| c.1).collect();
+    crate::table::write(path, fields, arrays, WriterProperties::default())
 }
 
 fn write_tables(

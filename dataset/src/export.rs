@@ -9,13 +9,10 @@ use arrow_array::{
     Array, ArrayRef, BooleanArray, FixedSizeListArray, Float32Array, Int32Array, RecordBatch,
     StringArray,
 };
-use arrow_schema::{DataType, Field, Schema};
-use parquet::arrow::ArrowWriter;
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
-use parquet::basic::{Compression, ZstdLevel};
-use parquet::file::properties::WriterProperties;
+use arrow_schema::{DataType, Field};
 
 use crate::error::DatasetError;
+use crate::table::{float_list, parquet_error, read, write, zstd};
 
 /// What an export writes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -37,25 +34,6 @@ pub struct ExportOptions {
     pub shard_windows: usize,
 }
 
-fn err(path: &Path, e: impl std::fmt::Display) -> DatasetError {
-    DatasetError::Parquet {
-        path: path.display().to_string(),
-        what: e.to_string(),
-    }
-}
-
-fn read(path: &Path) -> Result<Vec<RecordBatch>, DatasetError> {
-    let file = File::open(path).map_err(|e| DatasetError::Io {
-        path: path.display().to_string(),
-        source: e,
-    })?;
-    ParquetRecordBatchReaderBuilder::try_new(file)
-        .and_then(|b| b.build())
-        .map_err(|e| err(path, e))?
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| err(path, e))
-}
-
 /// One take's columns, concatenated over its row groups.
 struct TakeColumns {
     position: Vec<f32>,
@@ -69,16 +47,16 @@ struct TakeColumns {
 fn floats(b: &RecordBatch, name: &str, path: &Path) -> Result<Vec<f32>, DatasetError> {
     let c = b
         .column_by_name(name)
-        .ok_or_else(|| err(path, format!("no column {name}")))?;
+        .ok_or_else(|| parquet_error(path, format!("no column {name}")))?;
     let values: &Float32Array = if let Some(l) = c.as_any().downcast_ref::<FixedSizeListArray>() {
         l.values()
             .as_any()
             .downcast_ref::<Float32Array>()
-            .ok_or_else(|| err(path, format!("{name} is not float32")))?
+            .ok_or_else(|| parquet_error(path, format!("{name} is not float32")))?
     } else {
         c.as_any()
             .downcast_ref::<Float32Array>()
-            .ok_or_else(|| err(path, format!("{name} is not float32")))?
+            .ok_or_else(|| parquet_error(path, format!("{name} is not float32")))?
     };
     Ok(values.values().to_vec())
 }
@@ -87,7 +65,7 @@ fn bools(b: &RecordBatch, name: &str, path: &Path) -> Result<Vec<bool>, DatasetE
     let c = b
         .column_by_name(name)
         .and_then(|c| c.as_any().downcast_ref::<BooleanArray>())
-        .ok_or_else(|| err(path, format!("no boolean column {name}")))?;
+        .ok_or_else(|| parquet_error(path, format!("no boolean column {name}")))?;
     Ok((0..c.len()).map(|i| c.value(i)).collect())
 }
 
@@ -134,20 +112,6 @@ impl Windows {
     }
 }
 
-fn list(name: &str, width: usize, values: Vec<f32>) -> (Field, ArrayRef) {
-    let item = Arc::new(Field::new("item", DataType::Float32, false));
-    let a = FixedSizeListArray::new(
-        item.clone(),
-        width as i32,
-        Arc::new(Float32Array::from(values)),
-        None,
-    );
-    (
-        Field::new(name, DataType::FixedSizeList(item, width as i32), false),
-        Arc::new(a),
-    )
-}
-
 fn write_shard(path: &Path, w: Windows, window: usize) -> Result<(), DatasetError> {
     let bool_item = Arc::new(Field::new("item", DataType::Boolean, false));
     let contact = FixedSizeListArray::new(
@@ -169,10 +133,10 @@ fn write_shard(path: &Path, w: Windows, window: usize) -> Result<(), DatasetErro
         Arc::new(Int32Array::from(w.start)),
     ];
     for (f, c) in [
-        list("position", window * 69, w.position),
-        list("orientation", window * 92, w.orientation),
-        list("vgrf", window * 32, w.vgrf),
-        list("force", window * 2, w.force),
+        float_list("position", window * 69, w.position),
+        float_list("orientation", window * 92, w.orientation),
+        float_list("vgrf", window * 32, w.vgrf),
+        float_list("force", window * 2, w.force),
     ] {
         fields.push(f);
         columns.push(c);
@@ -183,25 +147,7 @@ fn write_shard(path: &Path, w: Windows, window: usize) -> Result<(), DatasetErro
         false,
     ));
     columns.push(Arc::new(contact));
-    let schema = Arc::new(Schema::new(fields));
-    let batch = RecordBatch::try_new(schema.clone(), columns).map_err(|e| err(path, e))?;
-    let props = WriterProperties::builder()
-        .set_compression(Compression::ZSTD(
-            ZstdLevel::try_new(3).expect("valid level"),
-        ))
-        .build();
-    let part = path.with_extension("parquet.part");
-    let file = File::create(&part).map_err(|e| DatasetError::Io {
-        path: part.display().to_string(),
-        source: e,
-    })?;
-    let mut writer = ArrowWriter::try_new(file, schema, Some(props)).map_err(|e| err(path, e))?;
-    writer.write(&batch).map_err(|e| err(path, e))?;
-    writer.close().map_err(|e| err(path, e))?;
-    std::fs::rename(&part, path).map_err(|e| DatasetError::Io {
-        path: path.display().to_string(),
-        source: e,
-    })
+    write(path, fields, columns, zstd().build())
 }
 
 /// Exports a split's windows under `out`: `data/<split>-NNNNN-of-MMMMM.parquet`
@@ -228,7 +174,7 @@ pub fn export(
         let col = |n: &str| -> Result<&StringArray, DatasetError> {
             b.column_by_name(n)
                 .and_then(|c| c.as_any().downcast_ref::<StringArray>())
-                .ok_or_else(|| err(&takes_path, format!("no column {n}")))
+                .ok_or_else(|| parquet_error(&takes_path, format!("no column {n}")))
         };
         let (s, t, a, p, sp) = (
             col("subject")?,
@@ -249,7 +195,7 @@ pub fn export(
         }
     }
     if rows.is_empty() {
-        return Err(err(
+        return Err(parquet_error(
             &takes_path,
             format!("no take in split {:?}", options.split),
         ));
@@ -440,10 +386,11 @@ fn write_npz(path: &Path, w: &Windows, window: usize) -> Result<(), DatasetError
         ("contact.npy", npy("|b1", &[n, window, 4], &contact)),
     ];
     for (name, bytes) in arrays {
-        zip.start_file(name, opts).map_err(|e| err(path, e))?;
+        zip.start_file(name, opts)
+            .map_err(|e| parquet_error(path, e))?;
         zip.write_all(&bytes).map_err(io)?;
     }
-    zip.finish().map_err(|e| err(path, e))?;
+    zip.finish().map_err(|e| parquet_error(path, e))?;
     std::fs::rename(&part, path).map_err(io)
 }
 
@@ -465,7 +412,10 @@ fn held_out(dataset: &Path) -> Result<Vec<(String, String, usize)>, DatasetError
             .column_by_name("start_frame")
             .and_then(|c| c.as_any().downcast_ref::<arrow_array::Int64Array>());
         let (Some(s), Some(t), Some(f)) = (s, t, f) else {
-            return Err(err(&path, "expected subject, take and start_frame columns"));
+            return Err(parquet_error(
+                &path,
+                "expected subject, take and start_frame columns",
+            ));
         };
         for i in 0..b.num_rows() {
             out.push((

@@ -13,6 +13,7 @@ pub mod contact;
 pub mod error;
 pub mod export;
 pub mod stats;
+pub mod table;
 pub mod take;
 pub mod validate;
 pub mod vgrf;

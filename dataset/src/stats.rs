@@ -2,14 +2,13 @@
 //! UnderPressure's table of categories), contact ratios, the vGRF distribution.
 
 use std::collections::BTreeMap;
-use std::fs::File;
 use std::path::Path;
 
 use arrow_array::{Array, BooleanArray, Float32Array, Float64Array, StringArray};
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use serde::Serialize;
 
 use crate::error::DatasetError;
+use crate::table::{parquet_error, read};
 
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct Stats {
@@ -26,26 +25,6 @@ pub struct Stats {
     pub forces: Vec<f32>,
 }
 
-fn err(path: &Path, e: impl std::fmt::Display) -> DatasetError {
-    DatasetError::Parquet {
-        path: path.display().to_string(),
-        what: e.to_string(),
-    }
-}
-
-fn batches(path: &Path) -> Result<Vec<arrow_array::RecordBatch>, DatasetError> {
-    let file = File::open(path).map_err(|e| DatasetError::Io {
-        path: path.display().to_string(),
-        source: e,
-    })?;
-    let reader = ParquetRecordBatchReaderBuilder::try_new(file)
-        .and_then(|b| b.build())
-        .map_err(|e| err(path, e))?;
-    reader
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| err(path, e))
-}
-
 fn column<'a, T: 'static>(
     b: &'a arrow_array::RecordBatch,
     name: &str,
@@ -53,7 +32,7 @@ fn column<'a, T: 'static>(
 ) -> Result<&'a T, DatasetError> {
     b.column_by_name(name)
         .and_then(|c| c.as_any().downcast_ref::<T>())
-        .ok_or_else(|| err(path, format!("no column {name} of the expected type")))
+        .ok_or_else(|| parquet_error(path, format!("no column {name} of the expected type")))
 }
 
 /// Reads the dataset's tables and take files.
@@ -61,7 +40,7 @@ pub fn stats(root: &Path) -> Result<Stats, DatasetError> {
     let takes_path = root.join("takes.parquet");
     let mut out = Stats::default();
     let mut on: BTreeMap<String, (usize, usize)> = BTreeMap::new();
-    for b in batches(&takes_path)? {
+    for b in read(&takes_path)? {
         let subject = column::<StringArray>(&b, "subject", &takes_path)?;
         let activity = column::<StringArray>(&b, "activity", &takes_path)?;
         let seconds = column::<Float64Array>(&b, "seconds", &takes_path)?;
@@ -73,7 +52,7 @@ pub fn stats(root: &Path) -> Result<Stats, DatasetError> {
                 .entry(subject.value(i).to_string())
                 .or_default() += seconds.value(i) / 60.0;
             let take = root.join(path.value(i));
-            for tb in batches(&take)? {
+            for tb in read(&take)? {
                 for side in ["left", "right"] {
                     let f = column::<Float32Array>(&tb, &format!("force_{side}"), &take)?;
                     out.forces.extend(f.values().iter().copied());

@@ -5,14 +5,9 @@ use std::fs::File;
 use std::path::Path;
 use std::sync::Arc;
 
-use arrow_array::{
-    ArrayRef, BooleanArray, FixedSizeListArray, Float32Array, Float64Array, Int32Array, RecordBatch,
-};
-use arrow_schema::{DataType, Field, Schema};
-use parquet::arrow::ArrowWriter;
-use parquet::basic::{Compression, ZstdLevel};
+use arrow_array::{ArrayRef, BooleanArray, Float32Array, Float64Array, Int32Array};
+use arrow_schema::{DataType, Field};
 use parquet::file::metadata::KeyValue;
-use parquet::file::properties::WriterProperties;
 use serde::Serialize;
 use sha2::{Digest, Sha256};
 use underfoot_drivers::insole::{CELL_CENTRES, areas_are_published, outline_m};
@@ -22,6 +17,7 @@ use underfoot_sync::{AlignedTake, SyncReport};
 
 use crate::contact::{ContactParams, contacts};
 use crate::error::DatasetError;
+use crate::table::{float_list, parquet_error, write, zstd};
 use crate::vgrf::vgrf;
 
 /// Version of the take files' schema; bumped on any change of columns or metadata.
@@ -264,20 +260,6 @@ pub const UNITS: [(&str, &str); 22] = [
     ("contact_right_toe", "contact function, toes"),
 ];
 
-fn list(name: &str, width: usize, values: Vec<f32>) -> (Field, ArrayRef) {
-    let item = Arc::new(Field::new("item", DataType::Float32, false));
-    let array = FixedSizeListArray::new(
-        item.clone(),
-        width as i32,
-        Arc::new(Float32Array::from(values)),
-        None,
-    );
-    (
-        Field::new(name, DataType::FixedSizeList(item, width as i32), false),
-        Arc::new(array),
-    )
-}
-
 fn flat<const N: usize>(rows: &[[f32; N]]) -> Vec<f32> {
     rows.iter().flat_map(|r| r.iter().copied()).collect()
 }
@@ -303,7 +285,7 @@ pub fn write_take(
         fields.push(f);
         columns.push(c);
     };
-    push(list(
+    push(float_list(
         "position",
         3 * SEGMENT_COUNT,
         take.positions_m
@@ -311,7 +293,7 @@ pub fn write_take(
             .flat_map(|p| p.iter().flat_map(|v| v.to_array()))
             .collect(),
     ));
-    push(list(
+    push(float_list(
         "orientation",
         4 * SEGMENT_COUNT,
         take.orientations
@@ -321,14 +303,14 @@ pub fn write_take(
     ));
     let sides = ["left", "right"];
     for (s, side) in sides.iter().enumerate() {
-        push(list(
+        push(float_list(
             &format!("pressure_{side}"),
             CELL_COUNT,
             flat(&derived.pressure[s]),
         ));
     }
     for (s, side) in sides.iter().enumerate() {
-        push(list(
+        push(float_list(
             &format!("vgrf_{side}"),
             CELL_COUNT,
             flat(&derived.vgrf[s]),
@@ -341,13 +323,21 @@ pub fn write_take(
         ));
     }
     for (s, side) in sides.iter().enumerate() {
-        push(list(&format!("cop_{side}"), 2, flat(&derived.cop_mm[s])));
+        push(float_list(
+            &format!("cop_{side}"),
+            2,
+            flat(&derived.cop_mm[s]),
+        ));
     }
     for (s, side) in sides.iter().enumerate() {
-        push(list(&format!("acc_{side}"), 3, flat(&derived.acc[s])));
+        push(float_list(&format!("acc_{side}"), 3, flat(&derived.acc[s])));
     }
     for (s, side) in sides.iter().enumerate() {
-        push(list(&format!("gyro_{side}"), 3, flat(&derived.gyro[s])));
+        push(float_list(
+            &format!("gyro_{side}"),
+            3,
+            flat(&derived.gyro[s]),
+        ));
     }
     for (s, side) in sides.iter().enumerate() {
         push((
@@ -363,39 +353,12 @@ pub fn write_take(
             ));
         }
     }
-    let schema = Arc::new(Schema::new(fields));
-    let batch =
-        RecordBatch::try_new(schema.clone(), columns).map_err(|e| DatasetError::Parquet {
-            path: path.display().to_string(),
-            what: e.to_string(),
-        })?;
-    let json = serde_json::to_string(meta).map_err(|e| DatasetError::Parquet {
-        path: path.display().to_string(),
-        what: e.to_string(),
-    })?;
-    let props = WriterProperties::builder()
-        .set_compression(Compression::ZSTD(
-            ZstdLevel::try_new(3).expect("valid level"),
-        ))
+    let json = serde_json::to_string(meta).map_err(|e| parquet_error(path, e))?;
+    let props = zstd()
         .set_max_row_group_row_count(Some(ROW_GROUP))
         .set_key_value_metadata(Some(vec![KeyValue::new("underfoot".to_string(), json)]))
         .build();
-    let part = path.with_extension("parquet.part");
-    let perr = |e: parquet::errors::ParquetError| DatasetError::Parquet {
-        path: part.display().to_string(),
-        what: e.to_string(),
-    };
-    let file = File::create(&part).map_err(|e| DatasetError::Io {
-        path: part.display().to_string(),
-        source: e,
-    })?;
-    let mut writer = ArrowWriter::try_new(file, schema, Some(props)).map_err(perr)?;
-    writer.write(&batch).map_err(perr)?;
-    writer.close().map_err(perr)?;
-    std::fs::rename(&part, path).map_err(|e| DatasetError::Io {
-        path: path.display().to_string(),
-        source: e,
-    })
+    write(path, fields, columns, props)
 }
 
 /// Segment labels in the body model's order (the position/orientation layout).

@@ -9,7 +9,6 @@ use arrow_array::{
     Array, BooleanArray, FixedSizeListArray, Float32Array, Float64Array, Int32Array, RecordBatch,
     StringArray,
 };
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::file::reader::{FileReader, SerializedFileReader};
 
 use crate::take::{SCHEMA_VERSION, UNITS};
@@ -41,13 +40,7 @@ const COLUMNS: [(&str, usize); 22] = [
 ];
 
 fn read(path: &Path) -> Result<Vec<RecordBatch>, String> {
-    let file = File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let reader = ParquetRecordBatchReaderBuilder::try_new(file)
-        .and_then(|b| b.build())
-        .map_err(|e| format!("{}: {e}", path.display()))?;
-    reader
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| format!("{}: {e}", path.display()))
+    crate::table::read(path).map_err(|e| e.to_string())
 }
 
 fn strings(batches: &[RecordBatch], name: &str) -> Option<Vec<String>> {
