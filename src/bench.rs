@@ -148,14 +148,7 @@ fn write_mvnx(path: &Path, bytes: u64) -> Result<usize> {
 }
 
 fn sim(minutes: f64, jobs: usize, out: Option<std::path::PathBuf>) -> Result<()> {
-    let _tmp;
-    let dir = match out {
-        Some(d) => d,
-        None => {
-            _tmp = tempfile::tempdir()?;
-            _tmp.path().to_path_buf()
-        }
-    };
+    let (dir, _tmp) = crate::demo::folder(out)?;
     let activities = Activity::ALL.to_vec();
     // Each take adds about 12 s of sync jumps and quiet standing to its activity.
     let per_take = (minutes * 60.0 / activities.len() as f64 - 12.0).max(5.0);

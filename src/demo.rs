@@ -35,15 +35,19 @@ pub fn session() -> SessionConfig {
     cfg
 }
 
-pub fn run(out: Option<PathBuf>) -> Result<()> {
-    let _tmp;
-    let dir = match out {
-        Some(d) => d,
+/// The folder asked for, or a temporary one removed when the guard drops.
+pub fn folder(out: Option<PathBuf>) -> Result<(PathBuf, Option<tempfile::TempDir>)> {
+    Ok(match out {
+        Some(d) => (d, None),
         None => {
-            _tmp = tempfile::tempdir()?;
-            _tmp.path().to_path_buf()
+            let t = tempfile::tempdir()?;
+            (t.path().to_path_buf(), Some(t))
         }
-    };
+    })
+}
+
+pub fn run(out: Option<PathBuf>) -> Result<()> {
+    let (dir, _tmp) = folder(out)?;
     let cfg = session();
     let start = Instant::now();
     let summary = crate::sim::simulate(&cfg, &dir, 0, false)?;

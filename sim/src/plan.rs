@@ -354,6 +354,17 @@ struct Open {
     swing_in: Swing,
 }
 
+impl Open {
+    const STANDING: Open = Open {
+        t_on: -FOREVER_S,
+        t_flat: -FOREVER_S,
+        pitch_on: 0.0,
+        heel: Vec3::ZERO,
+        yaw: 0.0,
+        swing_in: Swing::STEP,
+    };
+}
+
 /// Builds a [`Plan`] phase by phase. Every phase starts and ends standing.
 pub struct PlanBuilder<'a> {
     subject: &'a SimSubject,
@@ -407,24 +418,8 @@ impl<'a> PlanBuilder<'a> {
             origin,
             centre: Vec2::ZERO,
             ground: ground_m,
-            open: [
-                Open {
-                    t_on: -FOREVER_S,
-                    t_flat: -FOREVER_S,
-                    pitch_on: 0.0,
-                    heel: Vec3::ZERO,
-                    yaw: 0.0,
-                    swing_in: Swing::STEP,
-                },
-                Open {
-                    t_on: -FOREVER_S,
-                    t_flat: -FOREVER_S,
-                    pitch_on: 0.0,
-                    heel: Vec3::ZERO,
-                    yaw: 0.0,
-                    swing_in: Swing::STEP,
-                },
-            ],
+            // Both feet stand from the far past; their footholds are set below.
+            open: [Open::STANDING, Open::STANDING],
             done: [Vec::new(), Vec::new()],
             terrain: Terrain {
                 origin_m: origin,
