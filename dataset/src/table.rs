@@ -1,0 +1,82 @@
+//! Reading and writing Parquet tables: every file of a dataset goes through
+//! here, written under a temporary name and renamed into place.
+
+use std::fs::File;
+use std::path::Path;
+use std::sync::Arc;
+
+use arrow_array::{ArrayRef, FixedSizeListArray, Float32Array, RecordBatch};
+use arrow_schema::{DataType, Field, Schema};
+use parquet::arrow::ArrowWriter;
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use parquet::basic::{Compression, ZstdLevel};
+use parquet::file::properties::{WriterProperties, WriterPropertiesBuilder};
+
+use crate::error::DatasetError;
+
+/// A Parquet or Arrow problem with the file it concerns.
+pub fn parquet_error(path: &Path, e: impl std::fmt::Display) -> DatasetError {
+    DatasetError::Parquet {
+        path: path.display().to_string(),
+        what: e.to_string(),
+    }
+}
+
+fn io_error(path: &Path, e: std::io::Error) -> DatasetError {
+    DatasetError::Io {
+        path: path.display().to_string(),
+        source: e,
+    }
+}
+
+/// Every record batch of a file.
+pub fn read(path: &Path) -> Result<Vec<RecordBatch>, DatasetError> {
+    let file = File::open(path).map_err(|e| io_error(path, e))?;
+    ParquetRecordBatchReaderBuilder::try_new(file)
+        .and_then(|b| b.build())
+        .map_err(|e| parquet_error(path, e))?
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| parquet_error(path, e))
+}
+
+/// A non-nullable fixed-size list column of float32, `width` values per row.
+pub fn float_list(name: &str, width: usize, values: Vec<f32>) -> (Field, ArrayRef) {
+    let item = Arc::new(Field::new("item", DataType::Float32, false));
+    let array = FixedSizeListArray::new(
+        item.clone(),
+        width as i32,
+        Arc::new(Float32Array::from(values)),
+        None,
+    );
+    (
+        Field::new(name, DataType::FixedSizeList(item, width as i32), false),
+        Arc::new(array),
+    )
+}
+
+/// Properties with zstd level 3, the dataset's compression.
+pub fn zstd() -> WriterPropertiesBuilder {
+    WriterProperties::builder().set_compression(Compression::ZSTD(
+        ZstdLevel::try_new(3).expect("valid level"),
+    ))
+}
+
+/// Writes one batch of `columns` (with their `fields`) to `path`, under a
+/// temporary name renamed when complete, so no half file is ever seen.
+pub fn write(
+    path: &Path,
+    fields: Vec<Field>,
+    columns: Vec<ArrayRef>,
+    props: WriterProperties,
+) -> Result<(), DatasetError> {
+    let schema = Arc::new(Schema::new(fields));
+    let batch =
+        RecordBatch::try_new(schema.clone(), columns).map_err(|e| parquet_error(path, e))?;
+    let part = path.with_extension("parquet.part");
+    let file = File::create(&part).map_err(|e| io_error(&part, e))?;
+    let mut writer =
+        ArrowWriter::try_new(file, schema, Some(props)).map_err(|e| parquet_error(&part, e))?;
+    writer.write(&batch).map_err(|e| parquet_error(&part, e))?;
+    writer.close().map_err(|e| parquet_error(&part, e))?;
+    std::fs::rename(&part, path).map_err(|e| io_error(path, e))
+}
