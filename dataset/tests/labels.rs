@@ -1,5 +1,7 @@
 //! Contact labels from simulated pressures (through the files and the sync)
-//! against the simulator's truth: they agree on at least 99 % of frames.
+//! against the simulator's truth: at least 99 % of label-frames agree with the
+//! physical contacts, and at least 99 % of frames agree in all four labels with
+//! Γ applied to the noise-free truth vGRF.
 
 use underfoot_dataset::vgrf::vgrf;
 use underfoot_dataset::{ContactParams, contacts};
@@ -14,6 +16,7 @@ fn labels_from_pressures_agree_with_the_truth() {
     let mut total = 0usize;
     let mut all_agree = 0usize;
     let mut frames_total = 0usize;
+    let (mut ideal_all, mut ideal_labels, mut filter_all) = (0usize, 0usize, 0usize);
     for (i, activity) in [
         Activity::Walk,
         Activity::Run,
@@ -64,6 +67,14 @@ fn labels_from_pressures_agree_with_the_truth() {
                 contacts(&v, &ContactParams::default())
             })
             .collect();
+        // Γ applied to the noise-free truth vGRF: what the labels would be from
+        // perfect insoles, so that Γ's own smoothing is told apart from the pipeline.
+        let ideal: Vec<_> = (0..2)
+            .map(|s| {
+                let v: Vec<[f32; CELL_COUNT]> = truth.iter().map(|f| f.vgrf[s]).collect();
+                contacts(&v, &ContactParams::default())
+            })
+            .collect();
         let (mut take_agree, mut take_total) = (0, 0);
         for k in 0..a.frames() {
             if !(a.insoles[0].present[k] && a.insoles[1].present[k]) {
@@ -78,6 +89,22 @@ fn labels_from_pressures_agree_with_the_truth() {
                 .flat_map(|s| (0..2).map(move |l| (s, l)))
                 .filter(|&(s, l)| ours[s][l] == t[s][l])
                 .count();
+            let g = (a.time_s[k] * 100.0).round() as usize;
+            let ideal_k = [
+                [ideal[0].heel[g], ideal[0].toe[g]],
+                [ideal[1].heel[g], ideal[1].toe[g]],
+            ];
+            let same_ideal = (0..2)
+                .flat_map(|s| (0..2).map(move |l| (s, l)))
+                .filter(|&(s, l)| ours[s][l] == ideal_k[s][l])
+                .count();
+            ideal_all += usize::from(same_ideal == 4);
+            ideal_labels += same_ideal;
+            let same_truth_ideal = (0..2)
+                .flat_map(|s| (0..2).map(move |l| (s, l)))
+                .filter(|&(s, l)| ideal_k[s][l] == t[s][l])
+                .count();
+            filter_all += usize::from(same_truth_ideal == 4);
             take_agree += same;
             take_total += 4;
             all_agree += usize::from(same == 4);
@@ -99,5 +126,28 @@ fn labels_from_pressures_agree_with_the_truth() {
         100.0 * rate,
         100.0 * frame_rate
     );
+    let ideal_rate = ideal_all as f64 / frames_total as f64;
+    println!(
+        "against Γ of the noise-free vGRF: {:.2} % of labels, {:.2} % of frames with all four; \
+         Γ of the noise-free vGRF against the thresholds: {:.2} % of frames with all four",
+        100.0 * ideal_labels as f64 / (4 * frames_total) as f64,
+        100.0 * ideal_rate,
+        100.0 * filter_all as f64 / frames_total as f64
+    );
+    // Against the physical truth (instantaneous thresholds), per label: Γ's
+    // smoothing and majority filter move edges by a frame, so all four labels of
+    // a frame agree less often (about 96.5 %) by Γ's own definition.
     assert!(rate >= 0.99, "labels agree on {:.2} %", 100.0 * rate);
+    assert!(
+        frame_rate >= 0.95,
+        "all four agree on {:.2} %",
+        100.0 * frame_rate
+    );
+    // Against Γ on the noise-free vGRF, every frame with all four labels: this is
+    // what the pipeline (files, sync, gaps, vGRF, Γ) must reproduce.
+    assert!(
+        ideal_rate >= 0.99,
+        "all four agree with Γ of the noise-free vGRF on {:.2} %",
+        100.0 * ideal_rate
+    );
 }
