@@ -6,6 +6,7 @@ mod demo;
 mod export;
 mod inspect;
 mod sim;
+mod split;
 mod stats;
 mod sync;
 mod sync_bench;
@@ -49,6 +50,8 @@ enum Command {
     Sync(sync::SyncArgs),
     /// Build a dataset (Parquet) from the UnderPressure raw layout.
     Build(build::BuildArgs),
+    /// Split subject-wise (test subjects, validation windows) into splits.json.
+    Split(split::SplitArgs),
     /// Export a split as fixed-length windows (sharded Parquet, dataset card).
     Export(export::ExportArgs),
     /// Minutes per activity and subject, contact ratios, vGRF distribution.
@@ -72,6 +75,7 @@ fn main() -> ExitCode {
         Command::Build(args) => build::run(args),
         Command::Validate(args) => validate::run(args),
         Command::Stats(args) => stats::run(args),
+        Command::Split(args) => split::run(args),
         Command::Export(args) => export::run(args),
         Command::Bench { what } => bench::run(what),
     };

@@ -319,6 +319,30 @@ fn build_stats_validate_on_a_simulated_session() {
     let (ok, out, err) = underfoot(&["validate", ds_s]);
     assert!(ok, "{err}");
     assert!(out.contains("sound"), "{out}");
+    // A split chosen by the curator: S1 for testing, recorded and checked.
+    let (ok, out, err) = underfoot(&["split", ds_s, "--test", "S1", "--seed", "2"]);
+    assert!(ok, "{err}");
+    assert!(out.contains("test:  S1 ("), "{out}");
+    let splits: Value =
+        serde_json::from_str(&std::fs::read_to_string(ds.path().join("splits.json")).unwrap())
+            .unwrap();
+    assert_eq!(splits["train_subjects"], serde_json::json!(["S2"]));
+    assert_eq!(splits["plan"]["seed"], 2);
+    let (ok, _, err) = underfoot(&["validate", ds_s]);
+    assert!(ok, "{err}");
+    let (ok, _, err) = underfoot(&["split", ds_s, "--test", "S9"]);
+    assert!(!ok);
+    assert!(
+        err.contains("test subject \"S9\" is not in the dataset"),
+        "{err}"
+    );
+    // A rebuild keeps the curator's split.
+    let (ok, _, err) = underfoot(&["build", raw_s, "--out", ds_s]);
+    assert!(ok, "{err}");
+    let again: Value =
+        serde_json::from_str(&std::fs::read_to_string(ds.path().join("splits.json")).unwrap())
+            .unwrap();
+    assert_eq!(again, splits);
     let (ok, json, err) = underfoot(&["stats", ds_s, "--json"]);
     assert!(ok, "{err}");
     let v: Value = serde_json::from_str(&json).unwrap();

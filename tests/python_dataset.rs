@@ -5,33 +5,7 @@
 
 use std::process::Command;
 
-const SCRIPT: &str = r#"
-import sys, json
-import pyarrow.dataset as ds, pyarrow.parquet as pq, pandas as pd
-root = sys.argv[1]
-table = ds.dataset(root + "/data", format="parquet", partitioning="hive").to_table()
-assert table.schema.field("position").type.list_size == 69
-assert table.schema.field("orientation").type.list_size == 92
-assert table.schema.field("vgrf_left").type.list_size == 16
-assert sorted(set(table.column("subject").to_pylist())) == ["S1", "S2"]
-takes = pq.read_table(root + "/takes.parquet").to_pandas()
-assert set(takes["split"]) <= {"train", "test"}
-assert takes["frames"].sum() == table.num_rows
-meta = json.loads(pq.read_metadata(root + "/" + takes["path"][0]).metadata[b"underfoot"])
-units = dict(meta["units"])
-assert units["vgrf_left"].startswith("body-weight"), units
-subjects = pd.read_parquet(root + "/subjects.parquet")
-windows = pd.read_parquet(sys.argv[2] + "/data")
-assert len(windows) > 0 and len(windows["position"][0]) == 240 * 69
-assert "configs:" in open(sys.argv[2] + "/README.md").read()
-import numpy as np
-z = np.load(sys.argv[3] + "/train.npz")
-assert z["position"].shape[1:] == (240, 69) and z["position"].dtype == np.float32
-assert z["contact"].dtype == np.bool_ and z["contact"].shape[0] == len(windows)
-assert str(z["subject"][0]).startswith("S")
-assert np.allclose(z["vgrf"][0], np.stack(windows["vgrf"][0]).reshape(240, 32))
-print(table.num_rows, len(takes), len(subjects), units["position"])
-"#;
+const SCRIPT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/read_dataset.py");
 
 #[test]
 fn pyarrow_reads_the_dataset() {
@@ -66,6 +40,8 @@ fn pyarrow_reads_the_dataset() {
         "9",
     ]);
     run(&["build", raw_s, "--out", out_s]);
+    run(&["split", out_s, "--test", "S1", "--seed", "3"]);
+    run(&["validate", out_s]);
     let export = tempfile::tempdir().unwrap();
     let export_s = export.path().to_str().unwrap();
     run(&[
@@ -94,7 +70,7 @@ fn pyarrow_reads_the_dataset() {
         "export", out_s, "--split", "train", "--out", npz_s, "--format", "npz",
     ]);
     let o = Command::new("python3")
-        .args(["-c", SCRIPT, out_s, export_s, npz_s])
+        .args([SCRIPT, out_s, export_s, npz_s, "S1"])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -19,6 +19,7 @@ use underfoot_sync::{SyncOptions, open_take, sync_take, sync_with_spans};
 
 use crate::contact::ContactParams;
 use crate::error::DatasetError;
+use crate::split::{SplitPlan, plan_splits, read_splits, write_splits};
 use crate::take::{
     SCHEMA_VERSION, SourceFile, SubjectMeta, TakeMetadata, UNITS, cell_areas_source, derive,
     segment_names, write_take,
@@ -297,51 +298,6 @@ struct Info<'a> {
     validation_window_frames: usize,
 }
 
-/// Validation windows' length, frames (2.4 s, UnderPressure's).
-pub const VALIDATION_WINDOW: usize = 240;
-
-/// About a tenth of the training frames held out as non-overlapping 240-frame
-/// windows drawn at random (UnderPressure's validation set), deterministic: the
-/// draw hashes each window's subject, take and position. Returns
-/// (subject, take, start frame).
-pub fn validation_windows(train: &[(String, String, usize)]) -> Vec<(String, String, usize)> {
-    let mut out = Vec::new();
-    for (subject, take, frames) in train {
-        for k in 0..frames / VALIDATION_WINDOW {
-            // FNV-1a over the window's identity: a stable coin, one in ten.
-            let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-            for b in subject
-                .bytes()
-                .chain([0])
-                .chain(take.bytes())
-                .chain([0])
-                .chain((k as u64).to_le_bytes())
-            {
-                h = (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3);
-            }
-            if h.is_multiple_of(10) {
-                out.push((subject.clone(), take.clone(), k * VALIDATION_WINDOW));
-            }
-        }
-    }
-    out
-}
-
-fn split_of(subjects: &[Subject], test_fraction: f64) -> Vec<(String, String)> {
-    let n = subjects.len();
-    let test = ((n as f64 * test_fraction).round() as usize).min(n.saturating_sub(1));
-    subjects
-        .iter()
-        .enumerate()
-        .map(|(i, s)| {
-            (
-                s.id.clone(),
-                if i >= n - test { "test" } else { "train" }.to_string(),
-            )
-        })
-        .collect()
-}
-
 fn write_parquet(path: &Path, columns: Vec<(&str, ArrayRef)>) -> Result<(), DatasetError> {
     let fields = columns
         .iter()
@@ -357,14 +313,23 @@ fn write_tables(
     reports: &[TakeReport],
     options: &BuildOptions,
 ) -> Result<(), DatasetError> {
-    let splits = split_of(subjects, options.test_fraction);
-    let split = |id: &str| {
-        splits
-            .iter()
-            .find(|s| s.0 == id)
-            .map_or("train", |s| s.1.as_str())
-            .to_string()
+    let ids: Vec<String> = subjects.iter().map(|s| s.id.clone()).collect();
+    // A split chosen earlier (`underfoot split`) survives rebuilds.
+    let plan = match read_splits(out)? {
+        Some(old) if old.plan.test_subjects.iter().all(|s| ids.contains(s)) => old.plan,
+        _ => SplitPlan::last_fraction(&ids, options.test_fraction),
     };
+    let built: Vec<(String, String, usize)> = reports
+        .iter()
+        .filter_map(|r| match r.outcome {
+            Outcome::Built { frames } | Outcome::Unchanged { frames } => {
+                Some((r.subject.clone(), r.take.clone(), frames))
+            }
+            Outcome::Failed(_) => None,
+        })
+        .collect();
+    let splits = plan_splits(&ids, &built, &plan)?;
+    let split = |id: &str| splits.split_of(id).to_string();
     let s = |v: Vec<String>| -> ArrayRef { Arc::new(StringArray::from(v)) };
     write_parquet(
         &out.join("subjects.parquet"),
@@ -470,35 +435,7 @@ fn write_tables(
             ),
         ],
     )?;
-    let validation = validation_windows(
-        &ok.iter()
-            .filter(|(r, _)| split(&r.subject) == "train")
-            .map(|(r, f)| (r.subject.clone(), r.take.clone(), *f))
-            .collect::<Vec<_>>(),
-    );
-    write_parquet(
-        &out.join("validation.parquet"),
-        vec![
-            (
-                "subject",
-                s(validation.iter().map(|v| v.0.clone()).collect()),
-            ),
-            ("take", s(validation.iter().map(|v| v.1.clone()).collect())),
-            (
-                "start_frame",
-                Arc::new(Int64Array::from(
-                    validation.iter().map(|v| v.2 as i64).collect::<Vec<_>>(),
-                )),
-            ),
-            (
-                "frames",
-                Arc::new(Int64Array::from(vec![
-                    VALIDATION_WINDOW as i64;
-                    validation.len()
-                ])),
-            ),
-        ],
-    )?;
+    write_splits(out, &splits)?;
     let info = Info {
         schema_version: SCHEMA_VERSION,
         underfoot_version: env!("CARGO_PKG_VERSION"),
@@ -514,9 +451,9 @@ fn write_tables(
             .map(|r| format!("{}/{}", r.subject, r.take))
             .collect(),
         contact_params: &options.contact,
-        splits,
-        validation_windows: validation.len(),
-        validation_window_frames: VALIDATION_WINDOW,
+        splits: ids.iter().map(|id| (id.clone(), split(id))).collect(),
+        validation_windows: splits.validation.len(),
+        validation_window_frames: splits.plan.window,
     };
     let path = out.join("info.json");
     let text = serde_json::to_string_pretty(&info).map_err(|e| DatasetError::Parquet {

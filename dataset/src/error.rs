@@ -12,6 +12,8 @@ pub enum DatasetError {
     },
     #[error("{path}: {what}")]
     Parquet { path: String, what: String },
+    #[error("split: {what}")]
+    Split { what: String },
     #[error("subject {id}: {what}")]
     Subject { id: String, what: String },
 }

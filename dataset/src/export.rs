@@ -204,23 +204,19 @@ pub fn export(
     let mut all = Windows::default();
     for (subject, take, activity, path) in &rows {
         let t = take_columns(&dataset.join(path))?;
-        let held_here: Vec<usize> = held
+        let held_here: Vec<(usize, usize)> = held
             .iter()
             .filter(|h| &h.0 == subject && &h.1 == take)
-            .map(|h| h.2)
+            .map(|h| (h.2, h.3))
             .collect();
         let starts: Vec<usize> = if validation {
             held_here
                 .iter()
-                .copied()
+                .map(|h| h.0)
                 .filter(|s| s + w <= t.frames)
                 .collect()
         } else {
-            let overlaps = |s: usize| {
-                held_here
-                    .iter()
-                    .any(|h| s < h + crate::build::VALIDATION_WINDOW && *h < s + w)
-            };
+            let overlaps = |s: usize| held_here.iter().any(|&(h, len)| s < h + len && h < s + w);
             (0..)
                 .map(|k| k * stride)
                 .take_while(|s| s + w <= t.frames)
@@ -394,36 +390,12 @@ fn write_npz(path: &Path, w: &Windows, window: usize) -> Result<(), DatasetError
     std::fs::rename(&part, path).map_err(io)
 }
 
-/// The dataset's validation windows: (subject, take, start frame).
-fn held_out(dataset: &Path) -> Result<Vec<(String, String, usize)>, DatasetError> {
-    let path = dataset.join("validation.parquet");
-    if !path.exists() {
-        return Ok(Vec::new());
-    }
-    let mut out = Vec::new();
-    for b in read(&path)? {
-        let s = b
-            .column_by_name("subject")
-            .and_then(|c| c.as_any().downcast_ref::<StringArray>());
-        let t = b
-            .column_by_name("take")
-            .and_then(|c| c.as_any().downcast_ref::<StringArray>());
-        let f = b
-            .column_by_name("start_frame")
-            .and_then(|c| c.as_any().downcast_ref::<arrow_array::Int64Array>());
-        let (Some(s), Some(t), Some(f)) = (s, t, f) else {
-            return Err(parquet_error(
-                &path,
-                "expected subject, take and start_frame columns",
-            ));
-        };
-        for i in 0..b.num_rows() {
-            out.push((
-                s.value(i).to_string(),
-                t.value(i).to_string(),
-                f.value(i) as usize,
-            ));
-        }
-    }
-    Ok(out)
+/// The dataset's validation windows: (subject, take, start frame, frames).
+fn held_out(dataset: &Path) -> Result<Vec<(String, String, usize, usize)>, DatasetError> {
+    Ok(crate::split::read_splits(dataset)?
+        .map(|s| s.validation)
+        .unwrap_or_default()
+        .into_iter()
+        .map(|w| (w.subject, w.take, w.start_frame, w.frames))
+        .collect())
 }

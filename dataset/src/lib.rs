@@ -12,6 +12,7 @@ pub mod build;
 pub mod contact;
 pub mod error;
 pub mod export;
+pub mod split;
 pub mod stats;
 pub mod table;
 pub mod take;

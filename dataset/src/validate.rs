@@ -116,6 +116,71 @@ pub fn validate(root: &Path) -> Vec<String> {
         }
         problems.extend(check_take(&root.join(&t_path[i])));
     }
+    let frames: BTreeMap<(String, String), usize> = crate::split::dataset_takes(root)
+        .map(|t| t.into_iter().map(|(s, k, f)| ((s, k), f)).collect())
+        .unwrap_or_default();
+    problems.extend(check_splits(root, &subject_split, &frames));
+    problems
+}
+
+/// `splits.json` agrees with the tables, no test subject trains, and the
+/// validation windows are inside training takes without overlapping.
+fn check_splits(
+    root: &Path,
+    subject_split: &BTreeMap<String, String>,
+    frames: &BTreeMap<(String, String), usize>,
+) -> Vec<String> {
+    let name = root.join("splits.json").display().to_string();
+    let splits = match crate::split::read_splits(root) {
+        Ok(Some(s)) => s,
+        Ok(None) => return vec![format!("{name}: missing")],
+        Err(e) => return vec![e.to_string()],
+    };
+    let mut problems = Vec::new();
+    for s in &splits.test_subjects {
+        if splits.train_subjects.contains(s) {
+            problems.push(format!("{name}: subject {s} is in both train and test"));
+        }
+    }
+    for (id, split) in subject_split {
+        if splits.split_of(id) != split {
+            problems.push(format!(
+                "{name}: subject {id} is {} but subjects.parquet says {split}",
+                splits.split_of(id)
+            ));
+        }
+    }
+    let mut previous: Option<&crate::split::ValidationWindow> = None;
+    for w in &splits.validation {
+        if splits.split_of(&w.subject) != "train" {
+            problems.push(format!(
+                "{name}: validation window {}/{}@{} is from test subject {}",
+                w.subject, w.take, w.start_frame, w.subject
+            ));
+        }
+        match frames.get(&(w.subject.clone(), w.take.clone())) {
+            Some(&n) if w.start_frame + w.frames <= n => {}
+            Some(&n) => problems.push(format!(
+                "{name}: validation window {}/{}@{} of {} frames runs past the take's {n}",
+                w.subject, w.take, w.start_frame, w.frames
+            )),
+            None => problems.push(format!(
+                "{name}: validation window on {}/{}, which is not in takes.parquet",
+                w.subject, w.take
+            )),
+        }
+        if let Some(p) = previous
+            && p.subject == w.subject
+            && p.take == w.take
+            && p.start_frame + p.frames > w.start_frame
+        {
+            problems.push(format!(
+                "{name}: validation windows {}/{}@{} and @{} overlap",
+                w.subject, w.take, p.start_frame, w.start_frame
+            ));
+        }
+        previous = Some(w);
+    }
     problems
 }
 

@@ -121,15 +121,19 @@ fn builds_reads_back_and_rebuilds_incrementally() {
     );
 
     // Validation windows: held out of the training export, exported on their own.
-    let held =
-        underfoot_dataset::build::validation_windows(&[("S1".into(), "walk_1".into(), 24_000)]);
-    assert!(
-        (8..=12).contains(&held.len()),
-        "{} of 100 windows",
-        held.len()
-    );
-    assert!(held.windows(2).all(|w| w[1].2 >= w[0].2 + 240));
+    let splits = underfoot_dataset::split::read_splits(out.path())
+        .unwrap()
+        .expect("the build writes splits.json");
     let n_val = info["validation_windows"].as_u64().unwrap() as usize;
+    assert_eq!(n_val, splits.validation.len());
+    // A tenth of the training frames, rounded up to whole 240-frame windows.
+    assert!(
+        splits.validation_frames >= splits.train_frames / 10
+            && splits.validation_frames < splits.train_frames / 10 + 240,
+        "{} validation frames of {} training frames",
+        splits.validation_frames,
+        splits.train_frames
+    );
     let opts = |split: &str| underfoot_dataset::export::ExportOptions {
         split: split.into(),
         format: underfoot_dataset::export::ExportFormat::Npz,
