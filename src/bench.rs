@@ -63,6 +63,20 @@ pub enum Bench {
         #[arg(long, default_value_t = 12)]
         long_takes: u64,
     },
+    /// Ψ's inference and training-step speed on each CPU backend (batch 64 x
+    /// 240 frames by default; threads from RAYON_NUM_THREADS).
+    Models {
+        #[arg(long, default_value_t = 64)]
+        batch: usize,
+        #[arg(long, default_value_t = 240)]
+        frames: usize,
+        /// Timed repetitions; the best is reported.
+        #[arg(long, default_value_t = 3)]
+        runs: usize,
+        /// One backend only (flex or ndarray).
+        #[arg(long)]
+        backend: Option<String>,
+    },
 }
 
 pub fn run(what: Bench) -> Result<()> {
@@ -79,6 +93,12 @@ pub fn run(what: Bench) -> Result<()> {
             seconds,
             long_takes,
         } => crate::sync_bench::run(seeds, seconds, long_takes),
+        Bench::Models {
+            batch,
+            frames,
+            runs,
+            backend,
+        } => models(batch, frames, runs, backend),
     }
 }
 
@@ -238,4 +258,32 @@ fn peak_rss_mb() -> Option<f64> {
     let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
     let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kb / 1024.0)
+}
+
+fn models(batch: usize, frames: usize, runs: usize, backend: Option<String>) -> Result<()> {
+    use underfoot_models::Backend;
+    let backends: Vec<Backend> = match backend {
+        Some(b) => vec![b.parse()?],
+        None => Backend::ALL.to_vec(),
+    };
+    println!(
+        "Ψ (1,005,184 parameters), batch {batch} x {frames} frames, best of {runs}, threads: {}",
+        std::env::var("RAYON_NUM_THREADS").unwrap_or_else(|_| "all cores".into())
+    );
+    // PyTorch 2.15 CPU on this 2-core machine, 2 threads (shared/reference/rust-stack.md).
+    let (torch_inference_s, torch_step_s) = (0.225, 0.745);
+    for b in backends {
+        let t = underfoot_models::bench::time_psi(b, batch, frames, runs);
+        println!(
+            "{:8} inference {:7.1} ms/batch = {:8.0} frames/s ({:.2}x PyTorch's 225 ms); training step {:7.1} ms = {:7.0} frames/s ({:.2}x PyTorch's 0.71-0.78 s)",
+            b.name(),
+            1e3 * t.inference_s,
+            t.inference_frames_per_s(),
+            torch_inference_s / t.inference_s,
+            1e3 * t.train_step_s,
+            t.train_frames_per_s(),
+            torch_step_s / t.train_step_s,
+        );
+    }
+    Ok(())
 }

@@ -3,7 +3,10 @@
 mod bench;
 mod build;
 mod demo;
+mod eval;
 mod export;
+mod import_torch;
+mod infer;
 mod inspect;
 mod sim;
 mod split;
@@ -11,6 +14,7 @@ mod stats;
 mod sync;
 mod sync_bench;
 mod sync_plot;
+mod train;
 mod validate;
 
 use std::path::PathBuf;
@@ -58,6 +62,15 @@ enum Command {
     Stats(stats::StatsArgs),
     /// Check a built dataset: schema, metadata, units, ranges, NaNs, split leaks.
     Validate(validate::ValidateArgs),
+    /// Train a model (vgrf, contacts, linear-feet, linear, mlp, thresholds) on a dataset.
+    Train(train::TrainArgs),
+    /// Evaluate trained models on a split: report.json, report.md, plots.
+    Eval(eval::EvalArgs),
+    /// vGRFs and contacts of an MVNX file, a take or a dataset from a trained model.
+    #[command(alias = "contacts")]
+    Infer(infer::InferArgs),
+    /// Convert the published PyTorch checkpoint of Ψ into an underfoot checkpoint.
+    ImportTorch(import_torch::ImportTorchArgs),
     /// Measure throughputs.
     Bench {
         #[command(subcommand)]
@@ -77,6 +90,10 @@ fn main() -> ExitCode {
         Command::Stats(args) => stats::run(args),
         Command::Split(args) => split::run(args),
         Command::Export(args) => export::run(args),
+        Command::Train(args) => train::run(args),
+        Command::Eval(args) => eval::run(args),
+        Command::Infer(args) => infer::run(args),
+        Command::ImportTorch(args) => import_torch::run(args),
         Command::Bench { what } => bench::run(what),
     };
     match result {

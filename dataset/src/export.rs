@@ -5,12 +5,10 @@ use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use arrow_array::{
-    Array, ArrayRef, BooleanArray, FixedSizeListArray, Float32Array, Int32Array, RecordBatch,
-    StringArray,
-};
+use arrow_array::{Array, ArrayRef, BooleanArray, FixedSizeListArray, Int32Array, StringArray};
 use arrow_schema::{DataType, Field};
 
+use crate::columns::read_take_columns;
 use crate::error::DatasetError;
 use crate::table::{float_list, parquet_error, read, write, zstd};
 
@@ -32,65 +30,6 @@ pub struct ExportOptions {
     pub stride: usize,
     /// Windows per shard.
     pub shard_windows: usize,
-}
-
-/// One take's columns, concatenated over its row groups.
-struct TakeColumns {
-    position: Vec<f32>,
-    orientation: Vec<f32>,
-    vgrf: [Vec<f32>; 2],
-    force: [Vec<f32>; 2],
-    contact: [Vec<bool>; 4],
-    frames: usize,
-}
-
-fn floats(b: &RecordBatch, name: &str, path: &Path) -> Result<Vec<f32>, DatasetError> {
-    let c = b
-        .column_by_name(name)
-        .ok_or_else(|| parquet_error(path, format!("no column {name}")))?;
-    let values: &Float32Array = if let Some(l) = c.as_any().downcast_ref::<FixedSizeListArray>() {
-        l.values()
-            .as_any()
-            .downcast_ref::<Float32Array>()
-            .ok_or_else(|| parquet_error(path, format!("{name} is not float32")))?
-    } else {
-        c.as_any()
-            .downcast_ref::<Float32Array>()
-            .ok_or_else(|| parquet_error(path, format!("{name} is not float32")))?
-    };
-    Ok(values.values().to_vec())
-}
-
-fn bools(b: &RecordBatch, name: &str, path: &Path) -> Result<Vec<bool>, DatasetError> {
-    let c = b
-        .column_by_name(name)
-        .and_then(|c| c.as_any().downcast_ref::<BooleanArray>())
-        .ok_or_else(|| parquet_error(path, format!("no boolean column {name}")))?;
-    Ok((0..c.len()).map(|i| c.value(i)).collect())
-}
-
-fn take_columns(path: &Path) -> Result<TakeColumns, DatasetError> {
-    let mut t = TakeColumns {
-        position: Vec::new(),
-        orientation: Vec::new(),
-        vgrf: Default::default(),
-        force: Default::default(),
-        contact: Default::default(),
-        frames: 0,
-    };
-    for b in read(path)? {
-        t.frames += b.num_rows();
-        t.position.extend(floats(&b, "position", path)?);
-        t.orientation.extend(floats(&b, "orientation", path)?);
-        for (s, side) in ["left", "right"].iter().enumerate() {
-            t.vgrf[s].extend(floats(&b, &format!("vgrf_{side}"), path)?);
-            t.force[s].extend(floats(&b, &format!("force_{side}"), path)?);
-            for (l, loc) in ["heel", "toe"].iter().enumerate() {
-                t.contact[2 * s + l].extend(bools(&b, &format!("contact_{side}_{loc}"), path)?);
-            }
-        }
-    }
-    Ok(t)
 }
 
 #[derive(Default)]
@@ -203,7 +142,7 @@ pub fn export(
     let (w, stride) = (options.window.max(1), options.stride.max(1));
     let mut all = Windows::default();
     for (subject, take, activity, path) in &rows {
-        let t = take_columns(&dataset.join(path))?;
+        let t = read_take_columns(&dataset.join(path))?;
         let held_here: Vec<(usize, usize)> = held
             .iter()
             .filter(|h| &h.0 == subject && &h.1 == take)

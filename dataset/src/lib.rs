@@ -9,6 +9,7 @@
 //! window exports as sharded Parquet ([`export`]).
 
 pub mod build;
+pub mod columns;
 pub mod contact;
 pub mod error;
 pub mod export;

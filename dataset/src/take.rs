@@ -10,7 +10,7 @@ use arrow_schema::{DataType, Field};
 use parquet::file::metadata::KeyValue;
 use serde::Serialize;
 use sha2::{Digest, Sha256};
-use underfoot_drivers::insole::{CELL_CENTRES, areas_are_published, outline_m};
+use underfoot_drivers::insole::{areas_are_published, outline_m};
 use underfoot_drivers::opengo::gaps::{GapFill, fill_values};
 use underfoot_drivers::{CELL_COUNT, SEGMENT_COUNT, Segment, Subject};
 use underfoot_sync::{AlignedTake, SyncReport};
@@ -18,7 +18,7 @@ use underfoot_sync::{AlignedTake, SyncReport};
 use crate::contact::{ContactParams, contacts};
 use crate::error::DatasetError;
 use crate::table::{float_list, parquet_error, write, zstd};
-use crate::vgrf::vgrf;
+use crate::vgrf::{centre_of_pressure_mm, vgrf};
 
 /// Version of the take files' schema; bumped on any change of columns or metadata.
 pub const SCHEMA_VERSION: u32 = 1;
@@ -111,18 +111,7 @@ pub fn derive(
         force[s] = v.iter().map(|f| f.iter().sum()).collect();
         cop_mm[s] = v
             .iter()
-            .map(|f| {
-                let total: f32 = f.iter().sum();
-                if total <= 0.0 {
-                    return [f32::NAN; 2];
-                }
-                let (mut x, mut y) = (0.0, 0.0);
-                for (fi, c) in f.iter().zip(CELL_CENTRES) {
-                    x += fi * c[0];
-                    y += fi * c[1];
-                }
-                [x / total * length_m * 1000.0, y / total * width_m * 1000.0]
-            })
+            .map(|f| centre_of_pressure_mm(f, length_m, width_m))
             .collect();
         acc[s] = (0..n)
             .map(|k| [columns[16][k], columns[17][k], columns[18][k]])

@@ -45,3 +45,20 @@ mod tests {
         assert_eq!(vgrf(&p, 6, -3.0), Err(VgrfError::Mass(-3.0)));
     }
 }
+
+/// Centre of pressure of one foot's per-cell vGRFs (any non-negative weights:
+/// measured or estimated), mm in the insole frame (x toward the toes, y medial),
+/// from Moticon's normalised cell centres scaled by the insole's length and
+/// width in metres; NaN when the foot carries nothing.
+pub fn centre_of_pressure_mm(vgrf: &[f32; CELL_COUNT], length_m: f32, width_m: f32) -> [f32; 2] {
+    let total: f32 = vgrf.iter().sum();
+    if total <= 0.0 {
+        return [f32::NAN; 2];
+    }
+    let (mut x, mut y) = (0.0, 0.0);
+    for (f, c) in vgrf.iter().zip(underfoot_drivers::insole::CELL_CENTRES) {
+        x += f * c[0];
+        y += f * c[1];
+    }
+    [x / total * length_m * 1000.0, y / total * width_m * 1000.0]
+}

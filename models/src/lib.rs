@@ -1,4 +1,24 @@
-//! underfoot-models: the UnderPressure vGRF network and its baselines (burn),
-//! trained and evaluated on an underfoot dataset with the paper's metrics.
-//!
-//! Not built yet: the crate exists so that the workspace has its final shape.
+//! underfoot-models: the UnderPressure vGRF network Ψ, its contact variant and
+//! baselines (burn 0.22, backend chosen at run time), trained and evaluated on
+//! an underfoot dataset with the paper's metrics. Contacts from estimated vGRFs
+//! go through the dataset crate's one contact function Γ.
+
+pub mod augment;
+pub mod backend;
+pub mod bench;
+pub mod data;
+pub mod error;
+pub mod eval;
+pub mod frame_net;
+pub mod infer;
+pub mod metrics;
+pub mod model;
+pub mod network;
+pub mod thresholds;
+pub mod torch;
+pub mod train;
+
+pub use backend::Backend;
+pub use error::ModelError;
+pub use network::ConvNet;
+pub use underfoot_dataset::{ContactParams, FootContacts, contacts};

@@ -1,0 +1,165 @@
+//! A built dataset loaded for training and evaluation: each take's positions,
+//! orientations, vGRFs, contacts and centres of pressure as frame-major arrays,
+//! with its subject, activity and split, and the split's validation windows.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use arrow_array::{Array, Float64Array, StringArray, UInt32Array};
+use underfoot_dataset::columns::read_take_columns;
+use underfoot_dataset::split::{ValidationWindow, read_splits};
+use underfoot_dataset::table::{parquet_error, read};
+use underfoot_drivers::CELL_COUNT;
+
+use crate::error::ModelError;
+
+/// Position channels per frame (23 segments x 3).
+pub const POSITION_CHANNELS: usize = 69;
+/// Orientation channels per frame (23 segments x (w, x, y, z)).
+pub const ORIENTATION_CHANNELS: usize = 92;
+/// vGRF channels per frame: left cells 1..16, then right.
+pub const VGRF_CHANNELS: usize = 2 * CELL_COUNT;
+/// Contact labels per frame: left heel, left toe, right heel, right toe.
+pub const CONTACT_CHANNELS: usize = 4;
+
+#[derive(Clone, Debug)]
+pub struct TakeData {
+    pub subject: String,
+    pub take: String,
+    pub activity: String,
+    /// `train` or `test`.
+    pub split: String,
+    pub insole_size: u8,
+    pub weight_kg: f32,
+    pub frames: usize,
+    /// frames x 69, metres, Z up.
+    pub positions: Vec<f32>,
+    /// frames x 92, quaternions (w, x, y, z).
+    pub orientations: Vec<f32>,
+    /// frames x 32, body-weight fractions.
+    pub vgrf: Vec<f32>,
+    /// frames x 4.
+    pub contact: Vec<[bool; CONTACT_CHANNELS]>,
+    /// frames x 2 feet x (x, y), mm in the insole frame; NaN when unloaded.
+    pub cop_mm: Vec<[[f32; 2]; 2]>,
+}
+
+impl TakeData {
+    /// Per-foot total vGRF at frame `k`, body weights.
+    pub fn force(&self, k: usize) -> [f32; 2] {
+        let v = &self.vgrf[k * VGRF_CHANNELS..(k + 1) * VGRF_CHANNELS];
+        [v[..CELL_COUNT].iter().sum(), v[CELL_COUNT..].iter().sum()]
+    }
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct Data {
+    pub takes: Vec<TakeData>,
+    pub validation: Vec<ValidationWindow>,
+}
+
+impl Data {
+    pub fn split<'a>(&'a self, split: &'a str) -> impl Iterator<Item = &'a TakeData> + 'a {
+        self.takes.iter().filter(move |t| t.split == split)
+    }
+}
+
+fn strings(path: &Path, name: &str) -> Result<Vec<String>, ModelError> {
+    let mut out = Vec::new();
+    for b in read(path)? {
+        let c = b
+            .column_by_name(name)
+            .and_then(|c| c.as_any().downcast_ref::<StringArray>())
+            .ok_or_else(|| parquet_error(path, format!("expected a string column {name:?}")))?;
+        out.extend((0..c.len()).map(|i| c.value(i).to_string()));
+    }
+    Ok(out)
+}
+
+/// Subject id -> (insole size, weight in kg) from `subjects.parquet`.
+fn subjects(dataset: &Path) -> Result<BTreeMap<String, (u8, f32)>, ModelError> {
+    let path = dataset.join("subjects.parquet");
+    let ids = strings(&path, "id")?;
+    let mut sizes = Vec::new();
+    let mut weights = Vec::new();
+    for b in read(&path)? {
+        let s = b
+            .column_by_name("insole_size")
+            .and_then(|c| c.as_any().downcast_ref::<UInt32Array>())
+            .ok_or_else(|| parquet_error(&path, "expected a uint32 column \"insole_size\""))?;
+        let w = b
+            .column_by_name("weight_kg")
+            .and_then(|c| c.as_any().downcast_ref::<Float64Array>())
+            .ok_or_else(|| parquet_error(&path, "expected a float64 column \"weight_kg\""))?;
+        sizes.extend((0..s.len()).map(|i| s.value(i) as u8));
+        weights.extend((0..w.len()).map(|i| w.value(i) as f32));
+    }
+    Ok(ids
+        .into_iter()
+        .zip(sizes.into_iter().zip(weights))
+        .collect())
+}
+
+/// Loads the takes of `splits` (e.g. `["train"]`, `["test"]`) from a dataset
+/// folder, with its validation windows.
+pub fn load(dataset: &Path, splits: &[&str]) -> Result<Data, ModelError> {
+    let takes_path = dataset.join("takes.parquet");
+    let subject = strings(&takes_path, "subject")?;
+    let take = strings(&takes_path, "take")?;
+    let activity = strings(&takes_path, "activity")?;
+    let path = strings(&takes_path, "path")?;
+    let split = strings(&takes_path, "split")?;
+    let people = subjects(dataset)?;
+    let mut out = Data {
+        validation: read_splits(dataset)?
+            .map(|s| s.validation)
+            .unwrap_or_default(),
+        ..Data::default()
+    };
+    for i in 0..subject.len() {
+        if !splits.contains(&split[i].as_str()) {
+            continue;
+        }
+        let file = dataset.join(&path[i]);
+        let c = read_take_columns(&file)?;
+        let &(insole_size, weight_kg) = people.get(&subject[i]).ok_or_else(|| {
+            parquet_error(
+                &takes_path,
+                format!("subject {} is not in subjects.parquet", subject[i]),
+            )
+        })?;
+        let n = c.frames;
+        let mut vgrf = Vec::with_capacity(n * VGRF_CHANNELS);
+        for k in 0..n {
+            for side in &c.vgrf {
+                vgrf.extend_from_slice(&side[k * CELL_COUNT..(k + 1) * CELL_COUNT]);
+            }
+        }
+        out.takes.push(TakeData {
+            subject: subject[i].clone(),
+            take: take[i].clone(),
+            activity: activity[i].clone(),
+            split: split[i].clone(),
+            insole_size,
+            weight_kg,
+            frames: n,
+            contact: (0..n)
+                .map(|k| std::array::from_fn(|l| c.contact[l][k]))
+                .collect(),
+            cop_mm: (0..n)
+                .map(|k| std::array::from_fn(|s| [c.cop_mm[s][2 * k], c.cop_mm[s][2 * k + 1]]))
+                .collect(),
+            positions: c.position,
+            orientations: c.orientation,
+            vgrf,
+        });
+    }
+    if out.takes.is_empty() {
+        return Err(parquet_error(
+            &takes_path,
+            format!("no take in split(s) {}", splits.join(", ")),
+        )
+        .into());
+    }
+    Ok(out)
+}

@@ -1,0 +1,28 @@
+//! What can go wrong loading data, training, evaluating or importing a model.
+
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum ModelError {
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    Dataset(#[from] underfoot_dataset::DatasetError),
+    #[error("configuration: {0}")]
+    Config(String),
+    #[error("{path}: {what}")]
+    File { path: String, what: String },
+    #[error("checkpoint {path}: {what}")]
+    Checkpoint { path: String, what: String },
+}
+
+pub fn io_error(path: &std::path::Path) -> impl Fn(std::io::Error) -> ModelError + '_ {
+    move |e| ModelError::Io {
+        path: path.display().to_string(),
+        source: e,
+    }
+}

@@ -1,0 +1,102 @@
+//! Inference output: per-frame vGRFs, per-foot forces and contacts as Parquet,
+//! with the dataset's column names and units, and metadata naming the model,
+//! the checkpoint and the input.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use arrow_array::{ArrayRef, BooleanArray, Float32Array, Float64Array, Int32Array};
+use arrow_schema::{DataType, Field};
+use parquet::file::metadata::KeyValue;
+use underfoot_dataset::table::{float_list, write, zstd};
+use underfoot_drivers::CELL_COUNT;
+
+use crate::data::VGRF_CHANNELS;
+use crate::error::ModelError;
+use crate::model::Estimate;
+
+/// What the metadata says of an inference.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct InferenceMeta {
+    pub model: String,
+    pub checkpoint: String,
+    pub input: String,
+    pub frame_rate_hz: f64,
+    pub underfoot_version: &'static str,
+    pub units: Vec<(&'static str, &'static str)>,
+}
+
+pub const INFERENCE_UNITS: [(&str, &str); 8] = [
+    ("time_s", "s"),
+    ("vgrf_left", "body-weight fraction per cell (cells 1-16)"),
+    ("vgrf_right", "body-weight fraction per cell (cells 1-16)"),
+    ("force_left", "body weights"),
+    ("force_right", "body weights"),
+    ("contact_left_heel", "bool"),
+    ("contact_left_toe", "bool"),
+    ("contact_right_heel", "bool"),
+];
+
+/// Writes an estimate of `time_s.len()` frames to `path` (atomically). vGRF and
+/// force columns are present when the model estimates vGRFs (Ψ).
+pub fn write_estimate(
+    path: &Path,
+    time_s: &[f64],
+    estimate: &Estimate,
+    meta: &InferenceMeta,
+) -> Result<(), ModelError> {
+    let n = time_s.len();
+    let mut fields = vec![
+        Field::new("frame", DataType::Int32, false),
+        Field::new("time_s", DataType::Float64, false),
+    ];
+    let mut columns: Vec<ArrayRef> = vec![
+        Arc::new(Int32Array::from((0..n as i32).collect::<Vec<_>>())),
+        Arc::new(Float64Array::from(time_s.to_vec())),
+    ];
+    if let Some(v) = &estimate.vgrf {
+        for (s, side) in ["left", "right"].iter().enumerate() {
+            let cells: Vec<f32> = (0..n)
+                .flat_map(|k| {
+                    let o = k * VGRF_CHANNELS + s * CELL_COUNT;
+                    v[o..o + CELL_COUNT].iter().copied()
+                })
+                .collect();
+            let force: Vec<f32> = cells
+                .chunks_exact(CELL_COUNT)
+                .map(|c| c.iter().sum())
+                .collect();
+            let (f, a) = float_list(&format!("vgrf_{side}"), CELL_COUNT, cells);
+            fields.push(f);
+            columns.push(a);
+            fields.push(Field::new(
+                format!("force_{side}"),
+                DataType::Float32,
+                false,
+            ));
+            columns.push(Arc::new(Float32Array::from(force)));
+        }
+    }
+    for (l, name) in [
+        "contact_left_heel",
+        "contact_left_toe",
+        "contact_right_heel",
+        "contact_right_toe",
+    ]
+    .iter()
+    .enumerate()
+    {
+        fields.push(Field::new(*name, DataType::Boolean, false));
+        columns.push(Arc::new(BooleanArray::from(
+            estimate.contact.iter().map(|c| c[l]).collect::<Vec<_>>(),
+        )));
+    }
+    let json = serde_json::to_string(meta).map_err(|e| ModelError::File {
+        path: path.display().to_string(),
+        what: e.to_string(),
+    })?;
+    let props = zstd()
+        .set_key_value_metadata(Some(vec![KeyValue::new("underfoot".to_string(), json)]))
+        .build();
+    Ok(write(path, fields, columns, props)?)
+}

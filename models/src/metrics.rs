@@ -1,0 +1,162 @@
+//! The paper's metrics: F1 of contact labels over all frames, feet and
+//! locations (with a temporal tolerance), RMSE of per-foot total vGRF in % body
+//! weight, and the median centre-of-pressure error in mm.
+
+use serde::Serialize;
+
+/// Counts of one label comparison.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct Confusion {
+    pub true_positive: u64,
+    pub false_positive: u64,
+    pub false_negative: u64,
+    pub true_negative: u64,
+}
+
+impl Confusion {
+    pub fn add(&mut self, other: Confusion) {
+        self.true_positive += other.true_positive;
+        self.false_positive += other.false_positive;
+        self.false_negative += other.false_negative;
+        self.true_negative += other.true_negative;
+    }
+
+    /// F1 = 2 TP / (2 TP + FP + FN); 1 when there is nothing to find and nothing found.
+    pub fn f1(&self) -> f64 {
+        let d = 2 * self.true_positive + self.false_positive + self.false_negative;
+        if d == 0 {
+            1.0
+        } else {
+            2.0 * self.true_positive as f64 / d as f64
+        }
+    }
+
+    pub fn precision(&self) -> f64 {
+        let d = self.true_positive + self.false_positive;
+        if d == 0 {
+            1.0
+        } else {
+            self.true_positive as f64 / d as f64
+        }
+    }
+
+    pub fn recall(&self) -> f64 {
+        let d = self.true_positive + self.false_negative;
+        if d == 0 {
+            1.0
+        } else {
+            self.true_positive as f64 / d as f64
+        }
+    }
+}
+
+/// Compares estimated contact labels with measured ones, frame by frame and
+/// label by label. With `tolerance_frames` r > 0 an estimate counts as correct
+/// when a measured label of the same value lies within ±r frames (the paper's
+/// temporal tolerance).
+pub fn confusion<const L: usize>(
+    estimated: &[[bool; L]],
+    measured: &[[bool; L]],
+    tolerance_frames: usize,
+) -> Confusion {
+    let n = estimated.len().min(measured.len());
+    let mut c = Confusion::default();
+    for l in 0..L {
+        // Prefix counts of measured contact, so that "any contact within ±r" and
+        // "any non-contact within ±r" are O(1) per frame.
+        let mut ones = vec![0usize; n + 1];
+        for k in 0..n {
+            ones[k + 1] = ones[k] + usize::from(measured[k][l]);
+        }
+        for k in 0..n {
+            let (a, b) = (
+                k.saturating_sub(tolerance_frames),
+                (k + tolerance_frames + 1).min(n),
+            );
+            let any_contact = ones[b] > ones[a];
+            let any_free = ones[b] - ones[a] < b - a;
+            match (estimated[k][l], measured[k][l]) {
+                (true, _) if any_contact => c.true_positive += 1,
+                (true, _) => c.false_positive += 1,
+                (false, _) if any_free => c.true_negative += 1,
+                (false, _) => c.false_negative += 1,
+            }
+        }
+    }
+    c
+}
+
+/// Root mean square of per-foot total vGRF errors, % body weight.
+pub fn force_rmse_percent(estimated: &[[f32; 2]], measured: &[[f32; 2]]) -> f64 {
+    let mut sum = 0.0f64;
+    let mut n = 0usize;
+    for (e, m) in estimated.iter().zip(measured) {
+        for s in 0..2 {
+            if e[s].is_finite() && m[s].is_finite() {
+                sum += f64::from(e[s] - m[s]).powi(2);
+                n += 1;
+            }
+        }
+    }
+    if n == 0 {
+        f64::NAN
+    } else {
+        100.0 * (sum / n as f64).sqrt()
+    }
+}
+
+/// Median of finite values; NaN when there are none.
+pub fn median(mut values: Vec<f64>) -> f64 {
+    values.retain(|v| v.is_finite());
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    values.sort_by(f64::total_cmp);
+    let m = values.len() / 2;
+    if values.len() % 2 == 1 {
+        values[m]
+    } else {
+        0.5 * (values[m - 1] + values[m])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn f1_counts_every_frame_and_label() {
+        let m = [[true, false], [true, true], [false, false], [false, true]];
+        let e = [[true, true], [false, true], [false, false], [true, true]];
+        let c = confusion(&e, &m, 0);
+        // Label 0: TP 1, FN 1, TN 1, FP 1. Label 1: FP 1, TP 2, TN 1.
+        assert_eq!(
+            c,
+            Confusion {
+                true_positive: 3,
+                false_positive: 2,
+                false_negative: 1,
+                true_negative: 2
+            }
+        );
+        assert!((c.f1() - 6.0 / 9.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn tolerance_forgives_edges_within_the_window() {
+        let m: Vec<[bool; 1]> = [0, 0, 1, 1, 1, 0, 0].iter().map(|&v| [v == 1]).collect();
+        let e: Vec<[bool; 1]> = [0, 1, 1, 1, 1, 1, 0].iter().map(|&v| [v == 1]).collect();
+        assert_eq!(confusion(&e, &m, 0).false_positive, 2);
+        let c = confusion(&e, &m, 1);
+        assert_eq!((c.false_positive, c.true_positive), (0, 5));
+        assert_eq!(c.f1(), 1.0);
+    }
+
+    #[test]
+    fn rmse_in_percent_of_body_weight() {
+        let r = force_rmse_percent(&[[0.5, 0.0], [1.0, 0.2]], &[[0.4, 0.0], [1.0, 0.0]]);
+        // sqrt((0.01 + 0 + 0 + 0.04) / 4) = 0.1118
+        assert!((r - 11.180_339_9).abs() < 1e-4, "{r}");
+        assert_eq!(median(vec![3.0, f64::NAN, 1.0, 2.0]), 2.0);
+    }
+}

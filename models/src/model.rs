@@ -1,0 +1,360 @@
+//! The models one can train, a trained model of any kind behind one type, and
+//! its checkpoint: burnpack weights (`NAME.bpk`) beside a JSON description
+//! (`NAME.json`: kind, training configuration, step, validation F1, sources).
+//! The thresholds baseline has no weights: its JSON holds the thresholds.
+
+use std::path::{Path, PathBuf};
+
+use burn::module::Module;
+use burn::store::{BurnpackStore, ModuleSnapshot};
+use burn::tensor::{Device, Tensor, TensorData};
+use serde::{Deserialize, Serialize};
+use underfoot_dataset::{ContactParams, contacts};
+use underfoot_drivers::CELL_COUNT;
+
+use crate::data::{POSITION_CHANNELS, VGRF_CHANNELS};
+use crate::error::{ModelError, io_error};
+use crate::frame_net::{FrameNet, Joints, frame_features};
+use crate::network::{CONTACT_OUTPUTS, ConvNet, RECEPTIVE_HALF, VGRF_OUTPUTS, centre_horizontally};
+use crate::thresholds::Thresholds;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ModelKind {
+    /// Ψ: vGRFs, contacts by Γ.
+    Vgrf,
+    /// Ours-C: contacts directly.
+    Contacts,
+    LinearFeet,
+    Linear,
+    Mlp,
+    Thresholds,
+}
+
+impl ModelKind {
+    pub const ALL: [ModelKind; 6] = [
+        ModelKind::Vgrf,
+        ModelKind::Contacts,
+        ModelKind::LinearFeet,
+        ModelKind::Linear,
+        ModelKind::Mlp,
+        ModelKind::Thresholds,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ModelKind::Vgrf => "vgrf",
+            ModelKind::Contacts => "contacts",
+            ModelKind::LinearFeet => "linear-feet",
+            ModelKind::Linear => "linear",
+            ModelKind::Mlp => "mlp",
+            ModelKind::Thresholds => "thresholds",
+        }
+    }
+
+    /// The paper's name of the model.
+    pub fn paper_name(self) -> &'static str {
+        match self {
+            ModelKind::Vgrf => "Ours (Ψ)",
+            ModelKind::Contacts => "Ours-C",
+            ModelKind::LinearFeet => "Linear-Feet",
+            ModelKind::Linear => "Linear",
+            ModelKind::Mlp => "MLP",
+            ModelKind::Thresholds => "OT (thresholds)",
+        }
+    }
+
+    pub fn joints(self) -> Option<Joints> {
+        match self {
+            ModelKind::LinearFeet => Some(Joints::Feet),
+            ModelKind::Linear | ModelKind::Mlp => Some(Joints::All),
+            _ => None,
+        }
+    }
+}
+
+impl std::str::FromStr for ModelKind {
+    type Err = ModelError;
+    fn from_str(s: &str) -> Result<Self, ModelError> {
+        ModelKind::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| {
+                ModelError::Config(format!(
+                    "unknown model {s:?} (vgrf, contacts, linear-feet, linear, mlp, thresholds)"
+                ))
+            })
+    }
+}
+
+/// A network of any trainable kind.
+#[derive(Module, Debug)]
+pub enum Network {
+    Conv(ConvNet),
+    Frame(FrameNet),
+}
+
+impl Network {
+    pub fn new(kind: ModelKind, device: &Device) -> Option<Network> {
+        Some(match kind {
+            ModelKind::Vgrf => Network::Conv(ConvNet::new(VGRF_OUTPUTS, device)),
+            ModelKind::Contacts => Network::Conv(ConvNet::new(CONTACT_OUTPUTS, device)),
+            ModelKind::LinearFeet => {
+                Network::Frame(FrameNet::linear(Joints::Feet.channels(), device))
+            }
+            ModelKind::Linear => Network::Frame(FrameNet::linear(Joints::All.channels(), device)),
+            ModelKind::Mlp => Network::Frame(FrameNet::mlp(Joints::All.channels(), device)),
+            ModelKind::Thresholds => return None,
+        })
+    }
+
+    /// Pre-activation outputs of inputs `[batch, frames, channels]`.
+    pub fn forward_raw(&self, input: Tensor<3>) -> Tensor<3> {
+        match self {
+            Network::Conv(n) => n.forward_raw(input),
+            Network::Frame(n) => n.forward_raw(input),
+        }
+    }
+}
+
+/// The network input of one sequence of positions (frames x 69): the positions
+/// themselves for the convolutional models, features for the per-frame ones.
+/// The convolutional models see positions centred horizontally on the first
+/// frame's pelvis (see `centre_horizontally`).
+pub fn network_input(kind: ModelKind, positions: &[f32], frames: usize) -> (Vec<f32>, usize) {
+    match kind.joints() {
+        Some(j) => (frame_features(positions, frames, j), j.channels()),
+        None => {
+            let mut p = positions[..frames * POSITION_CHANNELS].to_vec();
+            centre_horizontally(&mut p);
+            (p, POSITION_CHANNELS)
+        }
+    }
+}
+
+/// Frames per inference chunk of a long sequence: bounded memory, and local
+/// coordinates that stay local however far the take wanders.
+pub const CHUNK_FRAMES: usize = 1200;
+
+/// What a model says about a sequence.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Estimate {
+    /// frames x 32 vGRFs (body weights), for Ψ only.
+    pub vgrf: Option<Vec<f32>>,
+    /// frames x (left heel, left toe, right heel, right toe).
+    pub contact: Vec<[bool; 4]>,
+}
+
+/// A trained model, ready to estimate.
+#[derive(Debug)]
+pub enum Trained {
+    Network(ModelKind, Network),
+    Thresholds(Thresholds),
+}
+
+impl Trained {
+    pub fn kind(&self) -> ModelKind {
+        match self {
+            Trained::Network(k, _) => *k,
+            Trained::Thresholds(_) => ModelKind::Thresholds,
+        }
+    }
+
+    /// Estimates vGRFs and contacts of one whole sequence (frames x 69 positions).
+    pub fn estimate(
+        &self,
+        positions: &[f32],
+        frames: usize,
+        params: &ContactParams,
+        device: &Device,
+    ) -> Estimate {
+        let (kind, net) = match self {
+            Trained::Thresholds(t) => {
+                return Estimate {
+                    vgrf: None,
+                    contact: t.contacts(positions, frames),
+                };
+            }
+            Trained::Network(k, n) => (*k, n),
+        };
+        let raw = chunked_raw(kind, net, positions, frames, device);
+        if kind == ModelKind::Vgrf {
+            // softplus, as the network's last layer, with PyTorch's threshold.
+            let v: Vec<f32> = raw
+                .iter()
+                .map(|&x| if x > 20.0 { x } else { x.exp().ln_1p() })
+                .collect();
+            let contact = vgrf_contacts(&v, frames, params);
+            Estimate {
+                vgrf: Some(v),
+                contact,
+            }
+        } else {
+            Estimate {
+                vgrf: None,
+                contact: raw
+                    .chunks_exact(CONTACT_OUTPUTS)
+                    .map(|c| std::array::from_fn(|l| c[l] > 0.0))
+                    .collect(),
+            }
+        }
+    }
+}
+
+/// Pre-activation outputs (frames x outputs) of a whole sequence, in chunks
+/// with enough context either side that the convolutions see what they would
+/// see on the whole sequence.
+fn chunked_raw(
+    kind: ModelKind,
+    net: &Network,
+    positions: &[f32],
+    frames: usize,
+    device: &Device,
+) -> Vec<f32> {
+    let mut out = Vec::new();
+    let mut start = 0;
+    while start < frames {
+        let end = (start + CHUNK_FRAMES).min(frames);
+        let (a, b) = (
+            start.saturating_sub(RECEPTIVE_HALF),
+            (end + RECEPTIVE_HALF).min(frames),
+        );
+        let (input, channels) = network_input(
+            kind,
+            &positions[a * POSITION_CHANNELS..b * POSITION_CHANNELS],
+            b - a,
+        );
+        let x = Tensor::<3>::from_data(TensorData::new(input, [1, b - a, channels]), device);
+        let raw: Vec<f32> = net
+            .forward_raw(x)
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap_or_default();
+        let width = raw.len() / (b - a);
+        out.extend_from_slice(&raw[(start - a) * width..(end - a) * width]);
+        start = end;
+    }
+    out
+}
+
+/// Contacts of frames x 32 vGRFs by the dataset's contact function Γ.
+pub fn vgrf_contacts(vgrf: &[f32], frames: usize, params: &ContactParams) -> Vec<[bool; 4]> {
+    let feet: Vec<_> = (0..2)
+        .map(|s| {
+            let cells: Vec<[f32; CELL_COUNT]> = (0..frames)
+                .map(|k| {
+                    let o = k * VGRF_CHANNELS + s * CELL_COUNT;
+                    std::array::from_fn(|c| vgrf[o + c])
+                })
+                .collect();
+            contacts(&cells, params)
+        })
+        .collect();
+    (0..frames)
+        .map(|k| {
+            [
+                feet[0].heel[k],
+                feet[0].toe[k],
+                feet[1].heel[k],
+                feet[1].toe[k],
+            ]
+        })
+        .collect()
+}
+
+/// The JSON beside a checkpoint's weights.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CheckpointMeta {
+    pub kind: ModelKind,
+    pub underfoot_version: String,
+    /// Optimisation steps taken, epochs started.
+    pub step: usize,
+    pub epoch: usize,
+    /// Validation F1 at this checkpoint, when measured.
+    pub validation_f1: Option<f64>,
+    /// The training configuration (TOML-equivalent JSON), if trained here.
+    pub config: Option<serde_json::Value>,
+    /// The thresholds of the OT baseline.
+    pub thresholds: Option<Thresholds>,
+    /// Where the weights came from (a dataset, an imported PyTorch file).
+    pub source: String,
+}
+
+/// `NAME.json` for a checkpoint path given as `NAME.bpk`, `NAME.json` or `NAME`;
+/// a run folder means its best checkpoint.
+pub fn checkpoint_paths(path: &Path) -> (PathBuf, PathBuf) {
+    let base = if path.is_dir() {
+        path.join("best")
+    } else {
+        path.with_extension("")
+    };
+    (base.with_extension("json"), base.with_extension("bpk"))
+}
+
+pub fn save_checkpoint(
+    path: &Path,
+    meta: &CheckpointMeta,
+    net: Option<&Network>,
+) -> Result<(), ModelError> {
+    let (json, weights) = checkpoint_paths(path);
+    if let Some(net) = net {
+        let part = weights.with_extension("bpk.part");
+        let mut store = BurnpackStore::from_file(&part)
+            .auto_extension(false)
+            .overwrite(true)
+            .metadata("underfoot_kind", meta.kind.name());
+        net.save_into(&mut store)
+            .map_err(|e| ModelError::Checkpoint {
+                path: part.display().to_string(),
+                what: e.to_string(),
+            })?;
+        std::fs::rename(&part, &weights).map_err(io_error(&weights))?;
+    }
+    let text = serde_json::to_string_pretty(meta).map_err(|e| ModelError::Checkpoint {
+        path: json.display().to_string(),
+        what: e.to_string(),
+    })?;
+    let part = json.with_extension("json.part");
+    std::fs::write(&part, text + "\n").map_err(io_error(&part))?;
+    std::fs::rename(&part, &json).map_err(io_error(&json))
+}
+
+pub fn load_checkpoint(
+    path: &Path,
+    device: &Device,
+) -> Result<(CheckpointMeta, Trained), ModelError> {
+    let (json, weights) = checkpoint_paths(path);
+    let bad = |what: String| ModelError::Checkpoint {
+        path: json.display().to_string(),
+        what,
+    };
+    let text = std::fs::read_to_string(&json).map_err(io_error(&json))?;
+    let meta: CheckpointMeta = serde_json::from_str(&text)
+        .map_err(|e| bad(format!("not a checkpoint description: {e}")))?;
+    if meta.kind == ModelKind::Thresholds {
+        let t = meta
+            .thresholds
+            .ok_or_else(|| bad("a thresholds checkpoint without thresholds".into()))?;
+        return Ok((meta, Trained::Thresholds(t)));
+    }
+    let mut net = Network::new(meta.kind, device).expect("a network kind");
+    let mut store = BurnpackStore::from_file(&weights).auto_extension(false);
+    let result = net
+        .load_from(&mut store)
+        .map_err(|e| ModelError::Checkpoint {
+            path: weights.display().to_string(),
+            what: e.to_string(),
+        })?;
+    if !result.errors.is_empty() || !result.missing.is_empty() {
+        return Err(ModelError::Checkpoint {
+            path: weights.display().to_string(),
+            what: format!(
+                "does not fit a {} network: missing {:?}, errors {:?}",
+                meta.kind.name(),
+                result.missing.iter().map(|m| &m.0).collect::<Vec<_>>(),
+                result.errors
+            ),
+        });
+    }
+    Ok((meta.clone(), Trained::Network(meta.kind, net)))
+}

@@ -1,0 +1,115 @@
+//! The UnderPressure network Ψ and its contact variant (Ours-C): four temporal
+//! convolutions (kernel 7, edge-replicated padding, ELU), two per-frame fully
+//! connected layers of 256 with ELU, and a bias-free output layer; dropout 0.2
+//! before each fully connected layer. Ψ ends in softplus (2 x 16 vGRFs, body
+//! weights); Ours-C in 2 x 2 contact logits (sigmoid, BCE). Any sequence length.
+
+use burn::module::Module;
+use burn::nn::conv::{Conv1d, Conv1dConfig};
+use burn::nn::{Dropout, DropoutConfig, Linear, LinearConfig};
+use burn::tensor::activation::sigmoid;
+use burn::tensor::ops::PadMode;
+use burn::tensor::{Device, Tensor};
+
+/// Input channels per frame: 23 segment origins x (x, y, z), metres, Z up.
+pub const INPUT_CHANNELS: usize = 69;
+/// Ψ's outputs per frame: left cells 1..16 then right, body-weight fractions.
+pub const VGRF_OUTPUTS: usize = 32;
+/// Ours-C's outputs per frame: left heel, left toe, right heel, right toe.
+pub const CONTACT_OUTPUTS: usize = 4;
+pub const KERNEL: usize = 7;
+const CONV_CHANNELS: [usize; 5] = [INPUT_CHANNELS, 128, 128, 256, 256];
+const HIDDEN: usize = 256;
+pub const DROPOUT: f64 = 0.2;
+
+/// The most negative argument given to exp: e^-80 (1.8e-35) is still a normal
+/// f32. Subnormal results are many times slower on CPUs, and the gradient
+/// stays non-zero down here, so that Adam can bring a unit back.
+const EXP_FLOOR: f64 = -80.0;
+
+/// ELU (alpha 1) as max(x, 0) + exp(clamp(x, -80, 0)) - 1: burn's `elu` in f32,
+/// without its exp(x) of large positive x (an overflow that becomes a NaN
+/// gradient) or subnormal exps of very negative x.
+pub fn elu(x: Tensor<3>) -> Tensor<3> {
+    x.clone().clamp_min(0.0) + x.clamp(EXP_FLOOR, 0.0).exp().sub_scalar(1.0)
+}
+
+/// Softplus, ln(1 + e^x), as max(x, 0) + ln(1 + e^-min(|x|, 80)): exact to f32
+/// without overflow or subnormals.
+pub fn softplus(x: Tensor<3>) -> Tensor<3> {
+    x.clone().clamp_min(0.0) + x.abs().clamp_max(-EXP_FLOOR).neg().exp().log1p()
+}
+
+/// Frames each side that the four kernel-7 convolutions see: 4 x 3.
+pub const RECEPTIVE_HALF: usize = 4 * (KERNEL / 2);
+
+/// Subtracts the first frame's pelvis position horizontally (x, y) from a
+/// sequence of positions (frames x 69), so that the network sees the body in
+/// local coordinates wherever the capture took place; heights are kept.
+pub fn centre_horizontally(positions: &mut [f32]) {
+    if positions.len() < 2 {
+        return;
+    }
+    let (x0, y0) = (positions[0], positions[1]);
+    for p in positions.chunks_exact_mut(3) {
+        p[0] -= x0;
+        p[1] -= y0;
+    }
+}
+
+#[derive(Module, Debug)]
+pub struct ConvNet {
+    pub conv1: Conv1d,
+    pub conv2: Conv1d,
+    pub conv3: Conv1d,
+    pub conv4: Conv1d,
+    pub fc1: Linear,
+    pub fc2: Linear,
+    pub head: Linear,
+    pub dropout: Dropout,
+}
+
+impl ConvNet {
+    /// A freshly initialised network with `outputs` values per frame.
+    pub fn new(outputs: usize, device: &Device) -> ConvNet {
+        let conv = |i: usize| {
+            Conv1dConfig::new(CONV_CHANNELS[i], CONV_CHANNELS[i + 1], KERNEL).init(device)
+        };
+        ConvNet {
+            conv1: conv(0),
+            conv2: conv(1),
+            conv3: conv(2),
+            conv4: conv(3),
+            fc1: LinearConfig::new(HIDDEN, HIDDEN).init(device),
+            fc2: LinearConfig::new(HIDDEN, HIDDEN).init(device),
+            head: LinearConfig::new(HIDDEN, outputs)
+                .with_bias(false)
+                .init(device),
+            dropout: DropoutConfig::new(DROPOUT).init(),
+        }
+    }
+
+    /// Pre-activation outputs `[batch, frames, outputs]` of positions
+    /// `[batch, frames, 69]`.
+    pub fn forward_raw(&self, positions: Tensor<3>) -> Tensor<3> {
+        let half = KERNEL / 2;
+        let mut x = positions.swap_dims(1, 2);
+        for conv in [&self.conv1, &self.conv2, &self.conv3, &self.conv4] {
+            x = elu(conv.forward(x.pad([(half, half)], PadMode::Edge)));
+        }
+        let x = x.swap_dims(1, 2);
+        let x = elu(self.fc1.forward(self.dropout.forward(x)));
+        let x = elu(self.fc2.forward(self.dropout.forward(x)));
+        self.head.forward(self.dropout.forward(x))
+    }
+
+    /// Ψ: vGRFs `[batch, frames, 32]`, body-weight fractions, non-negative.
+    pub fn vgrf(&self, positions: Tensor<3>) -> Tensor<3> {
+        softplus(self.forward_raw(positions))
+    }
+
+    /// Ours-C: contact probabilities `[batch, frames, 4]`.
+    pub fn contact_probability(&self, positions: Tensor<3>) -> Tensor<3> {
+        sigmoid(self.forward_raw(positions))
+    }
+}

@@ -1,0 +1,581 @@
+//! Training on a dataset's training split: 240-frame windows regenerated with
+//! fresh augmentation every epoch on a separate thread (so the network never
+//! waits for data), MSLE (Ψ) or BCE (contact models) with Adam, validation F1
+//! every N steps with the best checkpoint kept, a resumable last checkpoint, a
+//! JSONL metrics log, and determinism from one seed.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{Receiver, sync_channel};
+use std::time::Instant;
+
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::tensor::{Device, Tensor, TensorData};
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use underfoot_dataset::ContactParams;
+use underfoot_drivers::body::SEGMENT_COUNT;
+use underfoot_drivers::skeleton::Skeleton;
+
+use crate::augment::{Augment, Window};
+use crate::backend::Backend;
+use crate::data::{
+    CONTACT_CHANNELS, Data, ORIENTATION_CHANNELS, POSITION_CHANNELS, TakeData, VGRF_CHANNELS,
+};
+use crate::error::{ModelError, io_error};
+use crate::metrics::{Confusion, confusion};
+use crate::model::{CheckpointMeta, ModelKind, Network, Trained, network_input, save_checkpoint};
+use crate::network::{CONTACT_OUTPUTS, VGRF_OUTPUTS};
+use crate::thresholds::Thresholds;
+
+/// Everything training reads, with UnderPressure's values by default; a TOML
+/// file (`--config`) overrides any of them.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    pub backend: Backend,
+    pub seed: u64,
+    /// Training window, frames at 100 Hz.
+    pub window: usize,
+    /// Spacing of the training windows, frames; each epoch starts the grid at a
+    /// random phase.
+    pub stride: usize,
+    pub batch_size: usize,
+    pub learning_rate: f64,
+    /// Steps over which the learning rate ramps linearly up from 0 (0: none).
+    pub warmup_steps: usize,
+    pub beta_1: f32,
+    pub beta_2: f32,
+    pub max_epochs: usize,
+    /// Stop after this many optimisation steps (none: epochs decide).
+    pub max_steps: Option<usize>,
+    /// Stop after this much wall time, seconds (none: epochs or steps decide).
+    pub max_seconds: Option<f64>,
+    /// Validation F1 every this many steps (and at the end).
+    pub validate_every: usize,
+    /// Batches prepared ahead of the training thread.
+    pub prefetch: usize,
+    pub augment: Augment,
+    /// Thresholds baseline: grid points per axis and refinement levels.
+    pub threshold_grid: usize,
+    pub threshold_levels: usize,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            backend: Backend::default(),
+            seed: 0,
+            window: 240,
+            stride: 120,
+            batch_size: 64,
+            learning_rate: 3e-5,
+            warmup_steps: 0,
+            beta_1: 0.9,
+            beta_2: 0.999,
+            max_epochs: 2500,
+            max_steps: None,
+            max_seconds: None,
+            validate_every: 200,
+            prefetch: 4,
+            augment: Augment::default(),
+            threshold_grid: 11,
+            threshold_levels: 6,
+        }
+    }
+}
+
+impl TrainConfig {
+    pub fn from_toml(text: &str, path: &Path) -> Result<TrainConfig, ModelError> {
+        toml::from_str(text).map_err(|e| ModelError::File {
+            path: path.display().to_string(),
+            what: format!("not a training configuration: {e}"),
+        })
+    }
+}
+
+/// What the training loop reports as it goes.
+#[derive(Clone, Debug, Serialize)]
+pub struct Progress {
+    pub step: usize,
+    pub epoch: usize,
+    pub loss: f64,
+    pub validation_f1: Option<f64>,
+    pub best_f1: Option<f64>,
+    pub elapsed_s: f64,
+    /// Estimated steps in all, from the epochs, steps or time limit.
+    pub total_steps: usize,
+}
+
+/// The outcome of a training run.
+#[derive(Clone, Debug, Serialize)]
+pub struct TrainSummary {
+    pub kind: ModelKind,
+    pub steps: usize,
+    pub epochs: usize,
+    pub best_f1: f64,
+    pub best_step: usize,
+    pub final_loss: f64,
+    pub seconds: f64,
+    pub training_windows: usize,
+    pub validation_windows: usize,
+    pub best: PathBuf,
+}
+
+/// A training window: take index and start frame.
+type Slot = (usize, usize);
+
+struct Batch {
+    input: Vec<f32>,
+    target: Vec<f32>,
+    rows: usize,
+    epoch: usize,
+    index: usize,
+}
+
+/// Validation windows and the training windows' grid, none overlapping a
+/// validation window.
+fn windows(data: &Data, cfg: &TrainConfig) -> (Vec<Slot>, Vec<Slot>) {
+    let mut val = Vec::new();
+    for w in &data.validation {
+        if let Some(i) = data
+            .takes
+            .iter()
+            .position(|t| t.subject == w.subject && t.take == w.take && t.split == "train")
+            && w.start_frame + cfg.window <= data.takes[i].frames
+        {
+            val.push((i, w.start_frame));
+        }
+    }
+    let mut train = Vec::new();
+    for (i, t) in data.takes.iter().enumerate() {
+        if t.split != "train" {
+            continue;
+        }
+        let held: Vec<(usize, usize)> = data
+            .validation
+            .iter()
+            .filter(|w| w.subject == t.subject && w.take == t.take)
+            .map(|w| (w.start_frame, w.frames))
+            .collect();
+        let mut s = 0;
+        while s + cfg.window <= t.frames {
+            if !held.iter().any(|&(h, n)| s < h + n && h < s + cfg.window) {
+                train.push((i, s));
+            }
+            s += cfg.stride.max(1);
+        }
+    }
+    (train, val)
+}
+
+/// The skeleton of a take, from its first frame (rest offsets do not depend on
+/// the pose), for new-skeleton augmentation.
+fn take_skeleton(t: &TakeData) -> Option<Skeleton> {
+    if t.orientations.len() < ORIENTATION_CHANNELS || t.positions.len() < POSITION_CHANNELS {
+        return None;
+    }
+    let q: Vec<glam::Quat> = (0..SEGMENT_COUNT)
+        .map(|s| {
+            let o = &t.orientations[4 * s..4 * s + 4];
+            glam::Quat::from_xyzw(o[1], o[2], o[3], o[0])
+        })
+        .collect();
+    let p: Vec<glam::Vec3> = (0..SEGMENT_COUNT)
+        .map(|s| glam::Vec3::from_slice(&t.positions[3 * s..3 * s + 3]))
+        .collect();
+    Skeleton::from_pose(&q, &p).ok()
+}
+
+/// Cuts, augments and featurises one window (also used for validation,
+/// without augmentation).
+fn prepare(
+    kind: ModelKind,
+    t: &TakeData,
+    skeleton: Option<&Skeleton>,
+    start: usize,
+    cfg: &TrainConfig,
+    augment: &Augment,
+    rng: &mut ChaCha8Rng,
+) -> (Vec<f32>, Vec<f32>) {
+    let n = cfg.window;
+    let mut w = Window {
+        positions: t.positions[start * POSITION_CHANNELS..(start + n) * POSITION_CHANNELS].to_vec(),
+        orientations: &t.orientations
+            [start * ORIENTATION_CHANNELS..(start + n) * ORIENTATION_CHANNELS],
+        skeleton,
+        vgrf: t.vgrf[start * VGRF_CHANNELS..(start + n) * VGRF_CHANNELS].to_vec(),
+        contact: t.contact[start..start + n].to_vec(),
+    };
+    augment.apply(&mut w, rng);
+    let (mut input, _) = network_input(kind, &w.positions, n);
+    if kind.joints().is_none() {
+        augment.translate(&mut input, rng);
+    }
+    let target = if kind == ModelKind::Vgrf {
+        w.vgrf
+    } else {
+        w.contact
+            .iter()
+            .flat_map(|c| c.iter().map(|&b| if b { 1.0 } else { 0.0 }))
+            .collect()
+    };
+    (input, target)
+}
+
+/// Runs the data thread: every epoch shuffles the windows (seeded by the epoch)
+/// and sends augmented batches; starts at (`epoch`, `batch`) when resuming.
+fn spawn_batches(
+    kind: ModelKind,
+    data: std::sync::Arc<Data>,
+    train: Vec<Slot>,
+    cfg: TrainConfig,
+    start: (usize, usize),
+) -> Receiver<Batch> {
+    let (tx, rx) = sync_channel(cfg.prefetch.max(1));
+    std::thread::spawn(move || {
+        let skeletons: Vec<Option<Skeleton>> = data.takes.iter().map(take_skeleton).collect();
+        let per_epoch = train.len().div_ceil(cfg.batch_size.max(1));
+        for epoch in start.0..cfg.max_epochs {
+            let mut rng = ChaCha8Rng::seed_from_u64(
+                cfg.seed ^ (epoch as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15),
+            );
+            let mut order = train.clone();
+            // A random phase of the window grid, then a random order.
+            let phase = if cfg.stride > 1 {
+                rand::Rng::random_range(&mut rng, 0..cfg.stride)
+            } else {
+                0
+            };
+            for slot in &mut order {
+                let t = &data.takes[slot.0];
+                if slot.1 + phase + cfg.window <= t.frames {
+                    slot.1 += phase;
+                }
+            }
+            order.shuffle(&mut rng);
+            for (index, chunk) in order.chunks(cfg.batch_size.max(1)).enumerate() {
+                if epoch == start.0 && index < start.1 {
+                    continue;
+                }
+                let mut batch = Batch {
+                    input: Vec::new(),
+                    target: Vec::new(),
+                    rows: chunk.len(),
+                    epoch,
+                    index,
+                };
+                for &(i, s) in chunk {
+                    let (x, y) = prepare(
+                        kind,
+                        &data.takes[i],
+                        skeletons[i].as_ref(),
+                        s,
+                        &cfg,
+                        &cfg.augment,
+                        &mut rng,
+                    );
+                    batch.input.extend(x);
+                    batch.target.extend(y);
+                }
+                if tx.send(batch).is_err() {
+                    return;
+                }
+            }
+            let _ = per_epoch;
+        }
+    });
+    rx
+}
+
+/// Validation F1 of a model on the validation windows (contacts from Ψ by Γ).
+pub fn validation_f1(
+    trained: &Trained,
+    data: &Data,
+    val: &[Slot],
+    cfg: &TrainConfig,
+    params: &ContactParams,
+    device: &Device,
+) -> f64 {
+    let mut c = Confusion::default();
+    for &(i, s) in val {
+        let t = &data.takes[i];
+        let positions = &t.positions[s * POSITION_CHANNELS..(s + cfg.window) * POSITION_CHANNELS];
+        let est = trained.estimate(positions, cfg.window, params, device);
+        c.add(confusion(&est.contact, &t.contact[s..s + cfg.window], 0));
+    }
+    c.f1()
+}
+
+fn loss_of(kind: ModelKind, raw: Tensor<3>, target: Tensor<3>) -> Tensor<1> {
+    if kind == ModelKind::Vgrf {
+        // MSLE: mean of (ln(1 + f) - ln(1 + f̂))².
+        let f = crate::network::softplus(raw);
+        (f.log1p() - target.log1p()).powi_scalar(2).mean()
+    } else {
+        // Binary cross-entropy on logits, in its overflow-free form.
+        let x = raw;
+        (x.clone().clamp_min(0.0) - x.clone() * target + x.abs().neg().exp().log1p()).mean()
+    }
+}
+
+/// Where a run keeps its files.
+pub struct RunPaths {
+    pub dir: PathBuf,
+}
+
+impl RunPaths {
+    pub fn best(&self) -> PathBuf {
+        self.dir.join("best.json")
+    }
+    pub fn last(&self) -> PathBuf {
+        self.dir.join("last.json")
+    }
+    pub fn optimiser(&self) -> PathBuf {
+        self.dir.join("last-optimiser.bpk")
+    }
+    pub fn metrics(&self) -> PathBuf {
+        self.dir.join("metrics.jsonl")
+    }
+}
+
+fn log_line(path: &Path, value: &serde_json::Value) -> Result<(), ModelError> {
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(io_error(path))?;
+    writeln!(f, "{value}").map_err(io_error(path))
+}
+
+/// Trains `kind` on `data` (training takes and validation windows) into
+/// `run_dir`; `resume` continues from its last checkpoint. `progress` hears of
+/// every step.
+pub fn train(
+    kind: ModelKind,
+    data: Data,
+    cfg: &TrainConfig,
+    run_dir: &Path,
+    resume: bool,
+    source: &str,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<TrainSummary, ModelError> {
+    std::fs::create_dir_all(run_dir).map_err(io_error(run_dir))?;
+    let paths = RunPaths {
+        dir: run_dir.to_path_buf(),
+    };
+    let started = Instant::now();
+    let params = ContactParams::default();
+    let (train_slots, val_slots) = windows(&data, cfg);
+    if train_slots.is_empty() {
+        return Err(ModelError::Config(format!(
+            "no training window of {} frames in the training takes",
+            cfg.window
+        )));
+    }
+    let config_json = serde_json::to_value(cfg).ok();
+    let meta = |step: usize, epoch: usize, f1: Option<f64>, thresholds: Option<Thresholds>| {
+        CheckpointMeta {
+            kind,
+            underfoot_version: env!("CARGO_PKG_VERSION").to_string(),
+            step,
+            epoch,
+            validation_f1: f1,
+            config: config_json.clone(),
+            thresholds,
+            source: source.to_string(),
+        }
+    };
+    let device = cfg.backend.device();
+    if kind == ModelKind::Thresholds {
+        let takes: Vec<&TakeData> = data.split("train").collect();
+        let (th, train_f1) = Thresholds::fit(&takes, cfg.threshold_grid, cfg.threshold_levels);
+        let trained = Trained::Thresholds(th);
+        let f1 = validation_f1(&trained, &data, &val_slots, cfg, &params, &device);
+        save_checkpoint(&paths.best(), &meta(0, 0, Some(f1), Some(th)), None)?;
+        log_line(
+            &paths.metrics(),
+            &serde_json::json!({"step": 0, "train_f1": train_f1, "validation_f1": f1,
+                "height_m": th.height_m, "displacement_m": th.displacement_m}),
+        )?;
+        return Ok(TrainSummary {
+            kind,
+            steps: 0,
+            epochs: 0,
+            best_f1: f1,
+            best_step: 0,
+            final_loss: 1.0 - train_f1,
+            seconds: started.elapsed().as_secs_f64(),
+            training_windows: train_slots.len(),
+            validation_windows: val_slots.len(),
+            best: paths.best(),
+        });
+    }
+    let train_device = device.clone().autodiff();
+    train_device.seed(cfg.seed);
+    let mut net = Network::new(kind, &train_device).expect("a network kind");
+    let mut optim = AdamConfig::new()
+        .with_beta_1(cfg.beta_1)
+        .with_beta_2(cfg.beta_2)
+        .init();
+    let (mut step, mut start) = (0usize, (0usize, 0usize));
+    let (mut best_f1, mut best_step) = (f64::NEG_INFINITY, 0usize);
+    if resume && paths.last().exists() {
+        let (m, t) = crate::model::load_checkpoint(&paths.last(), &train_device)?;
+        if m.kind != kind {
+            return Err(ModelError::Checkpoint {
+                path: paths.last().display().to_string(),
+                what: format!("is a {} run, not {}", m.kind.name(), kind.name()),
+            });
+        }
+        let Trained::Network(_, n) = t else {
+            unreachable!("network kinds load as networks")
+        };
+        net = n;
+        if paths.optimiser().exists() {
+            let record = burn::optim::OptimizerRecord::load(paths.optimiser()).map_err(|e| {
+                ModelError::Checkpoint {
+                    path: paths.optimiser().display().to_string(),
+                    what: e.to_string(),
+                }
+            })?;
+            optim = optim.load_record(record);
+        }
+        step = m.step;
+        let per_epoch = train_slots.len().div_ceil(cfg.batch_size.max(1));
+        start = (step / per_epoch, step % per_epoch);
+        if let Ok((b, _)) = crate::model::load_checkpoint(&paths.best(), &device) {
+            best_f1 = b.validation_f1.unwrap_or(f64::NEG_INFINITY);
+            best_step = b.step;
+        }
+    }
+    let per_epoch = train_slots.len().div_ceil(cfg.batch_size.max(1));
+    let total_steps = cfg
+        .max_steps
+        .unwrap_or(usize::MAX)
+        .min(per_epoch.saturating_mul(cfg.max_epochs));
+    let data = std::sync::Arc::new(data);
+    let batches = spawn_batches(kind, data.clone(), train_slots.clone(), cfg.clone(), start);
+    let mut loss_avg = f64::NAN;
+    let mut epoch = start.0;
+    let (outputs, channels) = match kind {
+        ModelKind::Vgrf => (VGRF_OUTPUTS, crate::network::INPUT_CHANNELS),
+        _ => (
+            CONTACT_OUTPUTS,
+            kind.joints().map_or(POSITION_CHANNELS, |j| j.channels()),
+        ),
+    };
+    let _ = CONTACT_CHANNELS;
+    let run_start = Instant::now();
+    let steps_before = step;
+    loop {
+        let out_of_time = cfg
+            .max_seconds
+            .is_some_and(|s| run_start.elapsed().as_secs_f64() >= s);
+        let batch = if step >= total_steps || out_of_time {
+            None
+        } else {
+            batches.recv().ok()
+        };
+        let done = batch.is_none();
+        if let Some(b) = batch {
+            epoch = b.epoch;
+            let x = Tensor::<3>::from_data(
+                TensorData::new(b.input, [b.rows, cfg.window, channels]),
+                &train_device,
+            );
+            let y = Tensor::<3>::from_data(
+                TensorData::new(b.target, [b.rows, cfg.window, outputs]),
+                &train_device,
+            );
+            let loss = loss_of(kind, net.forward_raw(x), y);
+            let value = f64::from(loss.clone().into_scalar::<f32>());
+            let grads = GradientsParams::from_grads(loss.backward(), &net);
+            let ramp = if cfg.warmup_steps == 0 {
+                1.0
+            } else {
+                ((step + 1) as f64 / cfg.warmup_steps as f64).min(1.0)
+            };
+            net = optim.step(cfg.learning_rate * ramp, net, grads);
+            step += 1;
+            loss_avg = if loss_avg.is_nan() {
+                value
+            } else {
+                0.95 * loss_avg + 0.05 * value
+            };
+            let _ = b.index;
+        }
+        let validate = done || step.is_multiple_of(cfg.validate_every.max(1));
+        let mut f1 = None;
+        if validate && step > steps_before {
+            let trained = Trained::Network(kind, net.valid());
+            let v = validation_f1(&trained, &data, &val_slots, cfg, &params, &device);
+            f1 = Some(v);
+            let Trained::Network(_, valid_net) = trained else {
+                unreachable!()
+            };
+            if v > best_f1 {
+                best_f1 = v;
+                best_step = step;
+                save_checkpoint(
+                    &paths.best(),
+                    &meta(step, epoch, Some(v), None),
+                    Some(&valid_net),
+                )?;
+            }
+            save_checkpoint(
+                &paths.last(),
+                &meta(step, epoch, Some(v), None),
+                Some(&valid_net),
+            )?;
+            optim
+                .to_record()
+                .save(paths.optimiser())
+                .map_err(|e| ModelError::Checkpoint {
+                    path: paths.optimiser().display().to_string(),
+                    what: e.to_string(),
+                })?;
+            log_line(
+                &paths.metrics(),
+                &serde_json::json!({"step": step, "epoch": epoch, "loss": loss_avg,
+                    "validation_f1": v, "best_f1": best_f1,
+                    "elapsed_s": started.elapsed().as_secs_f64()}),
+            )?;
+        }
+        let elapsed = run_start.elapsed().as_secs_f64();
+        let estimate = match cfg.max_seconds {
+            Some(s) if step > steps_before && elapsed > 0.0 => {
+                let rate = (step - steps_before) as f64 / elapsed;
+                total_steps.min(steps_before + (rate * s) as usize)
+            }
+            _ => total_steps,
+        };
+        progress(&Progress {
+            step,
+            epoch,
+            loss: loss_avg,
+            validation_f1: f1,
+            best_f1: best_f1.is_finite().then_some(best_f1),
+            elapsed_s: started.elapsed().as_secs_f64(),
+            total_steps: estimate.max(step),
+        });
+        if done {
+            break;
+        }
+    }
+    Ok(TrainSummary {
+        kind,
+        steps: step,
+        epochs: epoch + 1,
+        best_f1,
+        best_step,
+        final_loss: loss_avg,
+        seconds: started.elapsed().as_secs_f64(),
+        training_windows: train_slots.len(),
+        validation_windows: val_slots.len(),
+        best: paths.best(),
+    })
+}

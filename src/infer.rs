@@ -1,0 +1,120 @@
+//! `underfoot infer` (alias `contacts`): vGRFs and contacts of a motion from a
+//! trained model. The input is an MVNX file at any frame rate (resampled to
+//! 100 Hz), a take Parquet file of a dataset, or a dataset folder (every take).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use underfoot_models::infer::{INFERENCE_UNITS, InferenceMeta, write_estimate};
+use underfoot_models::model::load_checkpoint;
+use underfoot_models::{Backend, ContactParams};
+use underfoot_sync::MotionTrack;
+use underfoot_sync::resample::motion_at;
+
+#[derive(Args)]
+pub struct InferArgs {
+    /// A checkpoint (`NAME.json`/`NAME.bpk`) or a run folder (its best checkpoint).
+    pub checkpoint: PathBuf,
+    /// MVNX file, take Parquet file, or dataset folder.
+    pub input: PathBuf,
+    /// OUT.parquet (for a dataset folder: a folder of per-take files).
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long, default_value = "flex")]
+    pub backend: String,
+}
+
+/// Positions (frames x 69) and times at 100 Hz from an MVNX file at any rate.
+fn mvnx_positions(path: &Path) -> Result<(Vec<f64>, Vec<f32>)> {
+    let file = std::fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
+    let track = MotionTrack::read(std::io::BufReader::new(file), &path.display().to_string())?;
+    if track.is_empty() {
+        bail!("{}: no frames", path.display());
+    }
+    let t0 = track.time_s(0);
+    let n = ((track.end_s() - t0) * 100.0).floor() as usize + 1;
+    let mut time = Vec::with_capacity(n);
+    let mut positions = Vec::with_capacity(n * 69);
+    for k in 0..n {
+        let t = t0 + k as f64 / 100.0;
+        let (_, p, _, _) = motion_at(&track, (t - t0) * track.rate_hz);
+        time.push(t);
+        positions.extend(p.iter().flat_map(|v| v.to_array()));
+    }
+    Ok((time, positions))
+}
+
+fn take_positions(path: &Path) -> Result<(Vec<f64>, Vec<f32>)> {
+    let c = underfoot_dataset::columns::read_take_columns(path)?;
+    Ok((
+        (0..c.frames).map(|k| k as f64 / 100.0).collect(),
+        c.position,
+    ))
+}
+
+pub fn run(args: InferArgs) -> Result<()> {
+    let backend: Backend = args.backend.parse()?;
+    let device = backend.device();
+    let (meta, model) = load_checkpoint(&args.checkpoint, &device)
+        .with_context(|| format!("loading {}", args.checkpoint.display()))?;
+    let mut jobs: Vec<(PathBuf, PathBuf)> = Vec::new();
+    if args.input.is_dir() {
+        let data = args.input.join("takes.parquet");
+        anyhow::ensure!(
+            data.exists(),
+            "{}: not a dataset folder (no takes.parquet)",
+            args.input.display()
+        );
+        for t in underfoot_dataset::split::dataset_takes(&args.input)? {
+            jobs.push((
+                args.input
+                    .join("data")
+                    .join(format!("subject={}", t.0))
+                    .join(format!("{}.parquet", t.1)),
+                args.out.join(format!("{}_{}.parquet", t.0, t.1)),
+            ));
+        }
+        std::fs::create_dir_all(&args.out)?;
+    } else {
+        jobs.push((args.input.clone(), args.out.clone()));
+    }
+    for (input, out) in jobs {
+        let ext = input
+            .extension()
+            .and_then(|e| e.to_str())
+            .unwrap_or("")
+            .to_ascii_lowercase();
+        let (time, positions) = match ext.as_str() {
+            "mvnx" => mvnx_positions(&input)?,
+            "parquet" => take_positions(&input)?,
+            _ => bail!(
+                "{}: expected an .mvnx or .parquet file, or a dataset folder",
+                input.display()
+            ),
+        };
+        let frames = time.len();
+        let est = model.estimate(&positions, frames, &ContactParams::default(), &device);
+        let m = InferenceMeta {
+            model: meta.kind.name().to_string(),
+            checkpoint: args.checkpoint.display().to_string(),
+            input: input.display().to_string(),
+            frame_rate_hz: 100.0,
+            underfoot_version: env!("CARGO_PKG_VERSION"),
+            units: INFERENCE_UNITS.to_vec(),
+        };
+        write_estimate(&out, &time, &est, &m)?;
+        let contact = est
+            .contact
+            .iter()
+            .map(|c| c.iter().filter(|b| **b).count())
+            .sum::<usize>();
+        println!(
+            "{}: {frames} frames at 100 Hz, {:.1} % of labels in contact -> {}",
+            input.display(),
+            100.0 * contact as f64 / (4 * frames.max(1)) as f64,
+            out.display()
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,111 @@
+//! `underfoot train`: train a model on a dataset's training split.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use underfoot_models::Backend;
+use underfoot_models::model::ModelKind;
+use underfoot_models::train::{TrainConfig, TrainSummary, train};
+
+#[derive(Args)]
+pub struct TrainArgs {
+    /// The dataset folder (from `underfoot build`).
+    pub dataset: PathBuf,
+    /// vgrf | contacts | linear-feet | linear | mlp | thresholds
+    #[arg(long, default_value = "vgrf")]
+    pub model: String,
+    /// A TOML file overriding the training configuration's defaults.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// flex (default, faster) or ndarray; overrides the configuration.
+    #[arg(long)]
+    pub backend: Option<String>,
+    /// Stop after this many seconds; overrides the configuration.
+    #[arg(long)]
+    pub max_seconds: Option<f64>,
+    /// Continue from RUN_DIR's last checkpoint.
+    #[arg(long)]
+    pub resume: bool,
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+pub fn load_config(path: Option<&Path>) -> Result<TrainConfig> {
+    match path {
+        None => Ok(TrainConfig::default()),
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            Ok(TrainConfig::from_toml(&text, p)?)
+        }
+    }
+}
+
+/// Trains with a progress bar (loss, validation F1, ETA) and prints a summary.
+pub fn train_with_bar(
+    dataset: &Path,
+    kind: ModelKind,
+    cfg: &TrainConfig,
+    out: &Path,
+    resume: bool,
+) -> Result<TrainSummary> {
+    let data = underfoot_models::data::load(dataset, &["train"])
+        .with_context(|| format!("loading the training split of {}", dataset.display()))?;
+    let bar = ProgressBar::new(0);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{prefix:12} {bar:30} {pos}/{len} steps  {msg}  [{elapsed_precise} < {eta}]",
+        )
+        .expect("valid template"),
+    );
+    bar.set_prefix(kind.name());
+    let summary = train(
+        kind,
+        data,
+        cfg,
+        out,
+        resume,
+        &dataset.display().to_string(),
+        &mut |p| {
+            bar.set_length(p.total_steps as u64);
+            bar.set_position(p.step as u64);
+            bar.set_message(format!(
+                "loss {:.4}  F1 {}  best {}",
+                p.loss,
+                p.validation_f1.map_or("-".into(), |f| format!("{f:.3}")),
+                p.best_f1.map_or("-".into(), |f| format!("{f:.3}")),
+            ));
+        },
+    )
+    .with_context(|| format!("training {} into {}", kind.name(), out.display()))?;
+    bar.finish_and_clear();
+    println!(
+        "{}: {} steps ({} epochs) in {:.0} s on {}; best validation F1 {:.3} at step {}; {} training and {} validation windows; {}",
+        kind.name(),
+        summary.steps,
+        summary.epochs,
+        summary.seconds,
+        cfg.backend.name(),
+        summary.best_f1,
+        summary.best_step,
+        summary.training_windows,
+        summary.validation_windows,
+        summary.best.display()
+    );
+    Ok(summary)
+}
+
+pub fn run(args: TrainArgs) -> Result<()> {
+    let kind: ModelKind = args.model.parse()?;
+    let mut cfg = load_config(args.config.as_deref())?;
+    if let Some(b) = &args.backend {
+        cfg.backend = b.parse::<Backend>()?;
+    }
+    if let Some(s) = args.max_seconds {
+        cfg.max_seconds = Some(s);
+    }
+    train_with_bar(&args.dataset, kind, &cfg, &args.out, args.resume)?;
+    Ok(())
+}
