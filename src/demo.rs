@@ -1,38 +1,108 @@
-//! `underfoot demo`: the longest chain that exists, on embedded defaults.
-//!
-//! Today that is simulator to files to aligned takes: a small session (two
-//! subjects, a few activities) is simulated into the UnderPressure raw layout,
-//! every file is read back through the `drivers` readers and checked against the
-//! truth the simulator wrote beside it, every take is synchronised from its
-//! jumps and its clocks compared with the truth, and the dataset is built as
-//! Parquet. The model stage joins this chain when it lands.
+//! `underfoot demo`: the whole chain on embedded defaults (`src/demo.toml`):
+//! a simulated cohort in the UnderPressure raw layout, the dataset built from
+//! it (sync, vGRFs, contacts, Parquet) with its stats, a subject-wise split, Ψ
+//! and the baselines trained for a bounded time, the evaluation on the test
+//! subjects, and `report.md` with the plots and the sync of every take.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{Context, Result, ensure};
+use anyhow::{Context, Result};
+use serde::Deserialize;
 use serde_json::Value;
-use underfoot_drivers::Side;
-use underfoot_drivers::mvnx::MvnxReader;
-use underfoot_drivers::opengo::{Quantity, gaps, read_opengo};
-use underfoot_drivers::underpressure::{read_subjects, read_sync};
-use underfoot_sim::{Activity, SessionConfig};
+use underfoot_models::model::ModelKind;
+use underfoot_models::train::TrainConfig;
+use underfoot_sim::SessionConfig;
 
-/// The demo's session: embedded defaults, deterministic.
-pub fn session() -> SessionConfig {
-    let mut cfg = SessionConfig::new(
-        2,
-        vec![
-            Activity::Walk,
-            Activity::Run,
-            Activity::StairsUp,
-            Activity::Sit,
-        ],
-        20.0,
-        2026,
-    );
-    cfg.sync_csv = true;
-    cfg
+/// The embedded defaults: `src/demo.toml`.
+pub const DEFAULT_CONFIG: &str = include_str!("demo.toml");
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SessionSection {
+    pub subjects: usize,
+    /// `all` or comma-separated activity names.
+    pub activities: String,
+    pub seconds: f64,
+    pub seed: u64,
+}
+
+impl Default for SessionSection {
+    fn default() -> Self {
+        SessionSection {
+            subjects: 6,
+            activities: "all".into(),
+            seconds: 30.0,
+            seed: 2026,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SplitSection {
+    pub test: Vec<String>,
+    pub val_fraction: f64,
+    pub seed: u64,
+}
+
+impl Default for SplitSection {
+    fn default() -> Self {
+        SplitSection {
+            test: vec!["S4".into(), "S5".into(), "S6".into()],
+            val_fraction: 0.1,
+            seed: 0,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BaselineSection {
+    pub models: Vec<String>,
+    pub max_seconds: f64,
+}
+
+impl Default for BaselineSection {
+    fn default() -> Self {
+        BaselineSection {
+            models: vec!["thresholds".into(), "mlp".into()],
+            max_seconds: 90.0,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DemoConfig {
+    pub session: SessionSection,
+    pub split: SplitSection,
+    pub psi: TrainConfig,
+    pub baselines: BaselineSection,
+}
+
+impl DemoConfig {
+    pub fn parse(text: &str, name: &str) -> Result<DemoConfig> {
+        toml::from_str(text).with_context(|| format!("{name}: not a demo configuration"))
+    }
+
+    pub fn session(&self) -> Result<SessionConfig> {
+        let names: Vec<String> = self
+            .session
+            .activities
+            .split(',')
+            .map(|a| a.trim().to_string())
+            .collect();
+        let activities = crate::sim::parse_activities(&names)?;
+        let mut cfg = SessionConfig::new(
+            self.session.subjects,
+            activities,
+            self.session.seconds,
+            self.session.seed,
+        );
+        cfg.sync_csv = false;
+        Ok(cfg)
+    }
 }
 
 /// The folder asked for, or a temporary one removed when the guard drops.
@@ -46,60 +116,76 @@ pub fn folder(out: Option<PathBuf>) -> Result<(PathBuf, Option<tempfile::TempDir
     })
 }
 
-pub fn run(out: Option<PathBuf>) -> Result<()> {
-    let (dir, _tmp) = folder(out)?;
-    let cfg = session();
+/// What the demo produced, for the end-to-end test.
+pub struct DemoOutcome {
+    pub dataset: PathBuf,
+    pub report: PathBuf,
+}
+
+pub fn run(out: Option<PathBuf>, config: Option<PathBuf>) -> Result<()> {
+    let (text, name) = match &config {
+        Some(p) => (
+            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
+            p.display().to_string(),
+        ),
+        None => (DEFAULT_CONFIG.to_string(), "embedded demo.toml".to_string()),
+    };
+    let cfg = DemoConfig::parse(&text, &name)?;
+    let dir = out.unwrap_or_else(|| PathBuf::from("demo-out"));
+    let outcome = run_demo(&cfg, &dir)?;
+    println!("\nwhere everything is:");
+    println!("  raw session      {}", dir.join("raw").display());
+    println!("  dataset          {}", outcome.dataset.display());
+    println!("  trained models   {}", dir.join("runs").display());
+    println!("  report           {}", outcome.report.display());
+    println!("next:");
+    println!(
+        "  underfoot stats {} --plot stats.png",
+        outcome.dataset.display()
+    );
+    println!(
+        "  underfoot train {} --model vgrf --resume --out {}   # train Ψ longer",
+        outcome.dataset.display(),
+        dir.join("runs/vgrf").display()
+    );
+    println!(
+        "  underfoot infer {} TAKE.mvnx --out contacts.parquet",
+        dir.join("runs/vgrf").display()
+    );
+    Ok(())
+}
+
+/// The whole chain: simulate, build, stats, split, train, evaluate, report.
+pub fn run_demo(cfg: &DemoConfig, dir: &Path) -> Result<DemoOutcome> {
+    let raw = dir.join("raw");
+    let dataset = dir.join("dataset");
+    let runs = dir.join("runs");
+    let session = cfg.session()?;
     let start = Instant::now();
-    let summary = crate::sim::simulate(&cfg, &dir, 0, false)?;
-    let sim_s = start.elapsed().as_secs_f64();
+    println!(
+        "underfoot demo: simulator -> raw layout -> sync -> dataset -> split -> training -> evaluation"
+    );
+    let summary = crate::sim::simulate(&session, &raw, 0, false)?;
     let recorded: f64 = summary.takes.iter().map(|t| t.seconds).sum();
     println!(
-        "underfoot demo: simulator -> raw layout -> readers -> sync -> dataset (models are not built yet)"
-    );
-    println!("  folder   {}", dir.display());
-    println!(
-        "  simulated {} subjects x {} activities: {:.1} min recorded in {:.1} s ({:.0}x real time)",
-        cfg.subjects,
-        cfg.activities.len(),
+        "  simulated {} subjects x {} activities: {:.1} min recorded in {:.1} s",
+        session.subjects,
+        session.activities.len(),
         recorded / 60.0,
-        sim_s,
-        recorded / sim_s.max(1e-9)
+        start.elapsed().as_secs_f64()
     );
-    let subjects = read_subjects(dir.join("subjects.csv"))?;
-    ensure!(
-        subjects.len() == cfg.subjects,
-        "subjects.csv holds {} subjects",
-        subjects.len()
-    );
-    for s in &subjects {
-        println!(
-            "  {} {} {} cm {} kg, shoe {} cm, insole size {}",
-            s.id, s.sex, s.height_cm, s.weight_kg, s.shoe_length_cm, s.insole_size
-        );
-    }
-    println!(
-        "  {:<7} {:<13} {:>7} {:>6} {:>10} {:>10} {:>8} {:>7} {:>8}",
-        "subject", "take", "frames", "rows", "L off ms", "R ppm", "filled", "vGRF", "contact"
-    );
-    for t in &summary.takes {
-        check_take(&dir, &t.subject, &t.take)?;
-    }
-    println!("  sync from the jumps, against the truth (error of t_suit mid-take, drift error):");
-    println!(
-        "  {:<7} {:<13} {:>7} {:>9} {:>9} {:>9} {:>9} {:>7} {:>7}",
-        "subject", "take", "quality", "L ms", "R ms", "L ppm", "R ppm", "frames", "sync ms"
-    );
-    for t in &summary.takes {
-        sync_take_report(&dir, &t.subject, &t.take)?;
-    }
-    let dataset = dir.join("dataset");
-    let start = Instant::now();
+    let t = Instant::now();
+    let bar = indicatif::ProgressBar::new(0);
     let reports = underfoot_dataset::build::build(
-        &dir,
+        &raw,
         &dataset,
         &underfoot_dataset::build::BuildOptions::default(),
-        &mut |_, _, _| {},
+        &mut |_, done, total| {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        },
     )?;
+    bar.finish_and_clear();
     let mut frames = 0;
     for r in &reports {
         match &r.outcome {
@@ -110,185 +196,127 @@ pub fn run(out: Option<PathBuf>) -> Result<()> {
             }
         }
     }
-    let bytes: u64 = reports
-        .iter()
-        .filter_map(|r| std::fs::metadata(dataset.join(&r.path)).ok())
-        .map(|m| m.len())
-        .sum();
     println!(
-        "  dataset   {}: {} takes, {} frames at 100 Hz, {:.1} MB of Parquet (zstd), built in {:.1} s",
+        "  dataset   {}: {} takes, {:.1} min at 100 Hz, built in {:.1} s",
         dataset.display(),
         reports.len(),
-        frames,
-        bytes as f64 / 1e6,
-        start.elapsed().as_secs_f64()
+        frames as f64 / 6000.0,
+        t.elapsed().as_secs_f64()
     );
-    Ok(())
-}
-
-/// Synchronises one take from its files and compares its clocks with the truth.
-fn sync_take_report(dir: &Path, subject: &str, take: &str) -> Result<()> {
-    let base = dir.join(subject);
-    let (motion, insoles) = crate::sync::load(
-        &base.join(format!("xsens.mvnx/{take}.mvnx")),
-        &base.join(format!("moticon.txt/{take}.txt")),
+    let stats = underfoot_dataset::stats::stats(&dataset)?;
+    print!("{}", crate::stats::minutes_table(&stats));
+    let splits = underfoot_dataset::split::split_dataset(
+        &dataset,
+        &underfoot_dataset::split::SplitPlan {
+            test_subjects: cfg.split.test.clone(),
+            val_fraction: cfg.split.val_fraction,
+            window: cfg.psi.window,
+            seed: cfg.split.seed,
+        },
     )?;
-    let start = Instant::now();
-    let result = underfoot_sync::sync_take(
-        take,
-        &motion,
-        [&insoles[0], &insoles[1]],
-        &underfoot_sync::SyncOptions::default(),
-    )?;
-    let ms = start.elapsed().as_secs_f64() * 1000.0;
-    let truth_path = base.join(format!("truth/{take}.json"));
-    let truth: Value = serde_json::from_str(&std::fs::read_to_string(&truth_path)?)
-        .with_context(|| truth_path.display().to_string())?;
-    let r = &result.report;
-    let mid = 0.5 * (r.activity.start_s + r.activity.stop_s);
-    let error = |name: &str, fit: &underfoot_sync::ClockFit| -> Result<(f64, f64)> {
-        let c = &truth[name]["clock"];
-        let (o, d) = (
-            c["offset_s"].as_f64().context("truth offset")?,
-            c["drift_ppm"].as_f64().context("truth drift")?,
-        );
-        let tau = (mid - o) / (1.0 + d * 1e-6);
-        Ok((
-            (fit.model.to_suit(tau) - mid) * 1000.0,
-            fit.model.drift_ppm - d,
-        ))
-    };
-    let (le, ld) = error("left_insole", &r.left_insole)?;
-    let (re, rd) = error("right_insole", &r.right_insole)?;
     println!(
-        "  {:<7} {:<13} {:>7.2} {:>+9.3} {:>+9.3} {:>+9.2} {:>+9.2} {:>7} {:>7.1}",
-        subject, take, r.quality, le, re, ld, rd, r.frames, ms
+        "  split     train {} ({} validation windows), test {}",
+        splits.train_subjects.join(","),
+        splits.validation.len(),
+        splits.test_subjects.join(",")
     );
-    Ok(())
-}
-
-/// Reads one take's files back and prints a line of what they hold.
-fn check_take(dir: &Path, subject: &str, take: &str) -> Result<()> {
-    let base = dir.join(subject);
-    let mvnx = base.join(format!("xsens.mvnx/{take}.mvnx"));
-    let mut reader = MvnxReader::open(&mvnx)?;
-    let header = reader.header().clone();
-    header
-        .skeleton(reader.calibration())
-        .with_context(|| format!("{}: skeleton from the identity frame", mvnx.display()))?;
-    let mut frames = 0usize;
-    let mut lowest = f32::INFINITY;
-    for frame in &mut reader {
-        let frame = frame?;
-        let sample = header
-            .motion_sample(&frame)
-            .with_context(|| format!("{}: frame {}", mvnx.display(), frame.index))?;
-        lowest = lowest.min(
-            sample
-                .positions_m
-                .iter()
-                .map(|p| p.z)
-                .fold(f32::INFINITY, f32::min),
-        );
-        frames += 1;
-    }
-    let text = base.join(format!("moticon.txt/{take}.txt"));
-    let export = read_opengo(&text)?;
-    let truth_path = base.join(format!("truth/{take}.json"));
-    let truth: Value = serde_json::from_str(
-        &std::fs::read_to_string(&truth_path).with_context(|| truth_path.display().to_string())?,
-    )
-    .with_context(|| truth_path.display().to_string())?;
-    ensure!(
-        truth["suit"]["frames"].as_u64() == Some(frames as u64),
-        "{}: {frames} frames but the truth says {}",
-        mvnx.display(),
-        truth["suit"]["frames"]
-    );
-    let mut missing = 0;
-    for side in Side::BOTH {
-        let channel = export
-            .channel(side, Quantity::Pressure(1))
-            .with_context(|| format!("{}: no {side} insole", text.display()))?;
-        let (_, filled) = gaps::fill(channel, &export.time_s, gaps::GapFill::Linear);
-        missing += filled.iter().filter(|f| **f).count();
-    }
-    let sync = read_sync(base.join(format!("sync.csv/{take}.csv")))?;
-    ensure!(
-        sync.mocap.stop < frames as i64,
-        "sync.csv past the end of the MVNX"
-    );
-    let (force, contact) = truth_summary(&base.join(format!("truth/{take}.csv")))?;
-    println!(
-        "  {:<7} {:<13} {:>7} {:>6} {:>+10.1} {:>+10.1} {:>8} {:>7.3} {:>7.0}%",
-        subject,
-        take,
-        frames,
-        export.rows(),
-        truth["left_insole"]["clock"]["offset_s"]
-            .as_f64()
-            .unwrap_or(f64::NAN)
-            * 1000.0,
-        truth["right_insole"]["clock"]["drift_ppm"]
-            .as_f64()
-            .unwrap_or(f64::NAN),
-        missing,
-        force,
-        contact * 100.0
-    );
-    ensure!(
-        lowest > -0.6,
-        "{}: a segment at z = {lowest} m",
-        mvnx.display()
-    );
-    Ok(())
-}
-
-/// Mean total vGRF (feet and chair, body weights) and the fraction of frames
-/// with any contact, from a truth CSV.
-fn truth_summary(path: &Path) -> Result<(f64, f64)> {
-    let text = std::fs::read_to_string(path).with_context(|| path.display().to_string())?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines
-        .next()
-        .context("empty truth file")?
-        .split(',')
-        .collect();
-    let col = |name: &str| {
-        header
-            .iter()
-            .position(|h| *h == name)
-            .with_context(|| format!("{}: no column {name}", path.display()))
-    };
-    let (fl, fr, ch) = (
-        col("force_left_bw")?,
-        col("force_right_bw")?,
-        col("chair_bw")?,
-    );
-    let contacts = [
-        col("contact_left_heel")?,
-        col("contact_left_toe")?,
-        col("contact_right_heel")?,
-        col("contact_right_toe")?,
-    ];
-    let (mut sum, mut on, mut n) = (0.0, 0usize, 0usize);
-    for (i, line) in lines.enumerate() {
-        let f: Vec<&str> = line.split(',').collect();
-        let num = |c: usize| -> Result<f64> {
-            f.get(c).and_then(|v| v.parse().ok()).with_context(|| {
-                format!(
-                    "{}: line {}: column {c} is not a number",
-                    path.display(),
-                    i + 2
-                )
-            })
-        };
-        sum += num(fl)? + num(fr)? + num(ch)?;
-        if contacts.iter().any(|&c| f.get(c) == Some(&"1")) {
-            on += 1;
+    let mut checkpoints = Vec::new();
+    let psi_dir = runs.join("vgrf");
+    crate::train::train_with_bar(&dataset, ModelKind::Vgrf, &cfg.psi, &psi_dir, false)?;
+    checkpoints.push(psi_dir);
+    for m in &cfg.baselines.models {
+        let kind: ModelKind = m.parse()?;
+        let mut c = cfg.psi.clone();
+        c.max_seconds = Some(cfg.baselines.max_seconds);
+        if kind != ModelKind::Vgrf && kind != ModelKind::Contacts {
+            // Per-frame models: full batches, the default rate of a small net.
+            c.batch_size = 64;
+            c.learning_rate = 1e-3;
         }
-        n += 1;
+        let d = runs.join(kind.name());
+        crate::train::train_with_bar(&dataset, kind, &c, &d, false)?;
+        checkpoints.push(d);
     }
-    ensure!(n > 0, "{}: no frames", path.display());
-    Ok((sum / n as f64, on as f64 / n as f64))
+    let report_dir = dir.to_path_buf();
+    let model_reports =
+        crate::eval::evaluate_all(&checkpoints, &dataset, "test", cfg.psi.backend, &report_dir)?;
+    print!("{}", crate::eval::table(&model_reports));
+    let report = report_dir.join("report.md");
+    let mut md = std::fs::read_to_string(&report)?;
+    md.push_str(&sync_section(&raw, &dataset, &reports)?);
+    md.push_str(&format!(
+        "\n## Configuration\n\n```toml\n{}```\n\nThe whole demo took {:.0} s.\n",
+        DEFAULT_CONFIG,
+        start.elapsed().as_secs_f64()
+    ));
+    std::fs::write(&report, md)?;
+    Ok(DemoOutcome { dataset, report })
+}
+
+/// A table of every take's sync: method, quality, clock models, and the clock
+/// error at mid-take against the simulator's truth.
+fn sync_section(
+    raw: &Path,
+    dataset: &Path,
+    reports: &[underfoot_dataset::build::TakeReport],
+) -> Result<String> {
+    let mut md = String::from(
+        "\n## Sync of every take\n\n| subject | take | method | quality | left offset (s) | left drift (ppm) | right offset (s) | right drift (ppm) | left error mid-take (ms) | right error mid-take (ms) |\n|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in reports {
+        let path = dataset.join(&r.path);
+        let meta = take_metadata(&path)?;
+        let s = &meta["sync"];
+        let truth_path = raw.join(&r.subject).join(format!("truth/{}.json", r.take));
+        let truth: Option<Value> = std::fs::read_to_string(&truth_path)
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok());
+        let mid = 0.5
+            * (s["activity"]["start_s"].as_f64().unwrap_or(0.0)
+                + s["activity"]["stop_s"].as_f64().unwrap_or(0.0));
+        let err = |name: &str| -> String {
+            let (Some(t), Some(o), Some(d)) = (
+                truth.as_ref(),
+                s[name]["offset_s"].as_f64(),
+                s[name]["drift_ppm"].as_f64(),
+            ) else {
+                return "–".into();
+            };
+            let c = &t[name]["clock"];
+            let (Some(to), Some(td)) = (c["offset_s"].as_f64(), c["drift_ppm"].as_f64()) else {
+                return "–".into();
+            };
+            let tau = (mid - to) / (1.0 + td * 1e-6);
+            format!("{:+.3}", (tau * (1.0 + d * 1e-6) + o - mid) * 1000.0)
+        };
+        md.push_str(&format!(
+            "| {} | {} | {} | {:.2} | {:+.4} | {:+.1} | {:+.4} | {:+.1} | {} | {} |\n",
+            r.subject,
+            r.take,
+            s["method"].as_str().unwrap_or("?"),
+            s["quality"].as_f64().unwrap_or(f64::NAN),
+            s["left_insole"]["offset_s"].as_f64().unwrap_or(f64::NAN),
+            s["left_insole"]["drift_ppm"].as_f64().unwrap_or(f64::NAN),
+            s["right_insole"]["offset_s"].as_f64().unwrap_or(f64::NAN),
+            s["right_insole"]["drift_ppm"].as_f64().unwrap_or(f64::NAN),
+            err("left_insole"),
+            err("right_insole"),
+        ));
+    }
+    Ok(md)
+}
+
+/// The `underfoot` key-value metadata of a take file.
+fn take_metadata(path: &Path) -> Result<Value> {
+    use parquet::file::reader::{FileReader, SerializedFileReader};
+    let reader = SerializedFileReader::new(
+        std::fs::File::open(path).with_context(|| format!("opening {}", path.display()))?,
+    )?;
+    let kv = reader
+        .metadata()
+        .file_metadata()
+        .key_value_metadata()
+        .and_then(|kv| kv.iter().find(|k| k.key == "underfoot").cloned())
+        .with_context(|| format!("{}: no underfoot metadata", path.display()))?;
+    Ok(serde_json::from_str(kv.value.as_deref().unwrap_or("{}"))?)
 }

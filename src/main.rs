@@ -37,9 +37,12 @@ struct Cli {
 enum Command {
     /// Run the longest pipeline that exists on embedded defaults and report.
     Demo {
-        /// Folder for the demo's files (a temporary folder by default).
+        /// Folder for the demo's files (`demo-out` by default).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// A TOML file replacing the embedded defaults (src/demo.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
     },
     /// Summarise any supported file (MVNX, OpenGo text, subjects.csv, sync.csv).
     Inspect {
@@ -81,7 +84,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Demo { out } => demo::run(out),
+        Command::Demo { out, config } => demo::run(out, config),
         Command::Inspect { file, json } => inspect::run(&file, json),
         Command::Sim(args) => sim::run(args),
         Command::Sync(args) => sync::run(args),

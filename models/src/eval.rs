@@ -87,6 +87,9 @@ pub struct ModelReport {
     pub traces: Vec<Trace>,
 }
 
+/// Estimated and measured per-foot forces, frame by frame.
+type ForcePairs = (Vec<[f32; 2]>, Vec<[f32; 2]>);
+
 /// Evaluates one trained model on every take of `data` (`name` labels it).
 pub fn evaluate(
     name: &str,
@@ -101,8 +104,8 @@ pub fn evaluate(
     let mut by_cat: BTreeMap<&str, Confusion> = BTreeMap::new();
     let mut tol = vec![Confusion::default(); TOLERANCES_S.len()];
     let mut noise = vec![Confusion::default(); NOISE_M.len()];
-    let mut forces: (Vec<[f32; 2]>, Vec<[f32; 2]>) = (Vec::new(), Vec::new());
-    let mut forces_by_cat: BTreeMap<&str, (Vec<[f32; 2]>, Vec<[f32; 2]>)> = BTreeMap::new();
+    let mut forces: ForcePairs = (Vec::new(), Vec::new());
+    let mut forces_by_cat: BTreeMap<&str, ForcePairs> = BTreeMap::new();
     let mut cop_errors = Vec::new();
     let mut traces = Vec::new();
     let mut frames = 0;
@@ -144,9 +147,9 @@ pub fn evaluate(
             entry.0.extend(e);
             entry.1.extend(&measured);
             if let Some((length_m, width_m)) = outline_m(t.insole_size) {
-                for k in 0..t.frames {
-                    for s in 0..2 {
-                        if measured[k][s] < 0.1 || !t.cop_mm[k][s][0].is_finite() {
+                for (k, m) in measured.iter().enumerate() {
+                    for (s, &force) in m.iter().enumerate() {
+                        if force < 0.1 || !t.cop_mm[k][s][0].is_finite() {
                             continue;
                         }
                         let o = k * VGRF_CHANNELS + s * CELL_COUNT;

@@ -4,7 +4,8 @@
 //!
 //! Features: positions relative to the pelvis horizontally (x, y minus the
 //! pelvis's; z kept, so heights above the floor stay), metres, and
-//! frame-to-frame velocities, metres per 100 Hz frame.
+//! frame-to-frame velocities in metres per second (100 Hz differences), so that
+//! every feature is of order one and a linear layer trains quickly.
 
 use burn::module::Module;
 use burn::nn::{Dropout, DropoutConfig, Linear, LinearConfig};
@@ -54,7 +55,7 @@ pub fn frame_features(positions: &[f32], frames: usize, joints: Joints) -> Vec<f
             out.push(p(k, s, 1) - p(k, Segment::Pelvis, 1));
             out.push(p(k, s, 2));
             for axis in 0..3 {
-                out.push(p(b, s, axis) - p(a, s, axis));
+                out.push(100.0 * (p(b, s, axis) - p(a, s, axis)));
             }
         }
     }

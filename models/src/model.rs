@@ -87,7 +87,9 @@ impl std::str::FromStr for ModelKind {
     }
 }
 
-/// A network of any trainable kind.
+/// A network of any trainable kind. One value per model, moved rarely: its
+/// size difference between variants does not matter.
+#[allow(clippy::large_enum_variant)]
 #[derive(Module, Debug)]
 pub enum Network {
     Conv(ConvNet),
@@ -146,6 +148,7 @@ pub struct Estimate {
 }
 
 /// A trained model, ready to estimate.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug)]
 pub enum Trained {
     Network(ModelKind, Network),

@@ -1,0 +1,94 @@
+//! The demo's chain end to end at a small size: simulate six subjects, build
+//! the dataset, split it (three test subjects), train Ψ, the MLP and the
+//! thresholds baseline, evaluate on the test subjects, write the report.
+
+use std::process::Command;
+
+use serde_json::Value;
+
+#[test]
+fn the_demo_chain_runs_end_to_end() {
+    let out = tempfile::tempdir().unwrap();
+    let config = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/demo_small.toml");
+    let o = Command::new(env!("CARGO_BIN_EXE_underfoot"))
+        .args(["demo", "--config", config, "--out"])
+        .arg(out.path())
+        .env("RAYON_NUM_THREADS", "2")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let read = |p: &str| -> Value {
+        serde_json::from_str(&std::fs::read_to_string(out.path().join(p)).unwrap()).unwrap()
+    };
+    // The dataset: 6 subjects x 3 activities, the split chosen, units recorded.
+    let info = read("dataset/info.json");
+    assert_eq!(info["subjects"], 6);
+    assert_eq!(info["takes"], 18);
+    assert_eq!(info["failed"], serde_json::json!([]));
+    let splits = read("dataset/splits.json");
+    assert_eq!(
+        splits["test_subjects"],
+        serde_json::json!(["S4", "S5", "S6"])
+    );
+    assert_eq!(
+        splits["train_subjects"],
+        serde_json::json!(["S1", "S2", "S3"])
+    );
+    assert!(!splits["validation"].as_array().unwrap().is_empty());
+    assert_eq!(
+        underfoot_dataset::validate::validate(&out.path().join("dataset")),
+        Vec::<String>::new()
+    );
+    // Trained models with their checkpoints and metrics logs.
+    for m in ["vgrf", "thresholds", "mlp"] {
+        let best = read(&format!("runs/{m}/best.json"));
+        assert_eq!(best["kind"], m);
+        assert!(out.path().join(format!("runs/{m}/metrics.jsonl")).exists());
+    }
+    assert!(out.path().join("runs/vgrf/best.bpk").exists());
+    // The report: every model evaluated on the test subjects' frames.
+    let report = read("report.json");
+    assert_eq!(report["split"], "test");
+    let models = report["models"].as_array().unwrap();
+    assert_eq!(models.len(), 3);
+    let test_frames = splits["test_frames"].as_u64().unwrap();
+    for m in models {
+        assert_eq!(m["frames"].as_u64().unwrap(), test_frames);
+        let f1 = m["f1"].as_f64().unwrap();
+        assert!(f1 > 0.0 && f1 <= 1.0, "{m}");
+        assert_eq!(m["f1_by_tolerance"].as_array().unwrap().len(), 6);
+        assert_eq!(m["f1_by_noise"].as_array().unwrap().len(), 6);
+    }
+    let psi = models.iter().find(|m| m["kind"] == "vgrf").unwrap();
+    assert!(psi["force_rmse_percent"].as_f64().unwrap().is_finite());
+    assert!(psi["cop_median_error_mm"].as_f64().unwrap().is_finite());
+    // Tolerance only forgives: F1 never falls as the tolerance grows.
+    for m in models {
+        let f: Vec<f64> = m["f1_by_tolerance"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| p[1].as_f64().unwrap())
+            .collect();
+        assert!(f.windows(2).all(|w| w[1] >= w[0] - 1e-12), "{f:?}");
+    }
+    let thresholds = models.iter().find(|m| m["kind"] == "thresholds").unwrap();
+    let mlp = models.iter().find(|m| m["kind"] == "mlp").unwrap();
+    println!(
+        "test F1: thresholds {:.3}, MLP {:.3}, Ψ {:.3} (RMSE {:.1} % BW)",
+        thresholds["f1"], mlp["f1"], psi["f1"], psi["force_rmse_percent"]
+    );
+    let md = std::fs::read_to_string(out.path().join("report.md")).unwrap();
+    assert!(
+        md.contains("| OT (thresholds) |") && md.contains("| Ours (Ψ) |"),
+        "{md}"
+    );
+    assert!(md.matches("\n| S").count() >= 18, "sync rows: {md}");
+    assert!(md.contains("## Sync of every take"));
+    assert!(stdout.contains("where everything is"), "{stdout}");
+}
