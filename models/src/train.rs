@@ -471,6 +471,7 @@ pub fn train(
     let _ = CONTACT_CHANNELS;
     let run_start = Instant::now();
     let steps_before = step;
+    let mut last_validated = step;
     loop {
         let out_of_time = cfg
             .max_seconds
@@ -510,7 +511,8 @@ pub fn train(
         }
         let validate = done || step.is_multiple_of(cfg.validate_every.max(1));
         let mut f1 = None;
-        if validate && step > steps_before {
+        if validate && step > steps_before && step != last_validated {
+            last_validated = step;
             let trained = Trained::Network(kind, net.valid());
             let v = validation_f1(&trained, &data, &val_slots, cfg, &params, &device);
             f1 = Some(v);

@@ -1,0 +1,138 @@
+//! Training on a small simulated dataset: deterministic with a seed, resumable
+//! from the last checkpoint, and the thresholds baseline finds thresholds that
+//! label the simulator's contacts well.
+
+use std::path::Path;
+
+use underfoot_dataset::build::{BuildOptions, build};
+use underfoot_dataset::split::{SplitPlan, split_dataset};
+use underfoot_models::data::load;
+use underfoot_models::model::{ModelKind, load_checkpoint};
+use underfoot_models::train::{TrainConfig, train};
+use underfoot_sim::{Activity, SessionConfig};
+
+fn dataset(dir: &Path) {
+    let raw = dir.join("raw");
+    let cfg = SessionConfig::new(3, vec![Activity::Walk, Activity::Run], 8.0, 21);
+    underfoot_sim::session::simulate_session(&cfg, &raw, 0, &mut |_| {}).unwrap();
+    let reports = build(
+        &raw,
+        &dir.join("ds"),
+        &BuildOptions::default(),
+        &mut |_, _, _| {},
+    )
+    .unwrap();
+    assert_eq!(reports.len(), 6);
+    split_dataset(
+        &dir.join("ds"),
+        &SplitPlan {
+            test_subjects: vec!["S3".into()],
+            val_fraction: 0.2,
+            window: 240,
+            seed: 1,
+        },
+    )
+    .unwrap();
+}
+
+fn small(steps: usize) -> TrainConfig {
+    TrainConfig {
+        batch_size: 4,
+        learning_rate: 1e-3,
+        max_steps: Some(steps),
+        validate_every: 3,
+        ..TrainConfig::default()
+    }
+}
+
+#[test]
+fn training_is_deterministic_resumable_and_the_baseline_fits() {
+    let dir = tempfile::tempdir().unwrap();
+    dataset(dir.path());
+    let ds = dir.path().join("ds");
+    let data = || load(&ds, &["train"]).unwrap();
+    assert!(data().takes.iter().all(|t| t.subject != "S3"));
+
+    // The same seed twice: the same losses and validation F1s.
+    let log =
+        |run: &str| std::fs::read_to_string(dir.path().join(run).join("metrics.jsonl")).unwrap();
+    let strip = |text: String| -> Vec<(f64, f64)> {
+        text.lines()
+            .map(|l| {
+                let v: serde_json::Value = serde_json::from_str(l).unwrap();
+                (
+                    v["loss"].as_f64().unwrap(),
+                    v["validation_f1"].as_f64().unwrap(),
+                )
+            })
+            .collect()
+    };
+    for run in ["a", "b"] {
+        let s = train(
+            ModelKind::Mlp,
+            data(),
+            &small(6),
+            &dir.path().join(run),
+            false,
+            "test",
+            &mut |_| {},
+        )
+        .unwrap();
+        assert_eq!(s.steps, 6);
+    }
+    assert_eq!(strip(log("a")), strip(log("b")));
+
+    // Resuming run a continues from step 6 to step 9.
+    let s = train(
+        ModelKind::Mlp,
+        data(),
+        &small(9),
+        &dir.path().join("a"),
+        true,
+        "test",
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_eq!(s.steps, 9);
+    let device = underfoot_models::Backend::Flex.device();
+    let (last, _) = load_checkpoint(&dir.path().join("a/last.json"), &device).unwrap();
+    assert_eq!(last.step, 9);
+    assert_eq!(log("a").lines().count(), 3);
+
+    // Ψ trains and its checkpoint loads back as Ψ.
+    let s = train(
+        ModelKind::Vgrf,
+        data(),
+        &small(2),
+        &dir.path().join("psi"),
+        false,
+        "test",
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_eq!(s.steps, 2);
+    let (meta, model) = load_checkpoint(&dir.path().join("psi"), &device).unwrap();
+    assert_eq!(
+        (meta.kind, model.kind()),
+        (ModelKind::Vgrf, ModelKind::Vgrf)
+    );
+
+    // The thresholds baseline: F1 on the validation windows of the simulator's contacts.
+    let s = train(
+        ModelKind::Thresholds,
+        data(),
+        &small(0),
+        &dir.path().join("ot"),
+        false,
+        "test",
+        &mut |_| {},
+    )
+    .unwrap();
+    assert!(s.best_f1 > 0.85, "thresholds F1 {}", s.best_f1);
+    let (meta, _) = load_checkpoint(&dir.path().join("ot"), &device).unwrap();
+    let th = meta.thresholds.unwrap();
+    assert!(
+        th.height_m > 0.0 && th.height_m < 0.4 && th.displacement_m > 0.0,
+        "{th:?}"
+    );
+}
