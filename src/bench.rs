@@ -284,6 +284,11 @@ fn models(batch: usize, frames: usize, runs: usize, backend: Option<String>) -> 
             t.train_frames_per_s(),
             torch_step_s / t.train_step_s,
         );
+        println!(
+            "         profile: the 4 convolutions take {:.0} % of inference ({:.1} ms), the per-frame layers the rest",
+            100.0 * t.convolutions_s / t.inference_s,
+            1e3 * t.convolutions_s
+        );
     }
     Ok(())
 }

@@ -61,13 +61,16 @@ impl Default for SplitSection {
 pub struct BaselineSection {
     pub models: Vec<String>,
     pub max_seconds: f64,
+    /// A step budget instead of (or as well as) the time budget.
+    pub max_steps: Option<usize>,
 }
 
 impl Default for BaselineSection {
     fn default() -> Self {
         BaselineSection {
             models: vec!["thresholds".into(), "mlp".into()],
-            max_seconds: 90.0,
+            max_seconds: 150.0,
+            max_steps: None,
         }
     }
 }
@@ -228,6 +231,7 @@ pub fn run_demo(cfg: &DemoConfig, dir: &Path) -> Result<DemoOutcome> {
         let kind: ModelKind = m.parse()?;
         let mut c = cfg.psi.clone();
         c.max_seconds = Some(cfg.baselines.max_seconds);
+        c.max_steps = cfg.baselines.max_steps;
         if kind != ModelKind::Vgrf && kind != ModelKind::Contacts {
             // Per-frame models: full batches, the default rate of a small net.
             c.batch_size = 64;

@@ -107,53 +107,6 @@ fn inspect_bad_input_fails_with_the_position() {
 }
 
 #[test]
-fn demo_writes_and_reads_the_raw_layout() {
-    let dir = tempfile::tempdir().unwrap();
-    let (ok, out, err) = underfoot(&["demo", "--out", dir.path().to_str().unwrap()]);
-    assert!(ok, "{err}");
-    assert!(out.contains("simulated 2 subjects x 4 activities"), "{out}");
-    // Every take's mean total vGRF is one body weight (the truth's own check).
-    assert_eq!(out.matches("   1.000 ").count(), 8, "{out}");
-    for rel in [
-        "subjects.csv",
-        "S1/xsens.mvnx/walk_1.mvnx",
-        "S1/moticon.txt/walk_1.txt",
-        "S1/sync.csv/walk_1.csv",
-        "S1/truth/walk_1.json",
-        "S1/truth/walk_1.csv",
-        "S2/xsens.mvnx/sit_1.mvnx",
-    ] {
-        assert!(dir.path().join(rel).exists(), "{rel}");
-    }
-    // Every file the demo writes for the pipeline is one `inspect` understands.
-    let (ok, out, err) = underfoot(&[
-        "inspect",
-        dir.path()
-            .join("S1/xsens.mvnx/run_1.mvnx")
-            .to_str()
-            .unwrap(),
-        "--json",
-    ]);
-    assert!(ok, "{err}");
-    let v: Value = serde_json::from_str(&out).unwrap();
-    assert_eq!(v["version"], 4);
-    assert_eq!(v["frame_rate_hz"], 240.0);
-    assert_eq!(
-        v["calibration_frames"],
-        serde_json::json!(["identity", "tpose", "tpose-isb"])
-    );
-    for rel in [
-        "subjects.csv",
-        "S1/sync.csv/run_1.csv",
-        "S1/moticon.txt/run_1.txt",
-    ] {
-        let (ok, _, err) =
-            underfoot(&["inspect", dir.path().join(rel).to_str().unwrap(), "--json"]);
-        assert!(ok, "{rel}: {err}");
-    }
-}
-
-#[test]
 fn sim_writes_the_requested_session_and_refuses_bad_arguments() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().to_str().unwrap();

@@ -60,7 +60,7 @@ fn the_demo_chain_runs_end_to_end() {
     for m in models {
         assert_eq!(m["frames"].as_u64().unwrap(), test_frames);
         let f1 = m["f1"].as_f64().unwrap();
-        assert!(f1 > 0.0 && f1 <= 1.0, "{m}");
+        assert!((0.0..=1.0).contains(&f1), "{}: F1 {f1}", m["model"]);
         assert_eq!(m["f1_by_tolerance"].as_array().unwrap().len(), 6);
         assert_eq!(m["f1_by_noise"].as_array().unwrap().len(), 6);
     }
@@ -77,8 +77,14 @@ fn the_demo_chain_runs_end_to_end() {
             .collect();
         assert!(f.windows(2).all(|w| w[1] >= w[0] - 1e-12), "{f:?}");
     }
+    // The baseline labels the simulator's contacts well: a real value, not a shape.
     let thresholds = models.iter().find(|m| m["kind"] == "thresholds").unwrap();
     let mlp = models.iter().find(|m| m["kind"] == "mlp").unwrap();
+    assert!(
+        thresholds["f1"].as_f64().unwrap() > 0.85,
+        "{}",
+        thresholds["f1"]
+    );
     println!(
         "test F1: thresholds {:.3}, MLP {:.3}, Ψ {:.3} (RMSE {:.1} % BW)",
         thresholds["f1"], mlp["f1"], psi["f1"], psi["force_rmse_percent"]

@@ -28,6 +28,10 @@ pub struct Augment {
     /// Draw a new skeleton per window (bone-length and joint-offset noise),
     /// animated with the captured orientations.
     pub skeletons: bool,
+    /// New skeletons are drawn in the SVD basis of the training subjects'
+    /// skeletons with this standard deviation in basis units (one unit: the
+    /// captured skeletons' spread along that direction).
+    pub skeleton_basis_std: f32,
     /// Relative bone-length noise (standard deviation).
     pub bone_length_std: f32,
     /// Joint-offset noise, metres (standard deviation per axis).
@@ -44,6 +48,7 @@ impl Default for Augment {
             scale_min: 0.1,
             mirror: true,
             skeletons: true,
+            skeleton_basis_std: 2.0,
             bone_length_std: 0.015,
             joint_offset_std_m: 0.0075,
         }
@@ -59,10 +64,135 @@ impl Augment {
             scale_min: 1.0,
             mirror: false,
             skeletons: false,
+            skeleton_basis_std: 0.0,
             bone_length_std: 0.0,
             joint_offset_std_m: 0.0,
         }
     }
+}
+
+/// The captured skeletons' mean and principal directions (an SVD of the
+/// centred offsets, through the eigenvectors of their Gram matrix, which is as
+/// small as the number of subjects).
+#[derive(Clone, Debug)]
+pub struct SkeletonBasis {
+    pub mean: Skeleton,
+    /// (spread in metres along the direction, unit direction over the 22
+    /// non-root offsets x 3).
+    pub directions: Vec<(f32, Vec<f32>)>,
+}
+
+const OFFSETS: usize = 3 * (SEGMENT_COUNT - 1);
+
+fn flat(s: &Skeleton) -> Vec<f32> {
+    s.offsets_m[1..].iter().flat_map(|v| v.to_array()).collect()
+}
+
+impl SkeletonBasis {
+    pub fn new(skeletons: &[Skeleton]) -> Option<SkeletonBasis> {
+        let n = skeletons.len();
+        if n == 0 {
+            return None;
+        }
+        let rows: Vec<Vec<f64>> = skeletons
+            .iter()
+            .map(|s| flat(s).into_iter().map(f64::from).collect())
+            .collect();
+        let mean: Vec<f64> = (0..OFFSETS)
+            .map(|j| rows.iter().map(|r| r[j]).sum::<f64>() / n as f64)
+            .collect();
+        let centred: Vec<Vec<f64>> = rows
+            .iter()
+            .map(|r| r.iter().zip(&mean).map(|(a, m)| a - m).collect())
+            .collect();
+        let mut gram: Vec<Vec<f64>> = (0..n)
+            .map(|i| (0..n).map(|j| dot(&centred[i], &centred[j])).collect())
+            .collect();
+        let (values, vectors) = jacobi_eigen(&mut gram);
+        let mut directions = Vec::new();
+        for (k, &lambda) in values.iter().enumerate() {
+            if lambda <= 1e-12 {
+                continue;
+            }
+            let sv = lambda.sqrt();
+            let v: Vec<f32> = (0..OFFSETS)
+                .map(|j| ((0..n).map(|i| vectors[i][k] * centred[i][j]).sum::<f64>() / sv) as f32)
+                .collect();
+            directions.push(((sv / (n as f64).sqrt()) as f32, v));
+        }
+        let mut m = skeletons[0].clone();
+        for (i, o) in m.offsets_m.iter_mut().enumerate().skip(1) {
+            let b = 3 * (i - 1);
+            *o = Vec3::new(mean[b] as f32, mean[b + 1] as f32, mean[b + 2] as f32);
+        }
+        Some(SkeletonBasis {
+            mean: m,
+            directions,
+        })
+    }
+
+    /// A skeleton at N(0, `std`) units along every direction from the mean.
+    pub fn sample(&self, std: f32, rng: &mut impl Rng) -> Skeleton {
+        let mut s = self.mean.clone();
+        for (spread, dir) in &self.directions {
+            let c = normal(rng, std) * spread;
+            for (i, o) in s.offsets_m.iter_mut().enumerate().skip(1) {
+                let b = 3 * (i - 1);
+                *o += Vec3::new(dir[b], dir[b + 1], dir[b + 2]) * c;
+            }
+        }
+        s
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Eigenvalues and eigenvectors (columns) of a small symmetric matrix by
+/// cyclic Jacobi rotations.
+fn jacobi_eigen(a: &mut [Vec<f64>]) -> (Vec<f64>, Vec<Vec<f64>>) {
+    let n = a.len();
+    let mut v: Vec<Vec<f64>> = (0..n)
+        .map(|i| (0..n).map(|j| f64::from(u8::from(i == j))).collect())
+        .collect();
+    for _ in 0..100 {
+        let off: f64 = (0..n)
+            .flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j)))
+            .map(|(i, j)| a[i][j] * a[i][j])
+            .sum();
+        if off < 1e-30 {
+            break;
+        }
+        for p in 0..n {
+            for q in p + 1..n {
+                if a[p][q].abs() < 1e-300 {
+                    continue;
+                }
+                let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
+                let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+                let t = if theta == 0.0 { 1.0 } else { t };
+                let c = 1.0 / (t * t + 1.0).sqrt();
+                let s = t * c;
+                for row in a.iter_mut() {
+                    let (akp, akq) = (row[p], row[q]);
+                    row[p] = c * akp - s * akq;
+                    row[q] = s * akp + c * akq;
+                }
+                let (rp, rq) = (a[p].clone(), a[q].clone());
+                for (k, (apk, aqk)) in rp.into_iter().zip(rq).enumerate() {
+                    a[p][k] = c * apk - s * aqk;
+                    a[q][k] = s * apk + c * aqk;
+                }
+                for row in v.iter_mut() {
+                    let (vkp, vkq) = (row[p], row[q]);
+                    row[p] = c * vkp - s * vkq;
+                    row[q] = s * vkp + c * vkq;
+                }
+            }
+        }
+    }
+    ((0..n).map(|i| a[i][i]).collect(), v)
 }
 
 /// One window being prepared: positions (frames x 69), orientations (frames x
@@ -71,6 +201,7 @@ pub struct Window<'a> {
     pub positions: Vec<f32>,
     pub orientations: &'a [f32],
     pub skeleton: Option<&'a Skeleton>,
+    pub basis: Option<&'a SkeletonBasis>,
     pub vgrf: Vec<f32>,
     pub contact: Vec<[bool; CONTACT_CHANNELS]>,
 }
@@ -200,6 +331,7 @@ mod tests {
             positions: positions.clone(),
             orientations: &[],
             skeleton: None,
+            basis: None,
             vgrf: vgrf.clone(),
             contact: contact.clone(),
         };
@@ -224,6 +356,7 @@ mod tests {
             positions: positions.clone(),
             orientations: &[],
             skeleton: None,
+            basis: None,
             vgrf: vec![0.0; frames * VGRF_CHANNELS],
             contact: vec![[false; 4]; frames],
         };
@@ -248,5 +381,62 @@ mod tests {
         for k in 0..frames * 23 {
             assert!((w.positions[3 * k + 2] - positions[3 * k + 2]).abs() < 1e-6);
         }
+    }
+}
+
+#[cfg(test)]
+mod basis_tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    fn skeleton(scale: f32, arm: f32) -> Skeleton {
+        let mut s = Skeleton {
+            offsets_m: [Vec3::new(0.0, 0.0, 1.0); SEGMENT_COUNT],
+        };
+        for (i, o) in s.offsets_m.iter_mut().enumerate().skip(1) {
+            *o = Vec3::new(0.01 * i as f32, 0.0, -0.1) * scale;
+        }
+        s.offsets_m[Segment::RightUpperArm.index()].x += arm;
+        s
+    }
+
+    #[test]
+    fn the_basis_spans_the_captured_skeletons() {
+        let caps = [
+            skeleton(1.0, 0.0),
+            skeleton(1.1, 0.02),
+            skeleton(0.9, -0.02),
+            skeleton(1.0, 0.04),
+        ];
+        let b = SkeletonBasis::new(&caps).unwrap();
+        assert!(b.directions.len() <= 3 && !b.directions.is_empty());
+        for (_, d) in &b.directions {
+            let norm: f32 = d.iter().map(|x| x * x).sum::<f32>().sqrt();
+            assert!((norm - 1.0).abs() < 1e-4, "{norm}");
+        }
+        // Total spread equals the captured variance (trace of the covariance).
+        let var: f32 = b.directions.iter().map(|(s, _)| s * s).sum();
+        let mean = flat(&b.mean);
+        let want: f32 = caps
+            .iter()
+            .map(|c| {
+                flat(c)
+                    .iter()
+                    .zip(&mean)
+                    .map(|(a, m)| (a - m).powi(2))
+                    .sum::<f32>()
+            })
+            .sum::<f32>()
+            / caps.len() as f32;
+        assert!(
+            (var - want).abs() < 1e-5 * want.max(1e-6) + 1e-9,
+            "{var} vs {want}"
+        );
+        // Zero spread gives the mean back; samples stay in the span.
+        let same = b.sample(0.0, &mut ChaCha8Rng::seed_from_u64(3));
+        assert_eq!(flat(&same), mean);
+        let drawn = b.sample(2.0, &mut ChaCha8Rng::seed_from_u64(3));
+        assert_ne!(flat(&drawn), mean);
     }
 }

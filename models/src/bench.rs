@@ -17,6 +17,9 @@ pub struct Timing {
     /// Best of the runs, seconds per batch.
     pub inference_s: f64,
     pub train_step_s: f64,
+    /// Inference time of the four convolutions (with padding and ELU) alone,
+    /// seconds per batch: the rest is the per-frame layers.
+    pub convolutions_s: f64,
 }
 
 impl Timing {
@@ -55,6 +58,17 @@ pub fn time_psi(backend: Backend, batch: usize, frames: usize, runs: usize) -> T
             .unwrap_or_default();
         std::hint::black_box(y);
     });
+    let convolutions_s = best(runs, || {
+        let half = crate::network::KERNEL / 2;
+        let mut h = x.clone().swap_dims(1, 2);
+        for conv in [&model.conv1, &model.conv2, &model.conv3, &model.conv4] {
+            h = crate::network::elu(
+                conv.forward(h.pad([(half, half)], burn::tensor::ops::PadMode::Edge)),
+            );
+        }
+        let y: Vec<f32> = h.into_data().try_to_vec::<f32>().unwrap_or_default();
+        std::hint::black_box(y);
+    });
     let ad = device.autodiff();
     let mut net = ConvNet::new(VGRF_OUTPUTS, &ad);
     let mut optim = AdamConfig::new().init();
@@ -73,5 +87,6 @@ pub fn time_psi(backend: Backend, batch: usize, frames: usize, runs: usize) -> T
         frames,
         inference_s,
         train_step_s,
+        convolutions_s,
     }
 }

@@ -20,7 +20,7 @@ use underfoot_dataset::ContactParams;
 use underfoot_drivers::body::SEGMENT_COUNT;
 use underfoot_drivers::skeleton::Skeleton;
 
-use crate::augment::{Augment, Window};
+use crate::augment::{Augment, SkeletonBasis, Window};
 use crate::backend::Backend;
 use crate::data::{
     CONTACT_CHANNELS, Data, ORIENTATION_CHANNELS, POSITION_CHANNELS, TakeData, VGRF_CHANNELS,
@@ -192,10 +192,12 @@ fn take_skeleton(t: &TakeData) -> Option<Skeleton> {
 
 /// Cuts, augments and featurises one window (also used for validation,
 /// without augmentation).
+#[allow(clippy::too_many_arguments)]
 fn prepare(
     kind: ModelKind,
     t: &TakeData,
     skeleton: Option<&Skeleton>,
+    basis: Option<&SkeletonBasis>,
     start: usize,
     cfg: &TrainConfig,
     augment: &Augment,
@@ -207,6 +209,7 @@ fn prepare(
         orientations: &t.orientations
             [start * ORIENTATION_CHANNELS..(start + n) * ORIENTATION_CHANNELS],
         skeleton,
+        basis,
         vgrf: t.vgrf[start * VGRF_CHANNELS..(start + n) * VGRF_CHANNELS].to_vec(),
         contact: t.contact[start..start + n].to_vec(),
     };
@@ -238,6 +241,16 @@ fn spawn_batches(
     let (tx, rx) = sync_channel(cfg.prefetch.max(1));
     std::thread::spawn(move || {
         let skeletons: Vec<Option<Skeleton>> = data.takes.iter().map(take_skeleton).collect();
+        // One skeleton per training subject for the basis of new skeletons.
+        let mut seen = std::collections::BTreeSet::new();
+        let captured: Vec<Skeleton> = data
+            .takes
+            .iter()
+            .zip(&skeletons)
+            .filter(|(t, s)| t.split == "train" && s.is_some() && seen.insert(t.subject.clone()))
+            .filter_map(|(_, s)| s.clone())
+            .collect();
+        let basis = SkeletonBasis::new(&captured);
         let per_epoch = train.len().div_ceil(cfg.batch_size.max(1));
         for epoch in start.0..cfg.max_epochs {
             let mut rng = ChaCha8Rng::seed_from_u64(
@@ -273,6 +286,7 @@ fn spawn_batches(
                         kind,
                         &data.takes[i],
                         skeletons[i].as_ref(),
+                        basis.as_ref(),
                         s,
                         &cfg,
                         &cfg.augment,
