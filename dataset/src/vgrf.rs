@@ -29,23 +29,6 @@ pub fn vgrf(
     Ok(std::array::from_fn(|i| pressure_n_cm2[i] * areas[i] / bw))
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn hand_computed_cell() {
-        // 4 N/cm² on cell 1 of a size-6 insole (11.304717 cm²), 70 kg:
-        // 4 * 11.304717 / (9.81 * 70) = 45.218868 / 686.7 = 0.0658495.
-        let mut p = [0.0; CELL_COUNT];
-        p[0] = 4.0;
-        let f = vgrf(&p, 6, 70.0).unwrap();
-        assert!((f[0] - 0.065_849_5).abs() < 1e-6, "{}", f[0]);
-        assert_eq!(vgrf(&p, 9, 70.0), Err(VgrfError::Size(9)));
-        assert_eq!(vgrf(&p, 6, -3.0), Err(VgrfError::Mass(-3.0)));
-    }
-}
-
 /// Centre of pressure of one foot's per-cell vGRFs (any non-negative weights:
 /// measured or estimated), mm in the insole frame (x toward the toes, y medial),
 /// from Moticon's normalised cell centres scaled by the insole's length and
@@ -61,4 +44,21 @@ pub fn centre_of_pressure_mm(vgrf: &[f32; CELL_COUNT], length_m: f32, width_m: f
         y += f * c[1];
     }
     [x / total * length_m * 1000.0, y / total * width_m * 1000.0]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hand_computed_cell() {
+        // 4 N/cm² on cell 1 of a size-6 insole (11.304717 cm²), 70 kg:
+        // 4 * 11.304717 / (9.81 * 70) = 45.218868 / 686.7 = 0.0658495.
+        let mut p = [0.0; CELL_COUNT];
+        p[0] = 4.0;
+        let f = vgrf(&p, 6, 70.0).unwrap();
+        assert!((f[0] - 0.065_849_5).abs() < 1e-6, "{}", f[0]);
+        assert_eq!(vgrf(&p, 9, 70.0), Err(VgrfError::Size(9)));
+        assert_eq!(vgrf(&p, 6, -3.0), Err(VgrfError::Mass(-3.0)));
+    }
 }

@@ -32,8 +32,8 @@ fn both_backends_give_the_same_outputs_on_any_length() {
         let a = model.vgrf(Tensor::<3>::from_data(data.clone(), &flex));
         let b = on_nd.vgrf(Tensor::<3>::from_data(data, &nd));
         assert_eq!(a.dims(), [2, frames, VGRF_OUTPUTS]);
-        let a: Vec<f32> = a.into_data().to_vec().unwrap();
-        let b: Vec<f32> = b.into_data().to_vec().unwrap();
+        let a: Vec<f32> = a.into_data().try_to_vec::<f32>().unwrap();
+        let b: Vec<f32> = b.into_data().try_to_vec::<f32>().unwrap();
         let worst = a
             .iter()
             .zip(&b)
