@@ -26,7 +26,7 @@ pub struct InferenceMeta {
     pub units: Vec<(&'static str, &'static str)>,
 }
 
-pub const INFERENCE_UNITS: [(&str, &str); 8] = [
+pub const INFERENCE_UNITS: [(&str, &str); 9] = [
     ("time_s", "s"),
     ("vgrf_left", "body-weight fraction per cell (cells 1-16)"),
     ("vgrf_right", "body-weight fraction per cell (cells 1-16)"),
@@ -35,6 +35,7 @@ pub const INFERENCE_UNITS: [(&str, &str); 8] = [
     ("contact_left_heel", "bool"),
     ("contact_left_toe", "bool"),
     ("contact_right_heel", "bool"),
+    ("contact_right_toe", "bool"),
 ];
 
 /// Writes an estimate of `time_s.len()` frames to `path` (atomically). vGRF and

@@ -22,9 +22,7 @@ use underfoot_drivers::skeleton::Skeleton;
 
 use crate::augment::{Augment, SkeletonBasis, Window};
 use crate::backend::Backend;
-use crate::data::{
-    CONTACT_CHANNELS, Data, ORIENTATION_CHANNELS, POSITION_CHANNELS, TakeData, VGRF_CHANNELS,
-};
+use crate::data::{Data, ORIENTATION_CHANNELS, POSITION_CHANNELS, TakeData, VGRF_CHANNELS};
 use crate::error::{ModelError, io_error};
 use crate::metrics::{Confusion, confusion};
 use crate::model::{CheckpointMeta, ModelKind, Network, Trained, network_input, save_checkpoint};
@@ -133,7 +131,6 @@ struct Batch {
     target: Vec<f32>,
     rows: usize,
     epoch: usize,
-    index: usize,
 }
 
 /// Validation windows and the training windows' grid, none overlapping a
@@ -251,7 +248,6 @@ fn spawn_batches(
             .filter_map(|(_, s)| s.clone())
             .collect();
         let basis = SkeletonBasis::new(&captured);
-        let per_epoch = train.len().div_ceil(cfg.batch_size.max(1));
         for epoch in start.0..cfg.max_epochs {
             let mut rng = ChaCha8Rng::seed_from_u64(
                 cfg.seed ^ (epoch as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15),
@@ -279,7 +275,6 @@ fn spawn_batches(
                     target: Vec::new(),
                     rows: chunk.len(),
                     epoch,
-                    index,
                 };
                 for &(i, s) in chunk {
                     let (x, y) = prepare(
@@ -299,7 +294,6 @@ fn spawn_batches(
                     return;
                 }
             }
-            let _ = per_epoch;
         }
     });
     rx
@@ -387,6 +381,12 @@ pub fn train(
     if train_slots.is_empty() {
         return Err(ModelError::Config(format!(
             "no training window of {} frames in the training takes",
+            cfg.window
+        )));
+    }
+    if val_slots.is_empty() && kind != ModelKind::Thresholds {
+        return Err(ModelError::Config(format!(
+            "no validation window of {} frames in the training takes: split the dataset with `underfoot split` (or lower `window`)",
             cfg.window
         )));
     }
@@ -482,7 +482,6 @@ pub fn train(
             kind.joints().map_or(POSITION_CHANNELS, |j| j.channels()),
         ),
     };
-    let _ = CONTACT_CHANNELS;
     let run_start = Instant::now();
     let steps_before = step;
     let mut last_validated = step;
@@ -521,7 +520,6 @@ pub fn train(
             } else {
                 0.95 * loss_avg + 0.05 * value
             };
-            let _ = b.index;
         }
         let validate = done || step.is_multiple_of(cfg.validate_every.max(1));
         let mut f1 = None;
