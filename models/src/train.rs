@@ -375,6 +375,10 @@ pub fn train(
     let paths = RunPaths {
         dir: run_dir.to_path_buf(),
     };
+    if !resume && paths.metrics().exists() {
+        // A fresh run in an old folder: its log starts over with it.
+        std::fs::remove_file(paths.metrics()).map_err(io_error(&paths.metrics()))?;
+    }
     let started = Instant::now();
     let params = ContactParams::default();
     let (train_slots, val_slots) = windows(&data, cfg);
