@@ -21,7 +21,19 @@ fn python_mvnx_reads_our_files() {
     }
     let dir = tempfile::tempdir().unwrap();
     let run = Command::new(env!("CARGO_BIN_EXE_underfoot"))
-        .args(["demo", "--out", dir.path().to_str().unwrap()])
+        .args([
+            "sim",
+            "--out",
+            dir.path().to_str().unwrap(),
+            "--subjects",
+            "1",
+            "--activities",
+            "walk",
+            "--seconds",
+            "6",
+            "--seed",
+            "2",
+        ])
         .output()
         .unwrap();
     assert!(
