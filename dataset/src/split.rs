@@ -16,7 +16,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::DatasetError;
-use crate::table::{parquet_error, read, write};
+use crate::table::{parquet_error, read, strings, write};
 
 /// What a split is made from.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -221,18 +221,6 @@ pub fn write_splits(dataset: &Path, splits: &Splits) -> Result<(), DatasetError>
         path: path.display().to_string(),
         source: e,
     })
-}
-
-fn strings(path: &Path, batches: &[RecordBatch], name: &str) -> Result<Vec<String>, DatasetError> {
-    let mut out = Vec::new();
-    for b in batches {
-        let c = b
-            .column_by_name(name)
-            .and_then(|c| c.as_any().downcast_ref::<StringArray>())
-            .ok_or_else(|| parquet_error(path, format!("expected a string column {name:?}")))?;
-        out.extend((0..c.len()).map(|i| c.value(i).to_string()));
-    }
-    Ok(out)
 }
 
 /// Rewrites the `split` column of one of the dataset's tables, keyed by `key`.

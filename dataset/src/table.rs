@@ -54,6 +54,23 @@ pub fn float_list(name: &str, width: usize, values: Vec<f32>) -> (Field, ArrayRe
     )
 }
 
+/// The values of a string column over a file's batches.
+pub fn strings(
+    path: &Path,
+    batches: &[RecordBatch],
+    name: &str,
+) -> Result<Vec<String>, DatasetError> {
+    let mut out = Vec::new();
+    for b in batches {
+        let c = b
+            .column_by_name(name)
+            .and_then(|c| c.as_any().downcast_ref::<arrow_array::StringArray>())
+            .ok_or_else(|| parquet_error(path, format!("expected a string column {name:?}")))?;
+        out.extend((0..arrow_array::Array::len(c)).map(|i| c.value(i).to_string()));
+    }
+    Ok(out)
+}
+
 /// Properties with zstd level 3, the dataset's compression.
 pub fn zstd() -> WriterPropertiesBuilder {
     WriterProperties::builder().set_compression(Compression::ZSTD(

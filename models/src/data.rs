@@ -5,10 +5,10 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use arrow_array::{Array, Float64Array, StringArray, UInt32Array};
+use arrow_array::{Array, Float64Array, UInt32Array};
 use underfoot_dataset::columns::read_take_columns;
 use underfoot_dataset::split::{ValidationWindow, read_splits};
-use underfoot_dataset::table::{parquet_error, read};
+use underfoot_dataset::table::{parquet_error, read, strings};
 use underfoot_drivers::CELL_COUNT;
 
 use crate::error::ModelError;
@@ -64,25 +64,14 @@ impl Data {
     }
 }
 
-fn strings(path: &Path, name: &str) -> Result<Vec<String>, ModelError> {
-    let mut out = Vec::new();
-    for b in read(path)? {
-        let c = b
-            .column_by_name(name)
-            .and_then(|c| c.as_any().downcast_ref::<StringArray>())
-            .ok_or_else(|| parquet_error(path, format!("expected a string column {name:?}")))?;
-        out.extend((0..c.len()).map(|i| c.value(i).to_string()));
-    }
-    Ok(out)
-}
-
 /// Subject id -> (insole size, weight in kg) from `subjects.parquet`.
 fn subjects(dataset: &Path) -> Result<BTreeMap<String, (u8, f32)>, ModelError> {
     let path = dataset.join("subjects.parquet");
-    let ids = strings(&path, "id")?;
+    let batches = read(&path)?;
+    let ids = strings(&path, &batches, "id")?;
     let mut sizes = Vec::new();
     let mut weights = Vec::new();
-    for b in read(&path)? {
+    for b in &batches {
         let s = b
             .column_by_name("insole_size")
             .and_then(|c| c.as_any().downcast_ref::<UInt32Array>())
@@ -104,11 +93,16 @@ fn subjects(dataset: &Path) -> Result<BTreeMap<String, (u8, f32)>, ModelError> {
 /// folder, with its validation windows.
 pub fn load(dataset: &Path, splits: &[&str]) -> Result<Data, ModelError> {
     let takes_path = dataset.join("takes.parquet");
-    let subject = strings(&takes_path, "subject")?;
-    let take = strings(&takes_path, "take")?;
-    let activity = strings(&takes_path, "activity")?;
-    let path = strings(&takes_path, "path")?;
-    let split = strings(&takes_path, "split")?;
+    // One read of the table, every column from it.
+    let batches = read(&takes_path)?;
+    let column = |name: &str| strings(&takes_path, &batches, name);
+    let (subject, take, activity, path, split) = (
+        column("subject")?,
+        column("take")?,
+        column("activity")?,
+        column("path")?,
+        column("split")?,
+    );
     let people = subjects(dataset)?;
     let mut out = Data {
         validation: read_splits(dataset)?
