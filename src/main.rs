@@ -35,7 +35,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run the longest pipeline that exists on embedded defaults and report.
+    /// Simulate, build, split, train, evaluate and report, on embedded defaults.
     Demo {
         /// Folder for the demo's files (`demo-out` by default).
         #[arg(long)]
