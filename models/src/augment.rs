@@ -12,6 +12,7 @@ use underfoot_drivers::body::{SEGMENT_COUNT, Segment};
 use underfoot_drivers::skeleton::Skeleton;
 
 use crate::data::{CONTACT_CHANNELS, ORIENTATION_CHANNELS, POSITION_CHANNELS, VGRF_CHANNELS};
+use crate::eigen::symmetric_eigen;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -108,7 +109,7 @@ impl SkeletonBasis {
         let mut gram: Vec<Vec<f64>> = (0..n)
             .map(|i| (0..n).map(|j| dot(&centred[i], &centred[j])).collect())
             .collect();
-        let (values, vectors) = jacobi_eigen(&mut gram);
+        let (values, vectors) = symmetric_eigen(&mut gram);
         let mut directions = Vec::new();
         for (k, &lambda) in values.iter().enumerate() {
             if lambda <= 1e-12 {
@@ -147,52 +148,6 @@ impl SkeletonBasis {
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
-
-/// Eigenvalues and eigenvectors (columns) of a small symmetric matrix by
-/// cyclic Jacobi rotations.
-fn jacobi_eigen(a: &mut [Vec<f64>]) -> (Vec<f64>, Vec<Vec<f64>>) {
-    let n = a.len();
-    let mut v: Vec<Vec<f64>> = (0..n)
-        .map(|i| (0..n).map(|j| f64::from(u8::from(i == j))).collect())
-        .collect();
-    for _ in 0..100 {
-        let off: f64 = (0..n)
-            .flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j)))
-            .map(|(i, j)| a[i][j] * a[i][j])
-            .sum();
-        if off < 1e-30 {
-            break;
-        }
-        for p in 0..n {
-            for q in p + 1..n {
-                if a[p][q].abs() < 1e-300 {
-                    continue;
-                }
-                let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
-                let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
-                let t = if theta == 0.0 { 1.0 } else { t };
-                let c = 1.0 / (t * t + 1.0).sqrt();
-                let s = t * c;
-                for row in a.iter_mut() {
-                    let (akp, akq) = (row[p], row[q]);
-                    row[p] = c * akp - s * akq;
-                    row[q] = s * akp + c * akq;
-                }
-                let (rp, rq) = (a[p].clone(), a[q].clone());
-                for (k, (apk, aqk)) in rp.into_iter().zip(rq).enumerate() {
-                    a[p][k] = c * apk - s * aqk;
-                    a[q][k] = s * apk + c * aqk;
-                }
-                for row in v.iter_mut() {
-                    let (vkp, vkq) = (row[p], row[q]);
-                    row[p] = c * vkp - s * vkq;
-                    row[q] = s * vkp + c * vkq;
-                }
-            }
-        }
-    }
-    ((0..n).map(|i| a[i][i]).collect(), v)
 }
 
 /// One window being prepared: positions (frames x 69), orientations (frames x

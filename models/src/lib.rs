@@ -7,6 +7,7 @@ pub mod augment;
 pub mod backend;
 pub mod bench;
 pub mod data;
+pub mod eigen;
 pub mod error;
 pub mod eval;
 pub mod frame_net;
@@ -17,6 +18,7 @@ pub mod network;
 pub mod thresholds;
 pub mod torch;
 pub mod train;
+pub mod whiten;
 
 pub use backend::Backend;
 pub use error::ModelError;

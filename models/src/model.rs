@@ -17,6 +17,7 @@ use crate::error::{ModelError, io_error};
 use crate::frame_net::{FrameNet, Joints, frame_features};
 use crate::network::{CONTACT_OUTPUTS, ConvNet, RECEPTIVE_HALF, VGRF_OUTPUTS, centre_horizontally};
 use crate::thresholds::Thresholds;
+use crate::whiten::{FirstLayer, Whitening};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -112,9 +113,46 @@ impl Network {
 
     /// Pre-activation outputs of inputs `[batch, frames, channels]`.
     pub fn forward_raw(&self, input: Tensor<3>) -> Tensor<3> {
+        self.forward_raw_whitened(input, None)
+    }
+
+    /// `forward_raw` with a convolutional network's conv 1 read in the
+    /// whitened basis of `first` (training only; see `whiten`).
+    pub fn forward_raw_whitened(&self, input: Tensor<3>, first: Option<&FirstLayer>) -> Tensor<3> {
         match self {
-            Network::Conv(n) => n.forward_raw(input),
+            Network::Conv(n) => n.forward_raw_whitened(input, first),
             Network::Frame(n) => n.forward_raw(input),
+        }
+    }
+
+    /// The plain network of one trained in `whitening`'s basis (frame
+    /// networks have no conv 1 and are returned as they are).
+    pub fn fold(self, whitening: Option<&Whitening>) -> Network {
+        match (self, whitening) {
+            (Network::Conv(n), Some(w)) => Network::Conv(w.fold(n)),
+            (n, _) => n,
+        }
+    }
+
+    /// A fresh convolutional network started with the mean pre-activation
+    /// `target` (see `ConvNet::start_outputs_at`); frame networks as they are.
+    pub fn start_outputs_at(
+        self,
+        input: Tensor<3>,
+        first: Option<&FirstLayer>,
+        target: &[f32],
+    ) -> Network {
+        match self {
+            Network::Conv(n) => Network::Conv(n.start_outputs_at(input, first, target)),
+            n => n,
+        }
+    }
+
+    /// The inverse of `fold`, for resuming.
+    pub fn unfold(self, whitening: Option<&Whitening>) -> Network {
+        match (self, whitening) {
+            (Network::Conv(n), Some(w)) => Network::Conv(w.unfold(n)),
+            (n, _) => n,
         }
     }
 }
@@ -136,7 +174,7 @@ pub fn network_input(kind: ModelKind, positions: &[f32], frames: usize) -> (Vec<
 
 /// Frames per inference chunk of a long sequence: bounded memory, and local
 /// coordinates that stay local however far the take wanders.
-pub const CHUNK_FRAMES: usize = 1200;
+pub const CHUNK_FRAMES: usize = 240;
 
 /// What a model says about a sequence.
 #[derive(Clone, Debug, PartialEq)]

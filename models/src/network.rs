@@ -4,12 +4,14 @@
 //! before each fully connected layer. Ψ ends in softplus (2 x 16 vGRFs, body
 //! weights); Ours-C in 2 x 2 contact logits (sigmoid, BCE). Any sequence length.
 
-use burn::module::Module;
+use burn::module::{Module, Param};
 use burn::nn::conv::{Conv1d, Conv1dConfig};
 use burn::nn::{Dropout, DropoutConfig, Linear, LinearConfig};
 use burn::tensor::activation::sigmoid;
 use burn::tensor::ops::PadMode;
-use burn::tensor::{Device, Tensor};
+use burn::tensor::{Device, Tensor, TensorData};
+
+use crate::whiten::FirstLayer;
 
 /// Input channels per frame: 23 segment origins x (x, y, z), metres, Z up.
 pub const INPUT_CHANNELS: usize = 69;
@@ -93,15 +95,78 @@ impl ConvNet {
     /// Pre-activation outputs `[batch, frames, outputs]` of positions
     /// `[batch, frames, 69]`.
     pub fn forward_raw(&self, positions: Tensor<3>) -> Tensor<3> {
+        self.forward_raw_whitened(positions, None)
+    }
+
+    /// `forward_raw`, with conv 1's weights read in the whitened basis of
+    /// `first` when given (training only; see `whiten`).
+    pub fn forward_raw_whitened(
+        &self,
+        positions: Tensor<3>,
+        first: Option<&FirstLayer>,
+    ) -> Tensor<3> {
+        let x = self.features(positions, first);
+        self.head.forward(self.dropout.forward(x))
+    }
+
+    /// The head's inputs `[batch, frames, 256]`: fc 2's activations.
+    fn features(&self, positions: Tensor<3>, first: Option<&FirstLayer>) -> Tensor<3> {
         let half = KERNEL / 2;
-        let mut x = positions.swap_dims(1, 2);
-        for conv in [&self.conv1, &self.conv2, &self.conv3, &self.conv4] {
-            x = elu(conv.forward(x.pad([(half, half)], PadMode::Edge)));
+        let pad = |x: Tensor<3>| x.pad([(half, half)], PadMode::Edge);
+        let x = pad(positions.swap_dims(1, 2));
+        let mut x = elu(match first {
+            Some(f) => self.conv1_whitened(x, f),
+            None => self.conv1.forward(x),
+        });
+        for conv in [&self.conv2, &self.conv3, &self.conv4] {
+            x = elu(conv.forward(pad(x)));
         }
         let x = x.swap_dims(1, 2);
         let x = elu(self.fc1.forward(self.dropout.forward(x)));
-        let x = elu(self.fc2.forward(self.dropout.forward(x)));
-        self.head.forward(self.dropout.forward(x))
+        elu(self.fc2.forward(self.dropout.forward(x)))
+    }
+
+    /// Moves a fresh network's outputs so that their mean pre-activation over
+    /// `positions` is `target` (one value per output), e.g. softplus⁻¹ of
+    /// each cell's mean load.
+    ///
+    /// Why: a default initialisation starts Ψ near softplus(0) = 0.69 body
+    /// weights per cell, ten times a cell's mean load. Its first hundreds of
+    /// steps then only pull every output down, and those large early gradients
+    /// stay in Adam's second moment (β₂ = 0.999 remembers ~1000 steps), which
+    /// shrinks the steps that follow. The head has no bias (the published
+    /// layout), so the offset is carried by its weights along fc 2's mean
+    /// activation, which fc 2's bias first lifts to about 1 so that the
+    /// offset is spread over all 256 units (and dropout moves it little).
+    pub fn start_outputs_at(
+        mut self,
+        positions: Tensor<3>,
+        first: Option<&FirstLayer>,
+        target: &[f32],
+    ) -> ConvNet {
+        if let Some(bias) = self.fc2.bias.take() {
+            let lifted: Vec<f32> = values(&bias.val()).iter().map(|b| b + 1.0).collect();
+            self.fc2.bias = Some(replace_values(bias, lifted));
+        }
+        let h = self.features(positions, first).detach();
+        let [b, n, d] = h.dims();
+        let mean_h = values(&h.reshape([b * n, d]).mean_dim(0));
+        let weight = self.head.weight.val();
+        let [inputs, outputs] = weight.dims();
+        let mut w = values(&weight);
+        let norm2: f32 = mean_h.iter().map(|x| x * x).sum();
+        if inputs != d || outputs != target.len() || norm2 <= f32::EPSILON {
+            return self;
+        }
+        for (o, &t) in target.iter().enumerate() {
+            let now: f32 = (0..inputs).map(|i| mean_h[i] * w[i * outputs + o]).sum();
+            let step = (t - now) / norm2;
+            for i in 0..inputs {
+                w[i * outputs + o] += step * mean_h[i];
+            }
+        }
+        self.head.weight = replace_values(self.head.weight, w);
+        self
     }
 
     /// Ψ: vGRFs `[batch, frames, 32]`, body-weight fractions, non-negative.
@@ -113,4 +178,24 @@ impl ConvNet {
     pub fn contact_probability(&self, positions: Tensor<3>) -> Tensor<3> {
         sigmoid(self.forward_raw(positions))
     }
+}
+
+/// A tensor's values, row-major.
+pub(crate) fn values<const D: usize>(t: &Tensor<D>) -> Vec<f32> {
+    t.clone()
+        .into_data()
+        .try_to_vec::<f32>()
+        .unwrap_or_default()
+}
+
+/// `param` with new values of the same shape, keeping its id (so that a
+/// resumed optimiser state still matches) and whether it takes gradients.
+pub(crate) fn replace_values<const D: usize>(
+    param: Param<Tensor<D>>,
+    values: Vec<f32>,
+) -> Param<Tensor<D>> {
+    param.map(|t| {
+        let (device, shape, grad) = (t.device(), t.shape(), t.is_require_grad());
+        Tensor::from_data(TensorData::new(values, shape), &device).set_require_grad(grad)
+    })
 }

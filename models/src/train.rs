@@ -28,6 +28,7 @@ use crate::metrics::{Confusion, confusion};
 use crate::model::{CheckpointMeta, ModelKind, Network, Trained, network_input, save_checkpoint};
 use crate::network::{CONTACT_OUTPUTS, VGRF_OUTPUTS};
 use crate::thresholds::Thresholds;
+use crate::whiten::Whitening;
 
 /// Everything training reads, with UnderPressure's values by default; a TOML
 /// file (`--config`) overrides any of them.
@@ -47,6 +48,10 @@ pub struct TrainConfig {
     pub warmup_steps: usize,
     pub beta_1: f32,
     pub beta_2: f32,
+    /// Adam's epsilon. PyTorch's 1e-8, as the paper trained with, not burn's
+    /// 1e-5: the gradients of a mean over 64 x 240 x 32 values are around
+    /// 1e-6, and an epsilon of 1e-5 would divide every step by about ten.
+    pub epsilon: f32,
     pub max_epochs: usize,
     /// Stop after this many optimisation steps (none: epochs decide).
     pub max_steps: Option<usize>,
@@ -57,6 +62,15 @@ pub struct TrainConfig {
     /// Batches prepared ahead of the training thread.
     pub prefetch: usize,
     pub augment: Augment,
+    /// Train conv 1 of the convolutional models in the whitened basis of its
+    /// input patches (see `whiten`): the same network and checkpoints, reached
+    /// in far fewer steps.
+    pub whiten: bool,
+    /// Augmented training windows whose patches give the whitening statistics.
+    pub whiten_windows: usize,
+    /// Start a fresh convolutional network with every output at its
+    /// loss-optimal constant (see `ConvNet::start_outputs_at`).
+    pub start_outputs: bool,
     /// Thresholds baseline: grid points per axis and refinement levels.
     pub threshold_grid: usize,
     pub threshold_levels: usize,
@@ -74,12 +88,16 @@ impl Default for TrainConfig {
             warmup_steps: 0,
             beta_1: 0.9,
             beta_2: 0.999,
+            epsilon: 1e-8,
             max_epochs: 2500,
             max_steps: None,
             max_seconds: None,
             validate_every: 200,
             prefetch: 4,
             augment: Augment::default(),
+            whiten: true,
+            whiten_windows: 64,
+            start_outputs: true,
             threshold_grid: 11,
             threshold_levels: 6,
         }
@@ -226,6 +244,97 @@ fn prepare(
     (input, target)
 }
 
+/// Every take's skeleton and the basis of new skeletons (from one skeleton
+/// per training subject).
+fn skeleton_sources(data: &Data) -> (Vec<Option<Skeleton>>, Option<SkeletonBasis>) {
+    let skeletons: Vec<Option<Skeleton>> = data.takes.iter().map(take_skeleton).collect();
+    let mut seen = std::collections::BTreeSet::new();
+    let captured: Vec<Skeleton> = data
+        .takes
+        .iter()
+        .zip(&skeletons)
+        .filter(|(t, s)| t.split == "train" && s.is_some() && seen.insert(t.subject.clone()))
+        .filter_map(|(_, s)| s.clone())
+        .collect();
+    let basis = SkeletonBasis::new(&captured);
+    (skeletons, basis)
+}
+
+/// `count` augmented training windows drawn with their own seed (so that a
+/// resumed run finds the same ones), for the statistics that set up a fresh
+/// network: the whitening and the outputs' starting point.
+fn sample_windows(
+    kind: ModelKind,
+    data: &Data,
+    train: &[Slot],
+    cfg: &TrainConfig,
+    count: usize,
+) -> Vec<Vec<f32>> {
+    let (skeletons, basis) = skeleton_sources(data);
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x5748_4954_454e);
+    let mut slots = train.to_vec();
+    slots.shuffle(&mut rng);
+    slots
+        .iter()
+        .take(count.max(1))
+        .map(|&(i, s)| {
+            let t = &data.takes[i];
+            let (x, _) = prepare(
+                kind,
+                t,
+                skeletons[i].as_ref(),
+                basis.as_ref(),
+                s,
+                cfg,
+                &cfg.augment,
+                &mut rng,
+            );
+            x
+        })
+        .collect()
+}
+
+/// The loss-optimal constant output of each channel over the training takes,
+/// as a pre-activation: softplus⁻¹ of the MSLE-optimal load
+/// (e^mean(ln(1 + f)) - 1) for Ψ, the logit of the contact rate for Ours-C.
+fn output_start(kind: ModelKind, data: &Data) -> Vec<f32> {
+    let (outputs, floor) = match kind {
+        ModelKind::Vgrf => (VGRF_OUTPUTS, 1e-4),
+        _ => (CONTACT_OUTPUTS, 1e-3),
+    };
+    let mut sum = vec![0.0f64; outputs];
+    let mut frames = 0usize;
+    for t in data.split("train") {
+        frames += t.frames;
+        if kind == ModelKind::Vgrf {
+            for row in t.vgrf.chunks_exact(VGRF_CHANNELS) {
+                for (s, &f) in sum.iter_mut().zip(row) {
+                    *s += f64::from(f.max(0.0)).ln_1p();
+                }
+            }
+        } else {
+            for c in &t.contact {
+                for (s, &b) in sum.iter_mut().zip(c) {
+                    *s += f64::from(u8::from(b));
+                }
+            }
+        }
+    }
+    sum.iter()
+        .map(|&s| {
+            let mean = s / frames.max(1) as f64;
+            let pre = if kind == ModelKind::Vgrf {
+                // softplus⁻¹(f) = ln(e^f - 1).
+                mean.exp_m1().max(floor).exp_m1().ln()
+            } else {
+                let p = mean.clamp(floor, 1.0 - floor);
+                (p / (1.0 - p)).ln()
+            };
+            pre as f32
+        })
+        .collect()
+}
+
 /// Runs the data thread: every epoch shuffles the windows (seeded by the epoch)
 /// and sends augmented batches; starts at (`epoch`, `batch`) when resuming.
 fn spawn_batches(
@@ -237,17 +346,7 @@ fn spawn_batches(
 ) -> Receiver<Batch> {
     let (tx, rx) = sync_channel(cfg.prefetch.max(1));
     std::thread::spawn(move || {
-        let skeletons: Vec<Option<Skeleton>> = data.takes.iter().map(take_skeleton).collect();
-        // One skeleton per training subject for the basis of new skeletons.
-        let mut seen = std::collections::BTreeSet::new();
-        let captured: Vec<Skeleton> = data
-            .takes
-            .iter()
-            .zip(&skeletons)
-            .filter(|(t, s)| t.split == "train" && s.is_some() && seen.insert(t.subject.clone()))
-            .filter_map(|(_, s)| s.clone())
-            .collect();
-        let basis = SkeletonBasis::new(&captured);
+        let (skeletons, basis) = skeleton_sources(&data);
         for epoch in start.0..cfg.max_epochs {
             let mut rng = ChaCha8Rng::seed_from_u64(
                 cfg.seed ^ (epoch as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15),
@@ -435,9 +534,31 @@ pub fn train(
     let train_device = device.clone().autodiff();
     train_device.seed(cfg.seed);
     let mut net = Network::new(kind, &train_device).expect("a network kind");
+    let conv = kind.joints().is_none();
+    let sample = if conv && (cfg.whiten || cfg.start_outputs) {
+        sample_windows(kind, &data, &train_slots, cfg, cfg.whiten_windows)
+    } else {
+        Vec::new()
+    };
+    let whitening = if conv && cfg.whiten {
+        Whitening::estimate(&sample, 2)
+    } else {
+        None
+    };
+    let first = whitening.as_ref().map(|w| w.tensors(&train_device));
+    if conv && cfg.start_outputs {
+        let rows = sample.len().min(cfg.batch_size.max(1));
+        let input: Vec<f32> = sample[..rows].concat();
+        let x = Tensor::<3>::from_data(
+            TensorData::new(input, [rows, cfg.window, crate::network::INPUT_CHANNELS]),
+            &train_device,
+        );
+        net = net.start_outputs_at(x, first.as_ref(), &output_start(kind, &data));
+    }
     let mut optim = AdamConfig::new()
         .with_beta_1(cfg.beta_1)
         .with_beta_2(cfg.beta_2)
+        .with_epsilon(cfg.epsilon)
         .init();
     let (mut step, mut start) = (0usize, (0usize, 0usize));
     let (mut best_f1, mut best_step) = (f64::NEG_INFINITY, 0usize);
@@ -452,7 +573,7 @@ pub fn train(
         let Trained::Network(_, n) = t else {
             unreachable!("network kinds load as networks")
         };
-        net = n;
+        net = n.unfold(whitening.as_ref());
         if paths.optimiser().exists() {
             let record = burn::optim::OptimizerRecord::load(paths.optimiser()).map_err(|e| {
                 ModelError::Checkpoint {
@@ -509,7 +630,7 @@ pub fn train(
                 TensorData::new(b.target, [b.rows, cfg.window, outputs]),
                 &train_device,
             );
-            let loss = loss_of(kind, net.forward_raw(x), y);
+            let loss = loss_of(kind, net.forward_raw_whitened(x, first.as_ref()), y);
             let value = f64::from(loss.clone().into_scalar::<f32>());
             let grads = GradientsParams::from_grads(loss.backward(), &net);
             let ramp = if cfg.warmup_steps == 0 {
@@ -529,7 +650,7 @@ pub fn train(
         let mut f1 = None;
         if validate && step > steps_before && step != last_validated {
             last_validated = step;
-            let trained = Trained::Network(kind, net.valid());
+            let trained = Trained::Network(kind, net.valid().fold(whitening.as_ref()));
             let v = validation_f1(&trained, &data, &val_slots, cfg, &params, &device);
             f1 = Some(v);
             let Trained::Network(_, valid_net) = trained else {

@@ -1,0 +1,313 @@
+//! Conv 1 trained in a whitened basis of its input patches. In metres, the
+//! directions of a patch (69 channels x 7 frames) that tell contact from swing,
+//! such as a foot's velocity of a few millimetres a frame, are thousands of
+//! times smaller than those that do not matter, such as where the body stands,
+//! and Adam's equal steps per weight take a very long time to grow filters for
+//! them. During training conv 1 is written W = V P, b = c - W μ, where μ is the
+//! mean patch and P the inverse square root of the patch covariance (ZCA), and
+//! Adam updates V and c: the same functions, reached in far fewer steps.
+//! Checkpoints hold the folded W and b, so a trained network is plain Ψ in the
+//! paper's layout, and `unfold` turns it back for resuming.
+
+use burn::tensor::module::conv1d;
+use burn::tensor::ops::ConvOptions;
+use burn::tensor::{Device, Tensor, TensorData};
+
+use crate::eigen::symmetric_eigen;
+use crate::network::{ConvNet, INPUT_CHANNELS, KERNEL, replace_values, values};
+
+/// Values in one patch of conv 1: channel-major, as conv 1's weights
+/// (`c * KERNEL + k`).
+pub const PATCH: usize = INPUT_CHANNELS * KERNEL;
+
+/// Eigenvalues below this fraction of the largest are raised to it, so that
+/// directions holding only rounding and capture noise are not blown up to unit
+/// variance.
+pub const EIGEN_FLOOR: f64 = 1e-7;
+
+/// The patch statistics of a training set and the matrices they give.
+#[derive(Clone, Debug)]
+pub struct Whitening {
+    /// Mean patch (metres).
+    pub mean: Vec<f64>,
+    /// P = U diag(1/sqrt(λ)) Uᵀ, row-major PATCH x PATCH (symmetric).
+    pub forward: Vec<f64>,
+    /// P⁻¹ = U diag(sqrt(λ)) Uᵀ.
+    pub inverse: Vec<f64>,
+    /// Eigenvalues of the patch covariance (m²), largest first, before the floor.
+    pub eigenvalues: Vec<f64>,
+}
+
+/// P and μ on a training device, for `ConvNet::forward_raw_whitened`.
+#[derive(Clone, Debug)]
+pub struct FirstLayer {
+    forward: Tensor<2>,
+    mean: Tensor<2>,
+}
+
+/// The patch around frame `t` of a sequence (frames x 69), edges replicated as
+/// conv 1's padding does.
+fn patch(positions: &[f32], frames: usize, t: usize, out: &mut [f64]) {
+    let half = KERNEL / 2;
+    for k in 0..KERNEL {
+        let f = (t + k).saturating_sub(half).min(frames - 1);
+        let row = &positions[f * INPUT_CHANNELS..(f + 1) * INPUT_CHANNELS];
+        for (c, &v) in row.iter().enumerate() {
+            out[c * KERNEL + k] = f64::from(v);
+        }
+    }
+}
+
+impl Whitening {
+    /// Statistics of the patches of `windows` (each frames x 69, network
+    /// input), every `frame_step`-th frame. None without any frame.
+    pub fn estimate(windows: &[Vec<f32>], frame_step: usize) -> Option<Whitening> {
+        let mut sum = vec![0.0f64; PATCH];
+        let mut outer = vec![0.0f64; PATCH * PATCH];
+        let mut p = vec![0.0f64; PATCH];
+        let mut n = 0usize;
+        for w in windows {
+            let frames = w.len() / INPUT_CHANNELS;
+            for t in (0..frames).step_by(frame_step.max(1)) {
+                patch(w, frames, t, &mut p);
+                for (i, &pi) in p.iter().enumerate() {
+                    sum[i] += pi;
+                    let row = &mut outer[i * PATCH..(i + 1) * PATCH];
+                    for (o, &pj) in row[i..].iter_mut().zip(&p[i..]) {
+                        *o += pi * pj;
+                    }
+                }
+                n += 1;
+            }
+        }
+        if n == 0 {
+            return None;
+        }
+        let mean: Vec<f64> = sum.iter().map(|s| s / n as f64).collect();
+        let mut cov: Vec<Vec<f64>> = vec![vec![0.0; PATCH]; PATCH];
+        for i in 0..PATCH {
+            for j in i..PATCH {
+                let c = outer[i * PATCH + j] / n as f64 - mean[i] * mean[j];
+                cov[i][j] = c;
+                cov[j][i] = c;
+            }
+        }
+        let (values, vectors) = symmetric_eigen(&mut cov);
+        let largest = values.iter().cloned().fold(0.0f64, f64::max);
+        if largest <= 0.0 {
+            return None;
+        }
+        let floor = largest * EIGEN_FLOOR;
+        let mut forward = vec![0.0f64; PATCH * PATCH];
+        let mut inverse = vec![0.0f64; PATCH * PATCH];
+        for (e, &lambda) in values.iter().enumerate() {
+            let s = lambda.max(floor).sqrt();
+            for i in 0..PATCH {
+                let ui = vectors[i][e];
+                let (fi, ii) = (ui / s, ui * s);
+                for j in 0..PATCH {
+                    let uj = vectors[j][e];
+                    forward[i * PATCH + j] += fi * uj;
+                    inverse[i * PATCH + j] += ii * uj;
+                }
+            }
+        }
+        let mut eigenvalues = values;
+        eigenvalues.sort_by(|a, b| b.total_cmp(a));
+        Some(Whitening {
+            mean,
+            forward,
+            inverse,
+            eigenvalues,
+        })
+    }
+
+    pub fn tensors(&self, device: &Device) -> FirstLayer {
+        let f32s = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
+        FirstLayer {
+            forward: Tensor::from_data(
+                TensorData::new(f32s(&self.forward), [PATCH, PATCH]),
+                device,
+            ),
+            mean: Tensor::from_data(TensorData::new(f32s(&self.mean), [PATCH, 1]), device),
+        }
+    }
+
+    /// The plain network (W = V P, b = c - W μ) of one trained in the
+    /// whitened basis.
+    pub fn fold(&self, net: ConvNet) -> ConvNet {
+        self.convert(net, &self.forward, -1.0)
+    }
+
+    /// The whitened-basis network (V = W P⁻¹, c = b + W μ) of a plain one.
+    pub fn unfold(&self, net: ConvNet) -> ConvNet {
+        self.convert(net, &self.inverse, 1.0)
+    }
+
+    /// Maps conv 1's weights through `matrix` and moves its bias by `sign` x
+    /// (the plain weights) μ, keeping the parameters' identities (the
+    /// optimiser's state is keyed by them).
+    fn convert(&self, mut net: ConvNet, matrix: &[f64], sign: f64) -> ConvNet {
+        let weight = net.conv1.weight.val();
+        let [outputs, channels, kernel] = weight.dims();
+        debug_assert_eq!(channels * kernel, PATCH);
+        let v = values(&weight);
+        let mut mapped = vec![0.0f32; v.len()];
+        let mut shift = vec![0.0f64; outputs];
+        for o in 0..outputs {
+            let row = &v[o * PATCH..(o + 1) * PATCH];
+            for j in 0..PATCH {
+                let mut acc = 0.0f64;
+                for (i, &x) in row.iter().enumerate() {
+                    acc += f64::from(x) * matrix[i * PATCH + j];
+                }
+                mapped[o * PATCH + j] = acc as f32;
+            }
+            // W μ with W the plain weights: the result when folding, the input
+            // when unfolding.
+            let plain = if sign < 0.0 {
+                &mapped[o * PATCH..(o + 1) * PATCH]
+            } else {
+                row
+            };
+            shift[o] = sign
+                * plain
+                    .iter()
+                    .zip(&self.mean)
+                    .map(|(&w, m)| f64::from(w) * m)
+                    .sum::<f64>();
+        }
+        net.conv1.weight = replace_values(net.conv1.weight, mapped);
+        if let Some(bias) = net.conv1.bias.take() {
+            let moved: Vec<f32> = values(&bias.val())
+                .iter()
+                .zip(&shift)
+                .map(|(&x, s)| (f64::from(x) + s) as f32)
+                .collect();
+            net.conv1.bias = Some(replace_values(bias, moved));
+        }
+        net
+    }
+}
+
+impl ConvNet {
+    /// Conv 1 of positions `[batch, 69, frames + 6]` (padded), its weights
+    /// read as whitened-basis V and c (see the module's doc).
+    pub(crate) fn conv1_whitened(&self, padded: Tensor<3>, first: &FirstLayer) -> Tensor<3> {
+        let v = self.conv1.weight.val();
+        let [outputs, channels, kernel] = v.dims();
+        let w = v
+            .reshape([outputs, channels * kernel])
+            .matmul(first.forward.clone());
+        let bias = self
+            .conv1
+            .bias
+            .as_ref()
+            .map(|c| c.val() - w.clone().matmul(first.mean.clone()).reshape([outputs]));
+        conv1d(
+            padded,
+            w.reshape([outputs, channels, kernel]),
+            bias,
+            ConvOptions::new([1], [0], [1], 1),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backend::Backend;
+    use crate::network::VGRF_OUTPUTS;
+    use rand::{Rng, SeedableRng};
+
+    fn windows(frames: usize, count: usize) -> Vec<Vec<f32>> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        (0..count)
+            .map(|_| {
+                let base: Vec<f32> = (0..INPUT_CHANNELS)
+                    .map(|_| rng.random_range(-1.0..1.0))
+                    .collect();
+                let speed: Vec<f32> = (0..INPUT_CHANNELS)
+                    .map(|_| rng.random_range(-0.02..0.02))
+                    .collect();
+                (0..frames)
+                    .flat_map(|t| {
+                        let noise: Vec<f32> = (0..INPUT_CHANNELS)
+                            .map(|_| rng.random_range(-0.003..0.003))
+                            .collect();
+                        (0..INPUT_CHANNELS)
+                            .map(|c| base[c] + speed[c] * t as f32 + noise[c])
+                            .collect::<Vec<f32>>()
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_whitened_network_is_the_folded_plain_one() {
+        // Tolerance: f32 products of 483-long rows, relative 1e-4.
+        let device = Backend::Flex.device();
+        let data = windows(40, 30);
+        let wh = Whitening::estimate(&data, 1).expect("statistics");
+        let net = ConvNet::new(VGRF_OUTPUTS, &device);
+        let x = Tensor::<3>::from_data(
+            TensorData::new(data[0].clone(), [1, 40, INPUT_CHANNELS]),
+            &device,
+        );
+        let whitened: Vec<f32> = net
+            .forward_raw_whitened(x.clone(), Some(&wh.tensors(&device)))
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        let folded = wh.fold(net.clone());
+        let plain: Vec<f32> = folded
+            .forward_raw(x)
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        let scale = plain.iter().fold(0f32, |m, v| m.max(v.abs()));
+        for (a, b) in whitened.iter().zip(&plain) {
+            assert!((a - b).abs() <= 1e-4 * scale, "{a} vs {b}");
+        }
+        // Unfolding the folded network gives back V and c.
+        let back = wh.unfold(folded);
+        let v0: Vec<f32> = net
+            .conv1
+            .weight
+            .val()
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        let v1: Vec<f32> = back
+            .conv1
+            .weight
+            .val()
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        let vmax = v0.iter().fold(0f32, |m, v| m.max(v.abs()));
+        for (a, b) in v0.iter().zip(&v1) {
+            assert!((a - b).abs() <= 1e-3 * vmax, "{a} vs {b}");
+        }
+        assert_eq!(back.conv1.weight.id, net.conv1.weight.id);
+    }
+
+    #[test]
+    fn whitened_patches_have_unit_covariance() {
+        let data = windows(60, 40);
+        let wh = Whitening::estimate(&data, 1).expect("statistics");
+        // P Σ P = I on the directions above the floor: check with the
+        // trace of P Σ P over the patch dimension, through P⁻¹ P = I.
+        for i in (0..PATCH).step_by(37) {
+            for j in (0..PATCH).step_by(41) {
+                let s: f64 = (0..PATCH)
+                    .map(|k| wh.forward[i * PATCH + k] * wh.inverse[k * PATCH + j])
+                    .sum();
+                let want = f64::from(u8::from(i == j));
+                assert!((s - want).abs() < 1e-6, "P P⁻¹[{i}][{j}] = {s}");
+            }
+        }
+        assert!(wh.eigenvalues[0] >= wh.eigenvalues[PATCH - 1]);
+    }
+}
