@@ -718,3 +718,62 @@ pub fn train(
         best: paths.best(),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn take(split: &str, frames: usize, load: impl Fn(usize) -> f32) -> TakeData {
+        TakeData {
+            subject: "S1".into(),
+            take: "walk".into(),
+            activity: "walk".into(),
+            split: split.into(),
+            insole_size: 5,
+            weight_kg: 70.0,
+            frames,
+            positions: vec![0.0; frames * POSITION_CHANNELS],
+            orientations: vec![0.0; frames * ORIENTATION_CHANNELS],
+            vgrf: (0..frames * VGRF_CHANNELS).map(&load).collect(),
+            contact: (0..frames)
+                .map(|k| [k % 2 == 0, k % 4 == 0, true, false])
+                .collect(),
+            cop_mm: vec![[[f32::NAN; 2]; 2]; frames],
+        }
+    }
+
+    #[test]
+    fn outputs_start_at_the_training_takes_optimal_constants() {
+        // Cell 0 of every frame carries 0 or e - 1 BW in turn: the MSLE-optimal
+        // constant is e^(1/2) - 1; every other cell a constant 0.05 BW. The test
+        // take's loads must not count.
+        let load = |i: usize| match (i % VGRF_CHANNELS, (i / VGRF_CHANNELS) % 2) {
+            (0, 0) => 0.0,
+            (0, _) => std::f32::consts::E - 1.0,
+            _ => 0.05,
+        };
+        let data = Data {
+            takes: vec![take("train", 10, load), take("test", 10, |_| 3.0)],
+            validation: Vec::new(),
+        };
+        let pre = output_start(ModelKind::Vgrf, &data);
+        let softplus = |x: f32| x.exp().ln_1p();
+        assert_eq!(pre.len(), VGRF_OUTPUTS);
+        assert!(
+            (softplus(pre[0]) - (0.5f32.exp() - 1.0)).abs() < 1e-5,
+            "{}",
+            pre[0]
+        );
+        for &p in &pre[1..] {
+            assert!((softplus(p) - 0.05).abs() < 1e-6, "{p}");
+        }
+        // Contacts: logits of the rates 5/10, 3/10, 1 and 0 over the 10
+        // training frames, the certain ones held at 0.999 and 0.001.
+        let logit = |p: f64| (p / (1.0 - p)).ln() as f32;
+        let pre = output_start(ModelKind::Contacts, &data);
+        let want = [logit(0.5), logit(0.3), logit(0.999), logit(0.001)];
+        for (p, w) in pre.iter().zip(want) {
+            assert!((p - w).abs() < 1e-5, "{pre:?}");
+        }
+    }
+}

@@ -44,3 +44,43 @@ fn both_backends_give_the_same_outputs_on_any_length() {
         assert!(a.iter().all(|v| *v >= 0.0 && v.is_finite()));
     }
 }
+
+#[test]
+fn started_outputs_average_their_targets() {
+    let device = Backend::Flex.device();
+    let (rows, frames) = (3, 60);
+    let values: Vec<f32> = (0..rows * frames * INPUT_CHANNELS)
+        .map(|i| ((i as f32) * 0.113).sin() * 0.6 + 0.4)
+        .collect();
+    let x = || {
+        Tensor::<3>::from_data(
+            TensorData::new(values.clone(), [rows, frames, INPUT_CHANNELS]),
+            &device,
+        )
+    };
+    // softplus⁻¹ of loads between 0.01 and 0.08 body weights.
+    let target: Vec<f32> = (0..VGRF_OUTPUTS)
+        .map(|o| {
+            let load = 0.01 + 0.07 * o as f64 / (VGRF_OUTPUTS - 1) as f64;
+            load.exp_m1().ln() as f32
+        })
+        .collect();
+    let net = ConvNet::new(VGRF_OUTPUTS, &device).start_outputs_at(x(), None, &target);
+    let raw: Vec<f32> = net
+        .forward_raw(x())
+        .into_data()
+        .try_to_vec::<f32>()
+        .unwrap();
+    for (o, &t) in target.iter().enumerate() {
+        let mean = raw.iter().skip(o).step_by(VGRF_OUTPUTS).sum::<f32>() / (rows * frames) as f32;
+        // Exact up to f32 sums over 180 frames x 256 units.
+        assert!(
+            (mean - t).abs() < 1e-3,
+            "output {o}: mean {mean}, target {t}"
+        );
+    }
+    // The outputs still depend on the input: the start moves their mean only.
+    let spread = raw.iter().step_by(VGRF_OUTPUTS).fold(f32::NAN, f32::max)
+        - raw.iter().step_by(VGRF_OUTPUTS).fold(f32::NAN, f32::min);
+    assert!(spread > 1e-3, "spread {spread}");
+}
