@@ -80,7 +80,15 @@ fn started_outputs_average_their_targets() {
         );
     }
     // The outputs still depend on the input: the start moves their mean only.
-    let spread = raw.iter().step_by(VGRF_OUTPUTS).fold(f32::NAN, f32::max)
-        - raw.iter().step_by(VGRF_OUTPUTS).fold(f32::NAN, f32::min);
+    let spread = raw
+        .iter()
+        .copied()
+        .step_by(VGRF_OUTPUTS)
+        .fold(f32::NAN, f32::max)
+        - raw
+            .iter()
+            .copied()
+            .step_by(VGRF_OUTPUTS)
+            .fold(f32::NAN, f32::min);
     assert!(spread > 1e-3, "spread {spread}");
 }
