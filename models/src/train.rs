@@ -48,9 +48,9 @@ pub struct TrainConfig {
     pub warmup_steps: usize,
     pub beta_1: f32,
     pub beta_2: f32,
-    /// Adam's epsilon. PyTorch's 1e-8, as the paper trained with, not burn's
-    /// 1e-5: the gradients of a mean over 64 x 240 x 32 values are around
-    /// 1e-6, and an epsilon of 1e-5 would divide every step by about ten.
+    /// Adam's epsilon: PyTorch's 1e-8 by default, as the paper trained with,
+    /// not burn's 1e-5, which damps the steps of any weight whose gradients
+    /// are not much larger than it.
     pub epsilon: f32,
     pub max_epochs: usize,
     /// Stop after this many optimisation steps (none: epochs decide).
