@@ -144,6 +144,9 @@ impl ConvNet {
         first: Option<&FirstLayer>,
         target: &[f32],
     ) -> ConvNet {
+        if self.head.weight.dims() != [HIDDEN, target.len()] {
+            return self;
+        }
         if let Some(bias) = self.fc2.bias.take() {
             let lifted: Vec<f32> = values(&bias.val()).iter().map(|b| b + 1.0).collect();
             self.fc2.bias = Some(replace_values(bias, lifted));
@@ -155,7 +158,8 @@ impl ConvNet {
         let [inputs, outputs] = weight.dims();
         let mut w = values(&weight);
         let norm2: f32 = mean_h.iter().map(|x| x * x).sum();
-        if inputs != d || outputs != target.len() || norm2 <= f32::EPSILON {
+        if inputs != d || norm2 <= f32::EPSILON {
+            // fc 2 silent on every frame: nothing to carry the offset.
             return self;
         }
         for (o, &t) in target.iter().enumerate() {
