@@ -15,7 +15,9 @@ use underfoot_drivers::CELL_COUNT;
 use crate::data::{POSITION_CHANNELS, VGRF_CHANNELS};
 use crate::error::{ModelError, io_error};
 use crate::frame_net::{FrameNet, Joints, frame_features};
-use crate::network::{CONTACT_OUTPUTS, ConvNet, RECEPTIVE_HALF, VGRF_OUTPUTS, centre_horizontally};
+use crate::network::{
+    CONTACT_OUTPUTS, ConvNet, RECEPTIVE_HALF, VGRF_OUTPUTS, centre_horizontally, values,
+};
 use crate::thresholds::Thresholds;
 use crate::whiten::{FirstLayer, Whitening};
 
@@ -266,11 +268,7 @@ fn chunked_raw(
             b - a,
         );
         let x = Tensor::<3>::from_data(TensorData::new(input, [1, b - a, channels]), device);
-        let raw: Vec<f32> = net
-            .forward_raw(x)
-            .into_data()
-            .try_to_vec::<f32>()
-            .unwrap_or_default();
+        let raw = values(&net.forward_raw(x));
         let width = raw.len() / (b - a);
         out.extend_from_slice(&raw[(start - a) * width..(end - a) * width]);
         start = end;

@@ -244,9 +244,12 @@ fn prepare(
     (input, target)
 }
 
+/// Every take's skeleton and the basis of new skeletons.
+type SkeletonSources = (Vec<Option<Skeleton>>, Option<SkeletonBasis>);
+
 /// Every take's skeleton and the basis of new skeletons (from one skeleton
-/// per training subject).
-fn skeleton_sources(data: &Data) -> (Vec<Option<Skeleton>>, Option<SkeletonBasis>) {
+/// per training subject), for the augmentation.
+fn skeleton_sources(data: &Data) -> SkeletonSources {
     let skeletons: Vec<Option<Skeleton>> = data.takes.iter().map(take_skeleton).collect();
     let mut seen = std::collections::BTreeSet::new();
     let captured: Vec<Skeleton> = data
@@ -268,9 +271,9 @@ fn sample_windows(
     data: &Data,
     train: &[Slot],
     cfg: &TrainConfig,
+    (skeletons, basis): &SkeletonSources,
     count: usize,
 ) -> Vec<Vec<f32>> {
-    let (skeletons, basis) = skeleton_sources(data);
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x5748_4954_454e);
     let mut slots = train.to_vec();
     slots.shuffle(&mut rng);
@@ -342,11 +345,11 @@ fn spawn_batches(
     data: std::sync::Arc<Data>,
     train: Vec<Slot>,
     cfg: TrainConfig,
+    (skeletons, basis): SkeletonSources,
     start: (usize, usize),
 ) -> Receiver<Batch> {
     let (tx, rx) = sync_channel(cfg.prefetch.max(1));
     std::thread::spawn(move || {
-        let (skeletons, basis) = skeleton_sources(&data);
         for epoch in start.0..cfg.max_epochs {
             let mut rng = ChaCha8Rng::seed_from_u64(
                 cfg.seed ^ (epoch as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15),
@@ -535,8 +538,9 @@ pub fn train(
     train_device.seed(cfg.seed);
     let mut net = Network::new(kind, &train_device).expect("a network kind");
     let conv = kind.joints().is_none();
+    let sources = skeleton_sources(&data);
     let sample = if conv && (cfg.whiten || cfg.start_outputs) {
-        sample_windows(kind, &data, &train_slots, cfg, cfg.whiten_windows)
+        sample_windows(kind, &data, &train_slots, cfg, &sources, cfg.whiten_windows)
     } else {
         Vec::new()
     };
@@ -597,7 +601,14 @@ pub fn train(
         .unwrap_or(usize::MAX)
         .min(per_epoch.saturating_mul(cfg.max_epochs));
     let data = std::sync::Arc::new(data);
-    let batches = spawn_batches(kind, data.clone(), train_slots.clone(), cfg.clone(), start);
+    let batches = spawn_batches(
+        kind,
+        data.clone(),
+        train_slots.clone(),
+        cfg.clone(),
+        sources,
+        start,
+    );
     let mut loss_avg = f64::NAN;
     let mut epoch = start.0;
     let (outputs, channels) = match kind {

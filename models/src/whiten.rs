@@ -255,37 +255,19 @@ mod tests {
             TensorData::new(data[0].clone(), [1, 40, INPUT_CHANNELS]),
             &device,
         );
-        let whitened: Vec<f32> = net
-            .forward_raw_whitened(x.clone(), Some(&wh.tensors(&device)))
-            .into_data()
-            .try_to_vec::<f32>()
-            .unwrap();
+        let whitened = values(&net.forward_raw_whitened(x.clone(), Some(&wh.tensors(&device))));
         let folded = wh.fold(net.clone());
-        let plain: Vec<f32> = folded
-            .forward_raw(x)
-            .into_data()
-            .try_to_vec::<f32>()
-            .unwrap();
+        let plain = values(&folded.forward_raw(x));
         let scale = plain.iter().fold(0f32, |m, v| m.max(v.abs()));
         for (a, b) in whitened.iter().zip(&plain) {
             assert!((a - b).abs() <= 1e-4 * scale, "{a} vs {b}");
         }
         // Unfolding the folded network gives back V and c.
         let back = wh.unfold(folded);
-        let v0: Vec<f32> = net
-            .conv1
-            .weight
-            .val()
-            .into_data()
-            .try_to_vec::<f32>()
-            .unwrap();
-        let v1: Vec<f32> = back
-            .conv1
-            .weight
-            .val()
-            .into_data()
-            .try_to_vec::<f32>()
-            .unwrap();
+        let (v0, v1) = (
+            values(&net.conv1.weight.val()),
+            values(&back.conv1.weight.val()),
+        );
         let vmax = v0.iter().fold(0f32, |m, v| m.max(v.abs()));
         for (a, b) in v0.iter().zip(&v1) {
             assert!((a - b).abs() <= 1e-3 * vmax, "{a} vs {b}");
