@@ -6,6 +6,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use underfoot_models::Backend;
 use underfoot_models::model::{CheckpointMeta, ModelKind, Network, save_checkpoint};
+use underfoot_models::network::InputConvention;
 use underfoot_models::torch::import_torch;
 
 #[derive(Args)]
@@ -36,6 +37,8 @@ pub fn run(args: ImportTorchArgs) -> Result<()> {
         config: None,
         thresholds: None,
         source: format!("imported from PyTorch checkpoint {}", args.file.display()),
+        // The published Ψ reads global positions as captured.
+        input: InputConvention::Raw,
     };
     save_checkpoint(&args.out, &meta, Some(&Network::Conv(net)))?;
     println!(

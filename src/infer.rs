@@ -99,6 +99,7 @@ pub fn run(args: InferArgs) -> Result<()> {
             model: meta.kind.name().to_string(),
             checkpoint: args.checkpoint.display().to_string(),
             input: input.display().to_string(),
+            input_convention: meta.input.name(),
             frame_rate_hz: 100.0,
             underfoot_version: env!("CARGO_PKG_VERSION"),
             units: INFERENCE_UNITS.to_vec(),

@@ -103,9 +103,9 @@ pub fn build(
     progress: &mut dyn FnMut(&TakeReport, usize, usize),
 ) -> Result<Vec<TakeReport>, DatasetError> {
     let subjects_csv = raw.join("subjects.csv");
-    let subjects = read_subjects(&subjects_csv).map_err(|e| DatasetError::Parquet {
+    let subjects = read_subjects(&subjects_csv).map_err(|source| DatasetError::Layout {
         path: subjects_csv.display().to_string(),
-        what: e.to_string(),
+        source,
     })?;
     let mut jobs = Vec::new();
     for subject in &subjects {
@@ -223,20 +223,31 @@ fn build_take(job: &Job, options: &BuildOptions) -> Result<Outcome, DatasetError
         return Ok(Outcome::Unchanged { frames });
     }
     let name = job.mvnx.display().to_string();
-    let fail = |e: &dyn std::fmt::Display| DatasetError::Parquet {
+    let fail = |source| DatasetError::Sync {
         path: name.clone(),
-        what: e.to_string(),
+        source,
     };
-    let (motion, insoles) = open_take(&job.mvnx, &job.text).map_err(|e| fail(&e))?;
+    let (motion, insoles) = open_take(&job.mvnx, &job.text).map_err(fail)?;
     let pair = [&insoles[0], &insoles[1]];
     let result = match &job.sync_csv {
         Some(path) => {
-            let spans = read_sync(path).map_err(|e| fail(&e))?;
+            let spans = read_sync(path).map_err(|source| DatasetError::Layout {
+                path: path.display().to_string(),
+                source,
+            })?;
             sync_with_spans(&job.take, &motion, pair, &spans, &options.sync)
         }
         None => sync_take(&job.take, &motion, pair, &options.sync),
     }
-    .map_err(|e| fail(&e))?;
+    .map_err(fail)?;
+    for ins in &result.take.insoles {
+        if !ins.present.iter().any(|p| *p) {
+            return Err(DatasetError::InsoleAbsent {
+                path: job.text.display().to_string(),
+                side: ins.side.name().to_string(),
+            });
+        }
+    }
     let derived = derive(
         &result.take,
         &job.subject,

@@ -21,6 +21,9 @@ pub struct TakeColumns {
     pub cop_mm: [Vec<f32>; 2],
     /// Left heel, left toe, right heel, right toe.
     pub contact: [Vec<bool>; 4],
+    /// Left, right: the insole's values at the frame were interpolated (a gap
+    /// or an edge of the recording), not measured.
+    pub filled: [Vec<bool>; 2],
     pub frames: usize,
 }
 
@@ -58,6 +61,7 @@ pub fn read_take_columns(path: &Path) -> Result<TakeColumns, DatasetError> {
         force: Default::default(),
         cop_mm: Default::default(),
         contact: Default::default(),
+        filled: Default::default(),
         frames: 0,
     };
     for b in read(path)? {
@@ -68,6 +72,7 @@ pub fn read_take_columns(path: &Path) -> Result<TakeColumns, DatasetError> {
             t.vgrf[s].extend(floats(&b, &format!("vgrf_{side}"), path)?);
             t.force[s].extend(floats(&b, &format!("force_{side}"), path)?);
             t.cop_mm[s].extend(floats(&b, &format!("cop_{side}"), path)?);
+            t.filled[s].extend(bools(&b, &format!("filled_{side}"), path)?);
             for (l, loc) in ["heel", "toe"].iter().enumerate() {
                 t.contact[2 * s + l].extend(bools(&b, &format!("contact_{side}_{loc}"), path)?);
             }

@@ -1,12 +1,27 @@
 //! The contact function Γ of UnderPressure: heel and toe contact labels from
-//! per-cell vGRFs (body-weight fractions). One implementation, used on measured
-//! vGRFs by the dataset and on estimated ones by the models.
+//! per-cell vGRFs (body-weight fractions) of both feet. One implementation, used
+//! on measured vGRFs by the dataset and on estimated ones by the models.
 
+use serde::{Deserialize, Serialize};
 use underfoot_drivers::CELL_COUNT;
 use underfoot_drivers::insole::{HEEL_CELLS, TOE_CELLS};
 
+/// The total that a foot's heel and toe forces are rescaled to before their
+/// threshold.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LocationRescale {
+    /// Both feet's total vGRF: what the published code (`Contacts.from_forces`)
+    /// does, so that in double support a lightly loaded location of one foot is
+    /// lifted by the other foot's load. The default.
+    #[default]
+    BothFeet,
+    /// The foot's own total: a reading of the thesis text, kept for comparison.
+    OwnFoot,
+}
+
 /// Γ's parameters, UnderPressure's values by default.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ContactParams {
     /// Taps of the temporal Gaussian, centred, frames.
     pub smoothing_taps: usize,
@@ -18,6 +33,9 @@ pub struct ContactParams {
     pub location_threshold_bw: f32,
     /// The centred majority filter's window, frames (odd).
     pub majority_window: usize,
+    /// What heel and toe forces are rescaled to.
+    #[serde(default)]
+    pub location_rescale: LocationRescale,
 }
 
 impl Default for ContactParams {
@@ -28,6 +46,7 @@ impl Default for ContactParams {
             foot_threshold_bw: 0.10,
             location_threshold_bw: 0.05,
             majority_window: 11,
+            location_rescale: LocationRescale::BothFeet,
         }
     }
 }
@@ -48,49 +67,74 @@ fn gaussian(taps: usize, sigma: f64) -> Vec<f32> {
     w.iter().map(|x| (x / sum) as f32).collect()
 }
 
-/// Γ on one foot's per-cell vGRFs, frames in time order.
+/// One foot's smoothed total, heel and toe vGRFs per frame.
+fn smoothed_sums(vgrf: &[[f32; CELL_COUNT]], w: &[f32]) -> Vec<[f32; 3]> {
+    let n = vgrf.len();
+    let half = (w.len() / 2) as isize;
+    (0..n as isize)
+        .map(|i| {
+            let mut cells = [0.0f32; CELL_COUNT];
+            for (k, wk) in w.iter().enumerate() {
+                let j = (i + k as isize - half).clamp(0, n as isize - 1) as usize;
+                for c in 0..CELL_COUNT {
+                    cells[c] += wk * vgrf[j][c];
+                }
+            }
+            [
+                cells.iter().sum(),
+                cells[HEEL_CELLS].iter().sum(),
+                cells[TOE_CELLS].iter().sum(),
+            ]
+        })
+        .collect()
+}
+
+/// Γ on both feet's per-cell vGRFs (left, right), frames in time order; the
+/// two feet must have the same number of frames (the shorter one bounds both).
 ///
 /// 1. each cell is smoothed over time with the normalised Gaussian (edges
 ///    replicated);
-/// 2. total `F` = all 16 cells, heel `H` = cells 1–4, toes `T` = cells 9–16,
-///    rescaled so that `H + T = F` (0 when `H + T = 0`);
-/// 3. a location touches where `F >= foot_threshold` and its rescaled force
-///    `>= location_threshold`;
+/// 2. per foot: total `F` = its 16 cells, heel `H` = cells 1–4, toes `T` =
+///    cells 9–16, rescaled so that `H + T` equals the total of both feet (or
+///    the foot's own `F`, see `LocationRescale`), 0 when `H + T = 0`;
+/// 3. a location touches where its foot's `F >= foot_threshold` and its
+///    rescaled force `>= location_threshold`;
 /// 4. the centred majority filter (window mean > 0.5, edges replicated) is
 ///    applied until the labels stop changing.
-pub fn contacts(vgrf: &[[f32; CELL_COUNT]], params: &ContactParams) -> FootContacts {
-    let n = vgrf.len();
+pub fn contacts(feet: [&[[f32; CELL_COUNT]]; 2], params: &ContactParams) -> [FootContacts; 2] {
     let w = gaussian(
         params.smoothing_taps.max(1) | 1,
         params.smoothing_sigma_frames,
     );
-    let half = (w.len() / 2) as isize;
-    let mut heel = Vec::with_capacity(n);
-    let mut toe = Vec::with_capacity(n);
-    for i in 0..n as isize {
-        let mut cells = [0.0f32; CELL_COUNT];
-        for (k, wk) in w.iter().enumerate() {
-            let j = (i + k as isize - half).clamp(0, n as isize - 1) as usize;
-            for c in 0..CELL_COUNT {
-                cells[c] += wk * vgrf[j][c];
-            }
+    let n = feet[0].len().min(feet[1].len());
+    let sums = feet.map(|f| smoothed_sums(&f[..n], &w));
+    let mut raw: [[Vec<bool>; 2]; 2] = Default::default();
+    for i in 0..n {
+        let both = sums[0][i][0] + sums[1][i][0];
+        for (s, foot) in sums.iter().enumerate() {
+            let [f, h, t] = foot[i];
+            let target = match params.location_rescale {
+                LocationRescale::BothFeet => both,
+                LocationRescale::OwnFoot => f,
+            };
+            let (h, t) = if h + t > 0.0 {
+                {
+                    // The ratio first, as the published code multiplies by it.
+                    let r = target / (h + t);
+                    (h * r, t * r)
+                }
+            } else {
+                (0.0, 0.0)
+            };
+            let touches = f >= params.foot_threshold_bw;
+            raw[s][0].push(touches && h >= params.location_threshold_bw);
+            raw[s][1].push(touches && t >= params.location_threshold_bw);
         }
-        let f: f32 = cells.iter().sum();
-        let h: f32 = cells[HEEL_CELLS].iter().sum();
-        let t: f32 = cells[TOE_CELLS].iter().sum();
-        let (h, t) = if h + t > 0.0 {
-            (h * f / (h + t), t * f / (h + t))
-        } else {
-            (0.0, 0.0)
-        };
-        let foot = f >= params.foot_threshold_bw;
-        heel.push(foot && h >= params.location_threshold_bw);
-        toe.push(foot && t >= params.location_threshold_bw);
     }
-    FootContacts {
+    raw.map(|[heel, toe]| FootContacts {
         heel: majority(heel, params.majority_window),
         toe: majority(toe, params.majority_window),
-    }
+    })
 }
 
 /// The centred majority filter repeated until nothing changes.
@@ -148,13 +192,38 @@ mod tests {
     fn rescaling_gives_midfoot_load_to_heel_and_toes() {
         // F = 0.3 with 0.2 on the midfoot: H = 0.02 and T = 0.08 rescale to 0.06
         // and 0.24, so both touch although the raw heel is under 0.05.
+        // (Single support: the other foot carries nothing.)
         let frames = vec![foot(0.02, 0.08, 0.2); 30];
-        let c = contacts(&frames, &ContactParams::default());
+        let none = vec![foot(0.0, 0.0, 0.0); 30];
+        let [c, _] = contacts([&frames, &none], &ContactParams::default());
         assert!(c.heel.iter().all(|x| *x) && c.toe.iter().all(|x| *x));
-        // F below 0.10: nothing touches, whatever the locations carry.
+        // F below 0.10: nothing touches, whatever the locations carry, even
+        // with the other foot loaded.
         let light = vec![foot(0.04, 0.05, 0.0); 30];
-        let c = contacts(&light, &ContactParams::default());
+        let heavy = vec![foot(0.4, 0.5, 0.0); 30];
+        let [c, _] = contacts([&light, &heavy], &ContactParams::default());
         assert!(!c.heel.iter().any(|x| *x) && !c.toe.iter().any(|x| *x));
+    }
+
+    #[test]
+    fn double_support_rescales_to_both_feet_as_published() {
+        // Each foot carries 0.5 BW; the left one 0.02 on the heel, 0.30 on the
+        // toes and 0.18 on the midfoot. Published Γ: the heel becomes
+        // 0.02 * (0.5 + 0.5) / 0.32 = 0.0625 BW >= 0.05, a contact; rescaled to
+        // its own foot it would be 0.02 * 0.5 / 0.32 = 0.03125 BW, none.
+        let left = vec![foot(0.02, 0.30, 0.18); 40];
+        let right = vec![foot(0.25, 0.25, 0.0); 40];
+        let published = contacts([&left, &right], &ContactParams::default());
+        assert!(published[0].heel.iter().all(|x| *x));
+        assert!(published[0].toe.iter().all(|x| *x));
+        assert!(published[1].heel.iter().all(|x| *x) && published[1].toe.iter().all(|x| *x));
+        let own = ContactParams {
+            location_rescale: LocationRescale::OwnFoot,
+            ..ContactParams::default()
+        };
+        let per_foot = contacts([&left, &right], &own);
+        assert!(!per_foot[0].heel.iter().any(|x| *x));
+        assert!(per_foot[0].toe.iter().all(|x| *x));
     }
 
     #[test]
@@ -174,7 +243,8 @@ mod tests {
         for f in frames.iter_mut().skip(20).take(20) {
             *f = foot(0.5, 0.5, 0.0);
         }
-        let c = contacts(&frames, &ContactParams::default());
+        let none = vec![foot(0.0, 0.0, 0.0); 60];
+        let [c, _] = contacts([&frames, &none], &ContactParams::default());
         // The smoothing moves each edge by at most two frames.
         assert!(c.heel[22..38].iter().all(|x| *x) && c.toe[22..38].iter().all(|x| *x));
         assert!(!c.heel[..17].iter().any(|x| *x) && !c.heel[43..].iter().any(|x| *x));

@@ -16,4 +16,31 @@ pub enum DatasetError {
     Split { what: String },
     #[error("subject {id}: {what}")]
     Subject { id: String, what: String },
+    /// A take's inputs could not be read or aligned.
+    #[error("{path}: {source}")]
+    Sync {
+        path: String,
+        #[source]
+        source: underfoot_sync::SyncError,
+    },
+    /// `subjects.csv` or a `sync.csv` of the raw layout.
+    #[error("{path}: {source}")]
+    Layout {
+        path: String,
+        #[source]
+        source: underfoot_drivers::underpressure::LayoutError,
+    },
+    /// A library's error reading or writing a file (Parquet, Arrow, JSON, zip).
+    #[error("{path}: {source}")]
+    Table {
+        path: String,
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+    /// An insole with no sample in the whole aligned take: its values would
+    /// all be invented.
+    #[error(
+        "{path}: the {side} insole has no sample in the aligned take; a take needs both insoles (check the export's {side} columns or the sync)"
+    )]
+    InsoleAbsent { path: String, side: String },
 }

@@ -10,7 +10,7 @@ use arrow_schema::{DataType, Field};
 
 use crate::columns::read_take_columns;
 use crate::error::DatasetError;
-use crate::table::{float_list, parquet_error, read, write, zstd};
+use crate::table::{float_list, parquet_error, read, table_error, write, zstd};
 
 /// What an export writes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -322,10 +322,10 @@ fn write_npz(path: &Path, w: &Windows, window: usize) -> Result<(), DatasetError
     ];
     for (name, bytes) in arrays {
         zip.start_file(name, opts)
-            .map_err(|e| parquet_error(path, e))?;
+            .map_err(|e| table_error(path, e))?;
         zip.write_all(&bytes).map_err(io)?;
     }
-    zip.finish().map_err(|e| parquet_error(path, e))?;
+    zip.finish().map_err(|e| table_error(path, e))?;
     std::fs::rename(&part, path).map_err(io)
 }
 

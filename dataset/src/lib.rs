@@ -22,4 +22,4 @@ pub mod vgrf;
 
 pub use error::DatasetError;
 
-pub use contact::{ContactParams, FootContacts, contacts};
+pub use contact::{ContactParams, FootContacts, LocationRescale, contacts};

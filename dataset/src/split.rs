@@ -16,7 +16,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::DatasetError;
-use crate::table::{parquet_error, read, strings, write};
+use crate::table::{parquet_error, read, strings, table_error, write};
 
 /// What a split is made from.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -211,7 +211,7 @@ pub fn write_splits(dataset: &Path, splits: &Splits) -> Result<(), DatasetError>
         WriterProperties::default(),
     )?;
     let path = dataset.join("splits.json");
-    let text = serde_json::to_string_pretty(splits).map_err(|e| parquet_error(&path, e))?;
+    let text = serde_json::to_string_pretty(splits).map_err(|e| table_error(&path, e))?;
     let part = path.with_extension("json.part");
     std::fs::write(&part, text + "\n").map_err(|e| DatasetError::Io {
         path: part.display().to_string(),
@@ -254,7 +254,7 @@ fn arrow_select_concat(path: &Path, batches: &[RecordBatch]) -> Result<RecordBat
         return Ok(batches[0].clone());
     }
     arrow_select::concat::concat_batches(&batches[0].schema(), batches)
-        .map_err(|e| parquet_error(path, e))
+        .map_err(|e| table_error(path, e))
 }
 
 /// Splits an existing dataset by `plan`: `splits.json`, `validation.parquet`

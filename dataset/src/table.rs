@@ -22,6 +22,15 @@ pub fn parquet_error(path: &Path, e: impl std::fmt::Display) -> DatasetError {
     }
 }
 
+/// A library error (Parquet, Arrow, JSON, zip) with the file it concerns,
+/// kept as the source.
+pub fn table_error(path: &Path, e: impl std::error::Error + Send + Sync + 'static) -> DatasetError {
+    DatasetError::Table {
+        path: path.display().to_string(),
+        source: Box::new(e),
+    }
+}
+
 fn io_error(path: &Path, e: std::io::Error) -> DatasetError {
     DatasetError::Io {
         path: path.display().to_string(),
@@ -34,9 +43,9 @@ pub fn read(path: &Path) -> Result<Vec<RecordBatch>, DatasetError> {
     let file = File::open(path).map_err(|e| io_error(path, e))?;
     ParquetRecordBatchReaderBuilder::try_new(file)
         .and_then(|b| b.build())
-        .map_err(|e| parquet_error(path, e))?
+        .map_err(|e| table_error(path, e))?
         .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| parquet_error(path, e))
+        .map_err(|e| table_error(path, e))
 }
 
 /// A non-nullable fixed-size list column of float32, `width` values per row.
@@ -87,13 +96,12 @@ pub fn write(
     props: WriterProperties,
 ) -> Result<(), DatasetError> {
     let schema = Arc::new(Schema::new(fields));
-    let batch =
-        RecordBatch::try_new(schema.clone(), columns).map_err(|e| parquet_error(path, e))?;
+    let batch = RecordBatch::try_new(schema.clone(), columns).map_err(|e| table_error(path, e))?;
     let part = path.with_extension("parquet.part");
     let file = File::create(&part).map_err(|e| io_error(&part, e))?;
     let mut writer =
-        ArrowWriter::try_new(file, schema, Some(props)).map_err(|e| parquet_error(&part, e))?;
-    writer.write(&batch).map_err(|e| parquet_error(&part, e))?;
-    writer.close().map_err(|e| parquet_error(&part, e))?;
+        ArrowWriter::try_new(file, schema, Some(props)).map_err(|e| table_error(&part, e))?;
+    writer.write(&batch).map_err(|e| table_error(&part, e))?;
+    writer.close().map_err(|e| table_error(&part, e))?;
     std::fs::rename(&part, path).map_err(|e| io_error(path, e))
 }

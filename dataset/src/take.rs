@@ -17,7 +17,7 @@ use underfoot_sync::{AlignedTake, SyncReport};
 
 use crate::contact::{ContactParams, contacts};
 use crate::error::DatasetError;
-use crate::table::{float_list, parquet_error, write, zstd};
+use crate::table::{float_list, table_error, write, zstd};
 use crate::vgrf::{centre_of_pressure_mm, vgrf};
 
 /// Version of the take files' schema; bumped on any change of columns or metadata.
@@ -78,7 +78,6 @@ pub fn derive(
     let mut acc: [Vec<[f32; 3]>; 2] = Default::default();
     let mut gyro: [Vec<[f32; 3]>; 2] = Default::default();
     let mut filled: [Vec<bool>; 2] = Default::default();
-    let mut contact: [[Vec<bool>; 2]; 2] = Default::default();
     for (s, ins) in take.insoles.iter().enumerate() {
         let mut mask: Vec<bool> = ins.filled.clone();
         // Channel by channel: pressures, accelerations, angular rates.
@@ -119,12 +118,13 @@ pub fn derive(
         gyro[s] = (0..n)
             .map(|k| [columns[19][k], columns[20][k], columns[21][k]])
             .collect();
-        let c = contacts(&v, params);
-        contact[s] = [c.heel, c.toe];
         out_pressure[s] = pressure;
         out_vgrf[s] = v;
         filled[s] = mask;
     }
+    // Γ sees both feet at once: the published rescaling uses their sum.
+    let [left, right] = contacts([&out_vgrf[0], &out_vgrf[1]], params);
+    let contact = [[left.heel, left.toe], [right.heel, right.toe]];
     Ok(Derived {
         pressure: out_pressure,
         vgrf: out_vgrf,
@@ -342,7 +342,7 @@ pub fn write_take(
             ));
         }
     }
-    let json = serde_json::to_string(meta).map_err(|e| parquet_error(path, e))?;
+    let json = serde_json::to_string(meta).map_err(|e| table_error(path, e))?;
     let props = zstd()
         .set_max_row_group_row_count(Some(ROW_GROUP))
         .set_key_value_metadata(Some(vec![KeyValue::new("underfoot".to_string(), json)]))

@@ -51,30 +51,27 @@ fn labels_from_pressures_agree_with_the_truth() {
         let a = &r.take;
         let size = subject.subject.insole_size;
         let mass = subject.subject.weight_kg;
-        let labels: Vec<_> = a
+        let measured: Vec<Vec<[f32; CELL_COUNT]>> = a
             .insoles
             .iter()
             .map(|ins| {
-                let v: Vec<[f32; CELL_COUNT]> = ins
-                    .pressure_n_cm2
+                ins.pressure_n_cm2
                     .iter()
                     .map(|p| {
                         vgrf(p, size, mass)
                             .unwrap()
                             .map(|x| if x.is_finite() { x } else { 0.0 })
                     })
-                    .collect();
-                contacts(&v, &ContactParams::default())
+                    .collect()
             })
             .collect();
+        let labels = contacts([&measured[0], &measured[1]], &ContactParams::default());
         // Γ applied to the noise-free truth vGRF: what the labels would be from
         // perfect insoles, so that Γ's own smoothing is told apart from the pipeline.
-        let ideal: Vec<_> = (0..2)
-            .map(|s| {
-                let v: Vec<[f32; CELL_COUNT]> = truth.iter().map(|f| f.vgrf[s]).collect();
-                contacts(&v, &ContactParams::default())
-            })
+        let truth_vgrf: Vec<Vec<[f32; CELL_COUNT]>> = (0..2)
+            .map(|s| truth.iter().map(|f| f.vgrf[s]).collect())
             .collect();
+        let ideal = contacts([&truth_vgrf[0], &truth_vgrf[1]], &ContactParams::default());
         let (mut take_agree, mut take_total) = (0, 0);
         for k in 0..a.frames() {
             if !(a.insoles[0].present[k] && a.insoles[1].present[k]) {

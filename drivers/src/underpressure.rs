@@ -184,9 +184,14 @@ pub struct Span {
 
 impl Span {
     /// The fractional source index of output frame `k` of `n`:
-    /// `start + k / n * (stop - start)`.
+    /// `start + k / n * (stop - start)`, each step rounded to `f32` as the
+    /// published preprocessing computes it (PyTorch's default dtype), so that a
+    /// dataset built from a `sync.csv` samples the published instants: in f64
+    /// the index of a 2-minute take would differ by up to 1e-3 frames (4 µs,
+    /// 0.02 mm of a foot at 5 m/s).
     pub fn source_index(self, k: usize, n: usize) -> f64 {
-        self.start as f64 + k as f64 / n as f64 * (self.stop - self.start) as f64
+        let ratio = k as f32 / n as f32;
+        (ratio * (self.stop - self.start) as f32 + self.start as f32) as f64
     }
 }
 
@@ -202,10 +207,11 @@ const DEVICES: [&str; 3] = ["mocap", "left_insole", "right_insole"];
 
 impl SyncSpans {
     /// Output frames at `target_hz` from mocap at `mocap_hz`:
-    /// `round((mocap.stop - mocap.start) * target_hz / mocap_hz)` (UnderPressure uses 100 and 240).
+    /// `round((mocap.stop - mocap.start) * target_hz / mocap_hz)` (UnderPressure uses 100 and 240),
+    /// halves to even as Python's `round` does.
     pub fn output_frames(&self, mocap_hz: f64, target_hz: f64) -> usize {
         ((self.mocap.stop - self.mocap.start) as f64 * target_hz / mocap_hz)
-            .round()
+            .round_ties_even()
             .max(0.0) as usize
     }
 }
@@ -351,7 +357,15 @@ mod tests {
         );
         assert_eq!(s.output_frames(240.0, 100.0), 10000);
         assert_eq!(s.left_insole.source_index(5000, 10000), 5190.0);
-        assert_eq!(s.mocap.source_index(1, 10000), 482.4);
+        // 1/10000 and 2.4 are not f32 values: 482.4 becomes its nearest f32,
+        // 482.399994 (ulp 3.05e-5 at 482).
+        assert_eq!(s.mocap.source_index(1, 10000), 482.399_993_896_484_4);
+        // 30 mocap frames are 12.5 output frames: Python rounds half to even.
+        let half = SyncSpans {
+            mocap: Span { start: 0, stop: 30 },
+            ..s
+        };
+        assert_eq!(half.output_frames(240.0, 100.0), 12);
         let mut out = Vec::new();
         write_sync_to(&mut out, &s).unwrap();
         assert_eq!(String::from_utf8(out).unwrap(), text);

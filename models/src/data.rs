@@ -42,9 +42,27 @@ pub struct TakeData {
     pub contact: Vec<[bool; CONTACT_CHANNELS]>,
     /// frames x 2 feet x (x, y), mm in the insole frame; NaN when unloaded.
     pub cop_mm: Vec<[[f32; 2]; 2]>,
+    /// frames x (left, right): the insole measured this frame (its dataset
+    /// `filled_*` is false). Invented values are never ground truth: losses,
+    /// validation and every metric leave the other frames out.
+    pub measured: Vec<[bool; 2]>,
 }
 
 impl TakeData {
+    /// Whether label `l` (left heel, left toe, right heel, right toe) of frame
+    /// `k` rests on measured insole values.
+    pub fn label_measured(&self, k: usize, l: usize) -> bool {
+        self.measured[k][l / 2]
+    }
+
+    /// Which labels of frames `range` count (see `label_measured`).
+    pub fn label_mask(&self, range: std::ops::Range<usize>) -> Vec<[bool; CONTACT_CHANNELS]> {
+        self.measured[range]
+            .iter()
+            .map(|m| [m[0], m[0], m[1], m[1]])
+            .collect()
+    }
+
     /// Per-foot total vGRF at frame `k`, body weights.
     pub fn force(&self, k: usize) -> [f32; 2] {
         let v = &self.vgrf[k * VGRF_CHANNELS..(k + 1) * VGRF_CHANNELS];
@@ -143,6 +161,7 @@ pub fn load(dataset: &Path, splits: &[&str]) -> Result<Data, ModelError> {
             cop_mm: (0..n)
                 .map(|k| std::array::from_fn(|s| [c.cop_mm[s][2 * k], c.cop_mm[s][2 * k + 1]]))
                 .collect(),
+            measured: (0..n).map(|k| [!c.filled[0][k], !c.filled[1][k]]).collect(),
             positions: c.position,
             orientations: c.orientation,
             vgrf,

@@ -113,7 +113,9 @@ pub fn evaluate(
     for t in &data.takes {
         let est = model.estimate(&t.positions, t.frames, params, device);
         frames += t.frames;
-        let c = confusion(&est.contact, &t.contact, 0);
+        // Frames whose insole values were invented are no ground truth.
+        let mask = t.label_mask(0..t.frames);
+        let c = confusion(&est.contact, &t.contact, 0, Some(&mask));
         all.add(c);
         let cat = category(&t.activity);
         by_cat.entry(cat).or_default().add(c);
@@ -122,6 +124,7 @@ pub fn evaluate(
                 &est.contact,
                 &t.contact,
                 (s * 100.0).round() as usize,
+                Some(&mask),
             ));
         }
         for (i, &std) in NOISE_M.iter().enumerate() {
@@ -132,9 +135,21 @@ pub fn evaluate(
             let n = Normal::new(0.0, std as f32).expect("a valid std");
             let noisy: Vec<f32> = t.positions.iter().map(|p| p + n.sample(&mut rng)).collect();
             let e = model.estimate(&noisy, t.frames, params, device);
-            noise[i].add(confusion(&e.contact, &t.contact, 0));
+            noise[i].add(confusion(&e.contact, &t.contact, 0, Some(&mask)));
         }
         let measured: Vec<[f32; 2]> = (0..t.frames).map(|k| t.force(k)).collect();
+        // NaN where the insole did not measure: the RMSE and CoP skip those.
+        let truth: Vec<[f32; 2]> = (0..t.frames)
+            .map(|k| {
+                [0, 1].map(|s| {
+                    if t.measured[k][s] {
+                        measured[k][s]
+                    } else {
+                        f32::NAN
+                    }
+                })
+            })
+            .collect();
         let estimated: Option<Vec<[f32; 2]>> = est.vgrf.as_ref().map(|v| {
             v.chunks_exact(VGRF_CHANNELS)
                 .map(|f| [f[..CELL_COUNT].iter().sum(), f[CELL_COUNT..].iter().sum()])
@@ -142,14 +157,14 @@ pub fn evaluate(
         });
         if let (Some(e), Some(v)) = (&estimated, &est.vgrf) {
             forces.0.extend(e);
-            forces.1.extend(&measured);
+            forces.1.extend(&truth);
             let entry = forces_by_cat.entry(cat).or_default();
             entry.0.extend(e);
-            entry.1.extend(&measured);
+            entry.1.extend(&truth);
             if let Some((length_m, width_m)) = outline_m(t.insole_size) {
-                for (k, m) in measured.iter().enumerate() {
+                for (k, m) in truth.iter().enumerate() {
                     for (s, &force) in m.iter().enumerate() {
-                        if force < 0.1 || !t.cop_mm[k][s][0].is_finite() {
+                        if force.is_nan() || force < 0.1 || !t.cop_mm[k][s][0].is_finite() {
                             continue;
                         }
                         let o = k * VGRF_CHANNELS + s * CELL_COUNT;

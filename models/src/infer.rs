@@ -21,6 +21,8 @@ pub struct InferenceMeta {
     pub model: String,
     pub checkpoint: String,
     pub input: String,
+    /// What the network read: `raw` global positions or `centred` chunks.
+    pub input_convention: &'static str,
     pub frame_rate_hz: f64,
     pub underfoot_version: &'static str,
     pub units: Vec<(&'static str, &'static str)>,

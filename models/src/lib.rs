@@ -22,5 +22,5 @@ pub mod whiten;
 
 pub use backend::Backend;
 pub use error::ModelError;
-pub use network::ConvNet;
-pub use underfoot_dataset::{ContactParams, FootContacts, contacts};
+pub use network::{ConvNet, Init, InputConvention};
+pub use underfoot_dataset::{ContactParams, FootContacts, LocationRescale, contacts};

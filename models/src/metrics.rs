@@ -54,10 +54,15 @@ impl Confusion {
 /// label by label. With `tolerance_frames` r > 0 an estimate counts as correct
 /// when a measured label of the same value lies within ±r frames (the paper's
 /// temporal tolerance).
+///
+/// `counted`, where given, says which frames' labels count (false where the
+/// measured label rests on invented insole values); the tolerance still looks
+/// at every measured frame.
 pub fn confusion<const L: usize>(
     estimated: &[[bool; L]],
     measured: &[[bool; L]],
     tolerance_frames: usize,
+    counted: Option<&[[bool; L]]>,
 ) -> Confusion {
     let n = estimated.len().min(measured.len());
     let mut c = Confusion::default();
@@ -69,6 +74,9 @@ pub fn confusion<const L: usize>(
             ones[k + 1] = ones[k] + usize::from(measured[k][l]);
         }
         for k in 0..n {
+            if counted.is_some_and(|m| !m[k][l]) {
+                continue;
+            }
             let (a, b) = (
                 k.saturating_sub(tolerance_frames),
                 (k + tolerance_frames + 1).min(n),
@@ -128,7 +136,7 @@ mod tests {
     fn f1_counts_every_frame_and_label() {
         let m = [[true, false], [true, true], [false, false], [false, true]];
         let e = [[true, true], [false, true], [false, false], [true, true]];
-        let c = confusion(&e, &m, 0);
+        let c = confusion(&e, &m, 0, None);
         // Label 0: TP 1, FN 1, TN 1, FP 1. Label 1: FP 1, TP 2, TN 1.
         assert_eq!(
             c,
@@ -143,11 +151,24 @@ mod tests {
     }
 
     #[test]
+    fn uncounted_frames_are_left_out() {
+        let m = [[true], [false], [true]];
+        let e = [[true], [true], [false]];
+        // Frame 1 (a false positive) and frame 2 (a false negative) do not count.
+        let keep = [[true], [false], [false]];
+        let c = confusion(&e, &m, 0, Some(&keep));
+        assert_eq!(
+            (c.true_positive, c.false_positive, c.false_negative),
+            (1, 0, 0)
+        );
+    }
+
+    #[test]
     fn tolerance_forgives_edges_within_the_window() {
         let m: Vec<[bool; 1]> = [0, 0, 1, 1, 1, 0, 0].iter().map(|&v| [v == 1]).collect();
         let e: Vec<[bool; 1]> = [0, 1, 1, 1, 1, 1, 0].iter().map(|&v| [v == 1]).collect();
-        assert_eq!(confusion(&e, &m, 0).false_positive, 2);
-        let c = confusion(&e, &m, 1);
+        assert_eq!(confusion(&e, &m, 0, None).false_positive, 2);
+        let c = confusion(&e, &m, 1, None);
         assert_eq!((c.false_positive, c.true_positive), (0, 5));
         assert_eq!(c.f1(), 1.0);
     }

@@ -16,7 +16,8 @@ use crate::data::{POSITION_CHANNELS, VGRF_CHANNELS};
 use crate::error::{ModelError, io_error};
 use crate::frame_net::{FrameNet, Joints, frame_features};
 use crate::network::{
-    CONTACT_OUTPUTS, ConvNet, RECEPTIVE_HALF, VGRF_OUTPUTS, centre_horizontally, values,
+    CONTACT_OUTPUTS, ConvNet, Init, InputConvention, RECEPTIVE_HALF, VGRF_OUTPUTS,
+    centre_horizontally, values,
 };
 use crate::thresholds::Thresholds;
 use crate::whiten::{FirstLayer, Whitening};
@@ -101,9 +102,15 @@ pub enum Network {
 
 impl Network {
     pub fn new(kind: ModelKind, device: &Device) -> Option<Network> {
+        Network::with_init(kind, Init::Burn, device)
+    }
+
+    /// A fresh network whose convolutional body is drawn as `init` says (the
+    /// per-frame baselines always take burn's defaults).
+    pub fn with_init(kind: ModelKind, init: Init, device: &Device) -> Option<Network> {
         Some(match kind {
-            ModelKind::Vgrf => Network::Conv(ConvNet::new(VGRF_OUTPUTS, device)),
-            ModelKind::Contacts => Network::Conv(ConvNet::new(CONTACT_OUTPUTS, device)),
+            ModelKind::Vgrf => Network::Conv(ConvNet::with_init(VGRF_OUTPUTS, init, device)),
+            ModelKind::Contacts => Network::Conv(ConvNet::with_init(CONTACT_OUTPUTS, init, device)),
             ModelKind::LinearFeet => {
                 Network::Frame(FrameNet::linear(Joints::Feet.channels(), device))
             }
@@ -160,22 +167,29 @@ impl Network {
 }
 
 /// The network input of one sequence of positions (frames x 69): the positions
-/// themselves for the convolutional models, features for the per-frame ones.
-/// The convolutional models see positions centred horizontally on the first
-/// frame's pelvis (see `centre_horizontally`).
-pub fn network_input(kind: ModelKind, positions: &[f32], frames: usize) -> (Vec<f32>, usize) {
+/// themselves for the convolutional models, raw or centred horizontally on the
+/// first frame's pelvis as `input` says, features for the per-frame ones.
+pub fn network_input(
+    kind: ModelKind,
+    positions: &[f32],
+    frames: usize,
+    input: InputConvention,
+) -> (Vec<f32>, usize) {
     match kind.joints() {
         Some(j) => (frame_features(positions, frames, j), j.channels()),
         None => {
             let mut p = positions[..frames * POSITION_CHANNELS].to_vec();
-            centre_horizontally(&mut p);
+            if input == InputConvention::Centred {
+                centre_horizontally(&mut p);
+            }
             (p, POSITION_CHANNELS)
         }
     }
 }
 
-/// Frames per inference chunk of a long sequence: bounded memory, and local
-/// coordinates that stay local however far the take wanders.
+/// Frames per inference chunk of a long sequence: bounded memory, and (for
+/// centred inputs) local coordinates that stay local however far the take
+/// wanders.
 pub const CHUNK_FRAMES: usize = 240;
 
 /// What a model says about a sequence.
@@ -191,14 +205,14 @@ pub struct Estimate {
 #[allow(clippy::large_enum_variant)]
 #[derive(Debug)]
 pub enum Trained {
-    Network(ModelKind, Network),
+    Network(ModelKind, Network, InputConvention),
     Thresholds(Thresholds),
 }
 
 impl Trained {
     pub fn kind(&self) -> ModelKind {
         match self {
-            Trained::Network(k, _) => *k,
+            Trained::Network(k, _, _) => *k,
             Trained::Thresholds(_) => ModelKind::Thresholds,
         }
     }
@@ -211,16 +225,16 @@ impl Trained {
         params: &ContactParams,
         device: &Device,
     ) -> Estimate {
-        let (kind, net) = match self {
+        let (kind, net, input) = match self {
             Trained::Thresholds(t) => {
                 return Estimate {
                     vgrf: None,
                     contact: t.contacts(positions, frames),
                 };
             }
-            Trained::Network(k, n) => (*k, n),
+            Trained::Network(k, n, c) => (*k, n, *c),
         };
-        let raw = chunked_raw(kind, net, positions, frames, device);
+        let raw = chunked_raw(kind, net, input, positions, frames, device);
         if kind == ModelKind::Vgrf {
             // softplus, as the network's last layer, with PyTorch's threshold.
             let v: Vec<f32> = raw
@@ -245,11 +259,14 @@ impl Trained {
 }
 
 /// Pre-activation outputs (frames x outputs) of a whole sequence, in chunks
-/// with enough context either side that the convolutions see what they would
-/// see on the whole sequence.
+/// with enough context either side (the receptive field, ±12 frames) that the
+/// convolutions see what they would see on the whole sequence: for raw inputs
+/// the result is one pass's, to float rounding. Centred inputs are centred per
+/// chunk, which is what that convention means.
 fn chunked_raw(
     kind: ModelKind,
     net: &Network,
+    input: InputConvention,
     positions: &[f32],
     frames: usize,
     device: &Device,
@@ -262,12 +279,13 @@ fn chunked_raw(
             start.saturating_sub(RECEPTIVE_HALF),
             (end + RECEPTIVE_HALF).min(frames),
         );
-        let (input, channels) = network_input(
+        let (x, channels) = network_input(
             kind,
             &positions[a * POSITION_CHANNELS..b * POSITION_CHANNELS],
             b - a,
+            input,
         );
-        let x = Tensor::<3>::from_data(TensorData::new(input, [1, b - a, channels]), device);
+        let x = Tensor::<3>::from_data(TensorData::new(x, [1, b - a, channels]), device);
         let raw = values(&net.forward_raw(x));
         let width = raw.len() / (b - a);
         out.extend_from_slice(&raw[(start - a) * width..(end - a) * width]);
@@ -278,26 +296,17 @@ fn chunked_raw(
 
 /// Contacts of frames x 32 vGRFs by the dataset's contact function Γ.
 pub fn vgrf_contacts(vgrf: &[f32], frames: usize, params: &ContactParams) -> Vec<[bool; 4]> {
-    let feet: Vec<_> = (0..2)
-        .map(|s| {
-            let cells: Vec<[f32; CELL_COUNT]> = (0..frames)
-                .map(|k| {
-                    let o = k * VGRF_CHANNELS + s * CELL_COUNT;
-                    std::array::from_fn(|c| vgrf[o + c])
-                })
-                .collect();
-            contacts(&cells, params)
-        })
-        .collect();
+    let feet: [Vec<[f32; CELL_COUNT]>; 2] = [0, 1].map(|s| {
+        (0..frames)
+            .map(|k| {
+                let o = k * VGRF_CHANNELS + s * CELL_COUNT;
+                std::array::from_fn(|c| vgrf[o + c])
+            })
+            .collect()
+    });
+    let [l, r] = contacts([&feet[0], &feet[1]], params);
     (0..frames)
-        .map(|k| {
-            [
-                feet[0].heel[k],
-                feet[0].toe[k],
-                feet[1].heel[k],
-                feet[1].toe[k],
-            ]
-        })
+        .map(|k| [l.heel[k], l.toe[k], r.heel[k], r.toe[k]])
         .collect()
 }
 
@@ -317,6 +326,10 @@ pub struct CheckpointMeta {
     pub thresholds: Option<Thresholds>,
     /// Where the weights came from (a dataset, an imported PyTorch file).
     pub source: String,
+    /// What the network's input positions are (absent in older checkpoints,
+    /// which were all centred).
+    #[serde(default = "InputConvention::legacy")]
+    pub input: InputConvention,
 }
 
 /// `NAME.json` for a checkpoint path given as `NAME.bpk`, `NAME.json` or `NAME`;
@@ -337,17 +350,7 @@ pub fn save_checkpoint(
 ) -> Result<(), ModelError> {
     let (json, weights) = checkpoint_paths(path);
     if let Some(net) = net {
-        let part = weights.with_extension("bpk.part");
-        let mut store = BurnpackStore::from_file(&part)
-            .auto_extension(false)
-            .overwrite(true)
-            .metadata("underfoot_kind", meta.kind.name());
-        net.save_into(&mut store)
-            .map_err(|e| ModelError::Checkpoint {
-                path: part.display().to_string(),
-                what: e.to_string(),
-            })?;
-        std::fs::rename(&part, &weights).map_err(io_error(&weights))?;
+        save_weights(&weights, meta.kind, net)?;
     }
     let text = serde_json::to_string_pretty(meta).map_err(|e| ModelError::Checkpoint {
         path: json.display().to_string(),
@@ -356,6 +359,52 @@ pub fn save_checkpoint(
     let part = json.with_extension("json.part");
     std::fs::write(&part, text + "\n").map_err(io_error(&part))?;
     std::fs::rename(&part, &json).map_err(io_error(&json))
+}
+
+/// Writes a network's weights as burnpack (under a temporary name, then renamed).
+pub fn save_weights(weights: &Path, kind: ModelKind, net: &Network) -> Result<(), ModelError> {
+    let part = weights.with_extension("bpk.part");
+    let mut store = BurnpackStore::from_file(&part)
+        .auto_extension(false)
+        .overwrite(true)
+        .metadata("underfoot_kind", kind.name());
+    net.save_into(&mut store)
+        .map_err(|e| ModelError::Checkpoint {
+            path: part.display().to_string(),
+            what: e.to_string(),
+        })?;
+    std::fs::rename(&part, weights).map_err(io_error(weights))
+}
+
+/// Reads burnpack weights into a fresh network of `kind`, every tensor checked.
+pub fn load_weights(
+    weights: &Path,
+    kind: ModelKind,
+    device: &Device,
+) -> Result<Network, ModelError> {
+    let mut net = Network::new(kind, device).ok_or_else(|| ModelError::Checkpoint {
+        path: weights.display().to_string(),
+        what: format!("a {} model has no weights", kind.name()),
+    })?;
+    let mut store = BurnpackStore::from_file(weights).auto_extension(false);
+    let result = net
+        .load_from(&mut store)
+        .map_err(|e| ModelError::Checkpoint {
+            path: weights.display().to_string(),
+            what: e.to_string(),
+        })?;
+    if !result.errors.is_empty() || !result.missing.is_empty() {
+        return Err(ModelError::Checkpoint {
+            path: weights.display().to_string(),
+            what: format!(
+                "does not fit a {} network: missing {:?}, errors {:?}",
+                kind.name(),
+                result.missing.iter().map(|m| &m.0).collect::<Vec<_>>(),
+                result.errors
+            ),
+        });
+    }
+    Ok(net)
 }
 
 pub fn load_checkpoint(
@@ -376,24 +425,6 @@ pub fn load_checkpoint(
             .ok_or_else(|| bad("a thresholds checkpoint without thresholds".into()))?;
         return Ok((meta, Trained::Thresholds(t)));
     }
-    let mut net = Network::new(meta.kind, device).expect("a network kind");
-    let mut store = BurnpackStore::from_file(&weights).auto_extension(false);
-    let result = net
-        .load_from(&mut store)
-        .map_err(|e| ModelError::Checkpoint {
-            path: weights.display().to_string(),
-            what: e.to_string(),
-        })?;
-    if !result.errors.is_empty() || !result.missing.is_empty() {
-        return Err(ModelError::Checkpoint {
-            path: weights.display().to_string(),
-            what: format!(
-                "does not fit a {} network: missing {:?}, errors {:?}",
-                meta.kind.name(),
-                result.missing.iter().map(|m| &m.0).collect::<Vec<_>>(),
-                result.errors
-            ),
-        });
-    }
-    Ok((meta.clone(), Trained::Network(meta.kind, net)))
+    let net = load_weights(&weights, meta.kind, device)?;
+    Ok((meta.clone(), Trained::Network(meta.kind, net, meta.input)))
 }

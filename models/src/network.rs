@@ -6,7 +6,7 @@
 
 use burn::module::{Module, Param};
 use burn::nn::conv::{Conv1d, Conv1dConfig};
-use burn::nn::{Dropout, DropoutConfig, Linear, LinearConfig};
+use burn::nn::{Dropout, DropoutConfig, Initializer, Linear, LinearConfig};
 use burn::tensor::activation::sigmoid;
 use burn::tensor::ops::PadMode;
 use burn::tensor::{Device, Tensor, TensorData};
@@ -45,6 +45,50 @@ pub fn softplus(x: Tensor<3>) -> Tensor<3> {
 
 /// Frames each side that the four kernel-7 convolutions see: 4 x 3.
 pub const RECEPTIVE_HALF: usize = 4 * (KERNEL / 2);
+
+/// What a network's input positions are, recorded in its checkpoint and
+/// applied wherever it runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum InputConvention {
+    /// Global positions as captured (metres, Z up), the whole sequence at once:
+    /// the published Ψ, and networks trained with the published augmentation
+    /// (random 3-D translations of 10 m make them indifferent to where the
+    /// capture took place).
+    Raw,
+    /// Each 240-frame chunk (with its context) centred horizontally on its
+    /// first frame's pelvis: networks trained with the local augmentation.
+    Centred,
+}
+
+impl InputConvention {
+    /// Checkpoints written before the field existed were all trained here,
+    /// with centred inputs.
+    pub fn legacy() -> InputConvention {
+        InputConvention::Centred
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            InputConvention::Raw => "raw",
+            InputConvention::Centred => "centred",
+        }
+    }
+}
+
+/// How a fresh network's weights are drawn.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Init {
+    /// burn's defaults (Kaiming uniform, PyTorch's default for these layers).
+    #[default]
+    Burn,
+    /// `DeepNetwork.initialize` of the published code: Xavier normal with gain
+    /// √2 (ReLU's, also for ELU) and zero biases on every layer followed by an
+    /// activation; the head (followed by a reshape, not an activation) keeps
+    /// PyTorch's default.
+    Published,
+}
 
 /// Subtracts the first frame's pelvis position horizontally (x, y) from a
 /// sequence of positions (frames x 69), so that the network sees the body in
@@ -90,6 +134,32 @@ impl ConvNet {
                 .init(device),
             dropout: DropoutConfig::new(DROPOUT).init(),
         }
+    }
+
+    /// A fresh network with weights drawn as `init` says.
+    pub fn with_init(outputs: usize, init: Init, device: &Device) -> ConvNet {
+        let mut net = ConvNet::new(outputs, device);
+        if init == Init::Published {
+            let xavier = Initializer::XavierNormal {
+                gain: std::f64::consts::SQRT_2,
+            };
+            for conv in [
+                &mut net.conv1,
+                &mut net.conv2,
+                &mut net.conv3,
+                &mut net.conv4,
+            ] {
+                let [out, inp, k] = conv.weight.dims();
+                conv.weight = xavier.init_with([out, inp, k], Some(inp * k), Some(out * k), device);
+                conv.bias = Some(Initializer::Zeros.init_with([out], None, None, device));
+            }
+            for fc in [&mut net.fc1, &mut net.fc2] {
+                let [inp, out] = fc.weight.dims();
+                fc.weight = xavier.init_with([inp, out], Some(inp), Some(out), device);
+                fc.bias = Some(Initializer::Zeros.init_with([out], None, None, device));
+            }
+        }
+        net
     }
 
     /// Pre-activation outputs `[batch, frames, outputs]` of positions

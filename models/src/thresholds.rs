@@ -71,17 +71,23 @@ impl Thresholds {
             .collect()
     }
 
-    /// Grid search on `takes` for the F1-best thresholds: `levels` rounds of an
-    /// `n` x `n` grid, each round centred on the previous best and a quarter as wide.
-    pub fn fit(takes: &[&TakeData], n: usize, levels: usize) -> (Thresholds, f64) {
+    /// Grid search on the frames `spans` of takes (training frames, outside
+    /// the validation windows) for the F1-best thresholds: `levels` rounds of an
+    /// `n` x `n` grid, each round centred on the previous best and a quarter as
+    /// wide. Labels whose insole did not measure the frame do not count.
+    pub fn fit(
+        spans: &[(&TakeData, std::ops::Range<usize>)],
+        n: usize,
+        levels: usize,
+    ) -> (Thresholds, f64) {
         let mut samples: Vec<(f32, f32, bool)> = Vec::new();
-        for t in takes {
-            for (f, c) in joint_features(&t.positions, t.frames)
-                .iter()
-                .zip(&t.contact)
-            {
+        for (t, range) in spans {
+            let features = joint_features(&t.positions, t.frames);
+            for k in range.clone() {
                 for l in 0..4 {
-                    samples.push((f[l].0, f[l].1, c[l]));
+                    if t.label_measured(k, l) {
+                        samples.push((features[k][l].0, features[k][l].1, t.contact[k][l]));
+                    }
                 }
             }
         }
@@ -151,6 +157,7 @@ mod tests {
             vgrf: vec![0.0; frames * 32],
             contact: contact.iter().map(|&c| [c; 4]).collect(),
             cop_mm: vec![[[0.0; 2]; 2]; frames],
+            measured: vec![[true; 2]; frames],
         }
     }
 
@@ -162,7 +169,7 @@ mod tests {
             .collect();
         let contact: Vec<bool> = heights.iter().map(|&h| h < 0.1).collect();
         let t = take_with(&heights, &contact);
-        let (th, f1) = Thresholds::fit(&[&t], 9, 4);
+        let (th, f1) = Thresholds::fit(&[(&t, 0..t.frames)], 9, 4);
         assert!(f1 > 0.97, "{f1} at {th:?}");
         assert!(th.height_m > 0.02 && th.height_m <= 0.2, "{th:?}");
         let est = th.contacts(&t.positions, t.frames);
@@ -172,5 +179,25 @@ mod tests {
             .filter(|(a, b)| a[0] == b[0])
             .count();
         assert!(agree >= 190, "{agree}");
+    }
+
+    #[test]
+    fn frames_outside_the_spans_or_unmeasured_do_not_count() {
+        // Frames 0..200 separate at 10 cm; frames 200..400 call the feet in
+        // contact 20 cm up (a held-out window, or invented insole values).
+        let heights: Vec<f32> = (0..400)
+            .map(|k| if (k / 20) % 2 == 0 { 0.02 } else { 0.20 })
+            .collect();
+        let contact: Vec<bool> = (0..400).map(|k| k >= 200 || heights[k] < 0.1).collect();
+        let mut t = take_with(&heights, &contact);
+        let (_, f1_all) = Thresholds::fit(&[(&t, 0..400)], 9, 4);
+        let (th, f1) = Thresholds::fit(&[(&t, 0..200)], 9, 4);
+        assert!(f1 > 0.97 && th.height_m < 0.2, "{f1} at {th:?}");
+        assert!(f1_all < 0.9, "{f1_all}");
+        for m in &mut t.measured[200..] {
+            *m = [false, false];
+        }
+        let (th_masked, f1_masked) = Thresholds::fit(&[(&t, 0..400)], 9, 4);
+        assert_eq!((th_masked, f1_masked), (th, f1));
     }
 }

@@ -26,9 +26,10 @@ use crate::data::{Data, ORIENTATION_CHANNELS, POSITION_CHANNELS, TakeData, VGRF_
 use crate::error::{ModelError, io_error};
 use crate::metrics::{Confusion, confusion};
 use crate::model::{CheckpointMeta, ModelKind, Network, Trained, network_input, save_checkpoint};
-use crate::network::{CONTACT_OUTPUTS, VGRF_OUTPUTS};
+use crate::network::{CONTACT_OUTPUTS, Init, VGRF_OUTPUTS};
 use crate::thresholds::Thresholds;
 use crate::whiten::Whitening;
+use underfoot_drivers::CELL_COUNT;
 
 /// Everything training reads, with UnderPressure's values by default; a TOML
 /// file (`--config`) overrides any of them.
@@ -71,6 +72,8 @@ pub struct TrainConfig {
     /// Start a fresh convolutional network with every output at its
     /// loss-optimal constant (see `ConvNet::start_outputs_at`).
     pub start_outputs: bool,
+    /// How a fresh convolutional network's weights are drawn.
+    pub init: Init,
     /// Thresholds baseline: grid points per axis and refinement levels.
     pub threshold_grid: usize,
     pub threshold_levels: usize,
@@ -98,6 +101,7 @@ impl Default for TrainConfig {
             whiten: true,
             whiten_windows: 64,
             start_outputs: true,
+            init: Init::Burn,
             threshold_grid: 11,
             threshold_levels: 6,
         }
@@ -147,6 +151,9 @@ type Slot = (usize, usize);
 struct Batch {
     input: Vec<f32>,
     target: Vec<f32>,
+    /// 1 where the target was measured, 0 where the insole's values were
+    /// invented (same shape as `target`).
+    mask: Vec<f32>,
     rows: usize,
     epoch: usize,
 }
@@ -217,7 +224,7 @@ fn prepare(
     cfg: &TrainConfig,
     augment: &Augment,
     rng: &mut ChaCha8Rng,
-) -> (Vec<f32>, Vec<f32>) {
+) -> Prepared {
     let n = cfg.window;
     let mut w = Window {
         positions: t.positions[start * POSITION_CHANNELS..(start + n) * POSITION_CHANNELS].to_vec(),
@@ -227,21 +234,76 @@ fn prepare(
         basis,
         vgrf: t.vgrf[start * VGRF_CHANNELS..(start + n) * VGRF_CHANNELS].to_vec(),
         contact: t.contact[start..start + n].to_vec(),
+        measured: t.measured[start..start + n].to_vec(),
     };
     augment.apply(&mut w, rng);
-    let (mut input, _) = network_input(kind, &w.positions, n);
+    let (mut input, _) = network_input(kind, &w.positions, n, augment.placement.input());
     if kind.joints().is_none() {
         augment.translate(&mut input, rng);
     }
-    let target = if kind == ModelKind::Vgrf {
-        w.vgrf
-    } else {
-        w.contact
+    let one = |b: bool| if b { 1.0 } else { 0.0 };
+    let (target, mask) = if kind == ModelKind::Vgrf {
+        let mask = w
+            .measured
             .iter()
-            .flat_map(|c| c.iter().map(|&b| if b { 1.0 } else { 0.0 }))
-            .collect()
+            .flat_map(|m| m.iter().flat_map(|&s| [one(s); CELL_COUNT]))
+            .collect();
+        (w.vgrf, mask)
+    } else {
+        (
+            w.contact
+                .iter()
+                .flat_map(|c| c.iter().map(|&b| one(b)))
+                .collect(),
+            w.measured
+                .iter()
+                .flat_map(|m| [one(m[0]), one(m[0]), one(m[1]), one(m[1])])
+                .collect(),
+        )
     };
-    (input, target)
+    Prepared {
+        input,
+        target,
+        mask,
+    }
+}
+
+/// One window ready for the network: its input, target and target mask.
+struct Prepared {
+    input: Vec<f32>,
+    target: Vec<f32>,
+    mask: Vec<f32>,
+}
+
+/// The training takes' frames outside the validation windows, as (take,
+/// frames) spans: what the thresholds baseline is fitted on.
+fn training_spans(data: &Data) -> Vec<(&TakeData, std::ops::Range<usize>)> {
+    let mut spans = Vec::new();
+    for t in data.split("train") {
+        let mut held: Vec<(usize, usize)> = data
+            .validation
+            .iter()
+            .filter(|w| w.subject == t.subject && w.take == t.take)
+            .map(|w| {
+                (
+                    w.start_frame.min(t.frames),
+                    (w.start_frame + w.frames).min(t.frames),
+                )
+            })
+            .collect();
+        held.sort_unstable();
+        let mut at = 0;
+        for (a, b) in held {
+            if a > at {
+                spans.push((t, at..a));
+            }
+            at = at.max(b);
+        }
+        if at < t.frames {
+            spans.push((t, at..t.frames));
+        }
+    }
+    spans
 }
 
 /// Every take's skeleton and the basis of new skeletons.
@@ -282,7 +344,7 @@ fn sample_windows(
         .take(count.max(1))
         .map(|&(i, s)| {
             let t = &data.takes[i];
-            let (x, _) = prepare(
+            prepare(
                 kind,
                 t,
                 skeletons[i].as_ref(),
@@ -291,8 +353,8 @@ fn sample_windows(
                 cfg,
                 &cfg.augment,
                 &mut rng,
-            );
-            x
+            )
+            .input
         })
         .collect()
 }
@@ -338,6 +400,19 @@ fn output_start(kind: ModelKind, data: &Data) -> Vec<f32> {
         .collect()
 }
 
+/// The seed of one random stream of a run: the epoch's order (`batch` 0) or
+/// one batch's augmentation (`batch` = index + 1), or the dropout of a step.
+fn stream_seed(seed: u64, epoch: usize, batch: usize) -> u64 {
+    // SplitMix64's finaliser over the three numbers: nearby epochs and
+    // batches get unrelated streams.
+    let mut z = seed
+        ^ (epoch as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)
+        ^ (batch as u64).wrapping_mul(0xd1b5_4a32_d192_ed03);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
 /// Runs the data thread: every epoch shuffles the windows (seeded by the epoch)
 /// and sends augmented batches; starts at (`epoch`, `batch`) when resuming.
 fn spawn_batches(
@@ -351,9 +426,7 @@ fn spawn_batches(
     let (tx, rx) = sync_channel(cfg.prefetch.max(1));
     std::thread::spawn(move || {
         for epoch in start.0..cfg.max_epochs {
-            let mut rng = ChaCha8Rng::seed_from_u64(
-                cfg.seed ^ (epoch as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15),
-            );
+            let mut rng = ChaCha8Rng::seed_from_u64(stream_seed(cfg.seed, epoch, 0));
             let mut order = train.clone();
             // A random phase of the window grid, then a random order.
             let phase = if cfg.stride > 1 {
@@ -372,14 +445,18 @@ fn spawn_batches(
                 if epoch == start.0 && index < start.1 {
                     continue;
                 }
+                // Each batch has its own stream, so that a resumed run that
+                // skips to batch `index` draws what the uninterrupted one drew.
+                let mut rng = ChaCha8Rng::seed_from_u64(stream_seed(cfg.seed, epoch, index + 1));
                 let mut batch = Batch {
                     input: Vec::new(),
                     target: Vec::new(),
+                    mask: Vec::new(),
                     rows: chunk.len(),
                     epoch,
                 };
                 for &(i, s) in chunk {
-                    let (x, y) = prepare(
+                    let p = prepare(
                         kind,
                         &data.takes[i],
                         skeletons[i].as_ref(),
@@ -389,8 +466,9 @@ fn spawn_batches(
                         &cfg.augment,
                         &mut rng,
                     );
-                    batch.input.extend(x);
-                    batch.target.extend(y);
+                    batch.input.extend(p.input);
+                    batch.target.extend(p.target);
+                    batch.mask.extend(p.mask);
                 }
                 if tx.send(batch).is_err() {
                     return;
@@ -415,21 +493,30 @@ pub fn validation_f1(
         let t = &data.takes[i];
         let positions = &t.positions[s * POSITION_CHANNELS..(s + cfg.window) * POSITION_CHANNELS];
         let est = trained.estimate(positions, cfg.window, params, device);
-        c.add(confusion(&est.contact, &t.contact[s..s + cfg.window], 0));
+        let mask = t.label_mask(s..s + cfg.window);
+        c.add(confusion(
+            &est.contact,
+            &t.contact[s..s + cfg.window],
+            0,
+            Some(&mask),
+        ));
     }
     c.f1()
 }
 
-fn loss_of(kind: ModelKind, raw: Tensor<3>, target: Tensor<3>) -> Tensor<1> {
-    if kind == ModelKind::Vgrf {
-        // MSLE: mean of (ln(1 + f) - ln(1 + f̂))².
+/// The loss over the measured targets only (`mask` 1), averaged over them.
+fn loss_of(kind: ModelKind, raw: Tensor<3>, target: Tensor<3>, mask: Tensor<3>) -> Tensor<1> {
+    let per_output = if kind == ModelKind::Vgrf {
+        // MSLE: (ln(1 + f) - ln(1 + f̂))².
         let f = crate::network::softplus(raw);
-        (f.log1p() - target.log1p()).powi_scalar(2).mean()
+        (f.log1p() - target.log1p()).powi_scalar(2)
     } else {
         // Binary cross-entropy on logits, in its overflow-free form.
         let x = raw;
-        (x.clone().clamp_min(0.0) - x.clone() * target + x.abs().neg().exp().log1p()).mean()
-    }
+        x.clone().clamp_min(0.0) - x.clone() * target + x.abs().neg().exp().log1p()
+    };
+    let counted = mask.clone().sum().clamp_min(1.0);
+    (per_output * mask).sum() / counted
 }
 
 /// Where a run keeps its files.
@@ -446,6 +533,12 @@ impl RunPaths {
     }
     pub fn optimiser(&self) -> PathBuf {
         self.dir.join("last-optimiser.bpk")
+    }
+    /// The last network in the basis it trains in (conv 1 whitened): a resume
+    /// continues from these exact values, where unfolding `last.bpk` would
+    /// only give them back to float rounding.
+    pub fn training_state(&self) -> PathBuf {
+        self.dir.join("last-training.bpk")
     }
     pub fn metrics(&self) -> PathBuf {
         self.dir.join("metrics.jsonl")
@@ -507,12 +600,13 @@ pub fn train(
             config: config_json.clone(),
             thresholds,
             source: source.to_string(),
+            input: cfg.augment.placement.input(),
         }
     };
     let device = cfg.backend.device();
     if kind == ModelKind::Thresholds {
-        let takes: Vec<&TakeData> = data.split("train").collect();
-        let (th, train_f1) = Thresholds::fit(&takes, cfg.threshold_grid, cfg.threshold_levels);
+        let spans = training_spans(&data);
+        let (th, train_f1) = Thresholds::fit(&spans, cfg.threshold_grid, cfg.threshold_levels);
         let trained = Trained::Thresholds(th);
         let f1 = validation_f1(&trained, &data, &val_slots, cfg, &params, &device);
         save_checkpoint(&paths.best(), &meta(0, 0, Some(f1), Some(th)), None)?;
@@ -536,7 +630,7 @@ pub fn train(
     }
     let train_device = device.clone().autodiff();
     train_device.seed(cfg.seed);
-    let mut net = Network::new(kind, &train_device).expect("a network kind");
+    let mut net = Network::with_init(kind, cfg.init, &train_device).expect("a network kind");
     let conv = kind.joints().is_none();
     let sources = skeleton_sources(&data);
     let sample = if conv && (cfg.whiten || cfg.start_outputs) {
@@ -574,10 +668,14 @@ pub fn train(
                 what: format!("is a {} run, not {}", m.kind.name(), kind.name()),
             });
         }
-        let Trained::Network(_, n) = t else {
+        let Trained::Network(_, n, _) = t else {
             unreachable!("network kinds load as networks")
         };
-        net = n.unfold(whitening.as_ref());
+        net = if paths.training_state().exists() {
+            crate::model::load_weights(&paths.training_state(), kind, &train_device)?
+        } else {
+            n.unfold(whitening.as_ref())
+        };
         if paths.optimiser().exists() {
             let record = burn::optim::OptimizerRecord::load(paths.optimiser()).map_err(|e| {
                 ModelError::Checkpoint {
@@ -641,7 +739,14 @@ pub fn train(
                 TensorData::new(b.target, [b.rows, cfg.window, outputs]),
                 &train_device,
             );
-            let loss = loss_of(kind, net.forward_raw_whitened(x, first.as_ref()), y);
+            let mask = Tensor::<3>::from_data(
+                TensorData::new(b.mask, [b.rows, cfg.window, outputs]),
+                &train_device,
+            );
+            // Dropout's masks come from the device's generator: seeded per
+            // step, a resumed run draws the uninterrupted run's masks.
+            train_device.seed(stream_seed(cfg.seed, usize::MAX, step));
+            let loss = loss_of(kind, net.forward_raw_whitened(x, first.as_ref()), y, mask);
             let value = f64::from(loss.clone().into_scalar::<f32>());
             let grads = GradientsParams::from_grads(loss.backward(), &net);
             let ramp = if cfg.warmup_steps == 0 {
@@ -661,10 +766,14 @@ pub fn train(
         let mut f1 = None;
         if validate && step > steps_before && step != last_validated {
             last_validated = step;
-            let trained = Trained::Network(kind, net.valid().fold(whitening.as_ref()));
+            let trained = Trained::Network(
+                kind,
+                net.valid().fold(whitening.as_ref()),
+                cfg.augment.placement.input(),
+            );
             let v = validation_f1(&trained, &data, &val_slots, cfg, &params, &device);
             f1 = Some(v);
-            let Trained::Network(_, valid_net) = trained else {
+            let Trained::Network(_, valid_net, _) = trained else {
                 unreachable!()
             };
             if v > best_f1 {
@@ -676,6 +785,7 @@ pub fn train(
                     Some(&valid_net),
                 )?;
             }
+            crate::model::save_weights(&paths.training_state(), kind, &net.valid())?;
             save_checkpoint(
                 &paths.last(),
                 &meta(step, epoch, Some(v), None),
@@ -750,6 +860,7 @@ mod tests {
                 .map(|k| [k % 2 == 0, k % 4 == 0, true, false])
                 .collect(),
             cop_mm: vec![[[f32::NAN; 2]; 2]; frames],
+            measured: vec![[true; 2]; frames],
         }
     }
 

@@ -99,23 +99,76 @@ fn training_is_deterministic_resumable_and_the_baseline_fits() {
     assert_eq!(last.step, 9);
     assert_eq!(log("a").lines().count(), 3);
 
-    // Ψ trains and its checkpoint loads back as Ψ.
-    let s = train(
-        ModelKind::Vgrf,
-        data(),
-        &small(2),
-        &dir.path().join("psi"),
-        false,
-        "test",
-        &mut |_| {},
-    )
-    .unwrap();
-    assert_eq!(s.steps, 2);
+    // Ψ (dropout, augmentation, whitening): 4 steps then 3 more after a
+    // resume give the weights of 7 uninterrupted steps, bit for bit, and the
+    // same log; the random streams are per epoch, batch and step.
+    let psi = |run: &str, steps: usize, resume: bool| {
+        let cfg = TrainConfig {
+            validate_every: 2,
+            ..small(steps)
+        };
+        let s = train(
+            ModelKind::Vgrf,
+            data(),
+            &cfg,
+            &dir.path().join(run),
+            resume,
+            "test",
+            &mut |_| {},
+        )
+        .unwrap();
+        assert_eq!(s.steps, steps);
+    };
+    psi("psi", 4, false);
+    psi("psi", 7, true);
+    psi("psi-straight", 7, false);
+    // The checkpoints' files hold random parameter ids: compare what the
+    // networks compute, bit for bit, on real windows.
+    let outputs = |run: &str| {
+        let (_, model) = load_checkpoint(&dir.path().join(run).join("last.json"), &device).unwrap();
+        let d = data();
+        let t = &d.takes[0];
+        let frames = 240.min(t.frames);
+        model
+            .estimate(&t.positions, frames, &Default::default(), &device)
+            .vgrf
+            .unwrap()
+    };
+    let (resumed, straight) = (outputs("psi"), outputs("psi-straight"));
+    assert!(
+        resumed == straight,
+        "a resumed run's network differs from an uninterrupted run's"
+    );
+    let psi_b = |run: &str, steps: usize| {
+        let cfg = TrainConfig {
+            validate_every: 2,
+            seed: 1,
+            ..small(steps)
+        };
+        train(
+            ModelKind::Vgrf,
+            data(),
+            &cfg,
+            &dir.path().join(run),
+            false,
+            "test",
+            &mut |_| {},
+        )
+        .unwrap();
+    };
+    // (Another seed gives another network: the comparison can fail.)
+    psi_b("psi-other", 7);
+    assert!(outputs("psi-other") != straight);
+    // (The logged loss is a running average that a resume starts afresh.)
+    let f1s = |run: &str| -> Vec<f64> { strip(log(run)).into_iter().map(|x| x.1).collect() };
+    assert_eq!(f1s("psi"), f1s("psi-straight"));
     let (meta, model) = load_checkpoint(&dir.path().join("psi"), &device).unwrap();
     assert_eq!(
         (meta.kind, model.kind()),
         (ModelKind::Vgrf, ModelKind::Vgrf)
     );
+    // Trained with the published placement: the checkpoint reads raw positions.
+    assert_eq!(meta.input, underfoot_models::InputConvention::Raw);
 
     // The thresholds baseline: F1 on the validation windows of the simulator's contacts.
     let s = train(

@@ -92,17 +92,19 @@ impl Loads {
 
     /// Heel and toe contact of one foot: UnderPressure's thresholds on the true,
     /// noise-free loads (heel = cells 1–4, toes = cells 9–16, rescaled so that
-    /// they add up to the foot's total). No smoothing and no majority filter: this
-    /// is the physical contact, against which labelling is measured.
+    /// they add up to both feet's total, as the published contact function
+    /// does). No smoothing and no majority filter: this is the instantaneous
+    /// contact, against which labelling is measured.
     pub fn contacts(&self, side: usize, mass_kg: f64) -> (bool, bool) {
         let v = self.vgrf(side, mass_kg);
         let total: f32 = v.iter().sum();
+        let both: f32 = total + self.vgrf(1 - side, mass_kg).iter().sum::<f32>();
         let heel: f32 = v[HEEL_CELLS].iter().sum();
         let toe: f32 = v[TOE_CELLS].iter().sum();
         if total < FOOT_CONTACT_BW || heel + toe <= 0.0 {
             return (false, false);
         }
-        let k = total / (heel + toe);
+        let k = both / (heel + toe);
         (
             heel * k >= LOCATION_CONTACT_BW,
             toe * k >= LOCATION_CONTACT_BW,

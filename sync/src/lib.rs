@@ -368,6 +368,7 @@ pub fn sync_take(
         &motion_x,
         [&rows[0], &rows[1]],
         options.max_gap_rows,
+        resample::RowBasis::Time,
     );
     let trimmed = vec![
         TimeSpan {
@@ -491,13 +492,27 @@ pub fn sync_with_spans(
         .map(|x| motion.t0_s + x / motion.rate_hz)
         .collect();
     let rows = [idx(&spans.left_insole), idx(&spans.right_insole)];
+    // As the published preprocessing: every missing row filled by row index
+    // first (flagged), then sampled at the spans' fractional rows.
+    let filled = insoles.map(resample::filled_by_row);
+    let mut notes = vec!["aligned by sync.csv; nothing detected".to_string()];
+    for (t, f) in insoles.iter().zip(&filled) {
+        let rows = f.filled.iter().filter(|x| **x).count();
+        if rows > 0 {
+            notes.push(format!(
+                "{} insole: {rows} missing rows filled by row index, as UnderPressure does",
+                t.side.name()
+            ));
+        }
+    }
     let (aligned, missing) = resample::resample(
         motion,
-        insoles,
+        [&filled[0], &filled[1]],
         time_s,
         &motion_x,
         [&rows[0], &rows[1]],
         options.max_gap_rows,
+        resample::RowBasis::Index,
     );
     // The clock each span implies, for the report.
     let fit = |s: &Span, t: &InsoleTrack| {
@@ -546,7 +561,7 @@ pub fn sync_with_spans(
         ],
         frames: aligned.frames(),
         missing,
-        notes: vec!["aligned by sync.csv; nothing detected".into()],
+        notes,
     };
     Ok(SyncResult {
         take: aligned,

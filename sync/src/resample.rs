@@ -43,7 +43,12 @@ impl AlignedTake {
     }
 }
 
-/// Poses at fractional frame position `x` (0 = first frame).
+/// Poses at fractional frame position `x` (0 = first frame): orientations by
+/// slerp; positions by forward kinematics of those orientations on the take's
+/// skeleton from the linearly interpolated pelvis (the published
+/// preprocessing), or linearly where the take has no skeleton. Interpolating
+/// every segment linearly would cut the arcs that fast limbs draw between
+/// two frames (2.6 mm on a running foot at 240 Hz).
 pub fn motion_at(
     m: &MotionTrack,
     x: f64,
@@ -55,15 +60,22 @@ pub fn motion_at(
     let j = (i + 1).min(last);
     let q: [Quat; SEGMENT_COUNT] =
         std::array::from_fn(|s| slerp_shortest(m.orientations[i][s], m.orientations[j][s], f));
-    let p: [Vec3; SEGMENT_COUNT] =
-        std::array::from_fn(|s| m.positions_m[i][s].lerp(m.positions_m[j][s], f));
+    let p: [Vec3; SEGMENT_COUNT] = match &m.skeleton {
+        Some(sk) => {
+            let pelvis = m.positions_m[i][0].lerp(m.positions_m[j][0], f);
+            sk.forward_kinematics(pelvis, &q)
+        }
+        None => std::array::from_fn(|s| m.positions_m[i][s].lerp(m.positions_m[j][s], f)),
+    };
     (q, p, f, i)
 }
 
 /// Slerp along the shorter arc: `q` and `-q` are one rotation, and the long way
 /// round would spin the segment through a full turn between two frames.
+/// The start is the one negated, as in the published preprocessing, so that the
+/// result lies in the end's hemisphere and the stored signs agree with it.
 pub fn slerp_shortest(a: Quat, b: Quat, t: f32) -> Quat {
-    let b = if a.dot(b) < 0.0 { -b } else { b };
+    let a = if a.dot(b) < 0.0 { -a } else { a };
     a.slerp(b, t).normalize()
 }
 
@@ -100,7 +112,21 @@ pub struct InsoleValue {
     pub filled: bool,
 }
 
-pub fn insole_at(track: &InsoleTrack, x: f64, max_gap_rows: usize) -> Option<InsoleValue> {
+/// What the fraction between two rows is measured in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RowBasis {
+    /// The export's time column: a skipped timestamp is one more row of time.
+    Time,
+    /// Row indices, as UnderPressure's `sync.csv` mapping reads them.
+    Index,
+}
+
+pub fn insole_at(
+    track: &InsoleTrack,
+    x: f64,
+    max_gap_rows: usize,
+    basis: RowBasis,
+) -> Option<InsoleValue> {
     let n = track.rows();
     if n == 0 || x < 0.0 || x > (n - 1) as f64 {
         return None;
@@ -115,7 +141,7 @@ pub fn insole_at(track: &InsoleTrack, x: f64, max_gap_rows: usize) -> Option<Ins
         a -= 1;
     }
     if (x - i as f64) < 1e-9 && a == i {
-        return Some(value(track, a, a, 0.0, false));
+        return Some(value(track, a, a, 0.0, track.filled[a]));
     }
     let mut b = (i + 1).min(n - 1);
     while !track.present[b] {
@@ -127,17 +153,25 @@ pub fn insole_at(track: &InsoleTrack, x: f64, max_gap_rows: usize) -> Option<Ins
     if b - a - 1 > max_gap_rows {
         return None;
     }
-    // Positions along the rows; a skipped timestamp is one more row of time.
     let ta = track.time_s[a];
     let tb = track.time_s[b];
-    let tx =
-        track.time_s[i] + (x - i as f64) * (track.time_s[(i + 1).min(n - 1)] - track.time_s[i]);
-    let f = if tb > ta {
-        ((tx - ta) / (tb - ta)) as f32
-    } else {
-        0.0
+    let f = match basis {
+        RowBasis::Time => {
+            let tx = track.time_s[i]
+                + (x - i as f64) * (track.time_s[(i + 1).min(n - 1)] - track.time_s[i]);
+            if tb > ta {
+                ((tx - ta) / (tb - ta)) as f32
+            } else {
+                0.0
+            }
+        }
+        RowBasis::Index if b > a => ((x - a as f64) / (b - a) as f64) as f32,
+        RowBasis::Index => 0.0,
     };
-    let filled = b - a > 1 || (tb - ta) > 0.015;
+    let filled = b - a > 1
+        || (basis == RowBasis::Time && (tb - ta) > 0.015)
+        || (f < 1.0 && track.filled[a])
+        || (f > 0.0 && track.filled[b]);
     Some(value(track, a, b, f, filled))
 }
 
@@ -151,6 +185,43 @@ fn value(t: &InsoleTrack, a: usize, b: usize, f: f32, filled: bool) -> InsoleVal
         cop: [0, 1].map(|k| lerp(t.cop[a][k], t.cop[b][k])),
         filled,
     }
+}
+
+/// The track with every missing row filled by row index as the published
+/// text parser fills it before resampling: linearly between the present rows
+/// either side of a gap, the first and last present rows replicated outwards;
+/// the filled rows are marked in `filled`. A track with no present row is
+/// returned as it is.
+pub fn filled_by_row(track: &InsoleTrack) -> InsoleTrack {
+    let n = track.rows();
+    let present: Vec<usize> = (0..n).filter(|&i| track.present[i]).collect();
+    let (Some(&first), Some(&last)) = (present.first(), present.last()) else {
+        return track.clone();
+    };
+    let mut out = track.clone();
+    let mut copy = |dst: usize, a: usize, b: usize, f: f32| {
+        let v = value(track, a, b, f, true);
+        out.pressure_n_cm2[dst] = v.pressure;
+        out.acceleration_g[dst] = v.acc;
+        out.angular_rate_dps[dst] = v.gyro;
+        out.total_force_n[dst] = v.force;
+        out.cop[dst] = v.cop;
+        out.present[dst] = true;
+        out.filled[dst] = true;
+    };
+    for i in 0..first {
+        copy(i, first, first, 0.0);
+    }
+    for i in last + 1..n {
+        copy(i, last, last, 0.0);
+    }
+    for pair in present.windows(2) {
+        let (a, b) = (pair[0], pair[1]);
+        for r in a + 1..b {
+            copy(r, a, b, (r - a) as f32 / (b - a) as f32);
+        }
+    }
+    out
 }
 
 /// A run of aligned frames where an insole has no data, in suit seconds.
@@ -172,6 +243,7 @@ pub fn resample(
     motion_x: &[f64],
     rows_x: [&[f64]; 2],
     max_gap_rows: usize,
+    basis: RowBasis,
 ) -> (AlignedTake, Vec<MissingSpan>) {
     let n = time_s.len();
     let mut orientations = Vec::with_capacity(n);
@@ -204,7 +276,7 @@ pub fn resample(
             filled: Vec::with_capacity(n),
         };
         for &x in rows_x[k] {
-            match insole_at(track, x, max_gap_rows) {
+            match insole_at(track, x, max_gap_rows, basis) {
                 Some(v) => {
                     out.pressure_n_cm2.push(v.pressure);
                     out.acceleration_g.push(v.acc);
@@ -280,5 +352,44 @@ mod tests {
         assert!((row_position(&t, 0.05) - 4.0).abs() < 1e-9);
         let repeated = [0.0, 0.01, 0.01, 0.02];
         assert!(row_position(&repeated, 0.01).is_finite());
+    }
+
+    fn track(values: &[Option<f32>], time_s: &[f64]) -> InsoleTrack {
+        let n = values.len();
+        let v = |i: usize| values[i].unwrap_or(f32::NAN);
+        InsoleTrack {
+            source: "test".into(),
+            side: Side::Left,
+            time_s: time_s.to_vec(),
+            present: values.iter().map(|x| x.is_some()).collect(),
+            filled: vec![false; n],
+            pressure_n_cm2: (0..n).map(|i| [v(i); CELL_COUNT]).collect(),
+            acceleration_g: (0..n).map(|i| Vec3::splat(v(i))).collect(),
+            angular_rate_dps: (0..n).map(|i| Vec3::splat(v(i))).collect(),
+            total_force_n: (0..n).map(v).collect(),
+            cop: (0..n).map(|i| [v(i); 2]).collect(),
+        }
+    }
+
+    #[test]
+    fn rows_fill_by_index_with_edges_replicated() {
+        // Rows 0 and 5 missing at the edges, 2..=3 inside; the time column skips
+        // a timestamp between rows 3 and 4, which the row-index fill ignores.
+        let t = track(
+            &[None, Some(1.0), None, None, Some(4.0), None],
+            &[0.0, 0.01, 0.02, 0.03, 0.05, 0.06],
+        );
+        let f = filled_by_row(&t);
+        let p: Vec<f32> = f.pressure_n_cm2.iter().map(|c| c[0]).collect();
+        assert_eq!(p, [1.0, 1.0, 2.0, 3.0, 4.0, 4.0]);
+        assert_eq!(f.filled, [true, false, true, true, false, true]);
+        assert!(f.present.iter().all(|x| *x));
+        // At row 2.5 by index: 2.5 exactly; marked filled.
+        let v = insole_at(&f, 2.5, 0, RowBasis::Index).unwrap();
+        assert_eq!(v.pressure[0], 2.5);
+        assert!(v.filled);
+        // Between two measured rows nothing is filled.
+        let v = insole_at(&f, 1.0, 0, RowBasis::Index).unwrap();
+        assert!(!v.filled && v.pressure[0] == 1.0);
     }
 }

@@ -4,6 +4,7 @@
 use glam::{Quat, Vec3};
 use underfoot_drivers::mvnx::{Element, MvnxFrame, MvnxHeader, MvnxReader};
 use underfoot_drivers::opengo::{OpenGoExport, Quantity, ReadOptions, read_opengo_from};
+use underfoot_drivers::skeleton::Skeleton;
 use underfoot_drivers::{CELL_COUNT, SEGMENT_COUNT, Segment, Side};
 
 use crate::error::SyncError;
@@ -26,6 +27,11 @@ pub struct MotionTrack {
     /// metres: under the midfoot, halfway from the ankle to the ball, at sole
     /// height, from the skeleton's toe offsets.
     pub imu_in_foot_m: [Vec3; 2],
+    /// Rest offsets from the MVNX calibration (the `identity` frame in MVNX 4):
+    /// resampled positions are forward kinematics of the resampled orientations
+    /// on it, as the published preprocessing computes them. `None` where the
+    /// file has no usable pose; positions are then interpolated.
+    pub skeleton: Option<Skeleton>,
 }
 
 impl MotionTrack {
@@ -77,12 +83,13 @@ impl MotionTrack {
                 a.push(pick(Element::Acceleration));
             }
         }
-        let imu_in_foot_m = match header.skeleton(calibration) {
-            Ok(sk) => [Segment::LeftToe, Segment::RightToe].map(|toe| {
+        let skeleton = header.skeleton(calibration).ok();
+        let imu_in_foot_m = match &skeleton {
+            Some(sk) => [Segment::LeftToe, Segment::RightToe].map(|toe| {
                 let o = sk.offsets_m[toe.index()];
                 Vec3::new(0.5 * o.x, 0.5 * o.y, o.z)
             }),
-            Err(_) => [Vec3::ZERO; 2],
+            None => [Vec3::ZERO; 2],
         };
         Ok(MotionTrack {
             source: source.to_string(),
@@ -93,6 +100,7 @@ impl MotionTrack {
             velocities,
             accelerations,
             imu_in_foot_m,
+            skeleton,
         })
     }
 
@@ -130,6 +138,9 @@ pub struct InsoleTrack {
     pub time_s: Vec<f64>,
     /// Whether the row holds this side's sample.
     pub present: Vec<bool>,
+    /// Whether the row's values were interpolated before resampling
+    /// (`resample::filled_by_row`); all false as read.
+    pub filled: Vec<bool>,
     pub pressure_n_cm2: Vec<[f32; CELL_COUNT]>,
     pub acceleration_g: Vec<Vec3>,
     pub angular_rate_dps: Vec<Vec3>,
@@ -191,6 +202,7 @@ impl InsoleTrack {
             cop: (0..rows)
                 .map(|i| [0, 1].map(|a| cop[a].map_or(f32::NAN, |c| c.values[i])))
                 .collect(),
+            filled: vec![false; rows],
             present,
         })
     }
