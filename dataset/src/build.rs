@@ -105,7 +105,7 @@ pub fn build(
     let subjects_csv = raw.join("subjects.csv");
     let subjects = read_subjects(&subjects_csv).map_err(|source| DatasetError::Layout {
         path: subjects_csv.display().to_string(),
-        source,
+        source: Box::new(source),
     })?;
     let mut jobs = Vec::new();
     for subject in &subjects {
@@ -225,7 +225,7 @@ fn build_take(job: &Job, options: &BuildOptions) -> Result<Outcome, DatasetError
     let name = job.mvnx.display().to_string();
     let fail = |source| DatasetError::Sync {
         path: name.clone(),
-        source,
+        source: Box::new(source),
     };
     let (motion, insoles) = open_take(&job.mvnx, &job.text).map_err(fail)?;
     let pair = [&insoles[0], &insoles[1]];
@@ -233,7 +233,7 @@ fn build_take(job: &Job, options: &BuildOptions) -> Result<Outcome, DatasetError
         Some(path) => {
             let spans = read_sync(path).map_err(|source| DatasetError::Layout {
                 path: path.display().to_string(),
-                source,
+                source: Box::new(source),
             })?;
             sync_with_spans(&job.take, &motion, pair, &spans, &options.sync)
         }

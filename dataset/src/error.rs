@@ -20,15 +20,17 @@ pub enum DatasetError {
     #[error("{path}: {source}")]
     Sync {
         path: String,
+        // Boxed: a sync error carries what was seen, and a large error
+        // variant would make every `Result` of the crate large.
         #[source]
-        source: underfoot_sync::SyncError,
+        source: Box<underfoot_sync::SyncError>,
     },
     /// `subjects.csv` or a `sync.csv` of the raw layout.
     #[error("{path}: {source}")]
     Layout {
         path: String,
         #[source]
-        source: underfoot_drivers::underpressure::LayoutError,
+        source: Box<underfoot_drivers::underpressure::LayoutError>,
     },
     /// A library's error reading or writing a file (Parquet, Arrow, JSON, zip).
     #[error("{path}: {source}")]

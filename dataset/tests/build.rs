@@ -182,3 +182,59 @@ fn builds_reads_back_and_rebuilds_incrementally() {
         "{problems:?}"
     );
 }
+
+#[test]
+fn an_insole_absent_from_a_whole_take_fails_its_build() {
+    let raw = tempfile::tempdir().unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let cfg = SessionConfig::new(1, vec![Activity::Walk], 8.0, 3);
+    simulate_session(&cfg, raw.path(), 1, &mut |_| {}).unwrap();
+    // The right insole's columns empty on every row, aligned by a sync.csv
+    // (detection would already fail on the missing jumps).
+    let text_path = raw.path().join("S1/moticon.txt/walk_1.txt");
+    let text = std::fs::read_to_string(&text_path).unwrap();
+    let mut right = Vec::new();
+    let mut blanked = String::new();
+    for line in text.lines() {
+        if let Some(header) = line.strip_prefix("# time") {
+            right = std::iter::once("time")
+                .chain(header.split('\t').skip(1))
+                .map(|c| c.starts_with("right"))
+                .collect();
+            blanked.push_str(line);
+        } else if line.starts_with('#') || line.is_empty() {
+            blanked.push_str(line);
+        } else {
+            let fields: Vec<&str> = line
+                .split('\t')
+                .enumerate()
+                .map(|(i, f)| if right.get(i) == Some(&true) { "" } else { f })
+                .collect();
+            blanked.push_str(&fields.join("\t"));
+        }
+        blanked.push('\n');
+    }
+    assert!(right.iter().filter(|r| **r).count() >= 16);
+    std::fs::write(&text_path, blanked).unwrap();
+    std::fs::create_dir_all(raw.path().join("S1/sync.csv")).unwrap();
+    std::fs::write(
+        raw.path().join("S1/sync.csv/walk_1.csv"),
+        "obj,start,stop\nmocap,600,2400\nleft_insole,300,1050\nright_insole,300,1050\n",
+    )
+    .unwrap();
+    let reports = build(
+        raw.path(),
+        out.path(),
+        &BuildOptions::default(),
+        &mut |_, _, _| {},
+    )
+    .unwrap();
+    let Outcome::Failed(why) = &reports[0].outcome else {
+        panic!("built a take without its right insole: {:?}", reports[0])
+    };
+    assert!(
+        why.contains("walk_1.txt") && why.contains("right insole has no sample"),
+        "{why}"
+    );
+    assert!(!out.path().join("data/subject=S1/walk_1.parquet").exists());
+}

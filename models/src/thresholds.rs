@@ -84,9 +84,9 @@ impl Thresholds {
         for (t, range) in spans {
             let features = joint_features(&t.positions, t.frames);
             for k in range.clone() {
-                for l in 0..4 {
+                for (l, &(height, moved)) in features[k].iter().enumerate() {
                     if t.label_measured(k, l) {
-                        samples.push((features[k][l].0, features[k][l].1, t.contact[k][l]));
+                        samples.push((height, moved, t.contact[k][l]));
                     }
                 }
             }

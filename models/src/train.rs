@@ -898,4 +898,30 @@ mod tests {
             assert!((p - w).abs() < 1e-5, "{pre:?}");
         }
     }
+
+    #[test]
+    fn the_loss_leaves_invented_targets_out() {
+        let device = crate::backend::Backend::Flex.device();
+        let t = |v: Vec<f32>| Tensor::<3>::from_data(TensorData::new(v, [1, 2, 2]), &device);
+        // Pre-activations 0 (softplus: ln 2 BW); the second target of frame 0
+        // was invented (mask 0) and would dominate the loss if it counted.
+        let loss = loss_of(
+            ModelKind::Vgrf,
+            t(vec![0.0; 4]),
+            t(vec![0.5, 100.0, 0.5, 0.5]),
+            t(vec![1.0, 0.0, 1.0, 1.0]),
+        );
+        let value = f64::from(loss.into_scalar::<f32>());
+        let want = ((1.0 + 2f64.ln()).ln() - 1.5f64.ln()).powi(2);
+        assert!((value - want).abs() < 1e-6, "{value} vs {want}");
+        // BCE on logits 0 is ln 2 per counted label, whatever the others say.
+        let bce = loss_of(
+            ModelKind::Contacts,
+            t(vec![0.0; 4]),
+            t(vec![1.0, 0.0, 1.0, 0.0]),
+            t(vec![1.0, 1.0, 0.0, 0.0]),
+        );
+        let value = f64::from(bce.into_scalar::<f32>());
+        assert!((value - 2f64.ln()).abs() < 1e-6, "{value}");
+    }
 }

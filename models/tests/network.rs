@@ -92,3 +92,57 @@ fn started_outputs_average_their_targets() {
             .fold(f32::NAN, f32::min);
     assert!(spread > 1e-3, "spread {spread}");
 }
+
+/// Mean and standard deviation of a tensor's values.
+fn moments<const D: usize>(t: Tensor<D>) -> (f64, f64, f64) {
+    let v: Vec<f32> = t.into_data().try_to_vec::<f32>().unwrap();
+    let n = v.len() as f64;
+    let mean = v.iter().map(|x| f64::from(*x)).sum::<f64>() / n;
+    let var = v
+        .iter()
+        .map(|x| (f64::from(*x) - mean).powi(2))
+        .sum::<f64>()
+        / n;
+    let max = v.iter().map(|x| f64::from(x.abs())).fold(0.0, f64::max);
+    (mean, var.sqrt(), max)
+}
+
+#[test]
+fn the_published_initialisation_is_xavier_normal_with_relu_gain() {
+    use underfoot_models::Init;
+    let device = Backend::Flex.device();
+    let net = ConvNet::with_init(VGRF_OUTPUTS, Init::Published, &device);
+    // Xavier normal, gain √2: std = √2 · sqrt(2 / (fan_in + fan_out)), with a
+    // convolution's fans counting the 7 taps; biases zero.
+    let expect = |fan_in: f64, fan_out: f64| 2f64.sqrt() * (2.0 / (fan_in + fan_out)).sqrt();
+    let convs = [
+        (&net.conv1, 69.0, 128.0),
+        (&net.conv2, 128.0, 128.0),
+        (&net.conv3, 128.0, 256.0),
+        (&net.conv4, 256.0, 256.0),
+    ];
+    for (conv, cin, cout) in convs {
+        let (mean, std, _) = moments(conv.weight.val());
+        let want = expect(7.0 * cin, 7.0 * cout);
+        assert!(
+            (std - want).abs() < 0.03 * want,
+            "conv {cin}->{cout}: {std} vs {want}"
+        );
+        assert!(mean.abs() < 0.05 * want, "{mean}");
+        let (_, _, bias) = moments(conv.bias.as_ref().unwrap().val());
+        assert_eq!(bias, 0.0);
+    }
+    for fc in [&net.fc1, &net.fc2] {
+        let (_, std, _) = moments(fc.weight.val());
+        let want = expect(256.0, 256.0);
+        assert!((std - want).abs() < 0.03 * want, "fc: {std} vs {want}");
+        assert_eq!(moments(fc.bias.as_ref().unwrap().val()).2, 0.0);
+    }
+    // The head keeps PyTorch's default, uniform within ±1/√256: std 1/(16√3).
+    let (_, std, max) = moments(net.head.weight.val());
+    assert!(max <= 1.0 / 16.0 + 1e-6, "{max}");
+    assert!(
+        (std - 1.0 / (16.0 * 3f64.sqrt())).abs() < 0.05 / 16.0,
+        "{std}"
+    );
+}
