@@ -2,6 +2,8 @@
 //! checkpoint (written without PyTorch) imported with `import-torch`, then
 //! `infer` on a 240 Hz MVNX file, resampled to 100 Hz.
 
+mod common;
+
 use std::process::Command;
 
 use arrow_array::Array;
@@ -20,12 +22,7 @@ fn underfoot(args: &[&str]) -> (bool, String, String) {
 
 #[test]
 fn imported_checkpoint_infers_on_an_mvnx_file() {
-    let numpy = Command::new("python3")
-        .args(["-c", "import numpy"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !numpy {
-        eprintln!("skipped: python3 with numpy is not available (pip install numpy)");
+    if !common::python_has("numpy", "numpy") {
         return;
     }
     let dir = tempfile::tempdir().unwrap();

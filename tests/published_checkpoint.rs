@@ -8,8 +8,12 @@
 //! labels. 1000 frames are estimated in 240-frame chunks with ±12 frames of
 //! context, which must not show.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
+
+use common::f32s;
 
 use underfoot_models::model::load_checkpoint;
 use underfoot_models::model::vgrf_contacts;
@@ -28,23 +32,7 @@ fn fixture() -> Option<PathBuf> {
         eprintln!("skipped: {} is absent", path.display());
         return None;
     }
-    let numpy = Command::new("python3")
-        .args(["-c", "import numpy"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !numpy {
-        eprintln!("skipped: python3 with numpy is not available (pip install numpy)");
-        return None;
-    }
-    Some(path)
-}
-
-fn f32s(path: &Path) -> Vec<f32> {
-    std::fs::read(path)
-        .unwrap()
-        .chunks_exact(4)
-        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-        .collect()
+    common::python_has("numpy", "numpy").then_some(path)
 }
 
 /// Raw global positions at 100 Hz of a simulated run (fast motion, far from
@@ -70,12 +58,12 @@ fn imported_checkpoint_equals_the_published_network_on_raw_positions() {
     let Some(tar) = fixture() else { return };
     let dir = tempfile::tempdir().unwrap();
     let ck = dir.path().join("psi.bpk");
-    let o = Command::new(env!("CARGO_BIN_EXE_underfoot"))
-        .args(["import-torch", &tar.display().to_string(), "--out"])
-        .arg(&ck)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    common::underfoot(&[
+        "import-torch",
+        &tar.display().to_string(),
+        "--out",
+        &ck.display().to_string(),
+    ]);
     let device = Backend::Flex.device();
     let (meta, model) = load_checkpoint(&ck, &device).unwrap();
     assert_eq!(meta.input, InputConvention::Raw);

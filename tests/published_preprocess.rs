@@ -9,42 +9,15 @@
 //! (float32 rounding of the two implementations, measured at a few µm), contact
 //! labels equal on at least 99.95 % of label-frames.
 
+mod common;
+
 use std::path::Path;
 use std::process::Command;
 
+use common::{f32s, underfoot};
+
 use underfoot_dataset::columns::read_take_columns;
 use underfoot_dataset::split::dataset_takes;
-
-fn underfoot(args: &[&str]) {
-    let o = Command::new(env!("CARGO_BIN_EXE_underfoot"))
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "underfoot {args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-}
-
-fn numpy() -> bool {
-    let ok = Command::new("python3")
-        .args(["-c", "import numpy"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !ok {
-        eprintln!("skipped: python3 with numpy is not available (pip install numpy)");
-    }
-    ok
-}
-
-fn read<T>(path: &Path, size: usize, from: impl Fn(&[u8]) -> T) -> Vec<T> {
-    std::fs::read(path)
-        .unwrap()
-        .chunks_exact(size)
-        .map(from)
-        .collect()
-}
 
 /// The published code has cell areas for insole sizes 4 and 6 only: the
 /// subjects are given those sizes (what the pressures are does not matter to
@@ -69,12 +42,12 @@ fn published_sizes(raw: &Path) {
 
 #[test]
 fn build_equals_the_published_preprocessing() {
-    if !numpy() {
+    if !common::python_has("numpy", "numpy") {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
     let p = |s: &str| dir.path().join(s).display().to_string();
-    underfoot(&[
+    let _ = underfoot(&[
         "sim",
         "--out",
         &p("raw"),
@@ -89,7 +62,7 @@ fn build_equals_the_published_preprocessing() {
         "--sync-csv",
     ]);
     published_sizes(&dir.path().join("raw"));
-    underfoot(&["build", &p("raw"), "--out", &p("ds")]);
+    let _ = underfoot(&["build", &p("raw"), "--out", &p("ds")]);
     let script = concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/tests/python/published_preprocess.py"
@@ -109,14 +82,13 @@ fn build_equals_the_published_preprocessing() {
             .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let file = |ext: &str| prefix.with_extension(ext);
-        let f32s = |ext: &str| {
-            read(&file(ext), 4, |b| {
-                f32::from_le_bytes([b[0], b[1], b[2], b[3]])
-            })
-        };
-        let positions = f32s("positions.f32");
-        let vgrf = f32s("vgrf.f32");
-        let contacts = read(&file("contacts.u8"), 1, |b| b[0] != 0);
+        let positions = f32s(&file("positions.f32"));
+        let vgrf = f32s(&file("vgrf.f32"));
+        let contacts: Vec<bool> = std::fs::read(file("contacts.u8"))
+            .unwrap()
+            .iter()
+            .map(|b| *b != 0)
+            .collect();
         let ours = read_take_columns(
             &dir.path()
                 .join("ds/data")

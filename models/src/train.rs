@@ -72,7 +72,10 @@ pub struct TrainConfig {
     /// Start a fresh convolutional network with every output at its
     /// loss-optimal constant (see `ConvNet::start_outputs_at`).
     pub start_outputs: bool,
-    /// How a fresh convolutional network's weights are drawn.
+    /// How a fresh convolutional network's weights are drawn: burn's defaults
+    /// unless told (in the demo's 7-minute run they reached test F1 0.962 and
+    /// vGRF RMSE 7.8 % BW, the published Xavier normal 0.954 and 13.0 %; see
+    /// README).
     pub init: Init,
     /// Thresholds baseline: grid points per axis and refinement levels.
     pub threshold_grid: usize,
