@@ -240,8 +240,10 @@ fn build_take(job: &Job, options: &BuildOptions) -> Result<Outcome, DatasetError
         None => sync_take(&job.take, &motion, pair, &options.sync),
     }
     .map_err(fail)?;
+    // Measured somewhere in the aligned span: a row-filled insole is present
+    // everywhere but may have measured nothing there.
     for ins in &result.take.insoles {
-        if !ins.present.iter().any(|p| *p) {
+        if !ins.present.iter().zip(&ins.filled).any(|(p, f)| *p && !*f) {
             return Err(DatasetError::InsoleAbsent {
                 path: job.text.display().to_string(),
                 side: ins.side.name().to_string(),

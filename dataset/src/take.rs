@@ -20,8 +20,11 @@ use crate::error::DatasetError;
 use crate::table::{float_list, table_error, write, zstd};
 use crate::vgrf::{centre_of_pressure_mm, vgrf};
 
-/// Version of the take files' schema; bumped on any change of columns or metadata.
-pub const SCHEMA_VERSION: u32 = 1;
+/// Version of the take files' schema; bumped on any change of columns or metadata,
+/// or of how their values are derived, so that a rebuild replaces older takes
+/// (2: the published Γ, positions by forward kinematics, the published `sync.csv`
+/// mapping).
+pub const SCHEMA_VERSION: u32 = 2;
 
 /// Rows per Parquet row group: a minute at 100 Hz.
 const ROW_GROUP: usize = 6000;

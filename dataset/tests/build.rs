@@ -88,7 +88,9 @@ fn builds_reads_back_and_rebuilds_incrementally() {
         .clone()
         .unwrap();
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
-    assert_eq!(v["schema_version"], 1);
+    assert_eq!(v["schema_version"], 2);
+    // The metadata says which contact function made the labels.
+    assert_eq!(v["contact_params"]["location_rescale"], "both-feet");
     assert_eq!(v["subject"]["id"], "S1");
     assert_eq!(v["activity"], "walk");
     assert_eq!(v["segments"].as_array().unwrap().len(), 23);

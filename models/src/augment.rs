@@ -97,9 +97,11 @@ impl Default for Augment {
 }
 
 impl Augment {
+    /// Windows as captured: the local placement with nothing drawn (the
+    /// published placement would still centre each window on its mean).
     pub fn none() -> Augment {
         Augment {
-            placement: Placement::Published,
+            placement: Placement::Local,
             rotate: false,
             translate_m: 0.0,
             scale_std: 0.0,

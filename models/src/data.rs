@@ -21,6 +21,9 @@ pub const ORIENTATION_CHANNELS: usize = 92;
 pub const VGRF_CHANNELS: usize = 2 * CELL_COUNT;
 /// Contact labels per frame: left heel, left toe, right heel, right toe.
 pub const CONTACT_CHANNELS: usize = 4;
+/// Frames either side that a contact label of Γ depends on: the Gaussian's 2
+/// and the majority filter's 5.
+pub const GAMMA_REACH_FRAMES: usize = 7;
 
 #[derive(Clone, Debug)]
 pub struct TakeData {
@@ -49,17 +52,22 @@ pub struct TakeData {
 }
 
 impl TakeData {
-    /// Whether label `l` (left heel, left toe, right heel, right toe) of frame
-    /// `k` rests on measured insole values.
-    pub fn label_measured(&self, k: usize, l: usize) -> bool {
-        self.measured[k][l / 2]
-    }
-
-    /// Which labels of frames `range` count (see `label_measured`).
+    /// Which labels of frames `range` count: a contact label rests on both
+    /// feet's vGRFs (Γ rescales by their sum) over ±`GAMMA_REACH_FRAMES`
+    /// (its smoothing and majority filter), so it counts only where both
+    /// insoles measured every frame of that reach.
     pub fn label_mask(&self, range: std::ops::Range<usize>) -> Vec<[bool; CONTACT_CHANNELS]> {
-        self.measured[range]
-            .iter()
-            .map(|m| [m[0], m[0], m[1], m[1]])
+        let n = self.measured.len();
+        let mut invented = vec![0usize; n + 1];
+        for (k, m) in self.measured.iter().enumerate() {
+            invented[k + 1] = invented[k] + usize::from(!(m[0] && m[1]));
+        }
+        range
+            .map(|k| {
+                let a = k.saturating_sub(GAMMA_REACH_FRAMES).min(n);
+                let b = (k + GAMMA_REACH_FRAMES + 1).min(n);
+                [invented[b] == invented[a]; CONTACT_CHANNELS]
+            })
             .collect()
     }
 

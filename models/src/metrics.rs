@@ -69,12 +69,16 @@ pub fn confusion<const L: usize>(
     for l in 0..L {
         // Prefix counts of measured contact, so that "any contact within ±r" and
         // "any non-contact within ±r" are O(1) per frame.
+        // (Uncounted frames are neither contact nor free for the tolerance.)
+        let kept = |k: usize| counted.is_none_or(|m| m[k][l]);
         let mut ones = vec![0usize; n + 1];
+        let mut zeros = vec![0usize; n + 1];
         for k in 0..n {
-            ones[k + 1] = ones[k] + usize::from(measured[k][l]);
+            ones[k + 1] = ones[k] + usize::from(kept(k) && measured[k][l]);
+            zeros[k + 1] = zeros[k] + usize::from(kept(k) && !measured[k][l]);
         }
         for k in 0..n {
-            if counted.is_some_and(|m| !m[k][l]) {
+            if !kept(k) {
                 continue;
             }
             let (a, b) = (
@@ -82,7 +86,7 @@ pub fn confusion<const L: usize>(
                 (k + tolerance_frames + 1).min(n),
             );
             let any_contact = ones[b] > ones[a];
-            let any_free = ones[b] - ones[a] < b - a;
+            let any_free = zeros[b] > zeros[a];
             match (estimated[k][l], measured[k][l]) {
                 (true, _) if any_contact => c.true_positive += 1,
                 (true, _) => c.false_positive += 1,
@@ -161,6 +165,13 @@ mod tests {
             (c.true_positive, c.false_positive, c.false_negative),
             (1, 0, 0)
         );
+        // Nor do they excuse a neighbour within the tolerance: frame 1's
+        // estimate (contact) is wrong and its only contact neighbour is uncounted.
+        let m = [[false], [false], [true]];
+        let e = [[false], [true], [false]];
+        let keep = [[true], [true], [false]];
+        let c = confusion(&e, &m, 1, Some(&keep));
+        assert_eq!((c.true_positive, c.false_positive), (0, 1));
     }
 
     #[test]

@@ -83,9 +83,10 @@ impl Thresholds {
         let mut samples: Vec<(f32, f32, bool)> = Vec::new();
         for (t, range) in spans {
             let features = joint_features(&t.positions, t.frames);
-            for k in range.clone() {
+            let counted = t.label_mask(range.clone());
+            for (k, keep) in range.clone().zip(counted) {
                 for (l, &(height, moved)) in features[k].iter().enumerate() {
-                    if t.label_measured(k, l) {
+                    if keep[l] {
                         samples.push((height, moved, t.contact[k][l]));
                     }
                 }

@@ -20,7 +20,7 @@ use underfoot_dataset::ContactParams;
 use underfoot_drivers::body::SEGMENT_COUNT;
 use underfoot_drivers::skeleton::Skeleton;
 
-use crate::augment::{Augment, SkeletonBasis, Window};
+use crate::augment::{Augment, Placement, SkeletonBasis, Window};
 use crate::backend::Backend;
 use crate::data::{Data, ORIENTATION_CHANNELS, POSITION_CHANNELS, TakeData, VGRF_CHANNELS};
 use crate::error::{ModelError, io_error};
@@ -112,6 +112,26 @@ impl Default for TrainConfig {
 }
 
 impl TrainConfig {
+    /// The placement `kind` trains with: the configured one for the
+    /// convolutional models; always the local one for the per-frame
+    /// baselines, whose features are heights above the floor (the published
+    /// placement moves the floor by metres).
+    pub fn placement(&self, kind: ModelKind) -> Placement {
+        if kind.joints().is_some() {
+            Placement::Local
+        } else {
+            self.augment.placement
+        }
+    }
+
+    /// The augmentation `kind` trains with (see `placement`).
+    pub fn augment_for(&self, kind: ModelKind) -> Augment {
+        Augment {
+            placement: self.placement(kind),
+            ..self.augment.clone()
+        }
+    }
+
     pub fn from_toml(text: &str, path: &Path) -> Result<TrainConfig, ModelError> {
         toml::from_str(text).map_err(|e| ModelError::File {
             path: path.display().to_string(),
@@ -161,6 +181,25 @@ struct Batch {
     epoch: usize,
 }
 
+/// The frames of take `t` held out for validation, as (start, end) ranges:
+/// what validation scores, `cfg.window` frames from each start (and at least
+/// the split's window), clipped to the take.
+fn held_out(data: &Data, t: &TakeData, cfg: &TrainConfig) -> Vec<(usize, usize)> {
+    data.validation
+        .iter()
+        .filter(|w| w.subject == t.subject && w.take == t.take)
+        .map(|w| {
+            let end = w.start_frame + w.frames.max(cfg.window);
+            (w.start_frame.min(t.frames), end.min(t.frames))
+        })
+        .collect()
+}
+
+/// Whether a training window at `start` overlaps a held-out range.
+fn overlaps(held: &[(usize, usize)], start: usize, window: usize) -> bool {
+    held.iter().any(|&(a, b)| start < b && a < start + window)
+}
+
 /// Validation windows and the training windows' grid, none overlapping a
 /// validation window.
 fn windows(data: &Data, cfg: &TrainConfig) -> (Vec<Slot>, Vec<Slot>) {
@@ -180,15 +219,10 @@ fn windows(data: &Data, cfg: &TrainConfig) -> (Vec<Slot>, Vec<Slot>) {
         if t.split != "train" {
             continue;
         }
-        let held: Vec<(usize, usize)> = data
-            .validation
-            .iter()
-            .filter(|w| w.subject == t.subject && w.take == t.take)
-            .map(|w| (w.start_frame, w.frames))
-            .collect();
+        let held = held_out(data, t, cfg);
         let mut s = 0;
         while s + cfg.window <= t.frames {
-            if !held.iter().any(|&(h, n)| s < h + n && h < s + cfg.window) {
+            if !overlaps(&held, s, cfg.window) {
                 train.push((i, s));
             }
             s += cfg.stride.max(1);
@@ -280,20 +314,13 @@ struct Prepared {
 
 /// The training takes' frames outside the validation windows, as (take,
 /// frames) spans: what the thresholds baseline is fitted on.
-fn training_spans(data: &Data) -> Vec<(&TakeData, std::ops::Range<usize>)> {
+fn training_spans<'a>(
+    data: &'a Data,
+    cfg: &TrainConfig,
+) -> Vec<(&'a TakeData, std::ops::Range<usize>)> {
     let mut spans = Vec::new();
     for t in data.split("train") {
-        let mut held: Vec<(usize, usize)> = data
-            .validation
-            .iter()
-            .filter(|w| w.subject == t.subject && w.take == t.take)
-            .map(|w| {
-                (
-                    w.start_frame.min(t.frames),
-                    (w.start_frame + w.frames).min(t.frames),
-                )
-            })
-            .collect();
+        let mut held = held_out(data, t, cfg);
         held.sort_unstable();
         let mut at = 0;
         for (a, b) in held {
@@ -354,7 +381,7 @@ fn sample_windows(
                 basis.as_ref(),
                 s,
                 cfg,
-                &cfg.augment,
+                &cfg.augment_for(kind),
                 &mut rng,
             )
             .input
@@ -428,6 +455,12 @@ fn spawn_batches(
 ) -> Receiver<Batch> {
     let (tx, rx) = sync_channel(cfg.prefetch.max(1));
     std::thread::spawn(move || {
+        let augment = cfg.augment_for(kind);
+        let held: Vec<Vec<(usize, usize)>> = data
+            .takes
+            .iter()
+            .map(|t| held_out(&data, t, &cfg))
+            .collect();
         for epoch in start.0..cfg.max_epochs {
             let mut rng = ChaCha8Rng::seed_from_u64(stream_seed(cfg.seed, epoch, 0));
             let mut order = train.clone();
@@ -439,8 +472,11 @@ fn spawn_batches(
             };
             for slot in &mut order {
                 let t = &data.takes[slot.0];
-                if slot.1 + phase + cfg.window <= t.frames {
-                    slot.1 += phase;
+                let shifted = slot.1 + phase;
+                // The phase must not move a window into a held-out one.
+                if shifted + cfg.window <= t.frames && !overlaps(&held[slot.0], shifted, cfg.window)
+                {
+                    slot.1 = shifted;
                 }
             }
             order.shuffle(&mut rng);
@@ -466,7 +502,7 @@ fn spawn_batches(
                         basis.as_ref(),
                         s,
                         &cfg,
-                        &cfg.augment,
+                        &augment,
                         &mut rng,
                     );
                     batch.input.extend(p.input);
@@ -603,12 +639,12 @@ pub fn train(
             config: config_json.clone(),
             thresholds,
             source: source.to_string(),
-            input: cfg.augment.placement.input(),
+            input: cfg.placement(kind).input(),
         }
     };
     let device = cfg.backend.device();
     if kind == ModelKind::Thresholds {
-        let spans = training_spans(&data);
+        let spans = training_spans(&data, cfg);
         let (th, train_f1) = Thresholds::fit(&spans, cfg.threshold_grid, cfg.threshold_levels);
         let trained = Trained::Thresholds(th);
         let f1 = validation_f1(&trained, &data, &val_slots, cfg, &params, &device);
@@ -669,6 +705,17 @@ pub fn train(
             return Err(ModelError::Checkpoint {
                 path: paths.last().display().to_string(),
                 what: format!("is a {} run, not {}", m.kind.name(), kind.name()),
+            });
+        }
+        let input = cfg.placement(kind).input();
+        if conv && m.input != input {
+            return Err(ModelError::Checkpoint {
+                path: paths.last().display().to_string(),
+                what: format!(
+                    "was trained on {} positions and this configuration's placement gives {}: resume with the run's own augment.placement",
+                    m.input.name(),
+                    input.name()
+                ),
             });
         }
         let Trained::Network(_, n, _) = t else {
@@ -772,7 +819,7 @@ pub fn train(
             let trained = Trained::Network(
                 kind,
                 net.valid().fold(whitening.as_ref()),
-                cfg.augment.placement.input(),
+                cfg.placement(kind).input(),
             );
             let v = validation_f1(&trained, &data, &val_slots, cfg, &params, &device);
             f1 = Some(v);

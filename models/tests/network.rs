@@ -146,3 +146,43 @@ fn the_published_initialisation_is_xavier_normal_with_relu_gain() {
         "{std}"
     );
 }
+
+#[test]
+fn chunked_estimates_of_raw_inputs_equal_one_pass() {
+    use underfoot_models::model::{Network, Trained};
+    use underfoot_models::{ContactParams, InputConvention};
+    let device = Backend::Flex.device();
+    let net = ConvNet::new(VGRF_OUTPUTS, &device);
+    let frames = 1000;
+    // Global positions far from the origin, moving: a centring would show.
+    let positions: Vec<f32> = (0..frames * INPUT_CHANNELS)
+        .map(|i| {
+            let (k, c) = (i / INPUT_CHANNELS, i % INPUT_CHANNELS);
+            ((i as f32) * 0.37).sin() * 0.3
+                + if c % 3 == 0 {
+                    4.0 + 0.01 * k as f32
+                } else {
+                    -2.0
+                }
+        })
+        .collect();
+    let x = Tensor::<3>::from_data(
+        TensorData::new(positions.clone(), [1, frames, INPUT_CHANNELS]),
+        &device,
+    );
+    let one: Vec<f32> = net.vgrf(x).into_data().try_to_vec::<f32>().unwrap();
+    let model = Trained::Network(
+        underfoot_models::model::ModelKind::Vgrf,
+        Network::Conv(net),
+        InputConvention::Raw,
+    );
+    let est = model.estimate(&positions, frames, &ContactParams::default(), &device);
+    let chunked = est.vgrf.unwrap();
+    let worst = chunked
+        .iter()
+        .zip(&one)
+        .map(|(a, b)| (a - b).abs() / (1.0 + b.abs()))
+        .fold(0.0f32, f32::max);
+    // 240-frame chunks with ±12 frames of context: one pass's values.
+    assert!(worst < 1e-5, "chunked against one pass: {worst}");
+}

@@ -187,41 +187,73 @@ fn value(t: &InsoleTrack, a: usize, b: usize, f: f32, filled: bool) -> InsoleVal
     }
 }
 
-/// The track with every missing row filled by row index as the published
-/// text parser fills it before resampling: linearly between the present rows
-/// either side of a gap, the first and last present rows replicated outwards;
-/// the filled rows are marked in `filled`. A track with no present row is
-/// returned as it is.
+/// The track with every missing value filled by row index as the published
+/// text parser fills it before resampling, channel by channel (a row that
+/// lacks one channel keeps its measured others): linearly between the values
+/// either side of a gap, the first and last values replicated outwards. Rows
+/// where a pressure or IMU channel was filled are marked in `filled`; a
+/// channel with no value at all stays missing, and so do its rows.
 pub fn filled_by_row(track: &InsoleTrack) -> InsoleTrack {
-    let n = track.rows();
-    let present: Vec<usize> = (0..n).filter(|&i| track.present[i]).collect();
-    let (Some(&first), Some(&last)) = (present.first(), present.last()) else {
-        return track.clone();
-    };
     let mut out = track.clone();
-    let mut copy = |dst: usize, a: usize, b: usize, f: f32| {
-        let v = value(track, a, b, f, true);
-        out.pressure_n_cm2[dst] = v.pressure;
-        out.acceleration_g[dst] = v.acc;
-        out.angular_rate_dps[dst] = v.gyro;
-        out.total_force_n[dst] = v.force;
-        out.cop[dst] = v.cop;
-        out.present[dst] = true;
-        out.filled[dst] = true;
-    };
-    for i in 0..first {
-        copy(i, first, first, 0.0);
-    }
-    for i in last + 1..n {
-        copy(i, last, last, 0.0);
-    }
-    for pair in present.windows(2) {
-        let (a, b) = (pair[0], pair[1]);
-        for r in a + 1..b {
-            copy(r, a, b, (r - a) as f32 / (b - a) as f32);
+    let n = track.rows();
+    // Pressures, accelerations and angular rates decide `present`; the total
+    // force and the centre of pressure are filled alongside.
+    let channels = CELL_COUNT + 6 + 3;
+    let mut complete = vec![true; n];
+    for c in 0..channels {
+        let get = |r: usize| -> f32 {
+            match c {
+                c if c < CELL_COUNT => track.pressure_n_cm2[r][c],
+                c if c < CELL_COUNT + 3 => track.acceleration_g[r][c - CELL_COUNT],
+                c if c < CELL_COUNT + 6 => track.angular_rate_dps[r][c - CELL_COUNT - 3],
+                c if c == CELL_COUNT + 6 => track.total_force_n[r],
+                c => track.cop[r][c - CELL_COUNT - 7],
+            }
+        };
+        let mut column: Vec<f32> = (0..n).map(get).collect();
+        let filled = fill_column_by_index(&mut column);
+        let required = c < CELL_COUNT + 6;
+        for r in 0..n {
+            let v = column[r];
+            match c {
+                c if c < CELL_COUNT => out.pressure_n_cm2[r][c] = v,
+                c if c < CELL_COUNT + 3 => out.acceleration_g[r][c - CELL_COUNT] = v,
+                c if c < CELL_COUNT + 6 => out.angular_rate_dps[r][c - CELL_COUNT - 3] = v,
+                c if c == CELL_COUNT + 6 => out.total_force_n[r] = v,
+                c => out.cop[r][c - CELL_COUNT - 7] = v,
+            }
+            if required {
+                out.filled[r] |= filled[r];
+                complete[r] &= v.is_finite();
+            }
         }
     }
+    out.present = complete;
     out
+}
+
+/// Fills a column's NaN values by row index (linear inside, edges
+/// replicated); returns which were filled. All-NaN columns stay as they are.
+fn fill_column_by_index(column: &mut [f32]) -> Vec<bool> {
+    let n = column.len();
+    let mut filled = vec![false; n];
+    let valid: Vec<usize> = (0..n).filter(|&r| column[r].is_finite()).collect();
+    let (Some(&first), Some(&last)) = (valid.first(), valid.last()) else {
+        return filled;
+    };
+    for r in (0..first).chain(last + 1..n) {
+        column[r] = column[if r < first { first } else { last }];
+        filled[r] = true;
+    }
+    for pair in valid.windows(2) {
+        let (a, b) = (pair[0], pair[1]);
+        for r in a + 1..b {
+            let w = (r - a) as f32 / (b - a) as f32;
+            column[r] = column[a] + (column[b] - column[a]) * w;
+            filled[r] = true;
+        }
+    }
+    filled
 }
 
 /// A run of aligned frames where an insole has no data, in suit seconds.
@@ -391,5 +423,13 @@ mod tests {
         // Between two measured rows nothing is filled.
         let v = insole_at(&f, 1.0, 0, RowBasis::Index).unwrap();
         assert!(!v.filled && v.pressure[0] == 1.0);
+        // A row that lacks only its IMU keeps its measured pressures.
+        let mut t = track(&[Some(1.0), Some(7.0), Some(3.0)], &[0.0, 0.01, 0.02]);
+        t.present[1] = false;
+        t.acceleration_g[1] = Vec3::NAN;
+        let f = filled_by_row(&t);
+        assert_eq!(f.pressure_n_cm2[1][0], 7.0);
+        assert_eq!(f.acceleration_g[1], Vec3::splat(2.0));
+        assert!(f.filled[1] && f.present[1]);
     }
 }
