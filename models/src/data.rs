@@ -184,3 +184,40 @@ pub fn load(dataset: &Path, splits: &[&str]) -> Result<Data, ModelError> {
     }
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_label_counts_only_with_both_insoles_measured_within_gammas_reach() {
+        let frames = 60;
+        let mut measured = vec![[true; 2]; frames];
+        // The right insole invented frame 20: every label within ±7 frames of
+        // it rests on it through Γ's smoothing, rescaling and majority filter.
+        measured[20][1] = false;
+        let t = TakeData {
+            subject: "S1".into(),
+            take: "walk".into(),
+            activity: "walk".into(),
+            split: "train".into(),
+            insole_size: 4,
+            weight_kg: 70.0,
+            frames,
+            positions: vec![0.0; frames * POSITION_CHANNELS],
+            orientations: vec![0.0; frames * ORIENTATION_CHANNELS],
+            vgrf: vec![0.0; frames * VGRF_CHANNELS],
+            contact: vec![[false; CONTACT_CHANNELS]; frames],
+            cop_mm: vec![[[0.0; 2]; 2]; frames],
+            measured,
+        };
+        let mask = t.label_mask(0..frames);
+        for (k, m) in mask.iter().enumerate() {
+            let counted = !(13..=27).contains(&k);
+            assert_eq!(*m, [counted; CONTACT_CHANNELS], "frame {k}");
+        }
+        // A sub-range sees the take's context, not only its own frames.
+        assert_eq!(t.label_mask(25..30)[0], [false; CONTACT_CHANNELS]);
+        assert_eq!(t.label_mask(28..30)[0], [true; CONTACT_CHANNELS]);
+    }
+}

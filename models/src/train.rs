@@ -292,9 +292,12 @@ fn prepare(
                 .iter()
                 .flat_map(|c| c.iter().map(|&b| one(b)))
                 .collect(),
-            w.measured
+            // A label rests on both feet within Γ's reach (see
+            // `TakeData::label_mask`): the same for all four, so mirroring
+            // leaves the mask as it is.
+            t.label_mask(start..start + n)
                 .iter()
-                .flat_map(|m| [one(m[0]), one(m[0]), one(m[1]), one(m[1])])
+                .flat_map(|m| m.map(one))
                 .collect(),
         )
     };
