@@ -953,6 +953,16 @@ mod tests {
     }
 
     #[test]
+    fn per_frame_baselines_keep_the_local_placement() {
+        let cfg = TrainConfig::default();
+        assert_eq!(cfg.placement(ModelKind::Vgrf), Placement::Published);
+        assert_eq!(cfg.placement(ModelKind::Contacts), Placement::Published);
+        for kind in [ModelKind::LinearFeet, ModelKind::Linear, ModelKind::Mlp] {
+            assert_eq!(cfg.augment_for(kind).placement, Placement::Local);
+        }
+    }
+
+    #[test]
     fn the_loss_leaves_invented_targets_out() {
         let device = crate::backend::Backend::Flex.device();
         let t = |v: Vec<f32>| Tensor::<3>::from_data(TensorData::new(v, [1, 2, 2]), &device);

@@ -169,6 +169,21 @@ fn training_is_deterministic_resumable_and_the_baseline_fits() {
     );
     // Trained with the published placement: the checkpoint reads raw positions.
     assert_eq!(meta.input, underfoot_models::InputConvention::Raw);
+    // Resuming it with the local placement would feed it centred positions.
+    let mut local = small(9);
+    local.augment.placement = underfoot_models::augment::Placement::Local;
+    let e = train(
+        ModelKind::Vgrf,
+        data(),
+        &local,
+        &dir.path().join("psi"),
+        true,
+        "test",
+        &mut |_| {},
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("trained on raw positions"), "{e}");
 
     // The thresholds baseline: F1 on the validation windows of the simulator's contacts.
     let s = train(
