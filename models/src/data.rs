@@ -57,16 +57,20 @@ impl TakeData {
     /// (its smoothing and majority filter), so it counts only where both
     /// insoles measured every frame of that reach.
     pub fn label_mask(&self, range: std::ops::Range<usize>) -> Vec<[bool; CONTACT_CHANNELS]> {
+        // Prefix counts over the range and its reach only: this runs for
+        // every training and validation window, not once per take.
         let n = self.measured.len();
-        let mut invented = vec![0usize; n + 1];
-        for (k, m) in self.measured.iter().enumerate() {
+        let lo = range.start.saturating_sub(GAMMA_REACH_FRAMES).min(n);
+        let hi = (range.end + GAMMA_REACH_FRAMES).min(n);
+        let mut invented = vec![0usize; hi - lo + 1];
+        for (k, m) in self.measured[lo..hi].iter().enumerate() {
             invented[k + 1] = invented[k] + usize::from(!(m[0] && m[1]));
         }
         range
             .map(|k| {
-                let a = k.saturating_sub(GAMMA_REACH_FRAMES).min(n);
-                let b = (k + GAMMA_REACH_FRAMES + 1).min(n);
-                [invented[b] == invented[a]; CONTACT_CHANNELS]
+                let a = k.saturating_sub(GAMMA_REACH_FRAMES).clamp(lo, hi);
+                let b = (k + GAMMA_REACH_FRAMES + 1).clamp(lo, hi);
+                [invented[b - lo] == invented[a - lo]; CONTACT_CHANNELS]
             })
             .collect()
     }
