@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use underfoot_sim::session::{SessionSummary, simulate_session};
-use underfoot_sim::{Activity, SessionConfig};
+use underfoot_sim::{Activity, SensorModels, SessionConfig};
 
 #[derive(Args)]
 pub struct SimArgs {
@@ -34,9 +34,15 @@ pub struct SimArgs {
     /// Also write each take's true `sync.csv` (UnderPressure's manual alignment).
     #[arg(long)]
     pub sync_csv: bool,
-    /// Leave MVN's velocity and acceleration elements out of the MVNX files.
+    /// Leave MVN's velocity and acceleration elements out of the MVNX files
+    /// (fixed sensor model; a random model draws this per take).
     #[arg(long)]
     pub no_derivatives: bool,
+    /// `fixed`: the reference sensor model; `random`: IMU placement, tilt,
+    /// filter, gyroscope state, biases, pressure gain, suit rate, derived
+    /// elements, noise and dropped frames drawn per take (in its truth file).
+    #[arg(long, default_value = "fixed")]
+    pub sensor_models: SensorModels,
 }
 
 pub fn parse_activities(names: &[String]) -> Result<Vec<Activity>> {
@@ -67,6 +73,7 @@ pub fn config(args: &SimArgs) -> Result<SessionConfig> {
     );
     cfg.derivatives = !args.no_derivatives;
     cfg.sync_csv = args.sync_csv;
+    cfg.sensors = args.sensor_models;
     Ok(cfg)
 }
 

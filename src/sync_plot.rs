@@ -1,11 +1,12 @@
-//! `underfoot sync --plot`: the feet's specific force around both sync jumps,
-//! on each device's own clock and after alignment.
+//! `underfoot sync --plot`: the vertical force around both sync jumps (the
+//! suit's from its centre of mass, each insole's from its pressures), on each
+//! device's own clock and after alignment.
 
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use plotters::prelude::*;
-use underfoot_sync::signal::{VirtualImu, insole_g};
+use underfoot_sync::force::{SuitForce, insole_force, load_level, lowpass_rows};
 use underfoot_sync::{ClockFit, InsoleTrack, JumpEvent, MotionTrack, SyncReport};
 
 const FONT_PATHS: [&str; 2] = [
@@ -54,15 +55,21 @@ pub fn plot(
             report.method
         );
     }
-    let imu = VirtualImu::new(motion, 0);
-    let g = [insole_g(insoles[0]), insole_g(insoles[1])];
+    let suit = SuitForce::new(motion);
+    // Each insole's force in multiples of its own standing load, as the
+    // suit's is in body weights.
+    let g = insoles.map(|t| {
+        let f = lowpass_rows(&t.time_s, &insole_force(t), suit.sigma_s);
+        let level = load_level(&f).unwrap_or(1.0);
+        f.iter().map(|v| v / level).collect::<Vec<f32>>()
+    });
     let fits: [&ClockFit; 2] = [&report.left_insole, &report.right_insole];
     let own: [&Vec<JumpEvent>; 2] = [&jumps.left_insole, &jumps.right_insole];
     let root = BitMapBackend::new(path, (1400, 900)).into_drawing_area();
     root.fill(&WHITE)?;
     let root = root.titled(
         &format!(
-            "take {}: |specific force| of the feet around the sync jumps",
+            "take {}: vertical force around the sync jumps (standing = 1)",
             report.take
         ),
         ("sans-serif", 24),
@@ -74,12 +81,12 @@ pub fn plot(
         let suit_trace: Trace = (0..=400)
             .filter_map(|i| {
                 let x = -1.0 + i as f64 * 0.005;
-                imu.g_at(c + x).map(|v| (x, v))
+                suit.at(c + x).map(|v| (x, v))
             })
             .collect();
         for (col, aligned) in [false, true].into_iter().enumerate() {
             let mut traces: Vec<(String, RGBColor, Trace)> = vec![(
-                "suit, left foot (virtual IMU)".into(),
+                "suit, centre of mass: 1 + a_z / g".into(),
                 BLACK,
                 suit_trace.clone(),
             )];
@@ -117,7 +124,7 @@ pub fn plot(
                 .iter()
                 .flat_map(|t| t.2.iter().map(|p| p.1))
                 .fold(2.0f64, f64::max)
-                .min(12.0)
+                .min(6.0)
                 * 1.05;
             let mut chart = ChartBuilder::on(&panels[row * 2 + col])
                 .caption(caption, ("sans-serif", 16))
@@ -128,7 +135,7 @@ pub fn plot(
             chart
                 .configure_mesh()
                 .x_desc("seconds from the jump's centre")
-                .y_desc("|a + g| (g)")
+                .y_desc("vertical force (standing = 1)")
                 .label_style(("sans-serif", 12))
                 .draw()?;
             for (name, colour, trace) in traces {

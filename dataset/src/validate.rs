@@ -286,17 +286,18 @@ fn check_take(path: &Path) -> Vec<String> {
                 last_time = *v;
             }
         }
-        // Values that must be finite and within physical ranges.
-        for (col, lo, hi) in [
-            ("position", -1e4f32, 1e4f32),
-            ("pressure_left", 0.0, 100.0),
-            ("pressure_right", 0.0, 100.0),
-            ("vgrf_left", 0.0, 10.0),
-            ("vgrf_right", 0.0, 10.0),
-            ("acc_left", -16.5, 16.5),
-            ("acc_right", -16.5, 16.5),
-            ("gyro_left", -2100.0, 2100.0),
-            ("gyro_right", -2100.0, 2100.0),
+        // Values that must be within physical ranges and finite, except the
+        // angular rates, which are NaN where the export had none.
+        for (col, lo, hi, nan_ok) in [
+            ("position", -1e4f32, 1e4f32, false),
+            ("pressure_left", 0.0, 100.0, false),
+            ("pressure_right", 0.0, 100.0, false),
+            ("vgrf_left", 0.0, 10.0, false),
+            ("vgrf_right", 0.0, 10.0, false),
+            ("acc_left", -16.5, 16.5, false),
+            ("acc_right", -16.5, 16.5, false),
+            ("gyro_left", -2100.0, 2100.0, true),
+            ("gyro_right", -2100.0, 2100.0, true),
         ] {
             let values = b
                 .column_by_name(col)
@@ -306,6 +307,7 @@ fn check_take(path: &Path) -> Vec<String> {
                 v.values()
                     .iter()
                     .copied()
+                    .filter(|x| !(nan_ok && x.is_nan()))
                     .find(|x| !(x.is_finite() && *x >= lo && *x <= hi))
             });
             if let Some(bad) = bad {

@@ -11,6 +11,7 @@ use underfoot_drivers::{CELL_COUNT, InsoleSample, Side};
 use crate::anthropometry::SimSubject;
 use crate::loads::CellPatterns;
 use crate::plan::{G, Plan};
+use crate::sensor::{Gyro, InsoleSensorModel};
 
 /// Sensor noise and artefacts of one insole.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -61,10 +62,22 @@ pub const IMU_AVERAGING_S: f64 = 0.01;
 
 /// The IMU's true reading at `t`: acceleration in g including gravity and angular
 /// rate in dps, both in the insole (foot segment) frame, averaged over
-/// ±[`IMU_AVERAGING_S`]. The IMU sits at the insole's centre.
+/// ±[`IMU_AVERAGING_S`]. The IMU sits at the insole's centre (the fixed model).
 pub fn imu_truth(plan: &Plan, subject: &SimSubject, side: Side, t: f64) -> (Vec3, Vec3) {
-    let h = IMU_AVERAGING_S;
-    let imu = subject.foot.insole_point(0.0, 0.0, side == Side::Left);
+    imu_averaged(plan, subject, side, 0.0, IMU_AVERAGING_S, t)
+}
+
+/// The reading of an IMU at `along` (Moticon's normalised insole length) with a
+/// symmetric averaging of half-width `h` seconds, in the insole's frame.
+fn imu_averaged(
+    plan: &Plan,
+    subject: &SimSubject,
+    side: Side,
+    along: f32,
+    h: f64,
+    t: f64,
+) -> (Vec3, Vec3) {
+    let imu = subject.foot.insole_point(along, 0.0, side == Side::Left);
     let at = |t: f64| {
         let f = plan.foot(subject, side, t);
         (f.ankle_m + f.foot * imu, f.foot)
@@ -78,6 +91,47 @@ pub fn imu_truth(plan: &Plan, subject: &SimSubject, side: Side, t: f64) -> (Vec3
     let omega_world = angular_velocity(q0, q2, 2.0 * h);
     let gyro_dps = (q1.inverse() * omega_world).to_array().map(f32::to_degrees);
     (acc_g, Vec3::from(gyro_dps))
+}
+
+/// Gauss-Laguerre nodes and weights (four points): `∫ e^-u f(u) du` over
+/// `[0, ∞)`, exact for polynomials up to degree 7, so a causal first-order
+/// low-pass costs four evaluations instead of a fine sub-sampled convolution.
+const LAGUERRE: [(f64, f64); 4] = [
+    (0.322_547_689_619_392, 0.603_154_104_341_634),
+    (1.745_761_101_158_346, 0.357_418_692_437_800),
+    (4.536_620_296_921_128, 0.038_887_908_515_005),
+    (9.395_070_912_301_133, 0.000_539_294_705_561),
+];
+
+/// The IMU's reading under a take's sensor model: placed, filtered (symmetric
+/// averaging, then the causal low-pass) and tilted; before bias, scale and noise.
+pub fn imu_reading(
+    plan: &Plan,
+    subject: &SimSubject,
+    side: Side,
+    model: &InsoleSensorModel,
+    t: f64,
+) -> (Vec3, Vec3) {
+    let h = model.filter.averaging_half_width_s;
+    let tau = model.filter.causal_time_constant_s;
+    let (acc, gyro) = if tau > 0.0 {
+        let mut sum = (Vec3::ZERO, Vec3::ZERO);
+        for (x, w) in LAGUERRE {
+            let (a, g) = imu_averaged(plan, subject, side, model.imu_along, h, t - tau * x);
+            sum.0 += a * w as f32;
+            sum.1 += g * w as f32;
+        }
+        sum
+    } else {
+        imu_averaged(plan, subject, side, model.imu_along, h, t)
+    };
+    let tilt = model.tilt();
+    if tilt == Quat::IDENTITY {
+        (acc, gyro)
+    } else {
+        let inv = tilt.inverse();
+        (inv * acc, inv * gyro)
+    }
 }
 
 /// World-frame angular velocity (rad/s) turning `a` into `b` over `dt` seconds.
@@ -96,6 +150,7 @@ pub fn angular_velocity(a: Quat, b: Quat, dt: f64) -> Vec3 {
 /// One insole's sensors for a take: noise generator and per-take biases.
 pub struct InsoleSensor {
     pub side: Side,
+    pub model: InsoleSensorModel,
     noise: InsoleNoise,
     acc_bias: Vec3,
     gyro_bias: Vec3,
@@ -103,12 +158,18 @@ pub struct InsoleSensor {
 }
 
 impl InsoleSensor {
-    pub fn new(side: Side, noise: &InsoleNoise, rng: &mut impl Rng) -> InsoleSensor {
+    pub fn new(
+        side: Side,
+        model: &InsoleSensorModel,
+        noise: &InsoleNoise,
+        rng: &mut impl Rng,
+    ) -> InsoleSensor {
         let normal = Normal::new(0.0f32, 1.0).expect("unit normal");
         let mut n3 =
             |s: f32| Vec3::new(normal.sample(rng), normal.sample(rng), normal.sample(rng)) * s;
         InsoleSensor {
             side,
+            model: *model,
             acc_bias: n3(noise.acceleration_bias_std_g),
             gyro_bias: n3(noise.angular_rate_bias_std_dps),
             noise: noise.clone(),
@@ -131,15 +192,17 @@ impl InsoleSensor {
         let n = &self.noise;
         let mut pressure = [0.0f32; CELL_COUNT];
         for i in 0..CELL_COUNT {
-            let p = cells_n[i] / patterns.areas_cm2[i];
+            let p = cells_n[i] / patterns.areas_cm2[i] * self.model.pressure_gain;
             let std = n.pressure_std_n_cm2 + n.pressure_std_per_n_cm2 * p;
             let noisy = p + std * self.normal.sample(rng);
             pressure[i] = quantise(noisy.max(0.0), PRESSURE_STEP_N_CM2);
         }
-        let (acc, gyro) = imu_truth(plan, subject, self.side, t);
+        let (acc, gyro) = imu_reading(plan, subject, self.side, &self.model, t);
         let impact = self.impact(plan, t);
         let mut g = |s: f32| self.normal.sample(rng) * s;
-        let acc = acc
+        let m = &self.model;
+        let acc = acc * m.acceleration_scale
+            + Vec3::from(m.acceleration_bias_g)
             + self.acc_bias
             + Vec3::new(
                 g(n.acceleration_std_g),
@@ -157,6 +220,11 @@ impl InsoleSensor {
             .clamp(Vec3::splat(-16.0), Vec3::splat(16.0))
             .to_array()
             .map(|x| quantise(x, ACCELERATION_STEP_G));
+        let gyro = if m.gyro == Gyro::Flat {
+            Vec3::ZERO
+        } else {
+            gyro
+        };
         let angular_rate_dps = gyro
             .clamp(Vec3::splat(-2000.0), Vec3::splat(2000.0))
             .to_array()

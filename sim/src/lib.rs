@@ -21,6 +21,7 @@ pub mod insole;
 pub mod loads;
 pub mod plan;
 pub mod pose;
+pub mod sensor;
 pub mod session;
 pub mod suit;
 pub mod take;
@@ -29,5 +30,6 @@ pub mod vertical;
 
 pub use activity::Activity;
 pub use anthropometry::{SimSubject, random_subject};
+pub use sensor::{SensorModel, SensorModels};
 pub use session::{SessionConfig, simulate_session};
 pub use take::{Take, TakeConfig};

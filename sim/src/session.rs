@@ -25,6 +25,7 @@ use crate::activity::Activity;
 use crate::anthropometry::{SimSubject, random_subject};
 use crate::clock::ClockConfig;
 use crate::insole::InsoleNoise;
+use crate::sensor::SensorModels;
 use crate::take::{Take, TakeConfig};
 use crate::truth::{FilesTruth, TruthFrame};
 
@@ -41,6 +42,8 @@ pub struct SessionConfig {
     pub sync_csv: bool,
     pub clock: ClockConfig,
     pub noise: InsoleNoise,
+    /// The fixed sensor model or one drawn per take (recorded in its truth).
+    pub sensors: SensorModels,
 }
 
 impl SessionConfig {
@@ -54,6 +57,7 @@ impl SessionConfig {
             sync_csv: false,
             clock: ClockConfig::default(),
             noise: InsoleNoise::default(),
+            sensors: SensorModels::Fixed,
         }
     }
 
@@ -62,6 +66,7 @@ impl SessionConfig {
             clock: self.clock.clone(),
             noise: self.noise.clone(),
             derivatives: self.derivatives,
+            sensors: self.sensors,
             ..TakeConfig::new(activity, self.seconds)
         }
     }

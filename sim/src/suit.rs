@@ -11,7 +11,7 @@ use underfoot_drivers::{SEGMENT_COUNT, Segment, Skeleton};
 use crate::insole::angular_velocity;
 use crate::pose::Pose;
 
-/// The suit's frame rate, Hz.
+/// The suit's frame rate under the fixed sensor model, Hz.
 pub const SUIT_RATE_HZ: f64 = 240.0;
 
 /// MVN writes six decimals; so do we, so that file sizes and parse costs are MVN's.
@@ -105,19 +105,21 @@ pub const CALIBRATION: [FrameType; 3] =
     [FrameType::Identity, FrameType::TPose, FrameType::TPoseIsb];
 
 /// Frame `index` of a take from the poses at frames `index - 2 ..= index + 2`
-/// (the derivatives are central differences at 240 Hz). `epoch_ms` is the
+/// (the derivatives are central differences at `rate_hz`). `epoch_ms` is the
 /// recording's start as Unix milliseconds.
 pub fn normal_frame(
     window: &[Pose; 5],
     index: usize,
     epoch_ms: f64,
     derivatives: bool,
+    rate_hz: f64,
+    centre_of_mass: bool,
 ) -> MvnxFrame {
-    let h = 1.0 / SUIT_RATE_HZ;
-    let time_ms = (index as f64 * 1000.0 / SUIT_RATE_HZ).floor();
+    let h = 1.0 / rate_hz;
+    let time_ms = (index as f64 * 1000.0 / rate_hz).floor();
     let mut f = MvnxFrame::new(FrameType::Normal, time_ms, index as i64);
-    let frames = index % SUIT_RATE_HZ as usize;
-    let secs = index / SUIT_RATE_HZ as usize;
+    let frames = index % rate_hz as usize;
+    let secs = index / rate_hz as usize;
     f.tc = Some(format!(
         "{:02}:{:02}:{:02}:{:03}",
         secs / 3600,
@@ -174,6 +176,9 @@ pub fn normal_frame(
             .map(|&b| if b { 1.0 } else { 0.0 })
             .collect(),
     );
+    if !centre_of_mass {
+        return f;
+    }
     let com_v = (window[3].com_m - window[1].com_m) / (2.0 * h) as f32;
     let com_a = (window[3].com_m - 2.0 * c.com_m + window[1].com_m) / (h * h) as f32;
     f.set(

@@ -20,7 +20,8 @@ use crate::insole::{InsoleNoise, InsoleSensor};
 use crate::loads::{CellPatterns, Loads, loads};
 use crate::plan::{G, Plan, PlanBuilder};
 use crate::pose::{Pose, pose, reach_violations, standing_com_above_pelvis};
-use crate::suit::{CALIBRATION, SUIT_RATE_HZ, calibration_frame, mvnx_header, normal_frame};
+use crate::sensor::{Gyro, SensorModel, SensorModels};
+use crate::suit::{CALIBRATION, calibration_frame, mvnx_header, normal_frame};
 use crate::truth::{
     FilesTruth, InsoleTruth, JumpTruth, SpanTruth, SuitTruth, TRUTH_RATE_HZ, TakeTruth, TruthFrame,
 };
@@ -35,8 +36,13 @@ pub struct TakeConfig {
     pub seconds: f64,
     pub clock: ClockConfig,
     pub noise: InsoleNoise,
-    /// Write MVN's velocity and acceleration elements (some exports leave them out).
+    /// Write MVN's velocity and acceleration elements (some exports leave them out)
+    /// under the fixed sensor model; a random model draws this itself.
     pub derivatives: bool,
+    /// The fixed sensor model, or one drawn per take from its seed.
+    pub sensors: SensorModels,
+    /// A model given outright, in place of `sensors` (tests of one variant).
+    pub sensor_model: Option<SensorModel>,
     /// Range of the sync jumps' centre-of-mass rise, metres.
     pub jump_height_m: (f64, f64),
     /// Range of the quiet standing between the jumps and the activity, seconds.
@@ -51,6 +57,8 @@ impl TakeConfig {
             clock: ClockConfig::default(),
             noise: InsoleNoise::default(),
             derivatives: true,
+            sensors: SensorModels::Fixed,
+            sensor_model: None,
             jump_height_m: (0.12, 0.2),
             quiet_s: (1.0, 2.0),
         }
@@ -68,8 +76,11 @@ pub struct Take {
     pub com_above_pelvis_m: f64,
     pub patterns: CellPatterns,
     pub schedule: InsoleSchedule,
-    /// Number of 240 Hz suit frames.
+    pub sensor: SensorModel,
+    /// Number of suit frames at `sensor.suit.rate_hz`, dropped ones included.
     pub suit_frames: usize,
+    /// Suit frames left out of the MVNX file, in order.
+    pub dropped_frames: Vec<usize>,
     pub start: NaiveDateTime,
     serials: [String; 2],
 }
@@ -158,6 +169,12 @@ impl Take {
             format!("SN{:04}", rng.random_range(1000..10000)),
             format!("SN{:04}", rng.random_range(1000..10000)),
         ];
+        let sensor = config
+            .sensor_model
+            .clone()
+            .unwrap_or_else(|| SensorModel::draw(config.sensors, config.derivatives, seed));
+        let suit_frames = (suit_end * sensor.suit.rate_hz).floor() as usize;
+        let dropped_frames = dropped_frames(&sensor, suit_frames, seed);
         Take {
             name: name.to_string(),
             subject: subject.clone(),
@@ -168,14 +185,20 @@ impl Take {
             com_above_pelvis_m,
             patterns: CellPatterns::for_size(subject.subject.insole_size),
             schedule,
-            suit_frames: (suit_end * SUIT_RATE_HZ).floor() as usize,
+            sensor,
+            suit_frames,
+            dropped_frames,
             start,
             serials,
         }
     }
 
+    pub fn suit_rate_hz(&self) -> f64 {
+        self.sensor.suit.rate_hz
+    }
+
     pub fn duration_s(&self) -> f64 {
-        self.suit_frames as f64 / SUIT_RATE_HZ
+        self.suit_frames as f64 / self.suit_rate_hz()
     }
 
     pub fn pose(&self, t: f64) -> Pose {
@@ -209,7 +232,9 @@ impl Take {
             "underfoot-sim take {} ({}), seed {}",
             self.name, self.config.activity, self.seed
         );
+        let rate = self.suit_rate_hz();
         let mut header = mvnx_header(&self.subject.skeleton, &self.subject.subject.id, &comment);
+        header.frame_rate_hz = rate;
         let epoch_ms = self.start.and_utc().timestamp_millis() as f64;
         header.rec_date = Some(self.start.format("%a %b %e %H:%M:%S.%3f %Y").to_string());
         header.rec_date_ms = Some(epoch_ms as i64);
@@ -218,10 +243,18 @@ impl Take {
         for t in CALIBRATION {
             w.write_frame(&calibration_frame(&self.subject.skeleton, t))?;
         }
-        let at = |i: isize| self.pose(i as f64 / SUIT_RATE_HZ);
+        let at = |i: isize| self.pose(i as f64 / rate);
         let mut window: [Pose; 5] = std::array::from_fn(|k| at(k as isize - 2));
+        let suit = &self.sensor.suit;
+        let mut noise = SuitNoise::new(suit, self.seed);
+        let mut dropped = self.dropped_frames.iter().peekable();
         for i in 0..self.suit_frames {
-            w.write_frame(&normal_frame(&window, i, epoch_ms, self.config.derivatives))?;
+            if dropped.next_if_eq(&&i).is_none() {
+                let mut frame =
+                    normal_frame(&window, i, epoch_ms, suit.derivatives, rate, suit.centre_of_mass);
+                noise.apply(&mut frame);
+                w.write_frame(&frame)?;
+            }
             window.rotate_left(1);
             window[4] = at(i as isize + 3);
         }
@@ -245,9 +278,10 @@ impl Take {
     /// start, gaps and skipped timestamp of the schedule.
     pub fn opengo(&self) -> OpenGoExport {
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ 0x0105_0a1e);
+        let models = &self.sensor.insoles;
         let sensors = [
-            InsoleSensor::new(Side::Left, &self.config.noise, &mut rng),
-            InsoleSensor::new(Side::Right, &self.config.noise, &mut rng),
+            InsoleSensor::new(Side::Left, &models[0], &self.config.noise, &mut rng),
+            InsoleSensor::new(Side::Right, &models[1], &self.config.noise, &mut rng),
         ];
         let rows = self.schedule.time_s.len();
         let mut samples: [Vec<Option<InsoleSample>>; 2] =
@@ -283,11 +317,19 @@ impl Take {
         header.tag = Some(String::new());
         let mut channels = Vec::new();
         for (s, side) in Side::BOTH.into_iter().enumerate() {
+            let gyro_absent = models[s].gyro == Gyro::Absent;
             for quantity in Quantity::all() {
-                let present: Vec<bool> = samples[s].iter().map(Option::is_some).collect();
+                let absent = gyro_absent && matches!(quantity, Quantity::AngularRate(_));
+                let present: Vec<bool> = samples[s]
+                    .iter()
+                    .map(|x| x.is_some() && !absent)
+                    .collect();
                 let values = samples[s]
                     .iter()
-                    .map(|x| x.as_ref().map_or(f32::NAN, |x| sample_value(x, quantity)))
+                    .map(|x| match x {
+                        Some(x) if !absent => sample_value(x, quantity),
+                        _ => f32::NAN,
+                    })
                     .collect();
                 channels.push(Channel {
                     side,
@@ -353,7 +395,8 @@ impl Take {
                 gaps: t.gaps.clone(),
             }
         };
-        let frame = |t: f64| (t * SUIT_RATE_HZ).round().max(0.0) as usize;
+        let rate = self.suit_rate_hz();
+        let frame = |t: f64| (t * rate).round().max(0.0) as usize;
         let jumps = self
             .plan
             .jumps
@@ -382,7 +425,7 @@ impl Take {
         let (a0, a1) = self.plan.activity_s;
         TakeTruth {
             format: "underfoot-sim-truth",
-            version: 1,
+            version: 2,
             take: self.name.clone(),
             subject: self.subject.subject.id.clone(),
             activity: self.config.activity.name().to_string(),
@@ -392,9 +435,10 @@ impl Take {
             insole_size: self.subject.subject.insole_size,
             suit: SuitTruth {
                 clock: ClockModel::IDENTITY,
-                rate_hz: SUIT_RATE_HZ,
+                rate_hz: rate,
                 frames: self.suit_frames,
-                time_convention: "frame i is at i / 240 s; MVNX time = floor(1000 i / 240) ms",
+                time_convention: "frame i is at i / rate_hz s; MVNX time = floor(1000 i / rate_hz) ms",
+                dropped_frames: self.dropped_frames.clone(),
             },
             app: s.app,
             left_insole: insole(Side::Left),
@@ -404,10 +448,7 @@ impl Take {
             activity_span: SpanTruth {
                 start_s: a0,
                 stop_s: a1,
-                mocap_frames: [
-                    (a0 * SUIT_RATE_HZ).ceil() as usize,
-                    (a1 * SUIT_RATE_HZ).ceil() as usize,
-                ],
+                mocap_frames: [(a0 * rate).ceil() as usize, (a1 * rate).ceil() as usize],
                 truth_frames: [
                     (a0 * TRUTH_RATE_HZ).ceil() as usize,
                     (a1 * TRUTH_RATE_HZ).ceil() as usize,
@@ -416,6 +457,7 @@ impl Take {
             files,
             clock_config: self.config.clock.clone(),
             insole_noise: self.config.noise.clone(),
+            sensor_model: self.sensor.clone(),
         }
     }
 }
@@ -427,9 +469,10 @@ impl Take {
     /// one row (10 ms) off; that is the format's limit, not the truth's.
     pub fn true_sync_spans(&self) -> SyncSpans {
         let (a0, a1) = self.plan.activity_s;
+        let rate = self.suit_rate_hz();
         let mocap = Span {
-            start: (a0 * SUIT_RATE_HZ).ceil() as i64,
-            stop: ((a1 * SUIT_RATE_HZ).floor() as i64).min(self.suit_frames as i64 - 1),
+            start: (a0 * rate).ceil() as i64,
+            stop: ((a1 * rate).floor() as i64).min(self.suit_frames as i64 - 1),
         };
         let insole = |side: Side| {
             let clock = self.schedule.timing(side).clock;
@@ -466,3 +509,92 @@ fn sample_value(s: &InsoleSample, q: Quantity) -> f32 {
 }
 
 const _: () = assert!(CELL_COUNT == 16);
+
+/// The suit frames a take's file leaves out: runs of 1 to 3 frames at the model's
+/// rate per minute, never the first or last second (the file's span stays the
+/// recording's).
+fn dropped_frames(sensor: &SensorModel, frames: usize, seed: u64) -> Vec<usize> {
+    let suit = &sensor.suit;
+    if suit.dropped_runs_per_minute <= 0.0 {
+        return Vec::new();
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xd20f_f3d0_0000_0002);
+    let rate = suit.rate_hz;
+    let minutes = frames as f64 / rate / 60.0;
+    let runs = (suit.dropped_runs_per_minute * minutes).round() as usize;
+    let margin = rate as usize;
+    if frames <= 2 * margin + 3 {
+        return Vec::new();
+    }
+    let mut out: Vec<usize> = Vec::new();
+    for _ in 0..runs {
+        let first = rng.random_range(margin..frames - margin - 3);
+        let len = rng.random_range(1..=3);
+        out.extend(first..first + len);
+    }
+    out.sort_unstable();
+    out.dedup();
+    out
+}
+
+/// White noise on the positions and orientations the suit writes, from a
+/// stream of its own so that noise-free models write the same bytes.
+struct SuitNoise {
+    rng: ChaCha8Rng,
+    position_m: f32,
+    orientation_rad: f32,
+    normal: rand_distr::Normal<f32>,
+}
+
+impl SuitNoise {
+    fn new(suit: &crate::sensor::SuitSensorModel, seed: u64) -> SuitNoise {
+        SuitNoise {
+            rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5017_0e15_e000_0003),
+            position_m: suit.position_noise_m,
+            orientation_rad: suit.orientation_noise_rad,
+            normal: rand_distr::Normal::new(0.0, 1.0).expect("unit normal"),
+        }
+    }
+
+    fn apply(&mut self, frame: &mut underfoot_drivers::mvnx::MvnxFrame) {
+        use rand_distr::Distribution;
+        use underfoot_drivers::mvnx::Element;
+        let six = crate::suit::six;
+        if self.position_m > 0.0 {
+            for element in [Element::Position, Element::CenterOfMass] {
+                let Some(v) = frame.get(element).map(<[f32]>::to_vec) else {
+                    continue;
+                };
+                // The centre of mass's position is its first three values.
+                let count = if element == Element::Position {
+                    v.len()
+                } else {
+                    3
+                };
+                let mut v = v;
+                for x in v.iter_mut().take(count) {
+                    *x = six(*x + self.position_m * self.normal.sample(&mut self.rng));
+                }
+                frame.set(element, v);
+            }
+        }
+        if self.orientation_rad > 0.0 {
+            if let Some(v) = frame.get(Element::Orientation).map(<[f32]>::to_vec) {
+                let mut v = v;
+                for q in v.chunks_exact_mut(4) {
+                    let axis = glam::Vec3::new(
+                        self.normal.sample(&mut self.rng),
+                        self.normal.sample(&mut self.rng),
+                        self.normal.sample(&mut self.rng),
+                    );
+                    // A rotation vector with this standard deviation per axis.
+                    let noise = glam::Quat::from_scaled_axis(axis * self.orientation_rad);
+                    let r = noise * glam::Quat::from_xyzw(q[1], q[2], q[3], q[0]);
+                    let r = if r.w < 0.0 { -r } else { r };
+                    q.copy_from_slice(&[r.w, r.x, r.y, r.z].map(six));
+                }
+                frame.set(Element::Orientation, v);
+            }
+        }
+    }
+}

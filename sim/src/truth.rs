@@ -11,6 +11,7 @@ use underfoot_drivers::CELL_COUNT;
 
 use crate::clock::{ClockConfig, ClockModel, Gap};
 use crate::insole::InsoleNoise;
+use crate::sensor::SensorModel;
 
 /// Rate of the per-frame truth, Hz (the insoles' rate, on the suit's clock).
 pub const TRUTH_RATE_HZ: f64 = 100.0;
@@ -38,6 +39,8 @@ pub struct TakeTruth {
     pub files: FilesTruth,
     pub clock_config: ClockConfig,
     pub insole_noise: InsoleNoise,
+    /// What the devices' sensors and software did to the truth.
+    pub sensor_model: SensorModel,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -49,6 +52,8 @@ pub struct SuitTruth {
     /// Frame `i` is at `i / rate_hz` seconds; the MVNX `time` attribute is that
     /// in whole milliseconds, rounded down, as MVN writes it.
     pub time_convention: &'static str,
+    /// Frames missing from the file (their indices; the others keep theirs).
+    pub dropped_frames: Vec<usize>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -72,7 +77,7 @@ pub struct JumpTruth {
     pub takeoff_s: f64,
     pub landing_s: f64,
     pub end_s: f64,
-    /// 240 Hz suit frames of start, takeoff, landing, end (nearest).
+    /// Suit frames of start, takeoff, landing, end (nearest).
     pub mocap_frames: [usize; 4],
     /// The takeoff and landing on the left and right insoles' clocks.
     pub left_insole_s: [f64; 2],
@@ -83,7 +88,7 @@ pub struct JumpTruth {
 pub struct SpanTruth {
     pub start_s: f64,
     pub stop_s: f64,
-    /// Suit frames `[start, stop)` at 240 Hz.
+    /// Suit frames `[start, stop)` at the suit's rate.
     pub mocap_frames: [usize; 2],
     /// Truth frames `[start, stop)` at 100 Hz.
     pub truth_frames: [usize; 2],

@@ -1,5 +1,5 @@
-//! Clock models and their refinement by cross-correlating the feet's specific
-//! force around each jump.
+//! Clock models, how each device's was obtained, and the weighted line fit
+//! through a device's anchors.
 
 use serde::Serialize;
 
@@ -43,6 +43,30 @@ impl ClockModel {
     }
 }
 
+/// What a device's final clock model rests on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ClockSource {
+    /// The force matches at the sync jumps alone.
+    Jumps,
+    /// The jumps and the force matches over the whole take, which explained
+    /// the data as well as the jumps did.
+    WholeTake,
+    /// UnderPressure's `sync.csv`: nothing was detected.
+    SyncCsv,
+}
+
+/// The state of an insole's angular-rate channels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GyroState {
+    Present,
+    /// No value in the export.
+    Absent,
+    /// Constant values (a disabled sensor).
+    Flat,
+}
+
 /// A device's fitted clock with how it was obtained.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ClockFit {
@@ -51,92 +75,24 @@ pub struct ClockFit {
     /// Jumps the fit rests on; with one, only the offset is estimated.
     pub jumps_used: usize,
     pub drift_estimated: bool,
-    /// Per jump: the refinement's shift (ms) and match score (0..1, 1 = the
-    /// signals coincide).
+    pub source: ClockSource,
+    /// Per jump: the force match's correction (ms) of the clock the flight
+    /// edges gave, and its score (the share of the suit's force variance the
+    /// insole explains, 0..1).
     pub refinement_ms: Vec<f64>,
     pub match_score: Vec<f64>,
-    /// Windows of the whole take the final fit rests on (0: the jumps alone).
+    /// Windows of the whole take that matched (0: none, or the jumps alone).
     pub windows_used: usize,
-}
-
-/// One signal both devices measure: the suit's version as a function of suit
-/// time, the device's per row (NaN where missing).
-pub type Channel<'a> = (&'a dyn Fn(f64) -> Option<f64>, &'a [f32]);
-
-/// The shift (seconds, added to the suit times the model gives) that best
-/// overlays the device's samples on the suit's signals over the device-time
-/// window `[a, b]`, with its match score (0..1) and the device signals' summed
-/// variance (how much timing the window holds). Each channel's squared
-/// differences are normalised by its variance; each window's means are removed
-/// (a sensor bias shifts the level, not the timing). Searched over ±`span_ms` in
-/// 1 ms steps, then a parabola through the best three for the sub-millisecond
-/// part.
-pub fn refine(
-    channels: &[Channel<'_>],
-    device_t: &[f64],
-    window: (f64, f64),
-    model: &ClockModel,
-    span_ms: i32,
-) -> Option<(f64, f64, f64)> {
-    let lo = device_t.partition_point(|t| *t < window.0);
-    let hi = device_t.partition_point(|t| *t <= window.1);
-    let rows: Vec<usize> = (lo..hi)
-        .filter(|&i| channels.iter().all(|c| c.1[i].is_finite()))
-        .collect();
-    if rows.len() < 20 {
-        return None;
-    }
-    let times: Vec<f64> = rows.iter().map(|&i| model.to_suit(device_t[i])).collect();
-    let stats: Vec<(f64, f64)> = channels
-        .iter()
-        .map(|c| {
-            let v: Vec<f64> = rows.iter().map(|&i| f64::from(c.1[i])).collect();
-            let mean = v.iter().sum::<f64>() / v.len() as f64;
-            let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / v.len() as f64;
-            (mean, var)
-        })
-        .collect();
-    let total_var: f64 = stats.iter().map(|s| s.1).sum();
-    let cost = |lag: f64| -> Option<f64> {
-        let mut total = 0.0;
-        for (c, &(mean, var)) in channels.iter().zip(&stats) {
-            if var <= 0.0 {
-                continue;
-            }
-            let mut m = Vec::with_capacity(rows.len());
-            for &t in &times {
-                m.push(c.0(t + lag)?);
-            }
-            let m_mean = m.iter().sum::<f64>() / m.len() as f64;
-            let mut sum = 0.0;
-            for (&i, mv) in rows.iter().zip(&m) {
-                let d = (f64::from(c.1[i]) - mean) - (mv - m_mean);
-                sum += d * d;
-            }
-            total += sum / m.len() as f64 / var;
-        }
-        Some(total / channels.len() as f64)
-    };
-    const STEP: f64 = 0.001;
-    let costs: Vec<Option<f64>> = (-span_ms..=span_ms)
-        .map(|k| cost(f64::from(k) * STEP))
-        .collect();
-    let (best, c0) = costs
-        .iter()
-        .enumerate()
-        .filter_map(|(i, c)| c.map(|c| (i, c)))
-        .min_by(|a, b| a.1.total_cmp(&b.1))?;
-    let mut lag = (best as i32 - span_ms) as f64 * STEP;
-    if best > 0
-        && best + 1 < costs.len()
-        && let (Some(cm), Some(cp)) = (costs[best - 1], costs[best + 1])
-    {
-        let denom = cm - 2.0 * c0 + cp;
-        if denom > 0.0 {
-            lag += 0.5 * STEP * (cm - cp) / denom;
-        }
-    }
-    Some((lag, (1.0 - c0).clamp(0.0, 1.0), total_var))
+    /// Weighted RMS of the anchors about the final model, ms.
+    pub residual_ms: f64,
+    /// About two standard errors of the model at the jumps and between them,
+    /// ms (none for a `sync.csv`).
+    pub expected_error_ms: Option<f64>,
+    /// How much later the insole's IMU sees a jump's free fall than its
+    /// pressure cells see the flight, ms (mean over the jumps; its filter's
+    /// delay). Nothing in the clock depends on it.
+    pub imu_lag_ms: Option<f64>,
+    pub gyro: GyroState,
 }
 
 /// Weighted least-squares line `suit = device * scale + offset` through anchors
@@ -160,9 +116,93 @@ pub fn fit_line(anchors: &[(f64, f64, f64)]) -> Option<ClockModel> {
     })
 }
 
+/// One `(device, suit)` time pair a clock must pass through, with its
+/// standard error in suit seconds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Anchor {
+    pub device_s: f64,
+    pub suit_s: f64,
+    pub sigma_s: f64,
+}
+
+/// A weighted line through anchors, with its uncertainty.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LineFit {
+    pub model: ClockModel,
+    mean_device_s: f64,
+    weight: f64,
+    sxx: f64,
+    /// Reduced chi-square of the anchors about the line (1 when they scatter
+    /// as their errors say).
+    pub chi2: f64,
+    /// Weighted RMS of the anchors' residuals, seconds.
+    pub residual_rms_s: f64,
+}
+
+impl LineFit {
+    /// Standard error of the model's suit time at `device_s`, seconds, scaled up
+    /// where the anchors scatter more than their errors say.
+    pub fn sigma_at(&self, device_s: f64) -> f64 {
+        let d = device_s - self.mean_device_s;
+        (self.chi2.max(1.0) * (1.0 / self.weight + d * d / self.sxx)).sqrt()
+    }
+}
+
+/// Weighted least-squares line through anchors weighted by `1 / sigma²`.
+pub fn fit_anchors(anchors: &[Anchor]) -> Option<LineFit> {
+    let weighted: Vec<(f64, f64, f64)> = anchors
+        .iter()
+        .filter(|a| a.sigma_s > 0.0 && a.sigma_s.is_finite())
+        .map(|a| (a.device_s, a.suit_s, 1.0 / (a.sigma_s * a.sigma_s)))
+        .collect();
+    let model = fit_line(&weighted)?;
+    let w: f64 = weighted.iter().map(|a| a.2).sum();
+    let mx = weighted.iter().map(|a| a.2 * a.0).sum::<f64>() / w;
+    let sxx: f64 = weighted.iter().map(|a| a.2 * (a.0 - mx).powi(2)).sum();
+    let rss: f64 = weighted
+        .iter()
+        .map(|a| a.2 * (a.1 - model.to_suit(a.0)).powi(2))
+        .sum();
+    let dof = weighted.len().saturating_sub(2);
+    Some(LineFit {
+        model,
+        mean_device_s: mx,
+        weight: w,
+        sxx,
+        chi2: if dof > 0 { rss / dof as f64 } else { 1.0 },
+        residual_rms_s: (rss / w).sqrt(),
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn anchors_fit_a_line_with_its_errors() {
+        let truth = ClockModel {
+            offset_s: 0.5,
+            drift_ppm: -40.0,
+        };
+        let anchors: Vec<Anchor> = (0..11)
+            .map(|i| {
+                let d = i as f64 * 10.0;
+                // Alternating ±1 ms errors on 1 ms anchors: chi-square near 1.
+                let e = if i % 2 == 0 { 0.001 } else { -0.001 };
+                Anchor {
+                    device_s: d,
+                    suit_s: truth.to_suit(d) + e,
+                    sigma_s: 0.001,
+                }
+            })
+            .collect();
+        let fit = fit_anchors(&anchors).unwrap();
+        assert!((fit.model.drift_ppm - truth.drift_ppm).abs() < 30.0);
+        assert!((fit.residual_rms_s - 0.001).abs() < 1e-4);
+        // The middle is known best: sigma / sqrt(11) there, more at the ends.
+        assert!((fit.sigma_at(50.0) - 0.001 * fit.chi2.max(1.0).sqrt() / 11f64.sqrt()).abs() < 1e-9);
+        assert!(fit.sigma_at(0.0) > fit.sigma_at(50.0));
+    }
 
     #[test]
     fn two_pairs_give_offset_and_drift() {
@@ -182,23 +222,5 @@ mod tests {
                 drift_ppm: 0.0
             }
         );
-    }
-
-    #[test]
-    fn refinement_finds_a_sub_millisecond_shift() {
-        // A smooth bump at 240 Hz; the device samples it at 100 Hz, 7.3 ms late.
-        let rate = 240.0;
-        let bump = |t: f64| (-((t - 2.0) / 0.05).powi(2)).exp() as f32;
-        let _ = rate;
-        let suit = |t: f64| Some(f64::from(bump(t)));
-        let dt: Vec<f64> = (0..400).map(|i| i as f64 / 100.0).collect();
-        let dy: Vec<f32> = dt.iter().map(|t| bump(t + 0.0073)).collect();
-        let model = ClockModel {
-            offset_s: 0.0,
-            drift_ppm: 0.0,
-        };
-        let (lag, score, _) = refine(&[(&suit, &dy)], &dt, (1.5, 2.5), &model, 60).unwrap();
-        assert!((lag - 0.0073).abs() < 2e-4, "{lag}");
-        assert!(score > 0.99);
     }
 }

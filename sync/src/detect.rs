@@ -45,8 +45,12 @@ impl JumpEvent {
     }
 }
 
-/// Free falls of a signal sampled at `t` (NaN where missing; gaps of up to three
-/// samples inside a flight are bridged).
+/// Gaps (missing samples) of up to this long inside a flight are bridged,
+/// seconds: an export's gaps are 1-7 rows.
+const BRIDGE_S: f64 = 0.08;
+
+/// Free falls of a signal sampled at `t` (NaN where missing; gaps of up to
+/// [`BRIDGE_S`] inside a flight are bridged).
 pub fn flights(t: &[f64], g: &[f32]) -> Vec<Flight> {
     let n = t.len().min(g.len());
     let mut out = Vec::new();
@@ -58,15 +62,11 @@ pub fn flights(t: &[f64], g: &[f32]) -> Vec<Flight> {
         }
         let start = i;
         let mut end = i;
-        let mut missing = 0;
         let mut j = i + 1;
         while j < n {
             if g[j] < FLIGHT_G {
                 end = j;
-                missing = 0;
-            } else if g[j].is_nan() && missing < 3 {
-                missing += 1;
-            } else {
+            } else if !(g[j].is_nan() && t[j] - t[end] <= BRIDGE_S) {
                 break;
             }
             j += 1;
@@ -190,6 +190,49 @@ pub fn jumps(feet: [(&[f64], &[f32]); 2]) -> Vec<JumpEvent> {
         });
     }
     out
+}
+
+/// Jumps in one signal of the whole body's vertical force in body weights (the
+/// suit's centre of mass, or both insoles' summed load): flights where it is
+/// near 0, scored by their depth and the quiet standing around them.
+pub fn body_jumps(t: &[f64], s: &[f32]) -> Vec<JumpEvent> {
+    flights(t, s)
+        .into_iter()
+        .map(|f| {
+            let depth = f64::from(1.0 - f.min_g.max(0.0) / FLIGHT_G).clamp(0.0, 1.0);
+            let before = quiet(t, s, f.takeoff_s - 2.0, f.takeoff_s - 1.1);
+            let after = quiet(t, s, f.landing_s + 1.0, f.landing_s + 1.7);
+            JumpEvent {
+                takeoff_s: f.takeoff_s,
+                landing_s: f.landing_s,
+                quality: depth * before.max(after),
+            }
+        })
+        .collect()
+}
+
+/// A short description of what a body-force signal shows, for error messages.
+pub fn describe_body(what: &str, t: &[f64], s: &[f32], all: &[JumpEvent]) -> String {
+    let (mut lo, mut at) = (f32::INFINITY, 0.0);
+    for (x, y) in t.iter().zip(s) {
+        if *y < lo {
+            lo = *y;
+            at = *x;
+        }
+    }
+    let jumps: Vec<String> = all
+        .iter()
+        .map(|j| {
+            format!(
+                "{:.2}-{:.2} s (quality {:.2})",
+                j.takeoff_s, j.landing_s, j.quality
+            )
+        })
+        .collect();
+    format!(
+        "{what} lowest {lo:.2} body weights at {at:.2} s; flights: [{}]",
+        jumps.join(", ")
+    )
 }
 
 /// The sync jumps among a device's jumps: the first and the last of those with

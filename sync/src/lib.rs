@@ -1,19 +1,27 @@
-//! underfoot-sync: aligns a take's three devices (the suit and two insoles), which
-//! share no clock.
+//! underfoot-sync: aligns a take's three devices (the suit and two insoles),
+//! which share no clock.
 //!
-//! The double-leg jumps at the start and end of a take are found in each
-//! insole's accelerometer and in the suit's foot kinematics (both feet in free
-//! fall at once). Each insole's clock is fitted to the suit's as
-//! `t_suit = t_insole * (1 + drift) + offset` from the two jumps, refined by
-//! cross-correlating the feet's specific force around each jump with
-//! sub-millisecond interpolation. The take is then resampled onto a 100 Hz suit
-//! timeline (slerp for orientations, linear elsewhere, short insole gaps filled
-//! and flagged) and trimmed to the activity. UnderPressure's `sync.csv` can
-//! replace detection, and a detected alignment can be written as one.
+//! What the dataset needs aligned is the pressures with the motion, so the
+//! alignment rests on the one quantity both sides measure without a sensor
+//! model: the vertical force under the body ([`force`]). The insoles read it;
+//! the suit implies it as `m (g + a_z)` of the centre of mass. The
+//! double-leg jumps at the start and end of a take are found as flights in
+//! both (force near 0), paired across devices, and each insole's clock
+//! `t_suit = t_insole * (1 + drift) + offset` is anchored at them by matching
+//! the low-passed forces ([`matching`]); matches over the whole take (both
+//! insoles at once, since walking loads the feet in turn) refine it where
+//! they explain the data as well as the jumps do. The insole IMU's delay
+//! against its pressures is measured, not assumed. The take is then
+//! resampled onto a 100 Hz suit timeline (slerp for orientations, linear
+//! elsewhere, short insole gaps filled and flagged) and trimmed to the
+//! activity. UnderPressure's `sync.csv` can replace detection, and a detected
+//! alignment can be written as one.
 
 pub mod clock;
 pub mod detect;
 pub mod error;
+pub mod force;
+pub mod matching;
 pub mod resample;
 pub mod signal;
 pub mod track;
@@ -22,9 +30,11 @@ pub mod trim;
 use serde::Serialize;
 use underfoot_drivers::underpressure::{Span, SyncSpans};
 
+use clock::{Anchor, ClockSource, GyroState};
 pub use clock::{ClockFit, ClockModel};
 pub use detect::JumpEvent;
 pub use error::SyncError;
+use force::SuitForce;
 pub use resample::{AlignedInsole, AlignedTake, MissingSpan};
 pub use track::{InsoleTrack, MotionTrack, open_take, read_take};
 
@@ -32,8 +42,10 @@ pub use track::{InsoleTrack, MotionTrack, open_take, read_take};
 pub const ALIGNED_RATE_HZ: f64 = 100.0;
 const MAX_DRIFT_PPM: f64 = 500.0;
 const MIN_OVERLAP_S: f64 = 5.0;
-/// Cross-correlation windows over the whole take, seconds (half overlapping).
+/// Whole-take matching windows, seconds (half overlapping).
 const WINDOW_S: f64 = 2.0;
+/// A take is flagged good when every insole's expected error is within this, ms.
+pub const GOOD_EXPECTED_ERROR_MS: f64 = 2.0;
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct SyncOptions {
@@ -42,11 +54,6 @@ pub struct SyncOptions {
     pub max_gap_rows: usize,
     /// Trim the sync jumps and the quiet standing around them.
     pub trim: bool,
-    /// Standard deviation of the insoles' sample instants around their rows'
-    /// times, seconds (the simulator's default, 0.3 ms). The suit's signals are
-    /// blurred by it before matching; unmodelled, it biases the match wherever a
-    /// signal's rise and fall differ (gait initiation against termination).
-    pub jitter_s: f64,
 }
 
 impl Default for SyncOptions {
@@ -54,7 +61,6 @@ impl Default for SyncOptions {
         SyncOptions {
             max_gap_rows: 10,
             trim: true,
-            jitter_s: 0.0003,
         }
     }
 }
@@ -66,7 +72,8 @@ pub struct TimeSpan {
     pub stop_s: f64,
 }
 
-/// Detected jumps per device, each on its own clock.
+/// Detected jumps per device, each on its own clock: the suit's from its
+/// centre of mass, each insole's from its own pressures.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Jumps {
     pub suit: Vec<JumpEvent>,
@@ -83,8 +90,14 @@ pub struct SyncReport {
     pub left_insole: ClockFit,
     pub right_insole: ClockFit,
     pub jumps: Jumps,
-    /// 0..1: the weakest of the jumps' detection and match scores.
+    /// Where the suit's centre-of-mass acceleration came from.
+    pub suit_acceleration: Option<force::AccelerationSource>,
+    /// 0..1: 1 - (the larger expected error of the two insoles) / 5 ms, times
+    /// the weakest jump detection; see `good`.
     pub quality: f64,
+    /// Whether both insoles' expected errors are within
+    /// [`GOOD_EXPECTED_ERROR_MS`] and every jump matched (score >= 0.9).
+    pub good: bool,
     /// What the aligned take covers, and what was trimmed off either end.
     pub activity: TimeSpan,
     pub trimmed: Vec<TimeSpan>,
@@ -99,10 +112,32 @@ pub struct SyncResult {
     pub report: SyncReport,
 }
 
-struct Device<'a> {
+/// The state of an insole's angular-rate channels over its present rows.
+pub fn gyro_state(track: &InsoleTrack) -> GyroState {
+    let values: Vec<f32> = track
+        .angular_rate_dps
+        .iter()
+        .zip(&track.present)
+        .filter(|(_, p)| **p)
+        .flat_map(|(v, _)| v.to_array())
+        .filter(|x| x.is_finite())
+        .collect();
+    match values.first() {
+        None => GyroState::Absent,
+        Some(first) if values.iter().all(|x| x == first) => GyroState::Flat,
+        Some(_) => GyroState::Present,
+    }
+}
+
+/// One insole's forces and events, on its own clock.
+struct Insole<'a> {
     name: &'static str,
     track: &'a InsoleTrack,
-    g: Vec<f32>,
+    /// Total force per row, low-passed as the suit's (N, NaN where missing).
+    force: Vec<f32>,
+    /// Its own flights: its force below [`detect::FLIGHT_G`] of half the
+    /// insoles' summed standing load.
+    flights: Vec<detect::Flight>,
 }
 
 /// Aligns a take by detecting its sync jumps.
@@ -112,63 +147,70 @@ pub fn sync_take(
     insoles: [&InsoleTrack; 2],
     options: &SyncOptions,
 ) -> Result<SyncResult, SyncError> {
-    let suit_t: Vec<f64> = (0..motion.len()).map(|i| motion.time_s(i)).collect();
-    let suit_feet = [
-        signal::foot_origin_g(motion, 0),
-        signal::foot_origin_g(motion, 1),
-    ];
-    let suit_all = detect::jumps([(&suit_t, &suit_feet[0]), (&suit_t, &suit_feet[1])]);
-    let suit_jumps = detect::sync_jumps(&suit_all);
-    if suit_jumps.is_empty() {
+    let suit = SuitForce::new(motion);
+    let (suit_t, suit_s) = suit.series();
+    let suit_all = detect::body_jumps(&suit_t, &suit_s);
+    let describe_suit = || {
+        detect::describe_body(
+            &format!("centre-of-mass force (from {:?})", suit.source),
+            &suit_t,
+            &suit_s,
+            &suit_all,
+        )
+    };
+    if detect::sync_jumps(&suit_all).is_empty() {
         return Err(SyncError::NoJump {
             take: take.to_string(),
             device: format!("suit ({})", motion.source),
-            seen: detect::describe(
-                [(&suit_t, &suit_feet[0]), (&suit_t, &suit_feet[1])],
-                &suit_all,
-            ),
+            seen: describe_suit(),
         });
     }
-    let devices = [
-        Device {
-            name: "left insole",
-            track: insoles[0],
-            g: signal::insole_g(insoles[0]),
-        },
-        Device {
-            name: "right insole",
-            track: insoles[1],
-            g: signal::insole_g(insoles[1]),
-        },
-    ];
-    // Both insoles reach the export through the app's clock: a jump is both feet
-    // in free fall at once on the export's time axis.
-    let feet = [
-        (&devices[0].track.time_s[..], &devices[0].g[..]),
-        (&devices[1].track.time_s[..], &devices[1].g[..]),
-    ];
-    let insole_all = detect::jumps(feet);
-    let insole_jumps = detect::sync_jumps(&insole_all);
-    if insole_jumps.is_empty() {
+    let devices = insoles.map(|track| {
+        let force = force::lowpass_rows(&track.time_s, &force::insole_force(track), suit.sigma_s);
+        Insole {
+            name: if track.side == underfoot_drivers::Side::Left {
+                "left insole"
+            } else {
+                "right insole"
+            },
+            track,
+            force,
+            flights: Vec::new(),
+        }
+    });
+    let (insole_s, level) = summed_load(take, &devices)?;
+    let insole_t = &insoles[0].time_s;
+    let insole_all = detect::body_jumps(insole_t, &insole_s);
+    if detect::sync_jumps(&insole_all).is_empty() {
         return Err(SyncError::NoJump {
             take: take.to_string(),
             device: format!("insoles ({})", insoles[0].source),
-            seen: detect::describe(feet, &insole_all),
+            seen: detect::describe_body("both insoles' load", insole_t, &insole_s, &insole_all),
         });
     }
-    let mut notes = Vec::new();
-    let matched = match_jumps(&suit_all, &insole_all);
+    let mut devices = devices;
+    for d in devices.iter_mut() {
+        let own: Vec<f32> = d.force.iter().map(|f| f / (0.5 * level)).collect();
+        d.flights = detect::flights(&d.track.time_s, &own);
+    }
+    // Hops and an activity's own jumps are flights too: the sync jumps are the
+    // ones with quiet standing around them, and only where none of those pair
+    // up are the others tried.
+    let quiet = |all: &[JumpEvent]| -> Vec<JumpEvent> {
+        all.iter().copied().filter(|j| j.quality > 0.2).collect()
+    };
+    let mut matched = match_jumps(&quiet(&suit_all), &quiet(&insole_all));
+    if matched.is_empty() {
+        matched = match_jumps(&suit_all, &insole_all);
+    }
     if matched.is_empty() {
         return Err(SyncError::Disagree {
             take: take.to_string(),
             device: "insoles".into(),
             seen: format!(
                 "no jump of the suit ({}) matches one of the insoles ({}) in flight time",
-                detect::describe(
-                    [(&suit_t, &suit_feet[0]), (&suit_t, &suit_feet[1])],
-                    &suit_all
-                ),
-                detect::describe(feet, &insole_all)
+                describe_suit(),
+                detect::describe_body("both insoles' load", insole_t, &insole_s, &insole_all)
             ),
         });
     }
@@ -179,170 +221,415 @@ pub fn sync_take(
         [first, .., last] => vec![*first, *last],
         [] => unreachable!("checked above"),
     };
+    let mut notes = Vec::new();
     if pairs.len() < 2 {
         notes.push(format!(
             "one usable sync jump (suit {}, insoles {}): offsets only, drift not estimated",
-            suit_jumps.len(),
-            insole_jumps.len()
+            detect::sync_jumps(&suit_all).len(),
+            detect::sync_jumps(&insole_all).len()
         ));
     }
-    let imus = [
-        signal::VirtualImu::new(motion, 0),
-        signal::VirtualImu::new(motion, 1),
-    ];
-    // The suit's versions of each insole's two signals, tabulated at 2 ms (both
-    // are averages over ±10 ms, so linear interpolation on that grid is far
-    // below the match's resolution) and blurred by the insoles' jitter where it
-    // matters: below 1 ms it changes these averaged signals by nothing
-    // measurable.
-    let (t_lo, t_hi) = (motion.time_s(0), motion.end_s());
-    let sigma = if options.jitter_s >= 0.001 {
-        options.jitter_s
-    } else {
-        0.0
-    };
-    let tab = |f: &dyn Fn(f64) -> Option<f64>| {
-        signal::Tabulated::new(|t| blurred(f, t, sigma), t_lo, t_hi, 0.002)
-    };
-    let suit_acc = [0, 1].map(|k| tab(&|t| imus[k].g_at(t)));
-    let suit_gyro = [0, 1].map(|k| tab(&|t| imus[k].dps_at(t)));
-    let gyros = [
-        signal::insole_dps(insoles[0]),
-        signal::insole_dps(insoles[1]),
-    ];
-    let mut fits = Vec::new();
-    let mut per_device_jumps = Vec::new();
-    for (k, dev) in devices.iter().enumerate() {
-        // This insole's own flights at the joint jumps, on its own clock.
-        let own = detect::flights(&dev.track.time_s, &dev.g);
-        let mine: Vec<(JumpEvent, JumpEvent)> = pairs
-            .iter()
-            .map(|&(s, j)| {
-                let f = own
-                    .iter()
-                    .min_by(|a, b| {
-                        (a.takeoff_s - j.takeoff_s)
-                            .abs()
-                            .total_cmp(&(b.takeoff_s - j.takeoff_s).abs())
-                    })
-                    .filter(|f| (f.takeoff_s - j.takeoff_s).abs() < 0.1)
-                    .map_or(j, |f| JumpEvent {
-                        takeoff_s: f.takeoff_s,
-                        landing_s: f.landing_s,
-                        quality: j.quality,
-                    });
-                (s, f)
-            })
-            .collect();
-        let mut model = ClockModel::through(
-            &mine
-                .iter()
-                .map(|(s, d)| (d.centre_s(), s.centre_s()))
-                .collect::<Vec<_>>(),
-        );
-        let mut refinement = vec![0.0; mine.len()];
-        let mut scores = vec![0.0; mine.len()];
-        for _ in 0..2 {
-            let mut anchors = Vec::new();
-            for (n, (_, d)) in mine.iter().enumerate() {
-                let window = (d.takeoff_s - 0.6, d.landing_s + 0.6);
-                let centre = d.centre_s();
-                let acc = |t: f64| suit_acc[k].at(t);
-                let gyro = |t: f64| suit_gyro[k].at(t);
-                let channels: [clock::Channel<'_>; 2] = [(&acc, &dev.g), (&gyro, &gyros[k])];
-                match clock::refine(&channels, &dev.track.time_s, window, &model, 60) {
-                    Some((lag, score, _)) => {
-                        anchors.push((centre, model.to_suit(centre) + lag));
-                        refinement[n] += lag * 1000.0;
-                        scores[n] = score;
-                    }
-                    None => anchors.push((centre, model.to_suit(centre))),
-                }
-            }
-            model = ClockModel::through(&anchors);
-        }
-        // With the jumps fitted, every stretch of the take where the feet move
-        // carries timing: cross-correlate 2 s windows across the whole overlap and
-        // fit the clock through all of them, weighted by how much each holds. This
-        // averages out the insoles' sample jitter that limits a single jump.
-        let mut windows_used = 0;
-        if mine.len() >= 2 {
-            let t = &dev.track.time_s;
-            let (first, last) = (t[0], t[t.len() - 1]);
-            let mut anchors = Vec::new();
-            let mut a = first;
-            while a + WINDOW_S <= last {
-                let w = (a, a + WINDOW_S);
-                let acc = |t: f64| suit_acc[k].at(t);
-                let gyro = |t: f64| suit_gyro[k].at(t);
-                let channels: [clock::Channel<'_>; 2] = [(&acc, &dev.g), (&gyro, &gyros[k])];
-                if let Some((lag, score, var)) = clock::refine(&channels, t, w, &model, 6)
-                    && score > 0.5
-                    && lag.abs() < 0.0055
-                {
-                    let centre = 0.5 * (w.0 + w.1);
-                    anchors.push((centre, model.to_suit(centre) + lag, var * score));
-                }
-                a += WINDOW_S / 2.0;
-            }
-            if anchors.len() >= 3
-                && let Some(m) = clock::fit_line(&anchors)
-            {
-                model = m;
-                windows_used = anchors.len();
-            }
-        }
-        if model.drift_ppm.abs() > MAX_DRIFT_PPM {
-            return Err(SyncError::Drift {
-                take: take.to_string(),
-                device: dev.name.to_string(),
-                drift_ppm: model.drift_ppm,
-                seen: mine
-                    .iter()
-                    .map(|(s, d)| {
-                        format!("suit {:.3} s / insole {:.3} s", s.centre_s(), d.centre_s())
-                    })
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            });
-        }
-        let first = model.to_suit(dev.track.time_s.first().copied().unwrap_or(0.0));
-        let last = model.to_suit(dev.track.time_s.last().copied().unwrap_or(0.0));
-        let overlap = last.min(motion.end_s()) - first.max(motion.time_s(0));
-        if overlap < MIN_OVERLAP_S {
-            return Err(SyncError::Overlap {
-                take: take.to_string(),
-                device: dev.name.to_string(),
-                overlap_s: overlap.max(0.0),
-            });
-        }
-        fits.push(ClockFit {
-            model,
-            jumps_used: mine.len(),
-            drift_estimated: mine.len() >= 2,
-            refinement_ms: refinement,
-            match_score: scores,
-            windows_used,
-        });
-        per_device_jumps.push(mine.iter().map(|m| m.1).collect::<Vec<_>>());
+    let mut at_jumps = Vec::new();
+    for d in &devices {
+        at_jumps.push(jump_anchors(take, &suit, d, &pairs)?);
     }
-    let quality = pairs
+    let windows = if pairs.len() >= 2 {
+        window_anchors(
+            &suit,
+            [&devices[0], &devices[1]],
+            [at_jumps[0].model, at_jumps[1].model],
+        )
+    } else {
+        [Vec::new(), Vec::new()]
+    };
+    let mut fits = Vec::new();
+    for (k, d) in devices.iter().enumerate() {
+        let fit = final_fit(take, d, &at_jumps[k], &windows[k], &mut notes)?;
+        check_overlap(take, d, &fit.model, motion)?;
+        fits.push(fit);
+    }
+    let detection = pairs
         .iter()
         .map(|(s, i)| s.quality.min(i.quality))
-        .chain(fits.iter().flat_map(|f| f.match_score.iter().copied()))
         .fold(1.0, f64::min);
+    let worst = fits
+        .iter()
+        .map(|f| f.expected_error_ms.unwrap_or(f64::INFINITY))
+        .fold(0.0, f64::max);
+    let quality = ((1.0 - worst / 5.0).clamp(0.0, 1.0) * detection).clamp(0.0, 1.0);
+    let matched_all = fits
+        .iter()
+        .all(|f| f.match_score.iter().all(|s| *s >= 0.9));
+    let good = worst <= GOOD_EXPECTED_ERROR_MS && matched_all && pairs.len() >= 2;
     let suit_used: Vec<JumpEvent> = pairs.iter().map(|p| p.0).collect();
-    let (start, stop) = if options.trim {
+    let [left_fit, right_fit]: [ClockFit; 2] = fits.try_into().expect("two insoles");
+    let span = if options.trim {
         trim::activity_span(motion, &suit_used)
     } else {
         (motion.time_s(0), motion.end_s())
     };
-    let [left_fit, right_fit]: [ClockFit; 2] = fits.try_into().expect("two insoles");
-    let models = [left_fit.model, right_fit.model];
-    // The aligned timeline: suit seconds on a 100 Hz grid inside the activity
-    // and inside every device's recording.
-    let mut lo = start.max(motion.time_s(0));
-    let mut hi = stop.min(motion.end_s());
+    let filled = motion.filled.iter().filter(|f| **f).count();
+    if filled > 0 {
+        notes.push(format!(
+            "{filled} suit frames missing from the file were interpolated (slerp)"
+        ));
+    }
+    let (aligned, missing, activity) = timeline(
+        motion,
+        insoles,
+        [left_fit.model, right_fit.model],
+        span,
+        options,
+    );
+    let report = SyncReport {
+        take: take.to_string(),
+        method: "detected".into(),
+        left_insole: left_fit,
+        right_insole: right_fit,
+        jumps: Jumps {
+            suit: suit_used,
+            left_insole: at_jumps[0].own.clone(),
+            right_insole: at_jumps[1].own.clone(),
+        },
+        suit_acceleration: Some(suit.source),
+        quality,
+        good,
+        trimmed: vec![
+            TimeSpan {
+                start_s: motion.time_s(0),
+                stop_s: activity.start_s,
+            },
+            TimeSpan {
+                start_s: activity.stop_s,
+                stop_s: motion.end_s(),
+            },
+        ],
+        activity,
+        frames: aligned.frames(),
+        missing,
+        notes,
+    };
+    Ok(SyncResult {
+        take: aligned,
+        report,
+    })
+}
+
+/// Both insoles' load per export row in multiples of its standing level, and
+/// the level (N): a jump's flight is where both feet are unloaded at once.
+fn summed_load(take: &str, devices: &[Insole<'_>; 2]) -> Result<(Vec<f32>, f32), SyncError> {
+    let total: Vec<f32> = devices[0]
+        .force
+        .iter()
+        .zip(&devices[1].force)
+        .map(|(a, b)| a + b)
+        .collect();
+    let level = force::load_level(&total).ok_or_else(|| SyncError::NoJump {
+        take: take.to_string(),
+        device: format!("insoles ({})", devices[0].track.source),
+        seen: "the insoles never carry a load together".into(),
+    })?;
+    Ok((total.iter().map(|f| f / level).collect(), level))
+}
+
+/// An insole's clock from the jumps alone, with the anchors it rests on.
+struct JumpFit {
+    model: ClockModel,
+    anchors: Vec<Anchor>,
+    /// The insole's own flights at the jumps.
+    own: Vec<JumpEvent>,
+    refinement_ms: Vec<f64>,
+    scores: Vec<f64>,
+    imu_lag_ms: Option<f64>,
+}
+
+/// Anchors an insole's clock at the jumps: its own pressure flight nearest each
+/// joint one pairs its edges with the suit's, then its force is matched against
+/// the suit's around it (twice, so that the second match is centred).
+fn jump_anchors(
+    take: &str,
+    suit: &SuitForce,
+    d: &Insole<'_>,
+    pairs: &[(JumpEvent, JumpEvent)],
+) -> Result<JumpFit, SyncError> {
+    let own: Vec<(JumpEvent, JumpEvent)> = pairs
+        .iter()
+        .map(|&(s, j)| {
+            let f = d
+                .flights
+                .iter()
+                .filter(|f| (f.takeoff_s - j.takeoff_s).abs() < 0.1)
+                .min_by(|a, b| {
+                    (a.takeoff_s - j.takeoff_s)
+                        .abs()
+                        .total_cmp(&(b.takeoff_s - j.takeoff_s).abs())
+                })
+                .map_or(j, |f| JumpEvent {
+                    takeoff_s: f.takeoff_s,
+                    landing_s: f.landing_s,
+                    quality: j.quality,
+                });
+            (s, f)
+        })
+        .collect();
+    let edges = ClockModel::through(
+        &own.iter()
+            .map(|(s, j)| (j.centre_s(), s.centre_s()))
+            .collect::<Vec<_>>(),
+    );
+    let mut model = edges;
+    let mut anchors = Vec::new();
+    let mut scores = Vec::new();
+    for round in 0..2 {
+        anchors.clear();
+        scores.clear();
+        for (s, j) in &own {
+            let window = (j.takeoff_s - 0.5, j.landing_s + 0.5);
+            let span = if round == 0 { 40 } else { 8 };
+            let centre = j.centre_s();
+            match matching::match_one(suit, &d.track.time_s, &d.force, window, &model, span) {
+                Some(m) => {
+                    anchors.push(Anchor {
+                        device_s: centre,
+                        suit_s: model.to_suit(centre) + m.lag_s,
+                        sigma_s: m.sigma_s.max(1e-5),
+                    });
+                    scores.push(m.r2);
+                }
+                None => {
+                    // No match: the flight edges alone, weighed as such.
+                    anchors.push(Anchor {
+                        device_s: centre,
+                        suit_s: s.centre_s(),
+                        sigma_s: 0.005,
+                    });
+                    scores.push(0.0);
+                }
+            }
+        }
+        model = ClockModel::through(
+            &anchors
+                .iter()
+                .map(|a| (a.device_s, a.suit_s))
+                .collect::<Vec<_>>(),
+        );
+    }
+    if model.drift_ppm.abs() > MAX_DRIFT_PPM {
+        return Err(SyncError::Drift {
+            take: take.to_string(),
+            device: d.name.to_string(),
+            drift_ppm: model.drift_ppm,
+            seen: own
+                .iter()
+                .map(|(s, j)| format!("suit {:.3} s / insole {:.3} s", s.centre_s(), j.centre_s()))
+                .collect::<Vec<_>>()
+                .join(", "),
+        });
+    }
+    let refinement_ms = anchors
+        .iter()
+        .map(|a| (a.suit_s - edges.to_suit(a.device_s)) * 1000.0)
+        .collect();
+    Ok(JumpFit {
+        model,
+        anchors,
+        imu_lag_ms: imu_lag_ms(d, &own),
+        own: own.into_iter().map(|p| p.1).collect(),
+        refinement_ms,
+        scores,
+    })
+}
+
+/// How much later the insole's accelerometer sees each jump's free fall than
+/// its pressures see the flight, on its own clock, ms (mean over the jumps).
+fn imu_lag_ms(d: &Insole<'_>, own: &[(JumpEvent, JumpEvent)]) -> Option<f64> {
+    let g = signal::insole_g(d.track);
+    let falls = detect::flights(&d.track.time_s, &g);
+    let lags: Vec<f64> = own
+        .iter()
+        .filter_map(|(_, j)| {
+            falls
+                .iter()
+                .map(|f| 0.5 * (f.takeoff_s + f.landing_s) - j.centre_s())
+                .filter(|l| l.abs() < 0.08)
+                .min_by(|a, b| a.abs().total_cmp(&b.abs()))
+        })
+        .collect();
+    (!lags.is_empty()).then(|| lags.iter().sum::<f64>() / lags.len() as f64 * 1000.0)
+}
+
+/// Anchors of both insoles from 2 s windows across the take where both forces
+/// together explain the suit's (score >= 0.9), around the jumps' clocks.
+fn window_anchors(
+    suit: &SuitForce,
+    devices: [&Insole<'_>; 2],
+    models: [ClockModel; 2],
+) -> [Vec<Anchor>; 2] {
+    let sides = [0, 1].map(|k| matching::Side {
+        t: &devices[k].track.time_s,
+        force: &devices[k].force,
+        model: models[k],
+    });
+    let span = |k: usize| {
+        let t = &devices[k].track.time_s;
+        (models[k].to_suit(t[0]), models[k].to_suit(t[t.len() - 1]))
+    };
+    let (a0, a1) = (span(0).0.max(span(1).0), span(0).1.min(span(1).1));
+    let mut out = [Vec::new(), Vec::new()];
+    let mut a = a0;
+    while a + WINDOW_S <= a1 {
+        let w = (a, a + WINDOW_S);
+        a += WINDOW_S / 2.0;
+        let Some(m) = matching::match_both(suit, [&sides[0], &sides[1]], w, 6) else {
+            continue;
+        };
+        if m[0].r2 < 0.9 {
+            continue;
+        }
+        let centre = 0.5 * (w.0 + w.1);
+        for k in 0..2 {
+            if m[k].sigma_s > 0.003 || m[k].lag_s.abs() > 0.0055 {
+                continue;
+            }
+            out[k].push(Anchor {
+                device_s: models[k].from_suit(centre),
+                suit_s: centre + m[k].lag_s,
+                sigma_s: m[k].sigma_s.max(1e-5),
+            });
+        }
+    }
+    out
+}
+
+/// The insole's final clock: the jumps and the windows together where they
+/// agree at the jumps within their errors, the jumps alone otherwise.
+fn final_fit(
+    take: &str,
+    d: &Insole<'_>,
+    jumps: &JumpFit,
+    windows: &[Anchor],
+    notes: &mut Vec<String>,
+) -> Result<ClockFit, SyncError> {
+    let eval: Vec<f64> = match jumps.anchors.as_slice() {
+        [a, b] => vec![a.device_s, 0.5 * (a.device_s + b.device_s), b.device_s],
+        other => other.iter().map(|a| a.device_s).collect(),
+    };
+    let jump_sigma = |x: f64| -> f64 {
+        match jumps.anchors.as_slice() {
+            [a, b] => {
+                let u = ((x - a.device_s) / (b.device_s - a.device_s)).clamp(0.0, 1.0);
+                ((1.0 - u).powi(2) * a.sigma_s.powi(2) + u.powi(2) * b.sigma_s.powi(2)).sqrt()
+            }
+            [a] => a.sigma_s,
+            _ => f64::INFINITY,
+        }
+    };
+    let jumps_only = eval.iter().map(|x| jump_sigma(*x)).fold(0.0, f64::max);
+    let mut all = jumps.anchors.clone();
+    all.extend_from_slice(windows);
+    let whole = (windows.len() >= 3 && jumps.anchors.len() >= 2)
+        .then(|| clock::fit_anchors(&all))
+        .flatten();
+    // The whole-take model must explain the jumps as well as they explain
+    // themselves: within three standard errors of each, and no scatter
+    // beyond what the anchors' errors allow.
+    let agrees = whole.is_some_and(|w| {
+        w.chi2 < 9.0
+            && jumps.anchors.iter().all(|a| {
+                let miss = (w.model.to_suit(a.device_s) - a.suit_s).abs();
+                miss <= 3.0 * (a.sigma_s.powi(2) + w.sigma_at(a.device_s).powi(2)).sqrt() + 2e-4
+            })
+    });
+    let (model, source, sigma, residual) = match whole {
+        Some(w) if agrees => {
+            let s = eval.iter().map(|x| w.sigma_at(*x)).fold(0.0, f64::max);
+            (w.model, ClockSource::WholeTake, s, w.residual_rms_s)
+        }
+        _ => {
+            if windows.len() >= 3 {
+                notes.push(format!(
+                    "{}: the whole-take matches ({} windows) disagree with the jumps; the clock rests on the jumps",
+                    d.name,
+                    windows.len()
+                ));
+            }
+            let residual = all
+                .iter()
+                .map(|a| (a.suit_s - jumps.model.to_suit(a.device_s)).powi(2))
+                .sum::<f64>()
+                / all.len().max(1) as f64;
+            (jumps.model, ClockSource::Jumps, jumps_only, residual.sqrt())
+        }
+    };
+    if model.drift_ppm.abs() > MAX_DRIFT_PPM {
+        return Err(SyncError::Drift {
+            take: take.to_string(),
+            device: d.name.to_string(),
+            drift_ppm: model.drift_ppm,
+            seen: format!("{} anchors", all.len()),
+        });
+    }
+    let gyro = gyro_state(d.track);
+    if gyro != GyroState::Present {
+        notes.push(format!(
+            "{}: angular rate {}; not needed, the clock is matched on the pressures",
+            d.name,
+            match gyro {
+                GyroState::Absent => "absent",
+                _ => "flat",
+            }
+        ));
+    }
+    Ok(ClockFit {
+        model,
+        jumps_used: jumps.anchors.len(),
+        drift_estimated: jumps.anchors.len() >= 2,
+        source,
+        refinement_ms: jumps.refinement_ms.clone(),
+        match_score: jumps.scores.clone(),
+        windows_used: if source == ClockSource::WholeTake {
+            windows.len()
+        } else {
+            0
+        },
+        residual_ms: residual * 1000.0,
+        expected_error_ms: Some(2.0 * sigma * 1000.0),
+        imu_lag_ms: jumps.imu_lag_ms,
+        gyro,
+    })
+}
+
+fn check_overlap(
+    take: &str,
+    d: &Insole<'_>,
+    model: &ClockModel,
+    motion: &MotionTrack,
+) -> Result<(), SyncError> {
+    let t = &d.track.time_s;
+    let first = model.to_suit(t.first().copied().unwrap_or(0.0));
+    let last = model.to_suit(t.last().copied().unwrap_or(0.0));
+    let overlap = last.min(motion.end_s()) - first.max(motion.time_s(0));
+    if overlap < MIN_OVERLAP_S {
+        return Err(SyncError::Overlap {
+            take: take.to_string(),
+            device: d.name.to_string(),
+            overlap_s: overlap.max(0.0),
+        });
+    }
+    Ok(())
+}
+
+/// The aligned take on suit seconds of a 100 Hz grid inside `span` and inside
+/// every device's recording, with its missing spans and the span it covers.
+fn timeline(
+    motion: &MotionTrack,
+    insoles: [&InsoleTrack; 2],
+    models: [ClockModel; 2],
+    span: (f64, f64),
+    options: &SyncOptions,
+) -> (AlignedTake, Vec<MissingSpan>, TimeSpan) {
+    let mut lo = span.0.max(motion.time_s(0));
+    let mut hi = span.1.min(motion.end_s());
     for (k, m) in models.iter().enumerate() {
         let t = &insoles[k].time_s;
         lo = lo.max(m.to_suit(t[0]));
@@ -370,54 +657,14 @@ pub fn sync_take(
         options.max_gap_rows,
         resample::RowBasis::Time,
     );
-    let trimmed = vec![
+    (
+        aligned,
+        missing,
         TimeSpan {
-            start_s: motion.time_s(0),
-            stop_s: lo,
-        },
-        TimeSpan {
-            start_s: hi,
-            stop_s: motion.end_s(),
-        },
-    ];
-    let report = SyncReport {
-        take: take.to_string(),
-        method: "detected".into(),
-        left_insole: left_fit,
-        right_insole: right_fit,
-        jumps: Jumps {
-            suit: suit_used,
-            left_insole: per_device_jumps[0].clone(),
-            right_insole: per_device_jumps[1].clone(),
-        },
-        quality,
-        activity: TimeSpan {
             start_s: lo,
             stop_s: hi,
         },
-        trimmed,
-        frames: aligned.frames(),
-        missing,
-        notes,
-    };
-    Ok(SyncResult {
-        take: aligned,
-        report,
-    })
-}
-
-/// A signal's expected value under Gaussian timing jitter of `sigma` seconds (five
-/// taps at 0, ±1 and ±2 standard deviations).
-fn blurred(f: &dyn Fn(f64) -> Option<f64>, t: f64, sigma: f64) -> Option<f64> {
-    if sigma <= 0.0 {
-        return f(t);
-    }
-    const W: [f64; 5] = [0.1353, 0.6065, 1.0, 0.6065, 0.1353];
-    let mut sum = 0.0;
-    for (k, w) in W.iter().enumerate() {
-        sum += w * f(t + (k as f64 - 2.0) * sigma)?;
-    }
-    Some(sum / W.iter().sum::<f64>())
+    )
 }
 
 /// Pairs the suit's jumps with the insoles': the clock offset under which the
@@ -525,9 +772,14 @@ pub fn sync_with_spans(
             ]),
             jumps_used: 0,
             drift_estimated: true,
+            source: ClockSource::SyncCsv,
             refinement_ms: Vec::new(),
             match_score: Vec::new(),
             windows_used: 0,
+            residual_ms: 0.0,
+            expected_error_ms: None,
+            imu_lag_ms: None,
+            gyro: gyro_state(t),
         }
     };
     let (a, b) = (
@@ -544,7 +796,9 @@ pub fn sync_with_spans(
             left_insole: Vec::new(),
             right_insole: Vec::new(),
         },
+        suit_acceleration: None,
         quality: 1.0,
+        good: true,
         activity: TimeSpan {
             start_s: a,
             stop_s: b,

@@ -196,8 +196,9 @@ fn value(t: &InsoleTrack, a: usize, b: usize, f: f32, filled: bool) -> InsoleVal
 pub fn filled_by_row(track: &InsoleTrack) -> InsoleTrack {
     let mut out = track.clone();
     let n = track.rows();
-    // Pressures, accelerations and angular rates decide `present`; the total
-    // force and the centre of pressure are filled alongside.
+    // Pressures and accelerations decide `present`; the angular rates (absent
+    // from some exports), the total force and the centre of pressure are
+    // filled alongside.
     let channels = CELL_COUNT + 6 + 3;
     let mut complete = vec![true; n];
     for c in 0..channels {
@@ -212,7 +213,7 @@ pub fn filled_by_row(track: &InsoleTrack) -> InsoleTrack {
         };
         let mut column: Vec<f32> = (0..n).map(get).collect();
         let filled = fill_column_by_index(&mut column);
-        let required = c < CELL_COUNT + 6;
+        let required = c < CELL_COUNT + 3;
         for r in 0..n {
             let v = column[r];
             match c {

@@ -5,7 +5,7 @@ use glam::{Quat, Vec3};
 use underfoot_drivers::mvnx::{Element, MvnxFrame, MvnxHeader, MvnxReader};
 use underfoot_drivers::opengo::{OpenGoExport, Quantity, ReadOptions, read_opengo_from};
 use underfoot_drivers::skeleton::Skeleton;
-use underfoot_drivers::{CELL_COUNT, SEGMENT_COUNT, Segment, Side};
+use underfoot_drivers::{CELL_COUNT, SEGMENT_COUNT, Side};
 
 use crate::error::SyncError;
 
@@ -23,10 +23,12 @@ pub struct MotionTrack {
     /// MVN's `velocity` and `acceleration` elements where the file has them.
     pub velocities: Option<Vec<[Vec3; SEGMENT_COUNT]>>,
     pub accelerations: Option<Vec<[Vec3; SEGMENT_COUNT]>>,
-    /// Where the insole's IMU sits in each foot segment's frame (left, right),
-    /// metres: under the midfoot, halfway from the ankle to the ball, at sole
-    /// height, from the skeleton's toe offsets.
-    pub imu_in_foot_m: [Vec3; 2],
+    /// MVN's `centerOfMass` element where the file has all of it: position (m),
+    /// velocity (m/s) and acceleration (m/s²).
+    pub centre_of_mass: Option<Vec<[Vec3; 3]>>,
+    /// Frames the file did not hold (a gap in its `index` attribute), filled by
+    /// interpolation between their neighbours (slerp for orientations).
+    pub filled: Vec<bool>,
     /// Rest offsets from the MVNX calibration (the `identity` frame in MVNX 4):
     /// resampled positions are forward kinematics of the resampled orientations
     /// on it, as the published preprocessing computes them. `None` where the
@@ -59,12 +61,46 @@ impl MotionTrack {
             });
         }
         let columns = header.body_columns().map_err(body_err)?;
-        let mut orientations = Vec::with_capacity(frames.len());
-        let mut positions_m = Vec::with_capacity(frames.len());
         let has = |e: Element| frames.iter().all(|f| f.get(e).is_some());
         let (with_v, with_a) = (has(Element::Velocity), has(Element::Acceleration));
-        let mut velocities = with_v.then(|| Vec::with_capacity(frames.len()));
-        let mut accelerations = with_a.then(|| Vec::with_capacity(frames.len()));
+        let with_com = frames
+            .iter()
+            .all(|f| f.get(Element::CenterOfMass).is_some_and(|v| v.len() == 9));
+        // Frame k of the track is MVNX index first + k: a dropped frame leaves a
+        // gap in the indices, which is filled so that time stays index / rate.
+        let first = frames[0].index;
+        let mut last = first;
+        for (k, f) in frames.iter().enumerate() {
+            if f.index <= last && k > 0 {
+                return Err(SyncError::Input {
+                    file: source.to_string(),
+                    what: format!(
+                        "frame index {} follows {last}: MVNX frames must increase",
+                        f.index
+                    ),
+                });
+            }
+            last = f.index;
+        }
+        let n = (last - first + 1) as usize;
+        if n > 2 * frames.len() + 1000 {
+            return Err(SyncError::Input {
+                file: source.to_string(),
+                what: format!(
+                    "frame indices {first}..={last} for {} frames: more than half the take is missing",
+                    frames.len()
+                ),
+            });
+        }
+        let mut held: Vec<Option<usize>> = vec![None; n];
+        for (k, f) in frames.iter().enumerate() {
+            held[(f.index - first) as usize] = Some(k);
+        }
+        let mut orientations = Vec::with_capacity(n);
+        let mut positions_m = Vec::with_capacity(n);
+        let mut velocities = with_v.then(|| Vec::with_capacity(n));
+        let mut accelerations = with_a.then(|| Vec::with_capacity(n));
+        let mut centre_of_mass = with_com.then(|| Vec::with_capacity(n));
         for f in frames {
             let m = header.motion_sample(f).map_err(body_err)?;
             orientations.push(m.orientations);
@@ -82,15 +118,38 @@ impl MotionTrack {
             if let Some(a) = accelerations.as_mut() {
                 a.push(pick(Element::Acceleration));
             }
+            if let Some(c) = centre_of_mass.as_mut() {
+                let v = f.get(Element::CenterOfMass).unwrap_or(&[0.0; 9]);
+                c.push(std::array::from_fn(|k| {
+                    Vec3::new(v[3 * k], v[3 * k + 1], v[3 * k + 2])
+                }));
+            }
+        }
+        let filled: Vec<bool> = held.iter().map(Option::is_none).collect();
+        if filled.iter().any(|f| *f) {
+            let fill = Fill { held: &held };
+            orientations = fill.apply(&orientations, |a, b, t| {
+                std::array::from_fn(|s| {
+                    let (p, mut q) = (a[s], b[s]);
+                    if p.dot(q) < 0.0 {
+                        q = -q;
+                    }
+                    p.slerp(q, t)
+                })
+            });
+            let lerp = |a: &[Vec3; SEGMENT_COUNT], b: &[Vec3; SEGMENT_COUNT], t: f32| {
+                std::array::from_fn(|s| a[s].lerp(b[s], t))
+            };
+            positions_m = fill.apply(&positions_m, lerp);
+            velocities = velocities.map(|v| fill.apply(&v, lerp));
+            accelerations = accelerations.map(|v| fill.apply(&v, lerp));
+            centre_of_mass = centre_of_mass.map(|v| {
+                fill.apply(&v, |a: &[Vec3; 3], b: &[Vec3; 3], t| {
+                    std::array::from_fn(|k| a[k].lerp(b[k], t))
+                })
+            });
         }
         let skeleton = header.skeleton(calibration).ok();
-        let imu_in_foot_m = match &skeleton {
-            Some(sk) => [Segment::LeftToe, Segment::RightToe].map(|toe| {
-                let o = sk.offsets_m[toe.index()];
-                Vec3::new(0.5 * o.x, 0.5 * o.y, o.z)
-            }),
-            None => [Vec3::ZERO; 2],
-        };
         Ok(MotionTrack {
             source: source.to_string(),
             rate_hz: header.frame_rate_hz,
@@ -99,7 +158,8 @@ impl MotionTrack {
             positions_m,
             velocities,
             accelerations,
-            imu_in_foot_m,
+            centre_of_mass,
+            filled,
             skeleton,
         })
     }
@@ -126,6 +186,37 @@ impl MotionTrack {
 
     pub fn end_s(&self) -> f64 {
         self.time_s(self.len().saturating_sub(1))
+    }
+}
+
+/// Where the held frames of a track with dropped frames sit, and the filling of
+/// the others by interpolation between the nearest held neighbours.
+struct Fill<'a> {
+    /// Per track frame, the held frame's position in the file, if any.
+    held: &'a [Option<usize>],
+}
+
+impl Fill<'_> {
+    fn apply<T: Clone>(&self, values: &[T], interp: impl Fn(&T, &T, f32) -> T) -> Vec<T> {
+        let n = self.held.len();
+        let mut out = Vec::with_capacity(n);
+        let mut prev = 0;
+        for k in 0..n {
+            if let Some(i) = self.held[k] {
+                out.push(values[i].clone());
+                prev = k;
+                continue;
+            }
+            // The first frame is held by construction (it defines the start).
+            let next = (k..n).find(|j| self.held[*j].is_some()).unwrap_or(prev);
+            let (a, b) = (
+                &values[self.held[prev].unwrap_or(0)],
+                &values[self.held[next].unwrap_or(0)],
+            );
+            let t = (k - prev) as f32 / (next - prev).max(1) as f32;
+            out.push(interp(a, b, t));
+        }
+        out
     }
 }
 
@@ -166,11 +257,9 @@ impl InsoleTrack {
             channel(Quantity::Acceleration(1))?,
             channel(Quantity::Acceleration(2))?,
         ];
-        let gyro = [
-            channel(Quantity::AngularRate(0))?,
-            channel(Quantity::AngularRate(1))?,
-            channel(Quantity::AngularRate(2))?,
-        ];
+        // Some exports leave the angular rate out or empty: the sync does
+        // not need it, so it is NaN there.
+        let gyro = [0, 1, 2].map(|a| export.channel(side, Quantity::AngularRate(a)));
         let mut cells = Vec::with_capacity(CELL_COUNT);
         for c in 1..=CELL_COUNT as u8 {
             cells.push(channel(Quantity::Pressure(c))?);
@@ -180,9 +269,10 @@ impl InsoleTrack {
             channel(Quantity::Cop(0)).ok(),
             channel(Quantity::Cop(1)).ok(),
         ];
-        // A row is this side's sample when its IMU and pressures are all there.
+        // A row is this side's sample when its accelerometer and pressures are
+        // all there.
         let present: Vec<bool> = (0..rows)
-            .map(|i| acc.iter().chain(&gyro).chain(&cells).all(|c| c.present[i]))
+            .map(|i| acc.iter().chain(&cells).all(|c| c.present[i]))
             .collect();
         let v3 = |ch: &[&underfoot_drivers::opengo::Channel; 3], i: usize| {
             Vec3::new(ch[0].values[i], ch[1].values[i], ch[2].values[i])
@@ -195,7 +285,14 @@ impl InsoleTrack {
                 .map(|i| std::array::from_fn(|c| cells[c].values[i]))
                 .collect(),
             acceleration_g: (0..rows).map(|i| v3(&acc, i)).collect(),
-            angular_rate_dps: (0..rows).map(|i| v3(&gyro, i)).collect(),
+            angular_rate_dps: (0..rows)
+                .map(|i| {
+                    Vec3::from(gyro.map(|c| {
+                        c.filter(|c| c.present[i])
+                            .map_or(f32::NAN, |c| c.values[i])
+                    }))
+                })
+                .collect(),
             total_force_n: (0..rows)
                 .map(|i| force.map_or(f32::NAN, |c| c.values[i]))
                 .collect(),

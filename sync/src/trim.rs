@@ -15,13 +15,18 @@ const SEARCH_S: f64 = 5.0;
 /// Margin kept when no movement marks the activity's edge (idle takes), seconds.
 const IDLE_MARGIN_S: f64 = 2.0;
 
+/// Speeds are differences over ± this, seconds: long enough that 0.5 mm of
+/// position noise reads below a centimetre per second.
+const SPEED_HALF_SPAN_S: f64 = 0.05;
+
 fn movement(m: &MotionTrack) -> Vec<f32> {
     let n = m.len();
     let segs = [Segment::Pelvis, Segment::LeftFoot, Segment::RightFoot].map(|s| s.index());
+    let h = ((SPEED_HALF_SPAN_S * m.rate_hz).round() as usize).max(1);
     (0..n)
         .map(|i| {
-            let a = i.saturating_sub(1);
-            let b = (i + 1).min(n - 1);
+            let a = i.saturating_sub(h);
+            let b = (i + h).min(n - 1);
             if b == a {
                 return 0.0;
             }

@@ -110,10 +110,13 @@ fn sync_csv_maps_frames_as_underpressure_does() {
 
 #[test]
 fn a_take_without_jumps_says_what_it_saw() {
-    // Sync "jumps" of 5 mm: 64 ms in the air, below any sync jump's flight.
-    let mut cfg = TakeConfig::new(Activity::Walk, 8.0);
-    cfg.jump_height_m = (0.005, 0.006);
-    let (_, motion, insoles) = simulated_with(cfg, 33);
+    // The suit recorded no movement at all (a frozen stream): its centre of
+    // mass never leaves the ground, whatever the insoles saw.
+    let (_, mut motion, insoles) = simulated_with(TakeConfig::new(Activity::Walk, 8.0), 33);
+    let still = motion.positions_m[0];
+    motion.positions_m.iter_mut().for_each(|p| *p = still);
+    motion.accelerations = None;
+    motion.centre_of_mass = None;
     let e = sync_take(
         "flat",
         &motion,

@@ -1,0 +1,144 @@
+//! Sync on takes whose sensor models were drawn at random (IMU placement,
+//! tilt, filter and delay, gyroscope state, biases, pressure gain, suit rate,
+//! derived elements, position and orientation noise, dropped frames), so that
+//! no method passes by being tuned to one model.
+//!
+//! Bounds (issue 13): every take syncs; median |error| <= 1 ms and 95th
+//! percentile <= 3 ms at both jumps and mid-take; takes flagged good have a
+//! 95th percentile <= 3 ms and every take with an error over 5 ms is flagged;
+//! a position-only MVNX with 0.5 mm of noise syncs.
+
+mod common;
+
+use common::simulated_with;
+use underfoot_drivers::Side;
+use underfoot_sim::sensor::{SensorModel, SensorModels};
+use underfoot_sim::{Activity, Take, TakeConfig};
+use underfoot_sync::{SyncOptions, SyncResult, sync_take};
+
+/// |timing error| (ms) of each insole at both jumps and mid-take.
+fn errors(take: &Take, result: &SyncResult) -> Vec<f64> {
+    let mid = 0.5 * (take.plan.jumps[0].landing_s + take.plan.jumps[1].takeoff_s);
+    let mut out = Vec::new();
+    for (side, fit) in [
+        (Side::Left, &result.report.left_insole),
+        (Side::Right, &result.report.right_insole),
+    ] {
+        let truth = take.schedule.timing(side).clock;
+        for t in [
+            take.plan.jumps[0].takeoff_s,
+            take.plan.jumps[1].takeoff_s,
+            mid,
+        ] {
+            out.push(((fit.model.to_suit(truth.from_suit(t)) - t) * 1000.0).abs());
+        }
+    }
+    out
+}
+
+fn percentile(mut v: Vec<f64>, p: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * p).round() as usize]
+}
+
+const ACTIVITIES: [Activity; 7] = [
+    Activity::Walk,
+    Activity::Run,
+    Activity::Idle,
+    Activity::Hop,
+    Activity::StairsUp,
+    Activity::Jump,
+    Activity::Sit,
+];
+
+#[test]
+fn random_sensor_models_sync_within_bounds_and_flag_their_errors() {
+    let mut all = Vec::new();
+    let mut good = Vec::new();
+    let mut unflagged_bad = Vec::new();
+    for seed in 0..42u64 {
+        let activity = ACTIVITIES[seed as usize % ACTIVITIES.len()];
+        let cfg = TakeConfig {
+            sensors: SensorModels::Random,
+            ..TakeConfig::new(activity, 15.0)
+        };
+        let (take, motion, insoles) = simulated_with(cfg, 5000 + seed);
+        let result = sync_take(
+            activity.name(),
+            &motion,
+            [&insoles[0], &insoles[1]],
+            &SyncOptions::default(),
+        )
+        .unwrap_or_else(|e| panic!("seed {seed} ({activity}): {e}"));
+        let e = errors(&take, &result);
+        let r = &result.report;
+        let worst = e.iter().copied().fold(0.0, f64::max);
+        println!(
+            "seed {seed:2} {:13} worst {worst:5.2} ms, expected {:5.2} / {:5.2} ms, good {}, source {:?}/{:?}, windows {} {}, {:?}",
+            activity.name(),
+            r.left_insole.expected_error_ms.unwrap_or(f64::NAN),
+            r.right_insole.expected_error_ms.unwrap_or(f64::NAN),
+            r.good,
+            r.left_insole.source,
+            r.right_insole.source,
+            r.left_insole.windows_used,
+            r.right_insole.windows_used,
+            take.sensor.classes().iter().map(|c| c.1.clone()).collect::<Vec<_>>(),
+        );
+        if r.good {
+            good.extend(e.iter().copied());
+        } else if worst > 5.0 {
+            // flagged, as it must be
+        }
+        if worst > 5.0 && r.good {
+            unflagged_bad.push(seed);
+        }
+        all.extend(e);
+    }
+    let median = percentile(all.clone(), 0.5);
+    let p95 = percentile(all.clone(), 0.95);
+    println!(
+        "timing |error|: median {median:.3} ms, 95th percentile {p95:.3} ms, max {:.3} ms over {} values; {} of {} values in takes flagged good",
+        percentile(all.clone(), 1.0),
+        all.len(),
+        good.len(),
+        all.len()
+    );
+    assert!(median <= 1.0, "median {median} ms");
+    assert!(p95 <= 3.0, "95th percentile {p95} ms");
+    assert!(!good.is_empty(), "no take flagged good");
+    let good_p95 = percentile(good, 0.95);
+    assert!(good_p95 <= 3.0, "takes flagged good: 95th percentile {good_p95} ms");
+    assert!(unflagged_bad.is_empty(), "errors over 5 ms not flagged: seeds {unflagged_bad:?}");
+}
+
+#[test]
+fn a_position_only_mvnx_with_half_a_millimetre_of_noise_syncs() {
+    for (seed, activity, rate) in [(71u64, Activity::Walk, 240.0), (72, Activity::Run, 60.0)] {
+        let mut model = SensorModel::random(seed);
+        model.suit.derivatives = false;
+        model.suit.centre_of_mass = false;
+        model.suit.position_noise_m = 0.0005;
+        model.suit.rate_hz = rate;
+        let cfg = TakeConfig {
+            sensor_model: Some(model),
+            ..TakeConfig::new(activity, 15.0)
+        };
+        let (take, motion, insoles) = simulated_with(cfg, seed);
+        assert!(motion.accelerations.is_none() && motion.centre_of_mass.is_none());
+        let result = sync_take(
+            activity.name(),
+            &motion,
+            [&insoles[0], &insoles[1]],
+            &SyncOptions::default(),
+        )
+        .unwrap_or_else(|e| panic!("{activity} at {rate} Hz: {e}"));
+        let e = errors(&take, &result);
+        println!("{activity} at {rate} Hz: errors {e:?} ms");
+        assert_eq!(
+            result.report.suit_acceleration,
+            Some(underfoot_sync::force::AccelerationSource::Positions)
+        );
+        assert!(e.iter().all(|x| *x <= 3.0), "{e:?}");
+    }
+}
