@@ -72,9 +72,12 @@ impl Vertical {
             out.z.push(z);
             out.v.push(v);
             out.force_n.push(f);
-            // Semi-implicit Euler: the force applied over [t, t + dt) is the one stored.
-            v += (f / mass_kg - G) * STEP_S;
-            z += v * STEP_S;
+            // Exact for the stored force held over [t, t + dt): a semi-implicit
+            // Euler step would put the motion half a step (0.2 ms) ahead of
+            // the force that causes it, which a force-based sync measures.
+            let a = f / mass_kg - G;
+            z += (v + 0.5 * a * STEP_S) * STEP_S;
+            v += a * STEP_S;
         }
         out
     }
@@ -90,7 +93,8 @@ impl Vertical {
         let (i, s) = self.locate(t);
         // Exact for the piecewise-constant force of the integrator.
         let a = self.force_n[i] / self.mass_kg - G;
-        self.z[i] + (self.v[i] + a * STEP_S) * s * STEP_S
+        let tau = s * STEP_S;
+        self.z[i] + (self.v[i] + 0.5 * a * tau) * tau
     }
 
     /// Total vertical ground reaction force (feet and chair), newtons.

@@ -231,7 +231,7 @@ pub fn sync_take(
     }
     let mut at_jumps = Vec::new();
     for d in &devices {
-        at_jumps.push(jump_anchors(take, &suit, d, &pairs)?);
+        at_jumps.push(jump_anchors(take, &suit, d, &pairs, &matched)?);
     }
     let windows = if pairs.len() >= 2 {
         window_anchors(
@@ -335,43 +335,68 @@ fn summed_load(take: &str, devices: &[Insole<'_>; 2]) -> Result<(Vec<f32>, f32),
 /// An insole's clock from the jumps alone, with the anchors it rests on.
 struct JumpFit {
     model: ClockModel,
+    /// The line through the anchors, with its errors (two anchors or more).
+    line: Option<clock::LineFit>,
     anchors: Vec<Anchor>,
-    /// The insole's own flights at the jumps.
+    /// The insole's own flights at the sync jumps.
     own: Vec<JumpEvent>,
     refinement_ms: Vec<f64>,
     scores: Vec<f64>,
     imu_lag_ms: Option<f64>,
 }
 
+/// This insole's own flight nearest a joint one (within 0.1 s), else the joint.
+fn own_flight(d: &Insole<'_>, j: JumpEvent) -> JumpEvent {
+    d.flights
+        .iter()
+        .filter(|f| (f.takeoff_s - j.takeoff_s).abs() < 0.1)
+        .min_by(|a, b| {
+            (a.takeoff_s - j.takeoff_s)
+                .abs()
+                .total_cmp(&(b.takeoff_s - j.takeoff_s).abs())
+        })
+        .map_or(j, |f| JumpEvent {
+            takeoff_s: f.takeoff_s,
+            landing_s: f.landing_s,
+            quality: j.quality,
+        })
+}
+
+/// Where an insole's force matches the suit's around one of its flights.
+fn jump_match(
+    suit: &SuitForce,
+    d: &Insole<'_>,
+    j: &JumpEvent,
+    model: &ClockModel,
+    span_ms: i32,
+) -> Option<(Anchor, f64)> {
+    let window = (j.takeoff_s - 0.5, j.landing_s + 0.5);
+    let m = matching::match_one(suit, &d.track.time_s, &d.force, window, model, span_ms)?;
+    let centre = j.centre_s();
+    Some((
+        Anchor {
+            device_s: centre,
+            suit_s: model.to_suit(centre) + m.lag_s,
+            sigma_s: m.sigma_s.max(1e-5),
+        },
+        m.r2,
+    ))
+}
+
 /// Anchors an insole's clock at the jumps: its own pressure flight nearest each
-/// joint one pairs its edges with the suit's, then its force is matched against
-/// the suit's around it (twice, so that the second match is centred).
+/// sync jump pairs its edges with the suit's, then its force is matched against
+/// the suit's around it (twice, so that the second match is centred). Every
+/// other jump both devices saw (an activity of jumps) adds an anchor where
+/// its match is clean.
 fn jump_anchors(
     take: &str,
     suit: &SuitForce,
     d: &Insole<'_>,
     pairs: &[(JumpEvent, JumpEvent)],
+    matched: &[(JumpEvent, JumpEvent)],
 ) -> Result<JumpFit, SyncError> {
-    let own: Vec<(JumpEvent, JumpEvent)> = pairs
-        .iter()
-        .map(|&(s, j)| {
-            let f = d
-                .flights
-                .iter()
-                .filter(|f| (f.takeoff_s - j.takeoff_s).abs() < 0.1)
-                .min_by(|a, b| {
-                    (a.takeoff_s - j.takeoff_s)
-                        .abs()
-                        .total_cmp(&(b.takeoff_s - j.takeoff_s).abs())
-                })
-                .map_or(j, |f| JumpEvent {
-                    takeoff_s: f.takeoff_s,
-                    landing_s: f.landing_s,
-                    quality: j.quality,
-                });
-            (s, f)
-        })
-        .collect();
+    let own: Vec<(JumpEvent, JumpEvent)> =
+        pairs.iter().map(|&(s, j)| (s, own_flight(d, j))).collect();
     let edges = ClockModel::through(
         &own.iter()
             .map(|(s, j)| (j.centre_s(), s.centre_s()))
@@ -380,26 +405,19 @@ fn jump_anchors(
     let mut model = edges;
     let mut anchors = Vec::new();
     let mut scores = Vec::new();
-    for round in 0..2 {
+    for span in [40, 8] {
         anchors.clear();
         scores.clear();
         for (s, j) in &own {
-            let window = (j.takeoff_s - 0.5, j.landing_s + 0.5);
-            let span = if round == 0 { 40 } else { 8 };
-            let centre = j.centre_s();
-            match matching::match_one(suit, &d.track.time_s, &d.force, window, &model, span) {
-                Some(m) => {
-                    anchors.push(Anchor {
-                        device_s: centre,
-                        suit_s: model.to_suit(centre) + m.lag_s,
-                        sigma_s: m.sigma_s.max(1e-5),
-                    });
-                    scores.push(m.r2);
+            match jump_match(suit, d, j, &model, span) {
+                Some((a, r2)) => {
+                    anchors.push(a);
+                    scores.push(r2);
                 }
                 None => {
                     // No match: the flight edges alone, weighed as such.
                     anchors.push(Anchor {
-                        device_s: centre,
+                        device_s: j.centre_s(),
                         suit_s: s.centre_s(),
                         sigma_s: 0.005,
                     });
@@ -414,6 +432,27 @@ fn jump_anchors(
                 .collect::<Vec<_>>(),
         );
     }
+    let refinement_ms = anchors
+        .iter()
+        .map(|a| (a.suit_s - edges.to_suit(a.device_s)) * 1000.0)
+        .collect();
+    let first_last: Vec<f64> = own.iter().map(|(s, _)| s.takeoff_s).collect();
+    for &(s, j) in matched {
+        if first_last.iter().any(|t| (t - s.takeoff_s).abs() < 1e-9) {
+            continue;
+        }
+        if let Some((a, r2)) = jump_match(suit, d, &own_flight(d, j), &model, 8)
+            && r2 >= 0.95
+        {
+            anchors.push(a);
+        }
+    }
+    let line = (anchors.len() >= 2)
+        .then(|| clock::fit_anchors(&anchors))
+        .flatten();
+    if let Some(l) = &line {
+        model = l.model;
+    }
     if model.drift_ppm.abs() > MAX_DRIFT_PPM {
         return Err(SyncError::Drift {
             take: take.to_string(),
@@ -426,12 +465,9 @@ fn jump_anchors(
                 .join(", "),
         });
     }
-    let refinement_ms = anchors
-        .iter()
-        .map(|a| (a.suit_s - edges.to_suit(a.device_s)) * 1000.0)
-        .collect();
     Ok(JumpFit {
         model,
+        line,
         anchors,
         imu_lag_ms: imu_lag_ms(d, &own),
         own: own.into_iter().map(|p| p.1).collect(),
@@ -510,24 +546,19 @@ fn final_fit(
     windows: &[Anchor],
     notes: &mut Vec<String>,
 ) -> Result<ClockFit, SyncError> {
-    let eval: Vec<f64> = match jumps.anchors.as_slice() {
-        [a, b] => vec![a.device_s, 0.5 * (a.device_s + b.device_s), b.device_s],
-        other => other.iter().map(|a| a.device_s).collect(),
+    let (first, last) = (
+        jumps.own.first().map_or(0.0, |j| j.centre_s()),
+        jumps.own.last().map_or(0.0, |j| j.centre_s()),
+    );
+    let eval = [first, 0.5 * (first + last), last];
+    let jumps_only = match (&jumps.line, jumps.anchors.as_slice()) {
+        (Some(l), _) => eval.iter().map(|x| l.sigma_at(*x)).fold(0.0, f64::max),
+        (None, [a]) => a.sigma_s,
+        _ => f64::INFINITY,
     };
-    let jump_sigma = |x: f64| -> f64 {
-        match jumps.anchors.as_slice() {
-            [a, b] => {
-                let u = ((x - a.device_s) / (b.device_s - a.device_s)).clamp(0.0, 1.0);
-                ((1.0 - u).powi(2) * a.sigma_s.powi(2) + u.powi(2) * b.sigma_s.powi(2)).sqrt()
-            }
-            [a] => a.sigma_s,
-            _ => f64::INFINITY,
-        }
-    };
-    let jumps_only = eval.iter().map(|x| jump_sigma(*x)).fold(0.0, f64::max);
     let mut all = jumps.anchors.clone();
     all.extend_from_slice(windows);
-    let whole = (windows.len() >= 3 && jumps.anchors.len() >= 2)
+    let whole = (windows.len() >= 3 && jumps.own.len() >= 2)
         .then(|| clock::fit_anchors(&all))
         .flatten();
     // The whole-take model must explain the jumps as well as they explain
@@ -583,7 +614,7 @@ fn final_fit(
     Ok(ClockFit {
         model,
         jumps_used: jumps.anchors.len(),
-        drift_estimated: jumps.anchors.len() >= 2,
+        drift_estimated: jumps.anchors.len() >= 2 || source == ClockSource::WholeTake,
         source,
         refinement_ms: jumps.refinement_ms.clone(),
         match_score: jumps.scores.clone(),
