@@ -50,11 +50,11 @@ pub enum Bench {
         #[arg(long, default_value_t = 0)]
         jobs: usize,
     },
-    /// Sync accuracy against the simulator's truth over many seeds, and the time
-    /// a sync of a 60 s take takes (files already read).
+    /// Sync accuracy against the simulator's truth over many seeds, per sensor
+    /// model class, and the time a sync of a 60 s take takes (files already read).
     Sync {
         /// Simulated takes for the timing errors (activities in turn).
-        #[arg(long, default_value_t = 120)]
+        #[arg(long, default_value_t = 240)]
         seeds: u64,
         /// Activity seconds of those takes.
         #[arg(long, default_value_t = 15.0)]
@@ -62,6 +62,10 @@ pub enum Bench {
         /// Takes with 60 s of activity for the drift errors.
         #[arg(long, default_value_t = 12)]
         long_takes: u64,
+        /// `random`: a sensor model drawn per take (IMU placement, filter, gyro,
+        /// suit acceleration source, noise, rate, ...); `fixed`: the reference one.
+        #[arg(long, default_value = "random")]
+        sensor_models: underfoot_sim::SensorModels,
     },
     /// Ψ's inference and training-step speed on each CPU backend (batch 64 x
     /// 240 frames by default; threads from RAYON_NUM_THREADS).
@@ -92,7 +96,8 @@ pub fn run(what: Bench) -> Result<()> {
             seeds,
             seconds,
             long_takes,
-        } => crate::sync_bench::run(seeds, seconds, long_takes),
+            sensor_models,
+        } => crate::sync_bench::run(seeds, seconds, long_takes, sensor_models),
         Bench::Models {
             batch,
             frames,

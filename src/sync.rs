@@ -83,20 +83,33 @@ pub fn run(args: SyncArgs) -> Result<()> {
         return Ok(());
     }
     println!(
-        "take {} aligned by {} (quality {:.2})",
-        r.take, r.method, r.quality
+        "take {} aligned by {} (quality {:.2}, {}{})",
+        r.take,
+        r.method,
+        r.quality,
+        if r.good { "good" } else { "check it" },
+        r.suit_acceleration
+            .map(|s| format!("; suit force from {s:?}"))
+            .unwrap_or_default()
     );
     for (name, fit) in [
         ("left insole", &r.left_insole),
         ("right insole", &r.right_insole),
     ] {
         println!(
-            "  {name:12}  t_suit = t_insole * (1 {:+.2e}) {:+.4} s   ({:+.1} ppm; {} jumps, {} windows)",
+            "  {name:12}  t_suit = t_insole * (1 {:+.2e}) {:+.4} s   ({:+.1} ppm; from {:?}: {} jumps, {} windows{}{})",
             fit.model.drift_ppm * 1e-6,
             fit.model.offset_s,
             fit.model.drift_ppm,
+            fit.source,
             fit.jumps_used,
-            fit.windows_used
+            fit.windows_used,
+            fit.expected_error_ms
+                .map(|e| format!("; expected error {e:.2} ms, residual {:.2} ms", fit.residual_ms))
+                .unwrap_or_default(),
+            fit.imu_lag_ms
+                .map(|l| format!("; IMU {l:+.1} ms behind the pressures"))
+                .unwrap_or_default()
         );
     }
     for j in &r.jumps.suit {

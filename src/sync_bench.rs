@@ -1,11 +1,13 @@
-//! `underfoot bench sync`: the sync against the simulator's truth, and its speed.
+//! `underfoot bench sync`: the sync against the simulator's truth, per sensor
+//! model class, and its speed.
 
+use std::collections::BTreeMap;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
 use underfoot_drivers::Side;
 use underfoot_sim::session::session_subjects;
-use underfoot_sim::{Activity, Take, TakeConfig};
+use underfoot_sim::{Activity, SensorModels, Take, TakeConfig};
 use underfoot_sync::{InsoleTrack, MotionTrack, SyncOptions, SyncResult, read_take, sync_take};
 
 const ACTIVITIES: [Activity; 8] = [
@@ -24,14 +26,14 @@ pub fn simulate_and_sync(
     activity: Activity,
     seconds: f64,
     seed: u64,
+    sensors: SensorModels,
 ) -> Result<(Take, MotionTrack, [InsoleTrack; 2], SyncResult)> {
     let subject = &session_subjects(4, seed / 7)[(seed % 4) as usize];
-    let take = Take::new(
-        subject,
-        activity.name(),
-        &TakeConfig::new(activity, seconds),
-        seed,
-    );
+    let config = TakeConfig {
+        sensors,
+        ..TakeConfig::new(activity, seconds)
+    };
+    let take = Take::new(subject, activity.name(), &config, seed);
     let (mvnx, text) = take.file_bytes()?;
     let (motion, insoles) = read_take(&mvnx[..], "take.mvnx", &text[..], "take.txt")?;
     let result = sync_take(
@@ -40,7 +42,7 @@ pub fn simulate_and_sync(
         [&insoles[0], &insoles[1]],
         &SyncOptions::default(),
     )
-    .with_context(|| format!("seed {seed} ({activity})"))?;
+    .with_context(|| format!("seed {seed} ({activity}, {sensors} sensor model)"))?;
     Ok((take, motion, insoles, result))
 }
 
@@ -63,25 +65,57 @@ pub fn timing_errors(take: &Take, r: &SyncResult) -> [[f64; 3]; 2] {
 }
 
 fn stats(mut v: Vec<f64>) -> (f64, f64, f64) {
+    if v.is_empty() {
+        return (f64::NAN, f64::NAN, f64::NAN);
+    }
     v.sort_by(f64::total_cmp);
     let at = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
     (at(0.5), at(0.95), at(1.0))
 }
 
-pub fn run(seeds: u64, seconds: f64, long_takes: u64) -> Result<()> {
+/// One take's outcome.
+struct Outcome {
+    classes: Vec<(&'static str, String)>,
+    /// |error| at the six instants, ms.
+    errors: Vec<f64>,
+    good: bool,
+    /// Whether each insole's |error| stayed within its expected error.
+    covered: [bool; 2],
+    sources: [String; 2],
+    imu_lag_ms: Vec<f64>,
+    causal_s: f64,
+}
+
+pub fn run(seeds: u64, seconds: f64, long_takes: u64, sensors: SensorModels) -> Result<()> {
     let mut table: [[Vec<f64>; 3]; 2] = Default::default();
+    let mut outcomes = Vec::new();
     for seed in 0..seeds {
         let activity = ACTIVITIES[seed as usize % ACTIVITIES.len()];
-        let (take, _, _, r) = simulate_and_sync(activity, seconds, 10_000 + seed)?;
+        let (take, _, _, r) = simulate_and_sync(activity, seconds, 10_000 + seed, sensors)?;
         let e = timing_errors(&take, &r);
         for side in 0..2 {
             for k in 0..3 {
                 table[side][k].push(e[side][k].abs());
             }
         }
+        let fits = [&r.report.left_insole, &r.report.right_insole];
+        let mut classes = take.sensor.classes();
+        classes.push(("activity", activity.name().to_string()));
+        outcomes.push(Outcome {
+            classes,
+            errors: e.iter().flatten().map(|x| x.abs()).collect(),
+            good: r.report.good,
+            covered: [0, 1].map(|k| {
+                let worst = e[k].iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                worst <= fits[k].expected_error_ms.unwrap_or(f64::INFINITY)
+            }),
+            sources: fits.map(|f| format!("{:?}", f.source)),
+            imu_lag_ms: fits.iter().filter_map(|f| f.imu_lag_ms).collect(),
+            causal_s: take.sensor.insoles[0].filter.causal_time_constant_s,
+        });
     }
     println!(
-        "sync timing |error| over {seeds} simulated takes ({seconds} s of activity each), ms:"
+        "sync timing |error| over {seeds} simulated takes ({seconds} s of activity each, {sensors} sensor models), ms:"
     );
     println!(
         "  {:<13} {:>10} {:>10} {:>10} {:>10}",
@@ -93,11 +127,13 @@ pub fn run(seeds: u64, seconds: f64, long_takes: u64) -> Result<()> {
             println!("  {name:<13} {event:>10} {m:>10.3} {p:>10.3} {x:>10.3}");
         }
     }
+    print_classes(&outcomes);
+    print_quality(&outcomes);
     let mut drift = Vec::new();
     let mut speed = f64::INFINITY;
     for seed in 0..long_takes {
         let activity = ACTIVITIES[seed as usize % ACTIVITIES.len()];
-        let (take, motion, insoles, r) = simulate_and_sync(activity, 60.0, 20_000 + seed)?;
+        let (take, motion, insoles, r) = simulate_and_sync(activity, 60.0, 20_000 + seed, sensors)?;
         for (side, fit) in [
             (Side::Left, &r.report.left_insole),
             (Side::Right, &r.report.right_insole),
@@ -117,13 +153,99 @@ pub fn run(seeds: u64, seconds: f64, long_takes: u64) -> Result<()> {
             }
         }
     }
-    let (m, p, x) = stats(drift);
-    println!(
-        "drift |error| over {long_takes} takes with jumps about 70 s apart, ppm: median {m:.2}, 95th pct {p:.2}, max {x:.2}"
-    );
-    println!(
-        "speed: sync of a take with 60 s of activity (detection, fit, resampling, trimming) in {:.1} ms (best of 3 runs on 3 takes, one thread)",
-        speed * 1000.0
-    );
+    if !drift.is_empty() {
+        let (m, p, x) = stats(drift);
+        println!(
+            "drift |error| over {long_takes} takes with jumps about 70 s apart, ppm: median {m:.2}, 95th pct {p:.2}, max {x:.2}"
+        );
+        println!(
+            "speed: sync of a take with 60 s of activity (detection, matching, fit, resampling, trimming) in {:.1} ms (best of 3 runs on 3 takes, one thread)",
+            speed * 1000.0
+        );
+    }
     Ok(())
+}
+
+/// The error table per sensor-model class: each take's six |errors| pooled.
+fn print_classes(outcomes: &[Outcome]) {
+    let mut by: BTreeMap<(&str, String), Vec<&Outcome>> = BTreeMap::new();
+    for o in outcomes {
+        for (what, class) in &o.classes {
+            by.entry((what, class.clone())).or_default().push(o);
+        }
+    }
+    println!("per sensor-model class (|error| at both jumps and mid-take, both insoles), ms:");
+    println!(
+        "  {:<18} {:<22} {:>5} {:>8} {:>9} {:>8} {:>6}",
+        "what", "class", "takes", "median", "95th pct", "max", "good"
+    );
+    for ((what, class), list) in &by {
+        let errors: Vec<f64> = list.iter().flat_map(|o| o.errors.iter().copied()).collect();
+        let (m, p, x) = stats(errors);
+        let good = list.iter().filter(|o| o.good).count();
+        println!(
+            "  {what:<18} {class:<22} {:>5} {m:>8.3} {p:>9.3} {x:>8.3} {:>6}",
+            list.len(),
+            format!("{good}/{}", list.len())
+        );
+    }
+}
+
+/// Whether the report's quality predicts the error, the clock sources, and
+/// the IMU lag the sync measured against the causal filters drawn.
+fn print_quality(outcomes: &[Outcome]) {
+    let good: Vec<f64> = outcomes
+        .iter()
+        .filter(|o| o.good)
+        .flat_map(|o| o.errors.iter().copied())
+        .collect();
+    let bad: Vec<&Outcome> = outcomes
+        .iter()
+        .filter(|o| o.errors.iter().any(|e| *e > 5.0))
+        .collect();
+    let covered = outcomes
+        .iter()
+        .flat_map(|o| o.covered)
+        .filter(|c| *c)
+        .count();
+    let (_, p95_good, _) = stats(good);
+    println!(
+        "quality: {} of {} takes flagged good, their 95th pct |error| {p95_good:.3} ms; {} takes over 5 ms, {} of them flagged; |error| within the reported expected error for {covered} of {} insoles",
+        outcomes.iter().filter(|o| o.good).count(),
+        outcomes.len(),
+        bad.len(),
+        bad.iter().filter(|o| !o.good).count(),
+        2 * outcomes.len()
+    );
+    let mut sources: BTreeMap<&str, usize> = BTreeMap::new();
+    for o in outcomes {
+        for s in &o.sources {
+            *sources.entry(s.as_str()).or_default() += 1;
+        }
+    }
+    println!(
+        "clock sources (per insole): {}",
+        sources
+            .iter()
+            .map(|(k, v)| format!("{k} {v}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    // The measured IMU lag against the drawn causal time constant.
+    let pairs: Vec<(f64, f64)> = outcomes
+        .iter()
+        .flat_map(|o| o.imu_lag_ms.iter().map(move |l| (o.causal_s * 1000.0, *l)))
+        .collect();
+    if !pairs.is_empty() {
+        let n = pairs.len() as f64;
+        let mx = pairs.iter().map(|p| p.0).sum::<f64>() / n;
+        let my = pairs.iter().map(|p| p.1).sum::<f64>() / n;
+        let sxy: f64 = pairs.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+        let sxx: f64 = pairs.iter().map(|p| (p.0 - mx).powi(2)).sum();
+        println!(
+            "IMU lag against the pressures, measured per insole: mean {my:.1} ms; slope {:.2} ms per ms of the causal filter's time constant over {} insoles",
+            if sxx > 0.0 { sxy / sxx } else { f64::NAN },
+            pairs.len()
+        );
+    }
 }

@@ -154,6 +154,68 @@ fn sim_writes_the_requested_session_and_refuses_bad_arguments() {
 }
 
 #[test]
+fn random_sensor_models_reach_the_files_and_the_sync_reports_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let (ok, _, err) = underfoot(&[
+        "sim",
+        "--out",
+        out,
+        "--activities",
+        "walk,run,idle",
+        "--seconds",
+        "8",
+        "--seed",
+        "12",
+        "--sensor-models",
+        "random",
+    ]);
+    assert!(ok, "{err}");
+    for take in ["walk_1", "run_1", "idle_1"] {
+        let truth: Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join(format!("S1/truth/{take}.json"))).unwrap(),
+        )
+        .unwrap();
+        let model = &truth["sensor_model"];
+        assert_eq!(model["models"], "random");
+        let mvnx = dir.path().join(format!("S1/xsens.mvnx/{take}.mvnx"));
+        let text = dir.path().join(format!("S1/moticon.txt/{take}.txt"));
+        let (ok, json, err) = underfoot(&["inspect", mvnx.to_str().unwrap(), "--json"]);
+        assert!(ok, "{err}");
+        let v: Value = serde_json::from_str(&json).unwrap();
+        assert_eq!(v["frame_rate_hz"], model["suit"]["rate_hz"], "{json}");
+        let (ok, json, err) = underfoot(&[
+            "sync",
+            mvnx.to_str().unwrap(),
+            text.to_str().unwrap(),
+            "--json",
+        ]);
+        assert!(ok, "{take}: {err}");
+        let r: Value = serde_json::from_str(&json).unwrap();
+        let suit = &model["suit"];
+        let source = match (suit["centre_of_mass"].as_bool(), suit["derivatives"].as_bool()) {
+            (Some(true), _) => "centre-of-mass",
+            (_, Some(true)) => "segments",
+            _ => "positions",
+        };
+        assert_eq!(r["suit_acceleration"], source, "{take}");
+        for side in ["left_insole", "right_insole"] {
+            let fit = &r[side];
+            assert!(fit["expected_error_ms"].as_f64().unwrap() > 0.0, "{json}");
+            assert!(["jumps", "whole-take"].contains(&fit["source"].as_str().unwrap()));
+            assert_eq!(fit["gyro"], model["insoles"][0]["gyro"], "{take} {side}");
+            let got = fit["offset_s"].as_f64().unwrap();
+            let want = truth[side]["clock"]["offset_s"].as_f64().unwrap();
+            assert!((got - want).abs() < 0.002, "{take} {side}: {got} vs {want}");
+        }
+        assert!(r["good"].is_boolean());
+    }
+    let (ok, _, err) = underfoot(&["sim", "--out", out, "--sensor-models", "some"]);
+    assert!(!ok);
+    assert!(err.contains("expected fixed or random"), "{err}");
+}
+
+#[test]
 fn sync_aligns_a_simulated_take_and_reports_json() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().to_str().unwrap();

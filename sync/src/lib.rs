@@ -44,6 +44,10 @@ const MAX_DRIFT_PPM: f64 = 500.0;
 const MIN_OVERLAP_S: f64 = 5.0;
 /// Whole-take matching windows, seconds (half overlapping).
 const WINDOW_S: f64 = 2.0;
+/// The drift an insole clock may have against the suit's when a take has one
+/// jump and so cannot measure it, ppm (one standard deviation, for the
+/// expected error).
+const DRIFT_PRIOR_PPM: f64 = 100.0;
 /// A take is flagged good when every insole's expected error is within this, ms.
 pub const GOOD_EXPECTED_ERROR_MS: f64 = 2.0;
 
@@ -553,7 +557,13 @@ fn final_fit(
     let eval = [first, 0.5 * (first + last), last];
     let jumps_only = match (&jumps.line, jumps.anchors.as_slice()) {
         (Some(l), _) => eval.iter().map(|x| l.sigma_at(*x)).fold(0.0, f64::max),
-        (None, [a]) => a.sigma_s,
+        (None, [a]) => {
+            // Offset only: the drift it could not see grows the error away from
+            // the jump, to the ends of the recording.
+            let t = &d.track.time_s;
+            let far = (t[0] - a.device_s).abs().max((t[t.len() - 1] - a.device_s).abs());
+            (a.sigma_s.powi(2) + (far * DRIFT_PRIOR_PPM * 1e-6).powi(2)).sqrt()
+        }
         _ => f64::INFINITY,
     };
     let mut all = jumps.anchors.clone();

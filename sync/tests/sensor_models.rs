@@ -142,3 +142,45 @@ fn a_position_only_mvnx_with_half_a_millimetre_of_noise_syncs() {
         assert!(e.iter().all(|x| *x <= 3.0), "{e:?}");
     }
 }
+
+#[test]
+fn a_take_that_lost_its_last_jump_is_flagged_and_its_expected_error_covers_the_error() {
+    let cfg = TakeConfig {
+        sensors: SensorModels::Random,
+        ..TakeConfig::new(Activity::Walk, 30.0)
+    };
+    let (take, motion, mut insoles) = simulated_with(cfg, 81);
+    // The insoles stopped recording 3 s before the last jump.
+    let last = take.plan.jumps[1].takeoff_s - 3.0;
+    for (side, track) in [Side::Left, Side::Right].into_iter().zip(insoles.iter_mut()) {
+        let stop = take.schedule.timing(side).clock.from_suit(last);
+        let keep = track.time_s.partition_point(|t| *t < stop);
+        track.time_s.truncate(keep);
+        track.present.truncate(keep);
+        track.filled.truncate(keep);
+        track.pressure_n_cm2.truncate(keep);
+        track.acceleration_g.truncate(keep);
+        track.angular_rate_dps.truncate(keep);
+        track.total_force_n.truncate(keep);
+        track.cop.truncate(keep);
+    }
+    let result = sync_take(
+        "walk",
+        &motion,
+        [&insoles[0], &insoles[1]],
+        &SyncOptions::default(),
+    )
+    .unwrap();
+    let r = &result.report;
+    assert!(!r.good, "one jump cannot be good: {:?}", r.notes);
+    assert!(r.notes.iter().any(|n| n.contains("one usable sync jump")));
+    let mid = 0.5 * (take.plan.jumps[0].landing_s + last);
+    for (side, fit) in [(Side::Left, &r.left_insole), (Side::Right, &r.right_insole)] {
+        let truth = take.schedule.timing(side).clock;
+        let e = ((fit.model.to_suit(truth.from_suit(mid)) - mid) * 1000.0).abs();
+        let expected = fit.expected_error_ms.unwrap();
+        println!("{side}: error {e:.2} ms mid-take, expected {expected:.2} ms");
+        assert!(!fit.drift_estimated);
+        assert!(e <= expected, "{side}: {e} ms > expected {expected} ms");
+    }
+}
