@@ -105,7 +105,10 @@ pub fn run(args: SyncArgs) -> Result<()> {
             fit.jumps_used,
             fit.windows_used,
             fit.expected_error_ms
-                .map(|e| format!("; expected error {e:.2} ms, residual {:.2} ms", fit.residual_ms))
+                .map(|e| format!(
+                    "; expected error {e:.2} ms, residual {:.2} ms",
+                    fit.residual_ms
+                ))
                 .unwrap_or_default(),
             fit.imu_lag_ms
                 .map(|l| format!("; IMU {l:+.1} ms behind the pressures"))

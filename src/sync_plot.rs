@@ -59,7 +59,7 @@ pub fn plot(
     // Each insole's force in multiples of its own standing load, as the
     // suit's is in body weights.
     let g = insoles.map(|t| {
-        let f = lowpass_rows(&t.time_s, &insole_force(t), suit.sigma_s);
+        let f = lowpass_rows(&t.time_s, &insole_force(t), suit.sigma_s, 0.5);
         let level = load_level(&f).unwrap_or(1.0);
         f.iter().map(|v| v / level).collect::<Vec<f32>>()
     });

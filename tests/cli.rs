@@ -193,7 +193,10 @@ fn random_sensor_models_reach_the_files_and_the_sync_reports_them() {
         assert!(ok, "{take}: {err}");
         let r: Value = serde_json::from_str(&json).unwrap();
         let suit = &model["suit"];
-        let source = match (suit["centre_of_mass"].as_bool(), suit["derivatives"].as_bool()) {
+        let source = match (
+            suit["centre_of_mass"].as_bool(),
+            suit["derivatives"].as_bool(),
+        ) {
             (Some(true), _) => "centre-of-mass",
             (_, Some(true)) => "segments",
             _ => "positions",

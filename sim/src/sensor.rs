@@ -243,9 +243,10 @@ impl SensorModel {
             Gyro::Absent => "absent",
             Gyro::Flat => "flat",
         };
-        let acceleration = match (s.derivatives, s.centre_of_mass) {
-            (true, _) => "acceleration element",
-            (false, true) => "centre of mass element",
+        // In the order a sync would use them.
+        let acceleration = match (s.centre_of_mass, s.derivatives) {
+            (true, _) => "centre of mass element",
+            (false, true) => "acceleration element",
             (false, false) => "positions only",
         };
         let noise = match s.position_noise_m {
@@ -285,10 +286,7 @@ mod tests {
             assert!(m.suit.position_noise_m < 0.0005);
             assert!((0.7..1.05).contains(&m.insoles[0].pressure_gain));
         }
-        assert_eq!(
-            "random".parse::<SensorModels>(),
-            Ok(SensorModels::Random)
-        );
+        assert_eq!("random".parse::<SensorModels>(), Ok(SensorModels::Random));
         assert!("other".parse::<SensorModels>().is_err());
     }
 }

@@ -250,8 +250,14 @@ impl Take {
         let mut dropped = self.dropped_frames.iter().peekable();
         for i in 0..self.suit_frames {
             if dropped.next_if_eq(&&i).is_none() {
-                let mut frame =
-                    normal_frame(&window, i, epoch_ms, suit.derivatives, rate, suit.centre_of_mass);
+                let mut frame = normal_frame(
+                    &window,
+                    i,
+                    epoch_ms,
+                    suit.derivatives,
+                    rate,
+                    suit.centre_of_mass,
+                );
                 noise.apply(&mut frame);
                 w.write_frame(&frame)?;
             }
@@ -320,10 +326,8 @@ impl Take {
             let gyro_absent = models[s].gyro == Gyro::Absent;
             for quantity in Quantity::all() {
                 let absent = gyro_absent && matches!(quantity, Quantity::AngularRate(_));
-                let present: Vec<bool> = samples[s]
-                    .iter()
-                    .map(|x| x.is_some() && !absent)
-                    .collect();
+                let present: Vec<bool> =
+                    samples[s].iter().map(|x| x.is_some() && !absent).collect();
                 let values = samples[s]
                     .iter()
                     .map(|x| match x {
@@ -578,23 +582,23 @@ impl SuitNoise {
                 frame.set(element, v);
             }
         }
-        if self.orientation_rad > 0.0 {
-            if let Some(v) = frame.get(Element::Orientation).map(<[f32]>::to_vec) {
-                let mut v = v;
-                for q in v.chunks_exact_mut(4) {
-                    let axis = glam::Vec3::new(
-                        self.normal.sample(&mut self.rng),
-                        self.normal.sample(&mut self.rng),
-                        self.normal.sample(&mut self.rng),
-                    );
-                    // A rotation vector with this standard deviation per axis.
-                    let noise = glam::Quat::from_scaled_axis(axis * self.orientation_rad);
-                    let r = noise * glam::Quat::from_xyzw(q[1], q[2], q[3], q[0]);
-                    let r = if r.w < 0.0 { -r } else { r };
-                    q.copy_from_slice(&[r.w, r.x, r.y, r.z].map(six));
-                }
-                frame.set(Element::Orientation, v);
+        if self.orientation_rad > 0.0
+            && let Some(v) = frame.get(Element::Orientation).map(<[f32]>::to_vec)
+        {
+            let mut v = v;
+            for q in v.chunks_exact_mut(4) {
+                let axis = glam::Vec3::new(
+                    self.normal.sample(&mut self.rng),
+                    self.normal.sample(&mut self.rng),
+                    self.normal.sample(&mut self.rng),
+                );
+                // A rotation vector with this standard deviation per axis.
+                let noise = glam::Quat::from_scaled_axis(axis * self.orientation_rad);
+                let r = noise * glam::Quat::from_xyzw(q[1], q[2], q[3], q[0]);
+                let r = if r.w < 0.0 { -r } else { r };
+                q.copy_from_slice(&[r.w, r.x, r.y, r.z].map(six));
             }
+            frame.set(Element::Orientation, v);
         }
     }
 }

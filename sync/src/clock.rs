@@ -200,7 +200,9 @@ mod tests {
         assert!((fit.model.drift_ppm - truth.drift_ppm).abs() < 30.0);
         assert!((fit.residual_rms_s - 0.001).abs() < 1e-4);
         // The middle is known best: sigma / sqrt(11) there, more at the ends.
-        assert!((fit.sigma_at(50.0) - 0.001 * fit.chi2.max(1.0).sqrt() / 11f64.sqrt()).abs() < 1e-9);
+        assert!(
+            (fit.sigma_at(50.0) - 0.001 * fit.chi2.max(1.0).sqrt() / 11f64.sqrt()).abs() < 1e-9
+        );
         assert!(fit.sigma_at(0.0) > fit.sigma_at(50.0));
     }
 

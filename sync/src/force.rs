@@ -11,8 +11,8 @@
 //! aligned is exactly what the dataset needs aligned: the pressures with the
 //! motion.
 
-use serde::Serialize;
 use glam::Vec3;
+use serde::Serialize;
 use underfoot_drivers::{SEGMENT_COUNT, Segment};
 
 use crate::track::{InsoleTrack, MotionTrack};
@@ -144,7 +144,10 @@ impl SuitForce {
             )
         } else if let Some(acc) = &motion.accelerations {
             let a: Vec<f64> = acc.iter().map(weighted).collect();
-            (AccelerationSource::Segments, convolve(&a, &gaussian(frames)))
+            (
+                AccelerationSource::Segments,
+                convolve(&a, &gaussian(frames)),
+            )
         } else {
             let z: Vec<f64> = motion.positions_m.iter().map(weighted).collect();
             let k = gaussian_second_derivative(frames);
@@ -223,16 +226,21 @@ pub fn insole_force(track: &InsoleTrack) -> Vec<f32> {
 }
 
 /// The same Gaussian low-pass on a device's rows (times `t`, seconds), over
-/// the present ones; NaN where less than half the kernel's weight has data
-/// (a row or two missing still gives a value, so a flight is not cut in two).
-pub fn lowpass_rows(t: &[f64], v: &[f32], sigma_s: f64) -> Vec<f32> {
+/// the present ones; NaN where less than `coverage` of the kernel's weight has
+/// data (at 0.5 a row or two missing still gives a value, so that a flight is
+/// not cut in two; matching asks for nearly all).
+pub fn lowpass_rows(t: &[f64], v: &[f32], sigma_s: f64, coverage: f64) -> Vec<f32> {
     let n = t.len().min(v.len());
     let reach = 3.0 * sigma_s;
     // The kernel's whole weight on the rows' regular grid: rows absent from
     // the file count as missing, as empty ones do.
     let mut steps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
     steps.sort_by(f64::total_cmp);
-    let dt = steps.get(steps.len() / 2).copied().unwrap_or(0.01).max(1e-4);
+    let dt = steps
+        .get(steps.len() / 2)
+        .copied()
+        .unwrap_or(0.01)
+        .max(1e-4);
     let k = (reach / dt).floor() as i64;
     let full: f64 = (-k..=k)
         .map(|j| (-0.5 * (j as f64 * dt / sigma_s).powi(2)).exp())
@@ -252,7 +260,7 @@ pub fn lowpass_rows(t: &[f64], v: &[f32], sigma_s: f64) -> Vec<f32> {
                     weight += w;
                 }
             }
-            if weight >= 0.5 * full && weight > 0.0 {
+            if weight >= coverage * full && weight > 0.0 {
                 (sum / weight) as f32
             } else {
                 f32::NAN
@@ -311,9 +319,16 @@ mod tests {
         let mut v = vec![2.0f32; 100];
         v[50] = f32::NAN;
         v[70..80].iter_mut().for_each(|x| *x = f32::NAN);
-        let out = lowpass_rows(&t, &v, 0.015);
+        let out = lowpass_rows(&t, &v, 0.015, 0.5);
         assert!((out[50] - 2.0).abs() < 1e-6, "one missing row still reads");
+        assert!(
+            lowpass_rows(&t, &v, 0.015, 0.98)[50].is_nan(),
+            "unless all rows must be there"
+        );
         assert!(out[75].is_nan(), "ten missing rows do not");
-        assert!((out[0] - 2.0).abs() < 1e-6, "half a kernel at the start reads");
+        assert!(
+            (out[0] - 2.0).abs() < 1e-6,
+            "half a kernel at the start reads"
+        );
     }
 }

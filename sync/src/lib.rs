@@ -137,8 +137,11 @@ pub fn gyro_state(track: &InsoleTrack) -> GyroState {
 struct Insole<'a> {
     name: &'static str,
     track: &'a InsoleTrack,
-    /// Total force per row, low-passed as the suit's (N, NaN where missing).
+    /// Total force per row, low-passed as the suit's (N, NaN where missing):
+    /// for matching, only where the kernel had all its rows (a gap next to an
+    /// edge would shift it); `detect_force` reads across short gaps.
     force: Vec<f32>,
+    detect_force: Vec<f32>,
     /// Its own flights: its force below [`detect::FLIGHT_G`] of half the
     /// insoles' summed standing load.
     flights: Vec<detect::Flight>,
@@ -170,7 +173,8 @@ pub fn sync_take(
         });
     }
     let devices = insoles.map(|track| {
-        let force = force::lowpass_rows(&track.time_s, &force::insole_force(track), suit.sigma_s);
+        let raw = force::insole_force(track);
+        let low = |coverage| force::lowpass_rows(&track.time_s, &raw, suit.sigma_s, coverage);
         Insole {
             name: if track.side == underfoot_drivers::Side::Left {
                 "left insole"
@@ -178,7 +182,8 @@ pub fn sync_take(
                 "right insole"
             },
             track,
-            force,
+            force: low(0.98),
+            detect_force: low(0.5),
             flights: Vec::new(),
         }
     });
@@ -194,7 +199,7 @@ pub fn sync_take(
     }
     let mut devices = devices;
     for d in devices.iter_mut() {
-        let own: Vec<f32> = d.force.iter().map(|f| f / (0.5 * level)).collect();
+        let own: Vec<f32> = d.detect_force.iter().map(|f| f / (0.5 * level)).collect();
         d.flights = detect::flights(&d.track.time_s, &own);
     }
     // Hops and an activity's own jumps are flights too: the sync jumps are the
@@ -261,9 +266,7 @@ pub fn sync_take(
         .map(|f| f.expected_error_ms.unwrap_or(f64::INFINITY))
         .fold(0.0, f64::max);
     let quality = ((1.0 - worst / 5.0).clamp(0.0, 1.0) * detection).clamp(0.0, 1.0);
-    let matched_all = fits
-        .iter()
-        .all(|f| f.match_score.iter().all(|s| *s >= 0.9));
+    let matched_all = fits.iter().all(|f| f.match_score.iter().all(|s| *s >= 0.9));
     let good = worst <= GOOD_EXPECTED_ERROR_MS && matched_all && pairs.len() >= 2;
     let suit_used: Vec<JumpEvent> = pairs.iter().map(|p| p.0).collect();
     let [left_fit, right_fit]: [ClockFit; 2] = fits.try_into().expect("two insoles");
@@ -323,9 +326,9 @@ pub fn sync_take(
 /// the level (N): a jump's flight is where both feet are unloaded at once.
 fn summed_load(take: &str, devices: &[Insole<'_>; 2]) -> Result<(Vec<f32>, f32), SyncError> {
     let total: Vec<f32> = devices[0]
-        .force
+        .detect_force
         .iter()
-        .zip(&devices[1].force)
+        .zip(&devices[1].detect_force)
         .map(|(a, b)| a + b)
         .collect();
     let level = force::load_level(&total).ok_or_else(|| SyncError::NoJump {
@@ -561,7 +564,9 @@ fn final_fit(
             // Offset only: the drift it could not see grows the error away from
             // the jump, to the ends of the recording.
             let t = &d.track.time_s;
-            let far = (t[0] - a.device_s).abs().max((t[t.len() - 1] - a.device_s).abs());
+            let far = (t[0] - a.device_s)
+                .abs()
+                .max((t[t.len() - 1] - a.device_s).abs());
             (a.sigma_s.powi(2) + (far * DRIFT_PRIOR_PPM * 1e-6).powi(2)).sqrt()
         }
         _ => f64::INFINITY,

@@ -37,7 +37,11 @@ fn rss_1(x: &[f64], y: &[f64]) -> (f64, f64) {
         sxy += dx * dy;
         syy += dy * dy;
     }
-    let rss = if sxx > 0.0 { syy - sxy * sxy / sxx } else { syy };
+    let rss = if sxx > 0.0 {
+        syy - sxy * sxy / sxx
+    } else {
+        syy
+    };
     (rss.max(0.0), syy)
 }
 
@@ -77,15 +81,15 @@ pub fn match_one(
     let mut tss = 0.0;
     for k in -span_ms..=span_ms {
         let lag = f64::from(k) * STEP_S;
-        let y: Vec<f64> = times.iter().map(|s| suit.at(s + lag).unwrap_or(0.0)).collect();
+        let y: Vec<f64> = times
+            .iter()
+            .map(|s| suit.at(s + lag).unwrap_or(0.0))
+            .collect();
         let (rss, syy) = rss_1(&x, &y);
         costs.push(rss);
         tss = f64::max(tss, syy);
     }
-    let (best, _) = costs
-        .iter()
-        .enumerate()
-        .min_by(|a, b| a.1.total_cmp(b.1))?;
+    let (best, _) = costs.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1))?;
     if best == 0 || best + 1 == costs.len() {
         return None;
     }
@@ -148,7 +152,10 @@ pub fn match_both(
     let m = shifts.len();
     let mut y = Vec::with_capacity(n);
     // Per side, per shift, the force at each kept point.
-    let mut x: [Vec<Vec<f64>>; 2] = [vec![Vec::with_capacity(n); m], vec![Vec::with_capacity(n); m]];
+    let mut x: [Vec<Vec<f64>>; 2] = [
+        vec![Vec::with_capacity(n); m],
+        vec![Vec::with_capacity(n); m],
+    ];
     'points: for k in 0..n {
         let s = window.0 + (k as f64 + 0.5) * GRID_S;
         let Some(ys) = suit.at(s) else { continue };
@@ -263,11 +270,15 @@ mod tests {
 
     #[test]
     fn one_insole_at_a_jump_finds_a_sub_millisecond_shift_whatever_its_gain() {
-        let force = |t: f64| 1.0 + 1.5 * bump(t, 4.7, 0.08) - bump(t, 5.0, 0.12) + bump(t, 5.3, 0.05);
+        let force =
+            |t: f64| 1.0 + 1.5 * bump(t, 4.7, 0.08) - bump(t, 5.0, 0.12) + bump(t, 5.3, 0.05);
         let suit = suit_of(force);
         // The insole reads 0.4 x the force plus 20 N; its clock is 6.3 ms late.
         let t: Vec<f64> = (0..1000).map(|i| i as f64 * 0.01).collect();
-        let f: Vec<f32> = t.iter().map(|x| (20.0 + 0.4 * 700.0 * force(x + 0.0063)) as f32).collect();
+        let f: Vec<f32> = t
+            .iter()
+            .map(|x| (20.0 + 0.4 * 700.0 * force(x + 0.0063)) as f32)
+            .collect();
         let model = ClockModel {
             offset_s: 0.0,
             drift_ppm: 0.0,
@@ -282,19 +293,37 @@ mod tests {
         // Feet loaded in turn (0.5 s steps), the suit sees their sum.
         let foot = |t: f64, phase: f64| {
             let x = ((t + phase) * 1.0).rem_euclid(1.0);
-            if x < 0.6 { (std::f64::consts::PI * x / 0.6).sin().powf(0.7) } else { 0.0 }
+            if x < 0.6 {
+                (std::f64::consts::PI * x / 0.6).sin().powf(0.7)
+            } else {
+                0.0
+            }
         };
         let suit = suit_of(|t| 0.6 * foot(t, 0.0) + 0.6 * foot(t, 0.5));
         let t: Vec<f64> = (0..1000).map(|i| i as f64 * 0.01).collect();
-        let left: Vec<f32> = t.iter().map(|x| (300.0 * foot(x + 0.0021, 0.0)) as f32).collect();
-        let right: Vec<f32> = t.iter().map(|x| (250.0 * foot(x - 0.0034, 0.5)) as f32).collect();
+        let left: Vec<f32> = t
+            .iter()
+            .map(|x| (300.0 * foot(x + 0.0021, 0.0)) as f32)
+            .collect();
+        let right: Vec<f32> = t
+            .iter()
+            .map(|x| (250.0 * foot(x - 0.0034, 0.5)) as f32)
+            .collect();
         let model = ClockModel {
             offset_s: 0.0,
             drift_ppm: 0.0,
         };
         let sides = [
-            Side { t: &t, force: &left, model },
-            Side { t: &t, force: &right, model },
+            Side {
+                t: &t,
+                force: &left,
+                model,
+            },
+            Side {
+                t: &t,
+                force: &right,
+                model,
+            },
         ];
         let [l, r] = match_both(&suit, [&sides[0], &sides[1]], (2.0, 4.0), 6).unwrap();
         assert!((l.lag_s - 0.0021).abs() < 3e-4, "{l:?}");

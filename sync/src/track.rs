@@ -287,10 +287,9 @@ impl InsoleTrack {
             acceleration_g: (0..rows).map(|i| v3(&acc, i)).collect(),
             angular_rate_dps: (0..rows)
                 .map(|i| {
-                    Vec3::from(gyro.map(|c| {
-                        c.filter(|c| c.present[i])
-                            .map_or(f32::NAN, |c| c.values[i])
-                    }))
+                    Vec3::from(
+                        gyro.map(|c| c.filter(|c| c.present[i]).map_or(f32::NAN, |c| c.values[i])),
+                    )
                 })
                 .collect(),
             total_force_n: (0..rows)

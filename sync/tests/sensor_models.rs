@@ -83,7 +83,11 @@ fn random_sensor_models_sync_within_bounds_and_flag_their_errors() {
             r.right_insole.source,
             r.left_insole.windows_used,
             r.right_insole.windows_used,
-            take.sensor.classes().iter().map(|c| c.1.clone()).collect::<Vec<_>>(),
+            take.sensor
+                .classes()
+                .iter()
+                .map(|c| c.1.clone())
+                .collect::<Vec<_>>(),
         );
         if r.good {
             good.extend(e.iter().copied());
@@ -108,8 +112,14 @@ fn random_sensor_models_sync_within_bounds_and_flag_their_errors() {
     assert!(p95 <= 3.0, "95th percentile {p95} ms");
     assert!(!good.is_empty(), "no take flagged good");
     let good_p95 = percentile(good, 0.95);
-    assert!(good_p95 <= 3.0, "takes flagged good: 95th percentile {good_p95} ms");
-    assert!(unflagged_bad.is_empty(), "errors over 5 ms not flagged: seeds {unflagged_bad:?}");
+    assert!(
+        good_p95 <= 3.0,
+        "takes flagged good: 95th percentile {good_p95} ms"
+    );
+    assert!(
+        unflagged_bad.is_empty(),
+        "errors over 5 ms not flagged: seeds {unflagged_bad:?}"
+    );
 }
 
 #[test]
@@ -152,7 +162,10 @@ fn a_take_that_lost_its_last_jump_is_flagged_and_its_expected_error_covers_the_e
     let (take, motion, mut insoles) = simulated_with(cfg, 81);
     // The insoles stopped recording 3 s before the last jump.
     let last = take.plan.jumps[1].takeoff_s - 3.0;
-    for (side, track) in [Side::Left, Side::Right].into_iter().zip(insoles.iter_mut()) {
+    for (side, track) in [Side::Left, Side::Right]
+        .into_iter()
+        .zip(insoles.iter_mut())
+    {
         let stop = take.schedule.timing(side).clock.from_suit(last);
         let keep = track.time_s.partition_point(|t| *t < stop);
         track.time_s.truncate(keep);
