@@ -242,9 +242,16 @@ fn print_quality(outcomes: &[Outcome]) {
         let my = pairs.iter().map(|p| p.1).sum::<f64>() / n;
         let sxy: f64 = pairs.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
         let sxx: f64 = pairs.iter().map(|p| (p.0 - mx).powi(2)).sum();
+        let slope = if sxx > 0.0 {
+            format!(
+                "; {:.2} ms more per ms of the causal filter's time constant",
+                sxy / sxx
+            )
+        } else {
+            String::new()
+        };
         println!(
-            "IMU lag against the pressures, measured per insole: mean {my:.1} ms; slope {:.2} ms per ms of the causal filter's time constant over {} insoles",
-            if sxx > 0.0 { sxy / sxx } else { f64::NAN },
+            "IMU lag behind the pressures, measured per insole: mean {my:.1} ms over {} insoles{slope}",
             pairs.len()
         );
     }

@@ -23,8 +23,9 @@ use crate::vgrf::{centre_of_pressure_mm, vgrf};
 /// Version of the take files' schema; bumped on any change of columns or metadata,
 /// or of how their values are derived, so that a rebuild replaces older takes
 /// (2: the published Γ, positions by forward kinematics, the published `sync.csv`
-/// mapping).
-pub const SCHEMA_VERSION: u32 = 2;
+/// mapping; 3: detected alignments matched on the vertical force, angular rates
+/// NaN where the export has none).
+pub const SCHEMA_VERSION: u32 = 3;
 
 /// Rows per Parquet row group: a minute at 100 Hz.
 const ROW_GROUP: usize = 6000;

@@ -88,7 +88,7 @@ fn builds_reads_back_and_rebuilds_incrementally() {
         .clone()
         .unwrap();
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
-    assert_eq!(v["schema_version"], 2);
+    assert_eq!(v["schema_version"], 3);
     // The metadata says which contact function made the labels.
     assert_eq!(v["contact_params"]["location_rescale"], "both-feet");
     assert_eq!(v["subject"]["id"], "S1");

@@ -6,9 +6,10 @@
 //! ([`plan`]), the vertical force is integrated into the centre of mass's motion
 //! ([`vertical`]), and any instant of the body ([`pose`]), of the ground reaction
 //! forces ([`loads`]) and of the insoles' sensors ([`insole`]) is a pure function
-//! of the plan and the time. The suit samples that body at 240 Hz on its clock;
-//! each insole samples it at its own jittered instants ([`clock`]). Everything is
-//! deterministic in the seed.
+//! of the plan and the time. The suit samples that body at 240 Hz (or 60) on its
+//! clock; each insole samples it at its own jittered instants ([`clock`]); what
+//! the sensors and the software make of it is the take's [`sensor`] model, fixed
+//! or drawn per take. Everything is deterministic in the seed.
 //!
 //! Units: metres, seconds, newtons, N/cm², g, dps; Z up; quaternions w, x, y, z.
 

@@ -45,9 +45,10 @@ impl JumpEvent {
     }
 }
 
-/// Gaps (missing samples) of up to this long inside a flight are bridged,
-/// seconds: an export's gaps are 1-7 rows.
-const BRIDGE_S: f64 = 0.08;
+/// Samples up to this far apart are bridged inside a flight and across its
+/// edges, seconds: an export's gaps are 1-7 rows (up to 80 ms between the rows
+/// either side), and a gap over an edge still leaves the flight to be paired.
+const BRIDGE_S: f64 = 0.1;
 
 /// Free falls of a signal sampled at `t` (NaN where missing; gaps of up to
 /// [`BRIDGE_S`] inside a flight are bridged).
@@ -94,41 +95,43 @@ pub fn flights(t: &[f64], g: &[f32]) -> Vec<Flight> {
     out
 }
 
-/// Time where the signal falls through `EDGE_G` just before sample `i`.
+/// Time where the signal falls through `EDGE_G` just before sample `i`, across
+/// missing samples of up to [`BRIDGE_S`].
 fn crossing_before(t: &[f64], g: &[f32], i: usize) -> Option<f64> {
     let mut k = i;
-    while k > 0 {
-        let (a, b) = (g[k - 1], g[k]);
-        if a.is_nan() {
+    while k > 0 && i - k <= 20 {
+        let Some(j) = (0..k).rev().find(|&j| !g[j].is_nan()) else {
+            return None;
+        };
+        if t[k] - t[j] > BRIDGE_S {
             return None;
         }
+        let (a, b) = (g[j], g[k]);
         if a >= EDGE_G && b < EDGE_G {
-            return Some(lerp_time(t[k - 1], t[k], a, b));
+            return Some(lerp_time(t[j], t[k], a, b));
         }
-        k -= 1;
-        if i - k > 20 {
-            return None;
-        }
+        k = j;
     }
     None
 }
 
-/// Time where the signal rises through `EDGE_G` just after sample `i`.
+/// Time where the signal rises through `EDGE_G` just after sample `i`, across
+/// missing samples of up to [`BRIDGE_S`].
 fn crossing_after(t: &[f64], g: &[f32], i: usize) -> Option<f64> {
     let n = t.len().min(g.len());
     let mut k = i;
-    while k + 1 < n {
-        let (a, b) = (g[k], g[k + 1]);
-        if b.is_nan() {
+    while k + 1 < n && k - i <= 20 {
+        let Some(j) = (k + 1..n).find(|&j| !g[j].is_nan()) else {
+            return None;
+        };
+        if t[j] - t[k] > BRIDGE_S {
             return None;
         }
+        let (a, b) = (g[k], g[j]);
         if a < EDGE_G && b >= EDGE_G {
-            return Some(lerp_time(t[k], t[k + 1], a, b));
+            return Some(lerp_time(t[k], t[j], a, b));
         }
-        k += 1;
-        if k - i > 20 {
-            return None;
-        }
+        k = j;
     }
     None
 }

@@ -159,3 +159,27 @@ fn an_implausible_drift_is_refused() {
         "{text}"
     );
 }
+
+#[test]
+fn dropped_suit_frames_are_filled_in_place_and_flagged() {
+    let mut model = underfoot_sim::SensorModel::fixed(true);
+    model.suit.dropped_runs_per_minute = 20.0;
+    let cfg = TakeConfig {
+        sensor_model: Some(model),
+        ..TakeConfig::new(Activity::Walk, 10.0)
+    };
+    let (take, motion, _) = simulated_with(cfg, 44);
+    assert!(!take.dropped_frames.is_empty());
+    // Frame i stays at i / rate: the track has every frame, the dropped ones
+    // flagged, and its time axis is the suit's.
+    assert_eq!(motion.len(), take.suit_frames);
+    let flagged: Vec<usize> = (0..motion.len()).filter(|&i| motion.filled[i]).collect();
+    assert_eq!(flagged, take.dropped_frames);
+    for &i in &take.dropped_frames {
+        let truth = take.pose(i as f64 / take.suit_rate_hz());
+        let pelvis = Segment::Pelvis.index();
+        // Linear between neighbours at most 3 frames apart: within a few mm.
+        let d = (motion.positions_m[i][pelvis] - truth.positions_m[pelvis]).length();
+        assert!(d < 0.005, "frame {i}: {d} m");
+    }
+}
