@@ -100,9 +100,7 @@ pub fn flights(t: &[f64], g: &[f32]) -> Vec<Flight> {
 fn crossing_before(t: &[f64], g: &[f32], i: usize) -> Option<f64> {
     let mut k = i;
     while k > 0 && i - k <= 20 {
-        let Some(j) = (0..k).rev().find(|&j| !g[j].is_nan()) else {
-            return None;
-        };
+        let j = (0..k).rev().find(|&j| !g[j].is_nan())?;
         if t[k] - t[j] > BRIDGE_S {
             return None;
         }
@@ -121,9 +119,7 @@ fn crossing_after(t: &[f64], g: &[f32], i: usize) -> Option<f64> {
     let n = t.len().min(g.len());
     let mut k = i;
     while k + 1 < n && k - i <= 20 {
-        let Some(j) = (k + 1..n).find(|&j| !g[j].is_nan()) else {
-            return None;
-        };
+        let j = (k + 1..n).find(|&j| !g[j].is_nan())?;
         if t[j] - t[k] > BRIDGE_S {
             return None;
         }

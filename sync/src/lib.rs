@@ -133,6 +133,9 @@ pub fn gyro_state(track: &InsoleTrack) -> GyroState {
     }
 }
 
+/// A jump seen by the suit and by the insoles, each on its own clock.
+type JumpPair = (JumpEvent, JumpEvent);
+
 /// One insole's forces and events, on its own clock.
 struct Insole<'a> {
     name: &'static str,
@@ -155,24 +158,7 @@ pub fn sync_take(
     options: &SyncOptions,
 ) -> Result<SyncResult, SyncError> {
     let suit = SuitForce::new(motion);
-    let (suit_t, suit_s) = suit.series();
-    let suit_all = detect::body_jumps(&suit_t, &suit_s);
-    let describe_suit = || {
-        detect::describe_body(
-            &format!("centre-of-mass force (from {:?})", suit.source),
-            &suit_t,
-            &suit_s,
-            &suit_all,
-        )
-    };
-    if detect::sync_jumps(&suit_all).is_empty() {
-        return Err(SyncError::NoJump {
-            take: take.to_string(),
-            device: format!("suit ({})", motion.source),
-            seen: describe_suit(),
-        });
-    }
-    let devices = insoles.map(|track| {
+    let mut devices = insoles.map(|track| {
         let raw = force::insole_force(track);
         let low = |coverage| force::lowpass_rows(&track.time_s, &raw, suit.sigma_s, coverage);
         Insole {
@@ -187,45 +173,10 @@ pub fn sync_take(
             flights: Vec::new(),
         }
     });
-    let (insole_s, level) = summed_load(take, &devices)?;
-    let insole_t = &insoles[0].time_s;
-    let insole_all = detect::body_jumps(insole_t, &insole_s);
-    if detect::sync_jumps(&insole_all).is_empty() {
-        return Err(SyncError::NoJump {
-            take: take.to_string(),
-            device: format!("insoles ({})", insoles[0].source),
-            seen: detect::describe_body("both insoles' load", insole_t, &insole_s, &insole_all),
-        });
-    }
-    let mut devices = devices;
-    for d in devices.iter_mut() {
-        let own: Vec<f32> = d.detect_force.iter().map(|f| f / (0.5 * level)).collect();
-        d.flights = detect::flights(&d.track.time_s, &own);
-    }
-    // Hops and an activity's own jumps are flights too: the sync jumps are the
-    // ones with quiet standing around them, and only where none of those pair
-    // up are the others tried.
-    let quiet = |all: &[JumpEvent]| -> Vec<JumpEvent> {
-        all.iter().copied().filter(|j| j.quality > 0.2).collect()
-    };
-    let mut matched = match_jumps(&quiet(&suit_all), &quiet(&insole_all));
-    if matched.is_empty() {
-        matched = match_jumps(&suit_all, &insole_all);
-    }
-    if matched.is_empty() {
-        return Err(SyncError::Disagree {
-            take: take.to_string(),
-            device: "insoles".into(),
-            seen: format!(
-                "no jump of the suit ({}) matches one of the insoles ({}) in flight time",
-                describe_suit(),
-                detect::describe_body("both insoles' load", insole_t, &insole_s, &insole_all)
-            ),
-        });
-    }
+    let (matched, sync_counts) = paired_jumps(take, motion, &suit, &mut devices)?;
     // The clock rests on the first and last matched jumps: the sync jumps when
     // both devices saw them.
-    let pairs: Vec<(JumpEvent, JumpEvent)> = match matched.as_slice() {
+    let pairs: Vec<JumpPair> = match matched.as_slice() {
         [one] => vec![*one],
         [first, .., last] => vec![*first, *last],
         [] => unreachable!("checked above"),
@@ -234,8 +185,7 @@ pub fn sync_take(
     if pairs.len() < 2 {
         notes.push(format!(
             "one usable sync jump (suit {}, insoles {}): offsets only, drift not estimated",
-            detect::sync_jumps(&suit_all).len(),
-            detect::sync_jumps(&insole_all).len()
+            sync_counts[0], sync_counts[1]
         ));
     }
     let mut at_jumps = Vec::new();
@@ -322,6 +272,74 @@ pub fn sync_take(
     })
 }
 
+/// The jumps both the suit and the insoles saw, paired across devices in time
+/// order, with the number of sync jumps each side found; fills each insole's
+/// own flights.
+fn paired_jumps(
+    take: &str,
+    motion: &MotionTrack,
+    suit: &SuitForce,
+    devices: &mut [Insole<'_>; 2],
+) -> Result<(Vec<JumpPair>, [usize; 2]), SyncError> {
+    let (suit_t, suit_s) = suit.series();
+    let suit_all = detect::body_jumps(&suit_t, &suit_s);
+    let describe_suit = || {
+        detect::describe_body(
+            &format!("centre-of-mass force (from {:?})", suit.source),
+            &suit_t,
+            &suit_s,
+            &suit_all,
+        )
+    };
+    if detect::sync_jumps(&suit_all).is_empty() {
+        return Err(SyncError::NoJump {
+            take: take.to_string(),
+            device: format!("suit ({})", motion.source),
+            seen: describe_suit(),
+        });
+    }
+    let (insole_s, level) = summed_load(take, devices)?;
+    let insole_t = &devices[0].track.time_s;
+    let insole_all = detect::body_jumps(insole_t, &insole_s);
+    if detect::sync_jumps(&insole_all).is_empty() {
+        return Err(SyncError::NoJump {
+            take: take.to_string(),
+            device: format!("insoles ({})", devices[0].track.source),
+            seen: detect::describe_body("both insoles' load", insole_t, &insole_s, &insole_all),
+        });
+    }
+    for d in devices.iter_mut() {
+        let own: Vec<f32> = d.detect_force.iter().map(|f| f / (0.5 * level)).collect();
+        d.flights = detect::flights(&d.track.time_s, &own);
+    }
+    // Hops and an activity's own jumps are flights too: the sync jumps are the
+    // ones with quiet standing around them, and only where none of those pair
+    // up are the others tried.
+    let quiet = |all: &[JumpEvent]| -> Vec<JumpEvent> {
+        all.iter().copied().filter(|j| j.quality > 0.2).collect()
+    };
+    let mut matched = match_jumps(&quiet(&suit_all), &quiet(&insole_all));
+    if matched.is_empty() {
+        matched = match_jumps(&suit_all, &insole_all);
+    }
+    if matched.is_empty() {
+        return Err(SyncError::Disagree {
+            take: take.to_string(),
+            device: "insoles".into(),
+            seen: format!(
+                "no jump of the suit ({}) matches one of the insoles ({}) in flight time",
+                describe_suit(),
+                detect::describe_body("both insoles' load", insole_t, &insole_s, &insole_all)
+            ),
+        });
+    }
+    let counts = [
+        detect::sync_jumps(&suit_all).len(),
+        detect::sync_jumps(&insole_all).len(),
+    ];
+    Ok((matched, counts))
+}
+
 /// Both insoles' load per export row in multiples of its standing level, and
 /// the level (N): a jump's flight is where both feet are unloaded at once.
 fn summed_load(take: &str, devices: &[Insole<'_>; 2]) -> Result<(Vec<f32>, f32), SyncError> {
@@ -399,11 +417,10 @@ fn jump_anchors(
     take: &str,
     suit: &SuitForce,
     d: &Insole<'_>,
-    pairs: &[(JumpEvent, JumpEvent)],
-    matched: &[(JumpEvent, JumpEvent)],
+    pairs: &[JumpPair],
+    matched: &[JumpPair],
 ) -> Result<JumpFit, SyncError> {
-    let own: Vec<(JumpEvent, JumpEvent)> =
-        pairs.iter().map(|&(s, j)| (s, own_flight(d, j))).collect();
+    let own: Vec<JumpPair> = pairs.iter().map(|&(s, j)| (s, own_flight(d, j))).collect();
     let edges = ClockModel::through(
         &own.iter()
             .map(|(s, j)| (j.centre_s(), s.centre_s()))
@@ -485,7 +502,7 @@ fn jump_anchors(
 
 /// How much later the insole's accelerometer sees each jump's free fall than
 /// its pressures see the flight, on its own clock, ms (mean over the jumps).
-fn imu_lag_ms(d: &Insole<'_>, own: &[(JumpEvent, JumpEvent)]) -> Option<f64> {
+fn imu_lag_ms(d: &Insole<'_>, own: &[JumpPair]) -> Option<f64> {
     let g = signal::insole_g(d.track);
     let falls = detect::flights(&d.track.time_s, &g);
     let lags: Vec<f64> = own
@@ -717,8 +734,8 @@ fn timeline(
 /// most jumps coincide (centres within 0.1 s, flights within 60 ms) wins, so a
 /// jump one device missed (a gap mid-flight, a late start) cannot shift the
 /// pairing. Returns the matched pairs in time order.
-fn match_jumps(suit: &[JumpEvent], insoles: &[JumpEvent]) -> Vec<(JumpEvent, JumpEvent)> {
-    let mut best: Vec<(JumpEvent, JumpEvent)> = Vec::new();
+fn match_jumps(suit: &[JumpEvent], insoles: &[JumpEvent]) -> Vec<JumpPair> {
+    let mut best: Vec<JumpPair> = Vec::new();
     let mut best_score = f64::NEG_INFINITY;
     for s in suit {
         for i in insoles {
