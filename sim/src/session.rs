@@ -3,7 +3,7 @@
 //!
 //! ```text
 //! DIR/subjects.csv
-//! DIR/S<n>/xsens.mvnx/<take>.mvnx     MVNX 4, 240 Hz, calibration frames first
+//! DIR/S<n>/xsens.mvnx/<take>.mvnx     MVNX 4, 240 Hz (or 60: random sensor models), calibration frames first
 //! DIR/S<n>/moticon.txt/<take>.txt     OpenGo text export, both insoles
 //! DIR/S<n>/truth/<take>.json          clocks, artefacts, spans (TakeTruth)
 //! DIR/S<n>/truth/<take>.csv           100 Hz truth frames (TruthFrame)

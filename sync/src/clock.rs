@@ -83,7 +83,9 @@ pub struct ClockFit {
     pub match_score: Vec<f64>,
     /// Windows of the whole take that matched (0: none, or the jumps alone).
     pub windows_used: usize,
-    /// Weighted RMS of the anchors about the final model, ms.
+    /// RMS of the anchors about the final model, ms: weighted, of those it
+    /// rests on, for the whole take; of the jumps' and the windows' alike when
+    /// it rests on the jumps (so it shows how far the windows disagreed).
     pub residual_ms: f64,
     /// About two standard errors of the model at the jumps and between them,
     /// ms (none for a `sync.csv`).

@@ -197,3 +197,45 @@ fn a_take_that_lost_its_last_jump_is_flagged_and_its_expected_error_covers_the_e
         assert!(e <= expected, "{side}: {e} ms > expected {expected} ms");
     }
 }
+
+#[test]
+fn the_imu_lag_behind_the_pressures_is_measured_and_the_gyro_state_reported() {
+    let mut lags = Vec::new();
+    for (tau, gyro) in [
+        (0.0, underfoot_sim::sensor::Gyro::Present),
+        (0.02, underfoot_sim::sensor::Gyro::Absent),
+    ] {
+        let mut model = SensorModel::fixed(true);
+        for insole in model.insoles.iter_mut() {
+            insole.filter.causal_time_constant_s = tau;
+            insole.gyro = gyro;
+        }
+        let cfg = TakeConfig {
+            sensor_model: Some(model),
+            ..TakeConfig::new(Activity::Walk, 10.0)
+        };
+        let (take, motion, insoles) = simulated_with(cfg, 91);
+        let r = sync_take(
+            "walk",
+            &motion,
+            [&insoles[0], &insoles[1]],
+            &SyncOptions::default(),
+        )
+        .unwrap();
+        let fits = [&r.report.left_insole, &r.report.right_insole];
+        let want = match gyro {
+            underfoot_sim::sensor::Gyro::Present => underfoot_sync::clock::GyroState::Present,
+            _ => underfoot_sync::clock::GyroState::Absent,
+        };
+        assert!(fits.iter().all(|f| f.gyro == want), "{:?}", r.report.notes);
+        // The clock itself does not move with the IMU's delay.
+        assert!(errors(&take, &r).iter().all(|e| *e < 1.0));
+        lags.push(fits.map(|f| f.imu_lag_ms.unwrap()));
+    }
+    // A first-order low-pass delays a step's edges by about its time constant.
+    for side in 0..2 {
+        let d = lags[1][side] - lags[0][side];
+        println!("IMU lag grows by {d:.1} ms with a 20 ms causal filter");
+        assert!((12.0..=28.0).contains(&d), "{d} ms");
+    }
+}
