@@ -233,8 +233,8 @@ fn the_imu_lag_behind_the_pressures_is_measured_and_the_gyro_state_reported() {
         lags.push(fits.map(|f| f.imu_lag_ms.unwrap()));
     }
     // A first-order low-pass delays a step's edges by about its time constant.
-    for side in 0..2 {
-        let d = lags[1][side] - lags[0][side];
+    for (before, after) in lags[0].iter().zip(&lags[1]) {
+        let d = after - before;
         println!("IMU lag grows by {d:.1} ms with a 20 ms causal filter");
         assert!((12.0..=28.0).contains(&d), "{d} ms");
     }
