@@ -48,20 +48,11 @@ pub fn simulate_and_sync(
 
 /// Timing errors (ms) of both insoles at the first jump, the last and mid-take.
 pub fn timing_errors(take: &Take, r: &SyncResult) -> [[f64; 3]; 2] {
-    let mid = 0.5 * (take.plan.jumps[0].landing_s + take.plan.jumps[1].takeoff_s);
-    let events = [
-        take.plan.jumps[0].takeoff_s,
-        take.plan.jumps[1].takeoff_s,
-        mid,
-    ];
     [
         (Side::Left, &r.report.left_insole),
         (Side::Right, &r.report.right_insole),
     ]
-    .map(|(side, fit)| {
-        let truth = take.schedule.timing(side).clock;
-        events.map(|t| (fit.model.to_suit(truth.from_suit(t)) - t) * 1000.0)
-    })
+    .map(|(side, fit)| take.sync_errors_ms(side, |t| fit.model.to_suit(t)))
 }
 
 fn stats(mut v: Vec<f64>) -> (f64, f64, f64) {

@@ -1,24 +1,25 @@
-//! Finding the sync jumps: both feet in free fall at once.
+//! Finding the sync jumps: flights, where a signal reads about 0.
 //!
-//! In flight an accelerometer reads about 0 g; ordinary steps never put both feet
-//! there together, and a take's larger peaks (running, hopping landings) do not
-//! matter because detection looks for the absence of force, not for a peak. The
-//! sync jumps are the first and the last such flight, each bracketed by quiet
-//! standing; a hop bout or an activity of jumps in between is not mistaken for
-//! them.
+//! In flight the feet carry no load (the insoles' force and the suit's
+//! `1 + a_z / g` of the centre of mass read about 0 body weights) and an
+//! accelerometer on the foot is in free fall (about 0 g); ordinary steps never
+//! unload both feet at once, and a take's larger peaks (running, hopping
+//! landings) do not matter because detection looks for the absence of force,
+//! not for a peak. The sync jumps are the first and the last flight bracketed by
+//! quiet standing; a hop bout or an activity of jumps in between is not
+//! mistaken for them.
 
 use serde::Serialize;
 
-/// Below this the foot is taken to be in free fall, g.
+/// Below this a signal is taken to be in flight (body weights of force, or g of
+/// an accelerometer).
 pub const FLIGHT_G: f32 = 0.35;
-/// Takeoff and landing are where the signal crosses this level, g.
+/// Takeoff and landing are where the signal crosses this level (same units).
 const EDGE_G: f32 = 0.5;
 const MIN_FLIGHT_S: f64 = 0.15;
 const MAX_FLIGHT_S: f64 = 0.7;
-/// Feet leave and land together within this, seconds (one clock).
-const TOGETHER_S: f64 = 0.1;
 
-/// A free fall of one foot's signal.
+/// A flight in one signal.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Flight {
     pub takeoff_s: f64,
@@ -158,39 +159,6 @@ fn quiet(t: &[f64], g: &[f32], a: f64, b: f64) -> f64 {
     spread(t, g, a, b).map_or(0.0, |s| (-s / 0.05).exp())
 }
 
-/// Jumps of a device with two feet: flights of both feet at once, each scored.
-/// Each foot is `(times, signal)` on the device's clock.
-pub fn jumps(feet: [(&[f64], &[f32]); 2]) -> Vec<JumpEvent> {
-    let left = flights(feet[0].0, feet[0].1);
-    let right = flights(feet[1].0, feet[1].1);
-    let mut out = Vec::new();
-    for l in &left {
-        let Some(r) = right.iter().find(|r| {
-            (r.takeoff_s - l.takeoff_s).abs() < TOGETHER_S
-                && (r.landing_s - l.landing_s).abs() < TOGETHER_S
-        }) else {
-            continue;
-        };
-        let takeoff = 0.5 * (l.takeoff_s + r.takeoff_s);
-        let landing = 0.5 * (l.landing_s + r.landing_s);
-        let depth = f64::from(1.0 - l.min_g.max(r.min_g) / FLIGHT_G).clamp(0.0, 1.0);
-        let together = 1.0
-            - ((l.takeoff_s - r.takeoff_s).abs() + (l.landing_s - r.landing_s).abs())
-                / (2.0 * TOGETHER_S);
-        // Quiet standing before the countermovement and after the recovery.
-        let before = feet.map(|(t, g)| quiet(t, g, takeoff - 2.0, takeoff - 1.1));
-        let after = feet.map(|(t, g)| quiet(t, g, landing + 1.0, landing + 1.7));
-        let quiet_before = before[0].min(before[1]);
-        let quiet_after = after[0].min(after[1]);
-        out.push(JumpEvent {
-            takeoff_s: takeoff,
-            landing_s: landing,
-            quality: depth * together.max(0.0) * quiet_before.max(quiet_after),
-        });
-    }
-    out
-}
-
 /// Jumps in one signal of the whole body's vertical force in body weights (the
 /// suit's centre of mass, or both insoles' summed load): flights where it is
 /// near 0, scored by their depth and the quiet standing around them.
@@ -243,39 +211,4 @@ pub fn sync_jumps(all: &[JumpEvent]) -> Vec<JumpEvent> {
         [one] => vec![**one],
         [first, .., last] => vec![**first, **last],
     }
-}
-
-/// A short description of what a device's signals show, for error messages.
-pub fn describe(feet: [(&[f64], &[f32]); 2], all: &[JumpEvent]) -> String {
-    let lows: Vec<String> = feet
-        .iter()
-        .zip(["left", "right"])
-        .map(|((t, g), name)| {
-            let (mut lo, mut at) = (f32::INFINITY, 0.0);
-            for (x, y) in t.iter().zip(g.iter()) {
-                if *y < lo {
-                    lo = *y;
-                    at = *x;
-                }
-            }
-            format!(
-                "{name} foot lowest {lo:.2} g at {at:.2} s, {} free falls",
-                flights(t, g).len()
-            )
-        })
-        .collect();
-    let jumps: Vec<String> = all
-        .iter()
-        .map(|j| {
-            format!(
-                "{:.2}-{:.2} s (quality {:.2})",
-                j.takeoff_s, j.landing_s, j.quality
-            )
-        })
-        .collect();
-    format!(
-        "{}; both feet together: [{}]",
-        lows.join(", "),
-        jumps.join(", ")
-    )
 }

@@ -251,16 +251,7 @@ pub fn sync_take(
         suit_acceleration: Some(suit.source),
         quality,
         good,
-        trimmed: vec![
-            TimeSpan {
-                start_s: motion.time_s(0),
-                stop_s: activity.start_s,
-            },
-            TimeSpan {
-                start_s: activity.stop_s,
-                stop_s: motion.end_s(),
-            },
-        ],
+        trimmed: trimmed(motion, &activity),
         activity,
         frames: aligned.frames(),
         missing,
@@ -730,6 +721,20 @@ fn timeline(
     )
 }
 
+/// What the suit recorded either side of the aligned `activity`.
+fn trimmed(motion: &MotionTrack, activity: &TimeSpan) -> Vec<TimeSpan> {
+    vec![
+        TimeSpan {
+            start_s: motion.time_s(0),
+            stop_s: activity.start_s,
+        },
+        TimeSpan {
+            start_s: activity.stop_s,
+            stop_s: motion.end_s(),
+        },
+    ]
+}
+
 /// Pairs the suit's jumps with the insoles': the clock offset under which the
 /// most jumps coincide (centres within 0.1 s, flights within 60 ms) wins, so a
 /// jump one device missed (a gap mid-flight, a late start) cannot shift the
@@ -866,16 +871,13 @@ pub fn sync_with_spans(
             start_s: a,
             stop_s: b,
         },
-        trimmed: vec![
-            TimeSpan {
-                start_s: motion.time_s(0),
-                stop_s: a,
+        trimmed: trimmed(
+            motion,
+            &TimeSpan {
+                start_s: a,
+                stop_s: b,
             },
-            TimeSpan {
-                start_s: b,
-                stop_s: motion.end_s(),
-            },
-        ],
+        ),
         frames: aligned.frames(),
         missing,
         notes,

@@ -16,21 +16,12 @@ use underfoot_sync::{SyncOptions, SyncResult, sync_take};
 fn errors(take: &Take, result: &SyncResult) -> (Vec<f64>, Vec<f64>) {
     let mut timing = Vec::new();
     let mut drift = Vec::new();
-    let mid = 0.5 * (take.plan.jumps[0].landing_s + take.plan.jumps[1].takeoff_s);
     for (side, fit) in [
         (Side::Left, &result.report.left_insole),
         (Side::Right, &result.report.right_insole),
     ] {
-        let truth = take.schedule.timing(side).clock;
-        for t_suit in [
-            take.plan.jumps[0].takeoff_s,
-            take.plan.jumps[1].takeoff_s,
-            mid,
-        ] {
-            let tau = truth.from_suit(t_suit);
-            timing.push((fit.model.to_suit(tau) - t_suit) * 1000.0);
-        }
-        drift.push(fit.model.drift_ppm - truth.drift_ppm);
+        timing.extend(take.sync_errors_ms(side, |t| fit.model.to_suit(t)));
+        drift.push(fit.model.drift_ppm - take.schedule.timing(side).clock.drift_ppm);
     }
     (timing, drift)
 }

@@ -18,22 +18,14 @@ use underfoot_sync::{SyncOptions, SyncResult, sync_take};
 
 /// |timing error| (ms) of each insole at both jumps and mid-take.
 fn errors(take: &Take, result: &SyncResult) -> Vec<f64> {
-    let mid = 0.5 * (take.plan.jumps[0].landing_s + take.plan.jumps[1].takeoff_s);
-    let mut out = Vec::new();
-    for (side, fit) in [
+    [
         (Side::Left, &result.report.left_insole),
         (Side::Right, &result.report.right_insole),
-    ] {
-        let truth = take.schedule.timing(side).clock;
-        for t in [
-            take.plan.jumps[0].takeoff_s,
-            take.plan.jumps[1].takeoff_s,
-            mid,
-        ] {
-            out.push(((fit.model.to_suit(truth.from_suit(t)) - t) * 1000.0).abs());
-        }
-    }
-    out
+    ]
+    .iter()
+    .flat_map(|(side, fit)| take.sync_errors_ms(*side, |t| fit.model.to_suit(t)))
+    .map(f64::abs)
+    .collect()
 }
 
 fn percentile(mut v: Vec<f64>, p: f64) -> f64 {
