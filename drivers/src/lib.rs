@@ -10,17 +10,24 @@
 //! Conventions: metres, seconds, Z up, quaternions w, x, y, z (glam stores x, y, z, w);
 //! pressures in N/cm², accelerations in g, angular rates in dps.
 
+pub mod ble;
 pub mod body;
+pub mod counters;
 pub mod insole;
 pub mod motion;
+pub mod mvn_stream;
 pub mod mvnx;
 pub mod opengo;
 pub mod skeleton;
+pub mod stamp;
 pub mod subject;
 pub mod underpressure;
+pub mod xbus;
 
 pub use body::{SEGMENT_COUNT, Segment, Side};
+pub use counters::{Arrival, Counters, SequenceTracker};
 pub use insole::{CELL_COUNT, InsoleSample};
 pub use motion::MotionSample;
 pub use skeleton::Skeleton;
+pub use stamp::{HostClock, Stamp, Stamped};
 pub use subject::{Sex, Subject};

@@ -24,6 +24,7 @@ pub mod plan;
 pub mod pose;
 pub mod sensor;
 pub mod session;
+pub mod stream;
 pub mod suit;
 pub mod take;
 pub mod truth;

@@ -1,0 +1,1 @@
+//! Bluetooth LE insoles (placeholder; being written).

@@ -1,0 +1,177 @@
+//! What a live stream has seen: counts of received, lost, late, repeated and
+//! malformed messages, and the sequence tracker that derives them from a
+//! device's wrapping sample counter.
+
+/// Counts since a stream opened. `received` counts every well-formed message,
+/// duplicates and late ones included; `lost` is the number of sequence numbers
+/// never seen (a late arrival takes its loss back).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Counters {
+    pub received: u64,
+    pub lost: u64,
+    pub out_of_order: u64,
+    pub duplicated: u64,
+    pub malformed: u64,
+}
+
+impl Counters {
+    /// Adds another stream's counts (several characters, connections or sides).
+    pub fn add(&mut self, o: &Counters) {
+        self.received += o.received;
+        self.lost += o.lost;
+        self.out_of_order += o.out_of_order;
+        self.duplicated += o.duplicated;
+        self.malformed += o.malformed;
+    }
+}
+
+/// How one sequence number arrived.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Arrival {
+    /// The first message, or the one after the last.
+    InOrder,
+    /// Ahead of the expected number: this many were skipped (counted lost).
+    Gap(u64),
+    /// Behind the newest seen and not seen before: delivered late.
+    Late,
+    /// Seen before: the caller drops it.
+    Duplicate,
+    /// So far behind that the device must have restarted its counter.
+    Restart,
+}
+
+/// Derives losses, reordering and duplicates from sequence numbers that wrap
+/// at `modulus` (2³² for MVN's sample counter, 2¹⁶ for Xbus's packet counter).
+/// Remembers the last 128 numbers, so that a duplicate or a late arrival is
+/// told apart exactly within that window.
+#[derive(Clone, Debug)]
+pub struct SequenceTracker {
+    modulus: u64,
+    /// One past the newest number seen, unwrapped.
+    next: Option<u64>,
+    /// Bit i: number `next - 1 - i` was seen.
+    seen: u128,
+}
+
+/// A backward jump longer than this is a counter reset, not a late message.
+const RESTART_BACK: u64 = 4096;
+
+impl SequenceTracker {
+    pub fn new(modulus: u64) -> SequenceTracker {
+        assert!(modulus >= 2 * RESTART_BACK, "modulus too small");
+        SequenceTracker {
+            modulus,
+            next: None,
+            seen: 0,
+        }
+    }
+
+    /// Records one arrival of `seq` (taken modulo the modulus) in `counters`.
+    pub fn observe(&mut self, seq: u64, counters: &mut Counters) -> Arrival {
+        let m = self.modulus;
+        let seq = seq % m;
+        counters.received += 1;
+        let Some(next) = self.next else {
+            self.next = Some(seq + 1);
+            self.seen = 1;
+            return Arrival::InOrder;
+        };
+        let diff = (seq + m - next % m) % m;
+        if diff < m / 2 {
+            let step = diff + 1;
+            self.seen = if step >= 128 { 0 } else { self.seen << step } | 1;
+            self.next = Some(next + step);
+            if diff == 0 {
+                Arrival::InOrder
+            } else {
+                counters.lost += diff;
+                Arrival::Gap(diff)
+            }
+        } else {
+            let back = m - diff;
+            if back > RESTART_BACK {
+                self.next = Some(seq + 1);
+                self.seen = 1;
+                return Arrival::Restart;
+            }
+            let bit = back - 1;
+            if bit < 128 && self.seen & (1u128 << bit) != 0 {
+                counters.duplicated += 1;
+                return Arrival::Duplicate;
+            }
+            if bit < 128 {
+                self.seen |= 1u128 << bit;
+            }
+            counters.out_of_order += 1;
+            counters.lost = counters.lost.saturating_sub(1);
+            Arrival::Late
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(modulus: u64, seqs: &[u64]) -> (Counters, Vec<Arrival>) {
+        let mut t = SequenceTracker::new(modulus);
+        let mut c = Counters::default();
+        let a = seqs.iter().map(|&s| t.observe(s, &mut c)).collect();
+        (c, a)
+    }
+
+    #[test]
+    fn in_order_loss_swap_and_duplicate_are_counted_exactly() {
+        let (c, a) = run(1 << 32, &[10, 11, 13, 15, 14, 14, 16, 11]);
+        assert_eq!(
+            a,
+            vec![
+                Arrival::InOrder,
+                Arrival::InOrder,
+                Arrival::Gap(1),
+                Arrival::Gap(1),
+                Arrival::Late,
+                Arrival::Duplicate,
+                Arrival::InOrder,
+                Arrival::Duplicate,
+            ]
+        );
+        assert_eq!(
+            c,
+            Counters {
+                received: 8,
+                lost: 1,
+                out_of_order: 1,
+                duplicated: 2,
+                malformed: 0
+            }
+        );
+    }
+
+    #[test]
+    fn the_packet_counter_wraps_at_65536() {
+        let (c, a) = run(1 << 16, &[65534, 65535, 0, 2, 1]);
+        assert_eq!(a[2], Arrival::InOrder);
+        assert_eq!(a[3], Arrival::Gap(1));
+        assert_eq!(a[4], Arrival::Late);
+        assert_eq!(c.lost, 0);
+        assert_eq!(c.out_of_order, 1);
+    }
+
+    #[test]
+    fn a_counter_reset_is_not_a_flood_of_late_messages() {
+        let (c, a) = run(1 << 32, &[100_000, 100_001, 0, 1]);
+        assert_eq!(a[2], Arrival::Restart);
+        assert_eq!(a[3], Arrival::InOrder);
+        assert_eq!((c.lost, c.out_of_order), (0, 0));
+    }
+
+    #[test]
+    fn a_long_gap_forgets_the_window() {
+        let (c, a) = run(1 << 32, &[0, 500, 1]);
+        assert_eq!(a[1], Arrival::Gap(499));
+        // Number 1 is 499 behind: late, outside the remembered window.
+        assert_eq!(a[2], Arrival::Late);
+        assert_eq!(c.lost, 498);
+    }
+}

@@ -1,0 +1,1 @@
+//! The MVN network stream (placeholder).

@@ -1,0 +1,1 @@
+//! Xbus serial protocol of Xsens MTi/MTw trackers (placeholder; being written).
