@@ -25,6 +25,35 @@ impl Counters {
     }
 }
 
+/// Logs malformed input once per burst: the first of a burst is logged (with
+/// the count held back from the previous burst); the rest, until a second
+/// passes without one, are only counted.
+#[derive(Debug, Default)]
+pub struct BurstLog {
+    last: Option<std::time::Instant>,
+    suppressed: u64,
+}
+
+impl BurstLog {
+    pub fn note(&mut self, stream: &str, what: &dyn std::fmt::Display) {
+        let now = std::time::Instant::now();
+        let new_burst = self
+            .last
+            .is_none_or(|t| now.duration_since(t) > std::time::Duration::from_secs(1));
+        if new_burst {
+            if self.suppressed > 0 {
+                tracing::warn!("{stream}: malformed input: {what} ({} more in the previous burst)", self.suppressed);
+            } else {
+                tracing::warn!("{stream}: malformed input: {what}");
+            }
+            self.suppressed = 0;
+        } else {
+            self.suppressed += 1;
+        }
+        self.last = Some(now);
+    }
+}
+
 /// How one sequence number arrived.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Arrival {

@@ -1,0 +1,89 @@
+//! The UDP receiver of the OpenGo live stream. The datagrams carry no
+//! sequence number: losses, late and repeated samples are counted from the
+//! time field on the insoles' sample grid.
+
+use std::collections::HashMap;
+use std::io;
+use std::net::SocketAddr;
+
+use tokio::net::UdpSocket;
+
+use super::udp::{UdpLayout, UdpSample};
+use crate::counters::{Arrival, BurstLog, Counters, SequenceTracker};
+use crate::stamp::{HostClock, Stamp, Stamped};
+
+type Tap = Box<dyn FnMut(&Stamp, &[u8]) + Send>;
+
+pub struct OpenGoReceiver {
+    socket: UdpSocket,
+    layout: UdpLayout,
+    rate_hz: f64,
+    buf: Vec<u8>,
+    sources: HashMap<SocketAddr, SequenceTracker>,
+    counters: Counters,
+    clock: HostClock,
+    log: BurstLog,
+    tap: Option<Tap>,
+}
+
+impl OpenGoReceiver {
+    /// `rate_hz` is the insoles' sample rate (100 Hz by default in the app):
+    /// the time field is read as a sample index on that grid.
+    pub async fn bind(addr: SocketAddr, layout: UdpLayout, rate_hz: f64, clock: HostClock) -> io::Result<OpenGoReceiver> {
+        if !(rate_hz.is_finite() && rate_hz > 0.0) {
+            return Err(io::Error::new(io::ErrorKind::InvalidInput, format!("sample rate {rate_hz} Hz")));
+        }
+        Ok(OpenGoReceiver {
+            socket: UdpSocket::bind(addr).await?,
+            layout,
+            rate_hz,
+            buf: vec![0; 65536],
+            sources: HashMap::new(),
+            counters: Counters::default(),
+            clock,
+            log: BurstLog::default(),
+            tap: None,
+        })
+    }
+
+    pub fn local_addr(&self) -> io::Result<SocketAddr> {
+        self.socket.local_addr()
+    }
+
+    pub fn counters(&self) -> Counters {
+        self.counters
+    }
+
+    /// Calls `tap` with every datagram as received, before parsing.
+    pub fn set_raw_tap(&mut self, tap: impl FnMut(&Stamp, &[u8]) + Send + 'static) {
+        self.tap = Some(Box::new(tap));
+    }
+
+    /// The next sample; malformed datagrams and duplicates are counted and skipped.
+    pub async fn next(&mut self) -> io::Result<Stamped<UdpSample>> {
+        let mut sample = UdpSample::missing();
+        loop {
+            let (n, from) = self.socket.recv_from(&mut self.buf).await?;
+            let mut stamp = self.clock.stamp(None);
+            let bytes = &self.buf[..n];
+            if let Some(tap) = &mut self.tap {
+                tap(&stamp, bytes);
+            }
+            if let Err(e) = self.layout.parse_datagram(bytes, &mut sample) {
+                self.counters.malformed += 1;
+                self.log.note("OpenGo UDP", &e);
+                continue;
+            }
+            let index = (sample.time_s * self.rate_hz).round() as u64;
+            let tracker = self
+                .sources
+                .entry(from)
+                .or_insert_with(|| SequenceTracker::new(1 << 40));
+            if tracker.observe(index, &mut self.counters) == Arrival::Duplicate {
+                continue;
+            }
+            stamp.device_time_s = Some(sample.time_s);
+            return Ok(Stamped { stamp, sample });
+        }
+    }
+}
