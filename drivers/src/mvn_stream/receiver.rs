@@ -231,6 +231,7 @@ async fn accept_loop(listener: TcpListener, clock: HostClock, tx: mpsc::Sender<T
 async fn read_connection(mut stream: TcpStream, id: u32, clock: HostClock, tx: mpsc::Sender<TcpEvent>) {
     let mut buf: Vec<u8> = Vec::with_capacity(1 << 16);
     let mut chunk = vec![0u8; 1 << 16];
+    let mut skipped = 0usize;
     loop {
         let n = match stream.read(&mut chunk).await {
             Ok(0) | Err(_) => return,
@@ -249,10 +250,15 @@ async fn read_connection(mut stream: TcpStream, id: u32, clock: HostClock, tx: m
                     .position(|w| w == b"MXTP")
                     .map_or(rest.len().saturating_sub(3), |p| p + 1);
                 at += skip;
-                if tx.send(TcpEvent::Garbage(id, skip)).await.is_err() {
+                skipped += skip;
+                continue;
+            }
+            // One run of garbage is one malformed event, however the reads split it.
+            if skipped > 0 {
+                if tx.send(TcpEvent::Garbage(id, skipped)).await.is_err() {
                     return;
                 }
-                continue;
+                skipped = 0;
             }
             if rest.len() < HEADER_LEN {
                 break;

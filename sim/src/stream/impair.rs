@@ -35,6 +35,16 @@ pub struct Injected {
     pub garbage: u64,
 }
 
+impl Injected {
+    pub fn add(&mut self, o: &Injected) {
+        self.sent += o.sent;
+        self.dropped += o.dropped;
+        self.reordered += o.reordered;
+        self.duplicated += o.duplicated;
+        self.garbage += o.garbage;
+    }
+}
+
 /// Applies [`Impairments`] to a sequence of packets. The first and the last
 /// packet are never dropped or held, so that every fault is observable from
 /// the sequence numbers around it.

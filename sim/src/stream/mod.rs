@@ -2,6 +2,14 @@
 //! (MVN datagrams, OpenGo datagrams, an MTi on a pseudo-terminal, BLE
 //! notifications), at real-time pace or faster, with injected faults.
 
+pub mod ble;
 pub mod impair;
+pub mod mvn;
+pub mod opengo;
+pub mod pace;
 
 pub use impair::{Impairer, Impairments, Injected};
+pub use mvn::{EmitterReport, MvnEmitterConfig, MvnExtras, emit_mvn};
+pub use opengo::{OpenGoEmitterConfig, emit_opengo};
+pub use pace::Pacer;
+pub mod xbus;

@@ -1,0 +1,349 @@
+//! `underfoot listen-ble` and `underfoot stream-ble`: BLE insoles of the
+//! underfoot profile (docs/ble-profile.md), live through btleplug or played
+//! from a simulated take through the same driver.
+
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use serde_json::json;
+use underfoot_drivers::ble::profile::SERVICE_UUID;
+use underfoot_drivers::ble::{
+    Backoff, BleConfig, BleError, BleInsoleDriver, BleSample, BtleplugTransport, ScanFilter, Uuid,
+};
+use underfoot_drivers::{Counters, Side};
+use underfoot_sim::session::session_subjects;
+use underfoot_sim::stream::Impairments;
+use underfoot_sim::stream::ble::{SimBleConfig, SimBleReport, SimBleTransport, take_samples};
+use underfoot_sim::{Activity, Take, TakeConfig};
+
+#[derive(Args)]
+pub struct ListenBleArgs {
+    /// Advertised name (or its prefix) to connect to, e.g. `underfoot-insole-L`.
+    #[arg(long)]
+    pub name: Option<String>,
+    /// Advertised service UUID to look for (default: the underfoot insole
+    /// profile's; `any`: no service filter).
+    #[arg(long)]
+    pub service: Option<String>,
+    /// Stop after this many samples.
+    #[arg(long)]
+    pub count: Option<u64>,
+    /// One JSON object per sample, then one with the counters.
+    #[arg(long)]
+    pub json: bool,
+    /// Longest scan per connection attempt, seconds.
+    #[arg(long, default_value_t = 5.0)]
+    pub scan_seconds: f64,
+}
+
+#[derive(Args)]
+pub struct StreamBleArgs {
+    /// Seconds of walking in the simulated take (sync jumps come on top).
+    #[arg(long, default_value_t = 10.0)]
+    pub seconds: f64,
+    /// Pace relative to real time (0: as fast as the driver takes them).
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
+    /// Seed of the subject, the take and the faults.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Probability that a notification is lost.
+    #[arg(long, default_value_t = 0.0)]
+    pub loss: f64,
+    /// Probability that a notification is swapped with the next.
+    #[arg(long, default_value_t = 0.0)]
+    pub reorder: f64,
+    /// Probability that a notification is sent twice.
+    #[arg(long, default_value_t = 0.0)]
+    pub duplicate: f64,
+    /// Probability that a notification of random bytes goes first.
+    #[arg(long, default_value_t = 0.0)]
+    pub garbage: f64,
+    /// Drop the connection after this many samples on each connection.
+    #[arg(long)]
+    pub drop_after: Option<u64>,
+    /// Print one JSON object per side instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn runtime() -> Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("starting the async runtime")
+}
+
+fn parse_service(s: Option<&str>) -> Result<Option<Uuid>> {
+    match s {
+        None => Ok(Some(Uuid::from_u128(SERVICE_UUID))),
+        Some("any") => Ok(None),
+        Some(s) => Uuid::parse_str(s)
+            .map(Some)
+            .with_context(|| format!("--service {s:?} is not a UUID")),
+    }
+}
+
+fn sample_json(s: &BleSample) -> serde_json::Value {
+    let x = &s.stamped.sample;
+    json!({
+        "time": x.device_time_s,
+        "host_time_s": s.stamped.stamp.host_time_s,
+        "side": x.side.name(),
+        "pressure": x.pressure_n_cm2,
+        "acceleration": x.acceleration_g.to_array(),
+        "angular": x.angular_rate_dps.to_array(),
+        "force": x.total_force_n,
+        "cop": x.cop.to_array(),
+        "sequence": s.sequence,
+    })
+}
+
+fn counters_json(c: &Counters, reconnects: u64) -> serde_json::Value {
+    json!({
+        "received": c.received,
+        "lost": c.lost,
+        "out_of_order": c.out_of_order,
+        "duplicated": c.duplicated,
+        "malformed": c.malformed,
+        "reconnects": reconnects,
+    })
+}
+
+fn counters_text(c: &Counters, reconnects: u64) -> String {
+    format!(
+        "received {}, lost {}, out of order {}, duplicated {}, malformed {}, reconnects {}",
+        c.received, c.lost, c.out_of_order, c.duplicated, c.malformed, reconnects
+    )
+}
+
+/// `underfoot listen-ble`: samples of one live insole until `--count` or
+/// until the link is lost for good.
+pub fn listen(args: ListenBleArgs) -> Result<()> {
+    let filter = ScanFilter {
+        name: args.name.clone(),
+        service: parse_service(args.service.as_deref())?,
+    };
+    let scan = Duration::try_from_secs_f64(args.scan_seconds)
+        .with_context(|| format!("--scan-seconds {} is not a duration", args.scan_seconds))?;
+    runtime()?.block_on(async move {
+        let transport = BtleplugTransport::new()
+            .await
+            .context("opening Bluetooth (BlueZ over the D-Bus system bus on Linux)")?;
+        let config = BleConfig {
+            filter,
+            scan_timeout: scan,
+            ..BleConfig::default()
+        };
+        let mut driver = BleInsoleDriver::new(transport, config);
+        let mut n = 0u64;
+        let result = loop {
+            if args.count.is_some_and(|c| n >= c) {
+                break Ok(());
+            }
+            match driver.next().await {
+                None => break Ok(()),
+                Some(Err(e)) => break Err(e),
+                Some(Ok(s)) => {
+                    n += 1;
+                    print_sample(&s, args.json);
+                }
+            }
+        };
+        print_counters(&driver.counters(), driver.reconnects(), args.json);
+        result.map_err(anyhow::Error::from)
+    })
+}
+
+fn print_sample(s: &BleSample, as_json: bool) {
+    if as_json {
+        println!("{}", sample_json(s));
+    } else {
+        let x = &s.stamped.sample;
+        println!(
+            "{:10.4} s  {:5}  #{:<10}  F {:6.0} N  COP ({:+.3}, {:+.3})",
+            x.device_time_s,
+            x.side.name(),
+            s.sequence,
+            x.total_force_n,
+            x.cop.x,
+            x.cop.y
+        );
+    }
+}
+
+fn print_counters(c: &Counters, reconnects: u64, as_json: bool) {
+    if as_json {
+        println!("{}", json!({ "counters": counters_json(c, reconnects) }));
+    } else {
+        eprintln!("{}", counters_text(c, reconnects));
+    }
+}
+
+/// What one side of `stream-ble` ended with.
+struct SideRun {
+    side: Side,
+    samples: u64,
+    delivered: u64,
+    counters: Counters,
+    reconnects: u64,
+    report: SimBleReport,
+    end: Option<BleError>,
+}
+
+fn side_number(side: Side) -> u64 {
+    match side {
+        Side::Left => 1,
+        Side::Right => 2,
+    }
+}
+
+async fn run_side(take: &Take, side: Side, args: &StreamBleArgs) -> SideRun {
+    let samples = take_samples(take, side);
+    let sim = SimBleConfig {
+        speed: args.speed,
+        impairments: Impairments {
+            loss: args.loss,
+            reorder: args.reorder,
+            duplicate: args.duplicate,
+            garbage: args.garbage,
+            // Different faults on the two sides.
+            seed: args.seed ^ (side_number(side) << 32),
+        },
+        drop_after: args.drop_after,
+        serial: format!("SIM{:04}", args.seed % 10_000),
+        first_sequence: 0,
+    };
+    let n = samples.len() as u64;
+    let transport = SimBleTransport::new(samples, side, &sim);
+    let config = BleConfig {
+        filter: ScanFilter {
+            name: transport.peripheral().name.clone(),
+            service: Some(Uuid::from_u128(SERVICE_UUID)),
+        },
+        scan_timeout: Duration::from_millis(100),
+        backoff: Backoff {
+            initial: Duration::from_millis(20),
+            max: Duration::from_millis(100),
+            factor: 2.0,
+        },
+        // The simulated insole stops advertising after the take: this ends the run.
+        max_reconnects: Some(3),
+        ..BleConfig::default()
+    };
+    let mut driver = BleInsoleDriver::new(transport, config);
+    let mut delivered = 0u64;
+    let end = loop {
+        match driver.next().await {
+            Some(Ok(_)) => delivered += 1,
+            Some(Err(e)) => break Some(e),
+            None => break None,
+        }
+    };
+    SideRun {
+        side,
+        samples: n,
+        delivered,
+        counters: driver.counters(),
+        reconnects: driver.reconnects(),
+        report: driver.transport().report(),
+        end,
+    }
+}
+
+/// `underfoot stream-ble`: a simulated take's insoles through the simulated
+/// BLE transport into the driver; what was injected against what was counted.
+pub fn stream(args: StreamBleArgs) -> Result<()> {
+    anyhow::ensure!(
+        args.seconds.is_finite() && args.seconds > 0.0,
+        "--seconds must be positive"
+    );
+    for (name, p) in [
+        ("loss", args.loss),
+        ("reorder", args.reorder),
+        ("duplicate", args.duplicate),
+        ("garbage", args.garbage),
+    ] {
+        anyhow::ensure!((0.0..=1.0).contains(&p), "--{name} {p} is not in 0..=1");
+    }
+    let subject = session_subjects(1, args.seed)
+        .into_iter()
+        .next()
+        .context("no simulated subject")?;
+    let take = Take::new(
+        &subject,
+        "ble",
+        &TakeConfig::new(Activity::Walk, args.seconds),
+        args.seed,
+    );
+    let runs = runtime()?.block_on(async {
+        let (l, r) = tokio::join!(
+            run_side(&take, Side::Left, &args),
+            run_side(&take, Side::Right, &args)
+        );
+        [l, r]
+    });
+    for run in &runs {
+        let i = run.report.injected;
+        let c = &run.counters;
+        // After the take the insole stops advertising: giving up then is the
+        // normal end; anything else is worth showing.
+        let end = match &run.end {
+            Some(BleError::ReconnectsExhausted { .. }) if run.report.finished => None,
+            Some(e) => Some(e.to_string()),
+            None => None,
+        };
+        let matches = c.received == i.sent
+            && c.lost == i.dropped
+            && c.out_of_order == i.reordered
+            && c.duplicated == i.duplicated
+            && c.malformed == i.garbage
+            && run.reconnects == run.report.drops;
+        if args.json {
+            println!(
+                "{}",
+                json!({
+                    "side": run.side.name(),
+                    "samples": run.samples,
+                    "delivered": run.delivered,
+                    "injected": {
+                        "sent": i.sent,
+                        "dropped": i.dropped,
+                        "reordered": i.reordered,
+                        "duplicated": i.duplicated,
+                        "garbage": i.garbage,
+                        "connection_drops": run.report.drops,
+                    },
+                    "counted": counters_json(c, run.reconnects),
+                    "match": matches,
+                    "error": end,
+                })
+            );
+        } else {
+            println!(
+                "{}: {} samples, {} delivered\n  injected: sent {}, dropped {}, reordered {}, duplicated {}, garbage {}, connection drops {}\n  counted:  {}\n  {}",
+                run.side.name(),
+                run.samples,
+                run.delivered,
+                i.sent,
+                i.dropped,
+                i.reordered,
+                i.duplicated,
+                i.garbage,
+                run.report.drops,
+                counters_text(c, run.reconnects),
+                if matches {
+                    "counters match the injected faults"
+                } else {
+                    "counters DIFFER from the injected faults"
+                }
+            );
+            if let Some(e) = &end {
+                println!("  ended: {e}");
+            }
+        }
+    }
+    Ok(())
+}
