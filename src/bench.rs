@@ -67,6 +67,22 @@ pub enum Bench {
         #[arg(long, default_value = "random")]
         sensor_models: underfoot_sim::SensorModels,
     },
+    /// Live protocols: MXTP02 and OpenGo datagrams parsed per second on one
+    /// core; then simulated suits and insoles received on loopback (loss,
+    /// emitter-to-stream latency, CPU).
+    Live {
+        #[arg(long, default_value_t = 50)]
+        suits: usize,
+        /// Insole pairs (one OpenGo datagram carries both sides).
+        #[arg(long, default_value_t = 100)]
+        pairs: usize,
+        /// Seconds on loopback (0: parsing only).
+        #[arg(long, default_value_t = 30.0)]
+        seconds: f64,
+        /// Datagrams per parsing run.
+        #[arg(long, default_value_t = 4_000_000)]
+        datagrams: u64,
+    },
     /// Ψ's inference and training-step speed on each CPU backend (batch 64 x
     /// 240 frames by default; threads from RAYON_NUM_THREADS).
     Models {
@@ -98,6 +114,12 @@ pub fn run(what: Bench) -> Result<()> {
             long_takes,
             sensor_models,
         } => crate::sync_bench::run(seeds, seconds, long_takes, sensor_models),
+        Bench::Live {
+            suits,
+            pairs,
+            seconds,
+            datagrams,
+        } => crate::live_bench::run(suits, pairs, seconds, datagrams),
         Bench::Models {
             batch,
             frames,

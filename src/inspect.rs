@@ -11,8 +11,33 @@ use underfoot_drivers::mvnx::MvnxReader;
 use underfoot_drivers::opengo::{OpenGoFormat, read_opengo};
 use underfoot_drivers::underpressure::{read_subjects, read_sync};
 
-pub fn run(path: &Path, as_json: bool) -> Result<()> {
-    let summary = summarise(path).with_context(|| format!("cannot inspect {}", path.display()))?;
+/// Formats named on the command line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    Mvnx,
+    Opengo,
+    /// A raw capture of an Xsens tracker's serial bytes.
+    Xbus,
+}
+
+pub fn run(path: &Path, as_json: bool, format: Option<Format>, messages: bool) -> Result<()> {
+    if format == Some(Format::Xbus) {
+        anyhow::ensure!(
+            messages,
+            "an Xbus capture is listed message by message: add --messages"
+        );
+        return crate::xbus::inspect_messages(path, as_json);
+    }
+    anyhow::ensure!(
+        !messages,
+        "--messages lists the messages of a raw capture: use it with --format xbus"
+    );
+    let forced = format.map(|f| match f {
+        Format::Mvnx => "mvnx",
+        _ => "opengo-txt",
+    });
+    let summary =
+        summarise(path, forced).with_context(|| format!("cannot inspect {}", path.display()))?;
     if as_json {
         println!("{summary}");
     } else {
@@ -46,8 +71,13 @@ fn sniff(path: &Path) -> Result<&'static str> {
     })
 }
 
-pub fn summarise(path: &Path) -> Result<Value> {
-    Ok(match sniff(path)? {
+/// Summarises as `kind` where given, else as the sniffed format.
+pub fn summarise(path: &Path, kind: Option<&'static str>) -> Result<Value> {
+    let kind = match kind {
+        Some(k) => k,
+        None => sniff(path)?,
+    };
+    Ok(match kind {
         "mvnx" => mvnx(path)?,
         "opengo-txt" => opengo(path)?,
         "underpressure-sync-csv" => {

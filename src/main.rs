@@ -1,6 +1,7 @@
 //! `underfoot`: the command-line program (inspect files, run the demo, benchmarks).
 
 mod bench;
+mod ble;
 mod build;
 mod demo;
 mod eval;
@@ -8,14 +9,18 @@ mod export;
 mod import_torch;
 mod infer;
 mod inspect;
+mod listen;
+mod live_bench;
 mod sim;
 mod split;
 mod stats;
+mod stream;
 mod sync;
 mod sync_bench;
 mod sync_plot;
 mod train;
 mod validate;
+mod xbus;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -50,6 +55,18 @@ enum Command {
         /// Print one JSON object instead of text.
         #[arg(long)]
         json: bool,
+        /// The file's format where it cannot be told from its contents
+        /// (`xbus`: a raw capture of a tracker's serial bytes).
+        #[arg(long)]
+        format: Option<inspect::Format>,
+        /// Every message of a raw capture, one per line (hex, or JSON with `--json`).
+        #[arg(long)]
+        messages: bool,
+    },
+    /// Print what a live device sends (MVN, OpenGo, Xbus, BLE), then its counters.
+    Listen {
+        #[command(subcommand)]
+        device: listen::Listen,
     },
     /// Simulate a capture session (suit MVNX, insole text exports, truth).
     Sim(sim::SimArgs),
@@ -85,7 +102,13 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Demo { out, config } => demo::run(out, config),
-        Command::Inspect { file, json } => inspect::run(&file, json),
+        Command::Inspect {
+            file,
+            json,
+            format,
+            messages,
+        } => inspect::run(&file, json, format, messages),
+        Command::Listen { device } => listen::run(device),
         Command::Sim(args) => sim::run(args),
         Command::Sync(args) => sync::run(args),
         Command::Build(args) => build::run(args),

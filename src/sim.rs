@@ -4,16 +4,20 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use clap::Args;
+use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use underfoot_sim::session::{SessionSummary, simulate_session};
 use underfoot_sim::{Activity, SensorModels, SessionConfig};
 
 #[derive(Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub struct SimArgs {
+    /// Play a simulated take as live device traffic instead of writing files.
+    #[command(subcommand)]
+    pub stream: Option<SimCommand>,
     /// Session folder to write (created if missing).
-    #[arg(long)]
-    pub out: PathBuf,
+    #[arg(long, required = true)]
+    pub out: Option<PathBuf>,
     /// Number of subjects (S1, S2, ...).
     #[arg(long, default_value_t = 1)]
     pub subjects: usize,
@@ -43,6 +47,15 @@ pub struct SimArgs {
     /// elements, noise and dropped frames drawn per take (in its truth file).
     #[arg(long, default_value = "fixed")]
     pub sensor_models: SensorModels,
+}
+
+#[derive(Subcommand)]
+pub enum SimCommand {
+    /// Emit a simulated take as a device's live stream (MVN, OpenGo, Xbus, BLE).
+    Stream {
+        #[command(subcommand)]
+        device: crate::stream::Stream,
+    },
 }
 
 pub fn parse_activities(names: &[String]) -> Result<Vec<Activity>> {
@@ -109,9 +122,13 @@ pub fn simulate(
 }
 
 pub fn run(args: SimArgs) -> Result<()> {
+    if let Some(SimCommand::Stream { device }) = args.stream {
+        return crate::stream::run(device);
+    }
+    let out = args.out.clone().context("--out is required")?;
     let cfg = config(&args)?;
     let start = Instant::now();
-    let summary = simulate(&cfg, &args.out, args.jobs, false)?;
+    let summary = simulate(&cfg, &out, args.jobs, false)?;
     let elapsed = start.elapsed().as_secs_f64();
     let seconds: f64 = summary.takes.iter().map(|t| t.seconds).sum();
     let mvnx: u64 = summary.takes.iter().map(|t| t.mvnx_bytes).sum();
@@ -120,7 +137,7 @@ pub fn run(args: SimArgs) -> Result<()> {
         "wrote {} takes of {} subject(s) to {}: {:.1} min recorded, MVNX {:.1} MB, text {:.1} MB, in {:.1} s ({:.0}x real time)",
         summary.takes.len(),
         cfg.subjects,
-        args.out.display(),
+        out.display(),
         seconds / 60.0,
         mvnx as f64 / 1e6,
         text as f64 / 1e6,

@@ -42,7 +42,10 @@ impl BurstLog {
             .is_none_or(|t| now.duration_since(t) > std::time::Duration::from_secs(1));
         if new_burst {
             if self.suppressed > 0 {
-                tracing::warn!("{stream}: malformed input: {what} ({} more in the previous burst)", self.suppressed);
+                tracing::warn!(
+                    "{stream}: malformed input: {what} ({} more in the previous burst)",
+                    self.suppressed
+                );
             } else {
                 tracing::warn!("{stream}: malformed input: {what}");
             }

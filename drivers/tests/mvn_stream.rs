@@ -44,7 +44,9 @@ fn header(kind: MessageType) -> Header {
 fn encode_one(body: &Body) -> Vec<u8> {
     let mut out = Vec::new();
     let n = Encoder::new()
-        .encode(&header(body.message_type()), body, 60_000, |d| out = d.to_vec())
+        .encode(&header(body.message_type()), body, 60_000, |d| {
+            out = d.to_vec()
+        })
         .unwrap();
     assert_eq!(n, 1);
     out
@@ -114,7 +116,10 @@ fn pose_euler_01() {
 
 #[test]
 fn markers_03_and_unity_05() {
-    let bytes = hex(&format!("{} 00000101 {TENTHS}", header_hex("MXTP03", 1, 16)));
+    let bytes = hex(&format!(
+        "{} 00000101 {TENTHS}",
+        header_hex("MXTP03", 1, 16)
+    ));
     assert_eq!(
         round_trip(&bytes),
         Body::Markers(vec![MarkerItem {
@@ -367,14 +372,21 @@ fn fragments_split_at_items_and_reassemble_in_any_order() {
     assert_eq!(parts.len(), 7);
     let headers: Vec<Header> = parts.iter().map(|p| Header::parse(p).unwrap()).collect();
     assert_eq!(
-        headers.iter().map(|h| h.datagram_counter).collect::<Vec<_>>(),
+        headers
+            .iter()
+            .map(|h| h.datagram_counter)
+            .collect::<Vec<_>>(),
         vec![0, 1, 2, 3, 4, 5, 0x86]
     );
     assert_eq!(
         headers.iter().map(|h| h.item_count).collect::<Vec<_>>(),
         vec![10, 10, 10, 10, 10, 10, 3]
     );
-    for order in [[0, 1, 2, 3, 4, 5, 6], [6, 5, 4, 3, 2, 1, 0], [3, 0, 6, 1, 5, 2, 4]] {
+    for order in [
+        [0, 1, 2, 3, 4, 5, 6],
+        [6, 5, 4, 3, 2, 1, 0],
+        [3, 0, 6, 1, 5, 2, 4],
+    ] {
         let mut r = Reassembler::new();
         let mut done = None;
         for (k, &i) in order.iter().enumerate() {
@@ -440,24 +452,29 @@ fn text_messages_fragment_by_bytes() {
 
 fn any_body() -> impl Strategy<Value = Body> {
     let f = || -1.0e3f32..1.0e3;
-    let quat = (any::<i32>(), [f(), f(), f()], [f(), f(), f(), f()]).prop_map(|(id, p, q)| QuatItem {
-        segment_id: id,
-        position_m: p,
-        orientation_wxyz: q,
-    });
+    let quat =
+        (any::<i32>(), [f(), f(), f()], [f(), f(), f(), f()]).prop_map(|(id, p, q)| QuatItem {
+            segment_id: id,
+            position_m: p,
+            orientation_wxyz: q,
+        });
     prop_oneof![
         prop::collection::vec(quat, 0..70).prop_map(Body::PoseQuaternion),
         prop::collection::vec(
-            (any::<i32>(), [f(), f(), f()], [f(), f(), f(), f()], any::<bool>()).prop_map(
-                |(id, v, q, long)| TrackerItem {
+            (
+                any::<i32>(),
+                [f(), f(), f()],
+                [f(), f(), f(), f()],
+                any::<bool>()
+            )
+                .prop_map(|(id, v, q, long)| TrackerItem {
                     segment_id: id,
                     orientation_wxyz: q,
                     free_acceleration_m_s2: v,
                     acceleration_m_s2: long.then_some(v),
                     angular_velocity_rad_s: long.then_some(v),
                     magnetic_field: v,
-                }
-            ),
+                }),
             1..10
         )
         .prop_map(|mut v| {
@@ -516,7 +533,7 @@ proptest! {
     #[test]
     fn random_bytes_never_panic(bytes in prop::collection::vec(any::<u8>(), 0..200), kind in 0usize..12) {
         let mut b = b"MXTP".to_vec();
-        b.extend_from_slice(MessageType::ALL[kind].name()[4..].as_bytes());
+        b.extend_from_slice(&MessageType::ALL[kind].name().as_bytes()[4..]);
         b.extend_from_slice(&bytes);
         for candidate in [&bytes[..], &b[..]] {
             if let Ok(d) = Datagram::parse(candidate) {

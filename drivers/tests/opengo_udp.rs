@@ -16,8 +16,14 @@ const DATAGRAM: &str = "12.340 0.0156 -0.9844 0.1250 1.50 -2.10 0.00 0.1234 -0.0
 fn the_default_layout_reads_every_value() {
     let layout = UdpLayout::all_channels();
     assert_eq!(layout.channels.len(), 51);
-    assert_eq!(layout.channels[25], UdpChannel::Side(Side::Left, SideChannel::TotalForce));
-    assert_eq!(layout.channels[34], UdpChannel::Side(Side::Right, SideChannel::Pressure(0)));
+    assert_eq!(
+        layout.channels[25],
+        UdpChannel::Side(Side::Left, SideChannel::TotalForce)
+    );
+    assert_eq!(
+        layout.channels[34],
+        UdpChannel::Side(Side::Right, SideChannel::Pressure(0))
+    );
     let mut s = UdpSample::missing();
     layout.parse_datagram(DATAGRAM.as_bytes(), &mut s).unwrap();
     assert_eq!(s.time_s, 12.34);
@@ -40,7 +46,9 @@ fn the_default_layout_reads_every_value() {
 fn a_filtered_layout_leaves_the_rest_missing() {
     let layout = UdpLayout::parse("time, right.force skip left.pressure.16").unwrap();
     let mut s = UdpSample::missing();
-    layout.parse_datagram(b"0.010 700 99 3.25\n", &mut s).unwrap();
+    layout
+        .parse_datagram(b"0.010 700 99 3.25\n", &mut s)
+        .unwrap();
     assert_eq!(s.time_s, 0.01);
     assert_eq!(s.right.total_force_n, 700.0);
     assert_eq!(s.left.pressure_n_cm2[15], 3.25);
@@ -70,7 +78,10 @@ fn errors_name_the_field() {
     );
     let bad = DATAGRAM.replacen("512", "5x2", 1);
     let e = layout.parse_datagram(bad.as_bytes(), &mut s).unwrap_err();
-    assert_eq!(e.to_string(), "field 25 (left.force): `5x2` is not a number");
+    assert_eq!(
+        e.to_string(),
+        "field 25 (left.force): `5x2` is not a number"
+    );
     let long = format!("{DATAGRAM} 1");
     assert!(matches!(
         layout.parse_datagram(long.as_bytes(), &mut s),

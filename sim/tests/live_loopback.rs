@@ -20,7 +20,12 @@ use underfoot_sim::{Activity, Take, TakeConfig, random_subject};
 fn take(seconds: f64) -> Take {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let subject = random_subject(&mut rng, "S1");
-    Take::new(&subject, "walk", &TakeConfig::new(Activity::Walk, seconds), 5)
+    Take::new(
+        &subject,
+        "walk",
+        &TakeConfig::new(Activity::Walk, seconds),
+        5,
+    )
 }
 
 fn runtime() -> tokio::runtime::Runtime {
@@ -39,7 +44,11 @@ fn local() -> SocketAddr {
 async fn receive_mvn(
     rx: &mut MvnReceiver,
     emitter: std::thread::JoinHandle<EmitterReport>,
-) -> (Vec<underfoot_drivers::mvn_stream::MvnPacket>, EmitterReport, Counters) {
+) -> (
+    Vec<underfoot_drivers::mvn_stream::MvnPacket>,
+    EmitterReport,
+    Counters,
+) {
     let mut got = Vec::new();
     loop {
         match tokio::time::timeout(Duration::from_millis(300), rx.next()).await {
@@ -61,7 +70,8 @@ fn five_suits_at_240_hz_over_udp_lose_nothing() {
         let mut cfg = MvnEmitterConfig::new(rx.local_addr());
         cfg.senders = 5;
         cfg.seconds = Some(2.0);
-        let emitter = std::thread::spawn(move || emit_mvn(&take, &cfg, &AtomicBool::new(false)).unwrap());
+        let emitter =
+            std::thread::spawn(move || emit_mvn(&take, &cfg, &AtomicBool::new(false)).unwrap());
         let (got, report, c) = receive_mvn(&mut rx, emitter).await;
         assert_eq!(report.samples, 480);
         let poses: Vec<_> = got
@@ -69,7 +79,10 @@ fn five_suits_at_240_hz_over_udp_lose_nothing() {
             .filter(|p| p.header.message_type == MessageType::PoseQuaternion)
             .collect();
         assert_eq!(poses.len(), 5 * 480);
-        assert_eq!((c.lost, c.out_of_order, c.duplicated, c.malformed), (0, 0, 0, 0));
+        assert_eq!(
+            (c.lost, c.out_of_order, c.duplicated, c.malformed),
+            (0, 0, 0, 0)
+        );
         let Body::PoseQuaternion(items) = &poses[0].body else {
             unreachable!()
         };
@@ -86,7 +99,10 @@ fn five_suits_at_240_hz_over_udp_lose_nothing() {
             .filter(|p| matches!(&p.body, Body::TimeCode(t) if t == "00:00:01.000"))
             .count();
         assert_eq!(time_codes, 5);
-        assert!(got.iter().any(|p| matches!(&p.body, Body::Scale(s) if s.segments.len() == 23)));
+        assert!(
+            got.iter()
+                .any(|p| matches!(&p.body, Body::Scale(s) if s.segments.len() == 23))
+        );
     });
 }
 
@@ -108,7 +124,8 @@ fn tcp_carries_fragmented_finger_poses_and_the_extra_messages() {
         cfg.extras.centre_of_mass = true;
         // 63 items of 32 bytes: two fragments each.
         cfg.max_payload = 1400;
-        let emitter = std::thread::spawn(move || emit_mvn(&take, &cfg, &AtomicBool::new(false)).unwrap());
+        let emitter =
+            std::thread::spawn(move || emit_mvn(&take, &cfg, &AtomicBool::new(false)).unwrap());
         let (got, report, c) = receive_mvn(&mut rx, emitter).await;
         assert_eq!(report.samples, 240);
         let count = |t: MessageType| got.iter().filter(|p| p.header.message_type == t).count();
@@ -159,10 +176,14 @@ fn injected_faults_are_counted_exactly_over_udp_and_tcp() {
                 garbage: 0.01,
                 seed: 3,
             };
-            let emitter = std::thread::spawn(move || emit_mvn(&take, &cfg, &AtomicBool::new(false)).unwrap());
+            let emitter =
+                std::thread::spawn(move || emit_mvn(&take, &cfg, &AtomicBool::new(false)).unwrap());
             let (_, report, c) = receive_mvn(&mut rx, emitter).await;
             let i = report.injected;
-            assert!(i.dropped > 10 && i.reordered > 10 && i.duplicated > 10 && i.garbage > 5, "{i:?}");
+            assert!(
+                i.dropped > 10 && i.reordered > 10 && i.duplicated > 10 && i.garbage > 5,
+                "{i:?}"
+            );
             assert_eq!(c.lost, i.dropped, "{transport:?}: {c:?} vs {i:?}");
             assert_eq!(c.out_of_order, i.reordered, "{transport:?}");
             assert_eq!(c.duplicated, i.duplicated, "{transport:?}");
@@ -176,9 +197,10 @@ fn opengo_datagrams_arrive_with_their_values_and_faults_counted() {
     let take = take(5.0);
     let export = take.opengo();
     runtime().block_on(async {
-        let mut rx = OpenGoReceiver::bind(local(), UdpLayout::all_channels(), 100.0, HostClock::new())
-            .await
-            .unwrap();
+        let mut rx =
+            OpenGoReceiver::bind(local(), UdpLayout::all_channels(), 100.0, HostClock::new())
+                .await
+                .unwrap();
         let mut cfg = OpenGoEmitterConfig::new(rx.local_addr().unwrap());
         cfg.seconds = Some(5.0);
         cfg.speed = 5.0;
@@ -189,7 +211,8 @@ fn opengo_datagrams_arrive_with_their_values_and_faults_counted() {
             garbage: 0.01,
             seed: 9,
         };
-        let emitter = std::thread::spawn(move || emit_opengo(&take, &cfg, &AtomicBool::new(false)).unwrap());
+        let emitter =
+            std::thread::spawn(move || emit_opengo(&take, &cfg, &AtomicBool::new(false)).unwrap());
         let mut got = Vec::new();
         loop {
             match tokio::time::timeout(Duration::from_millis(300), rx.next()).await {
@@ -201,7 +224,10 @@ fn opengo_datagrams_arrive_with_their_values_and_faults_counted() {
         let report = emitter.join().unwrap();
         let c = rx.counters();
         let i = report.injected;
-        assert!(i.dropped > 3 && i.reordered > 3 && i.duplicated > 3, "{i:?}");
+        assert!(
+            i.dropped > 3 && i.reordered > 3 && i.duplicated > 3,
+            "{i:?}"
+        );
         assert_eq!(c.lost, i.dropped);
         assert_eq!(c.out_of_order, i.reordered);
         assert_eq!(c.duplicated, i.duplicated);
@@ -212,8 +238,14 @@ fn opengo_datagrams_arrive_with_their_values_and_faults_counted() {
         assert_eq!(first.sample.time_s, (row.time_s * 1000.0).round() / 1000.0);
         assert_eq!(first.stamp.device_time_s, Some(first.sample.time_s));
         for k in 0..16 {
-            let (a, b) = (first.sample.right.pressure_n_cm2[k], row.right.pressure_n_cm2[k]);
-            assert!((a.is_nan() && b.is_nan()) || (a - b).abs() <= 0.005, "cell {k}: {a} vs {b}");
+            let (a, b) = (
+                first.sample.right.pressure_n_cm2[k],
+                row.right.pressure_n_cm2[k],
+            );
+            assert!(
+                (a.is_nan() && b.is_nan()) || (a - b).abs() <= 0.005,
+                "cell {k}: {a} vs {b}"
+            );
         }
     });
 }

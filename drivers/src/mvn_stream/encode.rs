@@ -153,7 +153,11 @@ impl Encoder {
             let mut h = *header;
             h.message_type = body.message_type();
             h.datagram_counter = k as u8 | if k == last { 0x80 } else { 0 };
-            h.item_count = if itemised { (items - items_before) as u16 } else { 1 };
+            h.item_count = if itemised {
+                (items - items_before) as u16
+            } else {
+                1
+            };
             h.payload_len = (end - start) as u16;
             self.datagram.clear();
             self.datagram.reserve(HEADER_LEN + end - start);

@@ -34,5 +34,8 @@ pub enum MvnStreamError {
         len: i32,
     },
     #[error("message {kind} needs {fragments} fragments; the datagram counter allows 128")]
-    TooManyFragments { kind: &'static str, fragments: usize },
+    TooManyFragments {
+        kind: &'static str,
+        fragments: usize,
+    },
 }

@@ -204,7 +204,8 @@ impl Header {
             .then(|| (digits[0] - b'0') * 10 + (digits[1] - b'0'))
             .and_then(MessageType::from_code)
             .ok_or(MvnStreamError::UnknownType { found: digits })?;
-        let u32_at = |o: usize| u32::from_be_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
+        let u32_at =
+            |o: usize| u32::from_be_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
         let payload_len = u16::from_be_bytes([bytes[22], bytes[23]]);
         let actual = bytes.len() - HEADER_LEN;
         if usize::from(payload_len) != actual {

@@ -9,7 +9,7 @@ pub trait Item: Sized + Copy {
     fn read(b: &[u8]) -> Self;
     fn write(&self, out: &mut Vec<u8>);
     /// The bytes [`Item::write`] appends.
-    fn len(&self) -> usize {
+    fn wire_len(&self) -> usize {
         Self::SIZES[0]
     }
 }
@@ -27,7 +27,12 @@ fn vec3_at(b: &[u8], o: usize) -> [f32; 3] {
 }
 
 fn quat_at(b: &[u8], o: usize) -> [f32; 4] {
-    [f32_at(b, o), f32_at(b, o + 4), f32_at(b, o + 8), f32_at(b, o + 12)]
+    [
+        f32_at(b, o),
+        f32_at(b, o + 4),
+        f32_at(b, o + 8),
+        f32_at(b, o + 12),
+    ]
 }
 
 fn put(out: &mut Vec<u8>, values: &[f32]) {
@@ -224,7 +229,7 @@ impl Item for TrackerItem {
         }
         put(out, &self.magnetic_field);
     }
-    fn len(&self) -> usize {
+    fn wire_len(&self) -> usize {
         if self.acceleration_m_s2.is_some() && self.angular_velocity_rad_s.is_some() {
             68
         } else {
@@ -259,7 +264,7 @@ impl Item for CentreOfMass {
             put(out, &a);
         }
     }
-    fn len(&self) -> usize {
+    fn wire_len(&self) -> usize {
         if self.velocity_m_s.is_some() && self.acceleration_m_s2.is_some() {
             36
         } else {

@@ -93,11 +93,7 @@ impl<'a, T: Item> Items<'a, T> {
     /// Checks that the payload holds `n` items of one of the item's sizes
     /// (where versions differ, the payload's size decides).
     fn new(kind: &'static str, bytes: &'a [u8], n: usize) -> Result<Items<'a, T>, MvnStreamError> {
-        let size = if n == 0 {
-            T::SIZES[0]
-        } else {
-            bytes.len() / n
-        };
+        let size = bytes.len().checked_div(n).unwrap_or(T::SIZES[0]);
         if (n == 0 && !bytes.is_empty()) || n * size != bytes.len() || !T::SIZES.contains(&size) {
             return Err(MvnStreamError::ItemSize {
                 kind,
@@ -194,15 +190,26 @@ pub struct ScaleInfo {
 
 const SCALE: &str = "MXTP13";
 
-fn slice<'a>(p: &'a [u8], at: usize, n: usize, what: &'static str) -> Result<&'a [u8], MvnStreamError> {
-    p.get(at..at.saturating_add(n)).ok_or(MvnStreamError::Truncated {
-        kind: SCALE,
-        offset: HEADER_LEN + at,
-        what,
-    })
+fn slice<'a>(
+    p: &'a [u8],
+    at: usize,
+    n: usize,
+    what: &'static str,
+) -> Result<&'a [u8], MvnStreamError> {
+    p.get(at..at.saturating_add(n))
+        .ok_or(MvnStreamError::Truncated {
+            kind: SCALE,
+            offset: HEADER_LEN + at,
+            what,
+        })
 }
 
-fn be_i32(p: &[u8], at: usize, kind: &'static str, what: &'static str) -> Result<i32, MvnStreamError> {
+fn be_i32(
+    p: &[u8],
+    at: usize,
+    kind: &'static str,
+    what: &'static str,
+) -> Result<i32, MvnStreamError> {
     p.get(at..at + 4)
         .map(|b| i32::from_be_bytes([b[0], b[1], b[2], b[3]]))
         .ok_or(MvnStreamError::Truncated {
@@ -213,18 +220,24 @@ fn be_i32(p: &[u8], at: usize, kind: &'static str, what: &'static str) -> Result
 }
 
 /// Reads an i32-length-prefixed UTF-8 string at `at`; returns it and the offset after it.
-fn text_at<'a>(kind: &'static str, p: &'a [u8], at: usize) -> Result<(&'a str, usize), MvnStreamError> {
+fn text_at<'a>(
+    kind: &'static str,
+    p: &'a [u8],
+    at: usize,
+) -> Result<(&'a str, usize), MvnStreamError> {
     let len = be_i32(p, at, kind, "string length")?;
     let n = usize::try_from(len).map_err(|_| MvnStreamError::NegativeLength {
         kind,
         offset: HEADER_LEN + at,
         len,
     })?;
-    let b = p.get(at + 4..(at + 4).saturating_add(n)).ok_or(MvnStreamError::Truncated {
-        kind,
-        offset: HEADER_LEN + at + 4,
-        what: "string",
-    })?;
+    let b = p
+        .get(at + 4..(at + 4).saturating_add(n))
+        .ok_or(MvnStreamError::Truncated {
+            kind,
+            offset: HEADER_LEN + at + 4,
+            what: "string",
+        })?;
     let s = std::str::from_utf8(b).map_err(|_| MvnStreamError::Utf8 {
         kind,
         offset: HEADER_LEN + at + 4,
@@ -285,15 +298,20 @@ impl<'a> ScaleView<'a> {
         let mut info = ScaleInfo::default();
         let mut at = 4;
         for _ in 0..self.segments {
-            let Ok((name, next)) = text_at(SCALE, p, at) else { break };
-            info.segments.push((name.to_string(), floats3(&p[next..next + 12])));
+            let Ok((name, next)) = text_at(SCALE, p, at) else {
+                break;
+            };
+            info.segments
+                .push((name.to_string(), floats3(&p[next..next + 12])));
             at = next + 12;
         }
         at = self.points_at + 4;
         for _ in 0..self.points {
             let segment = i16::from_be_bytes([p[at], p[at + 1]]);
             let point = i16::from_be_bytes([p[at + 2], p[at + 3]]);
-            let Ok((name, next)) = text_at(SCALE, p, at + 4) else { break };
+            let Ok((name, next)) = text_at(SCALE, p, at + 4) else {
+                break;
+            };
             let flags = u32::from_be_bytes([p[next], p[next + 1], p[next + 2], p[next + 3]]);
             info.points.push(ScalePoint {
                 segment,

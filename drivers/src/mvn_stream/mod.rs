@@ -12,9 +12,9 @@ mod error;
 mod header;
 mod items;
 mod message;
+mod reassembly;
 #[cfg(feature = "live")]
 mod receiver;
-mod reassembly;
 
 pub use encode::{Encoder, MAX_PAYLOAD};
 pub use error::MvnStreamError;
@@ -23,10 +23,12 @@ pub use items::{
     AngularItem, CentreOfMass, EulerItem, Item, JointAngleItem, LinearItem, MarkerItem, QuatItem,
     TrackerItem,
 };
-pub use message::{Body, Datagram, Items, Message, Metadata, MvnPacket, ScaleInfo, ScalePoint, ScaleView};
+pub use message::{
+    Body, Datagram, Items, Message, Metadata, MvnPacket, ScaleInfo, ScalePoint, ScaleView,
+};
+pub use reassembly::{Reassembled, Reassembler};
 #[cfg(feature = "live")]
 pub use receiver::{MvnReceiver, Transport};
-pub use reassembly::{Reassembled, Reassembler};
 
 /// The MVN Network Streamer's default port.
 pub const DEFAULT_PORT: u16 = 9763;

@@ -36,7 +36,11 @@ impl Slot {
     fn complete(&self) -> bool {
         match self.last_index {
             Some(l) => {
-                let want = if l >= 127 { u128::MAX } else { (1u128 << (l + 1)) - 1 };
+                let want = if l >= 127 {
+                    u128::MAX
+                } else {
+                    (1u128 << (l + 1)) - 1
+                };
                 self.have & want == want
             }
             None => false,

@@ -69,7 +69,11 @@ impl Drop for MvnReceiver {
 }
 
 impl MvnReceiver {
-    pub async fn bind(addr: SocketAddr, transport: Transport, clock: HostClock) -> io::Result<MvnReceiver> {
+    pub async fn bind(
+        addr: SocketAddr,
+        transport: Transport,
+        clock: HostClock,
+    ) -> io::Result<MvnReceiver> {
         let (input, local) = match transport {
             Transport::Udp => {
                 let socket = UdpSocket::bind(addr).await?;
@@ -128,15 +132,23 @@ impl MvnReceiver {
                     self.state.accept(source, &self.buf[..n], stamp)
                 }
                 Input::Tcp { rx, .. } => match rx.recv().await {
-                    Some(TcpEvent::Datagram(source, bytes, stamp)) => self.state.accept(source, &bytes, stamp),
+                    Some(TcpEvent::Datagram(source, bytes, stamp)) => {
+                        self.state.accept(source, &bytes, stamp)
+                    }
                     Some(TcpEvent::Garbage(source, n)) => {
                         self.state.counters.malformed += 1;
-                        self.state
-                            .log
-                            .note("MVN TCP", &format_args!("sender {source}: {n} bytes before the next MXTP header"));
+                        self.state.log.note(
+                            "MVN TCP",
+                            &format_args!("sender {source}: {n} bytes before the next MXTP header"),
+                        );
                         None
                     }
-                    None => return Err(io::Error::new(io::ErrorKind::BrokenPipe, "the TCP listener stopped")),
+                    None => {
+                        return Err(io::Error::new(
+                            io::ErrorKind::BrokenPipe,
+                            "the TCP listener stopped",
+                        ));
+                    }
                 },
             };
             if let Some(p) = got {
@@ -155,7 +167,12 @@ impl MvnReceiver {
 }
 
 impl State {
-    fn accept(&mut self, source: u32, bytes: &[u8], mut stamp: Stamp) -> Option<Stamped<MvnPacket>> {
+    fn accept(
+        &mut self,
+        source: u32,
+        bytes: &[u8],
+        mut stamp: Stamp,
+    ) -> Option<Stamped<MvnPacket>> {
         if let Some(tap) = &mut self.tap {
             tap(&stamp, bytes);
         }
@@ -197,7 +214,9 @@ impl State {
                 .trackers
                 .entry((source, h.character, h.message_type))
                 .or_insert_with(|| SequenceTracker::new(1 << 32));
-            if tracker.observe(u64::from(h.sample_counter), &mut self.counters) == Arrival::Duplicate {
+            if tracker.observe(u64::from(h.sample_counter), &mut self.counters)
+                == Arrival::Duplicate
+            {
                 return None;
             }
         } else {
@@ -228,7 +247,12 @@ async fn accept_loop(listener: TcpListener, clock: HostClock, tx: mpsc::Sender<T
 
 /// Splits one connection's bytes into datagrams by their declared payload
 /// size; bytes that do not start a header are skipped up to the next "MXTP".
-async fn read_connection(mut stream: TcpStream, id: u32, clock: HostClock, tx: mpsc::Sender<TcpEvent>) {
+async fn read_connection(
+    mut stream: TcpStream,
+    id: u32,
+    clock: HostClock,
+    tx: mpsc::Sender<TcpEvent>,
+) {
     let mut buf: Vec<u8> = Vec::with_capacity(1 << 16);
     let mut chunk = vec![0u8; 1 << 16];
     let mut skipped = 0usize;
@@ -269,7 +293,11 @@ async fn read_connection(mut stream: TcpStream, id: u32, clock: HostClock, tx: m
             }
             let frame = rest[..len].to_vec();
             at += len;
-            if tx.send(TcpEvent::Datagram(id, frame, clock.stamp(None))).await.is_err() {
+            if tx
+                .send(TcpEvent::Datagram(id, frame, clock.stamp(None)))
+                .await
+                .is_err()
+            {
                 return;
             }
         }

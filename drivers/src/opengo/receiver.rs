@@ -29,9 +29,17 @@ pub struct OpenGoReceiver {
 impl OpenGoReceiver {
     /// `rate_hz` is the insoles' sample rate (100 Hz by default in the app):
     /// the time field is read as a sample index on that grid.
-    pub async fn bind(addr: SocketAddr, layout: UdpLayout, rate_hz: f64, clock: HostClock) -> io::Result<OpenGoReceiver> {
+    pub async fn bind(
+        addr: SocketAddr,
+        layout: UdpLayout,
+        rate_hz: f64,
+        clock: HostClock,
+    ) -> io::Result<OpenGoReceiver> {
         if !(rate_hz.is_finite() && rate_hz > 0.0) {
-            return Err(io::Error::new(io::ErrorKind::InvalidInput, format!("sample rate {rate_hz} Hz")));
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidInput,
+                format!("sample rate {rate_hz} Hz"),
+            ));
         }
         Ok(OpenGoReceiver {
             socket: UdpSocket::bind(addr).await?,

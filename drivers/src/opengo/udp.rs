@@ -46,7 +46,9 @@ impl fmt::Display for UdpChannel {
                 let s = side.name();
                 match c {
                     SideChannel::Pressure(i) => write!(f, "{s}.pressure.{}", i + 1),
-                    SideChannel::Acceleration(a) => write!(f, "{s}.acceleration.{}", AXES[usize::from(*a)]),
+                    SideChannel::Acceleration(a) => {
+                        write!(f, "{s}.acceleration.{}", AXES[usize::from(*a)])
+                    }
                     SideChannel::Angular(a) => write!(f, "{s}.angular.{}", AXES[usize::from(*a)]),
                     SideChannel::TotalForce => write!(f, "{s}.force"),
                     SideChannel::Cop(a) => write!(f, "{s}.cop.{}", AXES[usize::from(*a)]),
@@ -212,9 +214,15 @@ impl UdpLayout {
                 UdpChannel::Side(side, c) => {
                     let v = s.side(*side);
                     match c {
-                        SideChannel::Pressure(i) => (f64::from(v.pressure_n_cm2[usize::from(*i)]), 2),
-                        SideChannel::Acceleration(a) => (f64::from(v.acceleration_g[usize::from(*a)]), 4),
-                        SideChannel::Angular(a) => (f64::from(v.angular_rate_dps[usize::from(*a)]), 2),
+                        SideChannel::Pressure(i) => {
+                            (f64::from(v.pressure_n_cm2[usize::from(*i)]), 2)
+                        }
+                        SideChannel::Acceleration(a) => {
+                            (f64::from(v.acceleration_g[usize::from(*a)]), 4)
+                        }
+                        SideChannel::Angular(a) => {
+                            (f64::from(v.angular_rate_dps[usize::from(*a)]), 2)
+                        }
                         SideChannel::TotalForce => (f64::from(v.total_force_n), 0),
                         SideChannel::Cop(a) => (f64::from(v.cop[usize::from(*a)]), 4),
                     }

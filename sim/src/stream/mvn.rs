@@ -264,7 +264,11 @@ impl Faults {
 
 /// Sends the take until it ends, `cfg.seconds` pass or `stop` is set.
 /// Blocking: run it on a thread of its own.
-pub fn emit_mvn(take: &Take, cfg: &MvnEmitterConfig, stop: &AtomicBool) -> io::Result<EmitterReport> {
+pub fn emit_mvn(
+    take: &Take,
+    cfg: &MvnEmitterConfig,
+    stop: &AtomicBool,
+) -> io::Result<EmitterReport> {
     let rate = take.suit_rate_hz();
     let dt = (1.0 / rate) as f32;
     let frames = match cfg.seconds {
@@ -327,7 +331,8 @@ pub fn emit_mvn(take: &Take, cfg: &MvnEmitterConfig, stop: &AtomicBool) -> io::R
         for (s, sink) in sinks.iter_mut().enumerate() {
             for character in 0..cfg.characters_per_sender.max(1) {
                 for &(body, per_sample) in &bodies {
-                    let mut h = Header::new(body.message_type(), i as u32, (t * 1000.0).round() as u32);
+                    let mut h =
+                        Header::new(body.message_type(), i as u32, (t * 1000.0).round() as u32);
                     h.character = character;
                     h.body_segments = SEGMENT_COUNT as u8;
                     h.finger_segments = if cfg.fingers { 40 } else { 0 };

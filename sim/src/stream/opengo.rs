@@ -7,7 +7,9 @@ use std::net::SocketAddr;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use underfoot_drivers::mvn_stream::Transport;
-use underfoot_drivers::opengo::{OpenGoExport, Quantity, SideChannel, UdpChannel, UdpLayout, UdpSample};
+use underfoot_drivers::opengo::{
+    OpenGoExport, Quantity, SideChannel, UdpChannel, UdpLayout, UdpSample,
+};
 
 use super::impair::{Impairer, Impairments};
 use super::mvn::{EmitterReport, Sink};
@@ -59,7 +61,11 @@ pub fn export_row(export: &OpenGoExport, j: usize) -> UdpSample {
         let Some(col) = export.channel(side, quantity(c)) else {
             continue;
         };
-        let v = if col.present[j] { col.values[j] } else { f32::NAN };
+        let v = if col.present[j] {
+            col.values[j]
+        } else {
+            f32::NAN
+        };
         let values = s.side_mut(side);
         match c {
             SideChannel::Pressure(i) => values.pressure_n_cm2[usize::from(i)] = v,
@@ -74,7 +80,11 @@ pub fn export_row(export: &OpenGoExport, j: usize) -> UdpSample {
 
 /// Sends the take's insole rows at the pace of their time column.
 /// Blocking: run it on a thread of its own.
-pub fn emit_opengo(take: &Take, cfg: &OpenGoEmitterConfig, stop: &AtomicBool) -> io::Result<EmitterReport> {
+pub fn emit_opengo(
+    take: &Take,
+    cfg: &OpenGoEmitterConfig,
+    stop: &AtomicBool,
+) -> io::Result<EmitterReport> {
     let export = take.opengo();
     let t0 = export.time_s.first().copied().unwrap_or(0.0);
     let rows = match cfg.seconds {

@@ -15,6 +15,7 @@ use std::io::{self, ErrorKind, Read, Write};
 use std::time::{Duration, Instant};
 
 use glam::{Quat, Vec3};
+use serialport::{SerialPort, TTYPort};
 use underfoot_drivers::xbus::data_id::{self, CoordinateFrame, NumberFormat};
 use underfoot_drivers::xbus::frame::{DecodeEvent, FrameDecoder, MASTER_BUS_ID, encode_frame};
 use underfoot_drivers::xbus::message_id as mid;
@@ -230,7 +231,10 @@ impl MtiEmitter {
             if cfg.max_samples.is_some_and(|n| report.samples_sent >= n) {
                 break StopReason::Samples;
             }
-            if cfg.duration_s.is_some_and(|d| report.samples_sent as f64 / rate >= d) {
+            if cfg
+                .duration_s
+                .is_some_and(|d| report.samples_sent as f64 / rate >= d)
+            {
                 break StopReason::Duration;
             }
             let due = t_start + Duration::from_secs_f64((k - k_start) as f64 / (rate * speed));
@@ -243,8 +247,12 @@ impl MtiEmitter {
                 let (q, acc, gyr) = self.values(k, rate);
                 for o in &outputs {
                     let r = match data_id::kind(o.data_id) {
-                        data_id::PACKET_COUNTER => push_item(&mut payload, o.data_id, &counter.to_be_bytes()),
-                        data_id::SAMPLE_TIME_FINE => push_item(&mut payload, o.data_id, &fine.to_be_bytes()),
+                        data_id::PACKET_COUNTER => {
+                            push_item(&mut payload, o.data_id, &counter.to_be_bytes())
+                        }
+                        data_id::SAMPLE_TIME_FINE => {
+                            push_item(&mut payload, o.data_id, &fine.to_be_bytes())
+                        }
                         data_id::QUATERNION => push_values(&mut payload, o.data_id, &q),
                         data_id::ACCELERATION => push_values(&mut payload, o.data_id, &acc),
                         data_id::RATE_OF_TURN => push_values(&mut payload, o.data_id, &gyr),
@@ -295,7 +303,9 @@ impl MtiEmitter {
                         k_start = k;
                         replies.push((mid::GO_TO_MEASUREMENT_ACK, vec![]));
                     }
-                    mid::REQ_DID => replies.push((mid::DEVICE_ID, cfg.device_id.to_be_bytes().to_vec())),
+                    mid::REQ_DID => {
+                        replies.push((mid::DEVICE_ID, cfg.device_id.to_be_bytes().to_vec()))
+                    }
                     mid::REQ_FW_REV => replies.push((mid::FIRMWARE_REV, vec![1, 0, 0])),
                     mid::SET_BAUDRATE => replies.push((mid::SET_BAUDRATE_ACK, vec![])),
                     mid::RESET => {
@@ -308,7 +318,10 @@ impl MtiEmitter {
                             let applied = apply(&settings);
                             if let Some(r) = applied
                                 .iter()
-                                .filter(|o| data_id::has_format(data_id::kind(o.data_id)) && !o.is_max_rate())
+                                .filter(|o| {
+                                    data_id::has_format(data_id::kind(o.data_id))
+                                        && !o.is_max_rate()
+                                })
                                 .map(|o| o.rate_hz)
                                 .max()
                             {
@@ -344,9 +357,44 @@ impl MtiEmitter {
 
     /// Runs on a pseudo-terminal or serial port, with the short read timeout
     /// [`run`](Self::run) needs.
-    pub fn run_tty<P: serialport::SerialPort>(self, mut port: P) -> io::Result<EmitterReport> {
+    pub fn run_tty<P: SerialPort>(self, mut port: P) -> io::Result<EmitterReport> {
         port.set_timeout(Duration::from_millis(1))?;
         self.run(port)
+    }
+
+    /// Runs on the master side of `pty`; both sides stay open afterwards, so
+    /// that a reader on the slave gets every byte before it sees the end.
+    pub fn run_pty(self, pty: &mut PtyPair) -> io::Result<EmitterReport> {
+        pty.master.set_timeout(Duration::from_millis(1))?;
+        self.run(&mut pty.master)
+    }
+}
+
+/// A pseudo-terminal pair for an emitter: the emitter plays the master, a
+/// driver opens [`slave_path`](Self::slave_path). Creating one is not
+/// thread-safe (`TTYPort::pair`): serialise the callers.
+pub struct PtyPair {
+    master: TTYPort,
+    /// Held open so that the master does not read EIO before a driver opens the path.
+    _slave: TTYPort,
+    slave_path: String,
+}
+
+impl PtyPair {
+    pub fn open() -> io::Result<PtyPair> {
+        let (master, slave) = TTYPort::pair()?;
+        let slave_path = slave
+            .name()
+            .ok_or_else(|| io::Error::other("the pseudo-terminal slave has no name"))?;
+        Ok(PtyPair {
+            master,
+            _slave: slave,
+            slave_path,
+        })
+    }
+
+    pub fn slave_path(&self) -> &str {
+        &self.slave_path
     }
 }
 
@@ -401,7 +449,10 @@ mod tests {
             assert!((qn - 1.0).abs() < 1e-5);
             let a: f64 = acc.iter().map(|v| v * v).sum::<f64>().sqrt();
             assert!(a > 2.0 && a < 40.0, "sample {k}: |acc| {a}");
-            assert!(gyr.iter().all(|w| w.is_finite() && w.abs() < 20.0), "{gyr:?}");
+            assert!(
+                gyr.iter().all(|w| w.is_finite() && w.abs() < 20.0),
+                "{gyr:?}"
+            );
             sum += Vec3::new(acc[0] as f32, acc[1] as f32, acc[2] as f32);
         }
         // On average the specific force is gravity, about 9.81 m/s².

@@ -1,0 +1,247 @@
+//! `underfoot listen mvn|opengo|xbus|ble`: prints what a live device sends,
+//! then the stream's counters.
+
+use std::net::{Ipv4Addr, SocketAddr};
+
+use anyhow::{Context, Result};
+use clap::{Args, Subcommand};
+use serde_json::{Value, json};
+use underfoot_drivers::mvn_stream::{Body, MessageType, MvnPacket, MvnReceiver, Transport};
+use underfoot_drivers::opengo::{OpenGoReceiver, SideValues, UdpLayout, UdpSample};
+use underfoot_drivers::{Counters, HostClock, Stamped};
+
+use crate::{ble, xbus};
+
+#[derive(Subcommand)]
+pub enum Listen {
+    /// Xsens MVN network stream (UDP by default, `--tcp`).
+    Mvn(NetArgs),
+    /// Moticon OpenGo UDP output.
+    Opengo(OpenGoArgs),
+    /// An Xsens MTi/MTw tracker on a serial port (configured first).
+    Xbus(xbus::ListenXbusArgs),
+    /// A BLE insole of underfoot's profile, through BlueZ.
+    Ble(ble::ListenBleArgs),
+}
+
+#[derive(Args)]
+pub struct NetArgs {
+    /// Local port (MVN's default 9763).
+    #[arg(long, default_value_t = 9763)]
+    pub port: u16,
+    /// Accept MVN's TCP stream instead of datagrams.
+    #[arg(long)]
+    pub tcp: bool,
+    /// Stop after this many pose samples (Ctrl-C otherwise).
+    #[arg(long)]
+    pub count: Option<u64>,
+    /// One JSON object per line per pose sample; counters to standard error.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+pub struct OpenGoArgs {
+    /// Local port (the app's default 8888).
+    #[arg(long, default_value_t = 8888)]
+    pub port: u16,
+    /// Stop after this many samples (Ctrl-C otherwise).
+    #[arg(long)]
+    pub count: Option<u64>,
+    /// One JSON object per line per sample; counters to standard error.
+    #[arg(long)]
+    pub json: bool,
+    /// The channel layout of the app's filter: names separated by commas
+    /// (time, left.pressure.1..16, left.acceleration.x|y|z, left.angular.x|y|z,
+    /// left.cop.x|y, left.force, the same for right, skip). Default: all 51.
+    #[arg(long)]
+    pub layout: Option<String>,
+    /// The insoles' sample rate, Hz: losses are counted on this time grid.
+    #[arg(long, default_value_t = 100.0)]
+    pub rate_hz: f64,
+}
+
+pub fn run(what: Listen) -> Result<()> {
+    match what {
+        Listen::Mvn(a) => runtime()?.block_on(mvn(a)),
+        Listen::Opengo(a) => runtime()?.block_on(opengo(a)),
+        Listen::Xbus(a) => xbus::listen(a),
+        Listen::Ble(a) => ble::listen(a),
+    }
+}
+
+pub fn runtime() -> Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()
+        .context("starting the async runtime")
+}
+
+pub fn counters_json(c: &Counters) -> Value {
+    json!({
+        "received": c.received,
+        "lost": c.lost,
+        "out_of_order": c.out_of_order,
+        "duplicated": c.duplicated,
+        "malformed": c.malformed,
+    })
+}
+
+fn print_counters(c: &Counters, as_json: bool) {
+    if as_json {
+        eprintln!("{}", json!({ "counters": counters_json(c) }));
+    } else {
+        println!(
+            "received {}, lost {}, out of order {}, duplicated {}, malformed {}",
+            c.received, c.lost, c.out_of_order, c.duplicated, c.malformed
+        );
+    }
+}
+
+pub fn pose_json(p: &Stamped<MvnPacket>) -> Option<Value> {
+    let Body::PoseQuaternion(items) = &p.sample.body else {
+        return None;
+    };
+    let h = &p.sample.header;
+    let segments: Vec<Value> = items
+        .iter()
+        .enumerate()
+        .map(|(k, it)| {
+            json!({
+                "id": it.segment_id,
+                "kind": h.segment_kind(k).name(),
+                "position": it.position_m,
+                "orientation": it.orientation_wxyz,
+            })
+        })
+        .collect();
+    Some(json!({
+        "sample_counter": h.sample_counter,
+        "time_code_ms": h.time_code_ms,
+        "character": h.character,
+        "host_time_s": p.stamp.host_time_s,
+        "segments": segments,
+    }))
+}
+
+fn describe(p: &MvnPacket) -> String {
+    let h = &p.header;
+    let what = match &p.body {
+        Body::PoseQuaternion(v) | Body::Unity(v) => format!(
+            "{} segments, pelvis at {:.3?} m",
+            v.len(),
+            v.first().map(|s| s.position_m).unwrap_or_default()
+        ),
+        Body::PoseEuler(v) => format!("{} segments (Euler)", v.len()),
+        Body::Markers(v) => format!("{} markers", v.len()),
+        Body::Metadata(f) => f
+            .iter()
+            .map(|(k, v)| format!("{k}={v}"))
+            .collect::<Vec<_>>()
+            .join(" "),
+        Body::Scale(s) => format!("{} segments, {} points", s.segments.len(), s.points.len()),
+        Body::JointAngles(v) => format!("{} joints", v.len()),
+        Body::LinearKinematics(v) => format!("{} segments", v.len()),
+        Body::AngularKinematics(v) => format!("{} segments", v.len()),
+        Body::Trackers(v) => format!("{} trackers", v.len()),
+        Body::CentreOfMass(c) => format!("at {:.3?} m", c.position_m),
+        Body::TimeCode(t) => t.clone(),
+    };
+    format!(
+        "{} character {} sample {} at {} ms: {what}",
+        h.message_type.name(),
+        h.character,
+        h.sample_counter,
+        h.time_code_ms
+    )
+}
+
+async fn mvn(a: NetArgs) -> Result<()> {
+    let addr = SocketAddr::from((Ipv4Addr::UNSPECIFIED, a.port));
+    let transport = if a.tcp {
+        Transport::Tcp
+    } else {
+        Transport::Udp
+    };
+    let mut rx = MvnReceiver::bind(addr, transport, HostClock::new())
+        .await
+        .with_context(|| format!("binding {transport:?} port {}", a.port))?;
+    eprintln!("listening for MVN on {} ({transport:?})", rx.local_addr());
+    let mut poses = 0u64;
+    let ctrl_c = tokio::signal::ctrl_c();
+    tokio::pin!(ctrl_c);
+    while a.count.is_none_or(|n| poses < n) {
+        let p = tokio::select! {
+            p = rx.next() => p.context("receiving MVN datagrams")?,
+            _ = &mut ctrl_c => break,
+        };
+        let is_pose = p.sample.header.message_type == MessageType::PoseQuaternion;
+        if a.json {
+            if let Some(v) = pose_json(&p) {
+                println!("{v}");
+            }
+        } else {
+            println!("{:10.3} s  {}", p.stamp.host_time_s, describe(&p.sample));
+        }
+        poses += u64::from(is_pose);
+    }
+    print_counters(&rx.counters(), a.json);
+    Ok(())
+}
+
+fn side_json(v: &SideValues) -> Value {
+    json!({
+        "pressure": v.pressure_n_cm2,
+        "acceleration": v.acceleration_g,
+        "angular": v.angular_rate_dps,
+        "force": v.total_force_n,
+        "cop": v.cop,
+    })
+}
+
+pub fn opengo_json(s: &Stamped<UdpSample>) -> Value {
+    json!({
+        "time": s.sample.time_s,
+        "host_time_s": s.stamp.host_time_s,
+        "left": side_json(&s.sample.left),
+        "right": side_json(&s.sample.right),
+    })
+}
+
+async fn opengo(a: OpenGoArgs) -> Result<()> {
+    let layout = match &a.layout {
+        Some(spec) => UdpLayout::parse(spec)
+            .map_err(anyhow::Error::msg)
+            .context("--layout")?,
+        None => UdpLayout::all_channels(),
+    };
+    let addr = SocketAddr::from((Ipv4Addr::UNSPECIFIED, a.port));
+    let mut rx = OpenGoReceiver::bind(addr, layout, a.rate_hz, HostClock::new())
+        .await
+        .with_context(|| format!("binding UDP port {}", a.port))?;
+    eprintln!("listening for OpenGo on {}", rx.local_addr()?);
+    let mut n = 0u64;
+    let ctrl_c = tokio::signal::ctrl_c();
+    tokio::pin!(ctrl_c);
+    while a.count.is_none_or(|c| n < c) {
+        let s = tokio::select! {
+            s = rx.next() => s.context("receiving OpenGo datagrams")?,
+            _ = &mut ctrl_c => break,
+        };
+        if a.json {
+            println!("{}", opengo_json(&s));
+        } else {
+            println!(
+                "{:10.3} s  time {:.3} s  force left {} N right {} N",
+                s.stamp.host_time_s,
+                s.sample.time_s,
+                s.sample.left.total_force_n,
+                s.sample.right.total_force_n
+            );
+        }
+        n += 1;
+    }
+    print_counters(&rx.counters(), a.json);
+    Ok(())
+}

@@ -1,0 +1,237 @@
+//! `underfoot sim stream mvn|opengo|xbus|ble`: plays a simulated take as a
+//! device's live traffic, with optional injected faults.
+
+use std::net::SocketAddr;
+use std::sync::atomic::AtomicBool;
+
+use anyhow::{Context, Result};
+use clap::{Args, Subcommand};
+use serde_json::json;
+use underfoot_drivers::mvn_stream::Transport;
+use underfoot_drivers::opengo::UdpLayout;
+use underfoot_sim::session::session_subjects;
+use underfoot_sim::stream::{
+    EmitterReport, Impairments, MvnEmitterConfig, OpenGoEmitterConfig, emit_mvn, emit_opengo,
+};
+use underfoot_sim::{Activity, Take, TakeConfig};
+
+use crate::{ble, xbus};
+
+#[derive(Subcommand)]
+pub enum Stream {
+    /// MVN datagrams (02 and 25 per frame; 12 every second, 13 at the start).
+    Mvn(StreamMvnArgs),
+    /// OpenGo UDP datagrams, both insoles per datagram.
+    Opengo(StreamOpenGoArgs),
+    /// An MTi tracker on a pseudo-terminal.
+    Xbus(xbus::StreamXbusArgs),
+    /// The insoles as BLE notifications through the simulated link, into the driver.
+    Ble(ble::StreamBleArgs),
+}
+
+/// The take to play and the faults to inject.
+#[derive(Args, Clone)]
+pub struct TakeArgs {
+    /// Activity of the simulated take (walk, run, jump, ...).
+    #[arg(long, default_value = "walk")]
+    pub activity: String,
+    /// Seconds of activity (the sync jumps and quiet standing come on top).
+    #[arg(long, default_value_t = 30.0)]
+    pub seconds: f64,
+    /// Random seed of the subject, the take and the faults.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// 1: real time; 2: twice as fast; 0: as fast as possible.
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
+    /// Probability per message that it is never sent.
+    #[arg(long, default_value_t = 0.0)]
+    pub loss: f64,
+    /// Probability per message that it is sent after the next one.
+    #[arg(long, default_value_t = 0.0)]
+    pub reorder: f64,
+    /// Probability per message that it is sent twice.
+    #[arg(long, default_value_t = 0.0)]
+    pub duplicate: f64,
+    /// Probability per message that a datagram of random bytes goes first.
+    #[arg(long, default_value_t = 0.0)]
+    pub garbage: f64,
+    /// Print the report as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl TakeArgs {
+    pub fn take(&self) -> Result<Take> {
+        let activity: Activity = self.activity.parse()?;
+        anyhow::ensure!(
+            self.seconds.is_finite() && self.seconds > 0.0,
+            "--seconds must be positive"
+        );
+        anyhow::ensure!(self.speed >= 0.0, "--speed must not be negative");
+        let subject = session_subjects(1, self.seed)
+            .into_iter()
+            .next()
+            .context("no simulated subject")?;
+        Ok(Take::new(
+            &subject,
+            &self.activity,
+            &TakeConfig::new(activity, self.seconds),
+            self.seed,
+        ))
+    }
+
+    pub fn impairments(&self) -> Result<Impairments> {
+        for (name, p) in [
+            ("loss", self.loss),
+            ("reorder", self.reorder),
+            ("duplicate", self.duplicate),
+            ("garbage", self.garbage),
+        ] {
+            anyhow::ensure!((0.0..=1.0).contains(&p), "--{name} {p} is not in 0..=1");
+        }
+        Ok(Impairments {
+            loss: self.loss,
+            reorder: self.reorder,
+            duplicate: self.duplicate,
+            garbage: self.garbage,
+            seed: self.seed,
+        })
+    }
+}
+
+#[derive(Args)]
+pub struct StreamMvnArgs {
+    /// Where MVN sends (the receiver's address).
+    #[arg(long, default_value = "127.0.0.1:9763")]
+    pub to: SocketAddr,
+    /// Connect over TCP instead of sending datagrams.
+    #[arg(long)]
+    pub tcp: bool,
+    /// Suits, each from its own socket.
+    #[arg(long, default_value_t = 1)]
+    pub suits: usize,
+    /// Characters (avatars) per suit's stream.
+    #[arg(long, default_value_t = 1)]
+    pub characters: u8,
+    /// Optional messages per frame: 21 (linear), 22 (angular), 24 (centre of mass).
+    #[arg(long, value_delimiter = ',')]
+    pub extras: Vec<u8>,
+    /// Add the 40 finger segments to each pose.
+    #[arg(long)]
+    pub fingers: bool,
+    /// Fragment messages above this many payload bytes.
+    #[arg(long, default_value_t = 1400)]
+    pub max_payload: usize,
+    #[command(flatten)]
+    pub take: TakeArgs,
+}
+
+#[derive(Args)]
+pub struct StreamOpenGoArgs {
+    /// Where the app sends (the receiver's address).
+    #[arg(long, default_value = "127.0.0.1:8888")]
+    pub to: SocketAddr,
+    /// Insole pairs, each from its own socket.
+    #[arg(long, default_value_t = 1)]
+    pub pairs: usize,
+    /// The channel layout (see `underfoot listen opengo --help`); default all 51.
+    #[arg(long)]
+    pub layout: Option<String>,
+    #[command(flatten)]
+    pub take: TakeArgs,
+}
+
+pub fn run(what: Stream) -> Result<()> {
+    match what {
+        Stream::Mvn(a) => mvn(a),
+        Stream::Opengo(a) => opengo(a),
+        Stream::Xbus(a) => xbus::stream(a),
+        Stream::Ble(a) => ble::stream(a),
+    }
+}
+
+fn print_report(what: &str, r: &EmitterReport, as_json: bool) {
+    let i = r.injected;
+    if as_json {
+        println!(
+            "{}",
+            json!({
+                "samples": r.samples,
+                "datagrams": r.datagrams,
+                "wall_s": r.wall_s,
+                "injected": {
+                    "dropped": i.dropped,
+                    "reordered": i.reordered,
+                    "duplicated": i.duplicated,
+                    "garbage": i.garbage,
+                },
+            })
+        );
+    } else {
+        println!(
+            "{what}: {} samples, {} datagrams in {:.2} s; injected: dropped {}, reordered {}, duplicated {}, garbage {}",
+            r.samples, r.datagrams, r.wall_s, i.dropped, i.reordered, i.duplicated, i.garbage
+        );
+    }
+}
+
+fn mvn(a: StreamMvnArgs) -> Result<()> {
+    let take = a.take.take()?;
+    let mut cfg = MvnEmitterConfig::new(a.to);
+    cfg.transport = if a.tcp {
+        Transport::Tcp
+    } else {
+        Transport::Udp
+    };
+    cfg.speed = a.take.speed;
+    anyhow::ensure!(
+        a.suits >= 1 && a.characters >= 1,
+        "--suits and --characters must be at least 1"
+    );
+    cfg.senders = a.suits;
+    cfg.characters_per_sender = a.characters;
+    for e in &a.extras {
+        match e {
+            21 => cfg.extras.linear = true,
+            22 => cfg.extras.angular = true,
+            24 => cfg.extras.centre_of_mass = true,
+            other => anyhow::bail!("--extras {other}: expected 21, 22 or 24"),
+        }
+    }
+    cfg.fingers = a.fingers;
+    cfg.max_payload = a.max_payload;
+    cfg.impair = a.take.impairments()?;
+    if !a.take.json {
+        eprintln!(
+            "sending {:.1} s of {} at {} Hz to {} ({:?})",
+            take.duration_s(),
+            a.take.activity,
+            take.suit_rate_hz(),
+            a.to,
+            cfg.transport
+        );
+    }
+    let report = emit_mvn(&take, &cfg, &AtomicBool::new(false))
+        .with_context(|| format!("sending to {}", a.to))?;
+    print_report("MVN", &report, a.take.json);
+    Ok(())
+}
+
+fn opengo(a: StreamOpenGoArgs) -> Result<()> {
+    let take = a.take.take()?;
+    let mut cfg = OpenGoEmitterConfig::new(a.to);
+    cfg.speed = a.take.speed;
+    anyhow::ensure!(a.pairs >= 1, "--pairs must be at least 1");
+    cfg.senders = a.pairs;
+    if let Some(spec) = &a.layout {
+        cfg.layout = UdpLayout::parse(spec)
+            .map_err(anyhow::Error::msg)
+            .context("--layout")?;
+    }
+    cfg.impair = a.take.impairments()?;
+    let report = emit_opengo(&take, &cfg, &AtomicBool::new(false))
+        .with_context(|| format!("sending to {}", a.to))?;
+    print_report("OpenGo", &report, a.take.json);
+    Ok(())
+}
