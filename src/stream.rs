@@ -160,6 +160,7 @@ fn print_report(what: &str, r: &EmitterReport, as_json: bool) {
                 "samples": r.samples,
                 "datagrams": r.datagrams,
                 "wall_s": r.wall_s,
+                "receiver_closed": r.receiver_closed,
                 "injected": {
                     "dropped": i.dropped,
                     "reordered": i.reordered,
@@ -173,6 +174,9 @@ fn print_report(what: &str, r: &EmitterReport, as_json: bool) {
             "{what}: {} samples, {} datagrams in {:.2} s; injected: dropped {}, reordered {}, duplicated {}, garbage {}",
             r.samples, r.datagrams, r.wall_s, i.dropped, i.reordered, i.duplicated, i.garbage
         );
+        if r.receiver_closed {
+            println!("{what}: the receiver closed the connection");
+        }
     }
 }
 

@@ -78,6 +78,18 @@ pub struct EmitterReport {
     pub start_utc_ns: i64,
     /// Wall-clock seconds the emitter ran.
     pub wall_s: f64,
+    /// The receiver closed its TCP connection, which ended the emitter.
+    pub receiver_closed: bool,
+}
+
+/// A TCP peer that went away: the end of an emitter's run, not a failure.
+pub(crate) fn receiver_closed(e: &io::Error) -> bool {
+    matches!(
+        e.kind(),
+        io::ErrorKind::BrokenPipe
+            | io::ErrorKind::ConnectionReset
+            | io::ErrorKind::ConnectionAborted
+    )
 }
 
 pub(crate) enum Sink {
@@ -328,35 +340,46 @@ pub fn emit_mvn(
             bodies.push((&scale, false));
         }
         pace.wait(t);
-        for (s, sink) in sinks.iter_mut().enumerate() {
-            for character in 0..cfg.characters_per_sender.max(1) {
-                for &(body, per_sample) in &bodies {
-                    let mut h =
-                        Header::new(body.message_type(), i as u32, (t * 1000.0).round() as u32);
-                    h.character = character;
-                    h.body_segments = SEGMENT_COUNT as u8;
-                    h.finger_segments = if cfg.fingers { 40 } else { 0 };
-                    packets.clear();
-                    encoder
-                        .encode(&h, body, cfg.max_payload, |d| packets.push(d.to_vec()))
-                        .map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e))?;
-                    let n = packets.len();
-                    for (k, p) in packets.iter().enumerate() {
-                        if per_sample && !cfg.impair.is_none() {
-                            let imp = faults[s].get(body.message_type());
-                            let mut out: Vec<Vec<u8>> = Vec::new();
-                            imp.feed(p, last && k + 1 == n, |b, _| out.push(b.to_vec()));
-                            for b in out {
-                                sink.send(&b)?;
+        let mut send_frame = || -> io::Result<()> {
+            for (s, sink) in sinks.iter_mut().enumerate() {
+                for character in 0..cfg.characters_per_sender.max(1) {
+                    for &(body, per_sample) in &bodies {
+                        let mut h =
+                            Header::new(body.message_type(), i as u32, (t * 1000.0).round() as u32);
+                        h.character = character;
+                        h.body_segments = SEGMENT_COUNT as u8;
+                        h.finger_segments = if cfg.fingers { 40 } else { 0 };
+                        packets.clear();
+                        encoder
+                            .encode(&h, body, cfg.max_payload, |d| packets.push(d.to_vec()))
+                            .map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e))?;
+                        let n = packets.len();
+                        for (k, p) in packets.iter().enumerate() {
+                            if per_sample && !cfg.impair.is_none() {
+                                let imp = faults[s].get(body.message_type());
+                                let mut out: Vec<Vec<u8>> = Vec::new();
+                                imp.feed(p, last && k + 1 == n, |b, _| out.push(b.to_vec()));
+                                for b in out {
+                                    sink.send(&b)?;
+                                    report.datagrams += 1;
+                                }
+                            } else {
+                                sink.send(p)?;
                                 report.datagrams += 1;
                             }
-                        } else {
-                            sink.send(p)?;
-                            report.datagrams += 1;
                         }
                     }
                 }
             }
+            Ok(())
+        };
+        match send_frame() {
+            Ok(()) => {}
+            Err(e) if receiver_closed(&e) => {
+                report.receiver_closed = true;
+                break;
+            }
+            Err(e) => return Err(e),
         }
         report.samples += 1;
         window.rotate_left(1);
