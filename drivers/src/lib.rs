@@ -1,11 +1,12 @@
-//! underfoot's shared vocabulary and vendor formats.
+//! underfoot's shared vocabulary, vendor formats and device drivers.
 //!
 //! The lowest crate of the workspace: the 23-segment Xsens body model, the skeleton,
-//! motion and insole samples, subject metadata, and readers and writers for the
-//! files the devices' software exports (MVNX, OpenGo text) and for the UnderPressure
-//! dataset layout (`subjects.csv`, `sync.csv`). Device drivers for live streams will
-//! sit behind cargo features so that crates needing only the vocabulary do not
-//! compile serial or Bluetooth stacks.
+//! motion and insole samples, subject metadata, readers and writers for the files
+//! the devices' software exports (MVNX, OpenGo text) and for the UnderPressure
+//! dataset layout (`subjects.csv`, `sync.csv`), and the devices' wire protocols (MVN
+//! network stream, OpenGo UDP, Xbus, our BLE insole profile). The live receivers sit
+//! behind cargo features (`live`: tokio and serialport; `ble`: btleplug) so that
+//! crates needing only the vocabulary do not compile serial or Bluetooth stacks.
 //!
 //! Conventions: metres, seconds, Z up, quaternions w, x, y, z (glam stores x, y, z, w);
 //! pressures in N/cm², accelerations in g, angular rates in dps.
