@@ -139,11 +139,17 @@ pub fn listen(args: ListenBleArgs) -> Result<()> {
         };
         let mut driver = BleInsoleDriver::new(transport, config);
         let mut n = 0u64;
+        let ctrl_c = tokio::signal::ctrl_c();
+        tokio::pin!(ctrl_c);
         let result = loop {
             if args.count.is_some_and(|c| n >= c) {
                 break Ok(());
             }
-            match driver.next().await {
+            let next = tokio::select! {
+                r = driver.next() => r,
+                _ = &mut ctrl_c => None,
+            };
+            match next {
                 None => break Ok(()),
                 Some(Err(e)) => break Err(e),
                 Some(Ok(s)) => {

@@ -157,8 +157,14 @@ pub fn listen(args: ListenXbusArgs) -> Result<()> {
     let mut n = 0u64;
     let mut out = std::io::stdout().lock();
     rt.block_on(async {
+        let ctrl_c = tokio::signal::ctrl_c();
+        tokio::pin!(ctrl_c);
         while args.count.is_none_or(|c| n < c) {
-            let Some(r) = dev.next().await else { break };
+            let next = tokio::select! {
+                r = dev.next() => r,
+                _ = &mut ctrl_c => None,
+            };
+            let Some(r) = next else { break };
             let s = match r {
                 Ok(s) => s,
                 Err(underfoot_drivers::xbus::XbusError::Io(e)) => {

@@ -74,25 +74,28 @@ pub enum Arrival {
 
 /// Derives losses, reordering and duplicates from sequence numbers that wrap
 /// at `modulus` (2³² for MVN's sample counter, 2¹⁶ for Xbus's packet counter).
-/// Remembers the last 128 numbers, so that a duplicate or a late arrival is
-/// told apart exactly within that window.
+/// Remembers the last 128 numbers: within that window a duplicate and a late
+/// arrival are told apart exactly; a number further behind than the window
+/// (or a quarter of the modulus, for small counters) is a counter restart.
 #[derive(Clone, Debug)]
 pub struct SequenceTracker {
     modulus: u64,
+    restart_back: u64,
     /// One past the newest number seen, unwrapped.
     next: Option<u64>,
     /// Bit i: number `next - 1 - i` was seen.
     seen: u128,
 }
 
-/// A backward jump longer than this is a counter reset, not a late message.
-const RESTART_BACK: u64 = 4096;
+const WINDOW: u64 = 128;
 
 impl SequenceTracker {
+    /// `modulus` below 8 is taken as 8 (such a counter cannot tell much).
     pub fn new(modulus: u64) -> SequenceTracker {
-        assert!(modulus >= 2 * RESTART_BACK, "modulus too small");
+        let modulus = modulus.max(8);
         SequenceTracker {
             modulus,
+            restart_back: WINDOW.min(modulus / 4),
             next: None,
             seen: 0,
         }
@@ -109,6 +112,7 @@ impl SequenceTracker {
             return Arrival::InOrder;
         };
         let diff = (seq + m - next % m) % m;
+        let back = m - diff;
         if diff < m / 2 {
             let step = diff + 1;
             self.seen = if step >= 128 { 0 } else { self.seen << step } | 1;
@@ -119,21 +123,18 @@ impl SequenceTracker {
                 counters.lost += diff;
                 Arrival::Gap(diff)
             }
+        } else if back > self.restart_back {
+            self.next = Some(seq + 1);
+            self.seen = 1;
+            Arrival::Restart
         } else {
-            let back = m - diff;
-            if back > RESTART_BACK {
-                self.next = Some(seq + 1);
-                self.seen = 1;
-                return Arrival::Restart;
-            }
+            // Within the window: whether it was seen is known exactly.
             let bit = back - 1;
-            if bit < 128 && self.seen & (1u128 << bit) != 0 {
+            if self.seen & (1u128 << bit) != 0 {
                 counters.duplicated += 1;
                 return Arrival::Duplicate;
             }
-            if bit < 128 {
-                self.seen |= 1u128 << bit;
-            }
+            self.seen |= 1u128 << bit;
             counters.out_of_order += 1;
             counters.lost = counters.lost.saturating_sub(1);
             Arrival::Late
@@ -199,11 +200,24 @@ mod tests {
     }
 
     #[test]
-    fn a_long_gap_forgets_the_window() {
-        let (c, a) = run(1 << 32, &[0, 500, 1]);
+    fn a_number_behind_the_window_is_a_restart() {
+        let (c, a) = run(1 << 32, &[0, 500, 1, 2]);
         assert_eq!(a[1], Arrival::Gap(499));
-        // Number 1 is 499 behind: late, outside the remembered window.
-        assert_eq!(a[2], Arrival::Late);
-        assert_eq!(c.lost, 498);
+        // Number 1 is 499 behind, outside the remembered window: the device
+        // restarted its counter (an app restarting at time 0, say).
+        assert_eq!(a[2], Arrival::Restart);
+        assert_eq!(a[3], Arrival::InOrder);
+        assert_eq!((c.lost, c.out_of_order, c.duplicated), (499, 0, 0));
+        // 128 behind is still in the window.
+        let (_, a) = run(1 << 32, &[0, 1, 130, 3]);
+        assert_eq!(a[3], Arrival::Late);
+    }
+
+    #[test]
+    fn a_small_counter_wraps_without_false_duplicates() {
+        let seqs: Vec<u64> = (0..1000).map(|k| k % 256).collect();
+        let (c, a) = run(256, &seqs);
+        assert!(a.iter().all(|x| *x == Arrival::InOrder), "{a:?}");
+        assert_eq!((c.lost, c.duplicated, c.out_of_order), (0, 0, 0));
     }
 }

@@ -398,10 +398,15 @@ fn fragments_split_at_items_and_reassemble_in_any_order() {
                     done = Some(w.message().unwrap().to_body());
                 }
                 Reassembled::Pending => assert!(k < 6),
-                Reassembled::DuplicateFragment => panic!("no duplicates here"),
+                Reassembled::DuplicateFragment | Reassembled::Inconsistent => {
+                    panic!("no duplicates or contradictions here")
+                }
             }
         }
         assert_eq!(done.as_ref(), Some(&body));
+        // A repeat of a completed message's fragment is recognised.
+        let again = Datagram::parse(&parts[6]).unwrap();
+        assert!(matches!(r.push(0, &again), Reassembled::DuplicateFragment));
     }
 }
 
@@ -430,6 +435,32 @@ fn a_lost_fragment_is_given_up_when_its_slot_is_needed() {
     let d = Datagram::parse(&first).unwrap();
     let _ = r.push(0, &d);
     assert!(matches!(r.push(0, &d), Reassembled::DuplicateFragment));
+}
+
+#[test]
+fn contradicting_fragments_are_rejected() {
+    let parts = fragments(&pose(63), 10 * 32);
+    let mut r = Reassembler::new();
+    // The last fragment (index 6) first, then one claiming index 9.
+    assert!(matches!(
+        r.push(0, &Datagram::parse(&parts[6]).unwrap()),
+        Reassembled::Pending
+    ));
+    let mut past = parts[2].clone();
+    past[10] = 9;
+    assert!(matches!(
+        r.push(0, &Datagram::parse(&past).unwrap()),
+        Reassembled::Inconsistent
+    ));
+    // A second "last" fragment at another index.
+    let mut r = Reassembler::new();
+    let _ = r.push(0, &Datagram::parse(&parts[6]).unwrap());
+    let mut second_last = parts[3].clone();
+    second_last[10] = 0x83;
+    assert!(matches!(
+        r.push(0, &Datagram::parse(&second_last).unwrap()),
+        Reassembled::Inconsistent
+    ));
 }
 
 #[test]

@@ -249,3 +249,47 @@ fn opengo_datagrams_arrive_with_their_values_and_faults_counted() {
         }
     });
 }
+
+#[test]
+fn faults_on_fragmented_messages_of_two_characters_are_counted_exactly() {
+    let take = take(5.0);
+    runtime().block_on(async {
+        let mut rx = MvnReceiver::bind(local(), Transport::Udp, HostClock::new())
+            .await
+            .unwrap();
+        let mut cfg = MvnEmitterConfig::new(rx.local_addr());
+        cfg.seconds = Some(3.0);
+        cfg.speed = 4.0;
+        cfg.characters_per_sender = 2;
+        // 63 items: every pose in two fragments.
+        cfg.fingers = true;
+        cfg.max_payload = 1400;
+        cfg.impair = Impairments {
+            loss: 0.03,
+            reorder: 0.03,
+            duplicate: 0.03,
+            garbage: 0.01,
+            seed: 8,
+        };
+        let emitter =
+            std::thread::spawn(move || emit_mvn(&take, &cfg, &AtomicBool::new(false)).unwrap());
+        let (got, report, c) = receive_mvn(&mut rx, emitter).await;
+        let i = report.injected;
+        assert!(i.dropped > 10 && i.reordered > 10 && i.duplicated > 10, "{i:?}");
+        assert_eq!(c.lost, i.dropped, "{c:?} vs {i:?}");
+        assert_eq!(c.out_of_order, i.reordered);
+        assert_eq!(c.duplicated, i.duplicated);
+        assert_eq!(c.malformed, i.garbage);
+        // Both characters' poses arrive whole.
+        for character in 0..2 {
+            let poses = got
+                .iter()
+                .filter(|p| {
+                    p.header.character == character
+                        && p.header.message_type == MessageType::PoseQuaternion
+                })
+                .count();
+            assert!(poses > 600, "character {character}: {poses}");
+        }
+    });
+}

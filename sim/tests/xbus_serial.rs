@@ -166,7 +166,8 @@ fn xbus_serial_skips_garbage_bursts_without_losing_samples() {
         "{:?} {:?}",
         r.stats, r.report
     );
-    assert_eq!(c.malformed, r.stats.bad_checksums);
+    // One malformed event per burst: the bytes between two good frames.
+    assert_eq!(c.malformed, r.report.garbage_bursts, "{:?}", r.report);
     for x in &r.records {
         let q = x.stamped.sample.quaternion.unwrap();
         // 12.20 keeps about six decimals.

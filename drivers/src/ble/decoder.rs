@@ -20,7 +20,7 @@ pub struct DecodedFrame {
 /// it can unwrap a device clock; must never panic, whatever the bytes.
 pub trait InsoleDecoder: Send {
     fn decode(&mut self, bytes: &[u8]) -> Result<DecodedFrame, FrameError>;
-    /// Where the sequence number wraps (at least 8192, [`crate::SequenceTracker`]'s minimum).
+    /// Where the sequence number wraps (256 for a one-byte counter).
     fn sequence_modulus(&self) -> u64;
 }
 

@@ -108,18 +108,16 @@ pub struct BleInsoleDriver<T: BleTransport> {
     counters: Counters,
     link: Option<Link>,
     ever_connected: bool,
+    /// The peripheral of the first connection, the only one reconnected to.
+    bound: Option<String>,
     reconnects: u64,
     malformed_burst: bool,
     finished: bool,
 }
 
-/// [`SequenceTracker`]'s smallest modulus; a decoder asking for less gets this
-/// rather than a panic.
-const MIN_MODULUS: u64 = 1 << 13;
-
 impl<T: BleTransport> BleInsoleDriver<T> {
     pub fn new(transport: T, config: BleConfig) -> BleInsoleDriver<T> {
-        let modulus = config.decoder.sequence_modulus().max(MIN_MODULUS);
+        let modulus = config.decoder.sequence_modulus();
         BleInsoleDriver {
             transport,
             config,
@@ -128,6 +126,7 @@ impl<T: BleTransport> BleInsoleDriver<T> {
             counters: Counters::default(),
             link: None,
             ever_connected: false,
+            bound: None,
             reconnects: 0,
             malformed_burst: false,
             finished: false,
@@ -263,7 +262,13 @@ impl<T: BleTransport> BleInsoleDriver<T> {
     async fn open(&mut self) -> Result<Link, BleError> {
         let c = &self.config;
         let found = self.transport.scan(&c.filter, c.scan_timeout).await?;
-        let Some(p) = found.into_iter().next() else {
+        // Once connected, come back to the same insole: with a service-only
+        // filter the other foot matches too, and its counter is another stream.
+        let bound = self.bound.clone();
+        let Some(p) = found
+            .into_iter()
+            .find(|p| bound.as_ref().is_none_or(|id| *id == p.id))
+        else {
             return Err(BleError::NotFound {
                 filter: self.config.filter.to_string(),
                 scan: self.config.scan_timeout,
@@ -277,6 +282,7 @@ impl<T: BleTransport> BleInsoleDriver<T> {
         {
             Ok(rx) => {
                 tracing::info!("BLE insole {} ({:?}) subscribed", p.id, p.name);
+                self.bound = Some(p.id.clone());
                 Ok(Link { id: p.id, rx })
             }
             Err(e) => {

@@ -57,6 +57,8 @@ pub struct Reassembler {
     out: Vec<u8>,
     given_up: u64,
     duplicate_fragments: u64,
+    done: [Option<(u32, MessageType, u32, u8)>; DONE],
+    done_next: usize,
 }
 
 /// What pushing a fragment gave.
@@ -65,9 +67,16 @@ pub enum Reassembled<'a> {
     Complete(Datagram<'a>),
     /// More fragments are needed.
     Pending,
-    /// This fragment index of this message was already held.
+    /// This fragment of this message was already held, or its message was
+    /// already completed: a repeat.
     DuplicateFragment,
+    /// The fragment contradicts the others (an index past the last fragment,
+    /// or a second last fragment).
+    Inconsistent,
 }
+
+/// Recently completed messages remembered, so that a repeat is recognised.
+const DONE: usize = 32;
 
 impl Reassembler {
     pub fn new() -> Reassembler {
@@ -89,6 +98,10 @@ impl Reassembler {
         let h = d.header;
         let key = (source, h.message_type, h.sample_counter, h.character);
         self.clock += 1;
+        if self.done.contains(&Some(key)) {
+            self.duplicate_fragments += 1;
+            return Reassembled::DuplicateFragment;
+        }
         // Fragments arrive within a few samples of each other: a message of
         // the same stream this far behind will not complete.
         for s in &mut self.slots {
@@ -123,7 +136,14 @@ impl Reassembler {
         let index = h.fragment_index();
         let bit = 1u128 << index;
         if s.have & bit != 0 {
+            self.duplicate_fragments += 1;
             return Reassembled::DuplicateFragment;
+        }
+        let past_last = s.last_index.is_some_and(|l| index > l);
+        let second_last = h.is_last_fragment() && (s.last_index.is_some() || (s.have >> index) > 1);
+        if past_last || second_last {
+            s.reset();
+            return Reassembled::Inconsistent;
         }
         s.have |= bit;
         if h.is_last_fragment() {
@@ -149,6 +169,8 @@ impl Reassembler {
         header.item_count = s.items;
         header.payload_len = self.out.len().min(usize::from(u16::MAX)) as u16;
         s.reset();
+        self.done[self.done_next] = Some(key);
+        self.done_next = (self.done_next + 1) % DONE;
         Reassembled::Complete(Datagram {
             header,
             payload: &self.out,

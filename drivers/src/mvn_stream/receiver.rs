@@ -29,7 +29,21 @@ enum TcpEvent {
     Datagram(u32, Vec<u8>, Stamp),
     /// Bytes skipped to find the next "MXTP".
     Garbage(u32, usize),
+    /// The connection ended: its sequence state can go.
+    Closed(u32),
 }
+
+/// Where a datagram came from: a UDP sender's address or a TCP connection.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+enum Source {
+    Udp(SocketAddr),
+    Tcp(u32),
+}
+
+/// Senders tracked at once. Datagrams from further senders are still
+/// delivered, but without loss statistics, so that garbage from many
+/// addresses cannot grow the receiver's memory.
+const MAX_SOURCES: usize = 1024;
 
 enum Input {
     Udp(UdpSocket),
@@ -52,8 +66,10 @@ pub struct MvnReceiver {
 
 struct State {
     reasm: Reassembler,
-    sources: HashMap<SocketAddr, u32>,
+    sources: HashMap<Source, u32>,
     trackers: HashMap<(u32, u8, MessageType), SequenceTracker>,
+    next_source: u32,
+    untracked_warned: bool,
     counters: Counters,
     clock: HostClock,
     log: BurstLog,
@@ -96,6 +112,8 @@ impl MvnReceiver {
                 reasm: Reassembler::new(),
                 sources: HashMap::new(),
                 trackers: HashMap::new(),
+                next_source: 0,
+                untracked_warned: false,
                 counters: Counters::default(),
                 clock,
                 log: BurstLog::default(),
@@ -127,13 +145,15 @@ impl MvnReceiver {
                 Input::Udp(socket) => {
                     let (n, from) = socket.recv_from(&mut self.buf).await?;
                     let stamp = self.state.clock.stamp(None);
-                    let next_id = self.state.sources.len() as u32;
-                    let source = *self.state.sources.entry(from).or_insert(next_id);
-                    self.state.accept(source, &self.buf[..n], stamp)
+                    self.state.accept(Source::Udp(from), &self.buf[..n], stamp)
                 }
                 Input::Tcp { rx, .. } => match rx.recv().await {
                     Some(TcpEvent::Datagram(source, bytes, stamp)) => {
-                        self.state.accept(source, &bytes, stamp)
+                        self.state.accept(Source::Tcp(source), &bytes, stamp)
+                    }
+                    Some(TcpEvent::Closed(source)) => {
+                        self.state.forget(Source::Tcp(source));
+                        None
                     }
                     Some(TcpEvent::Garbage(source, n)) => {
                         self.state.counters.malformed += 1;
@@ -166,10 +186,37 @@ impl MvnReceiver {
     }
 }
 
+const UNTRACKED: u32 = u32::MAX;
+
 impl State {
+    /// The id of a sender that sent a well-formed datagram.
+    fn source_id(&mut self, from: Source) -> u32 {
+        if let Some(&id) = self.sources.get(&from) {
+            return id;
+        }
+        if self.sources.len() >= MAX_SOURCES {
+            if !self.untracked_warned {
+                tracing::warn!("MVN: more than {MAX_SOURCES} senders; new ones go untracked");
+                self.untracked_warned = true;
+            }
+            return UNTRACKED;
+        }
+        let id = self.next_source;
+        self.next_source += 1;
+        self.sources.insert(from, id);
+        id
+    }
+
+    /// Drops a closed connection's sequence state.
+    fn forget(&mut self, from: Source) {
+        if let Some(id) = self.sources.remove(&from) {
+            self.trackers.retain(|k, _| k.0 != id);
+        }
+    }
+
     fn accept(
         &mut self,
-        source: u32,
+        from: Source,
         bytes: &[u8],
         mut stamp: Stamp,
     ) -> Option<Stamped<MvnPacket>> {
@@ -184,6 +231,7 @@ impl State {
                 return None;
             }
         };
+        let source = self.source_id(from);
         let whole;
         let d = if d.header.is_whole() {
             d
@@ -194,8 +242,25 @@ impl State {
                     whole
                 }
                 Reassembled::Pending => return None,
+                // A repeated message repeats its last fragment too: count
+                // the message once.
                 Reassembled::DuplicateFragment => {
-                    self.counters.duplicated += 1;
+                    if d.header.is_last_fragment() {
+                        self.counters.duplicated += 1;
+                    }
+                    return None;
+                }
+                Reassembled::Inconsistent => {
+                    self.counters.malformed += 1;
+                    self.log.note(
+                        "MVN",
+                        &format_args!(
+                            "{} sample {}: fragment {} contradicts the others",
+                            d.header.message_type.name(),
+                            d.header.sample_counter,
+                            d.header.fragment_index()
+                        ),
+                    );
                     return None;
                 }
             }
@@ -209,7 +274,7 @@ impl State {
             }
         };
         let h = d.header;
-        if h.message_type.is_per_sample() {
+        if h.message_type.is_per_sample() && source != UNTRACKED {
             let tracker = self
                 .trackers
                 .entry((source, h.character, h.message_type))
@@ -236,8 +301,14 @@ impl State {
 async fn accept_loop(listener: TcpListener, clock: HostClock, tx: mpsc::Sender<TcpEvent>) {
     let mut next_id = 0u32;
     loop {
-        let Ok((stream, _)) = listener.accept().await else {
-            continue;
+        let stream = match listener.accept().await {
+            Ok((stream, _)) => stream,
+            Err(e) => {
+                // Out of file descriptors, say: wait rather than spin.
+                tracing::warn!("MVN TCP: accept failed: {e}");
+                tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+                continue;
+            }
         };
         let _ = stream.set_nodelay(true);
         tokio::spawn(read_connection(stream, next_id, clock, tx.clone()));
@@ -258,7 +329,10 @@ async fn read_connection(
     let mut skipped = 0usize;
     loop {
         let n = match stream.read(&mut chunk).await {
-            Ok(0) | Err(_) => return,
+            Ok(0) | Err(_) => {
+                let _ = tx.send(TcpEvent::Closed(id)).await;
+                return;
+            }
             Ok(n) => n,
         };
         buf.extend_from_slice(&chunk[..n]);

@@ -14,6 +14,9 @@ use crate::stamp::{HostClock, Stamp, Stamped};
 
 type Tap = Box<dyn FnMut(&Stamp, &[u8]) + Send>;
 
+/// Senders whose losses are tracked; further ones are delivered untracked.
+const MAX_SOURCES: usize = 1024;
+
 pub struct OpenGoReceiver {
     socket: UdpSocket,
     layout: UdpLayout,
@@ -83,12 +86,17 @@ impl OpenGoReceiver {
                 continue;
             }
             let index = (sample.time_s * self.rate_hz).round() as u64;
-            let tracker = self
-                .sources
-                .entry(from)
-                .or_insert_with(|| SequenceTracker::new(1 << 40));
-            if tracker.observe(index, &mut self.counters) == Arrival::Duplicate {
-                continue;
+            // Bounded: garbage from many addresses cannot grow the map.
+            if !self.sources.contains_key(&from) && self.sources.len() >= MAX_SOURCES {
+                self.counters.received += 1;
+            } else {
+                let tracker = self
+                    .sources
+                    .entry(from)
+                    .or_insert_with(|| SequenceTracker::new(1 << 40));
+                if tracker.observe(index, &mut self.counters) == Arrival::Duplicate {
+                    continue;
+                }
             }
             stamp.device_time_s = Some(sample.time_s);
             return Ok(Stamped { stamp, sample });

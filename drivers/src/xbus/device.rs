@@ -20,7 +20,7 @@ use super::frame::{DecodeEvent, FrameDecoder, MASTER_BUS_ID, encode_frame};
 use super::message_id as mid;
 use super::mtdata2::{XbusSample, decode_mtdata2};
 use super::output_config::{OutputSetting, encode_output_config};
-use crate::counters::{Arrival, Counters, SequenceTracker};
+use crate::counters::{Arrival, BurstLog, Counters, SequenceTracker};
 use crate::stamp::{HostClock, Stamped};
 
 /// Read timeout of the port: how often the reader thread looks for a stop.
@@ -41,7 +41,8 @@ pub struct XbusRecord {
 /// What the device's stream has seen since the port was opened.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct DeviceStats {
-    /// Sequence counts from PacketCounter; `malformed` = bad checksums +
+    /// Sequence counts from PacketCounter; `malformed` = runs of bytes
+    /// between good frames (garbage, false preambles, bad checksums) +
     /// undecodable MTData2 messages.
     pub counters: Counters,
     /// Bytes that belonged to no frame (garbage, false preambles).
@@ -253,6 +254,7 @@ impl XbusDevice {
             stop: self.stop.clone(),
             clock: self.clock,
             tracker: SequenceTracker::new(1 << 16),
+            log: BurstLog::default(),
             fine: FineClock::default(),
             out: Vec::new(),
         };
@@ -330,6 +332,7 @@ struct Reader {
     stop: Arc<AtomicBool>,
     clock: HostClock,
     tracker: SequenceTracker,
+    log: BurstLog,
     fine: FineClock,
     out: Vec<Item>,
 }
@@ -367,7 +370,12 @@ impl Reader {
         let stamp = self.clock.stamp(None);
         let mut guard = self.stats.lock().unwrap_or_else(PoisonError::into_inner);
         let stats = &mut *guard;
-        let (tracker, fine, out) = (&mut self.tracker, &mut self.fine, &mut self.out);
+        let (tracker, fine, out, log) = (
+            &mut self.tracker,
+            &mut self.fine,
+            &mut self.out,
+            &mut self.log,
+        );
         self.decoder.feed(bytes, |e| match e {
             DecodeEvent::Frame(f) if f.message_id == mid::MTDATA2 => match decode_mtdata2(f.data) {
                 Ok(sample) => {
@@ -404,9 +412,15 @@ impl Reader {
                     offset: f.offset,
                 }));
             }
-            DecodeEvent::BadChecksum { .. } => {
-                stats.bad_checksums += 1;
+            DecodeEvent::BadChecksum { .. } => stats.bad_checksums += 1,
+            // One run of bytes between two good frames (garbage, false
+            // preambles, bad checksums) is one malformed event.
+            DecodeEvent::Skipped { offset, len } => {
                 stats.counters.malformed += 1;
+                log.note(
+                    "Xbus",
+                    &format_args!("{len} bytes at stream offset {offset} belong to no frame"),
+                );
             }
             _ => {}
         });

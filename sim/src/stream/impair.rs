@@ -51,7 +51,7 @@ impl Injected {
 pub struct Impairer {
     p: Impairments,
     rng: ChaCha8Rng,
-    held: Option<Vec<u8>>,
+    held: Option<Vec<Vec<u8>>>,
     first: bool,
     pub injected: Injected,
 }
@@ -69,10 +69,27 @@ impl Impairer {
 
     /// Feeds one packet; `emit` is called for each packet to send now, in
     /// order (a garbage packet is flagged `true`).
-    pub fn feed(&mut self, packet: &[u8], last: bool, mut emit: impl FnMut(&[u8], bool)) {
+    pub fn feed(&mut self, packet: &[u8], last: bool, emit: impl FnMut(&[u8], bool)) {
+        self.feed_group(std::slice::from_ref(&packet), last, emit);
+    }
+
+    /// Feeds the packets of one message (its fragments) as a unit: they are
+    /// dropped, held back or repeated together, so that a receiver that
+    /// counts whole messages sees exactly one fault.
+    pub fn feed_group<P: AsRef<[u8]>>(
+        &mut self,
+        group: &[P],
+        last: bool,
+        mut emit: impl FnMut(&[u8], bool),
+    ) {
         let protected = self.first || last;
         self.first = false;
-        if !self.p.is_none() && self.rng.random_bool(self.p.garbage.clamp(0.0, 1.0)) {
+        if self.p.is_none() {
+            self.injected.sent += group.len() as u64;
+            group.iter().for_each(|p| emit(p.as_ref(), false));
+            return;
+        }
+        if self.rng.random_bool(self.p.garbage.clamp(0.0, 1.0)) {
             let n = self.rng.random_range(1..64usize);
             let junk: Vec<u8> = (0..n).map(|_| self.rng.random()).collect();
             self.injected.garbage += 1;
@@ -83,22 +100,22 @@ impl Impairer {
             return;
         }
         if let Some(held) = self.held.take() {
-            self.injected.sent += 2;
-            emit(packet, false);
-            emit(&held, false);
+            self.injected.sent += (group.len() + held.len()) as u64;
+            group.iter().for_each(|p| emit(p.as_ref(), false));
+            held.iter().for_each(|p| emit(p, false));
             return;
         }
         if !protected && self.rng.random_bool(self.p.reorder.clamp(0.0, 1.0)) {
             self.injected.reordered += 1;
-            self.held = Some(packet.to_vec());
+            self.held = Some(group.iter().map(|p| p.as_ref().to_vec()).collect());
             return;
         }
-        self.injected.sent += 1;
-        emit(packet, false);
+        self.injected.sent += group.len() as u64;
+        group.iter().for_each(|p| emit(p.as_ref(), false));
         if self.rng.random_bool(self.p.duplicate.clamp(0.0, 1.0)) {
             self.injected.duplicated += 1;
-            self.injected.sent += 1;
-            emit(packet, false);
+            self.injected.sent += group.len() as u64;
+            group.iter().for_each(|p| emit(p.as_ref(), false));
         }
     }
 }

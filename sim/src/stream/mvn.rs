@@ -243,22 +243,23 @@ fn scale_info(take: &Take) -> ScaleInfo {
     }
 }
 
-/// One sender's faults, kept per message type, so that every counted fault
-/// is seen by a receiver that tracks each type's sample counter.
+/// One sender's faults, kept per character and message type (the streams a
+/// receiver tracks by sample counter), so that every fault is observable.
 struct Faults {
-    by_type: Vec<(MessageType, Impairer)>,
+    by_type: Vec<((u8, MessageType), Impairer)>,
     seed: u64,
     p: Impairments,
 }
 
 impl Faults {
-    fn get(&mut self, t: MessageType) -> &mut Impairer {
-        let i = match self.by_type.iter().position(|(k, _)| *k == t) {
+    fn get(&mut self, character: u8, t: MessageType) -> &mut Impairer {
+        let key = (character, t);
+        let i = match self.by_type.iter().position(|(k, _)| *k == key) {
             Some(i) => i,
             None => {
                 let mut p = self.p;
-                p.seed = self.seed ^ u64::from(t.code()) << 32;
-                self.by_type.push((t, Impairer::new(p)));
+                p.seed = self.seed ^ (u64::from(t.code()) << 32) ^ (u64::from(character) << 40);
+                self.by_type.push((key, Impairer::new(p)));
                 self.by_type.len() - 1
             }
         };
@@ -353,17 +354,17 @@ pub fn emit_mvn(
                         encoder
                             .encode(&h, body, cfg.max_payload, |d| packets.push(d.to_vec()))
                             .map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e))?;
-                        let n = packets.len();
-                        for (k, p) in packets.iter().enumerate() {
-                            if per_sample && !cfg.impair.is_none() {
-                                let imp = faults[s].get(body.message_type());
-                                let mut out: Vec<Vec<u8>> = Vec::new();
-                                imp.feed(p, last && k + 1 == n, |b, _| out.push(b.to_vec()));
-                                for b in out {
-                                    sink.send(&b)?;
-                                    report.datagrams += 1;
-                                }
-                            } else {
+                        if per_sample && !cfg.impair.is_none() {
+                            // A message's fragments share its fate.
+                            let imp = faults[s].get(character, body.message_type());
+                            let mut out: Vec<Vec<u8>> = Vec::new();
+                            imp.feed_group(&packets, last, |b, _| out.push(b.to_vec()));
+                            for b in out {
+                                sink.send(&b)?;
+                                report.datagrams += 1;
+                            }
+                        } else {
+                            for p in &packets {
                                 sink.send(p)?;
                                 report.datagrams += 1;
                             }
