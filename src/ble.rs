@@ -7,6 +7,8 @@ use std::time::Duration;
 use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
+
+use crate::listen::{counters_json, counters_text, print_counters};
 use underfoot_drivers::ble::profile::SERVICE_UUID;
 use underfoot_drivers::ble::{
     Backoff, BleConfig, BleError, BleInsoleDriver, BleSample, BtleplugTransport, ScanFilter, Uuid,
@@ -68,14 +70,6 @@ pub struct StreamBleArgs {
     pub json: bool,
 }
 
-fn runtime() -> Result<tokio::runtime::Runtime> {
-    tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .context("starting the async runtime")
-}
-
 fn parse_service(s: Option<&str>) -> Result<Option<Uuid>> {
     match s {
         None => Ok(Some(Uuid::from_u128(SERVICE_UUID))),
@@ -101,24 +95,6 @@ fn sample_json(s: &BleSample) -> serde_json::Value {
     })
 }
 
-fn counters_json(c: &Counters, reconnects: u64) -> serde_json::Value {
-    json!({
-        "received": c.received,
-        "lost": c.lost,
-        "out_of_order": c.out_of_order,
-        "duplicated": c.duplicated,
-        "malformed": c.malformed,
-        "reconnects": reconnects,
-    })
-}
-
-fn counters_text(c: &Counters, reconnects: u64) -> String {
-    format!(
-        "received {}, lost {}, out of order {}, duplicated {}, malformed {}, reconnects {}",
-        c.received, c.lost, c.out_of_order, c.duplicated, c.malformed, reconnects
-    )
-}
-
 /// `underfoot listen-ble`: samples of one live insole until `--count` or
 /// until the link is lost for good.
 pub fn listen(args: ListenBleArgs) -> Result<()> {
@@ -128,7 +104,7 @@ pub fn listen(args: ListenBleArgs) -> Result<()> {
     };
     let scan = Duration::try_from_secs_f64(args.scan_seconds)
         .with_context(|| format!("--scan-seconds {} is not a duration", args.scan_seconds))?;
-    runtime()?.block_on(async move {
+    crate::listen::runtime()?.block_on(async move {
         let transport = BtleplugTransport::new()
             .await
             .context("opening Bluetooth (BlueZ over the D-Bus system bus on Linux)")?;
@@ -158,7 +134,11 @@ pub fn listen(args: ListenBleArgs) -> Result<()> {
                 }
             }
         };
-        print_counters(&driver.counters(), driver.reconnects(), args.json);
+        print_counters(
+            &driver.counters(),
+            &[("reconnects", driver.reconnects())],
+            args.json,
+        );
         result.map_err(anyhow::Error::from)
     })
 }
@@ -177,14 +157,6 @@ fn print_sample(s: &BleSample, as_json: bool) {
             x.cop.x,
             x.cop.y
         );
-    }
-}
-
-fn print_counters(c: &Counters, reconnects: u64, as_json: bool) {
-    if as_json {
-        println!("{}", json!({ "counters": counters_json(c, reconnects) }));
-    } else {
-        eprintln!("{}", counters_text(c, reconnects));
     }
 }
 
@@ -284,7 +256,7 @@ pub fn stream(args: StreamBleArgs) -> Result<()> {
         &TakeConfig::new(Activity::Walk, args.seconds),
         args.seed,
     );
-    let runs = runtime()?.block_on(async {
+    let runs = crate::listen::runtime()?.block_on(async {
         let (l, r) = tokio::join!(
             run_side(&take, Side::Left, &args),
             run_side(&take, Side::Right, &args)
@@ -322,7 +294,7 @@ pub fn stream(args: StreamBleArgs) -> Result<()> {
                         "garbage": i.garbage,
                         "connection_drops": run.report.drops,
                     },
-                    "counted": counters_json(c, run.reconnects),
+                    "counted": counters_json(c, &[("reconnects", run.reconnects)]),
                     "match": matches,
                     "error": end,
                 })
@@ -339,7 +311,7 @@ pub fn stream(args: StreamBleArgs) -> Result<()> {
                 i.duplicated,
                 i.garbage,
                 run.report.drops,
-                counters_text(c, run.reconnects),
+                counters_text(c, &[("reconnects", run.reconnects)]),
                 if matches {
                     "counters match the injected faults"
                 } else {

@@ -70,32 +70,54 @@ pub fn run(what: Listen) -> Result<()> {
     }
 }
 
+/// The async runtime of the live commands (two workers: receivers and the
+/// BLE stack's own tasks).
 pub fn runtime() -> Result<tokio::runtime::Runtime> {
     tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(1)
+        .worker_threads(2)
         .enable_all()
         .build()
         .context("starting the async runtime")
 }
 
-pub fn counters_json(c: &Counters) -> Value {
-    json!({
-        "received": c.received,
-        "lost": c.lost,
-        "out_of_order": c.out_of_order,
-        "duplicated": c.duplicated,
-        "malformed": c.malformed,
-    })
+/// A stream's counters, with a device's own extra counts (reconnects,
+/// skipped bytes, ...).
+pub fn counters_json(c: &Counters, extra: &[(&str, u64)]) -> Value {
+    let mut m = serde_json::Map::new();
+    for (k, v) in [
+        ("received", c.received),
+        ("lost", c.lost),
+        ("out_of_order", c.out_of_order),
+        ("duplicated", c.duplicated),
+        ("malformed", c.malformed),
+    ]
+    .into_iter()
+    .chain(extra.iter().copied())
+    {
+        m.insert(k.to_string(), json!(v));
+    }
+    Value::Object(m)
 }
 
-fn print_counters(c: &Counters, as_json: bool) {
+pub fn counters_text(c: &Counters, extra: &[(&str, u64)]) -> String {
+    let mut t = format!(
+        "received {}, lost {}, out of order {}, duplicated {}, malformed {}",
+        c.received, c.lost, c.out_of_order, c.duplicated, c.malformed
+    );
+    for (k, v) in extra {
+        t.push_str(&format!(", {} {v}", k.replace('_', " ")));
+    }
+    t
+}
+
+/// Every listener ends with its counters on standard error (one JSON object
+/// `{"counters": {...}}` with `--json`), so that standard output holds
+/// only samples.
+pub fn print_counters(c: &Counters, extra: &[(&str, u64)], as_json: bool) {
     if as_json {
-        eprintln!("{}", json!({ "counters": counters_json(c) }));
+        eprintln!("{}", json!({ "counters": counters_json(c, extra) }));
     } else {
-        println!(
-            "received {}, lost {}, out of order {}, duplicated {}, malformed {}",
-            c.received, c.lost, c.out_of_order, c.duplicated, c.malformed
-        );
+        eprintln!("{}", counters_text(c, extra));
     }
 }
 
@@ -186,7 +208,7 @@ async fn mvn(a: NetArgs) -> Result<()> {
         }
         poses += u64::from(is_pose);
     }
-    print_counters(&rx.counters(), a.json);
+    print_counters(&rx.counters(), &[], a.json);
     Ok(())
 }
 
@@ -242,6 +264,6 @@ async fn opengo(a: OpenGoArgs) -> Result<()> {
         }
         n += 1;
     }
-    print_counters(&rx.counters(), a.json);
+    print_counters(&rx.counters(), &[], a.json);
     Ok(())
 }

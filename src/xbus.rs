@@ -68,11 +68,15 @@ pub fn inspect_messages(path: &Path, json: bool) -> Result<()> {
                 match decode_mtdata2(f.data) {
                     Ok(s) => writeln!(out, "{}", Value::Object(sample_json(&s)))
                         .map_err(anyhow::Error::from),
-                    Err(e) => Err(anyhow::anyhow!(
-                        "{}: MTData2 message at byte {}: {e}",
-                        path.display(),
-                        f.offset
-                    )),
+                    // One bad message does not hide the rest of the capture.
+                    Err(e) => {
+                        eprintln!(
+                            "{}: MTData2 message at byte {}: {e}",
+                            path.display(),
+                            f.offset
+                        );
+                        Ok(())
+                    }
                 }
             }
             DecodeEvent::Frame(_) => Ok(()),
@@ -204,17 +208,14 @@ pub fn listen(args: ListenXbusArgs) -> Result<()> {
         anyhow::Ok(())
     })?;
     let st = dev.stats();
-    let c = st.counters;
-    eprintln!(
-        "received {} lost {} out of order {} duplicated {} malformed {} (bad checksums {}, undecodable {}), skipped bytes {}",
-        c.received,
-        c.lost,
-        c.out_of_order,
-        c.duplicated,
-        c.malformed,
-        st.bad_checksums,
-        st.undecodable,
-        st.skipped_bytes
+    crate::listen::print_counters(
+        &st.counters,
+        &[
+            ("bad_checksums", st.bad_checksums),
+            ("undecodable", st.undecodable),
+            ("skipped_bytes", st.skipped_bytes),
+        ],
+        args.json,
     );
     Ok(())
 }

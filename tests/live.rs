@@ -215,6 +215,9 @@ fn inspect_xbus_messages_prints_the_golden_hex_and_json() {
         assert_eq!(out.trim_end(), golden.trim_end(), "set {set}");
         let (ok, out, err) = run(&["inspect", "--format", "xbus", &path, "--messages", "--json"]);
         assert!(ok, "{err}");
+        // One JSON object per MTData2 message (ID 0x36) of the golden list.
+        let mtdata2 = golden.lines().filter(|l| l.starts_with("faff36")).count();
+        assert_eq!(out.lines().count(), mtdata2, "set {set}");
         let first: Value = serde_json::from_str(out.lines().next().unwrap()).unwrap();
         assert_eq!(
             first["packet_counter"],
@@ -279,7 +282,9 @@ fn listen_xbus_configures_a_simulated_tracker_on_a_pseudo_terminal() {
         assert!((q.iter().map(|x| x * x).sum::<f64>().sqrt() - 1.0).abs() < 1e-4);
         assert!(l["acceleration"].as_array().unwrap().len() == 3);
     }
-    assert!(err.contains("lost 0"), "{err}");
+    let counters: Value = serde_json::from_str(err.lines().last().unwrap()).unwrap();
+    assert_eq!(counters["counters"]["lost"], 0, "{err}");
+    assert_eq!(counters["counters"]["malformed"], 0, "{err}");
 }
 
 #[test]

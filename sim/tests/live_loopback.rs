@@ -275,7 +275,10 @@ fn faults_on_fragmented_messages_of_two_characters_are_counted_exactly() {
             std::thread::spawn(move || emit_mvn(&take, &cfg, &AtomicBool::new(false)).unwrap());
         let (got, report, c) = receive_mvn(&mut rx, emitter).await;
         let i = report.injected;
-        assert!(i.dropped > 10 && i.reordered > 10 && i.duplicated > 10, "{i:?}");
+        assert!(
+            i.dropped > 10 && i.reordered > 10 && i.duplicated > 10,
+            "{i:?}"
+        );
         assert_eq!(c.lost, i.dropped, "{c:?} vs {i:?}");
         assert_eq!(c.out_of_order, i.reordered);
         assert_eq!(c.duplicated, i.duplicated);
