@@ -20,6 +20,8 @@ pub mod mvn_stream;
 pub mod mvnx;
 pub mod opengo;
 pub mod skeleton;
+#[cfg(feature = "live")]
+pub mod socket;
 pub mod stamp;
 pub mod subject;
 pub mod underpressure;

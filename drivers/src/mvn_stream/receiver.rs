@@ -92,7 +92,7 @@ impl MvnReceiver {
     ) -> io::Result<MvnReceiver> {
         let (input, local) = match transport {
             Transport::Udp => {
-                let socket = UdpSocket::bind(addr).await?;
+                let socket = crate::socket::bind_udp(addr, crate::socket::RECV_BUFFER_BYTES)?;
                 let local = socket.local_addr()?;
                 (Input::Udp(socket), local)
             }

@@ -45,7 +45,7 @@ impl OpenGoReceiver {
             ));
         }
         Ok(OpenGoReceiver {
-            socket: UdpSocket::bind(addr).await?,
+            socket: crate::socket::bind_udp(addr, crate::socket::RECV_BUFFER_BYTES)?,
             layout,
             rate_hz,
             buf: vec![0; 65536],

@@ -1,0 +1,30 @@
+//! UDP sockets for the live receivers, with a receive buffer large enough
+//! for the bursts of many senders (the kernel's default of about 200 kB
+//! overflows when 50 suits send in the same millisecond).
+
+use std::io;
+use std::net::SocketAddr;
+
+use socket2::{Domain, Protocol, Socket, Type};
+
+/// What the receivers ask for; Linux grants at most `net.core.rmem_max`.
+pub const RECV_BUFFER_BYTES: usize = 8 << 20;
+
+/// Binds a non-blocking UDP socket with a receive buffer of `recv_buffer`
+/// bytes (or what the system allows; a smaller grant is logged).
+pub fn bind_udp(addr: SocketAddr, recv_buffer: usize) -> io::Result<tokio::net::UdpSocket> {
+    let socket = Socket::new(Domain::for_address(addr), Type::DGRAM, Some(Protocol::UDP))?;
+    if let Err(e) = socket.set_recv_buffer_size(recv_buffer) {
+        tracing::warn!("UDP {addr}: cannot set a {recv_buffer}-byte receive buffer: {e}");
+    }
+    if let Ok(granted) = socket.recv_buffer_size()
+        && granted < recv_buffer.min(1 << 20)
+    {
+        tracing::warn!(
+            "UDP {addr}: receive buffer {granted} bytes (asked {recv_buffer}; raise net.core.rmem_max for many senders)"
+        );
+    }
+    socket.bind(&addr.into())?;
+    socket.set_nonblocking(true)?;
+    tokio::net::UdpSocket::from_std(socket.into())
+}
