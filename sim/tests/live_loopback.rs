@@ -296,3 +296,49 @@ fn faults_on_fragmented_messages_of_two_characters_are_counted_exactly() {
         }
     });
 }
+
+#[test]
+fn the_receivers_are_also_streams() {
+    use futures_util::StreamExt;
+    let take = take(5.0);
+    runtime().block_on(async {
+        let rx = MvnReceiver::bind(local(), Transport::Udp, HostClock::new())
+            .await
+            .unwrap();
+        let og = OpenGoReceiver::bind(local(), UdpLayout::all_channels(), 100.0, HostClock::new())
+            .await
+            .unwrap();
+        let mut mcfg = MvnEmitterConfig::new(rx.local_addr());
+        mcfg.seconds = Some(1.0);
+        mcfg.speed = 4.0;
+        let mut ocfg = OpenGoEmitterConfig::new(og.local_addr().unwrap());
+        ocfg.seconds = Some(1.0);
+        ocfg.speed = 4.0;
+        let mvn = rx.into_stream();
+        let opengo = og.into_stream();
+        let take = std::sync::Arc::new(take);
+        let t2 = take.clone();
+        let e1 =
+            std::thread::spawn(move || emit_mvn(&take, &mcfg, &AtomicBool::new(false)).unwrap());
+        let e2 =
+            std::thread::spawn(move || emit_opengo(&t2, &ocfg, &AtomicBool::new(false)).unwrap());
+        let poses: Vec<_> = mvn
+            .filter(|p| {
+                std::future::ready(
+                    p.as_ref().unwrap().sample.header.message_type == MessageType::PoseQuaternion,
+                )
+            })
+            .take(120)
+            .collect()
+            .await;
+        let rows: Vec<_> = opengo.take(50).collect().await;
+        e1.join().unwrap();
+        e2.join().unwrap();
+        assert_eq!(poses.len(), 120);
+        // In order from the first frame (one sender, loopback).
+        assert_eq!(poses[0].as_ref().unwrap().sample.header.sample_counter, 0);
+        assert!(poses[119].as_ref().unwrap().sample.header.sample_counter >= 119);
+        assert_eq!(rows.len(), 50);
+        assert!(rows.iter().all(|r| r.is_ok()));
+    });
+}

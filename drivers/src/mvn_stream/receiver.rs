@@ -177,7 +177,8 @@ impl MvnReceiver {
         }
     }
 
-    /// The receiver as a stream of messages (ends at the first I/O error).
+    /// The receiver as a stream of messages; an I/O error is an item, and the
+    /// stream never ends by itself.
     pub fn into_stream(self) -> impl futures_util::Stream<Item = io::Result<Stamped<MvnPacket>>> {
         futures_util::stream::unfold(self, |mut r| async move {
             let item = r.next().await;

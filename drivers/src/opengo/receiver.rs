@@ -102,4 +102,13 @@ impl OpenGoReceiver {
             return Ok(Stamped { stamp, sample });
         }
     }
+
+    /// The receiver as a stream of samples; an I/O error is an item, and the
+    /// stream never ends by itself.
+    pub fn into_stream(self) -> impl futures_util::Stream<Item = io::Result<Stamped<UdpSample>>> {
+        futures_util::stream::unfold(self, |mut r| async move {
+            let item = r.next().await;
+            Some((item, r))
+        })
+    }
 }

@@ -283,6 +283,16 @@ impl XbusDevice {
         self.next_record().await.map(|r| r.map(|r| r.stamped))
     }
 
+    /// The device as a stream of samples (ends when the port closes).
+    pub fn into_stream(
+        self,
+    ) -> impl futures_util::Stream<Item = Result<Stamped<XbusSample>, XbusError>> {
+        futures_util::stream::unfold(self, |mut d| async move {
+            let item = d.next().await?;
+            Some((item, d))
+        })
+    }
+
     pub fn counters(&self) -> Counters {
         self.stats().counters
     }
