@@ -1,5 +1,14 @@
-//! underfoot-acquisition: the tokio recorder that runs a capture session from a
-//! config, stores every device's raw samples with device and host timestamps,
-//! crash-safely, shows live status and survives disconnects.
-//!
-//! Not built yet: the crate exists so that the workspace has its final shape.
+//! underfoot-acquisition: the recorder a lab runs on a capture day. It runs a
+//! take from a session config, appends every device's bytes as received to a
+//! crash-safe MCAP raw log (with decoded samples beside them), keeps the
+//! session manifest, watches each device for stalls and the sync jumps, and
+//! exports a take to the UnderPressure layout.
+
+pub mod config;
+pub mod error;
+pub mod manifest;
+pub mod rawlog;
+pub mod status;
+
+pub use config::SessionConfig;
+pub use error::AcqError;

@@ -232,12 +232,18 @@ fn frame_messages(w: &[Pose; 3], dt: f32, fingers: bool) -> FrameMessages {
     }
 }
 
+/// The scaled body as MVN sends it: segment origins in the rest pose
+/// (identity orientations), from which a receiver rebuilds the skeleton.
 fn scale_info(take: &Take) -> ScaleInfo {
-    let rest = take.pose(0.0);
+    let skeleton = &take.subject.skeleton;
+    let rest = skeleton.forward_kinematics(
+        skeleton.offsets_m[0],
+        &[glam::Quat::IDENTITY; SEGMENT_COUNT],
+    );
     ScaleInfo {
         segments: Segment::ALL
             .iter()
-            .map(|s| (s.label().to_string(), arr3(rest.positions_m[s.index()])))
+            .map(|s| (s.label().to_string(), arr3(rest[s.index()])))
             .collect(),
         points: Vec::new(),
     }

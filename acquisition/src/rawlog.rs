@@ -1,0 +1,651 @@
+//! A take's raw log: one MCAP file, chunked and compressed, CRCs on.
+//!
+//! Per device two channels: `<name>/raw`, whose messages are the device's
+//! bytes exactly as received (`log_time` the host receive time, ns since the
+//! Unix epoch; `publish_time` the device time where it has one, else the log
+//! time), and `<name>/samples`, decoded JSON with a JSON Schema. The file is
+//! wrapped so that the writer's flush (which closes the chunk) also fsyncs
+//! it, and the recorder flushes every period: a crash loses at most one
+//! period. [`scan`] reads a file up to its last whole chunk, which is what
+//! [`recover`] keeps. The format is documented in `docs/raw-log.md`.
+
+use std::collections::BTreeMap;
+use std::fs::{self, File};
+use std::io::{self, BufWriter, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use mcap::records::{MessageHeader, Metadata, Record};
+use mcap::read::{ChunkReader, LinearReader, Options};
+use serde::Serialize;
+
+use crate::config::Compression;
+use crate::error::{AcqError, is_disk_full};
+
+/// The MCAP `profile` of our takes.
+pub const PROFILE: &str = "underfoot";
+/// The metadata record holding the take: subject, take name, config.
+pub const TAKE_METADATA: &str = "underfoot.take";
+
+/// What the recorder knows of a device's channels before the first byte.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChannelSpec {
+    /// The device's name: topics `<device>/raw` and `<device>/samples`.
+    pub device: String,
+    /// `mvn`, `opengo`, `xbus` or `ble`.
+    pub kind: String,
+    /// The raw channel's message encoding (what the bytes are), e.g. `mvn-mxtp`.
+    pub raw_encoding: String,
+    /// The samples' JSON Schema name and text.
+    pub schema_name: String,
+    pub schema_json: String,
+    /// Copied onto both channels (layout, rates, addresses: what decoding needs).
+    pub metadata: BTreeMap<String, String>,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct LogOptions {
+    pub compression: Compression,
+    pub chunk_bytes: u64,
+    pub flush_period: Duration,
+}
+
+impl Default for LogOptions {
+    fn default() -> Self {
+        LogOptions {
+            compression: Compression::Zstd,
+            chunk_bytes: 4 << 20,
+            flush_period: Duration::from_millis(250),
+        }
+    }
+}
+
+/// A file whose flush is a flush to the disk (fsync of the data).
+pub struct SyncedFile {
+    inner: BufWriter<File>,
+    written: u64,
+}
+
+impl SyncedFile {
+    pub fn new(file: File) -> SyncedFile {
+        SyncedFile {
+            inner: BufWriter::with_capacity(1 << 20, file),
+            written: 0,
+        }
+    }
+}
+
+impl Write for SyncedFile {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.written += n as u64;
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        self.inner.flush()?;
+        self.inner.get_ref().sync_data()
+    }
+}
+
+impl Seek for SyncedFile {
+    fn seek(&mut self, pos: SeekFrom) -> io::Result<u64> {
+        self.inner.seek(pos)
+    }
+}
+
+/// Per channel, what the log holds so far.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct ChannelCount {
+    pub messages: u64,
+    pub bytes: u64,
+}
+
+/// The writer of one take.
+pub struct RawLog {
+    path: PathBuf,
+    writer: Option<mcap::Writer<SyncedFile>>,
+    /// Per device: (raw channel id, samples channel id).
+    ids: Vec<(u16, u16)>,
+    /// Per device: (raw, samples) counts, also the MCAP sequence numbers.
+    counts: Vec<(ChannelCount, ChannelCount)>,
+    period: Duration,
+    last_flush: Instant,
+    flushes: u64,
+}
+
+/// When a message was received and what the device said its time was, ns
+/// since the Unix epoch.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Times {
+    pub log_ns: u64,
+    pub publish_ns: u64,
+}
+
+impl RawLog {
+    /// Creates the take's file (refusing to replace one) with its channels and
+    /// the take's metadata record.
+    pub fn create(
+        path: &Path,
+        options: LogOptions,
+        devices: &[ChannelSpec],
+        take_metadata: BTreeMap<String, String>,
+    ) -> Result<RawLog, AcqError> {
+        let file = File::options()
+            .write(true)
+            .create_new(true)
+            .open(path)
+            .map_err(|e| AcqError::io(path, e))?;
+        let compression = match options.compression {
+            Compression::Zstd => Some(mcap::Compression::Zstd),
+            Compression::Lz4 => Some(mcap::Compression::Lz4),
+            Compression::None => None,
+        };
+        let opts = mcap::WriteOptions::new()
+            .profile(PROFILE)
+            .library(format!("underfoot {}", env!("CARGO_PKG_VERSION")))
+            .compression(compression)
+            .chunk_size(Some(options.chunk_bytes))
+            .calculate_chunk_crcs(true)
+            .calculate_data_section_crc(true)
+            .calculate_summary_section_crc(true);
+        let mcap_err = |e: mcap::McapError| map_mcap(path, e);
+        let mut w = opts.create(SyncedFile::new(file)).map_err(mcap_err)?;
+        w.write_metadata(&Metadata {
+            name: TAKE_METADATA.into(),
+            metadata: take_metadata,
+        })
+        .map_err(mcap_err)?;
+        let mut ids = Vec::with_capacity(devices.len());
+        for d in devices {
+            let mut meta = d.metadata.clone();
+            meta.insert("device".into(), d.device.clone());
+            meta.insert("kind".into(), d.kind.clone());
+            let raw = w
+                .add_channel(0, &format!("{}/raw", d.device), &d.raw_encoding, &meta)
+                .map_err(mcap_err)?;
+            let schema = w
+                .add_schema(&d.schema_name, "jsonschema", d.schema_json.as_bytes())
+                .map_err(mcap_err)?;
+            let samples = w
+                .add_channel(schema, &format!("{}/samples", d.device), "json", &meta)
+                .map_err(mcap_err)?;
+            ids.push((raw, samples));
+        }
+        let mut log = RawLog {
+            path: path.to_path_buf(),
+            writer: Some(w),
+            counts: vec![Default::default(); ids.len()],
+            ids,
+            period: options.flush_period,
+            last_flush: Instant::now(),
+            flushes: 0,
+        };
+        // The channels are on disk before the first sample.
+        log.flush()?;
+        Ok(log)
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    fn writer(&mut self) -> Result<&mut mcap::Writer<SyncedFile>, AcqError> {
+        self.writer.as_mut().ok_or_else(|| AcqError::Mcap {
+            path: self.path.clone(),
+            what: "the log was closed by an earlier error".into(),
+        })
+    }
+
+    fn fail(&mut self, e: mcap::McapError) -> AcqError {
+        // A writer that failed once cannot be trusted to write a consistent
+        // record again; what it flushed before stays readable.
+        if let Some(w) = self.writer.take() {
+            std::mem::forget(w);
+        }
+        map_mcap(&self.path, e)
+    }
+
+    fn write(
+        &mut self,
+        device: usize,
+        samples: bool,
+        t: Times,
+        data: &[u8],
+    ) -> Result<(), AcqError> {
+        let (raw_id, samples_id) = self.ids[device];
+        let count = if samples {
+            &mut self.counts[device].1
+        } else {
+            &mut self.counts[device].0
+        };
+        let header = MessageHeader {
+            channel_id: if samples { samples_id } else { raw_id },
+            sequence: count.messages as u32,
+            log_time: t.log_ns,
+            publish_time: t.publish_ns,
+        };
+        count.messages += 1;
+        count.bytes += data.len() as u64;
+        let r = self.writer()?.write_to_known_channel(&header, data);
+        r.map_err(|e| self.fail(e))
+    }
+
+    /// Appends a device's bytes as received.
+    pub fn write_raw(&mut self, device: usize, t: Times, data: &[u8]) -> Result<(), AcqError> {
+        self.write(device, false, t, data)
+    }
+
+    /// Appends a decoded sample (JSON text matching the channel's schema).
+    pub fn write_sample(&mut self, device: usize, t: Times, json: &[u8]) -> Result<(), AcqError> {
+        self.write(device, true, t, json)
+    }
+
+    /// Closes the chunk and fsyncs the file.
+    pub fn flush(&mut self) -> Result<(), AcqError> {
+        let r = self.writer()?.flush();
+        r.map_err(|e| self.fail(e))?;
+        self.last_flush = Instant::now();
+        self.flushes += 1;
+        Ok(())
+    }
+
+    /// Flushes when a period has passed since the last flush; true if it did.
+    pub fn flush_if_due(&mut self) -> Result<bool, AcqError> {
+        if self.last_flush.elapsed() >= self.period {
+            self.flush()?;
+            return Ok(true);
+        }
+        Ok(false)
+    }
+
+    /// Time until the next flush is due.
+    pub fn until_flush(&self) -> Duration {
+        self.period.saturating_sub(self.last_flush.elapsed())
+    }
+
+    pub fn counts(&self, device: usize) -> (ChannelCount, ChannelCount) {
+        self.counts[device]
+    }
+
+    pub fn flushes(&self) -> u64 {
+        self.flushes
+    }
+
+    /// Writes the summary (indexes, statistics, CRCs) and syncs: the file is
+    /// then complete.
+    pub fn finish(mut self) -> Result<u64, AcqError> {
+        let mut w = self.writer.take().ok_or_else(|| AcqError::Mcap {
+            path: self.path.clone(),
+            what: "the log was closed by an earlier error".into(),
+        })?;
+        w.finish().map_err(|e| map_mcap(&self.path, e))?;
+        let mut f = w.into_inner();
+        f.flush().map_err(|e| AcqError::io(&self.path, e))?;
+        Ok(f.written)
+    }
+}
+
+fn map_mcap(path: &Path, e: mcap::McapError) -> AcqError {
+    // What a reader will find: the file's length on disk.
+    let bytes = fs::metadata(path).map_or(0, |m| m.len());
+    match e {
+        mcap::McapError::Io(io) if is_disk_full(&io) => AcqError::DiskFull {
+            path: path.to_path_buf(),
+            bytes,
+            source: io,
+        },
+        mcap::McapError::Io(io) => AcqError::io(path, io),
+        other => AcqError::Mcap {
+            path: path.to_path_buf(),
+            what: other.to_string(),
+        },
+    }
+}
+
+/// A channel as read back.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChannelInfo {
+    pub id: u16,
+    pub topic: String,
+    pub message_encoding: String,
+    pub schema_name: Option<String>,
+    pub schema_encoding: Option<String>,
+    pub schema_data: Option<Vec<u8>>,
+    pub metadata: BTreeMap<String, String>,
+}
+
+impl ChannelInfo {
+    /// `(device, "raw" | "samples")` of our topics.
+    pub fn device_and_stream(&self) -> Option<(&str, &str)> {
+        self.topic.rsplit_once('/')
+    }
+}
+
+/// A message as read back.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LoggedMessage<'a> {
+    pub channel: &'a ChannelInfo,
+    pub sequence: u32,
+    pub log_time_ns: u64,
+    pub publish_time_ns: u64,
+    pub data: &'a [u8],
+}
+
+/// What a scan found.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct ScanSummary {
+    pub file_bytes: u64,
+    /// Bytes up to the end of the last whole record.
+    pub readable_bytes: u64,
+    pub chunks: u64,
+    pub messages: u64,
+    /// The file ends with a footer and its magic (a finished take).
+    pub complete: bool,
+    /// Why reading stopped early, if it did (a torn chunk after a crash).
+    pub stopped_by: Option<String>,
+    pub first_log_time_ns: Option<u64>,
+    pub last_log_time_ns: Option<u64>,
+    #[serde(skip)]
+    pub metadata: Vec<(String, BTreeMap<String, String>)>,
+    #[serde(skip)]
+    pub channels: Vec<ChannelInfo>,
+}
+
+/// Reads a take's log in file order up to its last whole chunk, calling
+/// `visit` with each message. A torn end (a crash mid-write) is not an
+/// error: it is where [`ScanSummary::stopped_by`] says reading stopped.
+pub fn scan(
+    path: &Path,
+    mut visit: impl FnMut(&LoggedMessage<'_>),
+) -> Result<ScanSummary, AcqError> {
+    let buf = fs::read(path).map_err(|e| AcqError::io(path, e))?;
+    let mut summary = ScanSummary {
+        file_bytes: buf.len() as u64,
+        ..ScanSummary::default()
+    };
+    if buf.len() < 8 || &buf[..8] != mcap::MAGIC {
+        return Err(AcqError::Mcap {
+            path: path.to_path_buf(),
+            what: "not an MCAP file (no magic at byte 0)".into(),
+        });
+    }
+    let mut schemas: BTreeMap<u16, (String, String, Vec<u8>)> = BTreeMap::new();
+    let mut channels: Vec<ChannelInfo> = Vec::new();
+    let reader = LinearReader::new_with_options(&buf, Options::IgnoreEndMagic.into())
+        .map_err(|e| map_mcap(path, e))?;
+    // The reader does not expose record boundaries: walk the framing (opcode,
+    // u64 length, body) beside it, one record per record it returns.
+    let mut offset: u64 = 8;
+    let mut handle = |rec: Record<'_>,
+                      summary: &mut ScanSummary,
+                      channels: &mut Vec<ChannelInfo>,
+                      schemas: &mut BTreeMap<u16, (String, String, Vec<u8>)>|
+     -> Result<(), String> {
+        match rec {
+            Record::Schema { header, data } => {
+                schemas.insert(header.id, (header.name, header.encoding, data.into_owned()));
+            }
+            Record::Channel(c) => {
+                if !channels.iter().any(|x| x.id == c.id) {
+                    let s = schemas.get(&c.schema_id);
+                    channels.push(ChannelInfo {
+                        id: c.id,
+                        topic: c.topic,
+                        message_encoding: c.message_encoding,
+                        schema_name: s.map(|s| s.0.clone()),
+                        schema_encoding: s.map(|s| s.1.clone()),
+                        schema_data: s.map(|s| s.2.clone()),
+                        metadata: c.metadata,
+                    });
+                }
+            }
+            Record::Message { header, data } => {
+                let Some(channel) = channels.iter().find(|c| c.id == header.channel_id) else {
+                    return Err(format!(
+                        "message on channel {} before its channel record",
+                        header.channel_id
+                    ));
+                };
+                summary.messages += 1;
+                summary.first_log_time_ns = Some(
+                    summary
+                        .first_log_time_ns
+                        .map_or(header.log_time, |t| t.min(header.log_time)),
+                );
+                summary.last_log_time_ns = Some(
+                    summary
+                        .last_log_time_ns
+                        .map_or(header.log_time, |t| t.max(header.log_time)),
+                );
+                visit(&LoggedMessage {
+                    channel,
+                    sequence: header.sequence,
+                    log_time_ns: header.log_time,
+                    publish_time_ns: header.publish_time,
+                    data: &data,
+                });
+            }
+            Record::Metadata(m) => summary.metadata.push((m.name, m.metadata)),
+            Record::Footer(_) => summary.complete = true,
+            _ => {}
+        }
+        Ok(())
+    };
+    for rec in reader {
+        let rec = match rec {
+            Ok(r) => r,
+            Err(e) => {
+                summary.stopped_by = Some(e.to_string());
+                break;
+            }
+        };
+        let len = record_len(&buf, offset);
+        if let Record::Chunk { header, data } = rec {
+            // A chunk is kept whole or not at all: its CRC covers it.
+            let mut inner = Vec::new();
+            let reader = match ChunkReader::new(header, &data) {
+                Ok(r) => r,
+                Err(e) => {
+                    summary.stopped_by = Some(e.to_string());
+                    break;
+                }
+            };
+            let mut bad = None;
+            for r in reader {
+                match r {
+                    Ok(r) => inner.push(r),
+                    Err(e) => {
+                        bad = Some(e.to_string());
+                        break;
+                    }
+                }
+            }
+            if let Some(e) = bad {
+                summary.stopped_by = Some(e);
+                break;
+            }
+            summary.chunks += 1;
+            for r in inner {
+                if let Err(e) = handle(r, &mut summary, &mut channels, &mut schemas) {
+                    return Err(AcqError::Mcap {
+                        path: path.to_path_buf(),
+                        what: e,
+                    });
+                }
+            }
+        } else if let Err(e) = handle(rec, &mut summary, &mut channels, &mut schemas) {
+            return Err(AcqError::Mcap {
+                path: path.to_path_buf(),
+                what: e,
+            });
+        }
+        offset += len;
+        summary.readable_bytes = offset.min(summary.file_bytes);
+    }
+    if summary.complete {
+        summary.readable_bytes = summary.file_bytes;
+    }
+    summary.channels = channels;
+    Ok(summary)
+}
+
+/// Bytes the record at `offset` occupies: opcode, u64 length, body.
+fn record_len(buf: &[u8], offset: u64) -> u64 {
+    let at = offset as usize;
+    match buf.get(at + 1..at + 9) {
+        Some(b) => 9 + u64::from_le_bytes(b.try_into().expect("8 bytes")),
+        None => 0,
+    }
+}
+
+/// What [`recover`] did with an interrupted take.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Recovery {
+    pub file: PathBuf,
+    /// The interrupted original, kept beside it.
+    pub original: PathBuf,
+    pub scan: ScanSummary,
+    /// Messages kept per topic.
+    pub per_topic: BTreeMap<String, u64>,
+}
+
+/// Rewrites an interrupted take's log with everything up to its last whole
+/// chunk and a summary, so that indexed readers open it; the original is kept
+/// as `<file>.interrupted`.
+pub fn recover(path: &Path, compression: Compression) -> Result<Recovery, AcqError> {
+    let original = PathBuf::from(format!("{}.interrupted", path.display()));
+    if original.exists() {
+        return Err(AcqError::Other(format!(
+            "{} exists: this take was already recovered once; move it away to recover again",
+            original.display()
+        )));
+    }
+    let tmp = PathBuf::from(format!("{}.recovering", path.display()));
+    let _ = fs::remove_file(&tmp);
+    let file = File::options()
+        .write(true)
+        .create_new(true)
+        .open(&tmp)
+        .map_err(|e| AcqError::io(&tmp, e))?;
+    let compression = match compression {
+        Compression::Zstd => Some(mcap::Compression::Zstd),
+        Compression::Lz4 => Some(mcap::Compression::Lz4),
+        Compression::None => None,
+    };
+    let mut w = mcap::WriteOptions::new()
+        .profile(PROFILE)
+        .library(format!("underfoot {} (recovered)", env!("CARGO_PKG_VERSION")))
+        .compression(compression)
+        .calculate_chunk_crcs(true)
+        .calculate_data_section_crc(true)
+        .calculate_summary_section_crc(true)
+        .create(SyncedFile::new(file))
+        .map_err(|e| map_mcap(&tmp, e))?;
+    let mut ids: BTreeMap<u16, u16> = BTreeMap::new();
+    let mut per_topic: BTreeMap<String, u64> = BTreeMap::new();
+    let mut failure: Option<mcap::McapError> = None;
+    let scan_result = scan(path, |m| {
+        if failure.is_some() {
+            return;
+        }
+        let r = (|| -> Result<(), mcap::McapError> {
+            let id = match ids.get(&m.channel.id) {
+                Some(id) => *id,
+                None => {
+                    let schema = match (&m.channel.schema_name, &m.channel.schema_data) {
+                        (Some(n), Some(d)) => w.add_schema(
+                            n,
+                            m.channel.schema_encoding.as_deref().unwrap_or(""),
+                            d,
+                        )?,
+                        _ => 0,
+                    };
+                    let id = w.add_channel(
+                        schema,
+                        &m.channel.topic,
+                        &m.channel.message_encoding,
+                        &m.channel.metadata,
+                    )?;
+                    ids.insert(m.channel.id, id);
+                    id
+                }
+            };
+            *per_topic.entry(m.channel.topic.clone()).or_default() += 1;
+            w.write_to_known_channel(
+                &MessageHeader {
+                    channel_id: id,
+                    sequence: m.sequence,
+                    log_time: m.log_time_ns,
+                    publish_time: m.publish_time_ns,
+                },
+                m.data,
+            )
+        })();
+        if let Err(e) = r {
+            failure = Some(e);
+        }
+    });
+    let scan = match scan_result {
+        Ok(s) => s,
+        Err(e) => {
+            drop(w);
+            let _ = fs::remove_file(&tmp);
+            return Err(e);
+        }
+    };
+    if let Some(e) = failure {
+        drop(w);
+        let _ = fs::remove_file(&tmp);
+        return Err(map_mcap(&tmp, e));
+    }
+    // Channels without messages and the metadata records come after: their
+    // order does not matter to readers, which index by id and name.
+    for c in &scan.channels {
+        if !ids.contains_key(&c.id) {
+            let schema = match (&c.schema_name, &c.schema_data) {
+                (Some(n), Some(d)) => w
+                    .add_schema(n, c.schema_encoding.as_deref().unwrap_or(""), d)
+                    .map_err(|e| map_mcap(&tmp, e))?,
+                _ => 0,
+            };
+            let id = w
+                .add_channel(schema, &c.topic, &c.message_encoding, &c.metadata)
+                .map_err(|e| map_mcap(&tmp, e))?;
+            ids.insert(c.id, id);
+        }
+    }
+    for (name, metadata) in &scan.metadata {
+        w.write_metadata(&Metadata {
+            name: name.clone(),
+            metadata: metadata.clone(),
+        })
+        .map_err(|e| map_mcap(&tmp, e))?;
+    }
+    w.finish().map_err(|e| map_mcap(&tmp, e))?;
+    let mut f = w.into_inner();
+    f.flush().map_err(|e| AcqError::io(&tmp, e))?;
+    drop(f);
+    fs::rename(path, &original).map_err(|e| AcqError::io(path, e))?;
+    fs::rename(&tmp, path).map_err(|e| AcqError::io(path, e))?;
+    if let Some(dir) = path.parent()
+        && let Ok(d) = File::open(if dir.as_os_str().is_empty() {
+            Path::new(".")
+        } else {
+            dir
+        })
+    {
+        let _ = d.sync_all();
+    }
+    Ok(Recovery {
+        file: path.to_path_buf(),
+        original,
+        scan,
+        per_topic,
+    })
+}
+
+/// The channel of a topic in a scanned log.
+pub fn channel<'a>(channels: &'a [ChannelInfo], topic: &str) -> Option<&'a ChannelInfo> {
+    channels.iter().find(|c| c.topic == topic)
+}
