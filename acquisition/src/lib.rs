@@ -6,8 +6,13 @@
 
 pub mod config;
 pub mod error;
+pub mod health;
+pub mod jumps;
 pub mod manifest;
 pub mod rawlog;
+pub mod recorder;
+pub mod recover;
+pub mod samples;
 pub mod status;
 
 pub use config::SessionConfig;

@@ -86,3 +86,32 @@ pub trait BleTransport: Send {
     ) -> Result<NotificationStream, BleError>;
     async fn disconnect(&mut self, id: &str) -> Result<(), BleError>;
 }
+
+/// A boxed transport is a transport, so that a recorder can take any of them
+/// (BlueZ, a simulator, a mock) through one type.
+#[async_trait]
+impl<T: BleTransport + ?Sized> BleTransport for Box<T> {
+    async fn scan(
+        &mut self,
+        filter: &ScanFilter,
+        timeout: Duration,
+    ) -> Result<Vec<PeripheralInfo>, BleError> {
+        (**self).scan(filter, timeout).await
+    }
+
+    async fn connect(&mut self, id: &str) -> Result<(), BleError> {
+        (**self).connect(id).await
+    }
+
+    async fn subscribe(
+        &mut self,
+        id: &str,
+        characteristic: Uuid,
+    ) -> Result<NotificationStream, BleError> {
+        (**self).subscribe(id, characteristic).await
+    }
+
+    async fn disconnect(&mut self, id: &str) -> Result<(), BleError> {
+        (**self).disconnect(id).await
+    }
+}

@@ -3,7 +3,7 @@
 //! with none after the last (the form of einride/xsens-go's `outputconfig.golden`).
 
 use super::XbusError;
-use super::data_id::describe;
+use super::data_id::{self, CoordinateFrame, NumberFormat, describe};
 
 /// A rate meaning "every sample" (0 means the same to a device).
 pub const MAX_RATE: u16 = 0xFFFF;
@@ -24,6 +24,20 @@ impl OutputSetting {
     pub const fn is_max_rate(&self) -> bool {
         self.rate_hz == MAX_RATE || self.rate_hz == 0
     }
+}
+
+/// What a recording asks of a tracker: PacketCounter and SampleTimeFine with
+/// every sample (loss counting and the device clock), and orientation,
+/// specific force and angular rate at `rate_hz`, in `format`, ENU.
+pub fn recording_outputs(format: NumberFormat, rate_hz: u16) -> Vec<OutputSetting> {
+    let real = |k| data_id::make(k, format, CoordinateFrame::Enu);
+    vec![
+        OutputSetting::new(data_id::PACKET_COUNTER, MAX_RATE),
+        OutputSetting::new(data_id::SAMPLE_TIME_FINE, MAX_RATE),
+        OutputSetting::new(real(data_id::QUATERNION), rate_hz),
+        OutputSetting::new(real(data_id::ACCELERATION), rate_hz),
+        OutputSetting::new(real(data_id::RATE_OF_TURN), rate_hz),
+    ]
 }
 
 /// Appends the payload of the settings.

@@ -16,12 +16,12 @@ use std::time::{Duration, Instant};
 
 use glam::{Quat, Vec3};
 use serialport::{SerialPort, TTYPort};
-use underfoot_drivers::xbus::data_id::{self, CoordinateFrame, NumberFormat};
+use underfoot_drivers::xbus::data_id::{self, NumberFormat};
 use underfoot_drivers::xbus::frame::{DecodeEvent, FrameDecoder, MASTER_BUS_ID, encode_frame};
 use underfoot_drivers::xbus::message_id as mid;
 use underfoot_drivers::xbus::mtdata2::{push_item, push_values};
 use underfoot_drivers::xbus::output_config::{
-    MAX_RATE, OutputSetting, decode_output_config, encode_output_config,
+    OutputSetting, decode_output_config, encode_output_config,
 };
 
 use super::impair::{Impairer, Impairments};
@@ -104,17 +104,9 @@ pub struct EmitterReport {
     pub stopped: StopReason,
 }
 
-/// The default outputs: PacketCounter, SampleTimeFine, Quaternion,
-/// Acceleration and RateOfTurn, real values in `format`, at `rate_hz`.
+/// The outputs a recorder asks for (see the drivers' `recording_outputs`).
 pub fn default_outputs(format: NumberFormat, rate_hz: u16) -> Vec<OutputSetting> {
-    let real = |k| data_id::make(k, format, CoordinateFrame::Enu);
-    vec![
-        OutputSetting::new(data_id::PACKET_COUNTER, MAX_RATE),
-        OutputSetting::new(data_id::SAMPLE_TIME_FINE, MAX_RATE),
-        OutputSetting::new(real(data_id::QUATERNION), rate_hz),
-        OutputSetting::new(real(data_id::ACCELERATION), rate_hz),
-        OutputSetting::new(real(data_id::RATE_OF_TURN), rate_hz),
-    ]
+    underfoot_drivers::xbus::output_config::recording_outputs(format, rate_hz)
 }
 
 const SUPPORTED: [u16; 5] = [

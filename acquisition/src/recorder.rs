@@ -1,0 +1,854 @@
+//! Recording one take: a tokio task per device feeds one writer thread,
+//! which appends to the take's MCAP log, flushes (and fsyncs) it every
+//! period, watches each device's health and keeps the manifest current.
+//!
+//! The raw bytes reach the writer through each driver's raw tap, before any
+//! parsing, so that a record is kept even when it does not decode.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::mpsc as std_mpsc;
+use std::thread;
+use std::time::{Duration, Instant};
+
+use chrono::{DateTime, SecondsFormat, Utc};
+use tokio::sync::{mpsc, watch};
+use underfoot_drivers::ble::{BleConfig, BleInsoleDriver, BleTransport, ScanFilter, Uuid};
+use underfoot_drivers::counters::Counters;
+use underfoot_drivers::mvn_stream::{Header, MvnReceiver, Transport};
+use underfoot_drivers::opengo::{OpenGoReceiver, UdpLayout, UdpSample};
+use underfoot_drivers::stamp::HostClock;
+use underfoot_drivers::xbus::{NumberFormat, XbusDevice, XbusError};
+
+use crate::config::{DeviceConfig, DeviceKind, NetTransport, SessionConfig};
+use crate::error::AcqError;
+use crate::health::{DeviceHealth, HealthEvent, LatencyHistogram};
+use crate::jumps::{Signal, confirmed};
+use crate::manifest::{JumpSeen, Manifest, TakeEntry, TakeStatus, check_take_name};
+use crate::rawlog::{LogOptions, RawLog, Times};
+use crate::samples::{self, Decoded};
+use crate::status::{LiveStatus, TakeState};
+
+/// How often the writer looks at the devices and refreshes the status, even
+/// when nothing arrives: a stall is seen within stall limit + this.
+const TICK: Duration = Duration::from_millis(100);
+/// The manifest's counters are refreshed this often during a take.
+const MANIFEST_EVERY: Duration = Duration::from_secs(5);
+/// Warnings kept on the status.
+const WARNINGS_KEPT: usize = 8;
+/// Devices agreeing on a jump within this, s.
+const JUMP_AGREEMENT_S: f64 = 1.0;
+
+enum Event {
+    Raw {
+        dev: usize,
+        host_s: f64,
+        utc_ns: i64,
+        device_ns: Option<u64>,
+        bytes: Vec<u8>,
+    },
+    Sample {
+        dev: usize,
+        host_s: f64,
+        utc_ns: i64,
+        decoded: Decoded,
+        counters: Counters,
+    },
+    Counters {
+        dev: usize,
+        counters: Counters,
+    },
+    Warning(String),
+    Stop,
+}
+
+/// Where a BLE device's link comes from: BlueZ, or one given by the caller
+/// (a simulator or a mock).
+pub type BleFactory = Box<dyn FnMut() -> Box<dyn BleTransport> + Send>;
+
+/// What a finished take left.
+#[derive(Debug)]
+pub struct TakeOutcome {
+    pub entry: TakeEntry,
+    pub file: PathBuf,
+    pub bytes: u64,
+    pub flushes: u64,
+    /// Receive-to-disk (fsync) latency over the take, all devices.
+    pub latency: LatencyHistogram,
+    /// The error that stopped the take early (a full disk), if any; the file
+    /// holds what was flushed before it.
+    pub error: Option<AcqError>,
+}
+
+/// Why a take ends.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StopReason {
+    Duration,
+    Requested,
+    Signal,
+    Error,
+}
+
+/// A capture session: its config, folder and manifest.
+pub struct Recorder {
+    pub config: SessionConfig,
+    /// The config's text, kept in the manifest and each take.
+    pub config_text: String,
+    pub dir: PathBuf,
+    pub manifest: Manifest,
+    ble: BTreeMap<String, BleFactory>,
+}
+
+impl Recorder {
+    /// Opens (or starts) the session folder of a config.
+    pub fn open(config: SessionConfig, config_text: String) -> Result<Recorder, AcqError> {
+        let dir = config.output.dir.clone();
+        std::fs::create_dir_all(&dir).map_err(|e| AcqError::io(&dir, e))?;
+        let subject = serde_json::to_value(&config.subject).unwrap_or_default();
+        let manifest = Manifest::load_or_new(&dir, subject, config_text.clone())?;
+        Ok(Recorder {
+            config,
+            config_text,
+            dir,
+            manifest,
+            ble: BTreeMap::new(),
+        })
+    }
+
+    /// Gives a BLE device its links (instead of BlueZ).
+    pub fn set_ble_transport(&mut self, device: &str, factory: BleFactory) {
+        self.ble.insert(device.to_string(), factory);
+    }
+
+    pub fn session_name(&self) -> String {
+        self.dir
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default()
+    }
+
+    /// Records one take until `duration` passes, `stop` turns true, SIGINT or
+    /// SIGTERM arrives, or the log cannot be written. Status snapshots go to
+    /// `status` a few times a second.
+    pub async fn record_take(
+        &mut self,
+        name: &str,
+        duration: Option<Duration>,
+        mut stop: watch::Receiver<bool>,
+        status: watch::Sender<LiveStatus>,
+    ) -> Result<(TakeOutcome, StopReason), AcqError> {
+        check_take_name(name)?;
+        if self.manifest.take(name).is_some() {
+            return Err(AcqError::Other(format!(
+                "take `{name}` is already in {}: choose another name",
+                Manifest::path(&self.dir).display()
+            )));
+        }
+        let file = format!("{name}.mcap");
+        let path = self.dir.join(&file);
+        let start = Instant::now();
+        let start_utc: DateTime<Utc> = Utc::now();
+        let specs: Vec<_> = self.config.devices.iter().map(samples::channel_spec).collect();
+        let mut meta = BTreeMap::new();
+        meta.insert("take".into(), name.to_string());
+        meta.insert("session".into(), self.session_name());
+        meta.insert(
+            "subject".into(),
+            serde_json::to_string(&self.config.subject).unwrap_or_default(),
+        );
+        meta.insert(
+            "start_utc".into(),
+            start_utc.to_rfc3339_opts(SecondsFormat::Micros, true),
+        );
+        meta.insert("config".into(), self.config_text.clone());
+        let options = LogOptions {
+            compression: self.config.output.compression,
+            chunk_bytes: self.config.output.chunk_bytes,
+            flush_period: self.config.flush_period(),
+        };
+        let log = RawLog::create(&path, options, &specs, meta)?;
+        let entry = TakeEntry {
+            name: name.to_string(),
+            file,
+            start_utc: start_utc.to_rfc3339_opts(SecondsFormat::Millis, true),
+            stop_utc: None,
+            status: TakeStatus::Recording,
+            devices: Vec::new(),
+            jumps: Vec::new(),
+            notes: Vec::new(),
+        };
+        self.manifest.takes.push(entry);
+        self.manifest.save(&self.dir)?;
+
+        let (tx, rx) = std_mpsc::channel::<Event>();
+        let (fail_tx, mut fail_rx) = mpsc::unbounded_channel::<()>();
+        let clock = HostClock::starting_at(start);
+        let mut tasks = Vec::new();
+        for (i, d) in self.config.devices.iter().enumerate() {
+            let ble = if d.kind == DeviceKind::Ble {
+                Some(match self.ble.get_mut(&d.name) {
+                    Some(f) => f(),
+                    None => Box::new(
+                        underfoot_drivers::ble::BtleplugTransport::new()
+                            .await
+                            .map_err(|e| AcqError::device(&d.name, e))?,
+                    ) as Box<dyn BleTransport>,
+                })
+            } else {
+                None
+            };
+            let task = open_device(i, d, clock, tx.clone(), self.config.subject.weight_kg, ble)
+                .await
+                .map_err(|e| AcqError::device(&d.name, e))?;
+            tasks.push(task);
+        }
+
+        let health: Vec<DeviceHealth> = self
+            .config
+            .devices
+            .iter()
+            .map(|d| {
+                let signal = match d.kind {
+                    DeviceKind::Mvn => Signal::Height,
+                    _ => Signal::BodyWeights,
+                };
+                DeviceHealth::new(&d.name, d.kind.as_str(), d.stall(), Some(signal))
+            })
+            .collect();
+        let writer = Writer {
+            log: Some(log),
+            health,
+            rx,
+            start,
+            dir: self.dir.clone(),
+            manifest: self.manifest.clone(),
+            take: name.to_string(),
+            status,
+            live: LiveStatus {
+                take: name.to_string(),
+                state: TakeState::Recording,
+                ..LiveStatus::idle(&self.session_name())
+            },
+            fail: fail_tx,
+        };
+        let writer = thread::Builder::new()
+            .name(format!("writer {name}"))
+            .spawn(move || writer.run())
+            .map_err(|e| AcqError::io(&path, e))?;
+
+        let reason = wait_for_stop(duration, &mut stop, &mut fail_rx).await;
+        for t in &tasks {
+            t.abort();
+        }
+        for t in tasks {
+            let _ = t.await;
+        }
+        let _ = tx.send(Event::Stop);
+        drop(tx);
+        let done = tokio::task::spawn_blocking(move || writer.join())
+            .await
+            .map_err(|e| AcqError::Other(format!("writer thread: {e}")))?
+            .map_err(|_| AcqError::Other("the writer thread panicked".into()))?;
+        self.manifest = done.manifest;
+        let entry = self
+            .manifest
+            .take(name)
+            .cloned()
+            .ok_or_else(|| AcqError::Other(format!("take `{name}` left the manifest")))?;
+        let reason = if done.error.is_some() {
+            StopReason::Error
+        } else {
+            reason
+        };
+        Ok((
+            TakeOutcome {
+                entry,
+                file: path,
+                bytes: done.bytes,
+                flushes: done.flushes,
+                latency: done.latency,
+                error: done.error,
+            },
+            reason,
+        ))
+    }
+}
+
+async fn wait_for_stop(
+    duration: Option<Duration>,
+    stop: &mut watch::Receiver<bool>,
+    fail: &mut mpsc::UnboundedReceiver<()>,
+) -> StopReason {
+    let sleep = async {
+        match duration {
+            Some(d) => tokio::time::sleep(d).await,
+            None => std::future::pending().await,
+        }
+    };
+    let requested = async {
+        loop {
+            if *stop.borrow_and_update() {
+                return;
+            }
+            if stop.changed().await.is_err() {
+                std::future::pending::<()>().await;
+            }
+        }
+    };
+    let signal = shutdown_signal();
+    tokio::select! {
+        _ = sleep => StopReason::Duration,
+        _ = requested => StopReason::Requested,
+        _ = signal => StopReason::Signal,
+        _ = fail.recv() => StopReason::Error,
+    }
+}
+
+/// SIGINT or SIGTERM.
+async fn shutdown_signal() {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{SignalKind, signal};
+        let (Ok(mut int), Ok(mut term)) =
+            (signal(SignalKind::interrupt()), signal(SignalKind::terminate()))
+        else {
+            return std::future::pending().await;
+        };
+        tokio::select! {
+            _ = int.recv() => {},
+            _ = term.recv() => {},
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+    }
+}
+
+fn send_raw(
+    tx: &std_mpsc::Sender<Event>,
+    dev: usize,
+    host_s: f64,
+    utc_ns: i64,
+    device_s: Option<f64>,
+    bytes: Vec<u8>,
+) {
+    let _ = tx.send(Event::Raw {
+        dev,
+        host_s,
+        utc_ns,
+        device_ns: device_s.filter(|t| *t >= 0.0).map(|t| (t * 1e9).round() as u64),
+        bytes,
+    });
+}
+
+/// Binds or opens a device and spawns the task that feeds the writer.
+async fn open_device(
+    dev: usize,
+    d: &DeviceConfig,
+    clock: HostClock,
+    tx: std_mpsc::Sender<Event>,
+    weight_kg: f32,
+    ble: Option<Box<dyn BleTransport>>,
+) -> Result<tokio::task::JoinHandle<()>, String> {
+    match d.kind {
+        DeviceKind::Mvn => {
+            let addr = d.listen_addr().ok_or("no port")?;
+            let transport = match d.transport() {
+                NetTransport::Udp => Transport::Udp,
+                NetTransport::Tcp => Transport::Tcp,
+            };
+            let mut rx = MvnReceiver::bind(addr, transport, clock)
+                .await
+                .map_err(|e| format!("cannot listen on {addr}: {e}"))?;
+            let tap = tx.clone();
+            rx.set_raw_tap(move |stamp, bytes| {
+                let device_s = Header::parse(bytes)
+                    .ok()
+                    .map(|h| f64::from(h.time_code_ms) / 1000.0);
+                send_raw(&tap, dev, stamp.host_time_s, stamp.utc_ns, device_s, bytes.to_vec());
+            });
+            Ok(tokio::spawn(async move {
+                loop {
+                    match rx.next().await {
+                        Ok(p) => {
+                            let counters = rx.counters();
+                            let ev = match samples::mvn(&p.sample) {
+                                Some(decoded) => Event::Sample {
+                                    dev,
+                                    host_s: p.stamp.host_time_s,
+                                    utc_ns: p.stamp.utc_ns,
+                                    decoded,
+                                    counters,
+                                },
+                                None => Event::Counters { dev, counters },
+                            };
+                            if tx.send(ev).is_err() {
+                                return;
+                            }
+                        }
+                        Err(e) => {
+                            let _ = tx.send(Event::Warning(format!("device {dev}: {e}")));
+                            tokio::time::sleep(Duration::from_millis(100)).await;
+                        }
+                    }
+                }
+            }))
+        }
+        DeviceKind::OpenGo => {
+            let addr = d.listen_addr().ok_or("no port")?;
+            let layout = UdpLayout::parse(&samples::opengo_layout_spec(d))?;
+            let mut rx = OpenGoReceiver::bind(addr, layout.clone(), d.rate_hz(), clock)
+                .await
+                .map_err(|e| format!("cannot listen on {addr}: {e}"))?;
+            let tap = tx.clone();
+            let mut scratch = UdpSample::missing();
+            rx.set_raw_tap(move |stamp, bytes| {
+                let device_s = layout
+                    .parse_datagram(bytes, &mut scratch)
+                    .ok()
+                    .map(|()| scratch.time_s);
+                send_raw(&tap, dev, stamp.host_time_s, stamp.utc_ns, device_s, bytes.to_vec());
+            });
+            Ok(tokio::spawn(async move {
+                loop {
+                    match rx.next().await {
+                        Ok(s) => {
+                            let ev = Event::Sample {
+                                dev,
+                                host_s: s.stamp.host_time_s,
+                                utc_ns: s.stamp.utc_ns,
+                                decoded: samples::opengo(&s.sample, weight_kg),
+                                counters: rx.counters(),
+                            };
+                            if tx.send(ev).is_err() {
+                                return;
+                            }
+                        }
+                        Err(e) => {
+                            let _ = tx.send(Event::Warning(format!("device {dev}: {e}")));
+                            tokio::time::sleep(Duration::from_millis(100)).await;
+                        }
+                    }
+                }
+            }))
+        }
+        DeviceKind::Xbus => {
+            let path = d.path.clone().ok_or("no path")?;
+            let baud = d.baud();
+            let name = d.name.clone();
+            let first = open_xbus(path.clone(), baud, clock).await?;
+            Ok(tokio::spawn(xbus_task(dev, name, path, baud, clock, first, tx)))
+        }
+        DeviceKind::Ble => {
+            let transport = ble.ok_or("no BLE transport")?;
+            let mut filter = ScanFilter::underfoot();
+            if let Some(n) = &d.ble_name {
+                filter.name = Some(n.clone());
+            }
+            if let Some(s) = &d.ble_service {
+                filter.service = Some(Uuid::parse_str(s).map_err(|e| e.to_string())?);
+            }
+            let config = BleConfig {
+                filter,
+                ..BleConfig::default()
+            };
+            let mut driver = BleInsoleDriver::new(transport, config).with_clock(clock);
+            Ok(tokio::spawn(async move {
+                loop {
+                    match driver.next().await {
+                        Some(Ok(s)) => {
+                            let st = s.stamped.stamp;
+                            send_raw(&tx, dev, st.host_time_s, st.utc_ns, st.device_time_s, s.raw.clone());
+                            let ev = Event::Sample {
+                                dev,
+                                host_s: st.host_time_s,
+                                utc_ns: st.utc_ns,
+                                decoded: samples::ble(&s, weight_kg),
+                                counters: driver.counters(),
+                            };
+                            if tx.send(ev).is_err() {
+                                return;
+                            }
+                        }
+                        Some(Err(e)) => {
+                            let _ = tx.send(Event::Warning(format!("device {dev}: {e}")));
+                        }
+                        None => {
+                            let _ = tx.send(Event::Warning(format!(
+                                "device {dev}: the BLE driver gave up reconnecting"
+                            )));
+                            return;
+                        }
+                    }
+                }
+            }))
+        }
+    }
+}
+
+async fn open_xbus(path: String, baud: u32, clock: HostClock) -> Result<XbusDevice, String> {
+    tokio::task::spawn_blocking(move || -> Result<XbusDevice, String> {
+        let mut dev = XbusDevice::open(&path, baud)
+            .map_err(|e| e.to_string())?
+            .with_clock(clock);
+        dev.configure(&underfoot_drivers::xbus::output_config::recording_outputs(
+            NumberFormat::Float32,
+            100,
+        ))
+        .map_err(|e| format!("cannot configure the tracker on {path}: {e}"))?;
+        Ok(dev)
+    })
+    .await
+    .map_err(|e| e.to_string())?
+}
+
+/// Reads a tracker; when its port goes away, reopens it every second until
+/// it is back (a replugged tracker is configured again).
+async fn xbus_task(
+    dev: usize,
+    name: String,
+    path: String,
+    baud: u32,
+    clock: HostClock,
+    first: XbusDevice,
+    tx: std_mpsc::Sender<Event>,
+) {
+    let mut device = Some(first);
+    let mut base = Counters::default();
+    loop {
+        let Some(mut d) = device.take() else {
+            tokio::time::sleep(Duration::from_secs(1)).await;
+            match open_xbus(path.clone(), baud, clock).await {
+                Ok(d) => {
+                    let _ = tx.send(Event::Warning(format!("{name}: {path} reopened")));
+                    device = Some(d);
+                }
+                Err(_) => continue,
+            }
+            continue;
+        };
+        loop {
+            match d.next_record().await {
+                Some(Ok(rec)) => {
+                    let st = rec.stamped.stamp;
+                    send_raw(&tx, dev, st.host_time_s, st.utc_ns, st.device_time_s, rec.raw);
+                    let mut counters = base;
+                    counters.add(&d.counters());
+                    let ev = Event::Sample {
+                        dev,
+                        host_s: st.host_time_s,
+                        utc_ns: st.utc_ns,
+                        decoded: samples::xbus(&rec.stamped.sample, st.device_time_s),
+                        counters,
+                    };
+                    if tx.send(ev).is_err() {
+                        return;
+                    }
+                }
+                Some(Err(XbusError::Io(e))) => {
+                    let _ = tx.send(Event::Warning(format!("{name}: {path}: {e}")));
+                    break;
+                }
+                Some(Err(e)) => {
+                    let _ = tx.send(Event::Warning(format!("{name}: {e}")));
+                }
+                None => break,
+            }
+        }
+        // Counters of a reopened port start again: keep the earlier ones.
+        base.add(&d.counters());
+    }
+}
+
+struct Writer {
+    log: Option<RawLog>,
+    health: Vec<DeviceHealth>,
+    rx: std_mpsc::Receiver<Event>,
+    start: Instant,
+    dir: PathBuf,
+    manifest: Manifest,
+    take: String,
+    status: watch::Sender<LiveStatus>,
+    live: LiveStatus,
+    fail: mpsc::UnboundedSender<()>,
+}
+
+struct WriterDone {
+    manifest: Manifest,
+    bytes: u64,
+    flushes: u64,
+    latency: LatencyHistogram,
+    error: Option<AcqError>,
+}
+
+impl Writer {
+    fn now_s(&self) -> f64 {
+        self.start.elapsed().as_secs_f64()
+    }
+
+    fn run(mut self) -> WriterDone {
+        let mut error: Option<AcqError> = None;
+        let mut last_tick = Instant::now();
+        let mut last_manifest = Instant::now();
+        let mut flushes = 0;
+        let mut stopping = false;
+        loop {
+            let wait = self
+                .log
+                .as_ref()
+                .map_or(TICK, |l| l.until_flush().min(TICK));
+            let got = if stopping {
+                match self.rx.try_recv() {
+                    Ok(e) => Some(e),
+                    Err(_) => break,
+                }
+            } else {
+                match self.rx.recv_timeout(wait) {
+                    Ok(e) => Some(e),
+                    Err(std_mpsc::RecvTimeoutError::Timeout) => None,
+                    Err(std_mpsc::RecvTimeoutError::Disconnected) => break,
+                }
+            };
+            if let Some(ev) = got {
+                if matches!(ev, Event::Stop) {
+                    stopping = true;
+                    continue;
+                }
+                if let Err(e) = self.handle(ev) {
+                    error = Some(e);
+                    break;
+                }
+            }
+            if let Some(log) = self.log.as_mut() {
+                match log.flush_if_due() {
+                    Ok(true) => {
+                        let now = self.start.elapsed().as_secs_f64();
+                        for h in &mut self.health {
+                            h.on_flush(now);
+                        }
+                    }
+                    Ok(false) => {}
+                    Err(e) => {
+                        error = Some(e);
+                        break;
+                    }
+                }
+            }
+            if last_tick.elapsed() >= TICK {
+                last_tick = Instant::now();
+                self.tick();
+            }
+            if last_manifest.elapsed() >= MANIFEST_EVERY {
+                last_manifest = Instant::now();
+                self.save_manifest(None);
+            }
+        }
+        let now = self.now_s();
+        let mut bytes = 0;
+        if let Some(log) = self.log.take() {
+            flushes = log.flushes();
+            let path = log.path().to_path_buf();
+            if error.is_none() {
+                match log.finish() {
+                    Ok(b) => bytes = b,
+                    Err(e) => error = Some(e),
+                }
+            } else {
+                // Not finished: the file ends at its last flushed chunk,
+                // which is what `recover` keeps.
+                drop(log);
+            }
+            if bytes == 0 {
+                bytes = std::fs::metadata(&path).map_or(0, |m| m.len());
+            }
+        }
+        for h in &mut self.health {
+            h.on_flush(now);
+            h.close(now);
+        }
+        let status = if error.is_some() {
+            TakeStatus::Failed
+        } else {
+            TakeStatus::Complete
+        };
+        if let Some(e) = &error {
+            let _ = self.fail.send(());
+            self.note(format!("stopped: {e}"));
+        }
+        self.save_manifest(Some(status));
+        self.live.state = TakeState::Finished;
+        self.live.bytes_written = bytes;
+        self.publish(now);
+        let mut latency = LatencyHistogram::default();
+        for h in &self.health {
+            latency.merge(&h.latency);
+        }
+        WriterDone {
+            manifest: self.manifest,
+            bytes,
+            flushes,
+            latency,
+            error,
+        }
+    }
+
+    fn handle(&mut self, ev: Event) -> Result<(), AcqError> {
+        match ev {
+            Event::Raw {
+                dev,
+                host_s,
+                utc_ns,
+                device_ns,
+                bytes,
+            } => {
+                let log_ns = utc_ns.max(0) as u64;
+                let t = Times {
+                    log_ns,
+                    publish_ns: device_ns.unwrap_or(log_ns),
+                };
+                if let Some(log) = self.log.as_mut() {
+                    log.write_raw(dev, t, &bytes)?;
+                }
+                if let Some(e) = self.health[dev].on_raw(host_s) {
+                    self.event(e);
+                }
+            }
+            Event::Sample {
+                dev,
+                host_s,
+                utc_ns,
+                decoded,
+                counters,
+            } => {
+                let log_ns = utc_ns.max(0) as u64;
+                let publish_ns = decoded
+                    .device_time_s
+                    .filter(|t| *t >= 0.0)
+                    .map_or(log_ns, |t| (t * 1e9).round() as u64);
+                if let Some(log) = self.log.as_mut() {
+                    log.write_sample(dev, Times { log_ns, publish_ns }, &decoded.json)?;
+                }
+                let events = self.health[dev].on_sample(
+                    host_s,
+                    decoded.device_time_s,
+                    decoded.key,
+                    decoded.jump_signal,
+                    counters,
+                );
+                for e in events {
+                    self.event(e);
+                }
+            }
+            Event::Counters { dev, counters } => self.health[dev].set_counters(counters),
+            Event::Warning(w) => {
+                let named = self.name_device(&w);
+                self.warn(named);
+            }
+            Event::Stop => {}
+        }
+        Ok(())
+    }
+
+    /// Replaces the `device N` of a task's message with the device's name.
+    fn name_device(&self, w: &str) -> String {
+        if let Some(rest) = w.strip_prefix("device ")
+            && let Some((n, tail)) = rest.split_once(':')
+            && let Ok(i) = n.parse::<usize>()
+            && let Some(h) = self.health.get(i)
+        {
+            return format!("{}:{tail}", h.name);
+        }
+        w.to_string()
+    }
+
+    fn warn(&mut self, w: String) {
+        tracing::warn!("{w}");
+        self.live.warnings.push(w);
+        let n = self.live.warnings.len();
+        if n > WARNINGS_KEPT {
+            self.live.warnings.drain(..n - WARNINGS_KEPT);
+        }
+    }
+
+    fn note(&mut self, n: String) {
+        if let Some(t) = self.manifest.take_mut(&self.take) {
+            t.notes.push(n);
+        }
+    }
+
+    fn event(&mut self, e: HealthEvent) {
+        let now = self.now_s();
+        match e {
+            HealthEvent::Stalled { device, since_s } => {
+                self.warn(format!(
+                    "{device}: no data since {since_s:.2} s (stalled at {now:.2} s)"
+                ));
+                self.save_manifest(None);
+            }
+            HealthEvent::Resumed { device, after_s } => {
+                self.warn(format!("{device}: data again after a {after_s:.2} s gap"));
+                self.save_manifest(None);
+            }
+            HealthEvent::ClockJump { device, step_s } => {
+                self.warn(format!("{device}: device clock stepped {step_s:+.3} s"));
+            }
+            HealthEvent::Jump { device, jump } => {
+                self.warn(format!(
+                    "{device}: jump seen, flight {:.2}-{:.2} s",
+                    jump.takeoff_s, jump.landing_s
+                ));
+                if let Some(t) = self.manifest.take_mut(&self.take) {
+                    t.jumps.push(JumpSeen {
+                        device,
+                        takeoff_s: jump.takeoff_s,
+                        landing_s: jump.landing_s,
+                    });
+                }
+                self.save_manifest(None);
+            }
+        }
+    }
+
+    fn tick(&mut self) {
+        let now = self.now_s();
+        let mut events = Vec::new();
+        for h in &mut self.health {
+            if let Some(e) = h.check(now) {
+                events.push(e);
+            }
+        }
+        for e in events {
+            self.event(e);
+        }
+        self.publish(now);
+    }
+
+    fn publish(&mut self, now: f64) {
+        self.live.elapsed_s = now;
+        self.live.devices = self.health.iter().map(|h| h.status(now)).collect();
+        let per: Vec<_> = self.health.iter().map(|h| h.jumps.clone()).collect();
+        self.live.jumps_confirmed = confirmed(&per, JUMP_AGREEMENT_S);
+        if let Some(log) = &self.log {
+            self.live.bytes_written = std::fs::metadata(log.path()).map_or(0, |m| m.len());
+        }
+        let _ = self.status.send(self.live.clone());
+    }
+
+    fn save_manifest(&mut self, finished: Option<TakeStatus>) {
+        let devices = self.health.iter().map(|h| h.entry()).collect();
+        if let Some(t) = self.manifest.take_mut(&self.take) {
+            t.devices = devices;
+            if let Some(s) = finished {
+                t.status = s;
+                t.stop_utc = Some(Utc::now().to_rfc3339_opts(SecondsFormat::Millis, true));
+            }
+        }
+        if let Err(e) = self.manifest.save(&self.dir) {
+            // The take goes on: its log is what matters, and the manifest is
+            // written again at the next change.
+            let w = format!("cannot write the manifest: {e}");
+            self.warn(w);
+        }
+    }
+}

@@ -1,0 +1,159 @@
+//! The raw log: what is written reads back byte for byte, a torn file reads
+//! up to its last whole chunk, and recovery makes it a complete MCAP.
+
+use std::collections::BTreeMap;
+use std::time::Duration;
+
+use proptest::prelude::*;
+use underfoot_acquisition::config::Compression;
+use underfoot_acquisition::rawlog::{ChannelSpec, LogOptions, RawLog, Times, recover, scan};
+
+fn spec(name: &str) -> ChannelSpec {
+    ChannelSpec {
+        device: name.into(),
+        kind: "opengo".into(),
+        raw_encoding: "opengo-udp-text".into(),
+        schema_name: "underfoot.Test".into(),
+        schema_json: r#"{"type":"object"}"#.into(),
+        metadata: BTreeMap::from([("rate_hz".to_string(), "100".to_string())]),
+    }
+}
+
+fn payload(i: u64) -> Vec<u8> {
+    // Varied lengths and bytes, including ones a text layer would mangle.
+    (0..(i % 37 + 1)).map(|k| (i * 31 + k * 7) as u8).collect()
+}
+
+/// Writes `n` raw messages on two devices, flushing every `flush_every`.
+fn write_log(path: &std::path::Path, n: u64, flush_every: u64, finish: bool, c: Compression) {
+    let opts = LogOptions {
+        compression: c,
+        chunk_bytes: 1 << 20,
+        flush_period: Duration::from_secs(3600),
+    };
+    let meta = BTreeMap::from([("take".to_string(), "t1".to_string())]);
+    let mut log = RawLog::create(path, opts, &[spec("a"), spec("b")], meta).unwrap();
+    for i in 0..n {
+        let t = Times {
+            log_ns: 1_700_000_000_000_000_000 + i * 1_000_000,
+            publish_ns: i * 10_000_000,
+        };
+        log.write_raw((i % 2) as usize, t, &payload(i)).unwrap();
+        log.write_sample((i % 2) as usize, t, br#"{"time_s":0.5}"#)
+            .unwrap();
+        if (i + 1) % flush_every == 0 {
+            log.flush().unwrap();
+        }
+    }
+    if finish {
+        log.finish().unwrap();
+    } else {
+        // A crash: the writer never finishes (its buffers are lost).
+        std::mem::forget(log);
+    }
+}
+
+fn raw_messages(path: &std::path::Path) -> (Vec<(String, u64, u64, Vec<u8>)>, bool) {
+    let mut out = Vec::new();
+    let s = scan(path, |m| {
+        if m.channel.topic.ends_with("/raw") {
+            out.push((
+                m.channel.topic.clone(),
+                m.log_time_ns,
+                m.publish_time_ns,
+                m.data.to_vec(),
+            ));
+        }
+    })
+    .unwrap();
+    (out, s.complete)
+}
+
+#[test]
+fn a_finished_log_reads_back_exactly() {
+    for c in [Compression::Zstd, Compression::Lz4, Compression::None] {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("t1.mcap");
+        write_log(&path, 500, 50, true, c);
+        let (msgs, complete) = raw_messages(&path);
+        assert!(complete, "{c:?}");
+        assert_eq!(msgs.len(), 500);
+        for (i, (topic, log, publish, data)) in msgs.iter().enumerate() {
+            let i = i as u64;
+            assert_eq!(topic, if i % 2 == 0 { "a/raw" } else { "b/raw" });
+            assert_eq!(*log, 1_700_000_000_000_000_000 + i * 1_000_000);
+            assert_eq!(*publish, i * 10_000_000);
+            assert_eq!(*data, payload(i));
+        }
+        // The summary other readers index by is there and agrees.
+        let bytes = std::fs::read(&path).unwrap();
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        let stats = summary.stats.unwrap();
+        assert_eq!(stats.message_count, 1000);
+        assert_eq!(stats.channel_count, 4);
+        let topics: Vec<_> = summary.channels.values().map(|c| c.topic.clone()).collect();
+        for t in ["a/raw", "a/samples", "b/raw", "b/samples"] {
+            assert!(topics.contains(&t.to_string()), "{topics:?}");
+        }
+    }
+}
+
+#[test]
+fn a_crash_keeps_every_flushed_message_and_recovery_finishes_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("t1.mcap");
+    write_log(&path, 1000, 100, false, Compression::Zstd);
+    // Tear the file in the middle of what follows the last flush too.
+    let len = std::fs::metadata(&path).unwrap().len();
+    let f = std::fs::OpenOptions::new().write(true).open(&path).unwrap();
+    f.set_len(len - 3).unwrap();
+    drop(f);
+    let (msgs, complete) = raw_messages(&path);
+    assert!(!complete);
+    // 10 flushes of 100: at least the first 900 survive whole (the last
+    // chunk was torn by 3 bytes).
+    assert!(msgs.len() >= 900, "{}", msgs.len());
+    for (i, m) in msgs.iter().enumerate() {
+        assert_eq!(m.3, payload(i as u64));
+    }
+    let r = recover(&path, Compression::Zstd).unwrap();
+    assert_eq!(r.scan.messages as usize, 2 * msgs.len());
+    assert!(r.original.exists());
+    let (again, complete) = raw_messages(&path);
+    assert!(complete);
+    assert_eq!(again, msgs);
+    let bytes = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    assert_eq!(summary.stats.unwrap().message_count, 2 * msgs.len() as u64);
+    // Recovering twice would lose the original: refused.
+    assert!(recover(&path, Compression::Zstd).is_err());
+}
+
+#[test]
+fn not_an_mcap_file_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("x.mcap");
+    std::fs::write(&path, b"hello world, not mcap").unwrap();
+    let e = scan(&path, |_| {}).unwrap_err().to_string();
+    assert!(e.contains("x.mcap") && e.contains("not an MCAP file"), "{e}");
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+    /// Any truncation reads as a prefix of what was written, never an error.
+    #[test]
+    fn any_truncation_reads_as_a_prefix(cut in 0.0f64..1.0) {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("t.mcap");
+        write_log(&path, 300, 20, true, Compression::Lz4);
+        let (all, _) = raw_messages(&path);
+        let len = std::fs::metadata(&path).unwrap().len();
+        let keep = 8 + ((len - 8) as f64 * cut) as u64;
+        let f = std::fs::OpenOptions::new().write(true).open(&path).unwrap();
+        f.set_len(keep).unwrap();
+        drop(f);
+        let (msgs, _) = raw_messages(&path);
+        prop_assert!(msgs.len() <= all.len());
+        prop_assert_eq!(&msgs[..], &all[..msgs.len()]);
+    }
+}
