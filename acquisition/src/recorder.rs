@@ -208,11 +208,14 @@ impl Recorder {
             .devices
             .iter()
             .map(|d| {
+                // One BLE insole cannot tell a jump from a swing phase: only
+                // whole-body signals are watched.
                 let signal = match d.kind {
-                    DeviceKind::Mvn => Signal::Height,
-                    _ => Signal::BodyWeights,
+                    DeviceKind::Mvn => Some(Signal::Height),
+                    DeviceKind::OpenGo | DeviceKind::Xbus => Some(Signal::BodyWeights),
+                    DeviceKind::Ble => None,
                 };
-                DeviceHealth::new(&d.name, d.kind.as_str(), d.stall(), Some(signal))
+                DeviceHealth::new(&d.name, d.kind.as_str(), d.stall(), signal)
             })
             .collect();
         let writer = Writer {

@@ -89,6 +89,16 @@ struct Play {
 /// Notifications buffered towards the receiver.
 const CHANNEL_CAPACITY: usize = 64;
 
+/// The report of a transport that has been given away.
+#[derive(Clone)]
+pub struct ReportHandle(Arc<Mutex<Play>>);
+
+impl ReportHandle {
+    pub fn report(&self) -> SimBleReport {
+        lock(&self.0).report
+    }
+}
+
 /// One simulated insole behind [`BleTransport`].
 pub struct SimBleTransport {
     info: PeripheralInfo,
@@ -155,6 +165,11 @@ impl SimBleTransport {
 
     pub fn report(&self) -> SimBleReport {
         lock(&self.play).report
+    }
+
+    /// Reads the report after the transport has been handed to a driver.
+    pub fn report_handle(&self) -> ReportHandle {
+        ReportHandle(self.play.clone())
     }
 
     fn check_id(&self, id: &str) -> Result<(), BleError> {

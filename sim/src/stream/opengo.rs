@@ -113,7 +113,9 @@ pub fn emit_opengo(
         }
         let sample = export_row(&export, j);
         cfg.layout.write_datagram(&sample, &mut datagram);
-        pace.wait(sample.time_s - t0);
+        // On the suit's timeline, as a real app streams: emitters started
+        // together then send a take's moments together.
+        pace.wait(take.schedule.app.to_suit(sample.time_s));
         for (sink, imp) in sinks.iter_mut().zip(&mut faults) {
             if cfg.impair.is_none() {
                 sink.send(&datagram)?;

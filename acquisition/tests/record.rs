@@ -1,0 +1,235 @@
+//! A take recorded from the simulator's emitters on loopback: one suit (MVN
+//! UDP), an insole pair (OpenGo UDP), a BLE insole through the simulated
+//! link, an Xbus tracker on a pseudo-terminal. Nothing is lost, every byte
+//! sent is in the log, the manifest says so, and a stalled emitter leaves a
+//! gap.
+
+use std::net::{SocketAddr, UdpSocket};
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::thread;
+use std::time::Duration;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use tokio::sync::watch;
+use underfoot_acquisition::manifest::{Manifest, TakeStatus};
+use underfoot_acquisition::rawlog::scan;
+use underfoot_acquisition::recorder::{Recorder, StopReason};
+use underfoot_acquisition::status::LiveStatus;
+use underfoot_acquisition::SessionConfig;
+use underfoot_drivers::Side;
+use underfoot_sim::stream::ble::{SimBleConfig, SimBleTransport, take_samples};
+use underfoot_sim::stream::xbus::{MtiConfig, MtiEmitter, PtyPair};
+use underfoot_sim::stream::{MvnEmitterConfig, OpenGoEmitterConfig, emit_mvn, emit_opengo};
+use underfoot_sim::{Activity, Take, TakeConfig, random_subject};
+
+pub fn take(seconds: f64, seed: u64) -> Take {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let subject = random_subject(&mut rng, "S1");
+    Take::new(
+        &subject,
+        "walk_1",
+        &TakeConfig::new(Activity::Walk, seconds),
+        seed,
+    )
+}
+
+/// A free local UDP port (bound and released: the recorder binds it next).
+fn free_port() -> u16 {
+    UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+fn config(dir: &Path, take: &Take, devices: &str) -> SessionConfig {
+    let s = &take.subject.subject;
+    let text = format!(
+        r#"
+[subject]
+id = "{}"
+weight_kg = {}
+height_m = {}
+shoe_length_cm = {}
+insole_size = {}
+sex = "{}"
+age_years = {}
+arm_span_cm = {}
+
+[output]
+dir = "{}"
+flush_ms = 100
+{devices}
+"#,
+        s.id,
+        s.weight_kg,
+        s.height_cm / 100.0,
+        s.shoe_length_cm,
+        s.insole_size,
+        s.sex.code(),
+        s.age_years,
+        s.arm_span_cm,
+        dir.display()
+    );
+    SessionConfig::parse(&text, "test.toml").unwrap()
+}
+
+fn runtime() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap()
+}
+
+/// Raw messages per topic in a take's log.
+fn raw_counts(path: &Path) -> std::collections::BTreeMap<String, u64> {
+    let mut n = std::collections::BTreeMap::new();
+    scan(path, |m| *n.entry(m.channel.topic.clone()).or_insert(0) += 1).unwrap();
+    n
+}
+
+#[test]
+fn four_devices_for_a_take_lose_nothing_and_every_byte_is_logged() {
+    let take = take(4.0, 7);
+    let seconds = take.duration_s();
+    let dir = tempfile::tempdir().unwrap();
+    let (mvn_port, og_port) = (free_port(), free_port());
+    let pty = PtyPair::open().unwrap();
+    let devices = format!(
+        r#"
+[[device]]
+name = "suit"
+kind = "mvn"
+transport = "udp"
+port = {mvn_port}
+address = "127.0.0.1"
+
+[[device]]
+name = "insoles"
+kind = "opengo"
+port = {og_port}
+address = "127.0.0.1"
+
+[[device]]
+name = "left_ble"
+kind = "ble"
+
+[[device]]
+name = "pelvis"
+kind = "xbus"
+path = "{}"
+"#,
+        pty.slave_path()
+    );
+    let cfg = config(dir.path(), &take, &devices);
+    let mut rec = Recorder::open(cfg, devices.clone()).unwrap();
+    let ble_take = take_samples(&take, Side::Left);
+    let ble_played = Arc::new(std::sync::Mutex::new(None));
+    let played = ble_played.clone();
+    let setter = ble_played.clone();
+    rec.set_ble_transport(
+        "left_ble",
+        Box::new(move || {
+            let t = SimBleTransport::new(ble_take.clone(), Side::Left, &SimBleConfig::default());
+            *setter.lock().unwrap() = Some(t.report_handle());
+            Box::new(t)
+        }),
+    );
+    // The tracker answers the configuration, then streams in real time.
+    let mti_take = self::take(4.0, 7);
+    let mut pty = pty;
+    let mti = thread::spawn(move || {
+        let cfg = MtiConfig {
+            duration_s: Some(seconds),
+            wall_limit: Some(Duration::from_secs_f64(seconds + 20.0)),
+            ..MtiConfig::default()
+        };
+        let r = MtiEmitter::new(mti_take, cfg).run_pty(&mut pty);
+        (r, pty)
+    });
+    let stop = Arc::new(AtomicBool::new(false));
+    let (suit_take, og_take) = (self::take(4.0, 7), self::take(4.0, 7));
+    let (s1, s2) = (stop.clone(), stop.clone());
+    let suit = thread::spawn(move || {
+        thread::sleep(Duration::from_millis(400));
+        let to: SocketAddr = format!("127.0.0.1:{mvn_port}").parse().unwrap();
+        emit_mvn(&suit_take, &MvnEmitterConfig::new(to), &s1).unwrap()
+    });
+    let insoles = thread::spawn(move || {
+        thread::sleep(Duration::from_millis(400));
+        let to: SocketAddr = format!("127.0.0.1:{og_port}").parse().unwrap();
+        emit_opengo(&og_take, &OpenGoEmitterConfig::new(to), &s2).unwrap()
+    });
+    let (stop_tx, stop_rx) = watch::channel(false);
+    let (status_tx, status_rx) = watch::channel(LiveStatus::idle("s"));
+    // The take ends half a second after every device has sent its last.
+    let watcher = thread::spawn(move || {
+        let suit = suit.join().unwrap();
+        let insoles = insoles.join().unwrap();
+        let (mti, pty) = mti.join().unwrap();
+        let ble_done = || {
+            played
+                .lock()
+                .unwrap()
+                .as_ref()
+                .is_some_and(|h| h.report().finished)
+        };
+        for _ in 0..200 {
+            if ble_done() {
+                break;
+            }
+            thread::sleep(Duration::from_millis(50));
+        }
+        thread::sleep(Duration::from_millis(500));
+        stop_tx.send(true).unwrap();
+        (suit, insoles, mti.unwrap(), pty)
+    });
+    let (outcome, reason) = runtime()
+        .block_on(rec.record_take(
+            "walk_1",
+            Some(Duration::from_secs_f64(seconds + 30.0)),
+            stop_rx,
+            status_tx,
+        ))
+        .unwrap();
+    stop.store(true, Ordering::Relaxed);
+    let (suit, insoles, mti, _pty) = watcher.join().unwrap();
+    assert_eq!(reason, StopReason::Requested);
+    assert!(outcome.error.is_none(), "{:?}", outcome.error);
+    let e = &outcome.entry;
+    assert_eq!(e.status, TakeStatus::Complete);
+    // The app's export skips a time stamp now and then (the simulator plays
+    // that as a real app does): those rows never left the sender, and only
+    // they count as lost.
+    let export = self::take(4.0, 7).opengo();
+    let (t0, t1) = (export.time_s[0], *export.time_s.last().unwrap());
+    let skipped = ((t1 - t0) * 100.0).round() as u64 + 1 - export.rows() as u64;
+    for d in &e.devices {
+        let expected = if d.name == "insoles" { skipped } else { 0 };
+        assert_eq!((d.lost, d.malformed), (expected, 0), "{d:?}");
+    }
+    // Every datagram, notification and frame sent is a raw record.
+    let n = raw_counts(&outcome.file);
+    assert_eq!(n["suit/raw"], suit.datagrams, "{n:?}");
+    assert_eq!(n["insoles/raw"], insoles.datagrams, "{n:?}");
+    assert_eq!(n["pelvis/raw"], mti.samples_sent, "{n:?}");
+    let ble = ble_played.lock().unwrap().as_ref().unwrap().report();
+    assert_eq!(n["left_ble/raw"], ble.played, "{n:?}");
+    assert_eq!(n["insoles/samples"], insoles.datagrams);
+    // The manifest on disk is the outcome's.
+    let m = Manifest::load(dir.path()).unwrap();
+    assert_eq!(m.take("walk_1").unwrap(), e);
+    // The live status saw the devices, and the start and end jumps were
+    // seen by each whole-body device and confirmed.
+    let last = status_rx.borrow().clone();
+    assert_eq!(last.devices.len(), 4);
+    for d in ["suit", "insoles", "pelvis"] {
+        let n = e.jumps.iter().filter(|j| j.device == d).count();
+        assert_eq!(n, 2, "{d}: {:?}", e.jumps);
+    }
+    assert_eq!(last.jumps_confirmed.len(), 2, "{:?}", e.jumps);
+}
