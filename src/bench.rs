@@ -83,6 +83,17 @@ pub enum Bench {
         #[arg(long, default_value_t = 4_000_000)]
         datagrams: u64,
     },
+    /// The recorder: simulated suits and insole pairs on loopback recorded as
+    /// one take (losses, the recorder's CPU, receive-to-disk latency, MB/min).
+    Record {
+        #[arg(long, default_value_t = 20)]
+        suits: usize,
+        /// Insole pairs (one OpenGo device each: 20 pairs are 40 insoles).
+        #[arg(long, default_value_t = 20)]
+        pairs: usize,
+        #[arg(long, default_value_t = 60.0)]
+        seconds: f64,
+    },
     /// Ψ's inference and training-step speed on each CPU backend (batch 64 x
     /// 240 frames by default; threads from RAYON_NUM_THREADS).
     Models {
@@ -120,6 +131,11 @@ pub fn run(what: Bench) -> Result<()> {
             seconds,
             datagrams,
         } => crate::live_bench::run(suits, pairs, seconds, datagrams),
+        Bench::Record {
+            suits,
+            pairs,
+            seconds,
+        } => crate::record_bench::run(suits, pairs, seconds),
         Bench::Models {
             batch,
             frames,

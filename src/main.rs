@@ -11,6 +11,8 @@ mod infer;
 mod inspect;
 mod listen;
 mod live_bench;
+mod record;
+mod record_bench;
 mod sim;
 mod split;
 mod stats;
@@ -68,6 +70,12 @@ enum Command {
         #[command(subcommand)]
         device: listen::Listen,
     },
+    /// Record one take from the devices of a session config (MCAP raw log, manifest).
+    Record(record::RecordArgs),
+    /// Run a capture day: name, start and stop takes; the sync jumps are confirmed live.
+    Session(record::SessionArgs),
+    /// Finalise takes a crash or a kill left open (keeps every whole chunk).
+    Recover(record::RecoverArgs),
     /// Simulate a capture session (suit MVNX, insole text exports, truth).
     Sim(sim::SimArgs),
     /// Align a take: the suit's MVNX and the insoles' text export.
@@ -109,6 +117,9 @@ fn main() -> ExitCode {
             messages,
         } => inspect::run(&file, json, format, messages),
         Command::Listen { device } => listen::run(device),
+        Command::Record(args) => record::record(args),
+        Command::Session(args) => record::session(args),
+        Command::Recover(args) => record::recover(args),
         Command::Sim(args) => sim::run(args),
         Command::Sync(args) => sync::run(args),
         Command::Build(args) => build::run(args),

@@ -233,3 +233,91 @@ path = "{}"
     }
     assert_eq!(last.jumps_confirmed.len(), 2, "{:?}", e.jumps);
 }
+
+#[test]
+fn a_device_silent_for_two_seconds_is_reported_within_one_and_leaves_a_gap() {
+    use underfoot_drivers::opengo::{UdpLayout, UdpSample};
+    let take = take(4.0, 7);
+    let dir = tempfile::tempdir().unwrap();
+    let port = free_port();
+    let devices = format!(
+        "[[device]]\nname = \"insoles\"\nkind = \"opengo\"\nport = {port}\naddress = \"127.0.0.1\"\n"
+    );
+    let cfg = config(dir.path(), &take, &devices);
+    let mut rec = Recorder::open(cfg, devices).unwrap();
+    let (stop_tx, stop_rx) = watch::channel(false);
+    let (status_tx, mut status_rx) = watch::channel(LiveStatus::idle("s"));
+    let start = std::time::Instant::now();
+    // 1 s of samples, 2 s of silence (the emitter stopped), 1 s again from a
+    // restarted emitter (a new socket, its clock going on).
+    let sender = thread::spawn(move || {
+        thread::sleep(Duration::from_millis(300));
+        let layout = UdpLayout::all_channels();
+        let mut buf = Vec::new();
+        let mut pause = (0.0, 0.0);
+        for (from, to) in [(0u64, 100u64), (300, 400)] {
+            let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
+            if from > 0 {
+                pause.1 = start.elapsed().as_secs_f64();
+            }
+            for i in from..to {
+                let mut s = UdpSample::missing();
+                s.time_s = i as f64 / 100.0;
+                s.left.total_force_n = 350.0;
+                s.right.total_force_n = 360.0;
+                layout.write_datagram(&s, &mut buf);
+                sock.send_to(&buf, ("127.0.0.1", port)).unwrap();
+                thread::sleep(Duration::from_millis(10));
+            }
+            if from == 0 {
+                pause.0 = start.elapsed().as_secs_f64();
+                thread::sleep(Duration::from_secs(2));
+            }
+        }
+        thread::sleep(Duration::from_millis(300));
+        stop_tx.send(true).unwrap();
+        pause
+    });
+    // When did the live status first say "stalled"?
+    let watcher = thread::spawn(move || {
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .unwrap();
+        rt.block_on(async {
+            let mut first = None;
+            while status_rx.changed().await.is_ok() {
+                let s = status_rx.borrow().clone();
+                if first.is_none() && s.devices.first().is_some_and(|d| d.stalled) && s.elapsed_s > 0.5 {
+                    first = Some(s.elapsed_s);
+                }
+            }
+            first
+        })
+    });
+    let (outcome, _) = runtime()
+        .block_on(rec.record_take("gap", None, stop_rx, status_tx))
+        .unwrap();
+    let (paused_at, resumed_at) = sender.join().unwrap();
+    let stalled_seen = watcher.join().unwrap().expect("the stall was shown");
+    let d = &outcome.entry.devices[0];
+    assert_eq!(outcome.entry.status, TakeStatus::Complete);
+    assert_eq!(d.received, 200);
+    // The restarted emitter is a new sender, tracked afresh: the pause is
+    // not sequence loss but a gap.
+    assert_eq!(d.lost, 0);
+    assert!(
+        stalled_seen - paused_at < 1.0,
+        "paused at {paused_at:.2} s, stall shown at {stalled_seen:.2} s"
+    );
+    // One gap: from the last sample before the pause to the first after,
+    // on the take's clock, within 0.1 s.
+    assert_eq!(d.gaps.len(), 1, "{:?}", d.gaps);
+    let g = d.gaps[0];
+    assert!((g.start_s - paused_at).abs() < 0.1, "{g:?} vs {paused_at}");
+    let stop = g.stop_s.unwrap();
+    assert!((stop - resumed_at).abs() < 0.1, "{g:?} vs {resumed_at}");
+    assert!(stop - g.start_s > 1.9 && stop - g.start_s < 2.3, "{g:?}");
+    let m = Manifest::load(dir.path()).unwrap();
+    assert_eq!(m.take("gap").unwrap().devices[0].gaps, d.gaps);
+}

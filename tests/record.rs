@@ -1,0 +1,267 @@
+//! `underfoot record` and `recover` as a lab uses them: a recorder killed
+//! with SIGKILL keeps every sample older than its flush period byte for
+//! byte, SIGTERM finishes a take cleanly, and a full disk (a file-size limit)
+//! stops the take with a clear error and a readable file.
+
+use std::io::Read;
+use std::net::UdpSocket;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+use underfoot_acquisition::rawlog::scan;
+use underfoot_drivers::opengo::{UdpLayout, UdpSample};
+
+const FLUSH_MS: u64 = 100;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_underfoot"))
+}
+
+fn free_port() -> u16 {
+    UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// A session config with one OpenGo insole pair on `port`.
+fn write_config(dir: &Path, port: u16) -> PathBuf {
+    let path = dir.join("session.toml");
+    std::fs::write(
+        &path,
+        format!(
+            r#"
+[subject]
+id = "S1"
+weight_kg = 72.5
+height_m = 1.78
+shoe_length_cm = 27.0
+insole_size = 7
+
+[output]
+dir = "sessions/day1"
+flush_ms = {FLUSH_MS}
+
+[[device]]
+name = "insoles"
+kind = "opengo"
+port = {port}
+address = "127.0.0.1"
+"#
+        ),
+    )
+    .unwrap();
+    path
+}
+
+fn manifest(dir: &Path) -> Option<Value> {
+    let text = std::fs::read_to_string(dir.join("sessions/day1/session.json")).ok()?;
+    serde_json::from_str(&text).ok()
+}
+
+/// Starts `record` and waits for its take to be in the manifest.
+fn start(dir: &Path, config: &Path, take: &str, wrap: Option<&str>) -> Child {
+    let mut cmd = match wrap {
+        Some(shell) => {
+            let mut c = Command::new("bash");
+            c.arg("-c").arg(format!(
+                "{shell}; exec \"$0\" record --config \"$1\" --take \"$2\" --plain",
+            ));
+            c.arg(env!("CARGO_BIN_EXE_underfoot"))
+                .arg(config)
+                .arg(take);
+            c
+        }
+        None => {
+            let mut c = bin();
+            c.args(["record", "--config"])
+                .arg(config)
+                .args(["--take", take, "--plain"]);
+            c
+        }
+    };
+    let child = cmd
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t = Instant::now();
+    while t.elapsed() < Duration::from_secs(20) {
+        if manifest(dir).is_some_and(|m| m["takes"].as_array().is_some_and(|a| !a.is_empty())) {
+            // The devices are bound right after the take enters the manifest.
+            std::thread::sleep(Duration::from_millis(300));
+            return child;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    panic!("the recorder did not start its take");
+}
+
+/// Distinct datagrams: sample `i` at 100 Hz with values that identify it.
+fn datagram(layout: &UdpLayout, i: u64, buf: &mut Vec<u8>) {
+    let mut s = UdpSample::missing();
+    s.time_s = i as f64 / 100.0;
+    for side in [&mut s.left, &mut s.right] {
+        for (k, p) in side.pressure_n_cm2.iter_mut().enumerate() {
+            *p = ((i * 7 + k as u64) % 80) as f32 * 0.25;
+        }
+        side.acceleration_g = [0.01, -0.02, 1.0];
+        side.angular_rate_dps = [1.5, -2.25, 0.5];
+        side.total_force_n = (i % 700) as f32;
+        side.cop = [0.125, -0.0625];
+    }
+    layout.write_datagram(&s, buf);
+}
+
+/// Sends datagrams every 5 ms until `until` says stop; returns each with
+/// the instant it was sent.
+fn send(port: u16, n: u64) -> Vec<(Instant, Vec<u8>)> {
+    let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let layout = UdpLayout::all_channels();
+    let mut sent = Vec::new();
+    let mut buf = Vec::new();
+    for i in 0..n {
+        datagram(&layout, i, &mut buf);
+        sock.send_to(&buf, ("127.0.0.1", port)).unwrap();
+        sent.push((Instant::now(), buf.clone()));
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    sent
+}
+
+fn raw_in(path: &Path) -> (Vec<Vec<u8>>, bool) {
+    let mut got = Vec::new();
+    let s = scan(path, |m| {
+        if m.channel.topic == "insoles/raw" {
+            got.push(m.data.to_vec());
+        }
+    })
+    .unwrap();
+    (got, s.complete)
+}
+
+fn output(mut child: Child) -> (Option<i32>, String, String) {
+    let mut out = String::new();
+    let mut err = String::new();
+    child.stdout.take().unwrap().read_to_string(&mut out).unwrap();
+    child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+    let status = child.wait().unwrap();
+    (status.code(), out, err)
+}
+
+#[test]
+fn sigkill_mid_take_keeps_every_sample_older_than_the_flush_period() {
+    let dir = tempfile::tempdir().unwrap();
+    let port = free_port();
+    let config = write_config(dir.path(), port);
+    let mut child = start(dir.path(), &config, "walk_1", None);
+    let sent = send(port, 400);
+    child.kill().unwrap(); // SIGKILL
+    let killed = Instant::now();
+    let _ = child.wait();
+    let file = dir.path().join("sessions/day1/walk_1.mcap");
+    let (before, complete) = raw_in(&file);
+    assert!(!complete, "a killed recorder cannot have finished its file");
+    let out = bin()
+        .arg("recover")
+        .arg(dir.path().join("sessions/day1"))
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report[0]["take"], "walk_1");
+    let (got, complete) = raw_in(&file);
+    assert!(complete, "recover finishes the file");
+    assert_eq!(got, before, "recovery keeps exactly what was readable");
+    // What was kept is what was sent, in order, byte for byte.
+    assert!(got.len() <= sent.len());
+    for (k, g) in got.iter().enumerate() {
+        assert_eq!(g, &sent[k].1, "datagram {k}");
+    }
+    // Everything sent more than a flush period (and a margin for the
+    // writer's wake-up) before the kill is there.
+    let margin = Duration::from_millis(FLUSH_MS + 150);
+    let old = sent
+        .iter()
+        .filter(|(at, _)| killed.duration_since(*at) > margin)
+        .count();
+    assert!(
+        got.len() >= old,
+        "{} datagrams kept, {old} were older than {margin:?}",
+        got.len()
+    );
+    assert!(old > 300, "{old}");
+    let m = manifest(dir.path()).unwrap();
+    assert_eq!(m["takes"][0]["status"], "recovered");
+    assert!(m["takes"][0]["notes"][0].as_str().unwrap().contains("recovered"));
+    assert_eq!(
+        m["takes"][0]["devices"][0]["raw_records"].as_u64().unwrap() as usize,
+        got.len()
+    );
+}
+
+#[test]
+fn sigterm_finishes_the_take_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let port = free_port();
+    let config = write_config(dir.path(), port);
+    let child = start(dir.path(), &config, "t1", None);
+    let sent = send(port, 100);
+    std::thread::sleep(Duration::from_millis(200));
+    let pid = child.id().to_string();
+    assert!(Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
+    let (code, out, err) = output(child);
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    assert!(out.contains("take t1"), "{out}");
+    let (got, complete) = raw_in(&dir.path().join("sessions/day1/t1.mcap"));
+    assert!(complete);
+    let sent: Vec<Vec<u8>> = sent.into_iter().map(|s| s.1).collect();
+    assert_eq!(got, sent);
+    let m = manifest(dir.path()).unwrap();
+    assert_eq!(m["takes"][0]["status"], "complete");
+    assert_eq!(m["takes"][0]["devices"][0]["received"], 100);
+    assert_eq!(m["takes"][0]["devices"][0]["lost"], 0);
+}
+
+#[test]
+fn a_full_disk_stops_the_take_with_a_clear_error_and_a_readable_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let port = free_port();
+    let config = write_config(dir.path(), port);
+    // A 64 KiB file-size limit, with SIGXFSZ ignored so that writes fail
+    // with EFBIG as they do with ENOSPC on a full disk.
+    let child = start(dir.path(), &config, "big", Some("ulimit -f 64; trap '' XFSZ"));
+    let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let layout = UdpLayout::all_channels();
+    let mut buf = Vec::new();
+    let t = Instant::now();
+    let mut i = 0;
+    // Incompressible enough data soon passes 64 KiB; stop once the recorder exits.
+    let pid = child.id();
+    while t.elapsed() < Duration::from_secs(30)
+        && Path::new(&format!("/proc/{pid}/stat")).exists()
+        && !std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default().contains(") Z")
+    {
+        datagram(&layout, i, &mut buf);
+        sock.send_to(&buf, ("127.0.0.1", port)).unwrap();
+        i += 1;
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let (code, _out, err) = output(child);
+    assert_ne!(code, Some(0));
+    assert!(
+        err.contains("disk is full or the file size limit was reached"),
+        "{err}"
+    );
+    assert!(err.contains("big.mcap"), "{err}");
+    let file = dir.path().join("sessions/day1/big.mcap");
+    let (got, _) = raw_in(&file);
+    assert!(!got.is_empty(), "what was flushed before stays readable");
+    let m = manifest(dir.path()).unwrap();
+    assert_eq!(m["takes"][0]["status"], "failed");
+    assert!(m["takes"][0]["notes"][0].as_str().unwrap().contains("disk"));
+}
