@@ -9,6 +9,7 @@ pub mod error;
 pub mod manifest;
 pub mod rawlog;
 pub mod status;
+pub mod view;
 
 pub use config::SessionConfig;
 pub use error::AcqError;
