@@ -14,6 +14,7 @@ pub mod recorder;
 pub mod recover;
 pub mod samples;
 pub mod status;
+pub mod view;
 
 pub use config::SessionConfig;
 pub use error::AcqError;
