@@ -329,7 +329,9 @@ impl SessionConfig {
         if let Some(sex) = &s.sex
             && Sex::from_code(sex).is_none()
         {
-            return Err(format!("subject.sex: expected \"F\" or \"M\", got \"{sex}\""));
+            return Err(format!(
+                "subject.sex: expected \"F\" or \"M\", got \"{sex}\""
+            ));
         }
         if self.output.flush_ms == 0 {
             return Err("output.flush_ms must be at least 1".into());
@@ -368,7 +370,15 @@ impl SessionConfig {
     /// The subject for `subjects.csv`; the metadata the minimal config leaves
     /// out must be given by then.
     pub fn subject(&self) -> Result<Subject, String> {
-        let s = &self.subject;
+        self.subject.to_subject()
+    }
+}
+
+impl SubjectConfig {
+    /// The `subjects.csv` row of this `[subject]` table (what the export of a
+    /// take reads back from the manifest); sex, age and arm span must be given.
+    pub fn to_subject(&self) -> Result<Subject, String> {
+        let s = self;
         let missing = |key: &str| {
             format!(
                 "subjects.csv needs the subject's {key}: add `{key} = ...` to [subject] in the session config"
@@ -455,10 +465,14 @@ port = 8888
     #[test]
     fn keys_that_do_not_apply_are_errors_naming_the_device() {
         let text = MINIMAL.replace("port = 8888", "port = 8888\npath = \"/dev/ttyUSB0\"");
-        let e = SessionConfig::parse(&text, "s.toml").unwrap_err().to_string();
+        let e = SessionConfig::parse(&text, "s.toml")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("insoles") && e.contains("path"), "{e}");
         let text = MINIMAL.replace("flush_ms = 250", "flush_ms = 250\nflush = 3");
-        let e = SessionConfig::parse(&text, "s.toml").unwrap_err().to_string();
+        let e = SessionConfig::parse(&text, "s.toml")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("s.toml") && e.contains("flush"), "{e}");
     }
 
@@ -484,7 +498,10 @@ port = 8888
             "insole_size = 7",
             "insole_size = 7\nsex = \"F\"\nage_years = 31\narm_span_cm = 176.0",
         );
-        let s = SessionConfig::parse(&text, "s.toml").unwrap().subject().unwrap();
+        let s = SessionConfig::parse(&text, "s.toml")
+            .unwrap()
+            .subject()
+            .unwrap();
         assert_eq!(s.sex, Sex::Female);
         assert_eq!(s.height_cm, 178.0);
         assert_eq!(s.age_years, 31);

@@ -28,6 +28,10 @@ pub enum AcqError {
     Device { device: String, what: String },
     #[error("{}: {what}", path.display())]
     Manifest { path: PathBuf, what: String },
+    /// Exporting a take: the file at fault (the raw log, the manifest, an
+    /// output) and what was expected of it.
+    #[error("{}: {what}", path.display())]
+    Export { path: PathBuf, what: String },
     #[error("{0}")]
     Other(String),
 }

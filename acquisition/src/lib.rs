@@ -6,6 +6,7 @@
 
 pub mod config;
 pub mod error;
+pub mod export;
 pub mod manifest;
 pub mod rawlog;
 pub mod status;

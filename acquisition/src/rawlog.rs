@@ -15,8 +15,8 @@ use std::io::{self, BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use mcap::records::{MessageHeader, Metadata, Record};
 use mcap::read::{ChunkReader, LinearReader, Options};
+use mcap::records::{MessageHeader, Metadata, Record};
 use serde::Serialize;
 
 use crate::config::Compression;
@@ -535,7 +535,10 @@ pub fn recover(path: &Path, compression: Compression) -> Result<Recovery, AcqErr
     };
     let mut w = mcap::WriteOptions::new()
         .profile(PROFILE)
-        .library(format!("underfoot {} (recovered)", env!("CARGO_PKG_VERSION")))
+        .library(format!(
+            "underfoot {} (recovered)",
+            env!("CARGO_PKG_VERSION")
+        ))
         .compression(compression)
         .calculate_chunk_crcs(true)
         .calculate_data_section_crc(true)
@@ -554,11 +557,9 @@ pub fn recover(path: &Path, compression: Compression) -> Result<Recovery, AcqErr
                 Some(id) => *id,
                 None => {
                     let schema = match (&m.channel.schema_name, &m.channel.schema_data) {
-                        (Some(n), Some(d)) => w.add_schema(
-                            n,
-                            m.channel.schema_encoding.as_deref().unwrap_or(""),
-                            d,
-                        )?,
+                        (Some(n), Some(d)) => {
+                            w.add_schema(n, m.channel.schema_encoding.as_deref().unwrap_or(""), d)?
+                        }
                         _ => 0,
                     };
                     let id = w.add_channel(

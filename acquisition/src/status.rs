@@ -18,13 +18,23 @@ pub enum TakeState {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub enum KeyValue {
     /// Total insole force per foot, newtons (NaN where a side is missing).
-    InsoleForce { left_n: f32, right_n: f32 },
+    InsoleForce {
+        left_n: f32,
+        right_n: f32,
+    },
     /// One insole's total force (a BLE insole is one side), newtons.
-    SideForce { left: bool, force_n: f32 },
+    SideForce {
+        left: bool,
+        force_n: f32,
+    },
     /// The suit's pelvis height, metres (Z up).
-    PelvisHeight { metres: f32 },
+    PelvisHeight {
+        metres: f32,
+    },
     /// An IMU's acceleration magnitude, m/s².
-    Acceleration { m_s2: f32 },
+    Acceleration {
+        m_s2: f32,
+    },
     None,
 }
 

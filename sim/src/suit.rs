@@ -3,10 +3,8 @@
 
 use glam::{Quat, Vec3};
 use underfoot_drivers::body::SENSOR_SEGMENTS;
-use underfoot_drivers::mvnx::{
-    Element, FrameCounts, FrameType, JointInfo, MvnxFrame, MvnxHeader, PointInfo, SegmentInfo,
-};
-use underfoot_drivers::{SEGMENT_COUNT, Segment, Skeleton};
+use underfoot_drivers::mvnx::{Element, FrameType, MvnxFrame, MvnxHeader, full_body_header};
+use underfoot_drivers::{SEGMENT_COUNT, Skeleton};
 
 use crate::insole::angular_velocity;
 use crate::pose::Pose;
@@ -20,67 +18,18 @@ pub fn six(v: f32) -> f32 {
 }
 
 /// The MVNX 4 header of a subject's take: segments with their joint points,
-/// sensors, joints and foot-contact definitions as an MVN full-body export has.
+/// sensors, joints and foot-contact definitions as an MVN full-body export has
+/// (the drivers' [`full_body_header`], which the recorder's export shares),
+/// written by the simulator at the fixed sensor model's rate.
 pub fn mvnx_header(skeleton: &Skeleton, subject_label: &str, comment: &str) -> MvnxHeader {
-    let segments = Segment::ALL
+    let sensors: Vec<String> = SENSOR_SEGMENTS
         .iter()
-        .map(|s| SegmentInfo {
-            label: s.label().to_string(),
-            id: s.wire_id(),
-            points: std::iter::once(PointInfo {
-                label: format!("j{}", s.label()),
-                position_m: Vec3::ZERO,
-            })
-            .chain(
-                Segment::ALL
-                    .iter()
-                    .filter(|c| c.parent() == Some(*s))
-                    .map(|c| PointInfo {
-                        label: format!("j{}", c.label()),
-                        position_m: skeleton.offsets_m[c.index()],
-                    }),
-            )
-            .collect(),
-        })
-        .collect();
-    let joints: Vec<JointInfo> = Segment::ALL
-        .iter()
-        .filter_map(|s| {
-            let p = s.parent()?;
-            let j = format!("j{}", s.label());
-            Some(JointInfo {
-                connector1: format!("{}/{j}", p.label()),
-                connector2: format!("{}/{j}", s.label()),
-                label: j,
-            })
-        })
+        .map(|s| s.label().to_string())
         .collect();
     MvnxHeader {
-        version: 4,
         mvn_version: Some(format!("underfoot-sim {}", env!("CARGO_PKG_VERSION"))),
-        comment: Some(comment.to_string()),
-        subject_label: Some(subject_label.to_string()),
         frame_rate_hz: SUIT_RATE_HZ,
-        segments,
-        sensors: SENSOR_SEGMENTS
-            .iter()
-            .map(|s| s.label().to_string())
-            .collect(),
-        frame_counts: FrameCounts {
-            segments: SEGMENT_COUNT,
-            sensors: SENSOR_SEGMENTS.len(),
-            joints: joints.len(),
-        },
-        joints,
-        foot_contacts: [
-            "LeftFoot_Heel",
-            "LeftFoot_Toe",
-            "RightFoot_Heel",
-            "RightFoot_Toe",
-        ]
-        .map(String::from)
-        .to_vec(),
-        ..MvnxHeader::default()
+        ..full_body_header(skeleton, subject_label, comment, &sensors)
     }
 }
 

@@ -6,11 +6,13 @@
 //! before the `normal` frames; the reader keeps them apart.
 
 mod error;
+mod full_body;
 mod model;
 mod reader;
 mod writer;
 
 pub use error::{MvnxError, MvnxErrorKind};
+pub use full_body::full_body_header;
 pub use model::{
     BodyError, Element, ElementGroup, FrameCounts, FrameType, JointInfo, MvnxFile, MvnxFrame,
     MvnxHeader, PointInfo, SegmentInfo,

@@ -170,14 +170,21 @@ fn angular_velocity(a: Quat, b: Quat, dt: f32) -> Vec3 {
 }
 
 /// The messages of one suit frame, from the poses around it.
-struct FrameMessages {
-    pose: Body,
-    linear: Body,
-    angular: Body,
-    com: Body,
+pub struct FrameMessages {
+    /// 02: every segment's position and orientation.
+    pub pose: Body,
+    /// 22: positions, velocities and accelerations.
+    pub linear: Body,
+    /// 23: orientations, angular velocities and accelerations.
+    pub angular: Body,
+    /// 24: the centre of mass with its velocity and acceleration.
+    pub com: Body,
 }
 
-fn frame_messages(w: &[Pose; 3], dt: f32, fingers: bool) -> FrameMessages {
+/// The messages of the frame whose pose is `w[1]`, with `w[0]` and `w[2]` the
+/// poses `dt` seconds before and after it (central differences); public so
+/// that tests of a recorded stream compare against what was sent.
+pub fn frame_messages(w: &[Pose; 3], dt: f32, fingers: bool) -> FrameMessages {
     let [a, b, c] = w;
     let mut pose: Vec<QuatItem> = (0..SEGMENT_COUNT)
         .map(|s| QuatItem {
@@ -234,7 +241,7 @@ fn frame_messages(w: &[Pose; 3], dt: f32, fingers: bool) -> FrameMessages {
 
 /// The scaled body as MVN sends it: segment origins in the rest pose
 /// (identity orientations), from which a receiver rebuilds the skeleton.
-fn scale_info(take: &Take) -> ScaleInfo {
+pub fn scale_info(take: &Take) -> ScaleInfo {
     let skeleton = &take.subject.skeleton;
     let rest = skeleton.forward_kinematics(
         skeleton.offsets_m[0],
