@@ -863,10 +863,12 @@ fn opengo_grid(
     let mut duplicates = 0;
     for s in samples {
         let k = ((s.time_s - t0) * rate).round() as u64;
-        if rows.contains_key(&k) {
-            duplicates += 1;
-        } else {
-            rows.insert(k, s);
+        // The first datagram of a row is kept, as the receiver keeps it.
+        match rows.entry(k) {
+            std::collections::btree_map::Entry::Vacant(slot) => {
+                slot.insert(s);
+            }
+            std::collections::btree_map::Entry::Occupied(_) => duplicates += 1,
         }
     }
     let n = rows.keys().next_back().map_or(0, |k| k + 1) as usize;

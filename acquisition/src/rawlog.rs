@@ -386,19 +386,18 @@ pub fn scan(
             Record::Schema { header, data } => {
                 schemas.insert(header.id, (header.name, header.encoding, data.into_owned()));
             }
-            Record::Channel(c) => {
-                if !channels.iter().any(|x| x.id == c.id) {
-                    let s = schemas.get(&c.schema_id);
-                    channels.push(ChannelInfo {
-                        id: c.id,
-                        topic: c.topic,
-                        message_encoding: c.message_encoding,
-                        schema_name: s.map(|s| s.0.clone()),
-                        schema_encoding: s.map(|s| s.1.clone()),
-                        schema_data: s.map(|s| s.2.clone()),
-                        metadata: c.metadata,
-                    });
-                }
+            // A channel record repeated (in the summary) is the same channel.
+            Record::Channel(c) if !channels.iter().any(|x| x.id == c.id) => {
+                let s = schemas.get(&c.schema_id);
+                channels.push(ChannelInfo {
+                    id: c.id,
+                    topic: c.topic,
+                    message_encoding: c.message_encoding,
+                    schema_name: s.map(|s| s.0.clone()),
+                    schema_encoding: s.map(|s| s.1.clone()),
+                    schema_data: s.map(|s| s.2.clone()),
+                    metadata: c.metadata,
+                });
             }
             Record::Message { header, data } => {
                 let Some(channel) = channels.iter().find(|c| c.id == header.channel_id) else {
@@ -603,7 +602,7 @@ pub fn recover(path: &Path, compression: Compression) -> Result<Recovery, AcqErr
     // Channels without messages and the metadata records come after: their
     // order does not matter to readers, which index by id and name.
     for c in &scan.channels {
-        if !ids.contains_key(&c.id) {
+        if let std::collections::btree_map::Entry::Vacant(slot) = ids.entry(c.id) {
             let schema = match (&c.schema_name, &c.schema_data) {
                 (Some(n), Some(d)) => w
                     .add_schema(n, c.schema_encoding.as_deref().unwrap_or(""), d)
@@ -613,7 +612,7 @@ pub fn recover(path: &Path, compression: Compression) -> Result<Recovery, AcqErr
             let id = w
                 .add_channel(schema, &c.topic, &c.message_encoding, &c.metadata)
                 .map_err(|e| map_mcap(&tmp, e))?;
-            ids.insert(c.id, id);
+            slot.insert(id);
         }
     }
     for (name, metadata) in &scan.metadata {
