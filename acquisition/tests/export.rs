@@ -11,6 +11,7 @@ use underfoot_acquisition::config::SubjectConfig;
 use underfoot_acquisition::export::{ExportOptions, export_take};
 use underfoot_acquisition::manifest::{DeviceEntry, Manifest, TakeEntry, TakeStatus};
 use underfoot_acquisition::rawlog::{ChannelSpec, LogOptions, RawLog, TAKE_METADATA, Times};
+use underfoot_drivers::ble::InsoleFrame;
 use underfoot_drivers::mvn_stream::{Body, Encoder, Header, MessageType};
 use underfoot_drivers::mvnx::{Element, FrameType, read_mvnx};
 use underfoot_drivers::opengo::{Quantity, UdpLayout, UdpSample, read_opengo};
@@ -73,13 +74,26 @@ struct Recording {
     garbage: Vec<Vec<u8>>,
     /// Write the scale (13) message at the first frame.
     scale: bool,
+    /// Record the insoles as two BLE devices (left, right) instead of OpenGo.
+    ble: bool,
 }
+
+/// BLE frames dropped on purpose, by each side's sequence number.
+const DROPPED_BLE: [u32; 2] = [200, 201];
 
 /// Records the sim take into `<dir>/walk_1.mcap` with its manifest.
 fn record(dir: &Path, take: &Take, rec: &Recording) -> Sent {
     let layout = UdpLayout::all_channels();
     let layout_text: Vec<String> = layout.channels.iter().map(|c| c.to_string()).collect();
-    let devices = [
+    let ble = |name: &str| ChannelSpec {
+        device: name.into(),
+        kind: "ble".into(),
+        raw_encoding: "underfoot-ble-v1".into(),
+        schema_name: "underfoot.BleInsoleSample".into(),
+        schema_json: "{}".into(),
+        metadata: BTreeMap::from([("rate_hz".into(), "100".into())]),
+    };
+    let mut devices = vec![
         ChannelSpec {
             device: "suit".into(),
             kind: "mvn".into(),
@@ -104,6 +118,11 @@ fn record(dir: &Path, take: &Take, rec: &Recording) -> Sent {
             ]),
         },
     ];
+    if rec.ble {
+        devices.truncate(1);
+        devices.push(ble("left"));
+        devices.push(ble("right"));
+    }
     let start = take.start.and_utc();
     let start_utc = start.to_rfc3339_opts(chrono::SecondsFormat::Millis, true);
     let start_ns = start.timestamp_nanos_opt().unwrap() as u64;
@@ -200,7 +219,9 @@ fn record(dir: &Path, take: &Take, rec: &Recording) -> Sent {
     let export = take.opengo();
     let rows = export.rows();
     let mut datagram = Vec::new();
-    for j in 0..rows {
+    let mut sequence = [0u32; 2];
+    // With BLE insoles the OpenGo app sends nothing.
+    for j in (0..rows).filter(|_| !rec.ble) {
         let sample = export_row(&export, j);
         layout.write_datagram(&sample, &mut datagram);
         if DROPPED_ROWS.contains(&j) {
@@ -216,6 +237,28 @@ fn record(dir: &Path, take: &Take, rec: &Recording) -> Sent {
             publish_ns: (sample.time_s * 1e9) as u64,
         };
         log.write_raw(1, times, &datagram).unwrap();
+    }
+    if rec.ble {
+        // One notification per side's sample, its own counter from 0; the
+        // host receives it at the app's time (the sim's insoles share it).
+        for j in 0..rows {
+            for (i, side) in Side::BOTH.into_iter().enumerate() {
+                let Some(sample) = export.sample(side, j) else {
+                    continue;
+                };
+                let frame = InsoleFrame::from_sample(&sample, sequence[i]);
+                sequence[i] += 1;
+                if DROPPED_BLE.contains(&frame.sequence) {
+                    continue;
+                }
+                let log_ns = start_ns + (export.time_s[j] * 1e9) as u64;
+                let times = Times {
+                    log_ns,
+                    publish_ns: u64::from(frame.device_ticks) * 100_000,
+                };
+                log.write_raw(1 + i, times, &frame.encode()).unwrap();
+            }
+        }
     }
     log.finish().unwrap();
 
@@ -237,7 +280,15 @@ fn record(dir: &Path, take: &Take, rec: &Recording) -> Sent {
         start_utc,
         stop_utc: None,
         status: TakeStatus::Complete,
-        devices: vec![device("suit", "mvn"), device("insoles", "opengo")],
+        devices: if rec.ble {
+            vec![
+                device("suit", "mvn"),
+                device("left", "ble"),
+                device("right", "ble"),
+            ]
+        } else {
+            vec![device("suit", "mvn"), device("insoles", "opengo")]
+        },
         jumps: Vec::new(),
         notes: Vec::new(),
     });
@@ -276,6 +327,7 @@ fn a_recorded_take_exports_what_was_sent_and_syncs() {
         subject: subject_config(&sim_subject),
         garbage: Vec::new(),
         scale: true,
+        ble: false,
     };
     let sent = record(session.path(), &take, &rec);
     // A subjects.csv already in the output: S1's stale row is replaced, S9 kept.
@@ -450,6 +502,7 @@ fn garbage_is_counted_and_a_missing_take_is_named() {
         subject: subject_config(&take.subject.subject),
         garbage: vec![b"MXTP02 this is not a datagram".to_vec()],
         scale: false,
+        ble: false,
     };
     record(session.path(), &take, &rec);
     let summary = export_take(session.path(), TAKE, out.path(), &ExportOptions::default())
@@ -495,6 +548,7 @@ fn a_subject_without_its_metadata_is_a_clear_error() {
         subject,
         garbage: Vec::new(),
         scale: true,
+        ble: false,
     };
     record(session.path(), &take, &rec);
     let e = export_take(session.path(), TAKE, out.path(), &ExportOptions::default())
@@ -502,4 +556,70 @@ fn a_subject_without_its_metadata_is_a_clear_error() {
         .to_string();
     assert!(e.contains("arm_span_cm"), "{e}");
     assert!(!out.path().join("subjects.csv").exists());
+}
+
+#[test]
+fn two_ble_insoles_export_on_one_grid_with_their_lost_frames_absent() {
+    let take = sim_take();
+    let session = tempfile::tempdir().unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let rec = Recording {
+        subject: subject_config(&take.subject.subject),
+        garbage: Vec::new(),
+        scale: true,
+        ble: true,
+    };
+    record(session.path(), &take, &rec);
+    let summary = export_take(session.path(), TAKE, out.path(), &ExportOptions::default())
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(summary.insole_devices, ["left", "right"]);
+    assert_eq!(summary.insole_malformed, 0);
+    let text = read_opengo(&summary.opengo).unwrap();
+    // Each side's samples in the sim's export, in order: what the frames carried.
+    let sim = take.opengo();
+    let rows_of = |side: Side| -> Vec<usize> {
+        (0..sim.rows())
+            .filter(|&j| sim.sample(side, j).is_some())
+            .collect()
+    };
+    let sides = [rows_of(Side::Left), rows_of(Side::Right)];
+    let first = sides[0][0].min(sides[1][0]);
+    for (i, side) in Side::BOTH.into_iter().enumerate() {
+        let sent = sides[i].len() as u64 - DROPPED_BLE.len() as u64;
+        assert_eq!(summary.insole_rows_per_side[i], sent, "{side}");
+        for (seq, &j) in sides[i].iter().enumerate() {
+            let row = j - first;
+            let got = text.sample(side, row);
+            if DROPPED_BLE.contains(&(seq as u32)) {
+                assert!(got.is_none(), "{side} sequence {seq} was dropped");
+                continue;
+            }
+            let frame = InsoleFrame::from_sample(&sim.sample(side, j).unwrap(), seq as u32);
+            let want = InsoleFrame::decode(&frame.encode()).unwrap().to_sample(0.0);
+            let got = got.unwrap_or_else(|| panic!("{side} row {row} missing"));
+            // The text export's decimals (pressure and force 2, the rest 6)
+            // hold the pressure and force steps (0.25 N/cm², 1 N) exactly; the
+            // IMU's to half the sixth decimal plus the f32 rounding of the value read.
+            assert_eq!(got.pressure_n_cm2, want.pressure_n_cm2, "{side} row {row}");
+            assert_eq!(got.total_force_n, want.total_force_n);
+            let close = |a: glam::Vec3, b: glam::Vec3| {
+                (a - b)
+                    .abs()
+                    .cmple(glam::Vec3::splat(5e-7) + b.abs() * f32::EPSILON)
+                    .all()
+            };
+            assert!(
+                close(got.acceleration_g, want.acceleration_g),
+                "{side} row {row}: {} vs {}",
+                got.acceleration_g,
+                want.acceleration_g
+            );
+            assert!(
+                close(got.angular_rate_dps, want.angular_rate_dps),
+                "{side} row {row}: {} vs {}",
+                got.angular_rate_dps,
+                want.angular_rate_dps
+            );
+        }
+    }
 }
