@@ -6,6 +6,7 @@
 
 pub mod config;
 pub mod error;
+pub mod export;
 pub mod health;
 pub mod jumps;
 pub mod manifest;
