@@ -10,7 +10,9 @@ use underfoot_dataset::build::{BuildOptions, Outcome, build};
 
 #[derive(Args)]
 pub struct BuildArgs {
-    /// The raw layout: subjects.csv and S<n>/{xsens.mvnx,moticon.txt,sync.csv}.
+    /// The raw layout (subjects.csv and S<n>/{xsens.mvnx,moticon.txt,sync.csv}),
+    /// or a recorded session folder (with session.json): its complete and
+    /// recovered takes are exported into `<session>/export/underpressure` first.
     pub raw: PathBuf,
     /// The dataset folder to write (updated in place: unchanged takes are kept).
     #[arg(long)]
@@ -24,7 +26,43 @@ pub struct BuildArgs {
     pub gap_fill: String,
 }
 
+/// The raw folder of a build input: itself, or a session's export.
+fn raw_input(path: &std::path::Path) -> Result<PathBuf> {
+    use underfoot_acquisition::manifest::{MANIFEST_FILE, Manifest, TakeStatus};
+    if !path.join(MANIFEST_FILE).exists() {
+        return Ok(path.to_path_buf());
+    }
+    let manifest = Manifest::load(path)?;
+    let out = path.join("export").join("underpressure");
+    let mut n = 0;
+    for t in &manifest.takes {
+        if !matches!(t.status, TakeStatus::Complete | TakeStatus::Recovered) {
+            println!("session {}: take {} is {:?}, skipped", path.display(), t.name, t.status);
+            continue;
+        }
+        let s = underfoot_acquisition::export::export_take(
+            path,
+            &t.name,
+            &out,
+            &underfoot_acquisition::export::ExportOptions::default(),
+        )?;
+        n += 1;
+        println!(
+            "session {}: exported {} ({} suit frames, {} insole rows)",
+            path.display(),
+            s.take,
+            s.suit_frames,
+            s.insole_rows
+        );
+    }
+    if n == 0 {
+        bail!("session {}: no complete or recovered take to build", path.display());
+    }
+    Ok(out)
+}
+
 pub fn run(args: BuildArgs) -> Result<()> {
+    let raw = raw_input(&args.raw)?;
     let gap_fill = match args.gap_fill.as_str() {
         "linear" => underfoot_drivers::opengo::gaps::GapFill::Linear,
         "previous" => underfoot_drivers::opengo::gaps::GapFill::Previous,
@@ -43,7 +81,7 @@ pub fn run(args: BuildArgs) -> Result<()> {
         .expect("valid template"),
     );
     let start = Instant::now();
-    let reports = build(&args.raw, &args.out, &options, &mut |r, done, total| {
+    let reports = build(&raw, &args.out, &options, &mut |r, done, total| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
         bar.set_message(format!("{}/{}", r.subject, r.take));

@@ -75,10 +75,35 @@ impl Default for BaselineSection {
     }
 }
 
+/// The take recorded live from the simulator's emitters on loopback.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LiveSection {
+    /// Record it (the demo's only step with real-time pace).
+    pub enabled: bool,
+    /// Seconds of walking (the sync jumps come on top), in real time.
+    pub seconds: f64,
+    /// The subject who records it (a training subject by default).
+    pub subject: String,
+    pub seed: u64,
+}
+
+impl Default for LiveSection {
+    fn default() -> Self {
+        LiveSection {
+            enabled: true,
+            seconds: 10.0,
+            subject: "S1".into(),
+            seed: 7,
+        }
+    }
+}
+
 #[derive(Clone, Debug, Default, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DemoConfig {
     pub session: SessionSection,
+    pub live: LiveSection,
     pub split: SplitSection,
     pub psi: TrainConfig,
     pub baselines: BaselineSection,
@@ -177,6 +202,28 @@ pub fn run_demo(cfg: &DemoConfig, dir: &Path) -> Result<DemoOutcome> {
         recorded / 60.0,
         start.elapsed().as_secs_f64()
     );
+    let live = if cfg.live.enabled {
+        let t = Instant::now();
+        let subjects =
+            underfoot_sim::session::session_subjects(session.subjects, session.seed);
+        let subject = subjects
+            .iter()
+            .find(|s| s.subject.id == cfg.live.subject)
+            .with_context(|| format!("[live] subject {}: not in the session", cfg.live.subject))?;
+        let live = crate::demo_live::record(dir, &raw, subject, cfg.live.seconds, cfg.live.seed)?;
+        let lost: u64 = live.entry.devices.iter().map(|d| d.lost).sum();
+        println!(
+            "  recorded  {} of {} live on loopback (MVN + OpenGo UDP): {} bytes of MCAP, {lost} lost, {} sync jumps confirmed, exported in {:.1} s",
+            live.entry.name,
+            live.export.subject,
+            live.bytes,
+            live.jumps_confirmed,
+            t.elapsed().as_secs_f64()
+        );
+        Some(live)
+    } else {
+        None
+    };
     let t = Instant::now();
     let bar = indicatif::ProgressBar::new(0);
     let reports = underfoot_dataset::build::build(
@@ -248,6 +295,9 @@ pub fn run_demo(cfg: &DemoConfig, dir: &Path) -> Result<DemoOutcome> {
     let report = report_dir.join("report.md");
     let mut md = std::fs::read_to_string(&report)?;
     md.push_str(&sync_section(&raw, &dataset, &reports)?);
+    if let Some(live) = &live {
+        md.push_str(&crate::demo_live::section(live));
+    }
     md.push_str(&format!(
         "\n## Configuration\n\n```toml\n{}```\n\nThe whole demo took {:.0} s.\n",
         DEFAULT_CONFIG,

@@ -4,6 +4,7 @@ mod bench;
 mod ble;
 mod build;
 mod demo;
+mod demo_live;
 mod eval;
 mod export;
 mod import_torch;
@@ -76,6 +77,8 @@ enum Command {
     Session(record::SessionArgs),
     /// Finalise takes a crash or a kill left open (keeps every whole chunk).
     Recover(record::RecoverArgs),
+    /// Write a recorded take as MVNX + OpenGo text + subjects.csv (the raw layout `build` reads).
+    ExportTake(record::ExportTakeArgs),
     /// Simulate a capture session (suit MVNX, insole text exports, truth).
     Sim(sim::SimArgs),
     /// Align a take: the suit's MVNX and the insoles' text export.
@@ -120,6 +123,7 @@ fn main() -> ExitCode {
         Command::Record(args) => record::record(args),
         Command::Session(args) => record::session(args),
         Command::Recover(args) => record::recover(args),
+        Command::ExportTake(args) => record::export_take(args),
         Command::Sim(args) => sim::run(args),
         Command::Sync(args) => sync::run(args),
         Command::Build(args) => build::run(args),

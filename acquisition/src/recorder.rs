@@ -24,7 +24,7 @@ use crate::config::{DeviceConfig, DeviceKind, NetTransport, SessionConfig};
 use crate::error::AcqError;
 use crate::health::{DeviceHealth, HealthEvent, LatencyHistogram};
 use crate::jumps::{Signal, confirmed};
-use crate::manifest::{JumpSeen, Manifest, TakeEntry, TakeStatus, check_take_name};
+use crate::manifest::{DeviceEntry, JumpSeen, Manifest, TakeEntry, TakeStatus, check_take_name};
 use crate::rawlog::{LogOptions, RawLog, Times};
 use crate::samples::{self, Decoded};
 use crate::status::{LiveStatus, TakeState};
@@ -173,7 +173,24 @@ impl Recorder {
             start_utc: start_utc.to_rfc3339_opts(SecondsFormat::Millis, true),
             stop_utc: None,
             status: TakeStatus::Recording,
-            devices: Vec::new(),
+            // Listed from the start, so that a take killed before its first
+            // manifest refresh still names its devices.
+            devices: self
+                .config
+                .devices
+                .iter()
+                .map(|d| DeviceEntry {
+                    name: d.name.clone(),
+                    kind: d.kind.as_str().into(),
+                    received: 0,
+                    lost: 0,
+                    malformed: 0,
+                    out_of_order: 0,
+                    duplicated: 0,
+                    raw_records: 0,
+                    gaps: Vec::new(),
+                })
+                .collect(),
             jumps: Vec::new(),
             notes: Vec::new(),
         };
