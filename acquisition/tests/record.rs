@@ -19,6 +19,10 @@ use underfoot_acquisition::rawlog::scan;
 use underfoot_acquisition::recorder::{Recorder, StopReason};
 use underfoot_acquisition::status::LiveStatus;
 use underfoot_acquisition::SessionConfig;
+use underfoot_acquisition::export::{ExportOptions, export_take};
+use underfoot_dataset::build::{BuildOptions, Outcome, build};
+use underfoot_dataset::vgrf::vgrf;
+use underfoot_sync::{SyncOptions, open_take, read_take, sync_take};
 use underfoot_drivers::Side;
 use underfoot_sim::stream::ble::{SimBleConfig, SimBleTransport, take_samples};
 use underfoot_sim::stream::xbus::{MtiConfig, MtiEmitter, PtyPair};
@@ -93,7 +97,7 @@ fn raw_counts(path: &Path) -> std::collections::BTreeMap<String, u64> {
 }
 
 #[test]
-fn four_devices_for_a_take_lose_nothing_and_every_byte_is_logged() {
+fn four_devices_lose_nothing_every_byte_is_logged_and_the_take_exports_syncs_and_builds() {
     let take = take(4.0, 7);
     let seconds = take.duration_s();
     let dir = tempfile::tempdir().unwrap();
@@ -232,6 +236,68 @@ path = "{}"
         assert_eq!(n, 2, "{d}: {:?}", e.jumps);
     }
     assert_eq!(last.jumps_confirmed.len(), 2, "{:?}", e.jumps);
+
+    // The exported take syncs, and its vGRFs match the simulator's truth as
+    // closely as the same pipeline does on the simulator's own files.
+    let raw = dir.path().join("raw");
+    let x = export_take(dir.path(), "walk_1", &raw, &ExportOptions::default()).unwrap();
+    assert_eq!(x.suit_frames_missing, 0);
+    assert_eq!(x.insole_devices, vec!["insoles".to_string()]);
+    let (motion, insoles) = open_take(&x.mvnx, &x.opengo).unwrap();
+    let truth = self::take(4.0, 7);
+    let recorded = vgrf_error(&truth, &motion, &insoles);
+    let (mvnx, text) = truth.file_bytes().unwrap();
+    let (m2, i2) = read_take(&mvnx[..], "sim.mvnx", &text[..], "sim.txt").unwrap();
+    let direct = vgrf_error(&truth, &m2, &i2);
+    println!("per-foot vGRF RMSE against the truth: recorded {recorded:.4} BW, files {direct:.4} BW");
+    assert!(recorded < 0.05, "{recorded}");
+    assert!(recorded <= direct * 1.1 + 0.002, "recorded {recorded}, files {direct}");
+    // And it builds into a dataset like any vendor export: the 4 s of
+    // walking, trimmed of the jumps, at 100 Hz.
+    let reports = build(
+        &raw,
+        &dir.path().join("dataset"),
+        &BuildOptions::default(),
+        &mut |_, _, _| {},
+    )
+    .unwrap();
+    assert_eq!(reports.len(), 1);
+    assert!(
+        matches!(reports[0].outcome, Outcome::Built { frames } if frames >= 380),
+        "{:?}",
+        reports[0].outcome
+    );
+}
+
+/// RMSE of the per-foot total vGRF (body weights) of a synchronised take
+/// against the simulator's truth, over frames where both insoles have data.
+fn vgrf_error(
+    take: &Take,
+    motion: &underfoot_sync::MotionTrack,
+    insoles: &[underfoot_sync::InsoleTrack; 2],
+) -> f64 {
+    let r = sync_take("walk_1", motion, [&insoles[0], &insoles[1]], &SyncOptions::default())
+        .unwrap();
+    let truth = take.truth_frames();
+    let s = &take.subject.subject;
+    let a = &r.take;
+    let (mut sum, mut n) = (0.0, 0);
+    for k in 0..a.frames() {
+        let Some(t) = truth.get((a.time_s[k] * 100.0).round() as usize) else {
+            continue;
+        };
+        for side in 0..2 {
+            let ins = &a.insoles[side];
+            if !ins.present[k] {
+                continue;
+            }
+            let v = vgrf(&ins.pressure_n_cm2[k], s.insole_size, s.weight_kg).unwrap();
+            let total: f32 = v.iter().filter(|x| x.is_finite()).sum();
+            sum += f64::from(total - t.force_bw[side]).powi(2);
+            n += 1;
+        }
+    }
+    (sum / n as f64).sqrt()
 }
 
 #[test]
