@@ -19,35 +19,30 @@ use underfoot_acquisition::status::LiveStatus;
 use underfoot_sim::stream::{MvnEmitterConfig, OpenGoEmitterConfig, emit_mvn, emit_opengo};
 use underfoot_sim::{Activity, Take, TakeConfig, random_subject};
 
-/// Emitter threads are named with this prefix, so that the recorder's own
-/// CPU can be told from theirs.
+/// Emitter threads are named with this prefix (each measures its own CPU,
+/// so that the recorder's can be told from theirs).
 const EMITTER: &str = "emit";
+
+/// CPU seconds of the calling thread so far.
+fn this_thread_cpu_seconds() -> f64 {
+    std::fs::read_to_string("/proc/thread-self/stat")
+        .ok()
+        .and_then(|stat| {
+            let f: Vec<String> = stat.rsplit_once(')')?.1.split_whitespace().map(String::from).collect();
+            Some((f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?) / 100.0)
+        })
+        .unwrap_or(0.0)
+}
 
 fn free_port() -> Result<u16> {
     Ok(UdpSocket::bind("127.0.0.1:0")?.local_addr()?.port())
 }
 
-/// CPU seconds of this process's threads, split into (emitters, the rest).
-fn thread_cpu_seconds() -> Option<(f64, f64)> {
-    let (mut emit, mut rest) = (0.0, 0.0);
-    for t in std::fs::read_dir("/proc/self/task").ok()? {
-        let t = t.ok()?.path();
-        let comm = std::fs::read_to_string(t.join("comm")).unwrap_or_default();
-        let Ok(stat) = std::fs::read_to_string(t.join("stat")) else {
-            continue;
-        };
-        let Some((_, tail)) = stat.rsplit_once(')') else {
-            continue;
-        };
-        let f: Vec<&str> = tail.split_whitespace().collect();
-        let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
-        if comm.starts_with(EMITTER) {
-            emit += ticks / 100.0;
-        } else {
-            rest += ticks / 100.0;
-        }
-    }
-    Some((emit, rest))
+/// CPU seconds of this whole process so far, exited threads included.
+fn process_cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let f: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    Some((f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?) / 100.0)
 }
 
 pub fn run(suits: usize, pairs: usize, seconds: f64) -> Result<()> {
@@ -103,7 +98,7 @@ pub fn run(suits: usize, pairs: usize, seconds: f64) -> Result<()> {
                     std::thread::sleep(start_emitters.saturating_duration_since(Instant::now()));
                     let mut c = MvnEmitterConfig::new(to);
                     c.seconds = Some(seconds);
-                    emit_mvn(&take, &c, &stop).map(|r| r.datagrams)
+                    emit_mvn(&take, &c, &stop).map(|r| (r.datagrams, this_thread_cpu_seconds()))
                 })?,
         );
     }
@@ -117,13 +112,13 @@ pub fn run(suits: usize, pairs: usize, seconds: f64) -> Result<()> {
                     std::thread::sleep(start_emitters.saturating_duration_since(Instant::now()));
                     let mut c = OpenGoEmitterConfig::new(to);
                     c.seconds = Some(seconds);
-                    emit_opengo(&take, &c, &stop).map(|r| r.datagrams)
+                    emit_opengo(&take, &c, &stop).map(|r| (r.datagrams, this_thread_cpu_seconds()))
                 })?,
         );
     }
     let (_stop_tx, stop_rx) = watch::channel(false);
     let (status_tx, _status_rx) = watch::channel(LiveStatus::idle("bench"));
-    let cpu0 = thread_cpu_seconds();
+    let cpu0 = process_cpu_seconds();
     let wall = Instant::now();
     // The insoles stream from the app's (late) start: record until their last.
     let og0 = take.opengo().time_s.first().copied().unwrap_or(0.0);
@@ -132,14 +127,16 @@ pub fn run(suits: usize, pairs: usize, seconds: f64) -> Result<()> {
     let rt = crate::listen::runtime()?;
     let (outcome, _) = rt.block_on(rec.record_take("bench", Some(duration), stop_rx, status_tx))?;
     let wall_s = wall.elapsed().as_secs_f64();
-    let cpu1 = thread_cpu_seconds();
+    let cpu1 = process_cpu_seconds();
     stop.store(true, Ordering::Relaxed);
-    let mut sent = 0;
+    let (mut sent, mut emit_cpu) = (0, 0.0);
     for e in emitters {
-        sent += e
+        let (n, cpu) = e
             .join()
             .map_err(|_| anyhow::anyhow!("an emitter panicked"))?
             .context("emitter")?;
+        sent += n;
+        emit_cpu += cpu;
     }
     // The simulated app skips a time stamp now and then, as the real one
     // does: those rows were never sent and count as lost.
@@ -158,12 +155,22 @@ pub fn run(suits: usize, pairs: usize, seconds: f64) -> Result<()> {
     let received: u64 = e.devices.iter().map(|d| d.raw_records).sum();
     let lost: u64 = e.devices.iter().map(|d| d.lost).sum();
     let malformed: u64 = e.devices.iter().map(|d| d.malformed).sum();
+    // A device that has not started yet, or has already ended, is silent
+    // too: only gaps between its first and its last datagram are stalls.
+    let gaps: usize = e.devices.iter().map(|d| d.gaps.len()).sum();
+    let end_s = wall_s;
+    let interior: usize = e
+        .devices
+        .iter()
+        .flat_map(|d| &d.gaps)
+        .filter(|g| g.start_s > 0.0 && g.stop_s.is_some_and(|t| t < end_s - 0.2))
+        .count();
     println!(
         "{suits} suits (240 Hz, MXTP02 + MXTP25 + 12/13) and {pairs} insole pairs ({} insoles, 100 Hz) recorded for {seconds:.0} s on loopback:",
         2 * pairs
     );
     println!(
-        "  {received} of {sent} datagrams logged; lost {lost} (the {} rows the simulated app skipped), malformed {malformed}; {} flushes",
+        "  {received} of {sent} datagrams logged; lost {lost} (the {} rows the simulated app skipped), malformed {malformed}; {interior} stalls ({gaps} gaps with the devices' starts and ends); {} flushes",
         skipped * pairs as u64,
         outcome.flushes
     );
@@ -177,13 +184,15 @@ pub fn run(suits: usize, pairs: usize, seconds: f64) -> Result<()> {
         outcome.bytes as f64 / 1e6 / (wall_s / 60.0),
         received as f64 / wall_s
     );
-    if let (Some((e0, r0)), Some((e1, r1))) = (cpu0, cpu1) {
+    // The process's CPU less what each emitter thread measured of itself.
+    if let (Some(c0), Some(c1)) = (cpu0, cpu1) {
         println!(
-            "  CPU: recorder {:.0} % of one core, emitters {:.0} %",
-            100.0 * (r1 - r0) / wall_s,
-            100.0 * (e1 - e0) / wall_s
+            "  CPU: recorder {:.0} % of one core (the simulated devices, apart: {:.0} %)",
+            100.0 * (c1 - c0 - emit_cpu) / wall_s,
+            100.0 * emit_cpu / wall_s
         );
     }
+    ensure!(interior == 0, "{interior} stalls: a streaming device was taken for silent");
     ensure!(received == sent, "{} datagrams were not logged", sent - received);
     ensure!(
         lost == skipped * pairs as u64 && malformed == 0,

@@ -265,3 +265,66 @@ fn a_full_disk_stops_the_take_with_a_clear_error_and_a_readable_file() {
     assert_eq!(m["takes"][0]["status"], "failed");
     assert!(m["takes"][0]["notes"][0].as_str().unwrap().contains("disk"));
 }
+
+#[test]
+fn a_capture_day_off_a_terminal_takes_commands_on_standard_input() {
+    use std::io::{BufRead, BufReader, Write};
+    let dir = tempfile::tempdir().unwrap();
+    let port = free_port();
+    let config = write_config(dir.path(), port);
+    // The operator's jump prompt waits at most a second for an END jump that
+    // this test does not make.
+    let mut text = std::fs::read_to_string(&config).unwrap();
+    text.push_str("\n[operator]\nname = \"A. Tester\"\njump_wait_s = 1.0\n");
+    std::fs::write(&config, text).unwrap();
+    let mut child = bin()
+        .args(["session", "--plain", "--config"])
+        .arg(&config)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+    let mut takes = Vec::new();
+    for (name, n) in [("walk_1", 60), ("run_1", 40)] {
+        writeln!(stdin, "start {name}").unwrap();
+        let t = Instant::now();
+        while !manifest(dir.path()).is_some_and(|m| {
+            m["takes"]
+                .as_array()
+                .is_some_and(|a| a.iter().any(|x| x["name"] == name))
+        }) {
+            assert!(t.elapsed() < Duration::from_secs(20), "take {name} did not start");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        std::thread::sleep(Duration::from_millis(300));
+        let sent = send(port, n);
+        writeln!(stdin, "stop").unwrap();
+        let line = lines.next().unwrap().unwrap();
+        let v: Value = serde_json::from_str(&line).unwrap();
+        assert_eq!(v["take"], name);
+        assert_eq!(v["status"], "complete");
+        let (got, complete) = raw_in(&dir.path().join(format!("sessions/day1/{name}.mcap")));
+        assert!(complete);
+        assert_eq!(got.len(), sent.len());
+        takes.push(v);
+    }
+    writeln!(stdin, "quit").unwrap();
+    let status = child.wait().unwrap();
+    assert!(status.success());
+    let m = manifest(dir.path()).unwrap();
+    let names: Vec<&str> = m["takes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["walk_1", "run_1"]);
+    assert!(m["config"].as_str().unwrap().contains("A. Tester"));
+    // The stop waited for the END jump, then went on without it, and said so.
+    let mut err = String::new();
+    child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+    assert!(err.contains("END sync jump"), "{err}");
+}

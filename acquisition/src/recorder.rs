@@ -34,6 +34,11 @@ use crate::status::{LiveStatus, TakeState};
 const TICK: Duration = Duration::from_millis(100);
 /// The manifest's counters are refreshed this often during a take.
 const MANIFEST_EVERY: Duration = Duration::from_secs(5);
+/// State changes (gaps, jumps) reach the manifest within this.
+const MANIFEST_COALESCE: Duration = Duration::from_millis(200);
+/// The writer is caught up when the newest record it wrote was received
+/// this recently, s.
+const CAUGHT_UP_S: f64 = 0.1;
 /// Warnings kept on the status.
 const WARNINGS_KEPT: usize = 8;
 /// Devices agreeing on a jump within this, s.
@@ -250,6 +255,9 @@ impl Recorder {
                 ..LiveStatus::idle(&self.session_name())
             },
             fail: fail_tx,
+            dirty: false,
+            newest_host_s: 0.0,
+            idle: true,
         };
         let writer = thread::Builder::new()
             .name(format!("writer {name}"))
@@ -592,6 +600,12 @@ struct Writer {
     status: watch::Sender<LiveStatus>,
     live: LiveStatus,
     fail: mpsc::UnboundedSender<()>,
+    /// The manifest has changes not yet on disk.
+    dirty: bool,
+    /// The newest host receive time among the records written, s.
+    newest_host_s: f64,
+    /// The last wait for an event timed out (nothing queued).
+    idle: bool,
 }
 
 struct WriterDone {
@@ -630,6 +644,7 @@ impl Writer {
                     Err(std_mpsc::RecvTimeoutError::Disconnected) => break,
                 }
             };
+            self.idle = got.is_none();
             if let Some(ev) = got {
                 if matches!(ev, Event::Stop) {
                     stopping = true;
@@ -659,7 +674,14 @@ impl Writer {
                 last_tick = Instant::now();
                 self.tick();
             }
-            if last_manifest.elapsed() >= MANIFEST_EVERY {
+            // State changes are saved together, at most every
+            // MANIFEST_COALESCE: a burst of events is one write.
+            let due = if self.dirty {
+                MANIFEST_COALESCE
+            } else {
+                MANIFEST_EVERY
+            };
+            if !stopping && last_manifest.elapsed() >= due {
                 last_manifest = Instant::now();
                 self.save_manifest(None);
             }
@@ -730,6 +752,7 @@ impl Writer {
                 if let Some(log) = self.log.as_mut() {
                     log.write_raw(dev, t, &bytes)?;
                 }
+                self.newest_host_s = self.newest_host_s.max(host_s);
                 if let Some(e) = self.health[dev].on_raw(host_s) {
                     self.event(e);
                 }
@@ -804,11 +827,11 @@ impl Writer {
                 self.warn(format!(
                     "{device}: no data since {since_s:.2} s (stalled at {now:.2} s)"
                 ));
-                self.save_manifest(None);
+                self.dirty = true;
             }
             HealthEvent::Resumed { device, after_s } => {
                 self.warn(format!("{device}: data again after a {after_s:.2} s gap"));
-                self.save_manifest(None);
+                self.dirty = true;
             }
             HealthEvent::ClockJump { device, step_s } => {
                 self.warn(format!("{device}: device clock stepped {step_s:+.3} s"));
@@ -825,7 +848,7 @@ impl Writer {
                         landing_s: jump.landing_s,
                     });
                 }
-                self.save_manifest(None);
+                self.dirty = true;
             }
         }
     }
@@ -833,7 +856,13 @@ impl Writer {
     fn tick(&mut self) {
         let now = self.now_s();
         let mut events = Vec::new();
+        // A writer behind its queue has not seen what the devices sent since:
+        // silence is judged only once it has caught up.
+        let caught_up = self.idle || now - self.newest_host_s < CAUGHT_UP_S;
         for h in &mut self.health {
+            if !caught_up {
+                break;
+            }
             if let Some(e) = h.check(now) {
                 events.push(e);
             }
@@ -856,6 +885,7 @@ impl Writer {
     }
 
     fn save_manifest(&mut self, finished: Option<TakeStatus>) {
+        self.dirty = false;
         let devices = self.health.iter().map(|h| h.entry()).collect();
         if let Some(t) = self.manifest.take_mut(&self.take) {
             t.devices = devices;
