@@ -37,7 +37,12 @@ fn raw_input(path: &std::path::Path) -> Result<PathBuf> {
     let mut n = 0;
     for t in &manifest.takes {
         if !matches!(t.status, TakeStatus::Complete | TakeStatus::Recovered) {
-            println!("session {}: take {} is {:?}, skipped", path.display(), t.name, t.status);
+            println!(
+                "session {}: take {} is {:?}, skipped",
+                path.display(),
+                t.name,
+                t.status
+            );
             continue;
         }
         let s = underfoot_acquisition::export::export_take(
@@ -56,7 +61,10 @@ fn raw_input(path: &std::path::Path) -> Result<PathBuf> {
         );
     }
     if n == 0 {
-        bail!("session {}: no complete or recovered take to build", path.display());
+        bail!(
+            "session {}: no complete or recovered take to build",
+            path.display()
+        );
     }
     Ok(out)
 }

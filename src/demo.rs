@@ -204,8 +204,7 @@ pub fn run_demo(cfg: &DemoConfig, dir: &Path) -> Result<DemoOutcome> {
     );
     let live = if cfg.live.enabled {
         let t = Instant::now();
-        let subjects =
-            underfoot_sim::session::session_subjects(session.subjects, session.seed);
+        let subjects = underfoot_sim::session::session_subjects(session.subjects, session.seed);
         let subject = subjects
             .iter()
             .find(|s| s.subject.id == cfg.live.subject)

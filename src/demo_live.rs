@@ -48,7 +48,13 @@ fn take_name(raw: &Path, subject: &str) -> String {
 
 /// Records a walking take of `subject` live into `<dir>/sessions/demo` and
 /// exports it into `raw`, with its truth for the sync table.
-pub fn record(dir: &Path, raw: &Path, subject: &SimSubject, seconds: f64, seed: u64) -> Result<LiveTake> {
+pub fn record(
+    dir: &Path,
+    raw: &Path,
+    subject: &SimSubject,
+    seconds: f64,
+    seed: u64,
+) -> Result<LiveTake> {
     let session = dir.join("sessions").join("demo");
     let name = take_name(raw, &subject.subject.id);
     let take = Arc::new(Take::new(

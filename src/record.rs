@@ -232,7 +232,8 @@ fn prompt_for(status: &LiveStatus, stopping: bool) -> Option<String> {
 
 pub fn session(args: SessionArgs) -> Result<()> {
     let mut rec = open(&args.config)?;
-    let plain = args.plain || ViewMode::detect() == ViewMode::Log || !std::io::stdin().is_terminal();
+    let plain =
+        args.plain || ViewMode::detect() == ViewMode::Log || !std::io::stdin().is_terminal();
     let rt = crate::listen::runtime()?;
     let wait_jump = Duration::try_from_secs_f64(rec.config.operator.jump_wait_s.max(0.0))
         .unwrap_or(Duration::from_secs(15));
@@ -328,7 +329,8 @@ pub fn session(args: SessionArgs) -> Result<()> {
                     || at.elapsed() > wait_jump)
             {
                 if prompt_jumps && s.jumps_confirmed.len() <= jumps_at_stop {
-                    s.warnings.push("no END jump confirmed: stopping anyway".into());
+                    s.warnings
+                        .push("no END jump confirmed: stopping anyway".into());
                 }
                 let _ = stop_tx.send(true);
             }
@@ -393,7 +395,8 @@ pub fn export_take(args: ExportTakeArgs) -> Result<()> {
         insoles: args.insoles,
         ..ExportOptions::default()
     };
-    let s = underfoot_acquisition::export::export_take(&args.session, &args.take, &args.out, &opts)?;
+    let s =
+        underfoot_acquisition::export::export_take(&args.session, &args.take, &args.out, &opts)?;
     if args.json {
         println!("{}", serde_json::to_string(&s)?);
         return Ok(());

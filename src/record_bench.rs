@@ -28,7 +28,12 @@ fn this_thread_cpu_seconds() -> f64 {
     std::fs::read_to_string("/proc/thread-self/stat")
         .ok()
         .and_then(|stat| {
-            let f: Vec<String> = stat.rsplit_once(')')?.1.split_whitespace().map(String::from).collect();
+            let f: Vec<String> = stat
+                .rsplit_once(')')?
+                .1
+                .split_whitespace()
+                .map(String::from)
+                .collect();
             Some((f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?) / 100.0)
         })
         .unwrap_or(0.0)
@@ -148,9 +153,9 @@ pub fn run(suits: usize, pairs: usize, seconds: f64) -> Result<()> {
         .copied()
         .take_while(|t| t - t0 < seconds)
         .collect();
-    let skipped = emitted
-        .last()
-        .map_or(0, |l| ((l - t0) * 100.0).round() as u64 + 1 - emitted.len() as u64);
+    let skipped = emitted.last().map_or(0, |l| {
+        ((l - t0) * 100.0).round() as u64 + 1 - emitted.len() as u64
+    });
     let e = &outcome.entry;
     let received: u64 = e.devices.iter().map(|d| d.raw_records).sum();
     let lost: u64 = e.devices.iter().map(|d| d.lost).sum();
@@ -192,8 +197,15 @@ pub fn run(suits: usize, pairs: usize, seconds: f64) -> Result<()> {
             100.0 * emit_cpu / wall_s
         );
     }
-    ensure!(interior == 0, "{interior} stalls: a streaming device was taken for silent");
-    ensure!(received == sent, "{} datagrams were not logged", sent - received);
+    ensure!(
+        interior == 0,
+        "{interior} stalls: a streaming device was taken for silent"
+    );
+    ensure!(
+        received == sent,
+        "{} datagrams were not logged",
+        sent - received
+    );
     ensure!(
         lost == skipped * pairs as u64 && malformed == 0,
         "losses on loopback beyond the {} rows the simulated app skipped",

@@ -25,10 +25,11 @@ fn the_demo_chain_runs_end_to_end() {
     let read = |p: &str| -> Value {
         serde_json::from_str(&std::fs::read_to_string(out.path().join(p)).unwrap()).unwrap()
     };
-    // The dataset: 6 subjects x 3 activities, the split chosen, units recorded.
+    // The dataset: 6 subjects x 3 activities and the take recorded live, the
+    // split chosen, units recorded.
     let info = read("dataset/info.json");
     assert_eq!(info["subjects"], 6);
-    assert_eq!(info["takes"], 18);
+    assert_eq!(info["takes"], 19);
     assert_eq!(info["failed"], serde_json::json!([]));
     let splits = read("dataset/splits.json");
     assert_eq!(
@@ -108,7 +109,17 @@ fn the_demo_chain_runs_end_to_end() {
         md.contains("| OT (thresholds) |") && md.contains("| Ours (Ψ) |"),
         "{md}"
     );
-    assert!(md.matches("\n| S").count() >= 18, "sync rows: {md}");
+    assert!(md.matches("\n| S").count() >= 19, "sync rows: {md}");
     assert!(md.contains("## Sync of every take"));
+    // The live take: recorded, exported, built, synced, its counters shown.
+    assert!(md.contains("\n| S1 | walk_2 |"), "{md}");
+    assert!(md.contains("## The live take"), "{md}");
+    assert!(md.contains("| suit | mvn |") && md.contains("| insoles | opengo |"), "{md}");
+    let session = read("sessions/demo/session.json");
+    let take = &session["takes"][0];
+    assert_eq!(take["name"], "walk_2");
+    assert_eq!(take["status"], "complete");
+    assert_eq!(take["devices"][0]["lost"], 0);
+    assert_eq!(take["devices"][0]["malformed"], 0);
     assert!(stdout.contains("where everything is"), "{stdout}");
 }

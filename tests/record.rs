@@ -70,9 +70,7 @@ fn start(dir: &Path, config: &Path, take: &str, wrap: Option<&str>) -> Child {
             c.arg("-c").arg(format!(
                 "{shell}; exec \"$0\" record --config \"$1\" --take \"$2\" --plain",
             ));
-            c.arg(env!("CARGO_BIN_EXE_underfoot"))
-                .arg(config)
-                .arg(take);
+            c.arg(env!("CARGO_BIN_EXE_underfoot")).arg(config).arg(take);
             c
         }
         None => {
@@ -83,7 +81,7 @@ fn start(dir: &Path, config: &Path, take: &str, wrap: Option<&str>) -> Child {
             c
         }
     };
-    let child = cmd
+    let mut child = cmd
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -97,6 +95,8 @@ fn start(dir: &Path, config: &Path, take: &str, wrap: Option<&str>) -> Child {
         }
         std::thread::sleep(Duration::from_millis(20));
     }
+    let _ = child.kill();
+    let _ = child.wait();
     panic!("the recorder did not start its take");
 }
 
@@ -146,8 +146,18 @@ fn raw_in(path: &Path) -> (Vec<Vec<u8>>, bool) {
 fn output(mut child: Child) -> (Option<i32>, String, String) {
     let mut out = String::new();
     let mut err = String::new();
-    child.stdout.take().unwrap().read_to_string(&mut out).unwrap();
-    child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+    child
+        .stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut out)
+        .unwrap();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
     let status = child.wait().unwrap();
     (status.code(), out, err)
 }
@@ -171,7 +181,11 @@ fn sigkill_mid_take_keeps_every_sample_older_than_the_flush_period() {
         .arg("--json")
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let report: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(report[0]["take"], "walk_1");
     let (got, complete) = raw_in(&file);
@@ -197,7 +211,12 @@ fn sigkill_mid_take_keeps_every_sample_older_than_the_flush_period() {
     assert!(old > 300, "{old}");
     let m = manifest(dir.path()).unwrap();
     assert_eq!(m["takes"][0]["status"], "recovered");
-    assert!(m["takes"][0]["notes"][0].as_str().unwrap().contains("recovered"));
+    assert!(
+        m["takes"][0]["notes"][0]
+            .as_str()
+            .unwrap()
+            .contains("recovered")
+    );
     assert_eq!(
         m["takes"][0]["devices"][0]["raw_records"].as_u64().unwrap() as usize,
         got.len()
@@ -213,7 +232,13 @@ fn sigterm_finishes_the_take_cleanly() {
     let sent = send(port, 100);
     std::thread::sleep(Duration::from_millis(200));
     let pid = child.id().to_string();
-    assert!(Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
+    assert!(
+        Command::new("kill")
+            .args(["-TERM", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
     let (code, out, err) = output(child);
     assert_eq!(code, Some(0), "{out}\n{err}");
     assert!(out.contains("take t1"), "{out}");
@@ -234,7 +259,12 @@ fn a_full_disk_stops_the_take_with_a_clear_error_and_a_readable_file() {
     let config = write_config(dir.path(), port);
     // A 64 KiB file-size limit, with SIGXFSZ ignored so that writes fail
     // with EFBIG as they do with ENOSPC on a full disk.
-    let child = start(dir.path(), &config, "big", Some("ulimit -f 64; trap '' XFSZ"));
+    let child = start(
+        dir.path(),
+        &config,
+        "big",
+        Some("ulimit -f 64; trap '' XFSZ"),
+    );
     let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
     let layout = UdpLayout::all_channels();
     let mut buf = Vec::new();
@@ -244,7 +274,9 @@ fn a_full_disk_stops_the_take_with_a_clear_error_and_a_readable_file() {
     let pid = child.id();
     while t.elapsed() < Duration::from_secs(30)
         && Path::new(&format!("/proc/{pid}/stat")).exists()
-        && !std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default().contains(") Z")
+        && !std::fs::read_to_string(format!("/proc/{pid}/stat"))
+            .unwrap_or_default()
+            .contains(") Z")
     {
         datagram(&layout, i, &mut buf);
         sock.send_to(&buf, ("127.0.0.1", port)).unwrap();
@@ -296,7 +328,10 @@ fn a_capture_day_off_a_terminal_takes_commands_on_standard_input() {
                 .as_array()
                 .is_some_and(|a| a.iter().any(|x| x["name"] == name))
         }) {
-            assert!(t.elapsed() < Duration::from_secs(20), "take {name} did not start");
+            assert!(
+                t.elapsed() < Duration::from_secs(20),
+                "take {name} did not start"
+            );
             std::thread::sleep(Duration::from_millis(20));
         }
         std::thread::sleep(Duration::from_millis(300));
@@ -325,6 +360,11 @@ fn a_capture_day_off_a_terminal_takes_commands_on_standard_input() {
     assert!(m["config"].as_str().unwrap().contains("A. Tester"));
     // The stop waited for the END jump, then went on without it, and said so.
     let mut err = String::new();
-    child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
     assert!(err.contains("END sync jump"), "{err}");
 }

@@ -238,14 +238,11 @@ impl DeviceHealth {
         let mut recent: Vec<f64> = self.recent_latency.iter().map(|x| x.1).collect();
         recent.sort_by(f64::total_cmp);
         let q = |p: f64| {
-            (!recent.is_empty())
-                .then(|| recent[((p * recent.len() as f64).ceil() as usize).clamp(1, recent.len()) - 1])
+            (!recent.is_empty()).then(|| {
+                recent[((p * recent.len() as f64).ceil() as usize).clamp(1, recent.len()) - 1]
+            })
         };
-        let window = self
-            .arrivals
-            .iter()
-            .filter(|&&a| now_s - a <= 1.0)
-            .count();
+        let window = self.arrivals.iter().filter(|&&a| now_s - a <= 1.0).count();
         DeviceStatus {
             name: self.name.clone(),
             kind: self.kind.clone(),
@@ -342,10 +339,18 @@ mod tests {
     fn a_device_clock_step_is_reported() {
         let mut h = DeviceHealth::new("suit", "mvn", Duration::from_millis(500), None);
         let c = Counters::default();
-        assert!(h.on_sample(1.0, Some(0.5), KeyValue::None, None, c).is_empty());
-        assert!(h.on_sample(1.01, Some(0.51), KeyValue::None, None, c).is_empty());
+        assert!(
+            h.on_sample(1.0, Some(0.5), KeyValue::None, None, c)
+                .is_empty()
+        );
+        assert!(
+            h.on_sample(1.01, Some(0.51), KeyValue::None, None, c)
+                .is_empty()
+        );
         let e = h.on_sample(1.02, Some(0.02), KeyValue::None, None, c);
-        assert!(matches!(e[0], HealthEvent::ClockJump { step_s, .. } if (step_s + 0.5).abs() < 1e-9));
+        assert!(
+            matches!(e[0], HealthEvent::ClockJump { step_s, .. } if (step_s + 0.5).abs() < 1e-9)
+        );
         assert!(h.status(1.03).clock_jump_s.is_some());
     }
 }

@@ -74,11 +74,7 @@ impl JumpWatch {
             }
         }
         self.buf.push_back((t, host_s, value));
-        while self
-            .buf
-            .front()
-            .is_some_and(|&(a, _, _)| t - a > WINDOW_S)
-        {
+        while self.buf.front().is_some_and(|&(a, _, _)| t - a > WINDOW_S) {
             self.buf.pop_front();
         }
         if host_s - self.last_run_host_s < EVERY_S {
@@ -157,7 +153,10 @@ pub fn confirmed(per_device: &[Vec<LiveJump>], tolerance_s: f64) -> Vec<f64> {
         }
         let devices = per_device
             .iter()
-            .filter(|v| v.iter().any(|j| (j.landing_s - all[i]).abs() <= tolerance_s))
+            .filter(|v| {
+                v.iter()
+                    .any(|j| (j.landing_s - all[i]).abs() <= tolerance_s)
+            })
             .count();
         if devices >= need.max(1) {
             out.push(all[i..=k].iter().sum::<f64>() / (k - i + 1) as f64);
@@ -190,7 +189,10 @@ mod tests {
         let (when, j) = seen[0];
         assert!((j.takeoff_s - 5.003).abs() < 0.03, "{j:?}");
         assert!((j.landing_s - 5.403).abs() < 0.03, "{j:?}");
-        assert!(when > 5.4 + SETTLE_S && when < 5.4 + SETTLE_S + 0.3, "{when}");
+        assert!(
+            when > 5.4 + SETTLE_S && when < 5.4 + SETTLE_S + 0.3,
+            "{when}"
+        );
     }
 
     #[test]

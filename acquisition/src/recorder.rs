@@ -153,7 +153,12 @@ impl Recorder {
         let path = self.dir.join(&file);
         let start = Instant::now();
         let start_utc: DateTime<Utc> = Utc::now();
-        let specs: Vec<_> = self.config.devices.iter().map(samples::channel_spec).collect();
+        let specs: Vec<_> = self
+            .config
+            .devices
+            .iter()
+            .map(samples::channel_spec)
+            .collect();
         let mut meta = BTreeMap::new();
         meta.insert("take".into(), name.to_string());
         meta.insert("session".into(), self.session_name());
@@ -337,9 +342,10 @@ async fn shutdown_signal() {
     #[cfg(unix)]
     {
         use tokio::signal::unix::{SignalKind, signal};
-        let (Ok(mut int), Ok(mut term)) =
-            (signal(SignalKind::interrupt()), signal(SignalKind::terminate()))
-        else {
+        let (Ok(mut int), Ok(mut term)) = (
+            signal(SignalKind::interrupt()),
+            signal(SignalKind::terminate()),
+        ) else {
             return std::future::pending().await;
         };
         tokio::select! {
@@ -365,7 +371,9 @@ fn send_raw(
         dev,
         host_s,
         utc_ns,
-        device_ns: device_s.filter(|t| *t >= 0.0).map(|t| (t * 1e9).round() as u64),
+        device_ns: device_s
+            .filter(|t| *t >= 0.0)
+            .map(|t| (t * 1e9).round() as u64),
         bytes,
     });
 }
@@ -394,7 +402,14 @@ async fn open_device(
                 let device_s = Header::parse(bytes)
                     .ok()
                     .map(|h| f64::from(h.time_code_ms) / 1000.0);
-                send_raw(&tap, dev, stamp.host_time_s, stamp.utc_ns, device_s, bytes.to_vec());
+                send_raw(
+                    &tap,
+                    dev,
+                    stamp.host_time_s,
+                    stamp.utc_ns,
+                    device_s,
+                    bytes.to_vec(),
+                );
             });
             Ok(tokio::spawn(async move {
                 loop {
@@ -436,7 +451,14 @@ async fn open_device(
                     .parse_datagram(bytes, &mut scratch)
                     .ok()
                     .map(|()| scratch.time_s);
-                send_raw(&tap, dev, stamp.host_time_s, stamp.utc_ns, device_s, bytes.to_vec());
+                send_raw(
+                    &tap,
+                    dev,
+                    stamp.host_time_s,
+                    stamp.utc_ns,
+                    device_s,
+                    bytes.to_vec(),
+                );
             });
             Ok(tokio::spawn(async move {
                 loop {
@@ -466,7 +488,9 @@ async fn open_device(
             let baud = d.baud();
             let name = d.name.clone();
             let first = open_xbus(path.clone(), baud, clock).await?;
-            Ok(tokio::spawn(xbus_task(dev, name, path, baud, clock, first, tx)))
+            Ok(tokio::spawn(xbus_task(
+                dev, name, path, baud, clock, first, tx,
+            )))
         }
         DeviceKind::Ble => {
             let transport = ble.ok_or("no BLE transport")?;
@@ -487,7 +511,14 @@ async fn open_device(
                     match driver.next().await {
                         Some(Ok(s)) => {
                             let st = s.stamped.stamp;
-                            send_raw(&tx, dev, st.host_time_s, st.utc_ns, st.device_time_s, s.raw.clone());
+                            send_raw(
+                                &tx,
+                                dev,
+                                st.host_time_s,
+                                st.utc_ns,
+                                st.device_time_s,
+                                s.raw.clone(),
+                            );
                             let ev = Event::Sample {
                                 dev,
                                 host_s: st.host_time_s,
@@ -560,7 +591,14 @@ async fn xbus_task(
             match d.next_record().await {
                 Some(Ok(rec)) => {
                     let st = rec.stamped.stamp;
-                    send_raw(&tx, dev, st.host_time_s, st.utc_ns, st.device_time_s, rec.raw);
+                    send_raw(
+                        &tx,
+                        dev,
+                        st.host_time_s,
+                        st.utc_ns,
+                        st.device_time_s,
+                        rec.raw,
+                    );
                     let mut counters = base;
                     counters.add(&d.counters());
                     let ev = Event::Sample {

@@ -66,7 +66,10 @@ pub fn recover_session(dir: &Path, take: Option<&str>) -> Result<Vec<RecoveredTa
             r.scan.chunks,
             r.scan.readable_bytes,
             r.scan.file_bytes,
-            r.scan.stopped_by.as_deref().unwrap_or("the file ended cleanly"),
+            r.scan
+                .stopped_by
+                .as_deref()
+                .unwrap_or("the file ended cleanly"),
         ));
         manifest.save(dir)?;
         out.push(RecoveredTake {

@@ -53,7 +53,10 @@ fn write_log(path: &std::path::Path, n: u64, flush_every: u64, finish: bool, c: 
     }
 }
 
-fn raw_messages(path: &std::path::Path) -> (Vec<(String, u64, u64, Vec<u8>)>, bool) {
+/// A raw message as read back: topic, log time, publish time, bytes.
+type Logged = (String, u64, u64, Vec<u8>);
+
+fn raw_messages(path: &std::path::Path) -> (Vec<Logged>, bool) {
     let mut out = Vec::new();
     let s = scan(path, |m| {
         if m.channel.topic.ends_with("/raw") {
@@ -80,7 +83,7 @@ fn a_finished_log_reads_back_exactly() {
         assert_eq!(msgs.len(), 500);
         for (i, (topic, log, publish, data)) in msgs.iter().enumerate() {
             let i = i as u64;
-            assert_eq!(topic, if i % 2 == 0 { "a/raw" } else { "b/raw" });
+            assert_eq!(topic, if i.is_multiple_of(2) { "a/raw" } else { "b/raw" });
             assert_eq!(*log, 1_700_000_000_000_000_000 + i * 1_000_000);
             assert_eq!(*publish, i * 10_000_000);
             assert_eq!(*data, payload(i));
@@ -135,7 +138,10 @@ fn not_an_mcap_file_is_a_clear_error() {
     let path = dir.path().join("x.mcap");
     std::fs::write(&path, b"hello world, not mcap").unwrap();
     let e = scan(&path, |_| {}).unwrap_err().to_string();
-    assert!(e.contains("x.mcap") && e.contains("not an MCAP file"), "{e}");
+    assert!(
+        e.contains("x.mcap") && e.contains("not an MCAP file"),
+        "{e}"
+    );
 }
 
 proptest! {

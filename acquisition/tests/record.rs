@@ -14,20 +14,20 @@ use std::time::Duration;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use tokio::sync::watch;
+use underfoot_acquisition::SessionConfig;
+use underfoot_acquisition::export::{ExportOptions, export_take};
 use underfoot_acquisition::manifest::{Manifest, TakeStatus};
 use underfoot_acquisition::rawlog::scan;
 use underfoot_acquisition::recorder::{Recorder, StopReason};
 use underfoot_acquisition::status::LiveStatus;
-use underfoot_acquisition::SessionConfig;
-use underfoot_acquisition::export::{ExportOptions, export_take};
 use underfoot_dataset::build::{BuildOptions, Outcome, build};
 use underfoot_dataset::vgrf::vgrf;
-use underfoot_sync::{SyncOptions, open_take, read_take, sync_take};
 use underfoot_drivers::Side;
 use underfoot_sim::stream::ble::{SimBleConfig, SimBleTransport, take_samples};
 use underfoot_sim::stream::xbus::{MtiConfig, MtiEmitter, PtyPair};
 use underfoot_sim::stream::{MvnEmitterConfig, OpenGoEmitterConfig, emit_mvn, emit_opengo};
 use underfoot_sim::{Activity, Take, TakeConfig, random_subject};
+use underfoot_sync::{SyncOptions, open_take, read_take, sync_take};
 
 pub fn take(seconds: f64, seed: u64) -> Take {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -92,7 +92,10 @@ fn runtime() -> tokio::runtime::Runtime {
 /// Raw messages per topic in a take's log.
 fn raw_counts(path: &Path) -> std::collections::BTreeMap<String, u64> {
     let mut n = std::collections::BTreeMap::new();
-    scan(path, |m| *n.entry(m.channel.topic.clone()).or_insert(0) += 1).unwrap();
+    scan(path, |m| {
+        *n.entry(m.channel.topic.clone()).or_insert(0) += 1
+    })
+    .unwrap();
     n
 }
 
@@ -249,9 +252,14 @@ path = "{}"
     let (mvnx, text) = truth.file_bytes().unwrap();
     let (m2, i2) = read_take(&mvnx[..], "sim.mvnx", &text[..], "sim.txt").unwrap();
     let direct = vgrf_error(&truth, &m2, &i2);
-    println!("per-foot vGRF RMSE against the truth: recorded {recorded:.4} BW, files {direct:.4} BW");
+    println!(
+        "per-foot vGRF RMSE against the truth: recorded {recorded:.4} BW, files {direct:.4} BW"
+    );
     assert!(recorded < 0.05, "{recorded}");
-    assert!(recorded <= direct * 1.1 + 0.002, "recorded {recorded}, files {direct}");
+    assert!(
+        recorded <= direct * 1.1 + 0.002,
+        "recorded {recorded}, files {direct}"
+    );
     // And it builds into a dataset like any vendor export: the 4 s of
     // walking, trimmed of the jumps, at 100 Hz.
     let reports = build(
@@ -276,8 +284,13 @@ fn vgrf_error(
     motion: &underfoot_sync::MotionTrack,
     insoles: &[underfoot_sync::InsoleTrack; 2],
 ) -> f64 {
-    let r = sync_take("walk_1", motion, [&insoles[0], &insoles[1]], &SyncOptions::default())
-        .unwrap();
+    let r = sync_take(
+        "walk_1",
+        motion,
+        [&insoles[0], &insoles[1]],
+        &SyncOptions::default(),
+    )
+    .unwrap();
     let truth = take.truth_frames();
     let s = &take.subject.subject;
     let a = &r.take;
@@ -354,7 +367,10 @@ fn a_device_silent_for_two_seconds_is_reported_within_one_and_leaves_a_gap() {
             let mut first = None;
             while status_rx.changed().await.is_ok() {
                 let s = status_rx.borrow().clone();
-                if first.is_none() && s.devices.first().is_some_and(|d| d.stalled) && s.elapsed_s > 0.5 {
+                if first.is_none()
+                    && s.devices.first().is_some_and(|d| d.stalled)
+                    && s.elapsed_s > 0.5
+                {
                     first = Some(s.elapsed_s);
                 }
             }
