@@ -114,7 +114,10 @@ fn the_demo_chain_runs_end_to_end() {
     // The live take: recorded, exported, built, synced, its counters shown.
     assert!(md.contains("\n| S1 | walk_2 |"), "{md}");
     assert!(md.contains("## The live take"), "{md}");
-    assert!(md.contains("| suit | mvn |") && md.contains("| insoles | opengo |"), "{md}");
+    assert!(
+        md.contains("| suit | mvn |") && md.contains("| insoles | opengo |"),
+        "{md}"
+    );
     let session = read("sessions/demo/session.json");
     let take = &session["takes"][0];
     assert_eq!(take["name"], "walk_2");

@@ -29,28 +29,22 @@ fn free_port() -> u16 {
 
 /// A session config with one OpenGo insole pair on `port`.
 fn write_config(dir: &Path, port: u16) -> PathBuf {
+    write_session(
+        dir,
+        "",
+        &format!(
+            "[[device]]\nname = \"insoles\"\nkind = \"opengo\"\nport = {port}\naddress = \"127.0.0.1\"\n"
+        ),
+    )
+}
+
+/// `session.toml` with the minimal subject (plus `subject_extra` lines) and `devices`.
+fn write_session(dir: &Path, subject_extra: &str, devices: &str) -> PathBuf {
     let path = dir.join("session.toml");
     std::fs::write(
         &path,
         format!(
-            r#"
-[subject]
-id = "S1"
-weight_kg = 72.5
-height_m = 1.78
-shoe_length_cm = 27.0
-insole_size = 7
-
-[output]
-dir = "sessions/day1"
-flush_ms = {FLUSH_MS}
-
-[[device]]
-name = "insoles"
-kind = "opengo"
-port = {port}
-address = "127.0.0.1"
-"#
+            "[subject]\nid = \"S1\"\nweight_kg = 72.5\nheight_m = 1.78\nshoe_length_cm = 27.0\ninsole_size = 7\n{subject_extra}\n[output]\ndir = \"sessions/day1\"\nflush_ms = {FLUSH_MS}\n\n{devices}"
         ),
     )
     .unwrap();
@@ -367,4 +361,66 @@ fn a_capture_day_off_a_terminal_takes_commands_on_standard_input() {
         .read_to_string(&mut err)
         .unwrap();
     assert!(err.contains("END sync jump"), "{err}");
+}
+
+#[test]
+fn a_session_recorded_from_the_simulators_streams_builds_directly() {
+    let dir = tempfile::tempdir().unwrap();
+    let (suit, insoles) = (free_port(), free_port());
+    let device = |name: &str, kind: &str, port: u16| {
+        format!(
+            "[[device]]\nname = \"{name}\"\nkind = \"{kind}\"\nport = {port}\naddress = \"127.0.0.1\"\n\n"
+        )
+    };
+    let config = write_session(
+        dir.path(),
+        "sex = \"M\"\nage_years = 30\narm_span_cm = 178.0\n",
+        &(device("suit", "mvn", suit) + &device("insoles", "opengo", insoles)),
+    );
+    let child = start(dir.path(), &config, "walk_1", None);
+    let stream = |kind: &str, port: u16| {
+        bin()
+            .args(["sim", "stream", kind, "--to"])
+            .arg(format!("127.0.0.1:{port}"))
+            .args(["--activity", "walk", "--seconds", "3", "--seed", "4"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap()
+    };
+    let (mut a, mut b) = (stream("mvn", suit), stream("opengo", insoles));
+    assert!(a.wait().unwrap().success() && b.wait().unwrap().success());
+    std::thread::sleep(Duration::from_millis(500));
+    let pid = child.id().to_string();
+    assert!(
+        Command::new("kill")
+            .args(["-INT", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let (code, out, err) = output(child);
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    let session = dir.path().join("sessions/day1");
+    let o = bin()
+        .arg("build")
+        .arg(&session)
+        .arg("--out")
+        .arg(dir.path().join("dataset"))
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{text}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(text.contains("exported walk_1"), "{text}");
+    assert!(text.contains("1 takes built"), "{text}");
+    assert!(
+        session
+            .join("export/underpressure/S1/xsens.mvnx/walk_1.mvnx")
+            .exists()
+    );
+    assert!(session.join("export/underpressure/subjects.csv").exists());
 }

@@ -83,7 +83,14 @@ fn a_finished_log_reads_back_exactly() {
         assert_eq!(msgs.len(), 500);
         for (i, (topic, log, publish, data)) in msgs.iter().enumerate() {
             let i = i as u64;
-            assert_eq!(topic, if i.is_multiple_of(2) { "a/raw" } else { "b/raw" });
+            assert_eq!(
+                topic,
+                if i.is_multiple_of(2) {
+                    "a/raw"
+                } else {
+                    "b/raw"
+                }
+            );
             assert_eq!(*log, 1_700_000_000_000_000_000 + i * 1_000_000);
             assert_eq!(*publish, i * 10_000_000);
             assert_eq!(*data, payload(i));
@@ -142,6 +149,62 @@ fn not_an_mcap_file_is_a_clear_error() {
         e.contains("x.mcap") && e.contains("not an MCAP file"),
         "{e}"
     );
+}
+
+/// The official Python MCAP reader (`pip install mcap zstandard lz4`; installed
+/// by `.ci/run`) reads our logs, zstd and lz4, and finds exactly what we wrote.
+#[test]
+fn the_python_mcap_library_reads_our_logs() {
+    use sha2::{Digest, Sha256};
+    let probe = std::process::Command::new("python3")
+        .args(["-c", "import mcap, zstandard, lz4"])
+        .output();
+    if !matches!(&probe, Ok(o) if o.status.success()) {
+        eprintln!(
+            "skipped: python3 with mcap, zstandard and lz4 is not available (pip install mcap zstandard lz4)"
+        );
+        return;
+    }
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/python/read_mcap.py");
+    for c in [Compression::Zstd, Compression::Lz4] {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("t1.mcap");
+        write_log(&path, 300, 40, true, c);
+        let o = std::process::Command::new("python3")
+            .arg(script)
+            .arg(&path)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(v["profile"], "underfoot");
+        assert_eq!(v["message_count"], 600);
+        assert_eq!(v["metadata"]["underfoot.take"]["take"], "t1");
+        for (dev, first) in [("a", 0u64), ("b", 1)] {
+            let raw = &v["topics"][format!("{dev}/raw")];
+            assert_eq!(raw["message_encoding"], "opengo-udp-text");
+            assert!(raw["schema"].is_null());
+            assert_eq!(raw["messages"], 150);
+            assert_eq!(raw["metadata"]["device"], dev);
+            assert_eq!(raw["metadata"]["rate_hz"], "100");
+            assert_eq!(
+                raw["first_log_time"],
+                1_700_000_000_000_000_000u64 + first * 1_000_000
+            );
+            assert_eq!(raw["first_publish_time"], first * 10_000_000);
+            let mut h = Sha256::new();
+            for i in (first..300).step_by(2) {
+                h.update(payload(i));
+            }
+            let expected: String = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
+            assert_eq!(raw["sha256"], expected.as_str(), "{c:?} {dev}");
+            let samples = &v["topics"][format!("{dev}/samples")];
+            assert_eq!(samples["message_encoding"], "json");
+            assert_eq!(samples["schema"], "underfoot.Test");
+            assert_eq!(samples["schema_encoding"], "jsonschema");
+            assert_eq!(samples["messages"], 150);
+        }
+    }
 }
 
 proptest! {
