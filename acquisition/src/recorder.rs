@@ -132,6 +132,45 @@ impl Recorder {
             .unwrap_or_default()
     }
 
+    /// Binds or opens every device; on a failure the ones already open are
+    /// stopped again.
+    async fn open_devices(
+        &mut self,
+        clock: HostClock,
+        tx: &std_mpsc::Sender<Event>,
+    ) -> Result<Vec<tokio::task::JoinHandle<()>>, AcqError> {
+        let mut tasks: Vec<tokio::task::JoinHandle<()>> = Vec::new();
+        let weight_kg = self.config.subject.weight_kg;
+        for (i, d) in self.config.devices.iter().enumerate() {
+            let opened = async {
+                let ble = if d.kind == DeviceKind::Ble {
+                    Some(match self.ble.get_mut(&d.name) {
+                        Some(f) => f(),
+                        None => Box::new(
+                            underfoot_drivers::ble::BtleplugTransport::new()
+                                .await
+                                .map_err(|e| e.to_string())?,
+                        ) as Box<dyn BleTransport>,
+                    })
+                } else {
+                    None
+                };
+                open_device(i, d, clock, tx.clone(), weight_kg, ble).await
+            }
+            .await;
+            match opened {
+                Ok(t) => tasks.push(t),
+                Err(e) => {
+                    for t in &tasks {
+                        t.abort();
+                    }
+                    return Err(AcqError::device(&d.name, e));
+                }
+            }
+        }
+        Ok(tasks)
+    }
+
     /// Records one take until `duration` passes, `stop` turns true, SIGINT or
     /// SIGTERM arrives, or the log cannot be written. Status snapshots go to
     /// `status` a few times a second.
@@ -210,25 +249,21 @@ impl Recorder {
         let (tx, rx) = std_mpsc::channel::<Event>();
         let (fail_tx, mut fail_rx) = mpsc::unbounded_channel::<()>();
         let clock = HostClock::starting_at(start);
-        let mut tasks = Vec::new();
-        for (i, d) in self.config.devices.iter().enumerate() {
-            let ble = if d.kind == DeviceKind::Ble {
-                Some(match self.ble.get_mut(&d.name) {
-                    Some(f) => f(),
-                    None => Box::new(
-                        underfoot_drivers::ble::BtleplugTransport::new()
-                            .await
-                            .map_err(|e| AcqError::device(&d.name, e))?,
-                    ) as Box<dyn BleTransport>,
-                })
-            } else {
-                None
-            };
-            let task = open_device(i, d, clock, tx.clone(), self.config.subject.weight_kg, ble)
-                .await
-                .map_err(|e| AcqError::device(&d.name, e))?;
-            tasks.push(task);
-        }
+        let tasks = match self.open_devices(clock, &tx).await {
+            Ok(t) => t,
+            Err(e) => {
+                // Nothing was recorded: the log is closed as a valid empty
+                // file and the take marked failed, with the reason.
+                let _ = log.finish();
+                if let Some(t) = self.manifest.take_mut(name) {
+                    t.status = TakeStatus::Failed;
+                    t.stop_utc = Some(Utc::now().to_rfc3339_opts(SecondsFormat::Millis, true));
+                    t.notes.push(format!("not started: {e}"));
+                }
+                self.manifest.save(&self.dir)?;
+                return Err(e);
+            }
+        };
 
         let health: Vec<DeviceHealth> = self
             .config

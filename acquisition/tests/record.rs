@@ -403,3 +403,34 @@ fn a_device_silent_for_two_seconds_is_reported_within_one_and_leaves_a_gap() {
     let m = Manifest::load(dir.path()).unwrap();
     assert_eq!(m.take("gap").unwrap().devices[0].gaps, d.gaps);
 }
+
+#[test]
+fn a_device_that_cannot_be_opened_fails_the_take_cleanly() {
+    let take = take(4.0, 7);
+    let dir = tempfile::tempdir().unwrap();
+    let (free, taken) = (free_port(), UdpSocket::bind("127.0.0.1:0").unwrap());
+    let busy = taken.local_addr().unwrap().port();
+    let devices = format!(
+        "[[device]]\nname = \"insoles\"\nkind = \"opengo\"\nport = {free}\naddress = \"127.0.0.1\"\n\n[[device]]\nname = \"suit\"\nkind = \"mvn\"\nport = {busy}\naddress = \"127.0.0.1\"\n"
+    );
+    let cfg = config(dir.path(), &take, &devices);
+    let mut rec = Recorder::open(cfg, devices).unwrap();
+    let (_stop_tx, stop_rx) = watch::channel(false);
+    let (status_tx, _status_rx) = watch::channel(LiveStatus::idle("s"));
+    let e = runtime()
+        .block_on(rec.record_take("t1", Some(Duration::from_secs(5)), stop_rx, status_tx))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("suit") && e.contains(&busy.to_string()), "{e}");
+    let m = Manifest::load(dir.path()).unwrap();
+    let t = m.take("t1").unwrap();
+    assert_eq!(t.status, TakeStatus::Failed);
+    assert!(t.notes[0].contains("not started"), "{:?}", t.notes);
+    // The file is a valid, finished, empty log.
+    let s = scan(&dir.path().join("t1.mcap"), |_| {}).unwrap();
+    assert!(s.complete);
+    assert_eq!(s.messages, 0);
+    // The insoles' port was given back: another take can bind it.
+    UdpSocket::bind(("127.0.0.1", free)).unwrap();
+    drop(taken);
+}
