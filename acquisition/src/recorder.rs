@@ -132,6 +132,54 @@ impl Recorder {
             .unwrap_or_default()
     }
 
+    /// The take's MCAP metadata record: who, what, when, with which config.
+    fn take_metadata(&self, name: &str, start_utc: &DateTime<Utc>) -> BTreeMap<String, String> {
+        let mut meta = BTreeMap::new();
+        meta.insert("take".into(), name.to_string());
+        meta.insert("session".into(), self.session_name());
+        meta.insert(
+            "subject".into(),
+            serde_json::to_string(&self.config.subject).unwrap_or_default(),
+        );
+        meta.insert(
+            "start_utc".into(),
+            start_utc.to_rfc3339_opts(SecondsFormat::Micros, true),
+        );
+        meta.insert("config".into(), self.config_text.clone());
+        meta
+    }
+
+    /// The manifest entry of a take starting now.
+    fn new_entry(&self, name: &str, file: String, start_utc: &DateTime<Utc>) -> TakeEntry {
+        TakeEntry {
+            name: name.to_string(),
+            file,
+            start_utc: start_utc.to_rfc3339_opts(SecondsFormat::Millis, true),
+            stop_utc: None,
+            status: TakeStatus::Recording,
+            // Listed from the start, so that a take killed before its first
+            // manifest refresh still names its devices.
+            devices: self
+                .config
+                .devices
+                .iter()
+                .map(|d| DeviceEntry {
+                    name: d.name.clone(),
+                    kind: d.kind.as_str().into(),
+                    received: 0,
+                    lost: 0,
+                    malformed: 0,
+                    out_of_order: 0,
+                    duplicated: 0,
+                    raw_records: 0,
+                    gaps: Vec::new(),
+                })
+                .collect(),
+            jumps: Vec::new(),
+            notes: Vec::new(),
+        }
+    }
+
     /// Binds or opens every device; on a failure the ones already open are
     /// stopped again.
     async fn open_devices(
@@ -198,51 +246,14 @@ impl Recorder {
             .iter()
             .map(samples::channel_spec)
             .collect();
-        let mut meta = BTreeMap::new();
-        meta.insert("take".into(), name.to_string());
-        meta.insert("session".into(), self.session_name());
-        meta.insert(
-            "subject".into(),
-            serde_json::to_string(&self.config.subject).unwrap_or_default(),
-        );
-        meta.insert(
-            "start_utc".into(),
-            start_utc.to_rfc3339_opts(SecondsFormat::Micros, true),
-        );
-        meta.insert("config".into(), self.config_text.clone());
+        let meta = self.take_metadata(name, &start_utc);
         let options = LogOptions {
             compression: self.config.output.compression,
             chunk_bytes: self.config.output.chunk_bytes,
             flush_period: self.config.flush_period(),
         };
         let log = RawLog::create(&path, options, &specs, meta)?;
-        let entry = TakeEntry {
-            name: name.to_string(),
-            file,
-            start_utc: start_utc.to_rfc3339_opts(SecondsFormat::Millis, true),
-            stop_utc: None,
-            status: TakeStatus::Recording,
-            // Listed from the start, so that a take killed before its first
-            // manifest refresh still names its devices.
-            devices: self
-                .config
-                .devices
-                .iter()
-                .map(|d| DeviceEntry {
-                    name: d.name.clone(),
-                    kind: d.kind.as_str().into(),
-                    received: 0,
-                    lost: 0,
-                    malformed: 0,
-                    out_of_order: 0,
-                    duplicated: 0,
-                    raw_records: 0,
-                    gaps: Vec::new(),
-                })
-                .collect(),
-            jumps: Vec::new(),
-            notes: Vec::new(),
-        };
+        let entry = self.new_entry(name, file, &start_utc);
         self.manifest.takes.push(entry);
         self.manifest.save(&self.dir)?;
 
@@ -423,101 +434,8 @@ async fn open_device(
     ble: Option<Box<dyn BleTransport>>,
 ) -> Result<tokio::task::JoinHandle<()>, String> {
     match d.kind {
-        DeviceKind::Mvn => {
-            let addr = d.listen_addr().ok_or("no port")?;
-            let transport = match d.transport() {
-                NetTransport::Udp => Transport::Udp,
-                NetTransport::Tcp => Transport::Tcp,
-            };
-            let mut rx = MvnReceiver::bind(addr, transport, clock)
-                .await
-                .map_err(|e| format!("cannot listen on {addr}: {e}"))?;
-            let tap = tx.clone();
-            rx.set_raw_tap(move |stamp, bytes| {
-                let device_s = Header::parse(bytes)
-                    .ok()
-                    .map(|h| f64::from(h.time_code_ms) / 1000.0);
-                send_raw(
-                    &tap,
-                    dev,
-                    stamp.host_time_s,
-                    stamp.utc_ns,
-                    device_s,
-                    bytes.to_vec(),
-                );
-            });
-            Ok(tokio::spawn(async move {
-                loop {
-                    match rx.next().await {
-                        Ok(p) => {
-                            let counters = rx.counters();
-                            let ev = match samples::mvn(&p.sample) {
-                                Some(decoded) => Event::Sample {
-                                    dev,
-                                    host_s: p.stamp.host_time_s,
-                                    utc_ns: p.stamp.utc_ns,
-                                    decoded,
-                                    counters,
-                                },
-                                None => Event::Counters { dev, counters },
-                            };
-                            if tx.send(ev).is_err() {
-                                return;
-                            }
-                        }
-                        Err(e) => {
-                            let _ = tx.send(Event::Warning(format!("device {dev}: {e}")));
-                            tokio::time::sleep(Duration::from_millis(100)).await;
-                        }
-                    }
-                }
-            }))
-        }
-        DeviceKind::OpenGo => {
-            let addr = d.listen_addr().ok_or("no port")?;
-            let layout = UdpLayout::parse(&samples::opengo_layout_spec(d))?;
-            let mut rx = OpenGoReceiver::bind(addr, layout.clone(), d.rate_hz(), clock)
-                .await
-                .map_err(|e| format!("cannot listen on {addr}: {e}"))?;
-            let tap = tx.clone();
-            let mut scratch = UdpSample::missing();
-            rx.set_raw_tap(move |stamp, bytes| {
-                let device_s = layout
-                    .parse_datagram(bytes, &mut scratch)
-                    .ok()
-                    .map(|()| scratch.time_s);
-                send_raw(
-                    &tap,
-                    dev,
-                    stamp.host_time_s,
-                    stamp.utc_ns,
-                    device_s,
-                    bytes.to_vec(),
-                );
-            });
-            Ok(tokio::spawn(async move {
-                loop {
-                    match rx.next().await {
-                        Ok(s) => {
-                            let ev = Event::Sample {
-                                dev,
-                                host_s: s.stamp.host_time_s,
-                                utc_ns: s.stamp.utc_ns,
-                                decoded: samples::opengo(&s.sample, weight_kg),
-                                counters: rx.counters(),
-                            };
-                            if tx.send(ev).is_err() {
-                                return;
-                            }
-                        }
-                        Err(e) => {
-                            let _ = tx.send(Event::Warning(format!("device {dev}: {e}")));
-                            tokio::time::sleep(Duration::from_millis(100)).await;
-                        }
-                    }
-                }
-            }))
-        }
+        DeviceKind::Mvn => open_mvn(dev, d, clock, tx).await,
+        DeviceKind::OpenGo => open_opengo(dev, d, clock, tx, weight_kg).await,
         DeviceKind::Xbus => {
             let path = d.path.clone().ok_or("no path")?;
             let baud = d.baud();
@@ -527,58 +445,176 @@ async fn open_device(
                 dev, name, path, baud, clock, first, tx,
             )))
         }
-        DeviceKind::Ble => {
-            let transport = ble.ok_or("no BLE transport")?;
-            let mut filter = ScanFilter::underfoot();
-            if let Some(n) = &d.ble_name {
-                filter.name = Some(n.clone());
-            }
-            if let Some(s) = &d.ble_service {
-                filter.service = Some(Uuid::parse_str(s).map_err(|e| e.to_string())?);
-            }
-            let config = BleConfig {
-                filter,
-                ..BleConfig::default()
-            };
-            let mut driver = BleInsoleDriver::new(transport, config).with_clock(clock);
-            Ok(tokio::spawn(async move {
-                loop {
-                    match driver.next().await {
-                        Some(Ok(s)) => {
-                            let st = s.stamped.stamp;
-                            send_raw(
-                                &tx,
-                                dev,
-                                st.host_time_s,
-                                st.utc_ns,
-                                st.device_time_s,
-                                s.raw.clone(),
-                            );
-                            let ev = Event::Sample {
-                                dev,
-                                host_s: st.host_time_s,
-                                utc_ns: st.utc_ns,
-                                decoded: samples::ble(&s, weight_kg),
-                                counters: driver.counters(),
-                            };
-                            if tx.send(ev).is_err() {
-                                return;
-                            }
-                        }
-                        Some(Err(e)) => {
-                            let _ = tx.send(Event::Warning(format!("device {dev}: {e}")));
-                        }
-                        None => {
-                            let _ = tx.send(Event::Warning(format!(
-                                "device {dev}: the BLE driver gave up reconnecting"
-                            )));
-                            return;
-                        }
+        DeviceKind::Ble => open_ble(dev, d, clock, tx, weight_kg, ble.ok_or("no BLE transport")?),
+    }
+}
+
+type Task = Result<tokio::task::JoinHandle<()>, String>;
+
+async fn open_mvn(
+    dev: usize,
+    d: &DeviceConfig,
+    clock: HostClock,
+    tx: std_mpsc::Sender<Event>,
+) -> Task {
+    let addr = d.listen_addr().ok_or("no port")?;
+    let transport = match d.transport() {
+        NetTransport::Udp => Transport::Udp,
+        NetTransport::Tcp => Transport::Tcp,
+    };
+    let mut rx = MvnReceiver::bind(addr, transport, clock)
+        .await
+        .map_err(|e| format!("cannot listen on {addr}: {e}"))?;
+    let tap = tx.clone();
+    rx.set_raw_tap(move |stamp, bytes| {
+        let device_s = Header::parse(bytes)
+            .ok()
+            .map(|h| f64::from(h.time_code_ms) / 1000.0);
+        send_raw(
+            &tap,
+            dev,
+            stamp.host_time_s,
+            stamp.utc_ns,
+            device_s,
+            bytes.to_vec(),
+        );
+    });
+    Ok(tokio::spawn(async move {
+        loop {
+            match rx.next().await {
+                Ok(p) => {
+                    let counters = rx.counters();
+                    let ev = match samples::mvn(&p.sample) {
+                        Some(decoded) => Event::Sample {
+                            dev,
+                            host_s: p.stamp.host_time_s,
+                            utc_ns: p.stamp.utc_ns,
+                            decoded,
+                            counters,
+                        },
+                        None => Event::Counters { dev, counters },
+                    };
+                    if tx.send(ev).is_err() {
+                        return;
                     }
                 }
-            }))
+                Err(e) => {
+                    let _ = tx.send(Event::Warning(format!("device {dev}: {e}")));
+                    tokio::time::sleep(Duration::from_millis(100)).await;
+                }
+            }
         }
+    }))
+}
+
+async fn open_opengo(
+    dev: usize,
+    d: &DeviceConfig,
+    clock: HostClock,
+    tx: std_mpsc::Sender<Event>,
+    weight_kg: f32,
+) -> Task {
+    let addr = d.listen_addr().ok_or("no port")?;
+    let layout = UdpLayout::parse(&samples::opengo_layout_spec(d))?;
+    let mut rx = OpenGoReceiver::bind(addr, layout.clone(), d.rate_hz(), clock)
+        .await
+        .map_err(|e| format!("cannot listen on {addr}: {e}"))?;
+    let tap = tx.clone();
+    let mut scratch = UdpSample::missing();
+    rx.set_raw_tap(move |stamp, bytes| {
+        let device_s = layout
+            .parse_datagram(bytes, &mut scratch)
+            .ok()
+            .map(|()| scratch.time_s);
+        send_raw(
+            &tap,
+            dev,
+            stamp.host_time_s,
+            stamp.utc_ns,
+            device_s,
+            bytes.to_vec(),
+        );
+    });
+    Ok(tokio::spawn(async move {
+        loop {
+            match rx.next().await {
+                Ok(s) => {
+                    let ev = Event::Sample {
+                        dev,
+                        host_s: s.stamp.host_time_s,
+                        utc_ns: s.stamp.utc_ns,
+                        decoded: samples::opengo(&s.sample, weight_kg),
+                        counters: rx.counters(),
+                    };
+                    if tx.send(ev).is_err() {
+                        return;
+                    }
+                }
+                Err(e) => {
+                    let _ = tx.send(Event::Warning(format!("device {dev}: {e}")));
+                    tokio::time::sleep(Duration::from_millis(100)).await;
+                }
+            }
+        }
+    }))
+}
+
+fn open_ble(
+    dev: usize,
+    d: &DeviceConfig,
+    clock: HostClock,
+    tx: std_mpsc::Sender<Event>,
+    weight_kg: f32,
+    transport: Box<dyn BleTransport>,
+) -> Task {
+    let mut filter = ScanFilter::underfoot();
+    if let Some(n) = &d.ble_name {
+        filter.name = Some(n.clone());
     }
+    if let Some(s) = &d.ble_service {
+        filter.service = Some(Uuid::parse_str(s).map_err(|e| e.to_string())?);
+    }
+    let config = BleConfig {
+        filter,
+        ..BleConfig::default()
+    };
+    let mut driver = BleInsoleDriver::new(transport, config).with_clock(clock);
+    Ok(tokio::spawn(async move {
+        loop {
+            match driver.next().await {
+                Some(Ok(s)) => {
+                    let st = s.stamped.stamp;
+                    send_raw(
+                        &tx,
+                        dev,
+                        st.host_time_s,
+                        st.utc_ns,
+                        st.device_time_s,
+                        s.raw.clone(),
+                    );
+                    let ev = Event::Sample {
+                        dev,
+                        host_s: st.host_time_s,
+                        utc_ns: st.utc_ns,
+                        decoded: samples::ble(&s, weight_kg),
+                        counters: driver.counters(),
+                    };
+                    if tx.send(ev).is_err() {
+                        return;
+                    }
+                }
+                Some(Err(e)) => {
+                    let _ = tx.send(Event::Warning(format!("device {dev}: {e}")));
+                }
+                None => {
+                    let _ = tx.send(Event::Warning(format!(
+                        "device {dev}: the BLE driver gave up reconnecting"
+                    )));
+                    return;
+                }
+            }
+        }
+    }))
 }
 
 async fn open_xbus(path: String, baud: u32, clock: HostClock) -> Result<XbusDevice, String> {
