@@ -212,10 +212,11 @@ pub fn run_demo(cfg: &DemoConfig, dir: &Path) -> Result<DemoOutcome> {
         let live = crate::demo_live::record(dir, &raw, subject, cfg.live.seconds, cfg.live.seed)?;
         let lost: u64 = live.entry.devices.iter().map(|d| d.lost).sum();
         println!(
-            "  recorded  {} of {} live on loopback (MVN + OpenGo UDP): {} bytes of MCAP, {lost} lost, {} sync jumps confirmed, exported in {:.1} s",
+            "  recorded  {} of {} live on loopback (MVN + OpenGo UDP): {} bytes of MCAP, {lost} lost ({} time stamps the simulated app skipped), {} sync jumps confirmed, exported in {:.1} s",
             live.entry.name,
             live.export.subject,
             live.bytes,
+            live.skipped_by_app,
             live.jumps_confirmed,
             t.elapsed().as_secs_f64()
         );

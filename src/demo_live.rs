@@ -27,6 +27,8 @@ pub struct LiveTake {
     pub bytes: u64,
     pub latency_p99_ms: Option<f64>,
     pub jumps_confirmed: usize,
+    /// Time stamps the simulated app skipped (never sent, counted as lost).
+    pub skipped_by_app: u64,
 }
 
 fn free_port() -> Result<u16> {
@@ -164,6 +166,14 @@ address = "127.0.0.1"
         logged("insoles")
     );
     let jumps_confirmed = status_rx.borrow().jumps_confirmed.len();
+    // The simulated app skips a time stamp now and then, as the real one does.
+    let export_truth = take.opengo();
+    let skipped_by_app = match (export_truth.time_s.first(), export_truth.time_s.last()) {
+        (Some(a), Some(b)) => {
+            (((b - a) * 100.0).round() as u64 + 1).saturating_sub(export_truth.rows() as u64)
+        }
+        _ => 0,
+    };
     Ok(LiveTake {
         entry: outcome.entry,
         export,
@@ -171,6 +181,7 @@ address = "127.0.0.1"
         bytes: outcome.bytes,
         latency_p99_ms: outcome.latency.quantile(0.99),
         jumps_confirmed,
+        skipped_by_app,
     })
 }
 
@@ -178,7 +189,7 @@ address = "127.0.0.1"
 pub fn section(live: &LiveTake) -> String {
     let e = &live.entry;
     let mut md = format!(
-        "\n## The live take\n\n`{}` of {} was recorded live from the simulator's suit (MVN UDP) and insoles (OpenGo UDP) on loopback by `underfoot record`'s recorder into `{}` ({} bytes of MCAP, receive-to-disk p99 {:.1} ms), exported with `export-take` ({} suit frames at {:.0} Hz, {} insole rows) and built with the simulated takes; its sync is in the table above. Sync jumps confirmed live: {}.\n\n| device | kind | received | lost | malformed | raw records | gaps |\n|---|---|---|---|---|---|---|\n",
+        "\n## The live take\n\n`{}` of {} was recorded live from the simulator's suit (MVN UDP) and insoles (OpenGo UDP) on loopback by `underfoot record`'s recorder into `{}` ({} bytes of MCAP, receive-to-disk p99 {:.1} ms), exported with `export-take` ({} suit frames at {:.0} Hz, {} insole rows) and built with the simulated takes; its sync is in the table above. Sync jumps confirmed live: {}. The insoles' `lost` counts the {} time stamp(s) the simulated app skipped (never sent).\n\n| device | kind | received | lost | malformed | raw records | gaps |\n|---|---|---|---|---|---|---|\n",
         e.name,
         live.export.subject,
         live.session.join(&e.file).display(),
@@ -188,6 +199,7 @@ pub fn section(live: &LiveTake) -> String {
         live.export.suit_rate_hz,
         live.export.insole_rows,
         live.jumps_confirmed,
+        live.skipped_by_app,
     );
     for d in &e.devices {
         let _ = writeln!(
