@@ -71,6 +71,23 @@ pub struct DeviceEntry {
     pub gaps: Vec<Gap>,
 }
 
+impl DeviceEntry {
+    /// A device before its first sample.
+    pub fn new(name: &str, kind: &str) -> DeviceEntry {
+        DeviceEntry {
+            name: name.to_string(),
+            kind: kind.to_string(),
+            received: 0,
+            lost: 0,
+            malformed: 0,
+            out_of_order: 0,
+            duplicated: 0,
+            raw_records: 0,
+            gaps: Vec::new(),
+        }
+    }
+}
+
 /// A stretch with no data from a device, seconds since the take's start
 /// (host clock); `stop_s` is `None` while it lasts.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

@@ -16,7 +16,7 @@ use tokio::sync::{mpsc, watch};
 use underfoot_drivers::ble::{BleConfig, BleInsoleDriver, BleTransport, ScanFilter, Uuid};
 use underfoot_drivers::counters::Counters;
 use underfoot_drivers::mvn_stream::{Header, MvnReceiver, Transport};
-use underfoot_drivers::opengo::{OpenGoReceiver, UdpLayout, UdpSample};
+use underfoot_drivers::opengo::{OpenGoReceiver, UdpLayout};
 use underfoot_drivers::stamp::HostClock;
 use underfoot_drivers::xbus::{NumberFormat, XbusDevice, XbusError};
 
@@ -163,17 +163,7 @@ impl Recorder {
                 .config
                 .devices
                 .iter()
-                .map(|d| DeviceEntry {
-                    name: d.name.clone(),
-                    kind: d.kind.as_str().into(),
-                    received: 0,
-                    lost: 0,
-                    malformed: 0,
-                    out_of_order: 0,
-                    duplicated: 0,
-                    raw_records: 0,
-                    gaps: Vec::new(),
-                })
+                .map(|d| DeviceEntry::new(&d.name, d.kind.as_str()))
                 .collect(),
             jumps: Vec::new(),
             notes: Vec::new(),
@@ -516,16 +506,12 @@ async fn open_opengo(
 ) -> Task {
     let addr = d.listen_addr().ok_or("no port")?;
     let layout = UdpLayout::parse(&samples::opengo_layout_spec(d))?;
-    let mut rx = OpenGoReceiver::bind(addr, layout.clone(), d.rate_hz(), clock)
+    let mut rx = OpenGoReceiver::bind(addr, layout, d.rate_hz(), clock)
         .await
         .map_err(|e| format!("cannot listen on {addr}: {e}"))?;
     let tap = tx.clone();
-    let mut scratch = UdpSample::missing();
     rx.set_raw_tap(move |stamp, bytes| {
-        let device_s = layout
-            .parse_datagram(bytes, &mut scratch)
-            .ok()
-            .map(|()| scratch.time_s);
+        let device_s = stamp.device_time_s;
         send_raw(
             &tap,
             dev,
@@ -584,19 +570,13 @@ fn open_ble(
             match driver.next().await {
                 Some(Ok(s)) => {
                     let st = s.stamped.stamp;
-                    send_raw(
-                        &tx,
-                        dev,
-                        st.host_time_s,
-                        st.utc_ns,
-                        st.device_time_s,
-                        s.raw.clone(),
-                    );
+                    let decoded = samples::ble(&s, weight_kg);
+                    send_raw(&tx, dev, st.host_time_s, st.utc_ns, st.device_time_s, s.raw);
                     let ev = Event::Sample {
                         dev,
                         host_s: st.host_time_s,
                         utc_ns: st.utc_ns,
-                        decoded: samples::ble(&s, weight_kg),
+                        decoded,
                         counters: driver.counters(),
                     };
                     if tx.send(ev).is_err() {

@@ -263,17 +263,7 @@ fn record(dir: &Path, take: &Take, rec: &Recording) -> Sent {
     log.finish().unwrap();
 
     let mut manifest = Manifest::new(subject_json, "[subject]\n".into());
-    let device = |name: &str, kind: &str| DeviceEntry {
-        name: name.into(),
-        kind: kind.into(),
-        received: 0,
-        lost: 0,
-        malformed: 0,
-        out_of_order: 0,
-        duplicated: 0,
-        raw_records: 0,
-        gaps: Vec::new(),
-    };
+    let device = DeviceEntry::new;
     manifest.takes.push(TakeEntry {
         name: TAKE.into(),
         file: format!("{TAKE}.mcap"),

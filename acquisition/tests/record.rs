@@ -227,6 +227,19 @@ path = "{}"
     let ble = ble_played.lock().unwrap().as_ref().unwrap().report();
     assert_eq!(n["left_ble/raw"], ble.played, "{n:?}");
     assert_eq!(n["insoles/samples"], insoles.datagrams);
+    // An insole datagram's publish time is its own time stamp, as the app sent it.
+    let mut publish_s = Vec::new();
+    scan(&outcome.file, |m| {
+        if m.channel.topic == "insoles/raw" {
+            publish_s.push(m.publish_time_ns as f64 / 1e9);
+        }
+    })
+    .unwrap();
+    let sent_s = &self::take(4.0, 7).opengo().time_s;
+    assert_eq!(publish_s.len(), sent_s.len());
+    for (p, t) in publish_s.iter().zip(sent_s) {
+        assert!((p - t).abs() < 1e-6, "{p} vs {t}");
+    }
     // The manifest on disk is the outcome's.
     let m = Manifest::load(dir.path()).unwrap();
     assert_eq!(m.take("walk_1").unwrap(), e);

@@ -65,7 +65,9 @@ impl OpenGoReceiver {
         self.counters
     }
 
-    /// Calls `tap` with every datagram as received, before parsing.
+    /// Calls `tap` with every datagram as received, byte for byte, malformed
+    /// and repeated ones included; its stamp has the datagram's time where
+    /// the datagram parses.
     pub fn set_raw_tap(&mut self, tap: impl FnMut(&Stamp, &[u8]) + Send + 'static) {
         self.tap = Some(Box::new(tap));
     }
@@ -77,10 +79,15 @@ impl OpenGoReceiver {
             let (n, from) = self.socket.recv_from(&mut self.buf).await?;
             let mut stamp = self.clock.stamp(None);
             let bytes = &self.buf[..n];
+            let parsed = self.layout.parse_datagram(bytes, &mut sample);
             if let Some(tap) = &mut self.tap {
-                tap(&stamp, bytes);
+                // The one parse serves the tap too: it gets the device time
+                // of every datagram that reads, and every datagram's bytes.
+                let mut at = stamp;
+                at.device_time_s = parsed.as_ref().ok().map(|()| sample.time_s);
+                tap(&at, bytes);
             }
-            if let Err(e) = self.layout.parse_datagram(bytes, &mut sample) {
+            if let Err(e) = parsed {
                 self.counters.malformed += 1;
                 self.log.note("OpenGo UDP", &e);
                 continue;
