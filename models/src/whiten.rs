@@ -244,23 +244,102 @@ mod tests {
             .collect()
     }
 
+    /// Conv 1 in f64 from V, c, P and μ directly (W = V P, b = c - W μ), at
+    /// every output channel and frame of `x` (frames x 69, edges replicated),
+    /// with each value's magnitude m = Σⱼ (Σᵢ |Vᵢ||Pᵢⱼ|)(|xⱼ| + |μⱼ|) + |c|,
+    /// which bounds the rounding of any f32 evaluation of it.
+    fn conv1_reference(net: &ConvNet, wh: &Whitening, x: &[f32]) -> (Vec<f64>, Vec<f64>) {
+        let v = values(&net.conv1.weight.val());
+        let c = values(&net.conv1.bias.as_ref().expect("bias").val());
+        let outputs = c.len();
+        let frames = x.len() / INPUT_CHANNELS;
+        let (mut y, mut m) = (vec![0.0; outputs * frames], vec![0.0; outputs * frames]);
+        let mut p = vec![0.0f64; PATCH];
+        for o in 0..outputs {
+            let row = &v[o * PATCH..(o + 1) * PATCH];
+            let (mut w, mut wabs) = (vec![0.0f64; PATCH], vec![0.0f64; PATCH]);
+            for (i, &vi) in row.iter().enumerate() {
+                for j in 0..PATCH {
+                    let f = wh.forward[i * PATCH + j];
+                    w[j] += f64::from(vi) * f;
+                    wabs[j] += f64::from(vi).abs() * f.abs();
+                }
+            }
+            let b = f64::from(c[o]) - w.iter().zip(&wh.mean).map(|(a, b)| a * b).sum::<f64>();
+            for t in 0..frames {
+                patch(x, frames, t, &mut p);
+                y[o * frames + t] = b + w.iter().zip(&p).map(|(a, b)| a * b).sum::<f64>();
+                m[o * frames + t] = f64::from(c[o]).abs()
+                    + (0..PATCH)
+                        .map(|j| wabs[j] * (p[j].abs() + wh.mean[j].abs()))
+                        .sum::<f64>();
+            }
+        }
+        (y, m)
+    }
+
     #[test]
     fn the_whitened_network_is_the_folded_plain_one() {
-        // Tolerance: f32 products of 483-long rows, relative 1e-4.
+        // Folding changes conv 1 only, so the two networks are the same
+        // function when their conv 1 outputs are. Each f32 conv 1 (the
+        // whitened one forms V P and c - V P μ in f32; the folded one rounds
+        // the f64 W and b) is checked against the f64 reference within the
+        // worst-case rounding of its three 483-term sums: 3 x 483 x ε(f32) x m.
+        // A wrong basis or mean misses by the order of m itself.
         let device = Backend::Flex.device();
         let data = windows(40, 30);
         let wh = Whitening::estimate(&data, 1).expect("statistics");
         let net = ConvNet::new(VGRF_OUTPUTS, &device);
+        let frames = 40;
         let x = Tensor::<3>::from_data(
-            TensorData::new(data[0].clone(), [1, 40, INPUT_CHANNELS]),
+            TensorData::new(data[0].clone(), [1, frames, INPUT_CHANNELS]),
             &device,
         );
-        let whitened = values(&net.forward_raw_whitened(x.clone(), Some(&wh.tensors(&device))));
+        let half = KERNEL / 2;
+        let padded = x
+            .clone()
+            .swap_dims(1, 2)
+            .pad([(half, half)], burn::tensor::ops::PadMode::Edge);
+        let (want, magnitude) = conv1_reference(&net, &wh, &data[0]);
         let folded = wh.fold(net.clone());
+        let outputs = [
+            (
+                "whitened",
+                values(&net.conv1_whitened(padded.clone(), &wh.tensors(&device))),
+            ),
+            ("folded", values(&folded.conv1.forward(padded))),
+        ];
+        let unit = 3.0 * PATCH as f64 * f64::from(f32::EPSILON);
+        for (name, got) in &outputs {
+            assert_eq!(got.len(), want.len());
+            for (k, ((&g, &w), &m)) in got.iter().zip(&want).zip(&magnitude).enumerate() {
+                let err = (f64::from(g) - w).abs();
+                assert!(err <= unit * m, "{name} conv 1 [{k}]: {g} vs {w} (m {m})");
+            }
+        }
+        // The layers after conv 1 are untouched, bit for bit.
+        let after = |n: &ConvNet| {
+            let mut all = Vec::new();
+            for conv in [&n.conv2, &n.conv3, &n.conv4] {
+                all.extend(values(&conv.weight.val()));
+                all.extend(conv.bias.iter().flat_map(|b| values(&b.val())));
+            }
+            for lin in [&n.fc1, &n.fc2, &n.head] {
+                all.extend(values(&lin.weight.val()));
+                all.extend(lin.bias.iter().flat_map(|b| values(&b.val())));
+            }
+            all
+        };
+        assert_eq!(after(&net), after(&folded));
+        // And the two networks' outputs agree through the layers, to the f32
+        // noise that the conv 1 differences become (measured 0.6e-4 to 1.2e-4
+        // of the output scale over six initialisations; a 0.1 % error in the
+        // folded bias alone gives 1.1e-3).
+        let whitened = values(&net.forward_raw_whitened(x.clone(), Some(&wh.tensors(&device))));
         let plain = values(&folded.forward_raw(x));
         let scale = plain.iter().fold(0f32, |m, v| m.max(v.abs()));
         for (a, b) in whitened.iter().zip(&plain) {
-            assert!((a - b).abs() <= 1e-4 * scale, "{a} vs {b}");
+            assert!((a - b).abs() <= 5e-4 * scale, "{a} vs {b}");
         }
         // Unfolding the folded network gives back V and c.
         let back = wh.unfold(folded);
