@@ -10,6 +10,7 @@ pub mod data;
 pub mod eigen;
 pub mod error;
 pub mod eval;
+pub mod footskate;
 pub mod frame_net;
 pub mod infer;
 pub mod metrics;
