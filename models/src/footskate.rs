@@ -102,7 +102,7 @@ impl FootHeights {
             && (0.0..0.15).contains(&rt)
             && (la - ra).abs() < 0.02
             && (lt - rt).abs() < 0.02;
-        plausible.then(|| FootHeights {
+        plausible.then_some(FootHeights {
             heel_m: 0.5 * (la + ra),
             toe_m: 0.5 * (lt + rt),
             source: HeightSource::RestPose,
