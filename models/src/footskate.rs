@@ -111,7 +111,11 @@ impl FootHeights {
 
     /// Height of contact point `l` (label order) below its parent, metres.
     pub fn of(&self, l: usize) -> f32 {
-        if l % 2 == 0 { self.heel_m } else { self.toe_m }
+        if l.is_multiple_of(2) {
+            self.heel_m
+        } else {
+            self.toe_m
+        }
     }
 }
 
