@@ -86,7 +86,8 @@ impl FootHeights {
     /// stands on it (`skeleton`'s root offset is then the pelvis's rest
     /// position above the floor, as in an MVNX identity frame): the mean of
     /// both feet's ankle and ball heights. None when that pose does not stand
-    /// on a floor at z = 0 (ankles 2-25 cm up, balls 0-15 cm up, both feet
+    /// on a floor at z = 0 (ankles 2-25 cm up, balls 0-15 cm up (within 1 cm
+    /// of rounding below), both feet
     /// within 2 cm of each other).
     pub fn from_rest_pose(skeleton: &Skeleton) -> Option<FootHeights> {
         let rest = skeleton.forward_kinematics(
@@ -98,8 +99,8 @@ impl FootHeights {
         let (lt, rt) = (z(Segment::LeftToe), z(Segment::RightToe));
         let plausible = (0.02..0.25).contains(&la)
             && (0.02..0.25).contains(&ra)
-            && (0.0..0.15).contains(&lt)
-            && (0.0..0.15).contains(&rt)
+            && (-0.01..0.15).contains(&lt)
+            && (-0.01..0.15).contains(&rt)
             && (la - ra).abs() < 0.02
             && (lt - rt).abs() < 0.02;
         plausible.then_some(FootHeights {

@@ -6,6 +6,7 @@
 pub mod augment;
 pub mod backend;
 pub mod bench;
+pub mod cleanup;
 pub mod data;
 pub mod eigen;
 pub mod error;

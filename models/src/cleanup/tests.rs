@@ -1,0 +1,460 @@
+#![allow(clippy::needless_range_loop)] // index loops over parallel arrays read clearer here
+use super::*;
+use crate::footskate::{HeightSource, contact_points};
+use crate::network::ConvNet;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use underfoot_sim::activity::Activity;
+use underfoot_sim::session::session_subjects;
+use underfoot_sim::take::{Take, TakeConfig};
+
+fn ad() -> Device {
+    crate::Backend::Flex.device().autodiff()
+}
+
+fn heights() -> FootHeights {
+    FootHeights {
+        heel_m: 0.08,
+        toe_m: 0.02,
+        source: HeightSource::Regression,
+    }
+}
+
+fn test_skeleton() -> Skeleton {
+    let mut offsets_m = [Vec3::ZERO; SEGMENT_COUNT];
+    for (i, o) in offsets_m.iter_mut().enumerate() {
+        let f = i as f32;
+        *o = Vec3::new(0.05 * f.sin(), 0.04 * f.cos(), -0.1 - 0.01 * f);
+    }
+    offsets_m[0] = Vec3::new(0.0, 0.0, 0.95);
+    Skeleton { offsets_m }
+}
+
+/// The published `SU2.to_SO3` rotation of `v` by a not necessarily unit
+/// quaternion (w, x, y, z), in f64: the reference for the tensor rig.
+fn rotate(q: &[f64], v: Vec3) -> [f64; 3] {
+    let (w, x, y, z) = (q[0], q[1], q[2], q[3]);
+    let (x2, y2, z2) = (2.0 * x, 2.0 * y, 2.0 * z);
+    let (wx, xx, wy, xy, yy) = (w * x2, x * x2, w * y2, x * y2, y * y2);
+    let (wz, xz, yz, zz) = (w * z2, x * z2, y * z2, z * z2);
+    let r = [
+        [1.0 - (yy + zz), xy - wz, xz + wy],
+        [xy + wz, 1.0 - (xx + zz), yz - wx],
+        [xz - wy, yz + wx, 1.0 - (xx + yy)],
+    ];
+    let v = [f64::from(v.x), f64::from(v.y), f64::from(v.z)];
+    std::array::from_fn(|i| (0..3).map(|k| r[i][k] * v[k]).sum())
+}
+
+/// Forward kinematics of the extended body in f64, joint by joint down the
+/// chains: frames x 27 x 3.
+fn fk64(q: &[f64], p: &[f64], offsets: &[Vec3; RIG_JOINTS], frames: usize) -> Vec<f64> {
+    let mut out = vec![0.0; frames * RIG_JOINTS * 3];
+    for f in 0..frames {
+        for j in 0..RIG_JOINTS {
+            let at = (f * RIG_JOINTS + j) * 3;
+            match rig::rig_parent(j) {
+                None => out[at..at + 3].copy_from_slice(&p[f * 3..f * 3 + 3]),
+                Some(par) => {
+                    let d = rotate(&q[(f * SEGMENT_COUNT + par) * 4..][..4], offsets[j]);
+                    for a in 0..3 {
+                        out[at + a] = out[(f * RIG_JOINTS + par) * 3 + a] + d[a];
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+fn random_params(frames: usize, rng: &mut ChaCha8Rng) -> (Vec<f32>, Vec<f32>) {
+    let q = (0..frames * SEGMENT_COUNT * 4)
+        .map(|_| rng.random_range(-1.0f32..1.0))
+        .collect();
+    let p = (0..frames * 3)
+        .map(|i| if i % 3 == 2 { 0.9 } else { 0.0 } + rng.random_range(-0.1f32..0.1))
+        .collect();
+    (q, p)
+}
+
+#[test]
+fn the_rigs_gradients_match_finite_differences_of_an_independent_fk() {
+    // L = Σ c · positions with random c; quaternions far from unit norm so
+    // that the formula's non-unit terms are exercised. The reference FK is
+    // f64 and joint by joint: central differences with h = 1e-6 are exact to
+    // about 1e-9; the tensor gradient is f32, so the bound is 1e-4 of the
+    // largest component.
+    let device = ad();
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let frames = 4;
+    let (q, p) = random_params(frames, &mut rng);
+    let sk = test_skeleton();
+    let offsets = rig::rig_offsets(&sk, &heights());
+    let coef: Vec<f32> = (0..frames * RIG_JOINTS * 3)
+        .map(|_| rng.random_range(-1.0f32..1.0))
+        .collect();
+    let rig = Rig::new(&sk, &heights(), &device);
+    let qt = tensor3(q.clone(), [frames, SEGMENT_COUNT, 4], &device).require_grad();
+    let pt = tensor2(p.clone(), [frames, 3], &device).require_grad();
+    let pos = rig.forward(qt.clone(), pt.clone());
+    let q64: Vec<f64> = q.iter().map(|&v| f64::from(v)).collect();
+    let p64: Vec<f64> = p.iter().map(|&v| f64::from(v)).collect();
+    let want = fk64(&q64, &p64, &offsets, frames);
+    for (a, b) in values(&pos).iter().zip(&want) {
+        assert!((f64::from(*a) - b).abs() < 2e-5, "{a} vs {b}");
+    }
+    let loss = (pos * tensor3(coef.clone(), [frames, RIG_JOINTS, 3], &device)).sum();
+    let grads = loss.backward();
+    let gq = values(&qt.grad(&grads).unwrap());
+    let gp = values(&pt.grad(&grads).unwrap());
+    let l64 = |q: &[f64], p: &[f64]| -> f64 {
+        fk64(q, p, &offsets, frames)
+            .iter()
+            .zip(&coef)
+            .map(|(x, c)| x * f64::from(*c))
+            .sum()
+    };
+    let h = 1e-6;
+    let fd = |params: &[f64], i: usize, is_q: bool| {
+        let (mut a, mut b) = (params.to_vec(), params.to_vec());
+        a[i] += h;
+        b[i] -= h;
+        if is_q {
+            (l64(&a, &p64) - l64(&b, &p64)) / (2.0 * h)
+        } else {
+            (l64(&q64, &a) - l64(&q64, &b)) / (2.0 * h)
+        }
+    };
+    let scale = gq.iter().chain(&gp).fold(0f32, |m, g| m.max(g.abs()));
+    for i in 0..q64.len() {
+        let d = fd(&q64, i, true);
+        assert!(
+            (f64::from(gq[i]) - d).abs() <= 1e-4 * f64::from(scale),
+            "dL/dq[{i}]: {} vs {d}",
+            gq[i]
+        );
+    }
+    for i in 0..p64.len() {
+        let d = fd(&p64, i, false);
+        assert!(
+            (f64::from(gp[i]) - d).abs() <= 1e-4 * f64::from(scale),
+            "dL/dp[{i}]: {} vs {d}",
+            gp[i]
+        );
+    }
+}
+
+/// Ψ as the cleanup runs it, freshly initialised.
+fn fresh_psi(device: &Device) -> ConvNet {
+    let net = ConvNet::new(crate::network::VGRF_OUTPUTS, device);
+    let (net, _) = psi_network(Trained::Network(
+        ModelKind::Vgrf,
+        Network::Conv(net),
+        InputConvention::Raw,
+    ))
+    .unwrap();
+    net
+}
+
+#[test]
+fn each_loss_terms_gradient_matches_finite_differences() {
+    // Each term alone (the others weighted 0), at parameters moved away from
+    // the initial motion so that the MSLE and velocity terms are not at their
+    // minimum. Central differences of the f32 loss with h = 1e-3: rounding
+    // (about 1e-7 of the loss / 2h) and truncation (h² x third derivative)
+    // stay below 3 % of a component plus 1 % of the largest one.
+    let device = ad();
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let frames = 24;
+    let (mut q, p0) = random_params(frames, &mut rng);
+    smooth::normalise(&mut q);
+    let sk = test_skeleton();
+    let net = fresh_psi(&device);
+    let rig = Rig::new(&sk, &heights(), &device);
+    let before = rig_positions(&rig, &q, &p0, frames, &device);
+    let body0: Vec<f32> = (0..frames)
+        .flat_map(|t| before[t * RIG_JOINTS * 3..][..SEGMENT_COUNT * 3].to_vec())
+        .collect();
+    let vgrf0 = values(&psi_vgrf(
+        &net,
+        tensor3(body0, [1, frames, 69], &device),
+        InputConvention::Raw,
+    ));
+    let contacts: Vec<[bool; 4]> = (0..frames)
+        .map(|t| [t < 15, (5..20).contains(&t), t >= 10, true])
+        .collect();
+    let t = contact_targets(contact_ranges(&contacts), &points_of(&before, frames), 5);
+    // Moved parameters.
+    let qm: Vec<f32> = q
+        .iter()
+        .map(|v| v + rng.random_range(-0.05f32..0.05))
+        .collect();
+    let pm: Vec<f32> = p0
+        .iter()
+        .map(|v| v + rng.random_range(-0.02f32..0.02))
+        .collect();
+    let base = CleanupConfig {
+        quaternion_weight: 0.0,
+        trajectory_weight: 0.0,
+        contact_weight: 0.0,
+        vgrf_weight: 0.0,
+        ..CleanupConfig::default()
+    };
+    let terms = [
+        (
+            "quaternion",
+            CleanupConfig {
+                quaternion_weight: 1.0,
+                ..base.clone()
+            },
+        ),
+        (
+            "trajectory",
+            CleanupConfig {
+                trajectory_weight: 1.0,
+                ..base.clone()
+            },
+        ),
+        (
+            "contact",
+            CleanupConfig {
+                contact_weight: 1.0,
+                ..base.clone()
+            },
+        ),
+        (
+            "vgrf",
+            CleanupConfig {
+                vgrf_weight: 1.0,
+                ..base.clone()
+            },
+        ),
+    ];
+    for (name, cfg) in &terms {
+        let problem = Problem {
+            rig: rig.clone(),
+            net: &net,
+            input: InputConvention::Raw,
+            cfg,
+            frames,
+            weights: tensor3(t.weights.clone(), [frames, 4, 1], &device),
+            targets: tensor3(t.targets.clone(), [frames, 4, 3], &device),
+            velocity0: velocity(tensor2(p0.clone(), [frames, 3], &device), frames),
+            log_vgrf0: tensor3(vgrf0.clone(), [1, frames, 32], &device).log1p(),
+        };
+        let eval = |q: &[f32], p: &[f32]| {
+            let (l, _) = problem.loss(
+                tensor3(q.to_vec(), [frames, SEGMENT_COUNT, 4], &device),
+                tensor2(p.to_vec(), [frames, 3], &device),
+            );
+            scalar(&l)
+        };
+        let qt = tensor3(qm.clone(), [frames, SEGMENT_COUNT, 4], &device).require_grad();
+        let pt = tensor2(pm.clone(), [frames, 3], &device).require_grad();
+        let (loss, _) = problem.loss(qt.clone(), pt.clone());
+        let grads = loss.backward();
+        let gq = qt
+            .grad(&grads)
+            .map(|g| values(&g))
+            .unwrap_or(vec![0.0; qm.len()]);
+        let gp = pt
+            .grad(&grads)
+            .map(|g| values(&g))
+            .unwrap_or(vec![0.0; pm.len()]);
+        let scale = gq.iter().chain(&gp).fold(0f32, |m, g| m.max(g.abs())) as f64;
+        assert!(scale > 0.0, "{name}: no gradient");
+        let h = 1e-3f32;
+        let mut checked = 0;
+        for k in 0..40 {
+            let (is_q, i) = if k % 2 == 0 {
+                (true, rng.random_range(0..qm.len()))
+            } else {
+                (false, rng.random_range(0..pm.len()))
+            };
+            let d = if is_q {
+                let (mut a, mut b) = (qm.clone(), qm.clone());
+                a[i] += h;
+                b[i] -= h;
+                (eval(&a, &pm) - eval(&b, &pm)) / f64::from(2.0 * h)
+            } else {
+                let (mut a, mut b) = (pm.clone(), pm.clone());
+                a[i] += h;
+                b[i] -= h;
+                (eval(&qm, &a) - eval(&qm, &b)) / f64::from(2.0 * h)
+            };
+            let g = f64::from(if is_q { gq[i] } else { gp[i] });
+            assert!(
+                (g - d).abs() <= 0.03 * g.abs() + 0.01 * scale,
+                "{name}: d/d{}[{i}] autodiff {g} vs finite differences {d} (largest {scale})",
+                if is_q { "q" } else { "p" }
+            );
+            checked += 1;
+        }
+        assert_eq!(checked, 40);
+    }
+}
+
+/// A simulated walk at 100 Hz: the clean motion, its skeleton and the
+/// simulator's true contacts.
+fn walk(seconds: f64) -> (Motion, Vec<[bool; 4]>, FootHeights) {
+    let subject = &session_subjects(1, 4)[0];
+    let take = Take::new(
+        subject,
+        "walk",
+        &TakeConfig::new(Activity::Walk, seconds + 2.0),
+        3,
+    );
+    let t0 = take.plan.activity_s.0 + 0.5;
+    let k0 = (t0 * 100.0).round() as usize;
+    let frames = (seconds * 100.0) as usize;
+    let truth = take.truth_frames();
+    let mut orientations = Vec::new();
+    let mut pelvis = Vec::new();
+    for k in 0..frames {
+        let pose = take.pose((k0 + k) as f64 / 100.0);
+        orientations.extend(pose.orientations.iter().flat_map(|q| [q.w, q.x, q.y, q.z]));
+        pelvis.extend(pose.positions_m[0].to_array());
+    }
+    let contacts = truth[k0..k0 + frames]
+        .iter()
+        .map(|t| {
+            [
+                t.contact[0][0],
+                t.contact[0][1],
+                t.contact[1][0],
+                t.contact[1][1],
+            ]
+        })
+        .collect();
+    let sk = subject.skeleton.clone();
+    let h =
+        FootHeights::from_rest_pose(&sk).expect("the simulator's rest pose stands on the floor");
+    (
+        Motion {
+            frames,
+            orientations,
+            pelvis_m: pelvis,
+            skeleton: sk,
+        },
+        contacts,
+        h,
+    )
+}
+
+/// The motion's footskate under `contacts`.
+fn skate(m: &Motion, contacts: &[[bool; 4]], h: &FootHeights) -> f64 {
+    let points = contact_points(&m.positions(), &m.orientations, m.frames, h);
+    footskate(&points, contacts, RATE_HZ).overall_m_s.unwrap()
+}
+
+/// `clean` with its whole body wobbling horizontally (x: `amp` at `hz`, y:
+/// 0.7 `amp` at 1.3 `hz`): every planted foot slides with it.
+fn wobble(clean: &Motion, amp: f64, hz: f64) -> Motion {
+    let mut m = clean.clone();
+    for f in 0..m.frames {
+        let t = std::f64::consts::TAU * hz * f as f64 / RATE_HZ;
+        m.pelvis_m[f * 3] += (amp * t.sin()) as f32;
+        m.pelvis_m[f * 3 + 1] += (0.7 * amp * (1.3 * t).sin()) as f32;
+    }
+    m
+}
+
+#[test]
+fn cleaning_a_wobble_halves_the_footskate_and_pins_the_contacts() {
+    // Footskate injected as a 1 cm, 4 Hz horizontal wobble of the body (the
+    // jitter of tracking noise or of a blend): each planted foot slides about
+    // a mean footprint. Cleaned with the published weights and iterations
+    // under the true contacts, with a freshly initialised Ψ in the vGRF term
+    // (what it says does not matter here; that its gradients flow does).
+    //
+    // Measured (this simulated walk, 3 s): clean 0.0012 m/s, wobbled 0.229,
+    // cleaned 0.086 without the final smoothing and 0.153 with it (the
+    // smoothing's own 50 Adam steps at lr 1e-2 move every frame by about a
+    // millimetre: on the clean walk they alone raise the footskate from 0.0145
+    // to 0.097 m/s). A slow sway (3 cm at 0.77 Hz) is not reduced at all
+    // (0.130 -> 0.172): each range's target is its middle frame's position, so
+    // the ends of a range that slid far are pulled across in the five frames
+    // of the margin.
+    let device = ad();
+    let (clean, contacts, h) = walk(3.0);
+    let skated = wobble(&clean, 0.01, 4.0);
+    let net = fresh_psi(&device);
+    let before = skate(&skated, &contacts, &h);
+    let run = |smoothing: Option<Smoothing>| {
+        let cfg = CleanupConfig {
+            smoothing,
+            ..CleanupConfig::default()
+        };
+        cleanup(
+            &net,
+            InputConvention::Raw,
+            &skated,
+            h,
+            Some(&contacts),
+            &cfg,
+            &device,
+        )
+        .unwrap()
+    };
+    let sharp = run(None);
+    let r = &sharp.report;
+    eprintln!(
+        "footskate: clean {:.4}, wobbled {before:.4}, cleaned {:.4} m/s; vGRF MSLE {:.2e}; max displacement {:.4} m, mean {:.4} m; {:.1} s",
+        skate(&clean, &contacts, &h),
+        r.footskate_after_m_s.unwrap(),
+        r.vgrf_msle,
+        r.max_joint_displacement_m,
+        r.mean_joint_displacement_m,
+        r.seconds,
+    );
+    assert!((r.footskate_before_m_s.unwrap() - before).abs() < 1e-4);
+    let after = r.footskate_after_m_s.unwrap();
+    assert!(after <= 0.5 * before, "footskate {before} -> {after}");
+    // Mid-contact, each point of a range of 10 frames or more is within 1 cm
+    // of its target.
+    let m = &sharp.motion;
+    let points = contact_points(&m.positions(), &m.orientations, m.frames, &h);
+    let points0 = contact_points(&skated.positions(), &skated.orientations, skated.frames, &h);
+    for rg in contact_ranges(&contacts).iter().filter(|r| r.len() >= 10) {
+        let target = points0[rg.middle()][rg.location];
+        let d = (points[rg.middle()][rg.location] - Vec3::new(target.x, target.y, 0.0)).length();
+        assert!(d < 0.01, "{rg:?}: {d} m from its target");
+    }
+    // Ψ's vGRFs are kept (measured 1e-9) and nothing moves further than the
+    // wobble and the feet's 1-2 cm need (measured 2.5 cm).
+    assert!(r.vgrf_msle < 1e-6, "MSLE {}", r.vgrf_msle);
+    assert!(
+        r.max_joint_displacement_m < 0.05,
+        "{}",
+        r.max_joint_displacement_m
+    );
+    // With the final smoothing the footskate still falls (measured 0.153).
+    let smoothed = run(Some(Smoothing::default()));
+    let after_smoothing = smoothed.report.footskate_after_m_s.unwrap();
+    assert!(
+        after_smoothing < 0.8 * before,
+        "{before} -> {after_smoothing}"
+    );
+}
+
+#[test]
+fn contacts_of_the_wrong_length_are_refused() {
+    let device = ad();
+    let (clean, contacts, h) = walk(0.5);
+    let net = fresh_psi(&device);
+    let err = cleanup(
+        &net,
+        InputConvention::Raw,
+        &clean,
+        h,
+        Some(&contacts[..10]),
+        &CleanupConfig::default(),
+        &device,
+    )
+    .unwrap_err();
+    assert!(
+        err.to_string()
+            .contains("10 contact frames for a motion of 50 frames"),
+        "{err}"
+    );
+}
