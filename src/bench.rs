@@ -94,6 +94,18 @@ pub enum Bench {
         #[arg(long, default_value_t = 60.0)]
         seconds: f64,
     },
+    /// Footskate cleanup of one simulated walk with the published settings.
+    Cleanup {
+        #[arg(long, default_value_t = 500)]
+        frames: usize,
+        #[arg(long, default_value_t = 100)]
+        iterations: usize,
+        #[arg(long, default_value_t = 2)]
+        runs: usize,
+        /// A Ψ checkpoint (default: Ψ freshly initialised; the time is the same).
+        #[arg(long)]
+        checkpoint: Option<std::path::PathBuf>,
+    },
     /// Ψ's inference and training-step speed on each CPU backend (batch 64 x
     /// 240 frames by default; threads from RAYON_NUM_THREADS).
     Models {
@@ -136,6 +148,12 @@ pub fn run(what: Bench) -> Result<()> {
             pairs,
             seconds,
         } => crate::record_bench::run(suits, pairs, seconds),
+        Bench::Cleanup {
+            frames,
+            iterations,
+            runs,
+            checkpoint,
+        } => crate::cleanup_bench::run(frames, iterations, runs, checkpoint),
         Bench::Models {
             batch,
             frames,

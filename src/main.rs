@@ -3,6 +3,8 @@
 mod bench;
 mod ble;
 mod build;
+mod cleanup;
+mod cleanup_bench;
 mod demo;
 mod demo_live;
 mod eval;
@@ -100,6 +102,10 @@ enum Command {
     /// vGRFs and contacts of an MVNX file, a take or a dataset from a trained model.
     #[command(alias = "contacts")]
     Infer(infer::InferArgs),
+    /// Clean the footskate of a motion with Ψ in the loop (MVNX or take Parquet in, MVNX 4 or Parquet out).
+    Cleanup(cleanup::CleanupArgs),
+    /// The footskate of a motion: mean horizontal speed of its contact points in contact (m/s).
+    Footskate(cleanup::FootskateArgs),
     /// Convert the published PyTorch checkpoint of Ψ into an underfoot checkpoint.
     ImportTorch(import_torch::ImportTorchArgs),
     /// Measure throughputs.
@@ -135,6 +141,8 @@ fn main() -> ExitCode {
         Command::Eval(args) => eval::run(args),
         Command::Infer(args) => infer::run(args),
         Command::ImportTorch(args) => import_torch::run(args),
+        Command::Cleanup(args) => cleanup::run_cleanup(args),
+        Command::Footskate(args) => cleanup::run_footskate(args),
         Command::Bench { what } => bench::run(what),
     };
     match result {

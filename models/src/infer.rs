@@ -48,6 +48,23 @@ pub fn write_estimate(
     estimate: &Estimate,
     meta: &InferenceMeta,
 ) -> Result<(), ModelError> {
+    let json = serde_json::to_string(meta).map_err(|e| ModelError::File {
+        path: path.display().to_string(),
+        what: e.to_string(),
+    })?;
+    write_motion_estimate(path, time_s, None, estimate, json)
+}
+
+/// `write_estimate` with the motion's own columns in front when given:
+/// `position` (frames x 69, metres) and `orientation` (frames x 92, w, x, y,
+/// z), the dataset's names; `meta_json` goes under the `underfoot` key.
+pub fn write_motion_estimate(
+    path: &Path,
+    time_s: &[f64],
+    motion: Option<(&[f32], &[f32])>,
+    estimate: &Estimate,
+    meta_json: String,
+) -> Result<(), ModelError> {
     let n = time_s.len();
     let mut fields = vec![
         Field::new("frame", DataType::Int32, false),
@@ -57,6 +74,16 @@ pub fn write_estimate(
         Arc::new(Int32Array::from((0..n as i32).collect::<Vec<_>>())),
         Arc::new(Float64Array::from(time_s.to_vec())),
     ];
+    if let Some((positions, orientations)) = motion {
+        for (name, width, v) in [
+            ("position", 69, positions),
+            ("orientation", 92, orientations),
+        ] {
+            let (f, a) = float_list(name, width, v[..n * width].to_vec());
+            fields.push(f);
+            columns.push(a);
+        }
+    }
     if let Some(v) = &estimate.vgrf {
         for (s, side) in ["left", "right"].iter().enumerate() {
             let cells: Vec<f32> = (0..n)
@@ -94,12 +121,83 @@ pub fn write_estimate(
             estimate.contact.iter().map(|c| c[l]).collect::<Vec<_>>(),
         )));
     }
-    let json = serde_json::to_string(meta).map_err(|e| ModelError::File {
-        path: path.display().to_string(),
-        what: e.to_string(),
-    })?;
     let props = zstd()
-        .set_key_value_metadata(Some(vec![KeyValue::new("underfoot".to_string(), json)]))
+        .set_key_value_metadata(Some(vec![KeyValue::new(
+            "underfoot".to_string(),
+            meta_json,
+        )]))
         .build();
     Ok(write(path, fields, columns, props)?)
+}
+
+/// A motion read from any Parquet file with the dataset's `position` (69)
+/// and `orientation` (92) columns: a dataset take or a cleanup's output.
+#[derive(Clone, Debug)]
+pub struct MotionColumns {
+    pub frames: usize,
+    pub positions: Vec<f32>,
+    pub orientations: Vec<f32>,
+    /// The four `contact_*` columns when the file has them all.
+    pub contacts: Option<Vec<[bool; 4]>>,
+}
+
+const CONTACT_COLUMNS: [&str; 4] = [
+    "contact_left_heel",
+    "contact_left_toe",
+    "contact_right_heel",
+    "contact_right_toe",
+];
+
+pub fn read_motion(path: &Path) -> Result<MotionColumns, ModelError> {
+    use arrow_array::{Array, FixedSizeListArray};
+    let batches = underfoot_dataset::table::read(path)?;
+    let bad = |what: String| ModelError::File {
+        path: path.display().to_string(),
+        what,
+    };
+    let mut positions = Vec::new();
+    let mut orientations = Vec::new();
+    let mut contacts: Option<Vec<[bool; 4]>> = Some(Vec::new());
+    for b in &batches {
+        for (name, width, out) in [
+            ("position", 69, &mut positions),
+            ("orientation", 92, &mut orientations),
+        ] {
+            let list = b
+                .column_by_name(name)
+                .and_then(|c| c.as_any().downcast_ref::<FixedSizeListArray>())
+                .filter(|l| l.value_length() == width)
+                .ok_or_else(|| {
+                    bad(format!(
+                        "expected a column {name:?} of {width} float32 per frame"
+                    ))
+                })?;
+            let values = list
+                .values()
+                .as_any()
+                .downcast_ref::<Float32Array>()
+                .ok_or_else(|| bad(format!("{name} is not float32")))?;
+            out.extend_from_slice(values.values());
+        }
+        let cols: Option<Vec<&BooleanArray>> = CONTACT_COLUMNS
+            .iter()
+            .map(|n| {
+                b.column_by_name(n)
+                    .and_then(|c| c.as_any().downcast_ref::<BooleanArray>())
+            })
+            .collect();
+        match (cols, contacts.as_mut()) {
+            (Some(c), Some(out)) => {
+                out.extend((0..b.num_rows()).map(|i| std::array::from_fn(|l| c[l].value(i))))
+            }
+            _ => contacts = None,
+        }
+    }
+    let frames = positions.len() / 69;
+    Ok(MotionColumns {
+        frames,
+        positions,
+        orientations,
+        contacts,
+    })
 }

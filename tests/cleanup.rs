@@ -1,0 +1,187 @@
+//! `underfoot cleanup` and `underfoot footskate` as a user runs them: a
+//! simulated 240 Hz MVNX in, MVNX 4 at 100 Hz and Parquet out, the JSON
+//! report's keys, the measure read back from the output, and clear errors.
+//! Ψ is freshly initialised here (its weights do not matter to the file
+//! handling); the cleanup's behaviour is tested in `models::cleanup` and with
+//! the demo's trained Ψ in `tests/demo.rs`.
+
+use std::path::Path;
+use std::process::Command;
+
+use underfoot_models::model::{CheckpointMeta, ModelKind, Network, save_checkpoint};
+use underfoot_models::{Backend, InputConvention};
+
+fn underfoot(args: &[&str]) -> (bool, String, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_underfoot"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+fn fresh_psi(path: &Path) {
+    let device = Backend::Flex.device();
+    let meta = CheckpointMeta {
+        kind: ModelKind::Vgrf,
+        underfoot_version: env!("CARGO_PKG_VERSION").to_string(),
+        step: 0,
+        epoch: 0,
+        validation_f1: None,
+        config: None,
+        thresholds: None,
+        source: "freshly initialised (test)".into(),
+        input: InputConvention::Raw,
+    };
+    let net = Network::new(ModelKind::Vgrf, &device).unwrap();
+    save_checkpoint(path, &meta, Some(&net)).unwrap();
+}
+
+#[test]
+fn cleanup_writes_mvnx_and_parquet_that_footskate_reads_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |s: &str| dir.path().join(s).display().to_string();
+    fresh_psi(&dir.path().join("psi.bpk"));
+    let (ok, _, err) = underfoot(&[
+        "sim",
+        "--out",
+        &p("raw"),
+        "--subjects",
+        "1",
+        "--activities",
+        "walk",
+        "--seconds",
+        "5",
+        "--seed",
+        "3",
+    ]);
+    assert!(ok, "{err}");
+    let mvnx = p("raw/S1/xsens.mvnx/walk_1.mvnx");
+    let (ok, out, err) = underfoot(&[
+        "cleanup",
+        &p("psi.bpk"),
+        &mvnx,
+        "--out",
+        &p("clean.mvnx"),
+        "--iterations",
+        "3",
+        "--json",
+    ]);
+    assert!(ok, "{err}");
+    let r: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    for k in [
+        "footskate_before_m_s",
+        "footskate_after_m_s",
+        "vgrf_msle",
+        "max_joint_displacement_m",
+        "contact_frames",
+        "iterations",
+        "seconds",
+    ] {
+        assert!(r.get(k).is_some(), "no {k} in {r}");
+    }
+    assert_eq!(r["iterations"], 3);
+    // MVNX 4 at 100 Hz with the input's 23 segments, frames spanning the input's time.
+    let file = underfoot_drivers::mvnx::read_mvnx(p("clean.mvnx")).unwrap();
+    let input = underfoot_drivers::mvnx::read_mvnx(&mvnx).unwrap();
+    assert_eq!(file.header.version, 4);
+    assert_eq!(file.header.frame_rate_hz, 100.0);
+    let labels = |f: &underfoot_drivers::mvnx::MvnxFile| {
+        f.header
+            .segments
+            .iter()
+            .map(|s| s.label.clone())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(labels(&file), labels(&input));
+    let expected = ((input.frames.len() - 1) as f64 / 2.4).floor() as usize + 1;
+    assert_eq!(file.frames.len(), expected);
+    assert!(
+        file.header
+            .comment
+            .as_deref()
+            .unwrap()
+            .contains("footskate cleanup")
+    );
+    assert_eq!(
+        file.frames[0]
+            .get(underfoot_drivers::mvnx::Element::FootContacts)
+            .unwrap()
+            .len(),
+        4
+    );
+    // The output's skeleton is the input's (its identity frame).
+    let (a, b) = (file.skeleton().unwrap(), input.skeleton().unwrap());
+    for (x, y) in a.offsets_m.iter().zip(&b.offsets_m) {
+        assert!((*x - *y).length() < 1e-5, "{x} vs {y}");
+    }
+    // Parquet output, then the measure on it with its own contact columns.
+    let (ok, _, err) = underfoot(&[
+        "cleanup",
+        &p("psi.bpk"),
+        &mvnx,
+        "--out",
+        &p("clean.parquet"),
+        "--iterations",
+        "2",
+        "--no-smoothing",
+        "--no-vgrf-loss",
+    ]);
+    assert!(ok, "{err}");
+    let (ok, out, err) = underfoot(&[
+        "footskate",
+        &p("clean.parquet"),
+        "--contacts-from",
+        "dataset",
+        "--json",
+    ]);
+    assert!(ok, "{err}");
+    let f: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(f["frames"], expected);
+    assert!(
+        f["per_location"]["left_heel_m_s"].is_number()
+            || f["per_location"]["left_heel_m_s"].is_null()
+    );
+    let (ok, out, err) = underfoot(&["footskate", &p("clean.mvnx"), "--checkpoint", &p("psi.bpk")]);
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("footskate") && out.contains("left_heel"),
+        "{out}"
+    );
+}
+
+#[test]
+fn cleanup_refuses_what_it_cannot_use() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |s: &str| dir.path().join(s).display().to_string();
+    fresh_psi(&dir.path().join("psi.bpk"));
+    std::fs::write(p("motion.txt"), "not a motion").unwrap();
+    let (ok, _, err) = underfoot(&[
+        "cleanup",
+        &p("psi.bpk"),
+        &p("motion.txt"),
+        "--out",
+        &p("o.mvnx"),
+    ]);
+    assert!(!ok);
+    assert!(
+        err.contains("motion.txt: expected an .mvnx or .parquet file"),
+        "{err}"
+    );
+    let (ok, _, err) = underfoot(&["footskate", &p("motion.txt")]);
+    assert!(!ok);
+    assert!(err.contains("expected an .mvnx or .parquet file"), "{err}");
+    std::fs::write(p("bad.mvnx"), "<mvnx version=\"4\"><subject").unwrap();
+    let (ok, _, err) = underfoot(&[
+        "cleanup",
+        &p("psi.bpk"),
+        &p("bad.mvnx"),
+        "--out",
+        &p("o.mvnx"),
+    ]);
+    assert!(!ok);
+    assert!(err.contains("bad.mvnx"), "{err}");
+}
