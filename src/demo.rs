@@ -107,6 +107,7 @@ pub struct DemoConfig {
     pub split: SplitSection,
     pub psi: TrainConfig,
     pub baselines: BaselineSection,
+    pub cleanup: crate::demo_cleanup::CleanupSection,
 }
 
 impl DemoConfig {
@@ -273,7 +274,7 @@ pub fn run_demo(cfg: &DemoConfig, dir: &Path) -> Result<DemoOutcome> {
     let mut checkpoints = Vec::new();
     let psi_dir = runs.join("vgrf");
     crate::train::train_with_bar(&dataset, ModelKind::Vgrf, &cfg.psi, &psi_dir, false)?;
-    checkpoints.push(psi_dir);
+    checkpoints.push(psi_dir.clone());
     for m in &cfg.baselines.models {
         let kind: ModelKind = m.parse()?;
         let mut c = cfg.psi.clone();
@@ -297,6 +298,29 @@ pub fn run_demo(cfg: &DemoConfig, dir: &Path) -> Result<DemoOutcome> {
     md.push_str(&sync_section(&raw, &dataset, &reports)?);
     if let Some(live) = &live {
         md.push_str(&crate::demo_live::section(live));
+    }
+    if cfg.cleanup.enabled {
+        let t = Instant::now();
+        let subject = splits
+            .test_subjects
+            .first()
+            .context("[cleanup] no test subject")?;
+        let c =
+            crate::demo_cleanup::run(&cfg.cleanup, &dataset, subject, &psi_dir, cfg.psi.backend)?;
+        println!(
+            "  cleanup   {subject}/{}: footskate {:.3} -> {:.3} m/s (wobbled), {:.3} -> {:.3} m/s (as recorded), in {:.1} s",
+            c.take,
+            c.wobbled.footskate_before_m_s.unwrap_or(f64::NAN),
+            c.wobbled.footskate_after_m_s.unwrap_or(f64::NAN),
+            c.as_recorded.footskate_before_m_s.unwrap_or(f64::NAN),
+            c.as_recorded.footskate_after_m_s.unwrap_or(f64::NAN),
+            t.elapsed().as_secs_f64()
+        );
+        md.push_str(&crate::demo_cleanup::section(&c, &cfg.cleanup));
+        std::fs::write(
+            report_dir.join("cleanup.json"),
+            serde_json::to_string_pretty(&c)?,
+        )?;
     }
     md.push_str(&format!(
         "\n## Configuration\n\n```toml\n{}```\n\nThe whole demo took {:.0} s.\n",

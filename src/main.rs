@@ -6,6 +6,7 @@ mod build;
 mod cleanup;
 mod cleanup_bench;
 mod demo;
+mod demo_cleanup;
 mod demo_live;
 mod eval;
 mod export;

@@ -112,3 +112,103 @@ fn imported_checkpoint_equals_the_published_network_on_raw_positions() {
         eprintln!("{frames} frames: max |Δ vGRF| {worst:.2e} BW, contacts agree on {share}");
     }
 }
+
+/// A clean simulated walk (planted feet still to 1 mm/s) as the cleanup's
+/// motion, with its true contacts.
+fn clean_walk(
+    frames: usize,
+) -> (
+    underfoot_models::cleanup::Motion,
+    underfoot_models::footskate::FootHeights,
+) {
+    let subject = &session_subjects(2, 9)[0];
+    let take = Take::new(subject, "walk", &TakeConfig::new(Activity::Walk, 8.0), 5);
+    let t0 = take.plan.activity_s.0 + 0.5;
+    let (mut orientations, mut pelvis) = (Vec::new(), Vec::new());
+    for k in 0..frames {
+        let pose = take.pose(t0 + k as f64 / 100.0);
+        orientations.extend(pose.orientations.iter().flat_map(|q| [q.w, q.x, q.y, q.z]));
+        // Far from the origin, as a capture hall puts it: raw inputs must not care.
+        let p = pose.positions_m[0];
+        pelvis.extend([p.x + 3.5, p.y - 7.25, p.z]);
+    }
+    let sk = subject.skeleton.clone();
+    let h = underfoot_models::footskate::FootHeights::from_rest_pose(&sk).unwrap();
+    (
+        underfoot_models::cleanup::Motion {
+            frames,
+            orientations,
+            pelvis_m: pelvis,
+            skeleton: sk,
+        },
+        h,
+    )
+}
+
+#[test]
+fn the_published_checkpoint_leaves_a_clean_walk_nearly_unchanged() {
+    // The published Ψ in the loop, its contacts from Γ, the published weights
+    // and smoothing, on a clean 4 s walk. Measured: joints moved 4.3 mm on
+    // average and 31.8 mm at most, vGRF MSLE 2.9e-5. Ψ calls some swing
+    // frames contact on our simulated walk (footskate 0.11 m/s under its
+    // contacts, 0.001 under the truth), and under those the cleanup raises the
+    // footskate (0.26 m/s): pinning a swinging foot to one place and the final
+    // smoothing's own steps both move feet.
+    let root = std::env::var("UNDERFOOT_FIXTURES").map_or_else(
+        |_| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/fixtures"),
+        PathBuf::from,
+    );
+    let tar = root.join("underpressure/pretrained.tar");
+    if !tar.exists() {
+        eprintln!("skipped: {} is absent", tar.display());
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let ck = dir.path().join("psi.bpk");
+    common::underfoot(&[
+        "import-torch",
+        &tar.display().to_string(),
+        "--out",
+        &ck.display().to_string(),
+    ]);
+    let device = Backend::Flex.device().autodiff();
+    let (_, model) = load_checkpoint(&ck, &device).unwrap();
+    let (net, input) = underfoot_models::cleanup::psi_network(model).unwrap();
+    let (motion, heights) = clean_walk(400);
+    let out = underfoot_models::cleanup::cleanup(
+        &net,
+        input,
+        &motion,
+        heights,
+        None,
+        &underfoot_models::cleanup::CleanupConfig::default(),
+        &device,
+    )
+    .unwrap();
+    let r = &out.report;
+    eprintln!(
+        "published Ψ on a clean walk: {} contact frames, footskate {:?} -> {:?} m/s, vGRF MSLE {:.2e}, joints moved {:.1} mm at most, {:.1} mm on average",
+        r.contact_frames,
+        r.footskate_before_m_s,
+        r.footskate_after_m_s,
+        r.vgrf_msle,
+        1000.0 * r.max_joint_displacement_m,
+        1000.0 * r.mean_joint_displacement_m
+    );
+    assert!(
+        r.contact_frames > 300,
+        "Ψ sees contact in {} of 400 frames",
+        r.contact_frames
+    );
+    assert!(
+        r.mean_joint_displacement_m < 0.01,
+        "{}",
+        r.mean_joint_displacement_m
+    );
+    assert!(
+        r.max_joint_displacement_m < 0.04,
+        "{}",
+        r.max_joint_displacement_m
+    );
+    assert!(r.vgrf_msle < 1e-3, "{}", r.vgrf_msle);
+}
