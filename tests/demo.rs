@@ -124,5 +124,25 @@ fn the_demo_chain_runs_end_to_end() {
     assert_eq!(take["status"], "complete");
     assert_eq!(take["devices"][0]["lost"], 0);
     assert_eq!(take["devices"][0]["malformed"], 0);
+    // The footskate cleanup of a test subject's walk with the demo's Ψ in the
+    // loop (measured: wobbled 0.242 -> 0.158 m/s; as recorded 0.023 -> 0.144,
+    // the published smoothing's own steps; vGRF MSLE below 1e-3).
+    assert!(md.contains("## Footskate cleanup"), "{md}");
+    let c = read("cleanup.json");
+    assert_eq!(c["subject"], "S4");
+    assert_eq!(c["frames"], 500);
+    let w = &c["wobbled"];
+    let (before, after) = (
+        w["footskate_before_m_s"].as_f64().unwrap(),
+        w["footskate_after_m_s"].as_f64().unwrap(),
+    );
+    assert!(after < 0.8 * before, "wobbled walk: footskate {before} -> {after}");
+    for k in ["as_recorded", "wobbled", "wobbled_ik_only"] {
+        let r = &c[k];
+        assert_eq!(r["iterations"], 100);
+        assert!(r["vgrf_msle"].as_f64().unwrap() < 1e-3, "{k}: {r}");
+        assert!(r["max_joint_displacement_m"].as_f64().unwrap() < 0.1, "{k}: {r}");
+    }
+    assert_eq!(c["wobbled_ik_only"]["loss_last"]["vgrf"], 0.0);
     assert!(stdout.contains("where everything is"), "{stdout}");
 }

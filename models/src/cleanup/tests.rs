@@ -458,3 +458,176 @@ fn contacts_of_the_wrong_length_are_refused() {
         "{err}"
     );
 }
+
+/// numpy is there to run the published formulas; None (with the reason
+/// printed) otherwise.
+fn numpy() -> Option<std::path::PathBuf> {
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/python/published_footskate.py");
+    let ok = std::process::Command::new("python3")
+        .args(["-c", "import numpy"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ok {
+        eprintln!(
+            "skipped: python3 with numpy is needed for the published formulas (pip install numpy)"
+        );
+    }
+    ok.then_some(script)
+}
+
+#[test]
+fn the_cleanup_matches_the_published_formulas_in_numpy() {
+    // tests/python/published_footskate.py computes, from the published
+    // definitions, the extended skeleton's FK (local rotations composed down
+    // the chain), the regressed heights, the ranges, targets, weights, the
+    // quaternion, trajectory and contact losses at moved parameters, the
+    // MSLE and the final smoothing's Gaussian average. Tolerances: positions
+    // 2e-5 m and losses 1e-4 relative (our f32 tensors against f64).
+    let Some(script) = numpy() else { return };
+    let device = ad();
+    let (motion, contacts, _) = walk(0.4);
+    let frames = motion.frames;
+    let sk = &motion.skeleton;
+    let rest = sk.forward_kinematics(sk.offsets_m[0], &[Quat::IDENTITY; SEGMENT_COUNT]);
+    let heights = FootHeights::regressed_from_skeleton(sk);
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let moved_q: Vec<f32> = motion
+        .orientations
+        .iter()
+        .map(|v| v + rng.random_range(-0.03f32..0.03))
+        .collect();
+    let moved_p: Vec<f32> = motion
+        .pelvis_m
+        .iter()
+        .map(|v| v + rng.random_range(-0.01f32..0.01))
+        .collect();
+    let vgrf_a: Vec<f32> = (0..64).map(|_| rng.random_range(0.0f32..0.3)).collect();
+    let vgrf_b: Vec<f32> = (0..64).map(|_| rng.random_range(0.0f32..0.3)).collect();
+    let series: Vec<f32> = (0..40)
+        .map(|k| ((k as f32) * 0.4).sin() + if k > 20 { 1.0 } else { 0.0 })
+        .collect();
+    let nest = |v: &[f32], w: usize| -> Vec<Vec<f32>> { v.chunks(w).map(|c| c.to_vec()).collect() };
+    let per_frame =
+        |v: &[f32]| -> Vec<Vec<Vec<f32>>> { v.chunks(92).map(|f| nest(f, 4)).collect() };
+    let root = rest[0];
+    let traj = |p: &[f32]| -> Vec<Vec<f32>> {
+        p.chunks(3)
+            .map(|c| vec![c[0] - root.x, c[1] - root.y, c[2] - root.z])
+            .collect()
+    };
+    let input = serde_json::json!({
+        "angles": per_frame(&motion.orientations),
+        "skeleton": rest.iter().map(|v| v.to_array().to_vec()).collect::<Vec<_>>(),
+        "trajectory": traj(&motion.pelvis_m),
+        "contacts": contacts,
+        "margin": 5,
+        "moved_angles": per_frame(&moved_q),
+        "moved_trajectory": traj(&moved_p),
+        "vgrf_a": vgrf_a,
+        "vgrf_b": vgrf_b,
+        "series": series,
+    });
+    let dir = tempfile::tempdir().unwrap();
+    let (inp, outp) = (dir.path().join("in.json"), dir.path().join("out.json"));
+    std::fs::write(&inp, input.to_string()).unwrap();
+    let o = std::process::Command::new("python3")
+        .arg(&script)
+        .arg(&inp)
+        .arg(&outp)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let want: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&outp).unwrap()).unwrap();
+    let f = |v: &serde_json::Value| v.as_f64().unwrap();
+    assert!((f64::from(heights.heel_m) - f(&want["foot_heights"]["heel_m"])).abs() < 1e-7);
+    assert!((f64::from(heights.toe_m) - f(&want["foot_heights"]["toe_m"])).abs() < 1e-7);
+    // Positions of the extended body.
+    let rig = Rig::new(sk, &heights, &device);
+    let ours = rig_positions(
+        &rig,
+        &motion.orientations,
+        &motion.pelvis_m,
+        frames,
+        &device,
+    );
+    let theirs: Vec<f64> = want["positions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(f)
+        .collect();
+    assert_eq!(ours.len(), theirs.len());
+    for (k, (a, b)) in ours.iter().zip(&theirs).enumerate() {
+        assert!((f64::from(*a) - b).abs() < 2e-5, "position {k}: {a} vs {b}");
+    }
+    // Ranges, targets and weights.
+    let t = contact_targets(contact_ranges(&contacts), &points_of(&ours, frames), 5);
+    let ranges: Vec<[usize; 3]> = t
+        .ranges
+        .iter()
+        .map(|r| [r.location, r.start, r.stop])
+        .collect();
+    let want_ranges: Vec<[usize; 3]> = serde_json::from_value(want["ranges"].clone()).unwrap();
+    assert_eq!(ranges, want_ranges);
+    for (r, target) in t.ranges.iter().zip(want["targets"].as_array().unwrap()) {
+        let m = r.middle();
+        for a in 0..3 {
+            let ours = f64::from(t.targets[(m * 4 + r.location) * 3 + a]);
+            assert!((ours - f(&target[a])).abs() < 2e-5, "{r:?} axis {a}");
+        }
+    }
+    for (len, w) in want["weights"].as_object().unwrap() {
+        let theirs: Vec<f64> = w.as_array().unwrap().iter().map(f).collect();
+        assert_eq!(
+            ranges::range_weights(len.parse().unwrap(), 5),
+            theirs,
+            "length {len}"
+        );
+    }
+    // The three motion losses at the moved parameters.
+    let net = fresh_psi(&device);
+    let cfg = CleanupConfig::default();
+    let problem = Problem {
+        rig,
+        net: &net,
+        input: InputConvention::Raw,
+        cfg: &cfg,
+        frames,
+        weights: tensor3(t.weights.clone(), [frames, 4, 1], &device),
+        targets: tensor3(t.targets.clone(), [frames, 4, 3], &device),
+        velocity0: velocity(
+            tensor2(motion.pelvis_m.clone(), [frames, 3], &device),
+            frames,
+        ),
+        log_vgrf0: tensor3(vec![0.0; frames * 32], [1, frames, 32], &device),
+    };
+    let (_, terms) = problem.loss(
+        tensor3(moved_q, [frames, SEGMENT_COUNT, 4], &device),
+        tensor2(moved_p, [frames, 3], &device),
+    );
+    for (name, ours) in [
+        ("quaternion", terms.quaternion),
+        ("trajectory", terms.trajectory),
+        ("contact", terms.contact),
+    ] {
+        let theirs = f(&want["losses"][name]);
+        assert!(
+            (ours - theirs).abs() <= 1e-4 * theirs.abs(),
+            "{name}: {ours} vs {theirs}"
+        );
+    }
+    // MSLE as the vGRF term computes it, and the smoothing's average.
+    let a = tensor3(vgrf_a, [1, 2, 32], &device);
+    let b = tensor3(vgrf_b, [1, 2, 32], &device);
+    let msle = scalar(&(a.log1p() - b.log1p()).square().mean());
+    assert!(
+        (msle - f(&want["msle"])).abs() <= 1e-5 * f(&want["msle"]),
+        "{msle}"
+    );
+    let avg = smooth::moving_average(&series, 1, &smooth::gaussian_kernel(15, 3.0));
+    for (k, (a, b)) in avg.iter().zip(want["gma"].as_array().unwrap()).enumerate() {
+        assert!((f64::from(*a) - f(b)).abs() < 1e-6, "gma {k}: {a} vs {b}");
+    }
+}
