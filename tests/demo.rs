@@ -136,12 +136,18 @@ fn the_demo_chain_runs_end_to_end() {
         w["footskate_before_m_s"].as_f64().unwrap(),
         w["footskate_after_m_s"].as_f64().unwrap(),
     );
-    assert!(after < 0.8 * before, "wobbled walk: footskate {before} -> {after}");
+    assert!(
+        after < 0.8 * before,
+        "wobbled walk: footskate {before} -> {after}"
+    );
     for k in ["as_recorded", "wobbled", "wobbled_ik_only"] {
         let r = &c[k];
         assert_eq!(r["iterations"], 100);
         assert!(r["vgrf_msle"].as_f64().unwrap() < 1e-3, "{k}: {r}");
-        assert!(r["max_joint_displacement_m"].as_f64().unwrap() < 0.1, "{k}: {r}");
+        assert!(
+            r["max_joint_displacement_m"].as_f64().unwrap() < 0.1,
+            "{k}: {r}"
+        );
     }
     assert_eq!(c["wobbled_ik_only"]["loss_last"]["vgrf"], 0.0);
     assert!(stdout.contains("where everything is"), "{stdout}");

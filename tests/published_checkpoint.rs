@@ -22,7 +22,9 @@ use underfoot_sim::activity::Activity;
 use underfoot_sim::session::session_subjects;
 use underfoot_sim::take::{Take, TakeConfig};
 
-fn fixture() -> Option<PathBuf> {
+/// The published checkpoint, or None (with the reason printed) where the
+/// fixtures are absent.
+fn published_tar() -> Option<PathBuf> {
     let root = std::env::var("UNDERFOOT_FIXTURES").map_or_else(
         |_| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/fixtures"),
         PathBuf::from,
@@ -32,7 +34,11 @@ fn fixture() -> Option<PathBuf> {
         eprintln!("skipped: {} is absent", path.display());
         return None;
     }
-    common::python_has("numpy", "numpy").then_some(path)
+    Some(path)
+}
+
+fn fixture() -> Option<PathBuf> {
+    published_tar().filter(|_| common::python_has("numpy", "numpy"))
 }
 
 /// Raw global positions at 100 Hz of a simulated run (fast motion, far from
@@ -154,15 +160,7 @@ fn the_published_checkpoint_leaves_a_clean_walk_nearly_unchanged() {
     // contacts, 0.001 under the truth), and under those the cleanup raises the
     // footskate (0.26 m/s): pinning a swinging foot to one place and the final
     // smoothing's own steps both move feet.
-    let root = std::env::var("UNDERFOOT_FIXTURES").map_or_else(
-        |_| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/fixtures"),
-        PathBuf::from,
-    );
-    let tar = root.join("underpressure/pretrained.tar");
-    if !tar.exists() {
-        eprintln!("skipped: {} is absent", tar.display());
-        return;
-    }
+    let Some(tar) = published_tar() else { return };
     let dir = tempfile::tempdir().unwrap();
     let ck = dir.path().join("psi.bpk");
     common::underfoot(&[

@@ -326,6 +326,41 @@ fn points_of(rig_positions: &[f32], frames: usize) -> Vec<[Vec3; 4]> {
         .collect()
 }
 
+/// Ψ's vGRFs (frames x 32) of the body in flat rig positions.
+fn vgrf_of(
+    net: &ConvNet,
+    input: InputConvention,
+    rig_positions: &[f32],
+    frames: usize,
+    device: &Device,
+) -> Vec<f32> {
+    let body = (0..frames)
+        .flat_map(|t| rig_positions[t * RIG_JOINTS * 3..][..SEGMENT_COUNT * 3].to_vec())
+        .collect();
+    values(&psi_vgrf(
+        net,
+        tensor3(body, [1, frames, SEGMENT_COUNT * 3], device),
+        input,
+    ))
+}
+
+/// The largest and the mean displacement of the segment origins between two
+/// flat rig positions, metres.
+fn displacement(before: &[f32], after: &[f32], frames: usize) -> (f64, f64) {
+    let (mut max_d, mut sum_d) = (0.0f64, 0.0f64);
+    for t in 0..frames {
+        for j in 0..SEGMENT_COUNT {
+            let k = (t * RIG_JOINTS + j) * 3;
+            let d = f64::from(
+                (Vec3::from_slice(&after[k..k + 3]) - Vec3::from_slice(&before[k..k + 3])).length(),
+            );
+            max_d = max_d.max(d);
+            sum_d += d;
+        }
+    }
+    (max_d, sum_d / (frames * SEGMENT_COUNT) as f64)
+}
+
 /// Cleans `motion` (at 100 Hz) with Ψ (`net`, from [`psi_network`], on the
 /// autodiff device `device`), under Γ(Ψ)'s contacts or, when given, under
 /// `given` contacts (frames x 4, e.g. a dataset's measured labels).
@@ -345,14 +380,7 @@ pub fn cleanup(
     }
     let rig = Rig::new(&motion.skeleton, &heights, device);
     let before = rig_positions(&rig, &motion.orientations, &motion.pelvis_m, f, device);
-    let body0 = tensor3(
-        (0..f)
-            .flat_map(|t| before[t * RIG_JOINTS * 3..][..SEGMENT_COUNT * 3].to_vec())
-            .collect(),
-        [1, f, SEGMENT_COUNT * 3],
-        device,
-    );
-    let vgrf_before = values(&psi_vgrf(net, body0, input));
+    let vgrf_before = vgrf_of(net, input, &before, f, device);
     let contacts = match given {
         Some(c) if c.len() != f => {
             return Err(ModelError::Config(format!(
@@ -407,31 +435,14 @@ pub fn cleanup(
         smooth::smooth(&rig, &mut q, &mut p, s, device);
     }
     let after = rig_positions(&rig, &q, &p, f, device);
-    let body1 = tensor3(
-        (0..f)
-            .flat_map(|t| after[t * RIG_JOINTS * 3..][..SEGMENT_COUNT * 3].to_vec())
-            .collect(),
-        [1, f, SEGMENT_COUNT * 3],
-        device,
-    );
-    let vgrf_after = values(&psi_vgrf(net, body1, input));
+    let vgrf_after = vgrf_of(net, input, &after, f, device);
     let vgrf_msle = vgrf_before
         .iter()
         .zip(&vgrf_after)
         .map(|(a, b)| (f64::from(*a).ln_1p() - f64::from(*b).ln_1p()).powi(2))
         .sum::<f64>()
         / vgrf_before.len() as f64;
-    let (mut max_d, mut sum_d) = (0.0f64, 0.0f64);
-    for t in 0..f {
-        for j in 0..SEGMENT_COUNT {
-            let k = (t * RIG_JOINTS + j) * 3;
-            let d = f64::from(
-                (Vec3::from_slice(&after[k..k + 3]) - Vec3::from_slice(&before[k..k + 3])).length(),
-            );
-            max_d = max_d.max(d);
-            sum_d += d;
-        }
-    }
+    let (max_d, mean_d) = displacement(&before, &after, f);
     let fs_before = footskate(&points_before, &contacts, RATE_HZ);
     let fs_after = footskate(&points_of(&after, f), &contacts, RATE_HZ);
     let report = CleanupReport {
@@ -441,7 +452,7 @@ pub fn cleanup(
         footskate_after: fs_after,
         vgrf_msle,
         max_joint_displacement_m: max_d,
-        mean_joint_displacement_m: sum_d / (f * SEGMENT_COUNT) as f64,
+        mean_joint_displacement_m: mean_d,
         contact_frames: contacts.iter().filter(|c| c.iter().any(|&b| b)).count(),
         contact_ranges: ranges.len(),
         iterations: cfg.iterations,

@@ -172,14 +172,7 @@ fn each_loss_terms_gradient_matches_finite_differences() {
     let net = fresh_psi(&device);
     let rig = Rig::new(&sk, &heights(), &device);
     let before = rig_positions(&rig, &q, &p0, frames, &device);
-    let body0: Vec<f32> = (0..frames)
-        .flat_map(|t| before[t * RIG_JOINTS * 3..][..SEGMENT_COUNT * 3].to_vec())
-        .collect();
-    let vgrf0 = values(&psi_vgrf(
-        &net,
-        tensor3(body0, [1, frames, 69], &device),
-        InputConvention::Raw,
-    ));
+    let vgrf0 = vgrf_of(&net, InputConvention::Raw, &before, frames, &device);
     let contacts: Vec<[bool; 4]> = (0..frames)
         .map(|t| [t < 15, (5..20).contains(&t), t >= 10, true])
         .collect();
