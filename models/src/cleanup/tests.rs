@@ -624,3 +624,31 @@ fn the_cleanup_matches_the_published_formulas_in_numpy() {
         assert!((f64::from(*a) - f(b)).abs() < 1e-6, "gma {k}: {a} vs {b}");
     }
 }
+
+#[test]
+fn psi_in_the_loop_is_the_estimate_for_both_input_conventions() {
+    // 600 frames: three chunks for a centred network, whose centring must be
+    // the estimate's (per chunk with its context), and one pass for a raw one.
+    let device = crate::Backend::Flex.device();
+    let (motion, _, _) = walk(6.0);
+    let positions = motion.positions();
+    let frames = motion.frames;
+    let net = ConvNet::new(crate::network::VGRF_OUTPUTS, &device);
+    for input in [InputConvention::Raw, InputConvention::Centred] {
+        let trained = Trained::Network(ModelKind::Vgrf, Network::Conv(net.clone()), input);
+        let want = trained
+            .estimate(&positions, frames, &ContactParams::default(), &device)
+            .vgrf
+            .unwrap();
+        let got = values(&psi_vgrf(
+            &net,
+            tensor3(positions.clone(), [1, frames, 69], &device),
+            input,
+        ));
+        let worst = got
+            .iter()
+            .zip(&want)
+            .fold(0f32, |m, (a, b)| m.max((a - b).abs()));
+        assert!(worst < 2e-5, "{input:?}: {worst} BW");
+    }
+}
