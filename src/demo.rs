@@ -11,6 +11,7 @@ use anyhow::{Context, Result};
 use serde::Deserialize;
 use serde_json::Value;
 use underfoot_models::model::ModelKind;
+use underfoot_models::robustness::FootskateConfig;
 use underfoot_models::train::TrainConfig;
 use underfoot_sim::SessionConfig;
 
@@ -99,6 +100,24 @@ impl Default for LiveSection {
     }
 }
 
+/// What the evaluation measures beyond the paper's tables.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EvalSection {
+    /// Blended chunks of the footskate robustness curve (0: none).
+    pub footskate_chunks: usize,
+    pub footskate_seed: u64,
+}
+
+impl Default for EvalSection {
+    fn default() -> Self {
+        EvalSection {
+            footskate_chunks: 10_000,
+            footskate_seed: 0,
+        }
+    }
+}
+
 #[derive(Clone, Debug, Default, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DemoConfig {
@@ -107,6 +126,7 @@ pub struct DemoConfig {
     pub split: SplitSection,
     pub psi: TrainConfig,
     pub baselines: BaselineSection,
+    pub eval: EvalSection,
 }
 
 impl DemoConfig {
@@ -289,9 +309,22 @@ pub fn run_demo(cfg: &DemoConfig, dir: &Path) -> Result<DemoOutcome> {
         checkpoints.push(d);
     }
     let report_dir = dir.to_path_buf();
-    let model_reports =
-        crate::eval::evaluate_all(&checkpoints, &dataset, "test", cfg.psi.backend, &report_dir)?;
-    print!("{}", crate::eval::table(&model_reports));
+    let footskate = (cfg.eval.footskate_chunks > 0).then_some(FootskateConfig {
+        chunks: cfg.eval.footskate_chunks,
+        seed: cfg.eval.footskate_seed,
+    });
+    let evaluation = crate::eval::evaluate_all(
+        &checkpoints,
+        &dataset,
+        "test",
+        cfg.psi.backend,
+        &report_dir,
+        footskate,
+    )?;
+    print!("{}", crate::eval::table(&evaluation.models));
+    if let Some(f) = &evaluation.footskate {
+        print!("{}", crate::eval::footskate_table(f));
+    }
     let report = report_dir.join("report.md");
     let mut md = std::fs::read_to_string(&report)?;
     md.push_str(&sync_section(&raw, &dataset, &reports)?);

@@ -9,6 +9,7 @@ use clap::Args;
 use plotters::prelude::*;
 use underfoot_models::eval::{CATEGORIES, ModelReport, evaluate};
 use underfoot_models::model::load_checkpoint;
+use underfoot_models::robustness::{FootskateConfig, FootskateRobustness, evaluate_footskate};
 use underfoot_models::{Backend, ContactParams};
 
 #[derive(Args)]
@@ -25,35 +26,75 @@ pub struct EvalArgs {
     pub backend: String,
     #[arg(long)]
     pub out: PathBuf,
+    /// Also measure F1 against footskate (the thesis's Figure 5.10): pairs of
+    /// 80-frame chunks of the split with one foot's labels identical, blended
+    /// with a random weight ramp; `f1_footskate.png` and a report section.
+    #[arg(long)]
+    pub footskate: bool,
+    /// Blended chunks of `--footskate`.
+    #[arg(long, default_value_t = 10_000)]
+    pub footskate_chunks: usize,
+    /// Seed of `--footskate`'s pairs and weights.
+    #[arg(long, default_value_t = 0)]
+    pub footskate_seed: u64,
 }
 
-/// Evaluates each checkpoint on `split` of `dataset` and writes the report.
+/// What `evaluate_all` measured.
+pub struct Evaluation {
+    pub models: Vec<ModelReport>,
+    pub footskate: Option<FootskateRobustness>,
+}
+
+/// Evaluates each checkpoint on `split` of `dataset` (and, with `footskate`,
+/// against footskate on blended chunks of it) and writes the report.
 pub fn evaluate_all(
     models: &[PathBuf],
     dataset: &Path,
     split: &str,
     backend: Backend,
     out: &Path,
-) -> Result<Vec<ModelReport>> {
+    footskate: Option<FootskateConfig>,
+) -> Result<Evaluation> {
     let data = underfoot_models::data::load(dataset, &[split])
         .with_context(|| format!("loading split {split} of {}", dataset.display()))?;
     let device = backend.device();
+    let params = ContactParams::default();
     let mut reports = Vec::new();
+    let mut trained = Vec::new();
     for m in models {
-        let (meta, trained) =
+        let (meta, t) =
             load_checkpoint(m, &device).with_context(|| format!("loading {}", m.display()))?;
         let name = meta.kind.paper_name().to_string();
-        reports.push(evaluate(
-            &name,
-            &trained,
-            &data,
-            &ContactParams::default(),
-            &device,
-            7,
-        ));
+        reports.push(evaluate(&name, &t, &data, &params, &device, 7));
+        trained.push((name, t));
     }
-    write_report(out, dataset, split, &reports)?;
-    Ok(reports)
+    let footskate = match footskate {
+        Some(config) => {
+            let start = std::time::Instant::now();
+            let takes: Vec<_> = data.takes.iter().collect();
+            let named: Vec<(&str, &_)> = trained.iter().map(|(n, t)| (n.as_str(), t)).collect();
+            let r = evaluate_footskate(&named, &takes, &params, &device, &config);
+            anyhow::ensure!(
+                r.chunks > 0,
+                "--footskate: no two chunks of split {split} (from different takes) share a foot's contact pattern"
+            );
+            println!(
+                "footskate: {} blended chunks from {} distinct pairs, {} models, in {:.1} s",
+                r.chunks,
+                r.distinct_pairs,
+                named.len(),
+                start.elapsed().as_secs_f64()
+            );
+            Some(r)
+        }
+        None => None,
+    };
+    let evaluation = Evaluation {
+        models: reports,
+        footskate,
+    };
+    write_report(out, dataset, split, &evaluation)?;
+    Ok(evaluation)
 }
 
 pub fn run(args: EvalArgs) -> Result<()> {
@@ -69,14 +110,22 @@ pub fn run(args: EvalArgs) -> Result<()> {
             models.pop().expect("two or more")
         }
     };
-    let reports = evaluate_all(
+    let footskate = args.footskate.then_some(FootskateConfig {
+        chunks: args.footskate_chunks,
+        seed: args.footskate_seed,
+    });
+    let evaluation = evaluate_all(
         &models,
         &dataset,
         &args.split,
         args.backend.parse()?,
         &args.out,
+        footskate,
     )?;
-    print!("{}", table(&reports));
+    print!("{}", table(&evaluation.models));
+    if let Some(f) = &evaluation.footskate {
+        print!("{}", footskate_table(f));
+    }
     println!("wrote {}", args.out.join("report.md").display());
     Ok(())
 }
@@ -114,14 +163,91 @@ pub fn table(reports: &[ModelReport]) -> String {
     s
 }
 
-fn write_report(out: &Path, dataset: &Path, split: &str, reports: &[ModelReport]) -> Result<()> {
+/// The footskate bins as a table: one row per bin, F1 per model.
+pub fn footskate_table(f: &FootskateRobustness) -> String {
+    let mut s = String::from("| footskate (m/s) | chunks |");
+    for m in &f.models {
+        let _ = write!(s, " {} |", m.model);
+    }
+    s.push_str("\n|---|---|");
+    for _ in &f.models {
+        s.push_str("---|");
+    }
+    s.push('\n');
+    // Every model has the same bins: they come from the chunks' footskate.
+    let Some(first) = f.models.first() else {
+        return s;
+    };
+    for (b, bin) in first.bins.iter().enumerate() {
+        let _ = write!(
+            s,
+            "| {:.3}–{:.3} | {} |",
+            bin.footskate_lo_m_s, bin.footskate_hi_m_s, bin.chunks
+        );
+        for m in &f.models {
+            let _ = write!(s, " {:.3} |", m.bins[b].f1);
+        }
+        s.push('\n');
+    }
+    let _ = write!(s, "| all | {} |", f.chunks);
+    for m in &f.models {
+        let _ = write!(s, " {:.3} |", m.f1_overall);
+    }
+    s.push('\n');
+    s
+}
+
+/// The report's footskate section: how the chunks were made, then the table.
+fn footskate_section(f: &FootskateRobustness) -> String {
+    let mut md = String::from("\n## Robustness to footskate\n\n");
+    let _ = write!(
+        md,
+        "{} blended chunks of {} frames from {} distinct (pair, foot) combinations (of {} qualifying, \
+         among {} candidate chunks every {} frames), seed {}. Two chunks from different takes whose \
+         heel and toe labels of one foot are identical on every frame are aligned at their first \
+         frame (rotated about Z to the same hips' heading, pelvis onto pelvis horizontally) and \
+         blended with a weight ramping linearly between two uniform random values, which makes that \
+         foot skate while its labels stay true; F1 is on that foot's labels, pooled over bins of \
+         equal chunk count, against each blended chunk's footskate (mean horizontal speed of its \
+         contact points in contact, m/s).",
+        f.chunks,
+        f.chunk_frames,
+        f.distinct_pairs,
+        f.qualifying_pairs,
+        f.candidate_chunks,
+        f.chunk_step_frames,
+        f.seed
+    );
+    if let Some(q) = &f.footskate_m_s {
+        let _ = write!(
+            md,
+            " Footskate: median {:.3} m/s, 10–90 % {:.3}–{:.3} m/s, max {:.3} m/s.",
+            q.median, q.p10, q.p90, q.max
+        );
+    }
+    if f.distinct_pairs < f.chunks {
+        let _ = write!(
+            md,
+            " Fewer distinct pairs than chunks: pairs were reused with fresh weights."
+        );
+    }
+    md.push_str("\n\n");
+    md.push_str(&footskate_table(f));
+    md
+}
+
+fn write_report(out: &Path, dataset: &Path, split: &str, evaluation: &Evaluation) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let json = serde_json::json!({
+    let reports = &evaluation.models;
+    let mut json = serde_json::json!({
         "dataset": dataset.display().to_string(),
         "split": split,
         "underfoot_version": env!("CARGO_PKG_VERSION"),
         "models": reports,
     });
+    if let Some(f) = &evaluation.footskate {
+        json["footskate"] = serde_json::to_value(f)?;
+    }
     std::fs::write(
         out.join("report.json"),
         serde_json::to_string_pretty(&json)? + "\n",
@@ -171,7 +297,10 @@ fn write_report(out: &Path, dataset: &Path, split: &str, reports: &[ModelReport]
             noise.join(", ")
         );
     }
-    let plots = plot_all(out, reports);
+    if let Some(f) = &evaluation.footskate {
+        md.push_str(&footskate_section(f));
+    }
+    let plots = plot_all(out, reports, evaluation.footskate.as_ref());
     md.push_str("\n## Plots\n\n");
     match plots {
         Ok(files) => {
@@ -189,7 +318,47 @@ fn write_report(out: &Path, dataset: &Path, split: &str, reports: &[ModelReport]
 
 const COLOURS: [RGBColor; 6] = [BLUE, RED, GREEN, MAGENTA, CYAN, BLACK];
 
-fn plot_all(out: &Path, reports: &[ModelReport]) -> Result<Vec<String>> {
+/// One line per series, F1 on the y axis (the style of every F1 plot here).
+fn f1_chart(path: &Path, title: &str, x_desc: &str, series: &[(String, Vec<(f64, f64)>)]) -> Result<()> {
+    let root = BitMapBackend::new(path, (800, 500)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let points = || series.iter().flat_map(|s| s.1.iter().copied());
+    let xmax = points().map(|p| p.0).fold(0.0, f64::max).max(1e-3);
+    let ymin = points().map(|p| p.1).fold(1.0, f64::min).min(0.9) - 0.02;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..xmax, ymin.max(0.0)..1.0)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc("F1")
+        .label_style(("sans-serif", 12))
+        .draw()?;
+    for (i, (name, line)) in series.iter().enumerate() {
+        let c = COLOURS[i % COLOURS.len()];
+        chart
+            .draw_series(LineSeries::new(line.iter().copied(), c.stroke_width(2)))?
+            .label(name.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 12))
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+fn plot_all(
+    out: &Path,
+    reports: &[ModelReport],
+    footskate: Option<&FootskateRobustness>,
+) -> Result<Vec<String>> {
     crate::sync_plot::register_font()?;
     let mut files = Vec::new();
     for (name, title, x_desc, pick, scale) in [
@@ -208,49 +377,25 @@ fn plot_all(out: &Path, reports: &[ModelReport]) -> Result<Vec<String>> {
             100.0,
         ),
     ] {
-        let path = out.join(name);
-        let root = BitMapBackend::new(&path, (800, 500)).into_drawing_area();
-        root.fill(&WHITE)?;
-        let xmax = reports
+        let series: Vec<(String, Vec<(f64, f64)>)> = reports
             .iter()
-            .flat_map(|r| pick(r).into_iter().map(|p| p.0 * scale))
-            .fold(0.0, f64::max)
-            .max(1e-3);
-        let ymin = reports
-            .iter()
-            .flat_map(|r| pick(r).into_iter().map(|p| p.1))
-            .fold(1.0, f64::min)
-            .min(0.9)
-            - 0.02;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 20))
-            .margin(10)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
-            .build_cartesian_2d(0.0..xmax, ymin.max(0.0)..1.0)?;
-        chart
-            .configure_mesh()
-            .x_desc(x_desc)
-            .y_desc("F1")
-            .label_style(("sans-serif", 12))
-            .draw()?;
-        for (i, r) in reports.iter().enumerate() {
-            let c = COLOURS[i % COLOURS.len()];
-            chart
-                .draw_series(LineSeries::new(
-                    pick(r).into_iter().map(|(x, y)| (x * scale, y)),
-                    c.stroke_width(2),
-                ))?
-                .label(r.model.clone())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 12))
-            .draw()?;
-        root.present()?;
+            .map(|r| {
+                let line = pick(r).into_iter().map(|(x, y)| (x * scale, y)).collect();
+                (r.model.clone(), line)
+            })
+            .collect();
+        f1_chart(&out.join(name), title, x_desc, &series)?;
+        files.push(name.to_string());
+    }
+    if let Some(f) = footskate {
+        let name = "f1_footskate.png";
+        let series: Vec<(String, Vec<(f64, f64)>)> =
+            f.models.iter().map(|m| (m.model.clone(), m.curve.clone())).collect();
+        let title = format!(
+            "F1 against footskate ({} blended chunks, moving average)",
+            f.chunks
+        );
+        f1_chart(&out.join(name), &title, "footskate (m/s)", &series)?;
         files.push(name.to_string());
     }
     for r in reports.iter().filter(|r| r.force_rmse_percent.is_some()) {

@@ -104,7 +104,53 @@ fn the_demo_chain_runs_end_to_end() {
         "Ψ vGRF RMSE {} % BW",
         psi["force_rmse_percent"]
     );
+    // F1 against footskate (demo_small.toml: 2000 blended chunks): every
+    // model scored, bins in ascending footskate, the curve drawn.
+    let fs = &report["footskate"];
+    assert_eq!(fs["chunks"], 2000, "{fs}");
+    assert_eq!(fs["chunk_frames"], 80);
+    let distinct = fs["distinct_pairs"].as_u64().unwrap();
+    assert!((1..=2000).contains(&distinct), "{distinct}");
+    let fs_models = fs["models"].as_array().unwrap();
+    assert_eq!(fs_models.len(), 3);
+    for (m, r) in fs_models.iter().zip(models) {
+        assert_eq!(m["model"], r["model"]);
+        let f1 = m["f1_overall"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&f1), "{}: F1 {f1}", m["model"]);
+        let bins = m["bins"].as_array().unwrap();
+        assert_eq!(bins.len(), 10);
+        assert_eq!(
+            bins.iter().map(|b| b["chunks"].as_u64().unwrap()).sum::<u64>(),
+            2000
+        );
+        for b in bins {
+            let f1 = b["f1"].as_f64().unwrap();
+            assert!((0.0..=1.0).contains(&f1), "{b}");
+            assert!(b["footskate_lo_m_s"].as_f64() <= b["footskate_hi_m_s"].as_f64());
+        }
+        assert!(
+            bins.windows(2).all(|w| w[0]["footskate_hi_m_s"].as_f64().unwrap()
+                <= w[1]["footskate_lo_m_s"].as_f64().unwrap()),
+            "{bins:?}"
+        );
+        assert!(!m["curve"].as_array().unwrap().is_empty());
+        println!(
+            "F1 by footskate bin, {}: {:?}",
+            m["model"],
+            bins.iter()
+                .map(|b| format!(
+                    "{:.3}-{:.3} m/s: {:.3}",
+                    b["footskate_lo_m_s"].as_f64().unwrap(),
+                    b["footskate_hi_m_s"].as_f64().unwrap(),
+                    b["f1"].as_f64().unwrap()
+                ))
+                .collect::<Vec<_>>()
+        );
+    }
+    assert!(out.path().join("f1_footskate.png").exists());
     let md = std::fs::read_to_string(out.path().join("report.md")).unwrap();
+    assert!(md.contains("## Robustness to footskate"), "{md}");
+    assert!(md.contains("![f1_footskate.png](f1_footskate.png)"), "{md}");
     assert!(
         md.contains("| OT (thresholds) |") && md.contains("| Ours (Ψ) |"),
         "{md}"

@@ -16,6 +16,7 @@ pub mod infer;
 pub mod metrics;
 pub mod model;
 pub mod network;
+pub mod robustness;
 pub mod thresholds;
 pub mod torch;
 pub mod train;

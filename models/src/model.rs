@@ -235,25 +235,81 @@ impl Trained {
             Trained::Network(k, n, c) => (*k, n, *c),
         };
         let raw = chunked_raw(kind, net, input, positions, frames, device);
-        if kind == ModelKind::Vgrf {
-            // softplus, as the network's last layer, with PyTorch's threshold.
-            let v: Vec<f32> = raw
-                .iter()
-                .map(|&x| if x > 20.0 { x } else { x.exp().ln_1p() })
-                .collect();
-            let contact = vgrf_contacts(&v, frames, params);
-            Estimate {
-                vgrf: Some(v),
-                contact,
+        finish(kind, raw, frames, params)
+    }
+
+    /// `estimate` of many sequences of the same length (`frames` frames each,
+    /// frames x 69 positions per sequence), the networks' inputs stacked into
+    /// `[batch, frames, channels]` tensors of up to `ESTIMATE_BATCH` sequences
+    /// and run once per batch: one forward pass per batch instead of one per
+    /// sequence, which is what makes evaluating thousands of short chunks fast.
+    /// Sequences longer than `CHUNK_FRAMES` go through `estimate` one by one
+    /// (they would be chunked anyway).
+    pub fn estimate_batch(
+        &self,
+        sequences: &[&[f32]],
+        frames: usize,
+        params: &ContactParams,
+        device: &Device,
+    ) -> Vec<Estimate> {
+        let (kind, net, input) = match self {
+            Trained::Network(k, n, c) if frames <= CHUNK_FRAMES && frames > 0 => (*k, n, *c),
+            _ => {
+                return sequences
+                    .iter()
+                    .map(|p| self.estimate(p, frames, params, device))
+                    .collect();
             }
-        } else {
-            Estimate {
-                vgrf: None,
-                contact: raw
-                    .chunks_exact(CONTACT_OUTPUTS)
-                    .map(|c| std::array::from_fn(|l| c[l] > 0.0))
-                    .collect(),
+        };
+        let mut out = Vec::with_capacity(sequences.len());
+        for batch in sequences.chunks(ESTIMATE_BATCH) {
+            let mut x = Vec::new();
+            let mut channels = 0;
+            for p in batch {
+                let (v, c) = network_input(kind, p, frames, input);
+                x.extend_from_slice(&v);
+                channels = c;
             }
+            let x = Tensor::<3>::from_data(
+                TensorData::new(x, [batch.len(), frames, channels]),
+                device,
+            );
+            let raw = values(&net.forward_raw(x));
+            let per_sequence = raw.len() / batch.len();
+            out.extend(
+                raw.chunks_exact(per_sequence)
+                    .map(|r| finish(kind, r.to_vec(), frames, params)),
+            );
+        }
+        out
+    }
+}
+
+/// Sequences per forward pass of `Trained::estimate_batch`: 256 x 80 frames
+/// of Ψ is about 20,000 frames, some 60 MB of activations.
+pub const ESTIMATE_BATCH: usize = 256;
+
+/// A network's estimate from its pre-activation outputs (frames x outputs):
+/// softplus and Γ for Ψ, the logits' sign for the contact networks.
+fn finish(kind: ModelKind, raw: Vec<f32>, frames: usize, params: &ContactParams) -> Estimate {
+    if kind == ModelKind::Vgrf {
+        // softplus, as the network's last layer, with PyTorch's threshold.
+        let v: Vec<f32> = raw
+            .iter()
+            .map(|&x| if x > 20.0 { x } else { x.exp().ln_1p() })
+            .collect();
+        let contact = vgrf_contacts(&v, frames, params);
+        Estimate {
+            vgrf: Some(v),
+            contact,
+        }
+    } else {
+        Estimate {
+            vgrf: None,
+            contact: raw
+                .chunks_exact(CONTACT_OUTPUTS)
+                .map(|c| std::array::from_fn(|l| c[l] > 0.0))
+                .collect(),
         }
     }
 }
@@ -427,4 +483,58 @@ pub fn load_checkpoint(
     }
     let net = load_weights(&weights, meta.kind, device)?;
     Ok((meta.clone(), Trained::Network(meta.kind, net, meta.input)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A smooth walk-like sequence of positions (frames x 69), different per `seed`.
+    fn sequence(frames: usize, seed: usize) -> Vec<f32> {
+        (0..frames * POSITION_CHANNELS)
+            .map(|i| {
+                let (k, c) = (i / POSITION_CHANNELS, i % POSITION_CHANNELS);
+                let phase = 0.07 * k as f32 + 0.3 * c as f32 + seed as f32;
+                0.2 * phase.sin() + if c % 3 == 2 { 0.5 } else { 0.01 * k as f32 }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn estimate_batch_equals_estimate_per_sequence() {
+        let device = crate::backend::Backend::Flex.device();
+        // Ψ (with Γ at a low threshold so that some contacts come out of an
+        // untrained network), Ours-C and the MLP, raw and centred inputs.
+        let params = ContactParams::default();
+        let frames = 80;
+        let seqs: Vec<Vec<f32>> = (0..5).map(|s| sequence(frames, s)).collect();
+        let refs: Vec<&[f32]> = seqs.iter().map(Vec::as_slice).collect();
+        for (kind, input) in [
+            (ModelKind::Vgrf, InputConvention::Raw),
+            (ModelKind::Contacts, InputConvention::Centred),
+            (ModelKind::Mlp, InputConvention::Raw),
+        ] {
+            let trained =
+                Trained::Network(kind, Network::new(kind, &device).unwrap(), input);
+            let batch = trained.estimate_batch(&refs, frames, &params, &device);
+            assert_eq!(batch.len(), seqs.len());
+            for (s, b) in seqs.iter().zip(&batch) {
+                let one = trained.estimate(s, frames, &params, &device);
+                assert_eq!(b.contact, one.contact, "{kind:?}");
+                match (&b.vgrf, &one.vgrf) {
+                    (Some(a), Some(e)) => {
+                        let worst = a
+                            .iter()
+                            .zip(e)
+                            .map(|(x, y)| (x - y).abs())
+                            .fold(0.0f32, f32::max);
+                        // Float rounding of a batched matmul: well under 1e-5 BW.
+                        assert!(worst < 1e-5, "{kind:?}: {worst}");
+                    }
+                    (None, None) => {}
+                    _ => panic!("{kind:?}: vGRFs in one and not the other"),
+                }
+            }
+        }
+    }
 }
