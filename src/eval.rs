@@ -319,7 +319,12 @@ fn write_report(out: &Path, dataset: &Path, split: &str, evaluation: &Evaluation
 const COLOURS: [RGBColor; 6] = [BLUE, RED, GREEN, MAGENTA, CYAN, BLACK];
 
 /// One line per series, F1 on the y axis (the style of every F1 plot here).
-fn f1_chart(path: &Path, title: &str, x_desc: &str, series: &[(String, Vec<(f64, f64)>)]) -> Result<()> {
+fn f1_chart(
+    path: &Path,
+    title: &str,
+    x_desc: &str,
+    series: &[(String, Vec<(f64, f64)>)],
+) -> Result<()> {
     let root = BitMapBackend::new(path, (800, 500)).into_drawing_area();
     root.fill(&WHITE)?;
     let points = || series.iter().flat_map(|s| s.1.iter().copied());
@@ -389,8 +394,11 @@ fn plot_all(
     }
     if let Some(f) = footskate {
         let name = "f1_footskate.png";
-        let series: Vec<(String, Vec<(f64, f64)>)> =
-            f.models.iter().map(|m| (m.model.clone(), m.curve.clone())).collect();
+        let series: Vec<(String, Vec<(f64, f64)>)> = f
+            .models
+            .iter()
+            .map(|m| (m.model.clone(), m.curve.clone()))
+            .collect();
         let title = format!(
             "F1 against footskate ({} blended chunks, moving average)",
             f.chunks

@@ -120,7 +120,9 @@ fn the_demo_chain_runs_end_to_end() {
         let bins = m["bins"].as_array().unwrap();
         assert_eq!(bins.len(), 10);
         assert_eq!(
-            bins.iter().map(|b| b["chunks"].as_u64().unwrap()).sum::<u64>(),
+            bins.iter()
+                .map(|b| b["chunks"].as_u64().unwrap())
+                .sum::<u64>(),
             2000
         );
         for b in bins {
@@ -129,8 +131,9 @@ fn the_demo_chain_runs_end_to_end() {
             assert!(b["footskate_lo_m_s"].as_f64() <= b["footskate_hi_m_s"].as_f64());
         }
         assert!(
-            bins.windows(2).all(|w| w[0]["footskate_hi_m_s"].as_f64().unwrap()
-                <= w[1]["footskate_lo_m_s"].as_f64().unwrap()),
+            bins.windows(2)
+                .all(|w| w[0]["footskate_hi_m_s"].as_f64().unwrap()
+                    <= w[1]["footskate_lo_m_s"].as_f64().unwrap()),
             "{bins:?}"
         );
         assert!(!m["curve"].as_array().unwrap().is_empty());

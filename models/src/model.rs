@@ -270,10 +270,8 @@ impl Trained {
                 x.extend_from_slice(&v);
                 channels = c;
             }
-            let x = Tensor::<3>::from_data(
-                TensorData::new(x, [batch.len(), frames, channels]),
-                device,
-            );
+            let x =
+                Tensor::<3>::from_data(TensorData::new(x, [batch.len(), frames, channels]), device);
             let raw = values(&net.forward_raw(x));
             let per_sequence = raw.len() / batch.len();
             out.extend(
@@ -514,8 +512,7 @@ mod tests {
             (ModelKind::Contacts, InputConvention::Centred),
             (ModelKind::Mlp, InputConvention::Raw),
         ] {
-            let trained =
-                Trained::Network(kind, Network::new(kind, &device).unwrap(), input);
+            let trained = Trained::Network(kind, Network::new(kind, &device).unwrap(), input);
             let batch = trained.estimate_batch(&refs, frames, &params, &device);
             assert_eq!(batch.len(), seqs.len());
             for (s, b) in seqs.iter().zip(&batch) {

@@ -161,7 +161,12 @@ pub fn select(takes: &[&TakeData], count: usize, seed: u64) -> Selection {
         // Few enough to list: all of them, in random order.
         for (foot, g) in &groups {
             for (i, &a) in g.iter().enumerate() {
-                pairs.extend(g[i + 1..].iter().filter(|b| b.take != a.take).map(|&b| (*foot, a, b)));
+                pairs.extend(
+                    g[i + 1..]
+                        .iter()
+                        .filter(|b| b.take != a.take)
+                        .map(|&b| (*foot, a, b)),
+                );
             }
         }
         pairs.shuffle(&mut rng);
@@ -338,7 +343,8 @@ pub fn blend_chunk(takes: &[&TakeData], spec: &BlendSpec) -> Blended {
     let (bp, bo) = align(a.0, b.0, b.1);
     let (positions, orientations) = blend(a, (&bp[..], &bo[..]), CHUNK_FRAMES, spec.w0, spec.w1);
     let f = spec.foot;
-    let labels: Vec<[bool; 2]> = takes[spec.a.take].contact[spec.a.start..spec.a.start + CHUNK_FRAMES]
+    let labels: Vec<[bool; 2]> = takes[spec.a.take].contact
+        [spec.a.start..spec.a.start + CHUNK_FRAMES]
         .iter()
         .map(|c| [c[2 * f], c[2 * f + 1]])
         .collect();
@@ -543,7 +549,8 @@ mod tests {
         for s in 0..SEGMENT_COUNT {
             p[3 * s + 2] = 1.0;
         }
-        let mut put = |s: Segment, v: [f32; 3]| p[3 * s.index()..3 * s.index() + 3].copy_from_slice(&v);
+        let mut put =
+            |s: Segment, v: [f32; 3]| p[3 * s.index()..3 * s.index() + 3].copy_from_slice(&v);
         put(Segment::LeftUpperLeg, [0.0, 0.1, 0.9]);
         put(Segment::RightUpperLeg, [0.0, -0.1, 0.9]);
         put(Segment::LeftFoot, [left_ahead_m, 0.1, 0.1]);
@@ -634,10 +641,18 @@ mod tests {
         // Ramp 0 -> 1 over 80 frames (0.79 s): the left foot's points travel
         // the 0.5 m between the two feet, 0.5 / 0.79 = 0.63291 m/s.
         let ramp = blend_chunk(&takes, &spec(0.0, 1.0));
-        assert!((ramp.footskate_m_s - 0.632_91).abs() < 1e-3, "{}", ramp.footskate_m_s);
+        assert!(
+            (ramp.footskate_m_s - 0.632_91).abs() < 1e-3,
+            "{}",
+            ramp.footskate_m_s
+        );
         // Half the weight difference, half the speed; either direction.
         let half = blend_chunk(&takes, &spec(0.7, 0.2));
-        assert!((half.footskate_m_s - 0.316_46).abs() < 1e-3, "{}", half.footskate_m_s);
+        assert!(
+            (half.footskate_m_s - 0.316_46).abs() < 1e-3,
+            "{}",
+            half.footskate_m_s
+        );
         assert_eq!(ramp.labels, vec![[true, true]; CHUNK_FRAMES]);
         // The right foot stands in the same place in both: no skate there.
         let right = foot_footskate_m_s(&ramp.positions, &ramp.orientations, &ramp.labels, 1);
@@ -651,7 +666,13 @@ mod tests {
         let oa: Vec<f32> = (0..23).flat_map(|_| wxyz(q)).collect();
         // -q is the same rotation: the blend must stay at q.
         let ob: Vec<f32> = (0..23).flat_map(|_| wxyz(-q)).collect();
-        let (_, o) = blend((&frame_a[..], &oa[..]), (&frame_a[..], &ob[..]), 1, 0.5, 0.5);
+        let (_, o) = blend(
+            (&frame_a[..], &oa[..]),
+            (&frame_a[..], &ob[..]),
+            1,
+            0.5,
+            0.5,
+        );
         let r = quat_wxyz(o[0], o[1], o[2], o[3]);
         assert!(r.dot(q).abs() > 1.0 - 1e-6, "{r:?}");
     }
@@ -736,8 +757,11 @@ mod tests {
         let r = summarise("m", &[0.3, 0.1, 0.2], &counts);
         // Pooled: 2 x 6 / (2 x 6 + 2 + 2) = 0.75.
         assert!((r.f1_overall - 0.75).abs() < 1e-12);
-        let bins: Vec<(f64, usize, f64)> =
-            r.bins.iter().map(|b| (b.footskate_lo_m_s, b.chunks, b.f1)).collect();
+        let bins: Vec<(f64, usize, f64)> = r
+            .bins
+            .iter()
+            .map(|b| (b.footskate_lo_m_s, b.chunks, b.f1))
+            .collect();
         // Ascending footskate: 0.1 (nothing to find: 1), 0.2 (8/10), 0.3 (4/6).
         assert_eq!(bins.len(), 3);
         assert_eq!((bins[0].0, bins[0].1, bins[0].2), (0.1, 1, 1.0));
@@ -747,11 +771,17 @@ mod tests {
         assert!((r.curve[2].0 - 0.3).abs() < 1e-12 && (r.curve[2].1 - 4.0 / 6.0).abs() < 1e-12);
         // 40 chunks: a window of 2, pooled.
         let skate: Vec<f64> = (0..40).map(|k| k as f64).collect();
-        let many: Vec<Confusion> = (0..40).map(|k| if k < 20 { c(1, 0, 0) } else { c(0, 1, 0) }).collect();
+        let many: Vec<Confusion> = (0..40)
+            .map(|k| if k < 20 { c(1, 0, 0) } else { c(0, 1, 0) })
+            .collect();
         let r = summarise("m", &skate, &many);
         assert_eq!(r.curve.len(), 39);
         assert_eq!(r.curve[19], (19.5, 2.0 / 3.0));
         assert_eq!(r.bins.len(), 10);
-        assert!(r.bins.windows(2).all(|w| w[0].footskate_hi_m_s <= w[1].footskate_lo_m_s));
+        assert!(
+            r.bins
+                .windows(2)
+                .all(|w| w[0].footskate_hi_m_s <= w[1].footskate_lo_m_s)
+        );
     }
 }
