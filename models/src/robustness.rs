@@ -597,12 +597,12 @@ mod tests {
     }
 
     /// A planted body A and a body B whose left foot stands 0.5 m further
-    /// ahead, B placed 3 m away and turned by 90°; left foot in contact.
+    /// ahead, B placed 3 m away and turned by 1.2 rad; left foot in contact.
     fn planted_pair() -> [TakeData; 2] {
         let c = vec![[true, true, false, false]; CHUNK_FRAMES];
         [
             take(still(&body(0.0), CHUNK_FRAMES, 0.0, [0.0, 0.0]), c.clone()),
-            take(still(&body(0.5), CHUNK_FRAMES, 1.5708, [3.0, -2.0]), c),
+            take(still(&body(0.5), CHUNK_FRAMES, 1.2, [3.0, -2.0]), c),
         ]
     }
 
@@ -683,7 +683,7 @@ mod tests {
     fn pattern_takes() -> Vec<TakeData> {
         let body = still(&body(0.0), 100, 0.0, [0.0, 0.0]);
         let stand = vec![[true, true, false, false]; 100];
-        let step = |k: usize| (k / 10) % 2 == 0;
+        let step = |k: usize| (k / 10).is_multiple_of(2);
         let steps: Vec<[bool; 4]> = (0..100).map(|k| [false, false, step(k), step(k)]).collect();
         let mut odd = steps.clone();
         odd[95][2] = !odd[95][2];
