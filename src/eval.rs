@@ -205,8 +205,8 @@ fn footskate_section(f: &FootskateRobustness) -> String {
         "{} blended chunks of {} frames from {} distinct (pair, foot) combinations (of {} qualifying, \
          among {} candidate chunks every {} frames), seed {}. Two chunks from different takes whose \
          heel and toe labels of one foot are identical on every frame are aligned at their first \
-         frame (rotated about Z to the same hips' heading, pelvis onto pelvis horizontally) and \
-         blended with a weight ramping linearly between two uniform random values, which makes that \
+         frame (rotated about Z to the same hips' heading, pelvis onto pelvis horizontally plus a \
+         random offset of up to {} m) and blended with a weight ramping linearly between two uniform random values, which makes that \
          foot skate while its labels stay true; F1 is on that foot's labels, pooled over bins of \
          equal chunk count, against each blended chunk's footskate (mean horizontal speed of its \
          contact points in contact, m/s).",
@@ -216,7 +216,8 @@ fn footskate_section(f: &FootskateRobustness) -> String {
         f.qualifying_pairs,
         f.candidate_chunks,
         f.chunk_step_frames,
-        f.seed
+        f.seed,
+        f.max_offset_m
     );
     if let Some(q) = &f.footskate_m_s {
         let _ = write!(

@@ -15,6 +15,15 @@
 //! apart once the bodies are aligned (different foot placements relative to
 //! the pelvis, and the two pelvises' diverging paths).
 //!
+//! Placement. Aligned pelvis on pelvis, two chunks of standing or of the
+//! same gait put their feet within centimetres of each other, and a ramp alone
+//! makes a few mm/s of footskate (a median of 0.005 m/s on the demo's test
+//! subjects): too little to read a curve from. So B's frame-0 pelvis is placed
+//! at a random horizontal offset from A's, of a length uniform in
+//! [0, `MAX_OFFSET_M`] in a uniform direction; the foot then slides at up to
+//! |w1 - w0| (`MAX_OFFSET_M` + the feet's own distance) / T, about 0.6 m/s, the
+//! range of a blend whose root motions disagree.
+//!
 //! Chunks and pairs: every 80-frame window (step 20 frames) of every take,
 //! kept where every label of the window counts (`TakeData::label_mask`: both
 //! insoles measured within Γ's reach of every frame). A pair of chunks from
@@ -72,7 +81,12 @@ pub struct BlendSpec {
     pub foot: usize,
     pub w0: f32,
     pub w1: f32,
+    /// Where B's frame-0 pelvis goes relative to A's, metres (x, y).
+    pub offset_m: [f32; 2],
 }
+
+/// The longest placement offset of B from A, metres (see the module's doc).
+pub const MAX_OFFSET_M: f32 = 0.5;
 
 /// The chunks to blend and how many distinct pairs they come from.
 #[derive(Clone, Debug, PartialEq)]
@@ -210,6 +224,13 @@ pub fn select(takes: &[&TakeData], count: usize, seed: u64) -> Selection {
             foot,
             w0: rng.random::<f32>(),
             w1: rng.random::<f32>(),
+            offset_m: {
+                let (r, a) = (
+                    MAX_OFFSET_M * rng.random::<f32>(),
+                    std::f32::consts::TAU * rng.random::<f32>(),
+                );
+                [r * a.cos(), r * a.sin()]
+            },
         });
     }
     Selection {
@@ -236,9 +257,14 @@ pub fn heading_rad(frame: &[f32]) -> f32 {
 /// `b` (positions frames x 69, orientations frames x 92, w x y z) moved
 /// rigidly onto `a_first` (frame 0 of A's positions): rotated about the
 /// vertical through its frame-0 pelvis so that its heading matches A's, then
-/// translated horizontally so that the two frame-0 pelvises coincide. Heights
-/// are untouched (both stand on the same floor).
-pub fn align(a_first: &[f32], b_positions: &[f32], b_orientations: &[f32]) -> (Vec<f32>, Vec<f32>) {
+/// translated horizontally so that its frame-0 pelvis is at A's plus
+/// `offset_m` (x, y). Heights are untouched (both stand on the same floor).
+pub fn align(
+    a_first: &[f32],
+    b_positions: &[f32],
+    b_orientations: &[f32],
+    offset_m: [f32; 2],
+) -> (Vec<f32>, Vec<f32>) {
     let turn = Quat::from_rotation_z(heading_rad(a_first) - heading_rad(b_positions));
     let pa = segment_position(a_first, Segment::Pelvis);
     let pb = segment_position(b_positions, Segment::Pelvis);
@@ -246,7 +272,7 @@ pub fn align(a_first: &[f32], b_positions: &[f32], b_orientations: &[f32]) -> (V
         .chunks_exact(3)
         .flat_map(|p| {
             let v = turn * Vec3::new(p[0] - pb.x, p[1] - pb.y, 0.0);
-            [v.x + pa.x, v.y + pa.y, p[2]]
+            [v.x + pa.x + offset_m[0], v.y + pa.y + offset_m[1], p[2]]
         })
         .collect();
     let orientations = b_orientations
@@ -340,7 +366,7 @@ pub fn blend_chunk(takes: &[&TakeData], spec: &BlendSpec) -> Blended {
         )
     };
     let (a, b) = (window(spec.a), window(spec.b));
-    let (bp, bo) = align(a.0, b.0, b.1);
+    let (bp, bo) = align(a.0, b.0, b.1, spec.offset_m);
     let (positions, orientations) = blend(a, (&bp[..], &bo[..]), CHUNK_FRAMES, spec.w0, spec.w1);
     let f = spec.foot;
     let labels: Vec<[bool; 2]> = takes[spec.a.take].contact
@@ -420,6 +446,8 @@ pub struct FootskateRobustness {
     pub seed: u64,
     pub chunk_frames: usize,
     pub chunk_step_frames: usize,
+    /// The longest placement offset of B from A, metres.
+    pub max_offset_m: f32,
     pub footskate_m_s: Option<Quantiles>,
     pub models: Vec<ModelFootskate>,
 }
@@ -459,6 +487,7 @@ pub fn evaluate_footskate(
         seed: config.seed,
         chunk_frames: CHUNK_FRAMES,
         chunk_step_frames: CHUNK_STEP_FRAMES,
+        max_offset_m: MAX_OFFSET_M,
         footskate_m_s: quantiles(&skate),
         models: models
             .iter()
@@ -613,13 +642,19 @@ mod tests {
             foot: 0,
             w0,
             w1,
+            offset_m: [0.0, 0.0],
         }
     }
 
     #[test]
     fn alignment_makes_frame_0_pelvis_and_heading_coincide_heights_untouched() {
         let [a, b] = planted_pair();
-        let (p, _) = align(&a.positions[..69], &b.positions, &b.orientations);
+        let (p, _) = align(
+            &a.positions[..69],
+            &b.positions,
+            &b.orientations,
+            [0.0, 0.0],
+        );
         // Pelvis (segment 0) at A's (0, 0); heights as B's.
         assert!(p[0].abs() < 1e-5 && p[1].abs() < 1e-5, "{:?}", &p[..3]);
         assert!((heading_rad(&p[..69]) - heading_rad(&a.positions[..69])).abs() < 1e-5);
@@ -654,6 +689,20 @@ mod tests {
             half.footskate_m_s
         );
         assert_eq!(ramp.labels, vec![[true, true]; CHUNK_FRAMES]);
+        // The placement offset adds to the feet's distance: B 0.3 m further
+        // along the feet's 0.5 m (x here), 0.8 / 0.79 = 1.01266 m/s.
+        let placed = blend_chunk(
+            &takes,
+            &BlendSpec {
+                offset_m: [0.3, 0.0],
+                ..spec(0.0, 1.0)
+            },
+        );
+        assert!(
+            (placed.footskate_m_s - 1.012_66).abs() < 2e-3,
+            "{}",
+            placed.footskate_m_s
+        );
         // The right foot stands in the same place in both: no skate there.
         let right = foot_footskate_m_s(&ramp.positions, &ramp.orientations, &ramp.labels, 1);
         assert!(right < 1e-4, "{right}");
