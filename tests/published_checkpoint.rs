@@ -37,6 +37,18 @@ fn published_tar() -> Option<PathBuf> {
     Some(path)
 }
 
+/// `underfoot import-torch TAR --out DIR/psi.bpk`, as a user runs it.
+fn import(tar: &Path, dir: &Path) -> PathBuf {
+    let ck = dir.join("psi.bpk");
+    common::underfoot(&[
+        "import-torch",
+        &tar.display().to_string(),
+        "--out",
+        &ck.display().to_string(),
+    ]);
+    ck
+}
+
 fn fixture() -> Option<PathBuf> {
     published_tar().filter(|_| common::python_has("numpy", "numpy"))
 }
@@ -63,13 +75,7 @@ fn positions(frames: usize) -> Vec<f32> {
 fn imported_checkpoint_equals_the_published_network_on_raw_positions() {
     let Some(tar) = fixture() else { return };
     let dir = tempfile::tempdir().unwrap();
-    let ck = dir.path().join("psi.bpk");
-    common::underfoot(&[
-        "import-torch",
-        &tar.display().to_string(),
-        "--out",
-        &ck.display().to_string(),
-    ]);
+    let ck = import(&tar, dir.path());
     let device = Backend::Flex.device();
     let (meta, model) = load_checkpoint(&ck, &device).unwrap();
     assert_eq!(meta.input, InputConvention::Raw);
@@ -162,13 +168,7 @@ fn the_published_checkpoint_leaves_a_clean_walk_nearly_unchanged() {
     // smoothing's own steps both move feet.
     let Some(tar) = published_tar() else { return };
     let dir = tempfile::tempdir().unwrap();
-    let ck = dir.path().join("psi.bpk");
-    common::underfoot(&[
-        "import-torch",
-        &tar.display().to_string(),
-        "--out",
-        &ck.display().to_string(),
-    ]);
+    let ck = import(&tar, dir.path());
     let device = Backend::Flex.device().autodiff();
     let (_, model) = load_checkpoint(&ck, &device).unwrap();
     let (net, input) = underfoot_models::cleanup::psi_network(model).unwrap();
