@@ -13,6 +13,7 @@ pub mod error;
 pub mod eval;
 pub mod footskate;
 pub mod frame_net;
+pub mod fused;
 pub mod infer;
 pub mod metrics;
 pub mod model;

@@ -11,6 +11,7 @@ use burn::tensor::activation::sigmoid;
 use burn::tensor::ops::PadMode;
 use burn::tensor::{Device, Tensor, TensorData};
 
+use crate::fused::{self, Activation};
 use crate::whiten::FirstLayer;
 
 /// Input channels per frame: 23 segment origins x (x, y, z), metres, Z up.
@@ -104,6 +105,25 @@ pub fn centre_horizontally(positions: &mut [f32]) {
     }
 }
 
+/// Which implementation of the layers a forward pass takes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Layers {
+    /// burn's generic layers, on any backend.
+    Generic,
+    /// `fused`'s, on flex.
+    Fused,
+}
+
+impl Layers {
+    fn for_device(device: &Device) -> Layers {
+        if fused::supported(device) {
+            Layers::Fused
+        } else {
+            Layers::Generic
+        }
+    }
+}
+
 #[derive(Module, Debug)]
 pub struct ConvNet {
     pub conv1: Conv1d,
@@ -175,12 +195,59 @@ impl ConvNet {
         positions: Tensor<3>,
         first: Option<&FirstLayer>,
     ) -> Tensor<3> {
-        let x = self.features(positions, first);
-        self.head.forward(self.dropout.forward(x))
+        let layers = Layers::for_device(&positions.device());
+        self.forward(positions, first, Activation::Identity, layers)
+    }
+
+    /// `forward_raw_whitened` through the generic layers (burn's `Conv1d`,
+    /// `pad`, `Linear` and element-wise ops) on any backend: the reference
+    /// that the fused layers are held to.
+    pub fn forward_raw_generic(
+        &self,
+        positions: Tensor<3>,
+        first: Option<&FirstLayer>,
+    ) -> Tensor<3> {
+        self.forward(positions, first, Activation::Identity, Layers::Generic)
+    }
+
+    /// The outputs after the head and `head` (identity, or softplus for Ψ).
+    fn forward(
+        &self,
+        positions: Tensor<3>,
+        first: Option<&FirstLayer>,
+        head: Activation,
+        layers: Layers,
+    ) -> Tensor<3> {
+        let x = self.features(positions, first, layers);
+        let x = self.dropout.forward(x);
+        match layers {
+            Layers::Fused => fused::dense(
+                x,
+                self.head.weight.val(),
+                self.head.bias.as_ref().map(|b| b.val()),
+                head,
+            ),
+            Layers::Generic => {
+                let raw = self.head.forward(x);
+                match head {
+                    Activation::Softplus => softplus(raw),
+                    Activation::Elu => elu(raw),
+                    Activation::Identity => raw,
+                }
+            }
+        }
     }
 
     /// The head's inputs `[batch, frames, 256]`: fc 2's activations.
-    fn features(&self, positions: Tensor<3>, first: Option<&FirstLayer>) -> Tensor<3> {
+    fn features(
+        &self,
+        positions: Tensor<3>,
+        first: Option<&FirstLayer>,
+        layers: Layers,
+    ) -> Tensor<3> {
+        if layers == Layers::Fused {
+            return self.features_fused(positions, first);
+        }
         let half = KERNEL / 2;
         let pad = |x: Tensor<3>| x.pad([(half, half)], PadMode::Edge);
         let x = pad(positions.swap_dims(1, 2));
@@ -194,6 +261,43 @@ impl ConvNet {
         let x = x.swap_dims(1, 2);
         let x = elu(self.fc1.forward(self.dropout.forward(x)));
         elu(self.fc2.forward(self.dropout.forward(x)))
+    }
+
+    /// `features` through the fused layers: channels last throughout.
+    fn features_fused(&self, positions: Tensor<3>, first: Option<&FirstLayer>) -> Tensor<3> {
+        let bias = |b: &Option<Param<Tensor<1>>>, outputs: usize, device: &Device| match b {
+            Some(b) => b.val(),
+            None => Tensor::zeros([outputs], device),
+        };
+        let conv = |x: Tensor<3>, weight: Tensor<3>, b: Option<Tensor<1>>| {
+            let b = b.unwrap_or_else(|| Tensor::zeros([weight.dims()[0]], &weight.device()));
+            fused::conv7(x, weight, b, Activation::Elu)
+        };
+        let device = positions.device();
+        let mut x = match first {
+            Some(f) => {
+                let (w, b) = self.conv1_whitened_weights(f);
+                conv(positions, w, b)
+            }
+            None => conv(
+                positions,
+                self.conv1.weight.val(),
+                self.conv1.bias.as_ref().map(|b| b.val()),
+            ),
+        };
+        for c in [&self.conv2, &self.conv3, &self.conv4] {
+            x = conv(x, c.weight.val(), c.bias.as_ref().map(|b| b.val()));
+        }
+        for fc in [&self.fc1, &self.fc2] {
+            let outputs = fc.weight.dims()[1];
+            x = fused::dense(
+                self.dropout.forward(x),
+                fc.weight.val(),
+                Some(bias(&fc.bias, outputs, &device)),
+                Activation::Elu,
+            );
+        }
+        x
     }
 
     /// Moves a fresh network's outputs so that their mean pre-activation over
@@ -221,7 +325,8 @@ impl ConvNet {
             let lifted: Vec<f32> = values(&bias.val()).iter().map(|b| b + 1.0).collect();
             self.fc2.bias = Some(replace_values(bias, lifted));
         }
-        let h = self.features(positions, first).detach();
+        let layers = Layers::for_device(&positions.device());
+        let h = self.features(positions, first, layers).detach();
         let [b, n, d] = h.dims();
         let mean_h = values(&h.reshape([b * n, d]).mean_dim(0));
         let weight = self.head.weight.val();
@@ -245,7 +350,8 @@ impl ConvNet {
 
     /// Ψ: vGRFs `[batch, frames, 32]`, body-weight fractions, non-negative.
     pub fn vgrf(&self, positions: Tensor<3>) -> Tensor<3> {
-        softplus(self.forward_raw(positions))
+        let layers = Layers::for_device(&positions.device());
+        self.forward(positions, None, Activation::Softplus, layers)
     }
 
     /// Ours-C: contact probabilities `[batch, frames, 4]`.

@@ -194,6 +194,16 @@ impl ConvNet {
     /// Conv 1 of positions `[batch, 69, frames + 6]` (padded), its weights
     /// read as whitened-basis V and c (see the module's doc).
     pub(crate) fn conv1_whitened(&self, padded: Tensor<3>, first: &FirstLayer) -> Tensor<3> {
+        let (w, bias) = self.conv1_whitened_weights(first);
+        conv1d(padded, w, bias, ConvOptions::new([1], [0], [1], 1))
+    }
+
+    /// Conv 1's weights `[128, 69, 7]` and bias in the positions' basis, as
+    /// differentiable functions of the whitened-basis V and c.
+    pub(crate) fn conv1_whitened_weights(
+        &self,
+        first: &FirstLayer,
+    ) -> (Tensor<3>, Option<Tensor<1>>) {
         let v = self.conv1.weight.val();
         let [outputs, channels, kernel] = v.dims();
         let w = v
@@ -204,12 +214,7 @@ impl ConvNet {
             .bias
             .as_ref()
             .map(|c| c.val() - w.clone().matmul(first.mean.clone()).reshape([outputs]));
-        conv1d(
-            padded,
-            w.reshape([outputs, channels, kernel]),
-            bias,
-            ConvOptions::new([1], [0], [1], 1),
-        )
+        (w.reshape([outputs, channels, kernel]), bias)
     }
 }
 

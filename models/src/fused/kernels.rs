@@ -1,0 +1,579 @@
+//! The arithmetic of the fused layers on plain f32 slices, row-major, channels
+//! last (`[batch, frames, channels]`), so that no layer transposes its input.
+//!
+//! A kernel-7 convolution with edge-replicated padding is one GEMM: in a
+//! channels-last buffer padded by 3 frames each side, the 7 input frames a
+//! kernel sees are 7·C consecutive floats, so the im2col matrix is the padded
+//! buffer itself read with a row stride of C (rows overlap; nothing is copied).
+//! The sequences of a batch are laid end to end, so that the whole batch is one
+//! GEMM; the few output rows that straddle two sequences are discarded, which
+//! costs 6 rows in T + 6 (2.4 % at 240 frames) and buys one large, well
+//! parallelised product instead of 64 small ones.
+
+use rayon::prelude::*;
+
+pub const KERNEL: usize = 7;
+const HALF: usize = KERNEL / 2;
+
+/// Rows per parallel work item of the element-wise passes.
+const ROWS_PER_TASK: usize = 256;
+
+/// The most negative argument of exp, as in `network::elu` and `softplus`.
+const EXP_FLOOR: f32 = -30.0;
+
+/// What follows a fused layer's GEMM and bias.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Activation {
+    Identity,
+    /// ELU (alpha 1), as `network::elu` computes it.
+    Elu,
+    /// Softplus, as `network::softplus` computes it.
+    Softplus,
+}
+
+impl Activation {
+    #[inline(always)]
+    fn apply(self, z: f32) -> f32 {
+        match self {
+            Activation::Identity => z,
+            Activation::Elu => z.max(0.0) + exp(z.clamp(EXP_FLOOR, 0.0)) - 1.0,
+            Activation::Softplus => z.max(0.0) + exp(-z.abs().min(-EXP_FLOOR)).ln_1p(),
+        }
+    }
+
+    /// The derivative at the pre-activation `z`, as autodiff differentiates
+    /// the generic formulas (a clamped argument has gradient 0).
+    #[inline(always)]
+    fn derivative(self, z: f32) -> f32 {
+        match self {
+            Activation::Identity => 1.0,
+            Activation::Elu => {
+                if z > 0.0 {
+                    1.0
+                } else if z >= EXP_FLOOR {
+                    exp(z)
+                } else {
+                    0.0
+                }
+            }
+            Activation::Softplus => {
+                let e = exp(-z.abs());
+                let tail = if z.abs() < -EXP_FLOOR {
+                    e / (1.0 + e)
+                } else {
+                    0.0
+                };
+                if z > 0.0 { 1.0 - tail } else { tail }
+            }
+        }
+    }
+}
+
+/// e^x for x in [-87, 88], within 2 ulp: Cody-Waite reduction by ln 2 and
+/// Cephes' degree-6 polynomial, written without branches so that the
+/// element-wise loops vectorise (libm's expf is a call per element).
+#[inline(always)]
+pub fn exp(x: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    const ROUND: f32 = 12_582_912.0; // 1.5 x 2^23: adding it rounds to an integer
+    let x = x.clamp(-87.0, 88.0);
+    let n = (x * LOG2E + ROUND) - ROUND;
+    let r = x - n * LN2_HI - n * LN2_LO;
+    let p = ((((1.987_569_1e-4 * r + 1.398_199_9e-3) * r + 8.333_452e-3) * r + 4.166_579_6e-2) * r
+        + 1.666_666_5e-1)
+        * r
+        + 5.000_000_1e-1;
+    let e = p * r * r + r + 1.0;
+    e * f32::from_bits(((n as i32 + 127) as u32) << 23)
+}
+
+/// dst = lhs · rhs (or dst += when `accumulate`), matrices given by pointer and
+/// strides in elements; gemm picks AVX-512, AVX2 or SSE kernels at run time.
+///
+/// # Safety
+/// Every element the strides address must lie inside its buffer, and `dst`
+/// must not overlap the inputs.
+#[allow(clippy::too_many_arguments)]
+unsafe fn matmul(
+    [m, n, k]: [usize; 3],
+    dst: *mut f32,
+    dst_rs: usize,
+    lhs: *const f32,
+    [lhs_rs, lhs_cs]: [usize; 2],
+    rhs: *const f32,
+    [rhs_rs, rhs_cs]: [usize; 2],
+    accumulate: bool,
+) {
+    let parallelism = if m * n * k >= 1 << 20 {
+        gemm::Parallelism::Rayon(0)
+    } else {
+        gemm::Parallelism::None
+    };
+    // SAFETY: forwarded from the caller.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            dst,
+            1,
+            dst_rs as isize,
+            accumulate,
+            lhs,
+            lhs_cs as isize,
+            lhs_rs as isize,
+            rhs,
+            rhs_cs as isize,
+            rhs_rs as isize,
+            if accumulate { 1.0 } else { 0.0 },
+            1.0,
+            false,
+            false,
+            false,
+            parallelism,
+        );
+    }
+}
+
+/// The shape of a fused convolution: `batch` sequences of `frames` frames,
+/// `inputs` channels in, `outputs` out.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ConvShape {
+    pub batch: usize,
+    pub frames: usize,
+    pub inputs: usize,
+    pub outputs: usize,
+}
+
+/// Copies `x` (`[batch, frames, channels]`) into blocks of `stride` rows, one
+/// per sequence: 3 edge copies of the first frame, the frames, 3 of the last,
+/// then zero rows up to `stride`.
+fn pad_edges(x: &[f32], batch: usize, frames: usize, channels: usize, stride: usize) -> Vec<f32> {
+    let mut padded = vec![0.0f32; batch * stride * channels];
+    padded
+        .par_chunks_mut(stride * channels)
+        .zip(x.par_chunks(frames * channels))
+        .for_each(|(block, seq)| {
+            let (first, last) = (&seq[..channels], &seq[(frames - 1) * channels..]);
+            for row in 0..HALF {
+                block[row * channels..(row + 1) * channels].copy_from_slice(first);
+                let tail = (HALF + frames + row) * channels;
+                block[tail..tail + channels].copy_from_slice(last);
+            }
+            block[HALF * channels..(HALF + frames) * channels].copy_from_slice(seq);
+        });
+    padded
+}
+
+/// Weights `[outputs, inputs, 7]` as the GEMM's right-hand side
+/// `[7 · inputs, outputs]`, row `k · inputs + c`.
+fn forward_weights(w: &[f32], s: ConvShape) -> Vec<f32> {
+    let (c_in, c_out) = (s.inputs, s.outputs);
+    let mut r = vec![0.0f32; KERNEL * c_in * c_out];
+    for o in 0..c_out {
+        for c in 0..c_in {
+            for k in 0..KERNEL {
+                r[(k * c_in + c) * c_out + o] = w[(o * c_in + c) * KERNEL + k];
+            }
+        }
+    }
+    r
+}
+
+/// Weights `[outputs, inputs, 7]` as the right-hand side of the input
+/// gradient `[7 · outputs, inputs]`: row `j · outputs + o` holds tap 6 − j.
+fn backward_weights(w: &[f32], s: ConvShape) -> Vec<f32> {
+    let (c_in, c_out) = (s.inputs, s.outputs);
+    let mut r = vec![0.0f32; KERNEL * c_out * c_in];
+    for o in 0..c_out {
+        for c in 0..c_in {
+            for j in 0..KERNEL {
+                r[(j * c_out + o) * c_in + c] = w[(o * c_in + c) * KERNEL + (KERNEL - 1 - j)];
+            }
+        }
+    }
+    r
+}
+
+/// The pre-activations `[batch, frames, outputs]` of an edge-padded kernel-7
+/// convolution of `x` (`[batch, frames, inputs]`) with weights `[outputs,
+/// inputs, 7]` and `bias` (`[outputs]`).
+pub fn conv_forward(x: &[f32], w: &[f32], bias: &[f32], s: ConvShape) -> Vec<f32> {
+    let (t, c_in, c_out) = (s.frames, s.inputs, s.outputs);
+    let stride = t + 2 * HALF;
+    let padded = pad_edges(x, s.batch, t, c_in, stride);
+    let weights = forward_weights(w, s);
+    let rows = s.batch * stride - 2 * HALF;
+    let mut q = vec![0.0f32; s.batch * stride * c_out];
+    // SAFETY: row r < rows reads padded[r·C .. r·C + 7C] ≤ batch·stride·C, and
+    // writes q's row r; the weights are 7C x O.
+    unsafe {
+        matmul(
+            [rows, c_out, KERNEL * c_in],
+            q.as_mut_ptr(),
+            c_out,
+            padded.as_ptr(),
+            [c_in, 1],
+            weights.as_ptr(),
+            [c_out, 1],
+            false,
+        );
+    }
+    let mut z = vec![0.0f32; s.batch * t * c_out];
+    z.par_chunks_mut(t * c_out)
+        .zip(q.par_chunks(stride * c_out))
+        .for_each(|(seq, block)| {
+            for (row, src) in seq.chunks_exact_mut(c_out).zip(block.chunks_exact(c_out)) {
+                for ((v, &q), &b) in row.iter_mut().zip(src).zip(bias) {
+                    *v = q + b;
+                }
+            }
+        });
+    z
+}
+
+/// y = act(z), element-wise.
+pub fn activate(z: &[f32], act: Activation) -> Vec<f32> {
+    let mut y = z.to_vec();
+    activate_in_place(&mut y, act);
+    y
+}
+
+pub fn activate_in_place(z: &mut [f32], act: Activation) {
+    if act == Activation::Identity {
+        return;
+    }
+    z.par_chunks_mut(ROWS_PER_TASK * 64).for_each(|chunk| {
+        for v in chunk {
+            *v = act.apply(*v);
+        }
+    });
+}
+
+/// The gradient at the pre-activations, g · act'(z), with its column sums
+/// (the bias gradient), for `width` columns.
+fn pre_activation_gradient(
+    grad: &[f32],
+    z: &[f32],
+    act: Activation,
+    width: usize,
+) -> (Vec<f32>, Vec<f32>) {
+    let mut gz = vec![0.0f32; grad.len()];
+    let sums = gz
+        .par_chunks_mut(ROWS_PER_TASK * width)
+        .zip(grad.par_chunks(ROWS_PER_TASK * width))
+        .zip(z.par_chunks(ROWS_PER_TASK * width))
+        .map(|((out, g), z)| {
+            let mut sum = vec![0.0f32; width];
+            for ((out, g), z) in out
+                .chunks_exact_mut(width)
+                .zip(g.chunks_exact(width))
+                .zip(z.chunks_exact(width))
+            {
+                for (((o, &g), &z), s) in out.iter_mut().zip(g).zip(z).zip(sum.iter_mut()) {
+                    *o = g * act.derivative(z);
+                    *s += *o;
+                }
+            }
+            sum
+        })
+        .reduce(
+            || vec![0.0f32; width],
+            |mut a, b| {
+                a.iter_mut().zip(b).for_each(|(a, b)| *a += b);
+                a
+            },
+        );
+    (gz, sums)
+}
+
+/// The gradients of a fused convolution: of its input `[batch, frames,
+/// inputs]`, its weights `[outputs, inputs, 7]` and its bias `[outputs]`, from
+/// the gradient `grad` of its activated output, its input `x`, its weights and
+/// its pre-activations `z`.
+pub fn conv_backward(
+    grad: &[f32],
+    x: &[f32],
+    w: &[f32],
+    z: &[f32],
+    act: Activation,
+    s: ConvShape,
+    need_x: bool,
+) -> (Option<Vec<f32>>, Vec<f32>, Vec<f32>) {
+    let (t, c_in, c_out) = (s.frames, s.inputs, s.outputs);
+    let (gz, grad_bias) = pre_activation_gradient(grad, z, act, c_out);
+    // Blocks of t + 12 rows: the gradient sits 6 rows in, between zero rows,
+    // so that the input gradient (a full convolution with the flipped kernel)
+    // and the weight gradient are each one GEMM over the whole batch.
+    let stride = t + 4 * HALF;
+    let mut zg = vec![0.0f32; s.batch * stride * c_out];
+    zg.par_chunks_mut(stride * c_out)
+        .zip(gz.par_chunks(t * c_out))
+        .for_each(|(block, seq)| {
+            block[2 * HALF * c_out..(2 * HALF + t) * c_out].copy_from_slice(seq);
+        });
+
+    // The padded input in the same blocks: row b·stride + t' is padded frame t'.
+    let padded = pad_edges(x, s.batch, t, c_in, stride);
+    let rows = s.batch * stride - 4 * HALF;
+    let mut grad_wr = vec![0.0f32; KERNEL * c_in * c_out];
+    // SAFETY: lhs element (i, r) = padded[r·C + i], r < rows, i < 7C, stays
+    // below batch·stride·C; rhs row r is zg's row r + 6 < batch·stride.
+    unsafe {
+        matmul(
+            [KERNEL * c_in, c_out, rows],
+            grad_wr.as_mut_ptr(),
+            c_out,
+            padded.as_ptr(),
+            [1, c_in],
+            zg.as_ptr().add(2 * HALF * c_out),
+            [c_out, 1],
+            false,
+        );
+    }
+    let mut grad_w = vec![0.0f32; w.len()];
+    for o in 0..c_out {
+        for c in 0..c_in {
+            for k in 0..KERNEL {
+                grad_w[(o * c_in + c) * KERNEL + k] = grad_wr[(k * c_in + c) * c_out + o];
+            }
+        }
+    }
+
+    if !need_x {
+        return (None, grad_w, grad_bias);
+    }
+    // d padded[s'] = Σ_j zg[s' + j] · W_{6-j}ᵀ for s' < t + 6 in each block.
+    let flipped = backward_weights(w, s);
+    let rows = s.batch * stride - 2 * HALF;
+    let mut grad_padded = vec![0.0f32; s.batch * stride * c_in];
+    // SAFETY: row r < rows reads zg[r·O .. r·O + 7O] ≤ batch·stride·O.
+    unsafe {
+        matmul(
+            [rows, c_in, KERNEL * c_out],
+            grad_padded.as_mut_ptr(),
+            c_in,
+            zg.as_ptr(),
+            [c_out, 1],
+            flipped.as_ptr(),
+            [c_in, 1],
+            false,
+        );
+    }
+    // The edge padding's gradient folds onto the first and last frames.
+    let mut grad_x = vec![0.0f32; x.len()];
+    grad_x
+        .par_chunks_mut(t * c_in)
+        .zip(grad_padded.par_chunks(stride * c_in))
+        .for_each(|(seq, block)| {
+            seq.copy_from_slice(&block[HALF * c_in..(HALF + t) * c_in]);
+            for row in 0..HALF {
+                let head = &block[row * c_in..(row + 1) * c_in];
+                seq[..c_in].iter_mut().zip(head).for_each(|(a, b)| *a += b);
+                let tail = (HALF + t + row) * c_in;
+                let tail = &block[tail..tail + c_in];
+                let last = (t - 1) * c_in;
+                seq[last..last + c_in]
+                    .iter_mut()
+                    .zip(tail)
+                    .for_each(|(a, b)| *a += b);
+            }
+        });
+    (Some(grad_x), grad_w, grad_bias)
+}
+
+/// The pre-activations `[rows, outputs]` of a per-frame layer: x (`[rows,
+/// inputs]`) · w (`[inputs, outputs]`, burn's `Linear` layout) + bias.
+pub fn dense_forward(
+    x: &[f32],
+    w: &[f32],
+    bias: Option<&[f32]>,
+    [rows, inputs, outputs]: [usize; 3],
+) -> Vec<f32> {
+    let mut z = vec![0.0f32; rows * outputs];
+    // SAFETY: x is rows x inputs, w inputs x outputs, z rows x outputs.
+    unsafe {
+        matmul(
+            [rows, outputs, inputs],
+            z.as_mut_ptr(),
+            outputs,
+            x.as_ptr(),
+            [inputs, 1],
+            w.as_ptr(),
+            [outputs, 1],
+            false,
+        );
+    }
+    if let Some(bias) = bias {
+        z.par_chunks_mut(ROWS_PER_TASK * outputs).for_each(|chunk| {
+            for row in chunk.chunks_exact_mut(outputs) {
+                row.iter_mut().zip(bias).for_each(|(v, b)| *v += b);
+            }
+        });
+    }
+    z
+}
+
+/// The gradients of a per-frame layer: of x (`[rows, inputs]`), w (`[inputs,
+/// outputs]`) and the bias (`[outputs]`).
+pub fn dense_backward(
+    grad: &[f32],
+    x: &[f32],
+    w: &[f32],
+    z: &[f32],
+    act: Activation,
+    [rows, inputs, outputs]: [usize; 3],
+    need_x: bool,
+) -> (Option<Vec<f32>>, Vec<f32>, Vec<f32>) {
+    let (gz, grad_bias) = pre_activation_gradient(grad, z, act, outputs);
+    let grad_x = need_x.then(|| {
+        let mut grad_x = vec![0.0f32; rows * inputs];
+        // SAFETY: gz is rows x outputs; wᵀ is read as (o, i) = w[i·O + o].
+        unsafe {
+            matmul(
+                [rows, inputs, outputs],
+                grad_x.as_mut_ptr(),
+                inputs,
+                gz.as_ptr(),
+                [outputs, 1],
+                w.as_ptr(),
+                [1, outputs],
+                false,
+            );
+        }
+        grad_x
+    });
+    let mut grad_w = vec![0.0f32; inputs * outputs];
+    // SAFETY: xᵀ is read as (i, r) = x[r·I + i]; gz is rows x outputs.
+    unsafe {
+        matmul(
+            [inputs, outputs, rows],
+            grad_w.as_mut_ptr(),
+            outputs,
+            x.as_ptr(),
+            [1, inputs],
+            gz.as_ptr(),
+            [outputs, 1],
+            false,
+        );
+    }
+    (grad_x, grad_w, grad_bias)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exp_is_within_two_ulp_of_libm() {
+        let mut x = -87.0f32;
+        while x < 88.0 {
+            let (ours, libm) = (exp(x), x.exp());
+            let ulp = (libm.to_bits() as i64 - ours.to_bits() as i64).abs();
+            assert!(ulp <= 2, "exp({x}) = {ours}, libm {libm}: {ulp} ulp");
+            x += 0.001_37;
+        }
+        assert_eq!(exp(0.0), 1.0);
+    }
+
+    /// A direct, loop-by-loop edge-padded convolution in f64.
+    fn direct(x: &[f32], w: &[f32], bias: &[f32], s: ConvShape) -> Vec<f64> {
+        let mut z = vec![0.0f64; s.batch * s.frames * s.outputs];
+        for b in 0..s.batch {
+            for t in 0..s.frames {
+                for o in 0..s.outputs {
+                    let mut acc = bias[o] as f64;
+                    for k in 0..KERNEL {
+                        let src = (t + k).saturating_sub(HALF).min(s.frames - 1);
+                        for c in 0..s.inputs {
+                            acc += x[(b * s.frames + src) * s.inputs + c] as f64
+                                * w[(o * s.inputs + c) * KERNEL + k] as f64;
+                        }
+                    }
+                    z[(b * s.frames + t) * s.outputs + o] = acc;
+                }
+            }
+        }
+        z
+    }
+
+    fn noise(n: usize, seed: u32) -> Vec<f32> {
+        let mut state = seed.wrapping_mul(2_654_435_761).max(1);
+        (0..n)
+            .map(|_| {
+                state ^= state << 13;
+                state ^= state >> 17;
+                state ^= state << 5;
+                state as f32 / u32::MAX as f32 - 0.5
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_one_gemm_convolution_is_the_direct_one() {
+        for (batch, frames) in [(1, 1), (2, 5), (3, 17)] {
+            let s = ConvShape {
+                batch,
+                frames,
+                inputs: 5,
+                outputs: 4,
+            };
+            let x = noise(batch * frames * 5, 1);
+            let w = noise(4 * 5 * KERNEL, 2);
+            let bias = noise(4, 3);
+            let ours = conv_forward(&x, &w, &bias, s);
+            for (a, b) in ours.iter().zip(direct(&x, &w, &bias, s)) {
+                assert!((*a as f64 - b).abs() < 1e-5, "{a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_convolution_gradients_are_its_finite_differences() {
+        let s = ConvShape {
+            batch: 2,
+            frames: 4,
+            inputs: 3,
+            outputs: 2,
+        };
+        let x = noise(2 * 4 * 3, 4);
+        let w = noise(2 * 3 * KERNEL, 5);
+        let bias = noise(2, 6);
+        let g = noise(2 * 4 * 2, 7);
+        // L = Σ g · identity(z): the gradients are linear maps of g.
+        let z = conv_forward(&x, &w, &bias, s);
+        let (gx, gw, gb) = conv_backward(&g, &x, &w, &z, Activation::Identity, s, true);
+        let gx = gx.expect("asked for");
+        let loss = |x: &[f32], w: &[f32], bias: &[f32]| -> f64 {
+            direct(x, w, bias, s)
+                .iter()
+                .zip(&g)
+                .map(|(z, g)| z * *g as f64)
+                .sum()
+        };
+        let h = 1e-3f32;
+        let check = |analytic: &[f32], perturb: &dyn Fn(usize, f32) -> f64| {
+            for (i, &a) in analytic.iter().enumerate() {
+                let numeric = (perturb(i, h) - perturb(i, -h)) / (2.0 * h as f64);
+                assert!((a as f64 - numeric).abs() < 1e-3, "{i}: {a} vs {numeric}");
+            }
+        };
+        check(&gx, &|i, d| {
+            let mut x = x.clone();
+            x[i] += d;
+            loss(&x, &w, &bias)
+        });
+        check(&gw, &|i, d| {
+            let mut w = w.clone();
+            w[i] += d;
+            loss(&x, &w, &bias)
+        });
+        check(&gb, &|i, d| {
+            let mut b = bias.clone();
+            b[i] += d;
+            loss(&x, &w, &b)
+        });
+    }
+}

@@ -1,0 +1,414 @@
+//! Ψ's layers fused for the flex backend, as a burn backend extension with its
+//! own backward: each temporal convolution (kernel 7, edge-replicated padding,
+//! bias, activation) is one GEMM over the whole batch with no im2col copy and
+//! no transposes, and each per-frame layer (GEMM, bias, activation; softplus at
+//! the head) one GEMM and one element-wise pass. The generic path (burn's
+//! `Conv1d`, `pad`, `Linear` and element-wise ops) stays the reference: on any
+//! other backend the network takes it, and the tests hold the two equal.
+
+pub mod kernels;
+
+use burn::backend::autodiff::Autodiff;
+use burn::backend::autodiff::checkpoint::base::Checkpointer;
+use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
+use burn::backend::autodiff::grads::Gradients;
+use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
+use burn::backend::tensor::FloatTensor;
+use burn::backend::{Dispatch, DispatchDevice, Flex, backend_extension};
+use burn::tensor::{DType, Device, Tensor, TensorData};
+use burn_flex::FlexTensor;
+
+pub use kernels::Activation;
+use kernels::ConvShape;
+
+#[backend_extension(Flex, Autodiff)]
+pub trait FusedBackend: burn::backend::Backend {
+    /// act(conv(edge-pad(x), weight) + bias): x `[batch, frames, inputs]`,
+    /// weight `[outputs, inputs, 7]`, bias `[outputs]`; `[batch, frames, outputs]`.
+    fn fused_conv7(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+        activation: Activation,
+    ) -> FloatTensor<Self>;
+
+    /// act(x · weight + bias): x `[batch, frames, inputs]`, weight `[inputs,
+    /// outputs]` (burn's `Linear` layout), bias `[outputs]`.
+    fn fused_dense(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+        activation: Activation,
+    ) -> FloatTensor<Self>;
+
+    /// act(x · weight), without a bias (Ψ's head).
+    fn fused_dense_no_bias(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        activation: Activation,
+    ) -> FloatTensor<Self>;
+}
+
+/// Whether tensors on `device` take the fused layers (flex, with or without
+/// autodiff); elsewhere the network runs the generic ones.
+pub fn supported(device: &Device) -> bool {
+    match device.as_dispatch() {
+        DispatchDevice::Flex(_) => true,
+        DispatchDevice::Autodiff(inner) => matches!(**inner, DispatchDevice::Flex(_)),
+        _ => false,
+    }
+}
+
+/// A fused temporal convolution on channels-last tensors (see
+/// [`FusedBackend::fused_conv7`]); `device` must be [`supported`].
+pub fn conv7(
+    x: Tensor<3>,
+    weight: Tensor<3>,
+    bias: Tensor<1>,
+    activation: Activation,
+) -> Tensor<3> {
+    Tensor::from_dispatch(<Dispatch as FusedBackend>::fused_conv7(
+        x.into_dispatch(),
+        weight.into_dispatch(),
+        bias.into_dispatch(),
+        activation,
+    ))
+}
+
+/// A fused per-frame layer (see [`FusedBackend::fused_dense`]).
+pub fn dense(
+    x: Tensor<3>,
+    weight: Tensor<2>,
+    bias: Option<Tensor<1>>,
+    activation: Activation,
+) -> Tensor<3> {
+    Tensor::from_dispatch(match bias {
+        Some(bias) => <Dispatch as FusedBackend>::fused_dense(
+            x.into_dispatch(),
+            weight.into_dispatch(),
+            bias.into_dispatch(),
+            activation,
+        ),
+        None => <Dispatch as FusedBackend>::fused_dense_no_bias(
+            x.into_dispatch(),
+            weight.into_dispatch(),
+            activation,
+        ),
+    })
+}
+
+/// A contiguous f32 copy of a flex tensor's values (no copy when it already
+/// is one) and its shape.
+fn f32_tensor(t: FlexTensor) -> FlexTensor {
+    if t.dtype() == DType::F32 {
+        t.to_contiguous()
+    } else {
+        FlexTensor::from_data(t.into_data().convert::<f32>())
+    }
+}
+
+fn values(t: &FlexTensor) -> &[f32] {
+    // f32_tensor made it contiguous f32; a view with an offset is sliced.
+    let start = t.layout().start_offset();
+    &t.storage::<f32>()[start..start + t.layout().num_elements()]
+}
+
+fn dims<const D: usize>(t: &FlexTensor) -> [usize; D] {
+    let shape = t.layout().shape();
+    std::array::from_fn(|i| shape[i])
+}
+
+fn flex(values: Vec<f32>, shape: Vec<usize>) -> FlexTensor {
+    FlexTensor::from_data(TensorData::new(values, shape))
+}
+
+fn conv_shape(x: &FlexTensor, w: &FlexTensor) -> ConvShape {
+    let [batch, frames, inputs] = dims::<3>(x);
+    let [outputs, w_inputs, kernel] = dims::<3>(w);
+    assert!(
+        w_inputs == inputs && kernel == kernels::KERNEL && frames > 0,
+        "fused conv7: input [{batch}, {frames}, {inputs}] and weight [{outputs}, {w_inputs}, {kernel}] do not fit"
+    );
+    ConvShape {
+        batch,
+        frames,
+        inputs,
+        outputs,
+    }
+}
+
+/// The pre-activations of a fused convolution, and its shape.
+fn conv_pre(x: &FlexTensor, w: &FlexTensor, bias: &FlexTensor) -> (Vec<f32>, ConvShape) {
+    let s = conv_shape(x, w);
+    (
+        kernels::conv_forward(values(x), values(w), values(bias), s),
+        s,
+    )
+}
+
+/// The pre-activations of a per-frame layer, its shape `[rows, inputs,
+/// outputs]` and the output's tensor shape.
+fn dense_pre(
+    x: &FlexTensor,
+    w: &FlexTensor,
+    bias: Option<&FlexTensor>,
+) -> (Vec<f32>, [usize; 3], Vec<usize>) {
+    let shape = x.layout().shape().to_vec();
+    let inputs = *shape.last().unwrap_or(&0);
+    let rows = if inputs == 0 {
+        0
+    } else {
+        values(x).len() / inputs
+    };
+    let [w_inputs, outputs] = dims::<2>(w);
+    assert_eq!(
+        w_inputs, inputs,
+        "fused dense: input width and weight rows differ"
+    );
+    let dims = [rows, inputs, outputs];
+    let mut out_shape = shape;
+    if let Some(last) = out_shape.last_mut() {
+        *last = outputs;
+    }
+    (
+        kernels::dense_forward(values(x), values(w), bias.map(values), dims),
+        dims,
+        out_shape,
+    )
+}
+
+impl FusedBackend for Flex {
+    fn fused_conv7(
+        x: FlexTensor,
+        weight: FlexTensor,
+        bias: FlexTensor,
+        activation: Activation,
+    ) -> FlexTensor {
+        let (x, w, b) = (f32_tensor(x), f32_tensor(weight), f32_tensor(bias));
+        let (mut z, s) = conv_pre(&x, &w, &b);
+        kernels::activate_in_place(&mut z, activation);
+        flex(z, vec![s.batch, s.frames, s.outputs])
+    }
+
+    fn fused_dense(
+        x: FlexTensor,
+        weight: FlexTensor,
+        bias: FlexTensor,
+        activation: Activation,
+    ) -> FlexTensor {
+        let (x, w, b) = (f32_tensor(x), f32_tensor(weight), f32_tensor(bias));
+        let (mut z, _, shape) = dense_pre(&x, &w, Some(&b));
+        kernels::activate_in_place(&mut z, activation);
+        flex(z, shape)
+    }
+
+    fn fused_dense_no_bias(
+        x: FlexTensor,
+        weight: FlexTensor,
+        activation: Activation,
+    ) -> FlexTensor {
+        let (x, w) = (f32_tensor(x), f32_tensor(weight));
+        let (mut z, _, shape) = dense_pre(&x, &w, None);
+        kernels::activate_in_place(&mut z, activation);
+        flex(z, shape)
+    }
+}
+
+#[derive(Debug)]
+struct ConvBackward;
+
+impl Backward<Flex, 3> for ConvBackward {
+    /// Input, weights, pre-activations, shape, activation.
+    type State = (FlexTensor, FlexTensor, FlexTensor, ConvShape, Activation);
+
+    fn backward(self, ops: Ops<Self::State, 3>, grads: &mut Gradients, _: &mut Checkpointer) {
+        let [node_x, node_w, node_b] = ops.parents;
+        let grad = f32_tensor(grads.consume::<Flex>(&ops.node));
+        let (x, w, z, s, act) = ops.state;
+        let (gx, gw, gb) = kernels::conv_backward(
+            values(&grad),
+            values(&x),
+            values(&w),
+            values(&z),
+            act,
+            s,
+            node_x.is_some(),
+        );
+        if let (Some(node), Some(gx)) = (node_x, gx) {
+            grads.register::<Flex>(node.id, flex(gx, vec![s.batch, s.frames, s.inputs]));
+        }
+        if let Some(node) = node_w {
+            grads.register::<Flex>(
+                node.id,
+                flex(gw, vec![s.outputs, s.inputs, kernels::KERNEL]),
+            );
+        }
+        if let Some(node) = node_b {
+            grads.register::<Flex>(node.id, flex(gb, vec![s.outputs]));
+        }
+    }
+}
+
+#[derive(Debug)]
+struct DenseBackward;
+
+/// Input, weights, pre-activations, `[rows, inputs, outputs]`, the input's
+/// shape, activation.
+type DenseState = (
+    FlexTensor,
+    FlexTensor,
+    FlexTensor,
+    [usize; 3],
+    Vec<usize>,
+    Activation,
+);
+
+fn dense_gradients(
+    state: DenseState,
+    grad: FlexTensor,
+    need_x: bool,
+) -> (Option<FlexTensor>, FlexTensor, FlexTensor) {
+    let (x, w, z, dims, x_shape, act) = state;
+    let grad = f32_tensor(grad);
+    let (gx, gw, gb) = kernels::dense_backward(
+        values(&grad),
+        values(&x),
+        values(&w),
+        values(&z),
+        act,
+        dims,
+        need_x,
+    );
+    (
+        gx.map(|gx| flex(gx, x_shape)),
+        flex(gw, vec![dims[1], dims[2]]),
+        flex(gb, vec![dims[2]]),
+    )
+}
+
+impl Backward<Flex, 3> for DenseBackward {
+    type State = DenseState;
+
+    fn backward(self, ops: Ops<Self::State, 3>, grads: &mut Gradients, _: &mut Checkpointer) {
+        let [node_x, node_w, node_b] = ops.parents;
+        let grad = grads.consume::<Flex>(&ops.node);
+        let (gx, gw, gb) = dense_gradients(ops.state, grad, node_x.is_some());
+        if let (Some(node), Some(gx)) = (node_x, gx) {
+            grads.register::<Flex>(node.id, gx);
+        }
+        if let Some(node) = node_w {
+            grads.register::<Flex>(node.id, gw);
+        }
+        if let Some(node) = node_b {
+            grads.register::<Flex>(node.id, gb);
+        }
+    }
+}
+
+#[derive(Debug)]
+struct DenseNoBiasBackward;
+
+impl Backward<Flex, 2> for DenseNoBiasBackward {
+    type State = DenseState;
+
+    fn backward(self, ops: Ops<Self::State, 2>, grads: &mut Gradients, _: &mut Checkpointer) {
+        let [node_x, node_w] = ops.parents;
+        let grad = grads.consume::<Flex>(&ops.node);
+        let (gx, gw, _) = dense_gradients(ops.state, grad, node_x.is_some());
+        if let (Some(node), Some(gx)) = (node_x, gx) {
+            grads.register::<Flex>(node.id, gx);
+        }
+        if let Some(node) = node_w {
+            grads.register::<Flex>(node.id, gw);
+        }
+    }
+}
+
+type AdTensor<C> = FloatTensor<Autodiff<Flex, C>>;
+
+impl<C: CheckpointStrategy> FusedBackend for Autodiff<Flex, C> {
+    fn fused_conv7(
+        x: AdTensor<C>,
+        weight: AdTensor<C>,
+        bias: AdTensor<C>,
+        activation: Activation,
+    ) -> AdTensor<C> {
+        let nodes = [x.node(), weight.node(), bias.node()];
+        match ConvBackward.prepare::<C>(nodes).compute_bound().stateful() {
+            OpsKind::Tracked(prep) => {
+                let x = f32_tensor(x.into_primitive());
+                let w = f32_tensor(weight.into_primitive());
+                let b = f32_tensor(bias.into_primitive());
+                let (z, s) = conv_pre(&x, &w, &b);
+                let y = kernels::activate(&z, activation);
+                let shape = vec![s.batch, s.frames, s.outputs];
+                let z = flex(z, shape.clone());
+                prep.finish((x, w, z, s, activation), flex(y, shape))
+            }
+            OpsKind::UnTracked(prep) => prep.finish(Flex::fused_conv7(
+                x.into_primitive(),
+                weight.into_primitive(),
+                bias.into_primitive(),
+                activation,
+            )),
+        }
+    }
+
+    fn fused_dense(
+        x: AdTensor<C>,
+        weight: AdTensor<C>,
+        bias: AdTensor<C>,
+        activation: Activation,
+    ) -> AdTensor<C> {
+        let nodes = [x.node(), weight.node(), bias.node()];
+        match DenseBackward.prepare::<C>(nodes).compute_bound().stateful() {
+            OpsKind::Tracked(prep) => {
+                let x = f32_tensor(x.into_primitive());
+                let w = f32_tensor(weight.into_primitive());
+                let b = f32_tensor(bias.into_primitive());
+                let (z, dims, shape) = dense_pre(&x, &w, Some(&b));
+                let y = flex(kernels::activate(&z, activation), shape.clone());
+                let x_shape = x.layout().shape().to_vec();
+                let z = flex(z, shape);
+                prep.finish((x, w, z, dims, x_shape, activation), y)
+            }
+            OpsKind::UnTracked(prep) => prep.finish(Flex::fused_dense(
+                x.into_primitive(),
+                weight.into_primitive(),
+                bias.into_primitive(),
+                activation,
+            )),
+        }
+    }
+
+    fn fused_dense_no_bias(
+        x: AdTensor<C>,
+        weight: AdTensor<C>,
+        activation: Activation,
+    ) -> AdTensor<C> {
+        let nodes = [x.node(), weight.node()];
+        match DenseNoBiasBackward
+            .prepare::<C>(nodes)
+            .compute_bound()
+            .stateful()
+        {
+            OpsKind::Tracked(prep) => {
+                let x = f32_tensor(x.into_primitive());
+                let w = f32_tensor(weight.into_primitive());
+                let (z, dims, shape) = dense_pre(&x, &w, None);
+                let y = flex(kernels::activate(&z, activation), shape.clone());
+                let x_shape = x.layout().shape().to_vec();
+                let z = flex(z, shape);
+                prep.finish((x, w, z, dims, x_shape, activation), y)
+            }
+            OpsKind::UnTracked(prep) => prep.finish(Flex::fused_dense_no_bias(
+                x.into_primitive(),
+                weight.into_primitive(),
+                activation,
+            )),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;
