@@ -219,16 +219,15 @@ impl ConvNet {
         layers: Layers,
     ) -> Tensor<3> {
         let x = self.features(positions, first, layers);
-        let x = self.dropout.forward(x);
         match layers {
             Layers::Fused => fused::dense(
-                x,
+                fused::dropout(x, self.dropout.prob),
                 self.head.weight.val(),
                 self.head.bias.as_ref().map(|b| b.val()),
                 head,
             ),
             Layers::Generic => {
-                let raw = self.head.forward(x);
+                let raw = self.head.forward(self.dropout.forward(x));
                 match head {
                     Activation::Softplus => softplus(raw),
                     Activation::Elu => elu(raw),
@@ -291,7 +290,7 @@ impl ConvNet {
         for fc in [&self.fc1, &self.fc2] {
             let outputs = fc.weight.dims()[1];
             x = fused::dense(
-                self.dropout.forward(x),
+                fused::dropout(x, self.dropout.prob),
                 fc.weight.val(),
                 Some(bias(&fc.bias, outputs, &device)),
                 Activation::Elu,

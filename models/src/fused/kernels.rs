@@ -79,14 +79,18 @@ pub fn exp(x: f32) -> f32 {
     const LN2_LO: f32 = -2.121_944_4e-4;
     const ROUND: f32 = 12_582_912.0; // 1.5 x 2^23: adding it rounds to an integer
     let x = x.clamp(-87.0, 88.0);
-    let n = (x * LOG2E + ROUND) - ROUND;
+    let shifted = x * LOG2E + ROUND;
+    let n = shifted - ROUND;
+    // n as an integer, read from the rounded sum's mantissa (integer ops
+    // vectorise where a float-to-int cast saturates element by element).
+    let n_int = shifted.to_bits() as i32 - ROUND.to_bits() as i32;
     let r = x - n * LN2_HI - n * LN2_LO;
     let p = ((((1.987_569_1e-4 * r + 1.398_199_9e-3) * r + 8.333_452e-3) * r + 4.166_579_6e-2) * r
         + 1.666_666_5e-1)
         * r
         + 5.000_000_1e-1;
     let e = p * r * r + r + 1.0;
-    e * f32::from_bits(((n as i32 + 127) as u32) << 23)
+    e * f32::from_bits(((n_int + 127) as u32) << 23)
 }
 
 /// dst = lhs · rhs (or dst += when `accumulate`), matrices given by pointer and
@@ -135,6 +139,54 @@ unsafe fn matmul(
             parallelism,
         );
     }
+}
+
+/// A fresh `rows x cols` product written by `matmul` into uninitialised
+/// memory: zeroing buffers that a GEMM overwrites cost 4 % of a training step.
+///
+/// # Safety
+/// As for `matmul`; the product must write all `rows x cols` values.
+unsafe fn product(
+    [rows, cols, k]: [usize; 3],
+    lhs: *const f32,
+    lhs_strides: [usize; 2],
+    rhs: *const f32,
+    rhs_strides: [usize; 2],
+) -> Vec<f32> {
+    let mut out = Vec::with_capacity(rows * cols);
+    // SAFETY: the capacity holds rows x cols values, which the product writes
+    // (dst row stride cols, read_dst false) before the length covers them.
+    unsafe {
+        matmul(
+            [rows, cols, k],
+            out.as_mut_ptr(),
+            cols,
+            lhs,
+            lhs_strides,
+            rhs,
+            rhs_strides,
+            false,
+        );
+        out.set_len(rows * cols);
+    }
+    out
+}
+
+/// A fresh vector of `len` values, written chunk by chunk in parallel by
+/// `fill` without being zeroed first; `fill` writes every value of its chunk.
+fn written(
+    len: usize,
+    chunk: usize,
+    fill: impl Fn(usize, &mut [std::mem::MaybeUninit<f32>]) + Sync + Send,
+) -> Vec<f32> {
+    let mut out = Vec::with_capacity(len);
+    out.spare_capacity_mut()[..len]
+        .par_chunks_mut(chunk)
+        .enumerate()
+        .for_each(|(i, c)| fill(i, c));
+    // SAFETY: every chunk of the first `len` values was written by `fill`.
+    unsafe { out.set_len(len) };
+    out
 }
 
 /// The shape of a fused convolution: `batch` sequences of `frames` frames,
@@ -201,55 +253,115 @@ fn backward_weights(w: &[f32], s: ConvShape) -> Vec<f32> {
 /// convolution of `x` (`[batch, frames, inputs]`) with weights `[outputs,
 /// inputs, 7]` and `bias` (`[outputs]`).
 pub fn conv_forward(x: &[f32], w: &[f32], bias: &[f32], s: ConvShape) -> Vec<f32> {
+    conv_then(x, w, bias, s, |z| z)
+}
+
+/// act(`conv_forward`), the activation applied in the same pass as the bias.
+pub fn conv_forward_activated(
+    x: &[f32],
+    w: &[f32],
+    bias: &[f32],
+    s: ConvShape,
+    act: Activation,
+) -> Vec<f32> {
+    match act {
+        Activation::Identity => conv_then(x, w, bias, s, |z| z),
+        Activation::Elu => conv_then(x, w, bias, s, elu),
+        Activation::Softplus => conv_then(x, w, bias, s, softplus),
+    }
+}
+
+fn conv_then(
+    x: &[f32],
+    w: &[f32],
+    bias: &[f32],
+    s: ConvShape,
+    f: impl Fn(f32) -> f32 + Sync,
+) -> Vec<f32> {
     let (t, c_in, c_out) = (s.frames, s.inputs, s.outputs);
     let stride = t + 2 * HALF;
     let padded = pad_edges(x, s.batch, t, c_in, stride);
     let weights = forward_weights(w, s);
     let rows = s.batch * stride - 2 * HALF;
-    let mut q = vec![0.0f32; s.batch * stride * c_out];
-    // SAFETY: row r < rows reads padded[r·C .. r·C + 7C] ≤ batch·stride·C, and
-    // writes q's row r; the weights are 7C x O.
-    unsafe {
-        matmul(
+    // SAFETY: row r < rows reads padded[r·C .. r·C + 7C] ≤ batch·stride·C;
+    // the weights are 7C x O. The last block of q is t rows long.
+    let q = unsafe {
+        product(
             [rows, c_out, KERNEL * c_in],
-            q.as_mut_ptr(),
-            c_out,
             padded.as_ptr(),
             [c_in, 1],
             weights.as_ptr(),
             [c_out, 1],
-            false,
-        );
-    }
+        )
+    };
     let mut z = vec![0.0f32; s.batch * t * c_out];
     z.par_chunks_mut(t * c_out)
         .zip(q.par_chunks(stride * c_out))
         .for_each(|(seq, block)| {
             for (row, src) in seq.chunks_exact_mut(c_out).zip(block.chunks_exact(c_out)) {
                 for ((v, &q), &b) in row.iter_mut().zip(src).zip(bias) {
-                    *v = q + b;
+                    *v = f(q + b);
                 }
             }
         });
     z
 }
 
-/// y = act(z), element-wise.
-pub fn activate(z: &[f32], act: Activation) -> Vec<f32> {
-    let mut y = z.to_vec();
-    activate_in_place(&mut y, act);
-    y
+/// The activated outputs of pre-activations `z`, and `z` itself when
+/// `keep` (the backward pass needs it): one pass over the values.
+pub fn activate_keeping(z: Vec<f32>, act: Activation, keep: bool) -> (Vec<f32>, Option<Vec<f32>>) {
+    if !keep || act == Activation::Identity {
+        let mut y = z;
+        activate_in_place(&mut y, act);
+        let kept = (keep && act == Activation::Identity).then(|| y.clone());
+        return (y, kept);
+    }
+    let mut y = Vec::new();
+    match act {
+        Activation::Elu => map_into(&mut y, &z, elu),
+        Activation::Softplus => map_into(&mut y, &z, softplus),
+        Activation::Identity => unreachable!("handled above"),
+    }
+    (y, Some(z))
 }
 
-pub fn activate_in_place(z: &mut [f32], act: Activation) {
+fn map_into(y: &mut Vec<f32>, z: &[f32], f: impl Fn(f32) -> f32 + Sync + Send) {
+    const CHUNK: usize = ROWS_PER_TASK * 64;
+    *y = written(z.len(), CHUNK, |i, out| {
+        let z = &z[i * CHUNK..];
+        for (o, &z) in out.iter_mut().zip(z) {
+            o.write(f(z));
+        }
+    });
+}
+
+/// Runs `f` over `values` in parallel chunks, with the activation's branch
+/// taken once per chunk so that each loop is straight-line and vectorises.
+fn per_element(values: &mut [f32], act: Activation, f: impl Fn(f32) -> f32 + Sync) {
     if act == Activation::Identity {
         return;
     }
-    z.par_chunks_mut(ROWS_PER_TASK * 64).for_each(|chunk| {
-        for v in chunk {
-            *v = act.apply(*v);
-        }
-    });
+    values
+        .par_chunks_mut(ROWS_PER_TASK * 64)
+        .for_each(|chunk| chunk.iter_mut().for_each(|v| *v = f(*v)));
+}
+
+#[inline(always)]
+fn elu(z: f32) -> f32 {
+    Activation::Elu.apply(z)
+}
+
+#[inline(always)]
+fn softplus(z: f32) -> f32 {
+    Activation::Softplus.apply(z)
+}
+
+pub fn activate_in_place(z: &mut [f32], act: Activation) {
+    match act {
+        Activation::Identity => {}
+        Activation::Elu => per_element(z, act, elu),
+        Activation::Softplus => per_element(z, act, softplus),
+    }
 }
 
 /// The gradient at the pre-activations, g · act'(z), with its column sums
@@ -272,9 +384,14 @@ fn pre_activation_gradient(
                 .zip(g.chunks_exact(width))
                 .zip(z.chunks_exact(width))
             {
-                for (((o, &g), &z), s) in out.iter_mut().zip(g).zip(z).zip(sum.iter_mut()) {
-                    *o = g * act.derivative(z);
-                    *s += *o;
+                match act {
+                    Activation::Identity => row_gradient(out, g, z, &mut sum, |_| 1.0),
+                    Activation::Elu => {
+                        row_gradient(out, g, z, &mut sum, |z| Activation::Elu.derivative(z))
+                    }
+                    Activation::Softplus => {
+                        row_gradient(out, g, z, &mut sum, |z| Activation::Softplus.derivative(z))
+                    }
                 }
             }
             sum
@@ -287,6 +404,14 @@ fn pre_activation_gradient(
             },
         );
     (gz, sums)
+}
+
+#[inline(always)]
+fn row_gradient(out: &mut [f32], g: &[f32], z: &[f32], sum: &mut [f32], d: impl Fn(f32) -> f32) {
+    for (((o, &g), &z), s) in out.iter_mut().zip(g).zip(z).zip(sum.iter_mut()) {
+        *o = g * d(z);
+        *s += *o;
+    }
 }
 
 /// The gradients of a fused convolution: of its input `[batch, frames,
@@ -348,20 +473,17 @@ pub fn conv_backward(
     // d padded[s'] = Σ_j zg[s' + j] · W_{6-j}ᵀ for s' < t + 6 in each block.
     let flipped = backward_weights(w, s);
     let rows = s.batch * stride - 2 * HALF;
-    let mut grad_padded = vec![0.0f32; s.batch * stride * c_in];
-    // SAFETY: row r < rows reads zg[r·O .. r·O + 7O] ≤ batch·stride·O.
-    unsafe {
-        matmul(
+    // SAFETY: row r < rows reads zg[r·O .. r·O + 7O] ≤ batch·stride·O. The
+    // last block is t + 6 rows long.
+    let grad_padded = unsafe {
+        product(
             [rows, c_in, KERNEL * c_out],
-            grad_padded.as_mut_ptr(),
-            c_in,
             zg.as_ptr(),
             [c_out, 1],
             flipped.as_ptr(),
             [c_in, 1],
-            false,
-        );
-    }
+        )
+    };
     // The edge padding's gradient folds onto the first and last frames.
     let mut grad_x = vec![0.0f32; x.len()];
     grad_x
@@ -392,20 +514,16 @@ pub fn dense_forward(
     bias: Option<&[f32]>,
     [rows, inputs, outputs]: [usize; 3],
 ) -> Vec<f32> {
-    let mut z = vec![0.0f32; rows * outputs];
-    // SAFETY: x is rows x inputs, w inputs x outputs, z rows x outputs.
-    unsafe {
-        matmul(
+    // SAFETY: x is rows x inputs, w inputs x outputs.
+    let mut z = unsafe {
+        product(
             [rows, outputs, inputs],
-            z.as_mut_ptr(),
-            outputs,
             x.as_ptr(),
             [inputs, 1],
             w.as_ptr(),
             [outputs, 1],
-            false,
-        );
-    }
+        )
+    };
     if let Some(bias) = bias {
         z.par_chunks_mut(ROWS_PER_TASK * outputs).for_each(|chunk| {
             for row in chunk.chunks_exact_mut(outputs) {
@@ -428,22 +546,15 @@ pub fn dense_backward(
     need_x: bool,
 ) -> (Option<Vec<f32>>, Vec<f32>, Vec<f32>) {
     let (gz, grad_bias) = pre_activation_gradient(grad, z, act, outputs);
-    let grad_x = need_x.then(|| {
-        let mut grad_x = vec![0.0f32; rows * inputs];
-        // SAFETY: gz is rows x outputs; wᵀ is read as (o, i) = w[i·O + o].
-        unsafe {
-            matmul(
-                [rows, inputs, outputs],
-                grad_x.as_mut_ptr(),
-                inputs,
-                gz.as_ptr(),
-                [outputs, 1],
-                w.as_ptr(),
-                [1, outputs],
-                false,
-            );
-        }
-        grad_x
+    // SAFETY: gz is rows x outputs; wᵀ is read as (o, i) = w[i·O + o].
+    let grad_x = need_x.then(|| unsafe {
+        product(
+            [rows, inputs, outputs],
+            gz.as_ptr(),
+            [outputs, 1],
+            w.as_ptr(),
+            [1, outputs],
+        )
     });
     let mut grad_w = vec![0.0f32; inputs * outputs];
     // SAFETY: xᵀ is read as (i, r) = x[r·I + i]; gz is rows x outputs.
@@ -575,5 +686,61 @@ mod tests {
             b[i] += d;
             loss(&x, &w, &b)
         });
+    }
+}
+#[cfg(test)]
+mod tmp_timing {
+    use super::*;
+    #[test]
+    #[ignore]
+    fn tmp_time_layers() {
+        let n = |len: usize| {
+            (0..len)
+                .map(|i| ((i * 7919) % 1000) as f32 / 1000.0 - 0.5)
+                .collect::<Vec<f32>>()
+        };
+        for (ci, co) in [(69, 128), (128, 128), (128, 256), (256, 256)] {
+            let s = ConvShape {
+                batch: 64,
+                frames: 240,
+                inputs: ci,
+                outputs: co,
+            };
+            let x = n(64 * 240 * ci);
+            let w = n(co * ci * 7);
+            let b = n(co);
+            let _ = conv_forward(&x, &w, &b, s);
+            let t = std::time::Instant::now();
+            let z = conv_forward(&x, &w, &b, s);
+            let fwd = t.elapsed().as_secs_f64();
+            let t = std::time::Instant::now();
+            let (y, _) = activate_keeping(z.clone(), Activation::Elu, true);
+            let act = t.elapsed().as_secs_f64();
+            let t = std::time::Instant::now();
+            let _ = conv_backward(&y, &x, &w, &z, Activation::Elu, s, true);
+            let bwd = t.elapsed().as_secs_f64();
+            let flops = 2.0 * (64 * 246) as f64 * (7 * ci * co) as f64;
+            eprintln!(
+                "{ci}->{co}: forward {:.1} ms ({:.0} GFLOP/s), act {:.1} ms, backward {:.1} ms ({:.0} GFLOP/s)",
+                fwd * 1e3,
+                flops / fwd / 1e9,
+                act * 1e3,
+                bwd * 1e3,
+                2.0 * flops / bwd / 1e9
+            );
+        }
+        let x = n(15360 * 256);
+        let w = n(256 * 256);
+        let b = n(256);
+        let t = std::time::Instant::now();
+        let z = dense_forward(&x, &w, Some(&b), [15360, 256, 256]);
+        let fwd = t.elapsed().as_secs_f64();
+        let t = std::time::Instant::now();
+        let _ = dense_backward(&z, &x, &w, &z, Activation::Elu, [15360, 256, 256], true);
+        eprintln!(
+            "dense 256: forward {:.1} ms, backward {:.1} ms",
+            fwd * 1e3,
+            t.elapsed().as_secs_f64() * 1e3
+        );
     }
 }

@@ -15,7 +15,7 @@ use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::tensor::FloatTensor;
 use burn::backend::{Dispatch, DispatchDevice, Flex, backend_extension};
-use burn::tensor::{DType, Device, Tensor, TensorData};
+use burn::tensor::{DType, Device, Distribution, Tensor, TensorData};
 use burn_flex::FlexTensor;
 
 pub use kernels::Activation;
@@ -95,6 +95,45 @@ pub fn dense(
             activation,
         ),
     })
+}
+
+/// Dropout as burn's `Dropout` does it (only on an autodiff device, kept
+/// values scaled by 1 / (1 - prob)), with the mask drawn in bulk: burn draws
+/// one f32 per element from its device RNG (70 ms for a 64 x 240 x 256
+/// batch here); this draws one seed from it, so that a seeded device still
+/// gives the same masks, then fills the mask from ChaCha8 streams in
+/// parallel chunks.
+pub fn dropout(x: Tensor<3>, prob: f64) -> Tensor<3> {
+    let device = x.device();
+    if prob <= 0.0 || !matches!(device.as_dispatch(), DispatchDevice::Autodiff(_)) {
+        return x;
+    }
+    use rand::{Rng, SeedableRng};
+    use rayon::prelude::*;
+    const CHUNK: usize = 1 << 16;
+    let seed = Tensor::<1>::random([2], Distribution::Uniform(0.0, 16_777_216.0), &device)
+        .into_data()
+        .to_vec::<f32>()
+        .unwrap_or_default()
+        .iter()
+        .fold(0u64, |s, &v| (s << 24) | v as u64);
+    let keep = 1.0 - prob;
+    let threshold = (keep * 4_294_967_296.0) as u64;
+    let scale = (1.0 / keep) as f32;
+    let shape = x.dims();
+    let mut mask = vec![0.0f32; shape.iter().product()];
+    mask.par_chunks_mut(CHUNK)
+        .enumerate()
+        .for_each(|(i, chunk)| {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            rng.set_stream(i as u64);
+            for m in chunk {
+                if u64::from(rng.random::<u32>()) < threshold {
+                    *m = scale;
+                }
+            }
+        });
+    x * Tensor::from_data(TensorData::new(mask, shape), &device)
 }
 
 /// A contiguous f32 copy of a flex tensor's values (no copy when it already
@@ -185,9 +224,9 @@ impl FusedBackend for Flex {
         activation: Activation,
     ) -> FlexTensor {
         let (x, w, b) = (f32_tensor(x), f32_tensor(weight), f32_tensor(bias));
-        let (mut z, s) = conv_pre(&x, &w, &b);
-        kernels::activate_in_place(&mut z, activation);
-        flex(z, vec![s.batch, s.frames, s.outputs])
+        let s = conv_shape(&x, &w);
+        let y = kernels::conv_forward_activated(values(&x), values(&w), values(&b), s, activation);
+        flex(y, vec![s.batch, s.frames, s.outputs])
     }
 
     fn fused_dense(
@@ -340,9 +379,9 @@ impl<C: CheckpointStrategy> FusedBackend for Autodiff<Flex, C> {
                 let w = f32_tensor(weight.into_primitive());
                 let b = f32_tensor(bias.into_primitive());
                 let (z, s) = conv_pre(&x, &w, &b);
-                let y = kernels::activate(&z, activation);
+                let (y, z) = kernels::activate_keeping(z, activation, true);
                 let shape = vec![s.batch, s.frames, s.outputs];
-                let z = flex(z, shape.clone());
+                let z = flex(z.expect("kept"), shape.clone());
                 prep.finish((x, w, z, s, activation), flex(y, shape))
             }
             OpsKind::UnTracked(prep) => prep.finish(Flex::fused_conv7(
@@ -367,9 +406,10 @@ impl<C: CheckpointStrategy> FusedBackend for Autodiff<Flex, C> {
                 let w = f32_tensor(weight.into_primitive());
                 let b = f32_tensor(bias.into_primitive());
                 let (z, dims, shape) = dense_pre(&x, &w, Some(&b));
-                let y = flex(kernels::activate(&z, activation), shape.clone());
+                let (y, z) = kernels::activate_keeping(z, activation, true);
+                let y = flex(y, shape.clone());
                 let x_shape = x.layout().shape().to_vec();
-                let z = flex(z, shape);
+                let z = flex(z.expect("kept"), shape);
                 prep.finish((x, w, z, dims, x_shape, activation), y)
             }
             OpsKind::UnTracked(prep) => prep.finish(Flex::fused_dense(
@@ -396,9 +436,10 @@ impl<C: CheckpointStrategy> FusedBackend for Autodiff<Flex, C> {
                 let x = f32_tensor(x.into_primitive());
                 let w = f32_tensor(weight.into_primitive());
                 let (z, dims, shape) = dense_pre(&x, &w, None);
-                let y = flex(kernels::activate(&z, activation), shape.clone());
+                let (y, z) = kernels::activate_keeping(z, activation, true);
+                let y = flex(y, shape.clone());
                 let x_shape = x.layout().shape().to_vec();
-                let z = flex(z, shape);
+                let z = flex(z.expect("kept"), shape);
                 prep.finish((x, w, z, dims, x_shape, activation), y)
             }
             OpsKind::UnTracked(prep) => prep.finish(Flex::fused_dense_no_bias(

@@ -215,3 +215,42 @@ fn fused_batch_gradients_are_the_sums_of_its_sequences() {
     let d = relative_difference(&whole_x, &Tensor::cat(per_sequence_x, 0));
     assert!(d < TOLERANCE, "positions: {d:e}");
 }
+
+#[test]
+#[ignore]
+fn tmp_time_training_parts() {
+    use burn::optim::{AdamConfig, GradientsParams, Optimizer};
+    let device = Device::flex().autodiff();
+    for p in [0.2, 0.0] {
+        let mut net = ConvNet::new(VGRF_OUTPUTS, &device);
+        net.dropout = DropoutConfig::new(p).init();
+        let x = Tensor::<3>::random([64, 240, 69], Distribution::Default, &device);
+        let y = Tensor::<3>::random([64, 240, 32], Distribution::Default, &device);
+        let mut optim = AdamConfig::new().init();
+        for i in 0..3 {
+            let t = std::time::Instant::now();
+            let f = net.vgrf(x.clone());
+            let loss = (f.log1p() - y.clone().log1p()).powi_scalar(2).mean();
+            let _ = loss.clone().into_data();
+            let t1 = t.elapsed();
+            let g = loss.backward();
+            let t2 = t.elapsed();
+            let grads = GradientsParams::from_grads(g, &net);
+            net = optim.step(3e-5, net.clone(), grads);
+            let _ = net.conv1.weight.val().into_data();
+            eprintln!(
+                "p {p} run {i}: forward {t1:?}, backward {:?}, adam {:?}",
+                t2 - t1,
+                t.elapsed() - t2
+            );
+        }
+    }
+    let x = Tensor::<3>::random([64, 240, 256], Distribution::Default, &device);
+    let d = DropoutConfig::new(0.2).init();
+    for _ in 0..3 {
+        let t = std::time::Instant::now();
+        let y = d.forward(x.clone());
+        let _ = y.into_data();
+        eprintln!("one dropout forward: {:?}", t.elapsed());
+    }
+}
