@@ -119,6 +119,17 @@ pub enum Bench {
         /// One backend only (flex or ndarray).
         #[arg(long)]
         backend: Option<String>,
+        /// PyTorch's inference and training-step milliseconds measured in the
+        /// same session (e.g. `--pytorch 144,544`), for the ratios; without
+        /// it, the anchor measured on this 2-core machine on 2026-12-16.
+        #[arg(long, value_name = "INFER_MS,STEP_MS")]
+        pytorch: Option<String>,
+        /// Instead of timing: hold the fused layers to the generic ones on
+        /// ndarray at this batch and length (outputs and every gradient,
+        /// within 1e-5 relative), print which gemm kernels this CPU runs,
+        /// and fail if any differs.
+        #[arg(long)]
+        check: bool,
     },
 }
 
@@ -159,7 +170,15 @@ pub fn run(what: Bench) -> Result<()> {
             frames,
             runs,
             backend,
-        } => models(batch, frames, runs, backend),
+            pytorch,
+            check,
+        } => {
+            if check {
+                models_check(batch, frames)
+            } else {
+                models(batch, frames, runs, backend, pytorch)
+            }
+        }
     }
 }
 
@@ -321,35 +340,94 @@ fn peak_rss_mb() -> Option<f64> {
     Some(kb / 1024.0)
 }
 
-fn models(batch: usize, frames: usize, runs: usize, backend: Option<String>) -> Result<()> {
+/// PyTorch 2.15 CPU, 2 threads, the published UnderPressure network at batch
+/// 64 x 240 on this 2-core machine (2026-12-16, the quietest of three runs;
+/// the others 138-217 ms and 528-802 ms): milliseconds.
+const PYTORCH_ANCHOR_MS: (f64, f64) = (144.0, 544.0);
+
+fn models(
+    batch: usize,
+    frames: usize,
+    runs: usize,
+    backend: Option<String>,
+    pytorch: Option<String>,
+) -> Result<()> {
     use underfoot_models::Backend;
     let backends: Vec<Backend> = match backend {
         Some(b) => vec![b.parse()?],
         None => Backend::ALL.to_vec(),
     };
+    let (torch_ms, source) = match pytorch {
+        Some(s) => {
+            let parsed: Option<Vec<f64>> = s.split(',').map(|v| v.trim().parse().ok()).collect();
+            match parsed.as_deref() {
+                Some(&[i, t]) if i > 0.0 && t > 0.0 => ((i, t), "given"),
+                _ => anyhow::bail!(
+                    "--pytorch {s:?}: expected two positive milliseconds, INFER_MS,STEP_MS"
+                ),
+            }
+        }
+        None => (PYTORCH_ANCHOR_MS, "anchor of 2026-12-16"),
+    };
     println!(
-        "Ψ (1,005,184 parameters), batch {batch} x {frames} frames, best of {runs}, threads: {}",
-        std::env::var("RAYON_NUM_THREADS").unwrap_or_else(|_| "all cores".into())
+        "Ψ (1,005,184 parameters), batch {batch} x {frames} frames, best of {runs}, threads: {}, gemm kernels: {}",
+        std::env::var("RAYON_NUM_THREADS").unwrap_or_else(|_| "all cores".into()),
+        underfoot_models::fused::check::gemm_kernels(),
     );
-    // PyTorch 2.15 CPU on this 2-core machine, 2 threads (shared/reference/rust-stack.md).
-    let (torch_inference_s, torch_step_s) = (0.225, 0.745);
+    println!(
+        "PyTorch ({source}): inference {:.0} ms, training step {:.0} ms",
+        torch_ms.0, torch_ms.1
+    );
+    let line = |name: &str, inference_s: f64, step_s: f64| {
+        println!(
+            "{name:16} inference {:7.1} ms/batch = {:8.0} frames/s ({:.2}x PyTorch's frames/s); training step {:7.1} ms = {:7.0} frames/s ({:.2}x PyTorch's time)",
+            1e3 * inference_s,
+            (batch * frames) as f64 / inference_s,
+            torch_ms.0 / (1e3 * inference_s),
+            1e3 * step_s,
+            (batch * frames) as f64 / step_s,
+            1e3 * step_s / torch_ms.1,
+        );
+    };
     for b in backends {
         let t = underfoot_models::bench::time_psi(b, batch, frames, runs);
-        println!(
-            "{:8} inference {:7.1} ms/batch = {:8.0} frames/s ({:.2}x PyTorch's 225 ms); training step {:7.1} ms = {:7.0} frames/s ({:.2}x PyTorch's 0.71-0.78 s)",
-            b.name(),
-            1e3 * t.inference_s,
-            t.inference_frames_per_s(),
-            torch_inference_s / t.inference_s,
-            1e3 * t.train_step_s,
-            t.train_frames_per_s(),
-            torch_step_s / t.train_step_s,
-        );
-        println!(
-            "         profile: the 4 convolutions take {:.0} % of inference ({:.1} ms), the per-frame layers the rest",
-            100.0 * t.convolutions_s / t.inference_s,
-            1e3 * t.convolutions_s
+        match t.generic {
+            Some((inference_s, step_s)) => {
+                line(
+                    &format!("{} (fused)", b.name()),
+                    t.inference_s,
+                    t.train_step_s,
+                );
+                line(&format!("{} (generic)", b.name()), inference_s, step_s);
+            }
+            None => line(b.name(), t.inference_s, t.train_step_s),
+        }
+    }
+    Ok(())
+}
+
+fn models_check(batch: usize, frames: usize) -> Result<()> {
+    use underfoot_models::fused::check;
+    println!(
+        "fused layers (flex) against the generic ones (ndarray), batch {batch} x {frames} frames, gemm kernels: {}",
+        check::gemm_kernels()
+    );
+    let compared = check::compare(batch, frames);
+    let mut failed = Vec::new();
+    for (name, d) in &compared {
+        println!("  {name:28} {d:.2e}");
+        // NaN counts as a failure.
+        if d.is_nan() || *d >= check::TOLERANCE {
+            failed.push(name.as_str());
+        }
+    }
+    if !failed.is_empty() {
+        anyhow::bail!(
+            "the fused layers differ from the generic ones by more than {:e} in: {}",
+            check::TOLERANCE,
+            failed.join(", ")
         );
     }
+    println!("all {} within {:e}", compared.len(), check::TOLERANCE);
     Ok(())
 }

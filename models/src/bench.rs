@@ -1,5 +1,6 @@
 //! Timing of Ψ: inference and one training step (forward, MSLE, backward, Adam)
-//! on a batch of random positions, on a backend.
+//! on a batch of random positions, on a backend; on flex both through the
+//! fused layers (what every command runs) and through the generic ones.
 
 use std::time::Instant;
 
@@ -7,7 +8,7 @@ use burn::optim::{AdamConfig, GradientsParams};
 use burn::tensor::{Distribution, Tensor};
 
 use crate::backend::Backend;
-use crate::network::{ConvNet, INPUT_CHANNELS, VGRF_OUTPUTS};
+use crate::network::{ConvNet, INPUT_CHANNELS, VGRF_OUTPUTS, softplus};
 
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Timing {
@@ -17,9 +18,9 @@ pub struct Timing {
     /// Best of the runs, seconds per batch.
     pub inference_s: f64,
     pub train_step_s: f64,
-    /// Inference time of the four convolutions (with padding and ELU) alone,
-    /// seconds per batch: the rest is the per-frame layers.
-    pub convolutions_s: f64,
+    /// The same through burn's generic layers, where the backend has fused
+    /// ones (flex).
+    pub generic: Option<(f64, f64)>,
 }
 
 impl Timing {
@@ -43,6 +44,28 @@ fn best(runs: usize, mut f: impl FnMut()) -> f64 {
 }
 
 pub fn time_psi(backend: Backend, batch: usize, frames: usize, runs: usize) -> Timing {
+    let (inference_s, train_step_s) = time_layers(backend, batch, frames, runs, false);
+    let generic =
+        (backend == Backend::Flex).then(|| time_layers(backend, batch, frames, runs, true));
+    Timing {
+        backend,
+        batch,
+        frames,
+        inference_s,
+        train_step_s,
+        generic,
+    }
+}
+
+/// Inference and training-step seconds, best of `runs`, through the generic
+/// layers when `generic`.
+fn time_layers(
+    backend: Backend,
+    batch: usize,
+    frames: usize,
+    runs: usize,
+    generic: bool,
+) -> (f64, f64) {
     let device = backend.device();
     let model = ConvNet::new(VGRF_OUTPUTS, &device);
     let x = Tensor::<3>::random(
@@ -51,22 +74,12 @@ pub fn time_psi(backend: Backend, batch: usize, frames: usize, runs: usize) -> T
         &device,
     );
     let inference_s = best(runs, || {
-        let y: Vec<f32> = model
-            .vgrf(x.clone())
-            .into_data()
-            .try_to_vec::<f32>()
-            .unwrap_or_default();
-        std::hint::black_box(y);
-    });
-    let convolutions_s = best(runs, || {
-        let half = crate::network::KERNEL / 2;
-        let mut h = x.clone().swap_dims(1, 2);
-        for conv in [&model.conv1, &model.conv2, &model.conv3, &model.conv4] {
-            h = crate::network::elu(
-                conv.forward(h.pad([(half, half)], burn::tensor::ops::PadMode::Edge)),
-            );
-        }
-        let y: Vec<f32> = h.into_data().try_to_vec::<f32>().unwrap_or_default();
+        let f = if generic {
+            softplus(model.forward_raw_generic(x.clone(), None))
+        } else {
+            model.vgrf(x.clone())
+        };
+        let y: Vec<f32> = f.into_data().try_to_vec::<f32>().unwrap_or_default();
         std::hint::black_box(y);
     });
     let ad = device.autodiff();
@@ -75,18 +88,15 @@ pub fn time_psi(backend: Backend, batch: usize, frames: usize, runs: usize) -> T
     let x = Tensor::<3>::random([batch, frames, INPUT_CHANNELS], Distribution::Default, &ad);
     let y = Tensor::<3>::random([batch, frames, VGRF_OUTPUTS], Distribution::Default, &ad);
     let train_step_s = best(runs, || {
-        let f = crate::network::softplus(net.forward_raw(x.clone()));
+        let f = if generic {
+            softplus(net.forward_raw_generic(x.clone(), None))
+        } else {
+            net.vgrf(x.clone())
+        };
         let loss = (f.log1p() - y.clone().log1p()).powi_scalar(2).mean();
         let grads = GradientsParams::from_grads(loss.backward(), &net);
         net = optim.step(3e-5, net.clone(), grads);
         let _ = net.conv1.weight.val().into_data();
     });
-    Timing {
-        backend,
-        batch,
-        frames,
-        inference_s,
-        train_step_s,
-        convolutions_s,
-    }
+    (inference_s, train_step_s)
 }

@@ -88,7 +88,7 @@ pub fn exp(x: f32) -> f32 {
     let p = ((((1.987_569_1e-4 * r + 1.398_199_9e-3) * r + 8.333_452e-3) * r + 4.166_579_6e-2) * r
         + 1.666_666_5e-1)
         * r
-        + 5.000_000_1e-1;
+        + 0.5;
     let e = p * r * r + r + 1.0;
     e * f32::from_bits(((n_int + 127) as u32) << 23)
 }
@@ -686,61 +686,5 @@ mod tests {
             b[i] += d;
             loss(&x, &w, &b)
         });
-    }
-}
-#[cfg(test)]
-mod tmp_timing {
-    use super::*;
-    #[test]
-    #[ignore]
-    fn tmp_time_layers() {
-        let n = |len: usize| {
-            (0..len)
-                .map(|i| ((i * 7919) % 1000) as f32 / 1000.0 - 0.5)
-                .collect::<Vec<f32>>()
-        };
-        for (ci, co) in [(69, 128), (128, 128), (128, 256), (256, 256)] {
-            let s = ConvShape {
-                batch: 64,
-                frames: 240,
-                inputs: ci,
-                outputs: co,
-            };
-            let x = n(64 * 240 * ci);
-            let w = n(co * ci * 7);
-            let b = n(co);
-            let _ = conv_forward(&x, &w, &b, s);
-            let t = std::time::Instant::now();
-            let z = conv_forward(&x, &w, &b, s);
-            let fwd = t.elapsed().as_secs_f64();
-            let t = std::time::Instant::now();
-            let (y, _) = activate_keeping(z.clone(), Activation::Elu, true);
-            let act = t.elapsed().as_secs_f64();
-            let t = std::time::Instant::now();
-            let _ = conv_backward(&y, &x, &w, &z, Activation::Elu, s, true);
-            let bwd = t.elapsed().as_secs_f64();
-            let flops = 2.0 * (64 * 246) as f64 * (7 * ci * co) as f64;
-            eprintln!(
-                "{ci}->{co}: forward {:.1} ms ({:.0} GFLOP/s), act {:.1} ms, backward {:.1} ms ({:.0} GFLOP/s)",
-                fwd * 1e3,
-                flops / fwd / 1e9,
-                act * 1e3,
-                bwd * 1e3,
-                2.0 * flops / bwd / 1e9
-            );
-        }
-        let x = n(15360 * 256);
-        let w = n(256 * 256);
-        let b = n(256);
-        let t = std::time::Instant::now();
-        let z = dense_forward(&x, &w, Some(&b), [15360, 256, 256]);
-        let fwd = t.elapsed().as_secs_f64();
-        let t = std::time::Instant::now();
-        let _ = dense_backward(&z, &x, &w, &z, Activation::Elu, [15360, 256, 256], true);
-        eprintln!(
-            "dense 256: forward {:.1} ms, backward {:.1} ms",
-            fwd * 1e3,
-            t.elapsed().as_secs_f64() * 1e3
-        );
     }
 }

@@ -6,6 +6,7 @@
 //! `Conv1d`, `pad`, `Linear` and element-wise ops) stays the reference: on any
 //! other backend the network takes it, and the tests hold the two equal.
 
+pub mod check;
 pub mod kernels;
 
 use burn::backend::autodiff::Autodiff;
@@ -113,7 +114,7 @@ pub fn dropout(x: Tensor<3>, prob: f64) -> Tensor<3> {
     const CHUNK: usize = 1 << 16;
     let seed = Tensor::<1>::random([2], Distribution::Uniform(0.0, 16_777_216.0), &device)
         .into_data()
-        .to_vec::<f32>()
+        .try_to_vec::<f32>()
         .unwrap_or_default()
         .iter()
         .fold(0u64, |s, &v| (s << 24) | v as u64);
@@ -194,11 +195,7 @@ fn dense_pre(
 ) -> (Vec<f32>, [usize; 3], Vec<usize>) {
     let shape = x.layout().shape().to_vec();
     let inputs = *shape.last().unwrap_or(&0);
-    let rows = if inputs == 0 {
-        0
-    } else {
-        values(x).len() / inputs
-    };
+    let rows = values(x).len().checked_div(inputs).unwrap_or(0);
     let [w_inputs, outputs] = dims::<2>(w);
     assert_eq!(
         w_inputs, inputs,

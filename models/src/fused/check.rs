@@ -1,0 +1,182 @@
+//! The fused layers held to the generic ones on ndarray, the portable
+//! reference: Ψ's outputs and every gradient of the training loss, as the
+//! largest difference relative to the reference tensor's largest magnitude.
+//! The unit tests and `underfoot bench models --check` (which CI also runs
+//! under an emulated AVX2-only and SSE2-only CPU) both use it.
+
+use burn::module::Module;
+use burn::nn::DropoutConfig;
+use burn::tensor::{Device, Distribution, Tensor};
+
+use crate::network::{ConvNet, INPUT_CHANNELS, VGRF_OUTPUTS, softplus};
+
+/// The bound the fused layers are held to, relative.
+pub const TOLERANCE: f64 = 1e-5;
+
+/// Which kernels gemm runs on this CPU (it chooses at run time).
+pub fn gemm_kernels() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            "AVX-512"
+        } else if std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("fma")
+        {
+            "AVX2+FMA"
+        } else {
+            "scalar (no AVX2)"
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        "the target's portable kernels"
+    }
+}
+
+/// The largest difference between two tensors' values, relative to the
+/// largest magnitude of the reference.
+pub fn relative_difference<const D: usize>(ours: &Tensor<D>, reference: &Tensor<D>) -> f64 {
+    let a = ours
+        .clone()
+        .into_data()
+        .try_to_vec::<f32>()
+        .unwrap_or_default();
+    let b = reference
+        .clone()
+        .into_data()
+        .try_to_vec::<f32>()
+        .unwrap_or_default();
+    if a.len() != b.len() || a.is_empty() {
+        return f64::INFINITY;
+    }
+    let scale = b.iter().fold(0.0f64, |m, v| m.max(f64::from(v.abs())));
+    let worst = a
+        .iter()
+        .zip(&b)
+        .fold(0.0f64, |m, (x, y)| m.max(f64::from((x - y).abs())));
+    if scale == 0.0 { worst } else { worst / scale }
+}
+
+#[allow(deprecated)] // burn marks NdArray deprecated; it is our portable reference
+pub fn reference_device() -> Device {
+    Device::ndarray()
+}
+
+fn on<const D: usize>(t: &Tensor<D>, device: &Device) -> Tensor<D> {
+    Tensor::from_data(t.clone().into_data(), device)
+}
+
+/// A fresh Ψ without dropout (so that both paths see the same network) and
+/// positions in [-1, 1] m, on `device`.
+pub fn network_and_input(batch: usize, frames: usize, device: &Device) -> (ConvNet, Tensor<3>) {
+    let mut net = ConvNet::new(VGRF_OUTPUTS, device);
+    net.dropout = DropoutConfig::new(0.0).init();
+    let x = Tensor::<3>::random(
+        [batch, frames, INPUT_CHANNELS],
+        Distribution::Uniform(-1.0, 1.0),
+        device,
+    );
+    (net, x)
+}
+
+/// Each compared tensor's name and relative difference, fused on flex
+/// against generic on ndarray: the raw outputs, Ψ's softplus outputs, and
+/// the MSLE's gradients of the positions and of every parameter.
+pub fn compare(batch: usize, frames: usize) -> Vec<(String, f64)> {
+    let mut out = compare_outputs(batch, frames);
+    out.extend(compare_gradients(batch, frames));
+    out
+}
+
+pub fn compare_outputs(batch: usize, frames: usize) -> Vec<(String, f64)> {
+    let (device, reference) = (Device::flex(), reference_device());
+    let (net, x) = network_and_input(batch, frames, &device);
+    let generic = net
+        .clone()
+        .to_device(&reference)
+        .forward_raw(on(&x, &reference));
+    vec![
+        (
+            "raw outputs".into(),
+            relative_difference(&net.forward_raw(x.clone()), &generic),
+        ),
+        (
+            "vGRFs (softplus head)".into(),
+            relative_difference(&net.vgrf(x), &softplus(generic)),
+        ),
+    ]
+}
+
+pub fn compare_gradients(batch: usize, frames: usize) -> Vec<(String, f64)> {
+    let (device, reference) = (Device::flex().autodiff(), reference_device().autodiff());
+    let (net, x) = network_and_input(batch, frames, &device);
+    let target = Tensor::<3>::random(
+        [batch, frames, VGRF_OUTPUTS],
+        Distribution::Uniform(0.0, 0.5),
+        &device,
+    );
+    // The MSLE of training.
+    let msle = |f: Tensor<3>, t: Tensor<3>| (f.log1p() - t.log1p()).powi_scalar(2).mean();
+    let x = x.require_grad();
+    let fused = msle(net.vgrf(x.clone()), target.clone()).backward();
+    let ref_net = net.clone().fork(&reference);
+    let ref_x = on(&x, &reference).require_grad();
+    let generic = msle(
+        softplus(ref_net.forward_raw(ref_x.clone())),
+        on(&target, &reference),
+    )
+    .backward();
+    let mut out = Vec::new();
+    let mut push = |name: String, d: Option<f64>| out.push((name, d.unwrap_or(f64::INFINITY)));
+    let diff = |a: Option<Tensor<3>>, b: Option<Tensor<3>>| Some(relative_difference(&a?, &b?));
+    let flat1 = |t: Option<Tensor<1>>| t.map(|t| t.reshape([1, 1, -1]));
+    let flat2 = |t: Option<Tensor<2>>| t.map(|t| t.unsqueeze::<3>());
+    push(
+        "positions' gradient".into(),
+        diff(x.grad(&fused), ref_x.grad(&generic)),
+    );
+    let convs = |n: &ConvNet| {
+        [
+            n.conv1.clone(),
+            n.conv2.clone(),
+            n.conv3.clone(),
+            n.conv4.clone(),
+        ]
+    };
+    for (i, (ours, theirs)) in convs(&net).iter().zip(convs(&ref_net).iter()).enumerate() {
+        push(
+            format!("conv {} weight's gradient", i + 1),
+            diff(
+                ours.weight.val().grad(&fused),
+                theirs.weight.val().grad(&generic),
+            ),
+        );
+        push(
+            format!("conv {} bias's gradient", i + 1),
+            diff(
+                flat1(ours.bias.as_ref().and_then(|b| b.val().grad(&fused))),
+                flat1(theirs.bias.as_ref().and_then(|b| b.val().grad(&generic))),
+            ),
+        );
+    }
+    let fcs = |n: &ConvNet| [n.fc1.clone(), n.fc2.clone(), n.head.clone()];
+    for (name, (ours, theirs)) in ["fc 1", "fc 2", "head"]
+        .into_iter()
+        .zip(fcs(&net).iter().zip(fcs(&ref_net).iter()))
+    {
+        push(
+            format!("{name} weight's gradient"),
+            diff(
+                flat2(ours.weight.val().grad(&fused)),
+                flat2(theirs.weight.val().grad(&generic)),
+            ),
+        );
+        if let (Some(a), Some(b)) = (ours.bias.as_ref(), theirs.bias.as_ref()) {
+            push(
+                format!("{name} bias's gradient"),
+                diff(flat1(a.val().grad(&fused)), flat1(b.val().grad(&generic))),
+            );
+        }
+    }
+    out
+}
