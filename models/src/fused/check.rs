@@ -107,16 +107,24 @@ pub fn compare_outputs(batch: usize, frames: usize) -> Vec<(String, f64)> {
     ]
 }
 
+/// Random vGRF targets in [0, 0.5] body weights, for the loss below.
+pub fn vgrf_target(batch: usize, frames: usize, device: &Device) -> Tensor<3> {
+    Tensor::<3>::random(
+        [batch, frames, VGRF_OUTPUTS],
+        Distribution::Uniform(0.0, 0.5),
+        device,
+    )
+}
+
+/// The MSLE of training.
+pub fn msle(f: Tensor<3>, target: Tensor<3>) -> Tensor<1> {
+    (f.log1p() - target.log1p()).powi_scalar(2).mean()
+}
+
 pub fn compare_gradients(batch: usize, frames: usize) -> Vec<(String, f64)> {
     let (device, reference) = (Device::flex().autodiff(), reference_device().autodiff());
     let (net, x) = network_and_input(batch, frames, &device);
-    let target = Tensor::<3>::random(
-        [batch, frames, VGRF_OUTPUTS],
-        Distribution::Uniform(0.0, 0.5),
-        &device,
-    );
-    // The MSLE of training.
-    let msle = |f: Tensor<3>, t: Tensor<3>| (f.log1p() - t.log1p()).powi_scalar(2).mean();
+    let target = vgrf_target(batch, frames, &device);
     let x = x.require_grad();
     let fused = msle(net.vgrf(x.clone()), target.clone()).backward();
     let ref_net = net.clone().fork(&reference);

@@ -307,22 +307,16 @@ fn conv_then(
     z
 }
 
-/// The activated outputs of pre-activations `z`, and `z` itself when
-/// `keep` (the backward pass needs it): one pass over the values.
-pub fn activate_keeping(z: Vec<f32>, act: Activation, keep: bool) -> (Vec<f32>, Option<Vec<f32>>) {
-    if !keep || act == Activation::Identity {
-        let mut y = z;
-        activate_in_place(&mut y, act);
-        let kept = (keep && act == Activation::Identity).then(|| y.clone());
-        return (y, kept);
-    }
+/// The activated outputs of pre-activations `z`, with `z` itself (the
+/// backward pass needs it): one pass over the values.
+pub fn activate_keeping(z: Vec<f32>, act: Activation) -> (Vec<f32>, Vec<f32>) {
     let mut y = Vec::new();
     match act {
+        Activation::Identity => y.clone_from(&z),
         Activation::Elu => map_into(&mut y, &z, elu),
         Activation::Softplus => map_into(&mut y, &z, softplus),
-        Activation::Identity => unreachable!("handled above"),
     }
-    (y, Some(z))
+    (y, z)
 }
 
 fn map_into(y: &mut Vec<f32>, z: &[f32], f: impl Fn(f32) -> f32 + Sync + Send) {

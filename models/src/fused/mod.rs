@@ -360,6 +360,21 @@ impl Backward<Flex, 2> for DenseNoBiasBackward {
     }
 }
 
+/// A tracked per-frame layer's output, and what its backward pass keeps.
+fn dense_tracked(
+    x: FlexTensor,
+    w: FlexTensor,
+    bias: Option<FlexTensor>,
+    activation: Activation,
+) -> (DenseState, FlexTensor) {
+    let (x, w, bias) = (f32_tensor(x), f32_tensor(w), bias.map(f32_tensor));
+    let (z, dims, shape) = dense_pre(&x, &w, bias.as_ref());
+    let (y, z) = kernels::activate_keeping(z, activation);
+    let x_shape = x.layout().shape().to_vec();
+    let z = flex(z, shape.clone());
+    ((x, w, z, dims, x_shape, activation), flex(y, shape))
+}
+
 type AdTensor<C> = FloatTensor<Autodiff<Flex, C>>;
 
 impl<C: CheckpointStrategy> FusedBackend for Autodiff<Flex, C> {
@@ -376,9 +391,9 @@ impl<C: CheckpointStrategy> FusedBackend for Autodiff<Flex, C> {
                 let w = f32_tensor(weight.into_primitive());
                 let b = f32_tensor(bias.into_primitive());
                 let (z, s) = conv_pre(&x, &w, &b);
-                let (y, z) = kernels::activate_keeping(z, activation, true);
+                let (y, z) = kernels::activate_keeping(z, activation);
                 let shape = vec![s.batch, s.frames, s.outputs];
-                let z = flex(z.expect("kept"), shape.clone());
+                let z = flex(z, shape.clone());
                 prep.finish((x, w, z, s, activation), flex(y, shape))
             }
             OpsKind::UnTracked(prep) => prep.finish(Flex::fused_conv7(
@@ -399,15 +414,13 @@ impl<C: CheckpointStrategy> FusedBackend for Autodiff<Flex, C> {
         let nodes = [x.node(), weight.node(), bias.node()];
         match DenseBackward.prepare::<C>(nodes).compute_bound().stateful() {
             OpsKind::Tracked(prep) => {
-                let x = f32_tensor(x.into_primitive());
-                let w = f32_tensor(weight.into_primitive());
-                let b = f32_tensor(bias.into_primitive());
-                let (z, dims, shape) = dense_pre(&x, &w, Some(&b));
-                let (y, z) = kernels::activate_keeping(z, activation, true);
-                let y = flex(y, shape.clone());
-                let x_shape = x.layout().shape().to_vec();
-                let z = flex(z.expect("kept"), shape);
-                prep.finish((x, w, z, dims, x_shape, activation), y)
+                let (state, y) = dense_tracked(
+                    x.into_primitive(),
+                    weight.into_primitive(),
+                    Some(bias.into_primitive()),
+                    activation,
+                );
+                prep.finish(state, y)
             }
             OpsKind::UnTracked(prep) => prep.finish(Flex::fused_dense(
                 x.into_primitive(),
@@ -430,14 +443,13 @@ impl<C: CheckpointStrategy> FusedBackend for Autodiff<Flex, C> {
             .stateful()
         {
             OpsKind::Tracked(prep) => {
-                let x = f32_tensor(x.into_primitive());
-                let w = f32_tensor(weight.into_primitive());
-                let (z, dims, shape) = dense_pre(&x, &w, None);
-                let (y, z) = kernels::activate_keeping(z, activation, true);
-                let y = flex(y, shape.clone());
-                let x_shape = x.layout().shape().to_vec();
-                let z = flex(z.expect("kept"), shape);
-                prep.finish((x, w, z, dims, x_shape, activation), y)
+                let (state, y) = dense_tracked(
+                    x.into_primitive(),
+                    weight.into_primitive(),
+                    None,
+                    activation,
+                );
+                prep.finish(state, y)
             }
             OpsKind::UnTracked(prep) => prep.finish(Flex::fused_dense_no_bias(
                 x.into_primitive(),

@@ -7,13 +7,13 @@
 //! layers and ndarray agreed within 1.2e-6 every time.
 
 use burn::module::Module;
-use burn::tensor::{Device, Distribution, Tensor};
+use burn::tensor::{Device, Tensor};
 
 use super::check::{
-    TOLERANCE, compare_gradients, compare_outputs, network_and_input, reference_device,
-    relative_difference,
+    TOLERANCE, compare_gradients, compare_outputs, msle, network_and_input, reference_device,
+    relative_difference, vgrf_target,
 };
-use crate::network::{ConvNet, VGRF_OUTPUTS};
+use crate::network::ConvNet;
 
 const SHAPES: [(usize, usize); 6] = [(1, 1), (1, 5), (1, 240), (64, 1), (64, 5), (64, 240)];
 
@@ -71,12 +71,7 @@ fn fused_batch_gradients_are_the_sums_of_its_sequences() {
     let device = Device::flex().autodiff();
     let (batch, frames) = (64, 240);
     let (net, x) = network_and_input(batch, frames, &device);
-    let target = Tensor::<3>::random(
-        [batch, frames, VGRF_OUTPUTS],
-        Distribution::Uniform(0.0, 0.5),
-        &device,
-    );
-    let msle = |f: Tensor<3>, t: Tensor<3>| (f.log1p() - t.log1p()).powi_scalar(2).mean();
+    let target = vgrf_target(batch, frames, &device);
     let params = |n: &ConvNet| {
         vec![
             n.conv1.weight.val(),
