@@ -341,8 +341,8 @@ fn peak_rss_mb() -> Option<f64> {
 }
 
 /// PyTorch 2.15 CPU, 2 threads, the published UnderPressure network at batch
-/// 64 x 240 on this 2-core machine (2026-12-16, the quietest of three runs;
-/// the others 138-217 ms and 528-802 ms): milliseconds.
+/// 64 x 240 on this 2-core machine (2026-12-16, the first of six runs that
+/// day; the others 138-217 ms and 528-911 ms): milliseconds.
 const PYTORCH_ANCHOR_MS: (f64, f64) = (144.0, 544.0);
 
 fn models(

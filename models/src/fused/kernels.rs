@@ -279,6 +279,9 @@ fn conv_then(
     f: impl Fn(f32) -> f32 + Sync,
 ) -> Vec<f32> {
     let (t, c_in, c_out) = (s.frames, s.inputs, s.outputs);
+    if s.batch * t == 0 {
+        return Vec::new();
+    }
     let stride = t + 2 * HALF;
     let padded = pad_edges(x, s.batch, t, c_in, stride);
     let weights = forward_weights(w, s);
@@ -422,6 +425,10 @@ pub fn conv_backward(
     need_x: bool,
 ) -> (Option<Vec<f32>>, Vec<f32>, Vec<f32>) {
     let (t, c_in, c_out) = (s.frames, s.inputs, s.outputs);
+    if s.batch * t == 0 {
+        let grad_x = need_x.then(Vec::new);
+        return (grad_x, vec![0.0; w.len()], vec![0.0; c_out]);
+    }
     let (gz, grad_bias) = pre_activation_gradient(grad, z, act, c_out);
     // Blocks of t + 12 rows: the gradient sits 6 rows in, between zero rows,
     // so that the input gradient (a full convolution with the flipped kernel)
@@ -618,7 +625,7 @@ mod tests {
 
     #[test]
     fn the_one_gemm_convolution_is_the_direct_one() {
-        for (batch, frames) in [(1, 1), (2, 5), (3, 17)] {
+        for (batch, frames) in [(0, 4), (2, 0), (1, 1), (2, 5), (3, 17)] {
             let s = ConvShape {
                 batch,
                 frames,
@@ -629,6 +636,7 @@ mod tests {
             let w = noise(4 * 5 * KERNEL, 2);
             let bias = noise(4, 3);
             let ours = conv_forward(&x, &w, &bias, s);
+            assert_eq!(ours.len(), batch * frames * 4);
             for (a, b) in ours.iter().zip(direct(&x, &w, &bias, s)) {
                 assert!((*a as f64 - b).abs() < 1e-5, "{a} vs {b}");
             }

@@ -166,7 +166,7 @@ fn conv_shape(x: &FlexTensor, w: &FlexTensor) -> ConvShape {
     let [batch, frames, inputs] = dims::<3>(x);
     let [outputs, w_inputs, kernel] = dims::<3>(w);
     assert!(
-        w_inputs == inputs && kernel == kernels::KERNEL && frames > 0,
+        w_inputs == inputs && kernel == kernels::KERNEL,
         "fused conv7: input [{batch}, {frames}, {inputs}] and weight [{outputs}, {w_inputs}, {kernel}] do not fit"
     );
     ConvShape {
