@@ -264,15 +264,14 @@ impl ConvNet {
 
     /// `features` through the fused layers: channels last throughout.
     fn features_fused(&self, positions: Tensor<3>, first: Option<&FirstLayer>) -> Tensor<3> {
-        let bias = |b: &Option<Param<Tensor<1>>>, outputs: usize, device: &Device| match b {
-            Some(b) => b.val(),
-            None => Tensor::zeros([outputs], device),
+        // A layer without a bias (none of Ψ's, but an imported one could) adds zeros.
+        let or_zeros = |b: Option<Tensor<1>>, outputs: usize, device: &Device| {
+            b.unwrap_or_else(|| Tensor::zeros([outputs], device))
         };
         let conv = |x: Tensor<3>, weight: Tensor<3>, b: Option<Tensor<1>>| {
-            let b = b.unwrap_or_else(|| Tensor::zeros([weight.dims()[0]], &weight.device()));
+            let b = or_zeros(b, weight.dims()[0], &weight.device());
             fused::conv7(x, weight, b, Activation::Elu)
         };
-        let device = positions.device();
         let mut x = match first {
             Some(f) => {
                 let (w, b) = self.conv1_whitened_weights(f);
@@ -288,11 +287,16 @@ impl ConvNet {
             x = conv(x, c.weight.val(), c.bias.as_ref().map(|b| b.val()));
         }
         for fc in [&self.fc1, &self.fc2] {
-            let outputs = fc.weight.dims()[1];
+            let weight = fc.weight.val();
+            let b = or_zeros(
+                fc.bias.as_ref().map(|b| b.val()),
+                weight.dims()[1],
+                &weight.device(),
+            );
             x = fused::dense(
                 fused::dropout(x, self.dropout.prob),
-                fc.weight.val(),
-                Some(bias(&fc.bias, outputs, &device)),
+                weight,
+                Some(b),
                 Activation::Elu,
             );
         }

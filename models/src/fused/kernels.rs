@@ -93,8 +93,8 @@ pub fn exp(x: f32) -> f32 {
     e * f32::from_bits(((n_int + 127) as u32) << 23)
 }
 
-/// dst = lhs · rhs (or dst += when `accumulate`), matrices given by pointer and
-/// strides in elements; gemm picks AVX-512, AVX2 or SSE kernels at run time.
+/// dst = lhs · rhs, matrices given by pointer and strides in elements; gemm
+/// picks AVX-512, AVX2 or SSE kernels at run time.
 ///
 /// # Safety
 /// Every element the strides address must lie inside its buffer, and `dst`
@@ -108,7 +108,6 @@ unsafe fn matmul(
     [lhs_rs, lhs_cs]: [usize; 2],
     rhs: *const f32,
     [rhs_rs, rhs_cs]: [usize; 2],
-    accumulate: bool,
 ) {
     let parallelism = if m * n * k >= 1 << 20 {
         gemm::Parallelism::Rayon(0)
@@ -124,14 +123,14 @@ unsafe fn matmul(
             dst,
             1,
             dst_rs as isize,
-            accumulate,
+            false,
             lhs,
             lhs_cs as isize,
             lhs_rs as isize,
             rhs,
             rhs_cs as isize,
             rhs_rs as isize,
-            if accumulate { 1.0 } else { 0.0 },
+            0.0,
             1.0,
             false,
             false,
@@ -165,7 +164,6 @@ unsafe fn product(
             lhs_strides,
             rhs,
             rhs_strides,
-            false,
         );
         out.set_len(rows * cols);
     }
@@ -334,10 +332,7 @@ fn map_into(y: &mut Vec<f32>, z: &[f32], f: impl Fn(f32) -> f32 + Sync + Send) {
 
 /// Runs `f` over `values` in parallel chunks, with the activation's branch
 /// taken once per chunk so that each loop is straight-line and vectorises.
-fn per_element(values: &mut [f32], act: Activation, f: impl Fn(f32) -> f32 + Sync) {
-    if act == Activation::Identity {
-        return;
-    }
+fn per_element(values: &mut [f32], f: impl Fn(f32) -> f32 + Sync) {
     values
         .par_chunks_mut(ROWS_PER_TASK * 64)
         .for_each(|chunk| chunk.iter_mut().for_each(|v| *v = f(*v)));
@@ -356,8 +351,8 @@ fn softplus(z: f32) -> f32 {
 pub fn activate_in_place(z: &mut [f32], act: Activation) {
     match act {
         Activation::Identity => {}
-        Activation::Elu => per_element(z, act, elu),
-        Activation::Softplus => per_element(z, act, softplus),
+        Activation::Elu => per_element(z, elu),
+        Activation::Softplus => per_element(z, softplus),
     }
 }
 
@@ -456,7 +451,6 @@ pub fn conv_backward(
             [1, c_in],
             zg.as_ptr().add(2 * HALF * c_out),
             [c_out, 1],
-            false,
         );
     }
     let mut grad_w = vec![0.0f32; w.len()];
@@ -568,7 +562,6 @@ pub fn dense_backward(
             [1, inputs],
             gz.as_ptr(),
             [outputs, 1],
-            false,
         );
     }
     (grad_x, grad_w, grad_bias)
