@@ -3,8 +3,9 @@
 //! The lowest crate of the workspace: the 23-segment Xsens body model, the skeleton,
 //! motion and insole samples, subject metadata, readers and writers for the files
 //! the devices' software exports (MVNX, OpenGo text) and for the UnderPressure
-//! dataset layout (`subjects.csv`, `sync.csv`), and the devices' wire protocols (MVN
-//! network stream, OpenGo UDP, Xbus, our BLE insole profile). The live receivers sit
+//! dataset layout (`subjects.csv`, `sync.csv`), which of those a file is ([`format`]),
+//! and the devices' wire protocols (MVN network stream, OpenGo UDP, Xbus, our BLE
+//! insole profile). The live receivers sit
 //! behind cargo features (`live`: tokio and serialport; `ble`: btleplug) so that
 //! crates needing only the vocabulary do not compile serial or Bluetooth stacks.
 //!
@@ -14,6 +15,7 @@
 pub mod ble;
 pub mod body;
 pub mod counters;
+pub mod format;
 pub mod insole;
 pub mod motion;
 pub mod mvn_stream;

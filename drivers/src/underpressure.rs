@@ -284,15 +284,16 @@ pub fn write_sync(path: impl AsRef<Path>, spans: &SyncSpans) -> io::Result<()> {
     write_sync_to(File::create(path)?, spans)
 }
 
-pub fn write_sync_to(mut out: impl Write, spans: &SyncSpans) -> io::Result<()> {
-    writeln!(out, "obj,start,stop")?;
+pub fn write_sync_to(out: impl Write, spans: &SyncSpans) -> io::Result<()> {
+    let mut w = csv::Writer::from_writer(out);
+    w.write_record(["obj", "start", "stop"])?;
     for (name, s) in DEVICES
         .iter()
         .zip([spans.mocap, spans.left_insole, spans.right_insole])
     {
-        writeln!(out, "{name},{},{}", s.start, s.stop)?;
+        w.write_record([*name, &s.start.to_string(), &s.stop.to_string()])?;
     }
-    Ok(())
+    w.flush()
 }
 
 #[cfg(test)]
@@ -369,6 +370,31 @@ mod tests {
         let mut out = Vec::new();
         write_sync_to(&mut out, &s).unwrap();
         assert_eq!(String::from_utf8(out).unwrap(), text);
+    }
+
+    #[test]
+    fn sync_is_written_byte_for_byte() {
+        let spans = SyncSpans {
+            mocap: Span {
+                start: -3,
+                stop: 24480,
+            },
+            left_insole: Span { start: 0, stop: 0 },
+            right_insole: Span {
+                start: i64::MIN,
+                stop: i64::MAX,
+            },
+        };
+        let mut out = Vec::new();
+        write_sync_to(&mut out, &spans).unwrap();
+        assert_eq!(
+            out,
+            b"obj,start,stop\nmocap,-3,24480\nleft_insole,0,0\nright_insole,-9223372036854775808,9223372036854775807\n"
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("sync.csv");
+        write_sync(&path, &spans).unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), out);
     }
 
     #[test]

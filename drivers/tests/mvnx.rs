@@ -357,3 +357,26 @@ fn duplicate_element_is_refused_not_overwritten() {
         "{err}"
     );
 }
+
+#[test]
+fn tally_counts_the_normal_frames_and_their_missing_values() {
+    let mut f = file(full_header(), 5);
+    f.frames[3].set(Element::CenterOfMass, vec![f32::NAN, 0.2, f32::NAN]);
+    let bytes = write(&f);
+    let mut r = MvnxReader::new(&bytes[..], "mem.mvnx").unwrap();
+    let tally = r.tally().unwrap();
+    assert_eq!(tally.frames, 5);
+    assert_eq!(tally.missing_values, 2);
+    assert_eq!(tally.time_span_ms, Some((0.0, 4.0 * 1000.0 / 240.0)));
+    let first: Vec<Element> = f.frames[0].elements.iter().map(|(e, _)| *e).collect();
+    assert_eq!(tally.elements, first);
+    assert_eq!(r.calibration().len(), 3);
+    assert!(r.next().is_none());
+
+    let empty = write(&file(full_header(), 0));
+    let tally = MvnxReader::new(&empty[..], "mem.mvnx")
+        .unwrap()
+        .tally()
+        .unwrap();
+    assert_eq!(tally, underfoot_drivers::mvnx::FrameTally::default());
+}

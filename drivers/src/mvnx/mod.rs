@@ -9,6 +9,7 @@ mod error;
 mod full_body;
 mod model;
 mod reader;
+mod tally;
 mod writer;
 
 pub use error::{MvnxError, MvnxErrorKind};
@@ -18,4 +19,5 @@ pub use model::{
     MvnxHeader, PointInfo, SegmentInfo,
 };
 pub use reader::{MvnxReader, read_mvnx};
+pub use tally::FrameTally;
 pub use writer::{MvnxWriter, write_mvnx};
