@@ -1,15 +1,13 @@
 //! `underfoot sync`: align one take's MVNX and OpenGo text export.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Args;
 use underfoot_drivers::underpressure::{read_sync, write_sync};
-use underfoot_drivers::{SEGMENT_COUNT, Segment};
 use underfoot_sync::{
-    AlignedTake, InsoleTrack, MotionTrack, SyncOptions, SyncResult, spans_of, sync_take,
-    sync_with_spans,
+    InsoleTrack, MotionTrack, SyncOptions, SyncResult, spans_of, sync_take, sync_with_spans,
+    write_aligned,
 };
 
 #[derive(Args)]
@@ -135,82 +133,4 @@ pub fn run(args: SyncArgs) -> Result<()> {
         println!("  note          {n}");
     }
     Ok(())
-}
-
-/// The aligned take as CSV: `time_s`, then per segment (body-model order)
-/// `<segment>_x/_y/_z` in metres and `<segment>_qw/_qx/_qy/_qz`, then per insole
-/// `<side>_pressure_1..16` (N/cm²), `<side>_acc_x/y/z` (g), `<side>_gyro_x/y/z`
-/// (dps), `<side>_force` (N), `<side>_cop_x/y`, `<side>_present`, `<side>_filled`.
-/// Missing insole values are empty fields.
-pub fn write_aligned(path: &Path, take: &AlignedTake) -> std::io::Result<()> {
-    let mut out = std::io::BufWriter::new(std::fs::File::create(path)?);
-    let mut header = vec!["time_s".to_string()];
-    for s in Segment::ALL {
-        for a in ["x", "y", "z"] {
-            header.push(format!("{}_{a}", s.label()));
-        }
-    }
-    for s in Segment::ALL {
-        for a in ["qw", "qx", "qy", "qz"] {
-            header.push(format!("{}_{a}", s.label()));
-        }
-    }
-    for side in ["left", "right"] {
-        for c in 1..=16 {
-            header.push(format!("{side}_pressure_{c}"));
-        }
-        for q in [
-            "acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z", "force", "cop_x", "cop_y",
-            "present", "filled",
-        ] {
-            header.push(format!("{side}_{q}"));
-        }
-    }
-    writeln!(out, "{}", header.join(","))?;
-    let num = |x: f32| {
-        if x.is_finite() {
-            x.to_string()
-        } else {
-            String::new()
-        }
-    };
-    for k in 0..take.frames() {
-        let mut line = format!("{:.4}", take.time_s[k]);
-        for s in 0..SEGMENT_COUNT {
-            for v in take.positions_m[k][s].to_array() {
-                line.push(',');
-                line += &v.to_string();
-            }
-        }
-        for s in 0..SEGMENT_COUNT {
-            let q = take.orientations[k][s];
-            for v in [q.w, q.x, q.y, q.z] {
-                line.push(',');
-                line += &v.to_string();
-            }
-        }
-        for ins in &take.insoles {
-            for p in ins.pressure_n_cm2[k] {
-                line.push(',');
-                line += &num(p);
-            }
-            for v in ins.acceleration_g[k]
-                .to_array()
-                .into_iter()
-                .chain(ins.angular_rate_dps[k].to_array())
-            {
-                line.push(',');
-                line += &num(v);
-            }
-            line.push(',');
-            line += &num(ins.total_force_n[k]);
-            for v in ins.cop[k] {
-                line.push(',');
-                line += &num(v);
-            }
-            line += &format!(",{},{}", u8::from(ins.present[k]), u8::from(ins.filled[k]));
-        }
-        writeln!(out, "{line}")?;
-    }
-    out.flush()
 }

@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use underfoot_drivers::Side;
 use underfoot_sim::session::session_subjects;
-use underfoot_sim::{Activity, SensorModels, Take, TakeConfig};
+use underfoot_sim::{Activity, ClockErrors, SensorModels, Take, TakeConfig};
 use underfoot_sync::{InsoleTrack, MotionTrack, SyncOptions, SyncResult, read_take, sync_take};
 
 const ACTIVITIES: [Activity; 8] = [
@@ -46,13 +46,18 @@ pub fn simulate_and_sync(
     Ok((take, motion, insoles, result))
 }
 
-/// Timing errors (ms) of both insoles at the first jump, the last and mid-take.
-pub fn timing_errors(take: &Take, r: &SyncResult) -> [[f64; 3]; 2] {
+/// Both insoles' clock errors against the truth (left, right).
+pub fn clock_errors(take: &Take, r: &SyncResult) -> [ClockErrors; 2] {
     [
         (Side::Left, &r.report.left_insole),
         (Side::Right, &r.report.right_insole),
     ]
-    .map(|(side, fit)| take.sync_errors_ms(side, |t| fit.model.to_suit(t)))
+    .map(|(side, fit)| take.clock_errors(side, fit.model.offset_s, fit.model.drift_ppm))
+}
+
+/// Timing errors (ms) of both insoles at the first jump, the last and mid-take.
+pub fn timing_errors(take: &Take, r: &SyncResult) -> [[f64; 3]; 2] {
+    clock_errors(take, r).map(|e| e.timing_ms)
 }
 
 fn stats(mut v: Vec<f64>) -> (f64, f64, f64) {
@@ -125,11 +130,8 @@ pub fn run(seeds: u64, seconds: f64, long_takes: u64, sensors: SensorModels) -> 
     for seed in 0..long_takes {
         let activity = ACTIVITIES[seed as usize % ACTIVITIES.len()];
         let (take, motion, insoles, r) = simulate_and_sync(activity, 60.0, 20_000 + seed, sensors)?;
-        for (side, fit) in [
-            (Side::Left, &r.report.left_insole),
-            (Side::Right, &r.report.right_insole),
-        ] {
-            drift.push((fit.model.drift_ppm - take.schedule.timing(side).clock.drift_ppm).abs());
+        for e in clock_errors(&take, &r) {
+            drift.push(e.drift_ppm.abs());
         }
         if seed < 3 {
             for _ in 0..3 {

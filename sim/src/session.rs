@@ -12,7 +12,7 @@
 use std::fs::{self, File};
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 
 use rand::SeedableRng;
@@ -132,8 +132,8 @@ pub struct TakeSummary {
     pub text_bytes: u64,
 }
 
-/// Writes a whole session under `dir`, takes in parallel on `jobs` threads (0:
-/// one per core). Files are written under a temporary name and renamed when
+/// Writes a whole session under `dir`, takes in parallel on a pool of `jobs`
+/// threads (0: one per core). Files are written under a temporary name and renamed when
 /// complete, so an interrupted run leaves no half file. The bytes do not depend
 /// on `jobs`: every take has its own seed.
 pub fn simulate_session(
@@ -169,36 +169,38 @@ pub fn simulate_session(
         jobs
     }
     .clamp(1, total.max(1));
-    let next = AtomicUsize::new(0);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .map_err(|e| at(dir)(io::Error::other(e)))?;
+    let stop = AtomicBool::new(false);
     let (tx, rx) = mpsc::channel::<(usize, Result<TakeSummary, SimError>)>();
     let mut results: Vec<Option<TakeSummary>> = vec![None; total];
     let mut first_error = None;
-    std::thread::scope(|scope| {
-        for _ in 0..jobs {
+    // The caller's thread reports progress while the pool writes the takes.
+    pool.in_place_scope(|scope| {
+        for (i, &(si, ti)) in work.iter().enumerate() {
             let tx = tx.clone();
-            let (work, next, subjects, names) = (&work, &next, &subjects, &names);
-            scope.spawn(move || {
-                loop {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(&(si, ti)) = work.get(i) else { break };
-                    let activity = cfg.activities[ti];
-                    let take = Take::new(
-                        &subjects[si],
-                        &names[ti],
-                        &cfg.take_config(activity),
-                        take_seed(cfg.seed, si, ti),
-                    );
-                    let failed = tx.send((i, write_take(&take, dir, cfg.sync_csv))).is_err();
-                    if failed {
-                        break;
-                    }
+            let (stop, subjects, names) = (&stop, &subjects, &names);
+            scope.spawn(move |_| {
+                if stop.load(Ordering::Relaxed) {
+                    return;
                 }
+                let activity = cfg.activities[ti];
+                let take = Take::new(
+                    &subjects[si],
+                    &names[ti],
+                    &cfg.take_config(activity),
+                    take_seed(cfg.seed, si, ti),
+                );
+                // The receiver outlives the scope, so a send cannot fail.
+                let _ = tx.send((i, write_take(&take, dir, cfg.sync_csv)));
             });
         }
         drop(tx);
         let mut done = 0;
         let mut seconds_done = 0.0;
-        for (i, result) in rx {
+        for (i, result) in rx.iter() {
             match result {
                 Ok(t) => {
                     done += 1;
@@ -213,7 +215,7 @@ pub fn simulate_session(
                 }
                 Err(e) => {
                     // Stop handing out work; finish what is running.
-                    next.store(total, Ordering::Relaxed);
+                    stop.store(true, Ordering::Relaxed);
                     first_error.get_or_insert(e);
                 }
             }

@@ -467,26 +467,6 @@ impl Take {
 }
 
 impl Take {
-    /// The suit instants a sync is judged at, seconds: the first jump's takeoff,
-    /// the last jump's takeoff, and midway between the jumps.
-    pub fn sync_check_instants_s(&self) -> [f64; 3] {
-        let jumps = &self.plan.jumps;
-        let (first, last) = (&jumps[0], &jumps[jumps.len() - 1]);
-        [
-            first.takeoff_s,
-            last.takeoff_s,
-            0.5 * (first.landing_s + last.takeoff_s),
-        ]
-    }
-
-    /// An estimated clock's error against an insole's true one at those
-    /// instants, ms: `to_suit` maps the insole's export time to suit seconds.
-    pub fn sync_errors_ms(&self, side: Side, to_suit: impl Fn(f64) -> f64) -> [f64; 3] {
-        let truth = self.schedule.timing(side).clock;
-        self.sync_check_instants_s()
-            .map(|t| (to_suit(truth.from_suit(t)) - t) * 1000.0)
-    }
-
     /// The activity span as UnderPressure's `sync.csv` states it: first and last
     /// frame of each device inside the span. Insole rows count the rows of the
     /// file, so after a skipped timestamp the published linear index mapping is

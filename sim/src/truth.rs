@@ -156,41 +156,105 @@ impl TruthFrame {
         h
     }
 
-    /// Writes frames as CSV with [`TruthFrame::header`].
+    /// Writes frames as CSV with [`TruthFrame::header`]: the time with four
+    /// decimals, flags as 0 or 1, other values as Rust prints them (shortest
+    /// round trip).
     pub fn write_csv(out: &mut impl Write, frames: &[TruthFrame]) -> io::Result<()> {
-        writeln!(out, "{}", Self::header().join(","))?;
-        let b = |x: bool| if x { 1 } else { 0 };
+        let mut w = csv::Writer::from_writer(out);
+        w.write_record(Self::header())?;
+        let mut row = Row::default();
         for f in frames {
-            write!(
-                out,
-                "{},{:.4},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-                f.frame,
-                f.time_s,
-                f.force_bw[0],
-                f.force_bw[1],
-                f.chair_bw,
-                f.cop[0][0],
-                f.cop[0][1],
-                f.cop[1][0],
-                f.cop[1][1],
-                f.cop_mm[0][0],
-                f.cop_mm[0][1],
-                f.cop_mm[1][0],
-                f.cop_mm[1][1],
-                b(f.contact[0][0]),
-                b(f.contact[0][1]),
-                b(f.contact[1][0]),
-                b(f.contact[1][1]),
-                f.com_z_m,
-                b(f.activity),
-            )?;
-            for side in &f.vgrf {
-                for v in side {
-                    write!(out, ",{v}")?;
-                }
+            row.record.clear();
+            row.push(f.frame);
+            row.push(format_args!("{:.4}", f.time_s));
+            for v in [f.force_bw[0], f.force_bw[1], f.chair_bw] {
+                row.push(v);
             }
-            writeln!(out)?;
+            for v in f.cop.iter().chain(&f.cop_mm).flatten() {
+                row.push(v);
+            }
+            for c in f.contact.iter().flatten() {
+                row.push(u8::from(*c));
+            }
+            row.push(f.com_z_m);
+            row.push(u8::from(f.activity));
+            for v in f.vgrf.iter().flatten() {
+                row.push(v);
+            }
+            w.write_byte_record(&row.record)?;
         }
-        Ok(())
+        w.flush()
+    }
+}
+
+/// A CSV record built from displayed values, its buffers kept between rows.
+#[derive(Default)]
+struct Row {
+    record: csv::ByteRecord,
+    text: String,
+}
+
+impl Row {
+    fn push(&mut self, value: impl std::fmt::Display) {
+        use std::fmt::Write as _;
+        self.text.clear();
+        write!(self.text, "{value}").expect("formatting into a String cannot fail");
+        self.record.push_field(self.text.as_bytes());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn truth_frames_are_written_as_exact_csv_bytes() {
+        let mut vgrf = [[0.0f32; CELL_COUNT]; 2];
+        vgrf[0][0] = 0.125;
+        vgrf[1][15] = -0.5;
+        let frame = TruthFrame {
+            frame: 7,
+            time_s: 0.07,
+            vgrf,
+            force_bw: [0.5, 0.25],
+            chair_bw: 0.0,
+            cop: [[0.1, -0.2], [0.3, 0.4]],
+            cop_mm: [[12.5, -3.0], [f32::NAN, 100.0]],
+            contact: [[true, false], [false, true]],
+            com_z_m: 0.95,
+            activity: true,
+        };
+        let mut out = Vec::new();
+        TruthFrame::write_csv(&mut out, &[frame]).unwrap();
+        let mut header = String::from(
+            "frame,time_s,force_left_bw,force_right_bw,chair_bw,\
+             cop_left_x,cop_left_y,cop_right_x,cop_right_y,\
+             cop_left_x_mm,cop_left_y_mm,cop_right_x_mm,cop_right_y_mm,\
+             contact_left_heel,contact_left_toe,contact_right_heel,contact_right_toe,\
+             com_z_m,activity",
+        );
+        for side in ["left", "right"] {
+            for c in 1..=16 {
+                header += &format!(",vgrf_{side}_{c}");
+            }
+        }
+        // Cells: left 1 is 0.125, right 16 is -0.5, the 30 others 0.
+        let cells = format!("0.125{}{},-0.5", ",0".repeat(15), ",0".repeat(15));
+        let row =
+            format!("7,0.0700,0.5,0.25,0,0.1,-0.2,0.3,0.4,12.5,-3,NaN,100,1,0,0,1,0.95,1,{cells}");
+        assert_eq!(
+            String::from_utf8(out).unwrap(),
+            format!("{header}\n{row}\n")
+        );
+    }
+
+    #[test]
+    fn no_frames_is_the_header_alone() {
+        let mut out = Vec::new();
+        TruthFrame::write_csv(&mut out, &[]).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        assert_eq!(text.lines().count(), 1);
+        assert_eq!(text.split(',').count(), 19 + 2 * 16);
+        assert!(text.starts_with("frame,time_s,") && text.ends_with("vgrf_right_16\n"));
     }
 }

@@ -20,8 +20,9 @@ fn errors(take: &Take, result: &SyncResult) -> (Vec<f64>, Vec<f64>) {
         (Side::Left, &result.report.left_insole),
         (Side::Right, &result.report.right_insole),
     ] {
-        timing.extend(take.sync_errors_ms(side, |t| fit.model.to_suit(t)));
-        drift.push(fit.model.drift_ppm - take.schedule.timing(side).clock.drift_ppm);
+        let e = take.clock_errors(side, fit.model.offset_s, fit.model.drift_ppm);
+        timing.extend(e.timing_ms);
+        drift.push(e.drift_ppm);
     }
     (timing, drift)
 }

@@ -23,7 +23,10 @@ fn errors(take: &Take, result: &SyncResult) -> Vec<f64> {
         (Side::Right, &result.report.right_insole),
     ]
     .iter()
-    .flat_map(|(side, fit)| take.sync_errors_ms(*side, |t| fit.model.to_suit(t)))
+    .flat_map(|(side, fit)| {
+        take.clock_errors(*side, fit.model.offset_s, fit.model.drift_ppm)
+            .timing_ms
+    })
     .map(f64::abs)
     .collect()
 }

@@ -186,93 +186,45 @@ impl MtiEmitter {
     pub fn run<P: Read + Write>(mut self, mut port: P) -> io::Result<EmitterReport> {
         let cfg = self.config.clone();
         let wall_start = Instant::now();
-        let mut outputs = default_outputs(cfg.format, cfg.rate_hz);
-        let mut rate = f64::from(cfg.rate_hz.max(1));
-        let mut impairer = Impairer::new(Impairments {
-            garbage: cfg.garbage,
-            seed: cfg.seed,
-            ..Impairments::default()
-        });
-        let mut report = EmitterReport {
-            samples_sent: 0,
-            first_counter: None,
-            last_counter: None,
-            garbage_bursts: 0,
-            garbage_bytes: 0,
-            commands: 0,
-            errors_sent: 0,
-            write_timeouts: 0,
-            stopped: StopReason::PortClosed,
+        let mut st = Playing {
+            outputs: default_outputs(cfg.format, cfg.rate_hz),
+            rate: f64::from(cfg.rate_hz.max(1)),
+            measuring: cfg.measuring_at_start,
+            t_start: Instant::now(),
+            k_start: 0,
+            k: 0,
+            impairer: Impairer::new(Impairments {
+                garbage: cfg.garbage,
+                seed: cfg.seed,
+                ..Impairments::default()
+            }),
+            out: Vec::with_capacity(256),
+            payload: Vec::with_capacity(128),
+            report: EmitterReport {
+                samples_sent: 0,
+                first_counter: None,
+                last_counter: None,
+                garbage_bursts: 0,
+                garbage_bytes: 0,
+                commands: 0,
+                errors_sent: 0,
+                write_timeouts: 0,
+                stopped: StopReason::PortClosed,
+            },
         };
         let mut decoder = FrameDecoder::new();
-        let mut measuring = cfg.measuring_at_start;
-        // Pace reference: when sample `k_start` was due.
-        let mut t_start = Instant::now();
-        let mut k_start = 0u64;
-        let mut k = 0u64;
         let mut buf = [0u8; 512];
-        let mut out = Vec::with_capacity(256);
-        let mut payload = Vec::with_capacity(128);
         let speed = if cfg.speed > 0.0 { cfg.speed } else { 1.0 };
         let stop = loop {
-            if let Some(limit) = cfg.wall_limit
-                && wall_start.elapsed() >= limit
-            {
-                break StopReason::WallLimit;
+            if let Some(stop) = st.limit_reached(&cfg, wall_start) {
+                break stop;
             }
-            if cfg.max_samples.is_some_and(|n| report.samples_sent >= n) {
-                break StopReason::Samples;
-            }
-            if cfg
-                .duration_s
-                .is_some_and(|d| report.samples_sent as f64 / rate >= d)
-            {
-                break StopReason::Duration;
-            }
-            let due = t_start + Duration::from_secs_f64((k - k_start) as f64 / (rate * speed));
-            if measuring && Instant::now() >= due {
-                payload.clear();
-                let counter = cfg.start_counter.wrapping_add(k as u16);
-                let fine = cfg
-                    .start_time_fine
-                    .wrapping_add((k as f64 * 10_000.0 / rate).round() as u64 as u32);
-                let (q, acc, gyr) = self.values(k, rate);
-                for o in &outputs {
-                    let r = match data_id::kind(o.data_id) {
-                        data_id::PACKET_COUNTER => {
-                            push_item(&mut payload, o.data_id, &counter.to_be_bytes())
-                        }
-                        data_id::SAMPLE_TIME_FINE => {
-                            push_item(&mut payload, o.data_id, &fine.to_be_bytes())
-                        }
-                        data_id::QUATERNION => push_values(&mut payload, o.data_id, &q),
-                        data_id::ACCELERATION => push_values(&mut payload, o.data_id, &acc),
-                        data_id::RATE_OF_TURN => push_values(&mut payload, o.data_id, &gyr),
-                        _ => Ok(()),
-                    };
-                    r.map_err(|e| io::Error::new(ErrorKind::InvalidData, e))?;
-                }
-                out.clear();
-                encode_frame(MASTER_BUS_ID, mid::MTDATA2, &payload, &mut out)
-                    .map_err(|e| io::Error::new(ErrorKind::InvalidData, e))?;
-                let mut closed = false;
-                impairer.feed(&out, false, |bytes, junk| {
-                    if closed {
-                        return;
-                    }
-                    if junk {
-                        report.garbage_bursts += 1;
-                        report.garbage_bytes += bytes.len() as u64;
-                    }
-                    closed = !write(&mut port, bytes, &mut report.write_timeouts);
-                });
-                if closed {
+            let due = st.t_start
+                + Duration::from_secs_f64((st.k - st.k_start) as f64 / (st.rate * speed));
+            if st.measuring && Instant::now() >= due {
+                if !self.send_sample(&mut st, &mut port)? {
                     break StopReason::PortClosed;
                 }
-                report.first_counter.get_or_insert(counter);
-                report.last_counter = Some(counter);
-                report.samples_sent += 1;
-                k += 1;
                 continue;
             }
             let n = match port.read(&mut buf) {
@@ -284,67 +236,72 @@ impl MtiEmitter {
             let mut replies: Vec<(u8, Vec<u8>)> = Vec::new();
             decoder.feed(&buf[..n], |e| {
                 let DecodeEvent::Frame(f) = e else { return };
-                match f.message_id {
-                    mid::GO_TO_CONFIG => {
-                        measuring = false;
-                        replies.push((mid::GO_TO_CONFIG_ACK, vec![]));
-                    }
-                    mid::GO_TO_MEASUREMENT => {
-                        measuring = true;
-                        t_start = Instant::now();
-                        k_start = k;
-                        replies.push((mid::GO_TO_MEASUREMENT_ACK, vec![]));
-                    }
-                    mid::REQ_DID => {
-                        replies.push((mid::DEVICE_ID, cfg.device_id.to_be_bytes().to_vec()))
-                    }
-                    mid::REQ_FW_REV => replies.push((mid::FIRMWARE_REV, vec![1, 0, 0])),
-                    mid::SET_BAUDRATE => replies.push((mid::SET_BAUDRATE_ACK, vec![])),
-                    mid::RESET => {
-                        measuring = false;
-                        replies.push((mid::RESET_ACK, vec![]));
-                    }
-                    mid::WAKE_UP_ACK => {}
-                    mid::SET_OUTPUT_CONFIGURATION => match decode_output_config(f.data) {
-                        Ok(settings) => {
-                            let applied = apply(&settings);
-                            if let Some(r) = applied
-                                .iter()
-                                .filter(|o| {
-                                    data_id::has_format(data_id::kind(o.data_id))
-                                        && !o.is_max_rate()
-                                })
-                                .map(|o| o.rate_hz)
-                                .max()
-                            {
-                                rate = f64::from(r);
-                            }
-                            let mut p = Vec::new();
-                            encode_output_config(&applied, &mut p);
-                            outputs = applied;
-                            replies.push((mid::SET_OUTPUT_CONFIGURATION_ACK, p));
-                        }
-                        Err(_) => replies.push((mid::ERROR, vec![mid::ERR_INVALID_PARAMETER])),
-                    },
-                    _ => replies.push((mid::ERROR, vec![mid::ERR_INVALID_MESSAGE])),
-                }
+                replies.extend(st.answer(cfg.device_id, f.message_id, f.data));
             });
             for (id, data) in replies {
-                report.commands += 1;
+                st.report.commands += 1;
                 if id == mid::ERROR {
-                    report.errors_sent += 1;
+                    st.report.errors_sent += 1;
                 }
-                out.clear();
-                encode_frame(MASTER_BUS_ID, id, &data, &mut out)
+                st.out.clear();
+                encode_frame(MASTER_BUS_ID, id, &data, &mut st.out)
                     .map_err(|e| io::Error::new(ErrorKind::InvalidData, e))?;
-                if !write(&mut port, &out, &mut report.write_timeouts) {
-                    report.stopped = StopReason::PortClosed;
-                    return Ok(report);
+                if !write(&mut port, &st.out, &mut st.report.write_timeouts) {
+                    st.report.stopped = StopReason::PortClosed;
+                    return Ok(st.report);
                 }
             }
         };
-        report.stopped = stop;
-        Ok(report)
+        st.report.stopped = stop;
+        Ok(st.report)
+    }
+
+    /// Sends sample `st.k` as MTData2 through the impairer; false once the port
+    /// is gone.
+    fn send_sample<P: Write>(&mut self, st: &mut Playing, port: &mut P) -> io::Result<bool> {
+        st.payload.clear();
+        let k = st.k;
+        let counter = self.config.start_counter.wrapping_add(k as u16);
+        let fine = self
+            .config
+            .start_time_fine
+            .wrapping_add((k as f64 * 10_000.0 / st.rate).round() as u64 as u32);
+        let (q, acc, gyr) = self.values(k, st.rate);
+        let payload = &mut st.payload;
+        for o in &st.outputs {
+            let r = match data_id::kind(o.data_id) {
+                data_id::PACKET_COUNTER => push_item(payload, o.data_id, &counter.to_be_bytes()),
+                data_id::SAMPLE_TIME_FINE => push_item(payload, o.data_id, &fine.to_be_bytes()),
+                data_id::QUATERNION => push_values(payload, o.data_id, &q),
+                data_id::ACCELERATION => push_values(payload, o.data_id, &acc),
+                data_id::RATE_OF_TURN => push_values(payload, o.data_id, &gyr),
+                _ => Ok(()),
+            };
+            r.map_err(|e| io::Error::new(ErrorKind::InvalidData, e))?;
+        }
+        st.out.clear();
+        encode_frame(MASTER_BUS_ID, mid::MTDATA2, &st.payload, &mut st.out)
+            .map_err(|e| io::Error::new(ErrorKind::InvalidData, e))?;
+        let mut closed = false;
+        let report = &mut st.report;
+        st.impairer.feed(&st.out, false, |bytes, junk| {
+            if closed {
+                return;
+            }
+            if junk {
+                report.garbage_bursts += 1;
+                report.garbage_bytes += bytes.len() as u64;
+            }
+            closed = !write(&mut *port, bytes, &mut report.write_timeouts);
+        });
+        if closed {
+            return Ok(false);
+        }
+        report.first_counter.get_or_insert(counter);
+        report.last_counter = Some(counter);
+        report.samples_sent += 1;
+        st.k += 1;
+        Ok(true)
     }
 
     /// Runs on a pseudo-terminal or serial port, with the short read timeout
@@ -387,6 +344,94 @@ impl PtyPair {
 
     pub fn slave_path(&self) -> &str {
         &self.slave_path
+    }
+}
+
+/// The emitter's state while it plays: the mode and configuration the host
+/// set, the pace reference, the buffers and the counts.
+struct Playing {
+    outputs: Vec<OutputSetting>,
+    /// Output rate, Hz.
+    rate: f64,
+    measuring: bool,
+    /// Pace reference: when sample `k_start` was due.
+    t_start: Instant,
+    k_start: u64,
+    /// The next sample.
+    k: u64,
+    impairer: Impairer,
+    out: Vec<u8>,
+    payload: Vec<u8>,
+    report: EmitterReport,
+}
+
+impl Playing {
+    /// The stop condition met before the next turn, if any.
+    fn limit_reached(&self, cfg: &MtiConfig, wall_start: Instant) -> Option<StopReason> {
+        if let Some(limit) = cfg.wall_limit
+            && wall_start.elapsed() >= limit
+        {
+            return Some(StopReason::WallLimit);
+        }
+        if cfg
+            .max_samples
+            .is_some_and(|n| self.report.samples_sent >= n)
+        {
+            return Some(StopReason::Samples);
+        }
+        if cfg
+            .duration_s
+            .is_some_and(|d| self.report.samples_sent as f64 / self.rate >= d)
+        {
+            return Some(StopReason::Duration);
+        }
+        None
+    }
+
+    /// The reply to one host message (none to WakeUpAck); the mode and the
+    /// outputs follow it.
+    fn answer(&mut self, device_id: u32, message_id: u8, data: &[u8]) -> Option<(u8, Vec<u8>)> {
+        Some(match message_id {
+            mid::GO_TO_CONFIG => {
+                self.measuring = false;
+                (mid::GO_TO_CONFIG_ACK, vec![])
+            }
+            mid::GO_TO_MEASUREMENT => {
+                self.measuring = true;
+                self.t_start = Instant::now();
+                self.k_start = self.k;
+                (mid::GO_TO_MEASUREMENT_ACK, vec![])
+            }
+            mid::REQ_DID => (mid::DEVICE_ID, device_id.to_be_bytes().to_vec()),
+            mid::REQ_FW_REV => (mid::FIRMWARE_REV, vec![1, 0, 0]),
+            mid::SET_BAUDRATE => (mid::SET_BAUDRATE_ACK, vec![]),
+            mid::RESET => {
+                self.measuring = false;
+                (mid::RESET_ACK, vec![])
+            }
+            mid::WAKE_UP_ACK => return None,
+            mid::SET_OUTPUT_CONFIGURATION => match decode_output_config(data) {
+                Ok(settings) => {
+                    let applied = apply(&settings);
+                    if let Some(r) = applied
+                        .iter()
+                        .filter(|o| {
+                            data_id::has_format(data_id::kind(o.data_id)) && !o.is_max_rate()
+                        })
+                        .map(|o| o.rate_hz)
+                        .max()
+                    {
+                        self.rate = f64::from(r);
+                    }
+                    let mut p = Vec::new();
+                    encode_output_config(&applied, &mut p);
+                    self.outputs = applied;
+                    (mid::SET_OUTPUT_CONFIGURATION_ACK, p)
+                }
+                Err(_) => (mid::ERROR, vec![mid::ERR_INVALID_PARAMETER]),
+            },
+            _ => (mid::ERROR, vec![mid::ERR_INVALID_MESSAGE]),
+        })
     }
 }
 
