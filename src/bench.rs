@@ -116,9 +116,9 @@ pub enum Bench {
         /// Timed repetitions; the best is reported.
         #[arg(long, default_value_t = 3)]
         runs: usize,
-        /// One backend only (flex or ndarray).
-        #[arg(long)]
-        backend: Option<String>,
+        /// One backend only.
+        #[arg(long, value_enum)]
+        backend: Option<underfoot_models::Backend>,
         /// PyTorch's inference and training-step milliseconds measured in the
         /// same session (e.g. `--pytorch 144,544`), for the ratios; without
         /// it, the anchor measured on this 2-core machine on 2026-12-16.
@@ -130,6 +130,16 @@ pub enum Bench {
         /// and fail if any differs.
         #[arg(long)]
         check: bool,
+    },
+    /// Every benchmark above at its defaults, each in a child process; with
+    /// `--markdown FILE`, their outputs written as FILE (BENCHMARKS.md) with
+    /// the commit, the machine and the date.
+    All {
+        #[arg(long, value_name = "FILE")]
+        markdown: Option<std::path::PathBuf>,
+        /// Small sizes: a check that every benchmark runs, not figures to report.
+        #[arg(long)]
+        quick: bool,
     },
 }
 
@@ -179,6 +189,7 @@ pub fn run(what: Bench) -> Result<()> {
                 models(batch, frames, runs, backend, pytorch)
             }
         }
+        Bench::All { markdown, quick } => crate::bench_all::run(markdown.as_deref(), quick),
     }
 }
 
@@ -349,12 +360,12 @@ fn models(
     batch: usize,
     frames: usize,
     runs: usize,
-    backend: Option<String>,
+    backend: Option<underfoot_models::Backend>,
     pytorch: Option<String>,
 ) -> Result<()> {
     use underfoot_models::Backend;
     let backends: Vec<Backend> = match backend {
-        Some(b) => vec![b.parse()?],
+        Some(b) => vec![b],
         None => Backend::ALL.to_vec(),
     };
     let (torch_ms, source) = match pytorch {

@@ -22,8 +22,15 @@ pub struct BuildArgs {
     pub jobs: usize,
     /// Fill insole gaps by `linear` interpolation with edges replicated
     /// (UnderPressure) or with the `previous` sample (Moticon's library).
-    #[arg(long, default_value = "linear")]
-    pub gap_fill: String,
+    #[arg(long, value_enum, default_value_t = GapFillArg::Linear)]
+    pub gap_fill: GapFillArg,
+}
+
+/// `--gap-fill`'s choices (the drivers' `GapFill`, which knows no command line).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum GapFillArg {
+    Linear,
+    Previous,
 }
 
 /// The raw folder of a build input: itself, or a session's export.
@@ -71,10 +78,9 @@ fn raw_input(path: &std::path::Path) -> Result<PathBuf> {
 
 pub fn run(args: BuildArgs) -> Result<()> {
     let raw = raw_input(&args.raw)?;
-    let gap_fill = match args.gap_fill.as_str() {
-        "linear" => underfoot_drivers::opengo::gaps::GapFill::Linear,
-        "previous" => underfoot_drivers::opengo::gaps::GapFill::Previous,
-        other => bail!("--gap-fill {other:?}: expected linear or previous"),
+    let gap_fill = match args.gap_fill {
+        GapFillArg::Linear => underfoot_drivers::opengo::gaps::GapFill::Linear,
+        GapFillArg::Previous => underfoot_drivers::opengo::gaps::GapFill::Previous,
     };
     let options = BuildOptions {
         jobs: args.jobs,

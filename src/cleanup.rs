@@ -75,8 +75,8 @@ pub struct CleanupArgs {
     /// Print the report as one JSON object.
     #[arg(long)]
     pub json: bool,
-    #[arg(long, default_value = "flex")]
-    pub backend: String,
+    #[arg(long, value_enum, default_value_t = Backend::Flex)]
+    pub backend: Backend,
 }
 
 #[derive(Args)]
@@ -93,8 +93,8 @@ pub struct FootskateArgs {
     pub regress_foot_heights: bool,
     #[arg(long)]
     pub json: bool,
-    #[arg(long, default_value = "flex")]
-    pub backend: String,
+    #[arg(long, value_enum, default_value_t = Backend::Flex)]
+    pub backend: Backend,
 }
 
 /// A motion at 100 Hz with what came with it.
@@ -200,7 +200,7 @@ fn config(args: &CleanupArgs) -> CleanupConfig {
 }
 
 pub fn run_cleanup(args: CleanupArgs) -> Result<()> {
-    let backend: Backend = args.backend.parse()?;
+    let backend = args.backend;
     let device = backend.device().autodiff();
     let (meta, trained) = load_checkpoint(&args.checkpoint, &device)
         .with_context(|| format!("loading {}", args.checkpoint.display()))?;
@@ -399,7 +399,7 @@ pub fn run_footskate(args: FootskateArgs) -> Result<()> {
     let frames = input.motion.frames;
     let contacts = match (&args.checkpoint, args.contacts_from) {
         (Some(ck), _) => {
-            let device = args.backend.parse::<Backend>()?.device();
+            let device = args.backend.device();
             let (_, model) = load_checkpoint(ck, &device)
                 .with_context(|| format!("loading {}", ck.display()))?;
             model

@@ -317,14 +317,14 @@ pub fn run_demo(cfg: &DemoConfig, dir: &Path) -> Result<DemoOutcome> {
     let evaluation = crate::eval::evaluate_all(
         &checkpoints,
         &dataset,
-        "test",
+        underfoot_dataset::Split::Test,
         cfg.psi.backend,
         &report_dir,
         footskate,
     )?;
-    print!("{}", crate::eval::table(&evaluation.models));
+    print!("{}", underfoot_models::report::table(&evaluation.models));
     if let Some(f) = &evaluation.footskate {
-        print!("{}", crate::eval::footskate_table(f));
+        print!("{}", underfoot_models::report::footskate_table(f));
     }
     let report = report_dir.join("report.md");
     let mut md = std::fs::read_to_string(&report)?;

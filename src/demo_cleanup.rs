@@ -68,10 +68,11 @@ pub fn run(
     psi: &Path,
     backend: Backend,
 ) -> Result<DemoCleanup> {
-    let path = dataset
-        .join("data")
-        .join(format!("subject={subject}"))
-        .join(format!("{}.parquet", cfg.take));
+    let d = underfoot_dataset::Dataset::open(dataset)?;
+    let row = d
+        .find(subject, &cfg.take)
+        .with_context(|| format!("[cleanup] no take {subject}/{} in the dataset", cfg.take))?;
+    let path = d.take_path(row);
     let c = underfoot_models::infer::read_motion(&path)
         .with_context(|| format!("[cleanup] take {}", path.display()))?;
     let frames = cfg.frames.min(c.frames);

@@ -7,8 +7,10 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::Args;
 use plotters::prelude::*;
-use underfoot_models::eval::{CATEGORIES, ModelReport, evaluate};
+use underfoot_dataset::Split;
+use underfoot_models::eval::{ModelReport, evaluate};
 use underfoot_models::model::load_checkpoint;
+use underfoot_models::report::{footskate_table, report_json, report_markdown, table};
 use underfoot_models::robustness::{FootskateConfig, FootskateRobustness, evaluate_footskate};
 use underfoot_models::{Backend, ContactParams};
 
@@ -20,10 +22,10 @@ pub struct EvalArgs {
     /// The dataset folder; the last positional argument.
     #[arg(long)]
     pub dataset: Option<PathBuf>,
-    #[arg(long, default_value = "test")]
-    pub split: String,
-    #[arg(long, default_value = "flex")]
-    pub backend: String,
+    #[arg(long, value_enum, default_value_t = Split::Test)]
+    pub split: Split,
+    #[arg(long, value_enum, default_value_t = Backend::Flex)]
+    pub backend: Backend,
     #[arg(long)]
     pub out: PathBuf,
     /// Also measure F1 against footskate (the thesis's Figure 5.10): pairs of
@@ -50,7 +52,7 @@ pub struct Evaluation {
 pub fn evaluate_all(
     models: &[PathBuf],
     dataset: &Path,
-    split: &str,
+    split: Split,
     backend: Backend,
     out: &Path,
     footskate: Option<FootskateConfig>,
@@ -117,8 +119,8 @@ pub fn run(args: EvalArgs) -> Result<()> {
     let evaluation = evaluate_all(
         &models,
         &dataset,
-        &args.split,
-        args.backend.parse()?,
+        args.split,
+        args.backend,
         &args.out,
         footskate,
     )?;
@@ -130,177 +132,17 @@ pub fn run(args: EvalArgs) -> Result<()> {
     Ok(())
 }
 
-fn cell(v: Option<f64>, digits: usize) -> String {
-    match v {
-        Some(x) if x.is_finite() => format!("{x:.digits$}"),
-        _ => "–".into(),
-    }
-}
-
-/// The paper's Table 5.2 layout: one row per model, F1 overall and per category.
-pub fn table(reports: &[ModelReport]) -> String {
-    let mut s = String::from("| model | overall |");
-    for c in CATEGORIES {
-        let _ = write!(s, " {c} |");
-    }
-    s.push_str(" vGRF RMSE (% BW) | CoP median error (mm) |\n|---|---|");
-    for _ in CATEGORIES {
-        s.push_str("---|");
-    }
-    s.push_str("---|---|\n");
-    for r in reports {
-        let _ = write!(s, "| {} | {:.3} |", r.model, r.f1);
-        for c in CATEGORIES {
-            let _ = write!(s, " {} |", cell(r.f1_by_category.get(c).copied(), 3));
-        }
-        let _ = writeln!(
-            s,
-            " {} | {} |",
-            cell(r.force_rmse_percent, 1),
-            cell(r.cop_median_error_mm, 1)
-        );
-    }
-    s
-}
-
-/// The footskate bins as a table: one row per bin, F1 per model.
-pub fn footskate_table(f: &FootskateRobustness) -> String {
-    let mut s = String::from("| footskate (m/s) | chunks |");
-    for m in &f.models {
-        let _ = write!(s, " {} |", m.model);
-    }
-    s.push_str("\n|---|---|");
-    for _ in &f.models {
-        s.push_str("---|");
-    }
-    s.push('\n');
-    // Every model has the same bins: they come from the chunks' footskate.
-    let Some(first) = f.models.first() else {
-        return s;
-    };
-    for (b, bin) in first.bins.iter().enumerate() {
-        let _ = write!(
-            s,
-            "| {:.3}–{:.3} | {} |",
-            bin.footskate_lo_m_s, bin.footskate_hi_m_s, bin.chunks
-        );
-        for m in &f.models {
-            let _ = write!(s, " {:.3} |", m.bins[b].f1);
-        }
-        s.push('\n');
-    }
-    let _ = write!(s, "| all | {} |", f.chunks);
-    for m in &f.models {
-        let _ = write!(s, " {:.3} |", m.f1_overall);
-    }
-    s.push('\n');
-    s
-}
-
-/// The report's footskate section: how the chunks were made, then the table.
-fn footskate_section(f: &FootskateRobustness) -> String {
-    let mut md = String::from("\n## Robustness to footskate\n\n");
-    let _ = write!(
-        md,
-        "{} blended chunks of {} frames from {} distinct (pair, foot) combinations (of {} qualifying, \
-         among {} candidate chunks every {} frames), seed {}. Two chunks from different takes whose \
-         heel and toe labels of one foot are identical on every frame are aligned at their first \
-         frame (rotated about Z to the same hips' heading, pelvis onto pelvis horizontally plus a \
-         random offset of up to {} m) and blended with a weight ramping linearly between two uniform random values, which makes that \
-         foot skate while its labels stay true; F1 is on that foot's labels, pooled over bins of \
-         equal chunk count, against each blended chunk's footskate (mean horizontal speed of its \
-         contact points in contact, m/s).",
-        f.chunks,
-        f.chunk_frames,
-        f.distinct_pairs,
-        f.qualifying_pairs,
-        f.candidate_chunks,
-        f.chunk_step_frames,
-        f.seed,
-        f.max_offset_m
-    );
-    if let Some(q) = &f.footskate_m_s {
-        let _ = write!(
-            md,
-            " Footskate: median {:.3} m/s, 10–90 % {:.3}–{:.3} m/s, max {:.3} m/s.",
-            q.median, q.p10, q.p90, q.max
-        );
-    }
-    if f.distinct_pairs < f.chunks {
-        let _ = write!(
-            md,
-            " Fewer distinct pairs than chunks: pairs were reused with fresh weights."
-        );
-    }
-    md.push_str("\n\n");
-    md.push_str(&footskate_table(f));
-    md
-}
-
-fn write_report(out: &Path, dataset: &Path, split: &str, evaluation: &Evaluation) -> Result<()> {
+fn write_report(out: &Path, dataset: &Path, split: Split, evaluation: &Evaluation) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let reports = &evaluation.models;
-    let mut json = serde_json::json!({
-        "dataset": dataset.display().to_string(),
-        "split": split,
-        "underfoot_version": env!("CARGO_PKG_VERSION"),
-        "models": reports,
-    });
-    if let Some(f) = &evaluation.footskate {
-        json["footskate"] = serde_json::to_value(f)?;
-    }
+    let name = dataset.display().to_string();
+    let footskate = evaluation.footskate.as_ref();
+    let json = report_json(&name, split, reports, footskate)?;
     std::fs::write(
         out.join("report.json"),
         serde_json::to_string_pretty(&json)? + "\n",
     )?;
-    let mut md = format!(
-        "# Evaluation on split `{split}` of `{}`\n\n## F1 of contact labels (heel and toe, both feet, every frame)\n\n{}\n",
-        dataset.display(),
-        table(reports)
-    );
-    md.push_str("## vGRF RMSE per category (% body weight, per-foot total)\n\n| model |");
-    for c in CATEGORIES {
-        let _ = write!(md, " {c} |");
-    }
-    md.push_str("\n|---|");
-    for _ in CATEGORIES {
-        md.push_str("---|");
-    }
-    md.push('\n');
-    for r in reports.iter().filter(|r| r.force_rmse_percent.is_some()) {
-        let _ = write!(md, "| {} |", r.model);
-        for c in CATEGORIES {
-            let _ = write!(
-                md,
-                " {} |",
-                cell(r.force_rmse_by_category.get(c).copied(), 1)
-            );
-        }
-        md.push('\n');
-    }
-    md.push_str("\n## F1 against temporal tolerance and position noise\n\n| model | tolerance (s): F1 | noise std (cm): F1 |\n|---|---|---|\n");
-    for r in reports {
-        let tol: Vec<String> = r
-            .f1_by_tolerance
-            .iter()
-            .map(|(t, f)| format!("{t:.2}: {f:.3}"))
-            .collect();
-        let noise: Vec<String> = r
-            .f1_by_noise
-            .iter()
-            .map(|(n, f)| format!("{:.0}: {f:.3}", n * 100.0))
-            .collect();
-        let _ = writeln!(
-            md,
-            "| {} | {} | {} |",
-            r.model,
-            tol.join(", "),
-            noise.join(", ")
-        );
-    }
-    if let Some(f) = &evaluation.footskate {
-        md.push_str(&footskate_section(f));
-    }
+    let mut md = report_markdown(&name, split, reports, footskate);
     let plots = plot_all(out, reports, evaluation.footskate.as_ref());
     md.push_str("\n## Plots\n\n");
     match plots {

@@ -4,15 +4,15 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use underfoot_dataset::export::{ExportFormat, ExportOptions, export};
+use underfoot_dataset::export::{ExportFormat, ExportOptions, ExportSplit, export};
 
 #[derive(Args)]
 pub struct ExportArgs {
     /// The dataset folder (from `underfoot build`).
     pub dataset: PathBuf,
-    /// Which split to export (train, test).
-    #[arg(long)]
-    pub split: String,
+    /// Which split to export: `validation` is the windows held out of `train`.
+    #[arg(long, value_enum)]
+    pub split: ExportSplit,
     /// Frames per window.
     #[arg(long, default_value_t = 240)]
     pub window: usize,
@@ -23,21 +23,16 @@ pub struct ExportArgs {
     #[arg(long, default_value_t = 2000)]
     pub shard_windows: usize,
     /// `parquet` (sharded, with a dataset card) or `npz` (one NumPy archive).
-    #[arg(long, default_value = "parquet")]
-    pub format: String,
+    #[arg(long, value_enum, default_value_t = ExportFormat::Parquet)]
+    pub format: ExportFormat,
     #[arg(long)]
     pub out: PathBuf,
 }
 
 pub fn run(args: ExportArgs) -> Result<()> {
-    let format = match args.format.as_str() {
-        "parquet" => ExportFormat::Parquet,
-        "npz" => ExportFormat::Npz,
-        other => anyhow::bail!("--format {other:?}: expected parquet or npz"),
-    };
     let options = ExportOptions {
-        split: args.split.clone(),
-        format,
+        split: args.split,
+        format: args.format,
         window: args.window,
         stride: args.stride,
         shard_windows: args.shard_windows,

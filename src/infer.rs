@@ -6,6 +6,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
+use underfoot_dataset::Dataset;
+use underfoot_dataset::columns::read_take_columns;
 use underfoot_models::infer::{INFERENCE_UNITS, InferenceMeta, write_estimate};
 use underfoot_models::model::load_checkpoint;
 use underfoot_models::{Backend, ContactParams};
@@ -21,8 +23,8 @@ pub struct InferArgs {
     /// OUT.parquet (for a dataset folder: a folder of per-take files).
     #[arg(long)]
     pub out: PathBuf,
-    #[arg(long, default_value = "flex")]
-    pub backend: String,
+    #[arg(long, value_enum, default_value_t = Backend::Flex)]
+    pub backend: Backend,
 }
 
 /// Positions (frames x 69) and times at 100 Hz from an MVNX file at any rate.
@@ -46,7 +48,7 @@ fn mvnx_positions(path: &Path) -> Result<(Vec<f64>, Vec<f32>)> {
 }
 
 fn take_positions(path: &Path) -> Result<(Vec<f64>, Vec<f32>)> {
-    let c = underfoot_dataset::columns::read_take_columns(path)?;
+    let c = read_take_columns(path)?;
     Ok((
         (0..c.frames).map(|k| k as f64 / 100.0).collect(),
         c.position,
@@ -54,25 +56,17 @@ fn take_positions(path: &Path) -> Result<(Vec<f64>, Vec<f32>)> {
 }
 
 pub fn run(args: InferArgs) -> Result<()> {
-    let backend: Backend = args.backend.parse()?;
+    let backend = args.backend;
     let device = backend.device();
     let (meta, model) = load_checkpoint(&args.checkpoint, &device)
         .with_context(|| format!("loading {}", args.checkpoint.display()))?;
     let mut jobs: Vec<(PathBuf, PathBuf)> = Vec::new();
     if args.input.is_dir() {
-        let data = args.input.join("takes.parquet");
-        anyhow::ensure!(
-            data.exists(),
-            "{}: not a dataset folder (no takes.parquet)",
-            args.input.display()
-        );
-        for t in underfoot_dataset::split::dataset_takes(&args.input)? {
+        let dataset = Dataset::open(&args.input)?;
+        for t in dataset.takes() {
             jobs.push((
-                args.input
-                    .join("data")
-                    .join(format!("subject={}", t.0))
-                    .join(format!("{}.parquet", t.1)),
-                args.out.join(format!("{}_{}.parquet", t.0, t.1)),
+                dataset.take_path(t),
+                args.out.join(format!("{}_{}.parquet", t.subject, t.take)),
             ));
         }
         std::fs::create_dir_all(&args.out)?;

@@ -1,6 +1,7 @@
 //! `underfoot`: the command-line program (inspect files, run the demo, benchmarks).
 
 mod bench;
+mod bench_all;
 mod ble;
 mod build;
 mod cleanup;

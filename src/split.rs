@@ -46,6 +46,11 @@ pub fn run(args: SplitArgs) -> Result<()> {
         s.test_subjects.join(", "),
         s.test_frames
     );
-    println!("wrote {}", args.dataset.join("splits.json").display());
+    println!(
+        "wrote {}",
+        args.dataset
+            .join(underfoot_dataset::layout::SPLITS)
+            .display()
+    );
     Ok(())
 }

@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use underfoot_dataset::Split;
 use underfoot_models::Backend;
 use underfoot_models::model::ModelKind;
 use underfoot_models::train::{TrainConfig, TrainSummary, train};
@@ -13,15 +14,15 @@ use underfoot_models::train::{TrainConfig, TrainSummary, train};
 pub struct TrainArgs {
     /// The dataset folder (from `underfoot build`).
     pub dataset: PathBuf,
-    /// vgrf | contacts | linear-feet | linear | mlp | thresholds
-    #[arg(long, default_value = "vgrf")]
-    pub model: String,
+    /// The model to train.
+    #[arg(long, value_enum, default_value_t = ModelKind::Vgrf)]
+    pub model: ModelKind,
     /// A TOML file overriding the training configuration's defaults.
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// flex (default, faster) or ndarray; overrides the configuration.
-    #[arg(long)]
-    pub backend: Option<String>,
+    #[arg(long, value_enum)]
+    pub backend: Option<Backend>,
     /// Stop after this many seconds; overrides the configuration.
     #[arg(long)]
     pub max_seconds: Option<f64>,
@@ -51,7 +52,7 @@ pub fn train_with_bar(
     out: &Path,
     resume: bool,
 ) -> Result<TrainSummary> {
-    let data = underfoot_models::data::load(dataset, &["train"])
+    let data = underfoot_models::data::load(dataset, &[Split::Train])
         .with_context(|| format!("loading the training split of {}", dataset.display()))?;
     let bar = ProgressBar::new(0);
     bar.set_style(
@@ -98,10 +99,10 @@ pub fn train_with_bar(
 }
 
 pub fn run(args: TrainArgs) -> Result<()> {
-    let kind: ModelKind = args.model.parse()?;
+    let kind = args.model;
     let mut cfg = load_config(args.config.as_deref())?;
-    if let Some(b) = &args.backend {
-        cfg.backend = b.parse::<Backend>()?;
+    if let Some(b) = args.backend {
+        cfg.backend = b;
     }
     if let Some(s) = args.max_seconds {
         cfg.max_seconds = Some(s);

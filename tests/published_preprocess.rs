@@ -16,8 +16,7 @@ use std::process::Command;
 
 use common::{f32s, underfoot};
 
-use underfoot_dataset::columns::read_take_columns;
-use underfoot_dataset::split::dataset_takes;
+use underfoot_dataset::Dataset;
 
 /// The published code has cell areas for insole sizes 4 and 6 only: the
 /// subjects are given those sizes (what the pressures are does not matter to
@@ -67,11 +66,12 @@ fn build_equals_the_published_preprocessing() {
         env!("CARGO_MANIFEST_DIR"),
         "/tests/python/published_preprocess.py"
     );
-    let takes = dataset_takes(&dir.path().join("ds")).unwrap();
-    assert_eq!(takes.len(), 8);
+    let ds = Dataset::open(&dir.path().join("ds")).unwrap();
+    assert_eq!(ds.takes().len(), 8);
     let (mut worst_pos, mut worst_vgrf) = (0.0f32, 0.0f32);
     let (mut same, mut labels) = (0usize, 0usize);
-    for (subject, take, _) in &takes {
+    for row in ds.takes() {
+        let (subject, take) = (&row.subject, &row.take);
         let prefix = dir.path().join(format!("ref-{subject}-{take}"));
         let o = Command::new("python3")
             .arg(script)
@@ -89,13 +89,7 @@ fn build_equals_the_published_preprocessing() {
             .iter()
             .map(|b| *b != 0)
             .collect();
-        let ours = read_take_columns(
-            &dir.path()
-                .join("ds/data")
-                .join(format!("subject={subject}"))
-                .join(format!("{take}.parquet")),
-        )
-        .unwrap();
+        let ours = ds.take(row).unwrap();
         let n = ours.frames;
         assert_eq!(positions.len(), n * 69, "{subject}/{take}: frames");
         for (a, b) in ours.position.iter().zip(&positions) {
@@ -117,7 +111,7 @@ fn build_equals_the_published_preprocessing() {
     let share = same as f64 / labels as f64;
     eprintln!(
         "{} takes, {} label-frames: positions max {:.4} mm, vGRF max {worst_vgrf:.2e} BW, contacts agree on {:.4} %",
-        takes.len(),
+        ds.takes().len(),
         labels,
         1e3 * worst_pos,
         100.0 * share

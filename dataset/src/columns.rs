@@ -4,8 +4,10 @@ use std::path::Path;
 
 use arrow_array::{Array, BooleanArray, FixedSizeListArray, Float32Array, RecordBatch};
 
+use underfoot_drivers::{CELL_COUNT, SEGMENT_COUNT};
+
 use crate::error::DatasetError;
-use crate::table::{parquet_error, read};
+use crate::table::{parquet_error, read_columns};
 
 /// One take's columns, concatenated over its row groups.
 pub struct TakeColumns {
@@ -52,7 +54,44 @@ fn bools(b: &RecordBatch, name: &str, path: &Path) -> Result<Vec<bool>, DatasetE
     Ok((0..c.len()).map(|i| c.value(i)).collect())
 }
 
-/// Reads a take file's columns back (what training, export and evaluation use).
+/// The columns a [`TakeColumns`] is read from: the rest of a take file
+/// (pressures, insole IMUs, times) is never decoded.
+const READ: [&str; 14] = [
+    "position",
+    "orientation",
+    "vgrf_left",
+    "vgrf_right",
+    "force_left",
+    "force_right",
+    "cop_left",
+    "cop_right",
+    "filled_left",
+    "filled_right",
+    "contact_left_heel",
+    "contact_left_toe",
+    "contact_right_heel",
+    "contact_right_toe",
+];
+
+/// Values per frame of a take file's list columns (see `take::UNITS`), checked
+/// from the schema before any data is read.
+pub const WIDTHS: [(&str, usize); 12] = [
+    ("position", 3 * SEGMENT_COUNT),
+    ("orientation", 4 * SEGMENT_COUNT),
+    ("pressure_left", CELL_COUNT),
+    ("pressure_right", CELL_COUNT),
+    ("vgrf_left", CELL_COUNT),
+    ("vgrf_right", CELL_COUNT),
+    ("cop_left", 2),
+    ("cop_right", 2),
+    ("acc_left", 3),
+    ("acc_right", 3),
+    ("gyro_left", 3),
+    ("gyro_right", 3),
+];
+
+/// Reads a take file's columns back (what training, export and evaluation
+/// use), checking every list column's width against [`WIDTHS`].
 pub fn read_take_columns(path: &Path) -> Result<TakeColumns, DatasetError> {
     let mut t = TakeColumns {
         position: Vec::new(),
@@ -64,7 +103,7 @@ pub fn read_take_columns(path: &Path) -> Result<TakeColumns, DatasetError> {
         filled: Default::default(),
         frames: 0,
     };
-    for b in read(path)? {
+    for b in read_columns(path, &READ, &WIDTHS)? {
         t.frames += b.num_rows();
         t.position.extend(floats(&b, "position", path)?);
         t.orientation.extend(floats(&b, "orientation", path)?);

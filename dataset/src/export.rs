@@ -5,15 +5,18 @@ use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use arrow_array::{Array, ArrayRef, BooleanArray, FixedSizeListArray, Int32Array, StringArray};
+use arrow_array::{ArrayRef, BooleanArray, FixedSizeListArray, Int32Array, StringArray};
 use arrow_schema::{DataType, Field};
 
-use crate::columns::read_take_columns;
 use crate::error::DatasetError;
-use crate::table::{float_list, parquet_error, read, table_error, write, zstd};
+use crate::layout;
+use crate::reader::{Dataset, TakeRow};
+use crate::split::Split;
+use crate::table::{float_list, parquet_error, table_error, write, zstd};
 
 /// What an export writes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum ExportFormat {
     /// Sharded Parquet with a dataset card (Hugging Face datasets' layout).
     Parquet,
@@ -21,9 +24,36 @@ pub enum ExportFormat {
     Npz,
 }
 
+/// Which windows an export holds: the validation windows are held out of the
+/// training takes, so `Train` and `Validation` never share a frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+pub enum ExportSplit {
+    Train,
+    Validation,
+    Test,
+}
+
+impl ExportSplit {
+    /// The name in the shard files and the dataset card.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ExportSplit::Train => "train",
+            ExportSplit::Validation => "validation",
+            ExportSplit::Test => "test",
+        }
+    }
+}
+
+impl std::fmt::Display for ExportSplit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct ExportOptions {
-    pub split: String,
+    pub split: ExportSplit,
     pub format: ExportFormat,
     /// Frames per window (240 = 2.4 s, UnderPressure's training windows).
     pub window: usize,
@@ -99,54 +129,29 @@ pub fn export(
     out: &Path,
     options: &ExportOptions,
 ) -> Result<Vec<PathBuf>, DatasetError> {
-    let takes_path = dataset.join("takes.parquet");
+    let d = Dataset::open(dataset)?;
     // The validation windows are held out of `train` and are the `validation` split.
-    let held = held_out(dataset)?;
-    let validation = options.split == "validation";
-    let wanted = if validation {
-        "train"
-    } else {
-        options.split.as_str()
+    let validation = options.split == ExportSplit::Validation;
+    let wanted = match options.split {
+        ExportSplit::Train | ExportSplit::Validation => Split::Train,
+        ExportSplit::Test => Split::Test,
     };
-    let mut rows: Vec<(String, String, String, String)> = Vec::new();
-    for b in read(&takes_path)? {
-        let col = |n: &str| -> Result<&StringArray, DatasetError> {
-            b.column_by_name(n)
-                .and_then(|c| c.as_any().downcast_ref::<StringArray>())
-                .ok_or_else(|| parquet_error(&takes_path, format!("no column {n}")))
-        };
-        let (s, t, a, p, sp) = (
-            col("subject")?,
-            col("take")?,
-            col("activity")?,
-            col("path")?,
-            col("split")?,
-        );
-        for i in 0..b.num_rows() {
-            if sp.value(i) == wanted {
-                rows.push((
-                    s.value(i).into(),
-                    t.value(i).into(),
-                    a.value(i).into(),
-                    p.value(i).into(),
-                ));
-            }
-        }
-    }
+    let rows: Vec<&TakeRow> = d.split(wanted).collect();
     if rows.is_empty() {
         return Err(parquet_error(
-            &takes_path,
-            format!("no take in split {:?}", options.split),
+            &dataset.join(layout::TAKES),
+            format!("no take in split {:?}", options.split.as_str()),
         ));
     }
     let (w, stride) = (options.window.max(1), options.stride.max(1));
     let mut all = Windows::default();
-    for (subject, take, activity, path) in &rows {
-        let t = read_take_columns(&dataset.join(path))?;
-        let held_here: Vec<(usize, usize)> = held
+    for row in &rows {
+        let t = d.take(row)?;
+        let held_here: Vec<(usize, usize)> = d
+            .validation_windows()
             .iter()
-            .filter(|h| &h.0 == subject && &h.1 == take)
-            .map(|h| (h.2, h.3))
+            .filter(|h| h.subject == row.subject && h.take == row.take)
+            .map(|h| (h.start_frame, h.frames))
             .collect();
         let starts: Vec<usize> = if validation {
             held_here
@@ -159,13 +164,13 @@ pub fn export(
             (0..)
                 .map(|k| k * stride)
                 .take_while(|s| s + w <= t.frames)
-                .filter(|s| wanted != "train" || !overlaps(*s))
+                .filter(|s| wanted != Split::Train || !overlaps(*s))
                 .collect()
         };
         for start in starts {
-            all.subject.push(subject.clone());
-            all.take.push(take.clone());
-            all.activity.push(activity.clone());
+            all.subject.push(row.subject.clone());
+            all.take.push(row.take.clone());
+            all.activity.push(row.activity.clone());
             all.start.push(start as i32);
             all.position
                 .extend_from_slice(&t.position[start * 69..(start + w) * 69]);
@@ -327,14 +332,4 @@ fn write_npz(path: &Path, w: &Windows, window: usize) -> Result<(), DatasetError
     }
     zip.finish().map_err(|e| table_error(path, e))?;
     std::fs::rename(&part, path).map_err(io)
-}
-
-/// The dataset's validation windows: (subject, take, start frame, frames).
-fn held_out(dataset: &Path) -> Result<Vec<(String, String, usize, usize)>, DatasetError> {
-    Ok(crate::split::read_splits(dataset)?
-        .map(|s| s.validation)
-        .unwrap_or_default()
-        .into_iter()
-        .map(|w| (w.subject, w.take, w.start_frame, w.frames))
-        .collect())
 }

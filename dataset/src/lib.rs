@@ -6,13 +6,16 @@
 //! ([`contact`]), and a take's derived quantities written as Parquet with its
 //! metadata ([`take`]), and a dataset built from the raw layout ([`build`]).
 //! Validation of a built dataset ([`validate`]), its statistics ([`stats`]) and
-//! window exports as sharded Parquet ([`export`]).
+//! window exports as sharded Parquet ([`export`]). A built dataset is read
+//! back through [`Dataset::open`] ([`reader`]); [`layout`] names its files.
 
 pub mod build;
 pub mod columns;
 pub mod contact;
 pub mod error;
 pub mod export;
+pub mod layout;
+pub mod reader;
 pub mod split;
 pub mod stats;
 pub mod table;
@@ -21,5 +24,7 @@ pub mod validate;
 pub mod vgrf;
 
 pub use error::DatasetError;
+pub use reader::{Dataset, SubjectRow, TakeRow};
+pub use split::Split;
 
 pub use contact::{ContactParams, FootContacts, LocationRescale, contacts};

@@ -16,6 +16,8 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::DatasetError;
+use crate::layout;
+use crate::reader::Dataset;
 use crate::table::{parquet_error, read, strings, table_error, write};
 
 /// What a split is made from.
@@ -73,13 +75,56 @@ pub struct Splits {
 }
 
 impl Splits {
-    /// `train` or `test` for a subject of the dataset.
-    pub fn split_of(&self, subject: &str) -> &'static str {
+    /// The split of a subject of the dataset.
+    pub fn split_of(&self, subject: &str) -> Split {
         if self.test_subjects.iter().any(|s| s == subject) {
-            "test"
+            Split::Test
         } else {
-            "train"
+            Split::Train
         }
+    }
+}
+
+/// Which part of a dataset a subject and all its takes belong to, as the
+/// `split` columns of `subjects.parquet` and `takes.parquet` spell it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[serde(rename_all = "lowercase")]
+pub enum Split {
+    /// Training subjects (their validation windows are held out of training).
+    Train,
+    /// Held-out test subjects.
+    Test,
+}
+
+impl Split {
+    pub const ALL: [Split; 2] = [Split::Train, Split::Test];
+
+    /// The name in the tables: `train` or `test`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Split::Train => "train",
+            Split::Test => "test",
+        }
+    }
+}
+
+impl std::fmt::Display for Split {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl std::str::FromStr for Split {
+    type Err = DatasetError;
+
+    fn from_str(s: &str) -> Result<Split, DatasetError> {
+        Split::ALL
+            .into_iter()
+            .find(|x| x.as_str() == s)
+            .ok_or_else(|| DatasetError::Split {
+                what: format!("unknown split {s:?} (expected train or test)"),
+            })
     }
 }
 
@@ -166,7 +211,7 @@ pub fn plan_splits(
 
 /// `DATASET/splits.json`, if the dataset has one.
 pub fn read_splits(dataset: &Path) -> Result<Option<Splits>, DatasetError> {
-    let path = dataset.join("splits.json");
+    let path = dataset.join(layout::SPLITS);
     let text = match std::fs::read_to_string(&path) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
@@ -202,7 +247,7 @@ pub fn write_splits(dataset: &Path, splits: &Splits) -> Result<(), DatasetError>
         ("frames", i(|w| w.frames)),
     ];
     write(
-        &dataset.join("validation.parquet"),
+        &dataset.join(layout::VALIDATION),
         columns
             .iter()
             .map(|(n, a)| Field::new(*n, a.data_type().clone(), false))
@@ -210,7 +255,7 @@ pub fn write_splits(dataset: &Path, splits: &Splits) -> Result<(), DatasetError>
         columns.into_iter().map(|c| c.1).collect(),
         WriterProperties::default(),
     )?;
-    let path = dataset.join("splits.json");
+    let path = dataset.join(layout::SPLITS);
     let text = serde_json::to_string_pretty(splits).map_err(|e| table_error(&path, e))?;
     let part = path.with_extension("json.part");
     std::fs::write(&part, text + "\n").map_err(|e| DatasetError::Io {
@@ -237,7 +282,9 @@ fn rewrite_split_column(path: &Path, key: &str, splits: &Splits) -> Result<(), D
         .index_of("split")
         .map_err(|_| parquet_error(path, "expected a split column"))?;
     columns[at] = Arc::new(StringArray::from(
-        keys.iter().map(|k| splits.split_of(k)).collect::<Vec<_>>(),
+        keys.iter()
+            .map(|k| splits.split_of(k).as_str())
+            .collect::<Vec<_>>(),
     ));
     write(
         path,
@@ -260,19 +307,24 @@ fn arrow_select_concat(path: &Path, batches: &[RecordBatch]) -> Result<RecordBat
 /// Splits an existing dataset by `plan`: `splits.json`, `validation.parquet`
 /// and the `split` columns of `subjects.parquet` and `takes.parquet`.
 pub fn split_dataset(dataset: &Path, plan: &SplitPlan) -> Result<Splits, DatasetError> {
-    let subjects_path = dataset.join("subjects.parquet");
-    let subjects = strings(&subjects_path, &read(&subjects_path)?, "id")?;
-    let takes = dataset_takes(dataset)?;
+    let d = Dataset::open(dataset)?;
+    let subjects: Vec<String> = d.subjects().iter().map(|s| s.id.clone()).collect();
+    let takes: Vec<TakeFrames> = d
+        .takes()
+        .iter()
+        .map(|t| (t.subject.clone(), t.take.clone(), t.frames))
+        .collect();
     let splits = plan_splits(&subjects, &takes, plan)?;
-    rewrite_split_column(&subjects_path, "id", &splits)?;
-    rewrite_split_column(&dataset.join("takes.parquet"), "subject", &splits)?;
+    rewrite_split_column(&dataset.join(layout::SUBJECTS), "id", &splits)?;
+    rewrite_split_column(&dataset.join(layout::TAKES), "subject", &splits)?;
     write_splits(dataset, &splits)?;
     Ok(splits)
 }
 
-/// (subject, take, frames) of every take in `takes.parquet`.
-pub fn dataset_takes(dataset: &Path) -> Result<Vec<TakeFrames>, DatasetError> {
-    let path = dataset.join("takes.parquet");
+/// (subject, take, frames) of every take in `takes.parquet`, read without the
+/// rest of the dataset (validation reads a dataset that may be broken).
+pub(crate) fn dataset_takes(dataset: &Path) -> Result<Vec<TakeFrames>, DatasetError> {
+    let path = dataset.join(layout::TAKES);
     let batches = read(&path)?;
     let subject = strings(&path, &batches, "subject")?;
     let take = strings(&path, &batches, "take")?;

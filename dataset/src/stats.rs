@@ -4,11 +4,12 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use arrow_array::{Array, BooleanArray, Float32Array, Float64Array, StringArray};
+use arrow_array::{BooleanArray, Float32Array};
 use serde::Serialize;
 
 use crate::error::DatasetError;
-use crate::table::{parquet_error, read};
+use crate::reader::Dataset;
+use crate::table::{column, read_columns};
 
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct Stats {
@@ -25,44 +26,40 @@ pub struct Stats {
     pub forces: Vec<f32>,
 }
 
-fn column<'a, T: 'static>(
-    b: &'a arrow_array::RecordBatch,
-    name: &str,
-    path: &Path,
-) -> Result<&'a T, DatasetError> {
-    b.column_by_name(name)
-        .and_then(|c| c.as_any().downcast_ref::<T>())
-        .ok_or_else(|| parquet_error(path, format!("no column {name} of the expected type")))
-}
-
-/// Reads the dataset's tables and take files.
+/// Reads the dataset's tables and take files (each take's forces and contacts only).
 pub fn stats(root: &Path) -> Result<Stats, DatasetError> {
-    let takes_path = root.join("takes.parquet");
+    let d = Dataset::open(root)?;
     let mut out = Stats::default();
     let mut on: BTreeMap<String, (usize, usize)> = BTreeMap::new();
-    for b in read(&takes_path)? {
-        let subject = column::<StringArray>(&b, "subject", &takes_path)?;
-        let activity = column::<StringArray>(&b, "activity", &takes_path)?;
-        let seconds = column::<Float64Array>(&b, "seconds", &takes_path)?;
-        let path = column::<StringArray>(&b, "path", &takes_path)?;
-        for i in 0..b.num_rows() {
-            *out.minutes
-                .entry(activity.value(i).to_string())
-                .or_default()
-                .entry(subject.value(i).to_string())
-                .or_default() += seconds.value(i) / 60.0;
-            let take = root.join(path.value(i));
-            for tb in read(&take)? {
-                for side in ["left", "right"] {
-                    let f = column::<Float32Array>(&tb, &format!("force_{side}"), &take)?;
-                    out.forces.extend(f.values().iter().copied());
-                    for loc in ["heel", "toe"] {
-                        let c =
-                            column::<BooleanArray>(&tb, &format!("contact_{side}_{loc}"), &take)?;
-                        let e = on.entry(format!("{side}_{loc}")).or_default();
-                        e.0 += c.true_count();
-                        e.1 += c.len();
-                    }
+    let columns = [
+        "force_left",
+        "force_right",
+        "contact_left_heel",
+        "contact_left_toe",
+        "contact_right_heel",
+        "contact_right_toe",
+    ];
+    for t in d.takes() {
+        *out.minutes
+            .entry(t.activity.clone())
+            .or_default()
+            .entry(t.subject.clone())
+            .or_default() += t.seconds / 60.0;
+        let take = d.take_path(t);
+        for tb in read_columns(&take, &columns, &[])? {
+            for side in ["left", "right"] {
+                let f = column::<Float32Array>(&tb, &format!("force_{side}"), &take, "float32")?;
+                out.forces.extend(f.values().iter().copied());
+                for loc in ["heel", "toe"] {
+                    let c = column::<BooleanArray>(
+                        &tb,
+                        &format!("contact_{side}_{loc}"),
+                        &take,
+                        "boolean",
+                    )?;
+                    let e = on.entry(format!("{side}_{loc}")).or_default();
+                    e.0 += c.true_count();
+                    e.1 += c.len();
                 }
             }
         }

@@ -5,10 +5,10 @@ use std::fs::File;
 use std::path::Path;
 use std::sync::Arc;
 
-use arrow_array::{ArrayRef, FixedSizeListArray, Float32Array, RecordBatch};
+use arrow_array::{Array, ArrayRef, FixedSizeListArray, Float32Array, RecordBatch};
 use arrow_schema::{DataType, Field, Schema};
-use parquet::arrow::ArrowWriter;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use parquet::arrow::{ArrowWriter, ProjectionMask};
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::properties::{WriterProperties, WriterPropertiesBuilder};
 
@@ -46,6 +46,68 @@ pub fn read(path: &Path) -> Result<Vec<RecordBatch>, DatasetError> {
         .map_err(|e| table_error(path, e))?
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| table_error(path, e))
+}
+
+/// The record batches of `columns` only (a Parquet projection: the other
+/// columns are never decoded), each batch's columns in the file's order. A
+/// column the file lacks is an error naming the file, the column and the
+/// columns it has. When `widths` names a column, its values per row (a
+/// fixed-size list's length, 1 for a plain column) must be that width.
+pub fn read_columns(
+    path: &Path,
+    columns: &[&str],
+    widths: &[(&str, usize)],
+) -> Result<Vec<RecordBatch>, DatasetError> {
+    let file = File::open(path).map_err(|e| io_error(path, e))?;
+    let builder =
+        ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| table_error(path, e))?;
+    let schema = builder.schema().clone();
+    let mut roots = Vec::with_capacity(columns.len());
+    for name in columns {
+        let at = schema.index_of(name).map_err(|_| {
+            let have: Vec<&str> = schema.fields().iter().map(|f| f.name().as_str()).collect();
+            parquet_error(
+                path,
+                format!("no column {name:?} (the file has {})", have.join(", ")),
+            )
+        })?;
+        roots.push(at);
+    }
+    for (name, width) in widths {
+        let Ok(field) = schema.field_with_name(name) else {
+            continue;
+        };
+        let got = match field.data_type() {
+            DataType::FixedSizeList(_, n) => *n as usize,
+            _ => 1,
+        };
+        if got != *width {
+            return Err(parquet_error(
+                path,
+                format!("column {name:?} has {got} values per frame, expected {width}"),
+            ));
+        }
+    }
+    let mask = ProjectionMask::roots(builder.parquet_schema(), roots);
+    builder
+        .with_projection(mask)
+        .build()
+        .map_err(|e| table_error(path, e))?
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| table_error(path, e))
+}
+
+/// A column of `b` as array type `T`, or an error naming the file, the column
+/// and the `expected` type.
+pub fn column<'a, T: Array + 'static>(
+    b: &'a RecordBatch,
+    name: &str,
+    path: &Path,
+    expected: &str,
+) -> Result<&'a T, DatasetError> {
+    b.column_by_name(name)
+        .and_then(|c| c.as_any().downcast_ref::<T>())
+        .ok_or_else(|| parquet_error(path, format!("expected a {expected} column {name:?}")))
 }
 
 /// A non-nullable fixed-size list column of float32, `width` values per row.

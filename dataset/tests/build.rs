@@ -136,8 +136,9 @@ fn builds_reads_back_and_rebuilds_incrementally() {
         splits.validation_frames,
         splits.train_frames
     );
-    let opts = |split: &str| underfoot_dataset::export::ExportOptions {
-        split: split.into(),
+    use underfoot_dataset::export::ExportSplit;
+    let opts = |split: ExportSplit| underfoot_dataset::export::ExportOptions {
+        split,
         format: underfoot_dataset::export::ExportFormat::Npz,
         window: 240,
         stride: 120,
@@ -145,13 +146,14 @@ fn builds_reads_back_and_rebuilds_incrementally() {
     };
     let ex = tempfile::tempdir().unwrap();
     let val =
-        underfoot_dataset::export::export(out.path(), ex.path(), &opts("validation")).unwrap();
+        underfoot_dataset::export::export(out.path(), ex.path(), &opts(ExportSplit::Validation))
+            .unwrap();
     assert_eq!(val.len(), 1);
     // An .npz is a zip of .npy files; its `start_frame.npy` holds one int32 per window.
     let bytes = std::fs::read(&val[0]).unwrap();
     assert!(bytes.starts_with(b"PK"));
     assert!(n_val <= info["frames"].as_u64().unwrap() as usize / 240);
-    underfoot_dataset::export::export(out.path(), ex.path(), &opts("train")).unwrap();
+    underfoot_dataset::export::export(out.path(), ex.path(), &opts(ExportSplit::Train)).unwrap();
     assert!(ex.path().join("train.npz").exists());
 
     // Nothing changed: nothing rebuilt. A changed source: that take alone.

@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::ModelError;
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum Backend {
     /// burn's pure-Rust `flex` CPU backend (the faster one here).

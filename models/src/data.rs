@@ -2,13 +2,11 @@
 //! orientations, vGRFs, contacts and centres of pressure as frame-major arrays,
 //! with its subject, activity and split, and the split's validation windows.
 
-use std::collections::BTreeMap;
 use std::path::Path;
 
-use arrow_array::{Array, Float64Array, UInt32Array};
-use underfoot_dataset::columns::read_take_columns;
-use underfoot_dataset::split::{ValidationWindow, read_splits};
-use underfoot_dataset::table::{parquet_error, read, strings};
+use underfoot_dataset::split::ValidationWindow;
+use underfoot_dataset::table::parquet_error;
+use underfoot_dataset::{Dataset, Split, layout};
 use underfoot_drivers::CELL_COUNT;
 
 use crate::error::ModelError;
@@ -30,8 +28,7 @@ pub struct TakeData {
     pub subject: String,
     pub take: String,
     pub activity: String,
-    /// `train` or `test`.
-    pub split: String,
+    pub split: Split,
     pub insole_size: u8,
     pub weight_kg: f32,
     pub frames: usize,
@@ -89,67 +86,25 @@ pub struct Data {
 }
 
 impl Data {
-    pub fn split<'a>(&'a self, split: &'a str) -> impl Iterator<Item = &'a TakeData> + 'a {
+    pub fn split(&self, split: Split) -> impl Iterator<Item = &TakeData> + '_ {
         self.takes.iter().filter(move |t| t.split == split)
     }
 }
 
-/// Subject id -> (insole size, weight in kg) from `subjects.parquet`.
-fn subjects(dataset: &Path) -> Result<BTreeMap<String, (u8, f32)>, ModelError> {
-    let path = dataset.join("subjects.parquet");
-    let batches = read(&path)?;
-    let ids = strings(&path, &batches, "id")?;
-    let mut sizes = Vec::new();
-    let mut weights = Vec::new();
-    for b in &batches {
-        let s = b
-            .column_by_name("insole_size")
-            .and_then(|c| c.as_any().downcast_ref::<UInt32Array>())
-            .ok_or_else(|| parquet_error(&path, "expected a uint32 column \"insole_size\""))?;
-        let w = b
-            .column_by_name("weight_kg")
-            .and_then(|c| c.as_any().downcast_ref::<Float64Array>())
-            .ok_or_else(|| parquet_error(&path, "expected a float64 column \"weight_kg\""))?;
-        sizes.extend((0..s.len()).map(|i| s.value(i) as u8));
-        weights.extend((0..w.len()).map(|i| w.value(i) as f32));
-    }
-    Ok(ids
-        .into_iter()
-        .zip(sizes.into_iter().zip(weights))
-        .collect())
-}
-
-/// Loads the takes of `splits` (e.g. `["train"]`, `["test"]`) from a dataset
-/// folder, with its validation windows.
-pub fn load(dataset: &Path, splits: &[&str]) -> Result<Data, ModelError> {
-    let takes_path = dataset.join("takes.parquet");
-    // One read of the table, every column from it.
-    let batches = read(&takes_path)?;
-    let column = |name: &str| strings(&takes_path, &batches, name);
-    let (subject, take, activity, path, split) = (
-        column("subject")?,
-        column("take")?,
-        column("activity")?,
-        column("path")?,
-        column("split")?,
-    );
-    let people = subjects(dataset)?;
+/// Loads the takes of `splits` from a dataset folder, with its validation
+/// windows.
+pub fn load(dataset: &Path, splits: &[Split]) -> Result<Data, ModelError> {
+    let d = Dataset::open(dataset)?;
     let mut out = Data {
-        validation: read_splits(dataset)?
-            .map(|s| s.validation)
-            .unwrap_or_default(),
+        validation: d.validation_windows().to_vec(),
         ..Data::default()
     };
-    for i in 0..subject.len() {
-        if !splits.contains(&split[i].as_str()) {
-            continue;
-        }
-        let file = dataset.join(&path[i]);
-        let c = read_take_columns(&file)?;
-        let &(insole_size, weight_kg) = people.get(&subject[i]).ok_or_else(|| {
+    for row in d.takes().iter().filter(|t| splits.contains(&t.split)) {
+        let c = d.take(row)?;
+        let person = d.subject(&row.subject).ok_or_else(|| {
             parquet_error(
-                &takes_path,
-                format!("subject {} is not in subjects.parquet", subject[i]),
+                &dataset.join(layout::SUBJECTS),
+                format!("subject {} is not in the table", row.subject),
             )
         })?;
         let n = c.frames;
@@ -160,12 +115,12 @@ pub fn load(dataset: &Path, splits: &[&str]) -> Result<Data, ModelError> {
             }
         }
         out.takes.push(TakeData {
-            subject: subject[i].clone(),
-            take: take[i].clone(),
-            activity: activity[i].clone(),
-            split: split[i].clone(),
-            insole_size,
-            weight_kg,
+            subject: row.subject.clone(),
+            take: row.take.clone(),
+            activity: row.activity.clone(),
+            split: row.split,
+            insole_size: person.insole_size,
+            weight_kg: person.weight_kg as f32,
             frames: n,
             contact: (0..n)
                 .map(|k| std::array::from_fn(|l| c.contact[l][k]))
@@ -180,9 +135,10 @@ pub fn load(dataset: &Path, splits: &[&str]) -> Result<Data, ModelError> {
         });
     }
     if out.takes.is_empty() {
+        let names: Vec<&str> = splits.iter().map(|s| s.as_str()).collect();
         return Err(parquet_error(
-            &takes_path,
-            format!("no take in split(s) {}", splits.join(", ")),
+            &dataset.join(layout::TAKES),
+            format!("no take in split(s) {}", names.join(", ")),
         )
         .into());
     }
@@ -204,7 +160,7 @@ mod tests {
             subject: "S1".into(),
             take: "walk".into(),
             activity: "walk".into(),
-            split: "train".into(),
+            split: Split::Train,
             insole_size: 4,
             weight_kg: 70.0,
             frames,

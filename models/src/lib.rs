@@ -18,6 +18,7 @@ pub mod infer;
 pub mod metrics;
 pub mod model;
 pub mod network;
+pub mod report;
 pub mod robustness;
 pub mod thresholds;
 pub mod torch;

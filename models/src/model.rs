@@ -23,6 +23,7 @@ use crate::thresholds::Thresholds;
 use crate::whiten::{FirstLayer, Whitening};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum ModelKind {
     /// Ψ: vGRFs, contacts by Γ.

@@ -612,7 +612,7 @@ mod tests {
             subject: "S1".into(),
             take: "t".into(),
             activity: "idle".into(),
-            split: "test".into(),
+            split: underfoot_dataset::Split::Test,
             insole_size: 4,
             weight_kg: 70.0,
             frames,

@@ -149,7 +149,7 @@ mod tests {
             subject: "S1".into(),
             take: "t".into(),
             activity: "walk".into(),
-            split: "train".into(),
+            split: underfoot_dataset::Split::Train,
             insole_size: 4,
             weight_kg: 70.0,
             frames,

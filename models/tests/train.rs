@@ -50,7 +50,7 @@ fn training_is_deterministic_resumable_and_the_baseline_fits() {
     let dir = tempfile::tempdir().unwrap();
     dataset(dir.path());
     let ds = dir.path().join("ds");
-    let data = || load(&ds, &["train"]).unwrap();
+    let data = || load(&ds, &[underfoot_dataset::Split::Train]).unwrap();
     assert!(data().takes.iter().all(|t| t.subject != "S3"));
 
     // The same seed twice: the same losses and validation F1s.

@@ -1,0 +1,270 @@
+//! The evaluation report: `report.json`'s content and `report.md`'s tables
+//! (the paper's Table 5.2 layout, vGRF error per category, F1 against
+//! tolerance and noise, footskate robustness). The command line adds the plots.
+
+use std::fmt::Write as _;
+
+use underfoot_dataset::Split;
+
+use crate::eval::{CATEGORIES, ModelReport};
+use crate::robustness::FootskateRobustness;
+
+fn cell(v: Option<f64>, digits: usize) -> String {
+    match v {
+        Some(x) if x.is_finite() => format!("{x:.digits$}"),
+        _ => "–".into(),
+    }
+}
+
+/// The paper's Table 5.2 layout: one row per model, F1 overall and per category.
+pub fn table(reports: &[ModelReport]) -> String {
+    let mut s = String::from("| model | overall |");
+    for c in CATEGORIES {
+        let _ = write!(s, " {c} |");
+    }
+    s.push_str(" vGRF RMSE (% BW) | CoP median error (mm) |\n|---|---|");
+    for _ in CATEGORIES {
+        s.push_str("---|");
+    }
+    s.push_str("---|---|\n");
+    for r in reports {
+        let _ = write!(s, "| {} | {:.3} |", r.model, r.f1);
+        for c in CATEGORIES {
+            let _ = write!(s, " {} |", cell(r.f1_by_category.get(c).copied(), 3));
+        }
+        let _ = writeln!(
+            s,
+            " {} | {} |",
+            cell(r.force_rmse_percent, 1),
+            cell(r.cop_median_error_mm, 1)
+        );
+    }
+    s
+}
+
+/// The footskate bins as a table: one row per bin, F1 per model.
+pub fn footskate_table(f: &FootskateRobustness) -> String {
+    let mut s = String::from("| footskate (m/s) | chunks |");
+    for m in &f.models {
+        let _ = write!(s, " {} |", m.model);
+    }
+    s.push_str("\n|---|---|");
+    for _ in &f.models {
+        s.push_str("---|");
+    }
+    s.push('\n');
+    // Every model has the same bins: they come from the chunks' footskate.
+    let Some(first) = f.models.first() else {
+        return s;
+    };
+    for (b, bin) in first.bins.iter().enumerate() {
+        let _ = write!(
+            s,
+            "| {:.3}–{:.3} | {} |",
+            bin.footskate_lo_m_s, bin.footskate_hi_m_s, bin.chunks
+        );
+        for m in &f.models {
+            let _ = write!(s, " {:.3} |", m.bins[b].f1);
+        }
+        s.push('\n');
+    }
+    let _ = write!(s, "| all | {} |", f.chunks);
+    for m in &f.models {
+        let _ = write!(s, " {:.3} |", m.f1_overall);
+    }
+    s.push('\n');
+    s
+}
+
+/// The report's footskate section: how the chunks were made, then the table.
+pub fn footskate_section(f: &FootskateRobustness) -> String {
+    let mut md = String::from("\n## Robustness to footskate\n\n");
+    let _ = write!(
+        md,
+        "{} blended chunks of {} frames from {} distinct (pair, foot) combinations (of {} qualifying, \
+         among {} candidate chunks every {} frames), seed {}. Two chunks from different takes whose \
+         heel and toe labels of one foot are identical on every frame are aligned at their first \
+         frame (rotated about Z to the same hips' heading, pelvis onto pelvis horizontally plus a \
+         random offset of up to {} m) and blended with a weight ramping linearly between two uniform random values, which makes that \
+         foot skate while its labels stay true; F1 is on that foot's labels, pooled over bins of \
+         equal chunk count, against each blended chunk's footskate (mean horizontal speed of its \
+         contact points in contact, m/s).",
+        f.chunks,
+        f.chunk_frames,
+        f.distinct_pairs,
+        f.qualifying_pairs,
+        f.candidate_chunks,
+        f.chunk_step_frames,
+        f.seed,
+        f.max_offset_m
+    );
+    if let Some(q) = &f.footskate_m_s {
+        let _ = write!(
+            md,
+            " Footskate: median {:.3} m/s, 10–90 % {:.3}–{:.3} m/s, max {:.3} m/s.",
+            q.median, q.p10, q.p90, q.max
+        );
+    }
+    if f.distinct_pairs < f.chunks {
+        let _ = write!(
+            md,
+            " Fewer distinct pairs than chunks: pairs were reused with fresh weights."
+        );
+    }
+    md.push_str("\n\n");
+    md.push_str(&footskate_table(f));
+    md
+}
+
+/// `report.json`: the dataset, the split, every model's report and the
+/// footskate robustness when measured.
+pub fn report_json(
+    dataset: &str,
+    split: Split,
+    reports: &[ModelReport],
+    footskate: Option<&FootskateRobustness>,
+) -> Result<serde_json::Value, serde_json::Error> {
+    let mut json = serde_json::json!({
+        "dataset": dataset,
+        "split": split.as_str(),
+        "underfoot_version": env!("CARGO_PKG_VERSION"),
+        "models": reports,
+    });
+    if let Some(f) = footskate {
+        json["footskate"] = serde_json::to_value(f)?;
+    }
+    Ok(json)
+}
+
+/// `report.md` up to its plots: F1 per category, vGRF RMSE per category, F1
+/// against tolerance and noise, and the footskate section when measured.
+pub fn report_markdown(
+    dataset: &str,
+    split: Split,
+    reports: &[ModelReport],
+    footskate: Option<&FootskateRobustness>,
+) -> String {
+    let mut md = format!(
+        "# Evaluation on split `{split}` of `{}`\n\n## F1 of contact labels (heel and toe, both feet, every frame)\n\n{}\n",
+        dataset,
+        table(reports)
+    );
+    md.push_str("## vGRF RMSE per category (% body weight, per-foot total)\n\n| model |");
+    for c in CATEGORIES {
+        let _ = write!(md, " {c} |");
+    }
+    md.push_str("\n|---|");
+    for _ in CATEGORIES {
+        md.push_str("---|");
+    }
+    md.push('\n');
+    for r in reports.iter().filter(|r| r.force_rmse_percent.is_some()) {
+        let _ = write!(md, "| {} |", r.model);
+        for c in CATEGORIES {
+            let _ = write!(
+                md,
+                " {} |",
+                cell(r.force_rmse_by_category.get(c).copied(), 1)
+            );
+        }
+        md.push('\n');
+    }
+    md.push_str("\n## F1 against temporal tolerance and position noise\n\n| model | tolerance (s): F1 | noise std (cm): F1 |\n|---|---|---|\n");
+    for r in reports {
+        let tol: Vec<String> = r
+            .f1_by_tolerance
+            .iter()
+            .map(|(t, f)| format!("{t:.2}: {f:.3}"))
+            .collect();
+        let noise: Vec<String> = r
+            .f1_by_noise
+            .iter()
+            .map(|(n, f)| format!("{:.0}: {f:.3}", n * 100.0))
+            .collect();
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} |",
+            r.model,
+            tol.join(", "),
+            noise.join(", ")
+        );
+    }
+    if let Some(f) = footskate {
+        md.push_str(&footskate_section(f));
+    }
+    md
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+
+    use super::*;
+    use crate::model::ModelKind;
+
+    fn psi() -> ModelReport {
+        ModelReport {
+            model: "Ours (Ψ)".into(),
+            kind: ModelKind::Vgrf,
+            f1: 0.9512,
+            precision: 0.95,
+            recall: 0.95,
+            f1_by_category: BTreeMap::from([
+                ("walking".to_string(), 0.98),
+                ("running".into(), 0.9),
+            ]),
+            force_rmse_percent: Some(7.44),
+            force_rmse_by_category: BTreeMap::from([("walking".to_string(), 6.06)]),
+            cop_median_error_mm: Some(2.35),
+            f1_by_tolerance: vec![(0.0, 0.9512), (0.05, 0.99)],
+            f1_by_noise: vec![(0.01, 0.9)],
+            frames: 100,
+            traces: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn the_table_is_the_papers_layout_with_dashes_for_what_was_not_measured() {
+        let t = table(&[psi()]);
+        let lines: Vec<&str> = t.lines().collect();
+        assert_eq!(lines.len(), 3);
+        assert_eq!(
+            lines[0],
+            format!(
+                "| model | overall | {} | vGRF RMSE (% BW) | CoP median error (mm) |",
+                CATEGORIES.join(" | ")
+            )
+        );
+        // Categories without takes show a dash; RMSE and CoP to 0.1.
+        let mut want = String::from("| Ours (Ψ) | 0.951 |");
+        for c in CATEGORIES {
+            want.push_str(match c {
+                "walking" => " 0.980 |",
+                "running" => " 0.900 |",
+                _ => " – |",
+            });
+        }
+        want.push_str(" 7.4 | 2.4 |");
+        assert_eq!(lines[2], want);
+    }
+
+    #[test]
+    fn the_report_names_its_split_and_dataset_and_has_every_section() {
+        let md = report_markdown("/data/ds", Split::Test, &[psi()], None);
+        assert!(
+            md.starts_with("# Evaluation on split `test` of `/data/ds`\n"),
+            "{md}"
+        );
+        assert!(md.contains("## vGRF RMSE per category (% body weight, per-foot total)"));
+        assert!(
+            md.contains("| Ours (Ψ) | 0.00: 0.951, 0.05: 0.990 | 1: 0.900 |"),
+            "{md}"
+        );
+        assert!(!md.contains("Robustness to footskate"));
+        let json = report_json("/data/ds", Split::Test, &[psi()], None).unwrap();
+        assert_eq!(json["split"], "test");
+        assert_eq!(json["dataset"], "/data/ds");
+        assert_eq!(json["models"][0]["f1"], 0.9512);
+        assert!(json.get("footskate").is_none());
+    }
+}

@@ -1,0 +1,164 @@
+//! `underfoot bench all`: every benchmark at its defaults, one after another,
+//! each in a child process of this program (so that one's threads and memory
+//! do not colour the next), and with `--markdown`, their output as
+//! BENCHMARKS.md with the commit, the machine and the date: the one place the
+//! project's measured figures live.
+
+use std::fmt::Write as _;
+use std::path::Path;
+use std::process::Command;
+
+use anyhow::{Context, Result};
+
+/// A benchmark: its subcommand, and the arguments of `--quick` (sizes that
+/// only show that it runs).
+const BENCHES: [(&str, &[&str]); 8] = [
+    (
+        "formats",
+        &["--mvnx-mb", "2", "--text-mb", "1", "--runs", "1"],
+    ),
+    ("sim", &["--minutes", "0.5"]),
+    ("build", &["--minutes", "0.5"]),
+    (
+        "sync",
+        &["--seeds", "4", "--seconds", "5", "--long-takes", "1"],
+    ),
+    (
+        "live",
+        &[
+            "--suits",
+            "2",
+            "--pairs",
+            "2",
+            "--seconds",
+            "1",
+            "--datagrams",
+            "20000",
+        ],
+    ),
+    (
+        "record",
+        &["--suits", "2", "--pairs", "2", "--seconds", "2"],
+    ),
+    (
+        "cleanup",
+        &["--frames", "100", "--iterations", "5", "--runs", "1"],
+    ),
+    ("models", &["--batch", "2", "--frames", "16", "--runs", "1"]),
+];
+
+/// The output of a child `git`, trimmed, when git and a repository are there.
+fn git(args: &[&str]) -> Option<String> {
+    let o = Command::new("git").args(args).output().ok()?;
+    o.status
+        .success()
+        .then(|| String::from_utf8_lossy(&o.stdout).trim().to_string())
+}
+
+/// CPU model, cores and memory, from /proc (Linux) where it can be read.
+fn machine() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|m| m.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let memory = std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|t| {
+            let line = t.lines().find(|l| l.starts_with("MemTotal:"))?;
+            let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+            Some(format!(", {:.0} GiB memory", kb / (1024.0 * 1024.0)))
+        })
+        .unwrap_or_default();
+    format!(
+        "{cpu}, {cores} cores available{memory}, {} {}",
+        std::env::consts::OS,
+        std::env::consts::ARCH
+    )
+}
+
+pub fn run(markdown: Option<&Path>, quick: bool) -> Result<()> {
+    let exe = std::env::current_exe().context("finding this program")?;
+    let commit = git(&["rev-parse", "--short=12", "HEAD"]).unwrap_or_else(|| "unknown".into());
+    let dirty =
+        git(&["status", "--porcelain", "--untracked-files=no"]).is_some_and(|s| !s.is_empty());
+    let mut md = String::from(
+        "# Benchmarks\n\nWritten by `underfoot bench all --markdown BENCHMARKS.md` (release build); \
+         rerun it rather than editing this file. Each section is one benchmark's output, \
+         verbatim; the README explains what each measures.\n\n",
+    );
+    let _ = writeln!(
+        md,
+        "- commit: `{commit}`{}",
+        if dirty {
+            " with uncommitted changes"
+        } else {
+            ""
+        }
+    );
+    let _ = writeln!(
+        md,
+        "- date: {}",
+        chrono::Utc::now().format("%Y-%m-%d %H:%M UTC")
+    );
+    let _ = writeln!(md, "- machine: {}", machine());
+    let _ = writeln!(
+        md,
+        "- build: {}",
+        if cfg!(debug_assertions) {
+            "debug (figures not representative)"
+        } else {
+            "release"
+        }
+    );
+    if quick {
+        md.push_str(
+            "- sizes: `--quick` (a check that every benchmark runs; not figures to report)\n",
+        );
+    }
+    let mut failed = Vec::new();
+    for (name, small) in BENCHES {
+        let args: Vec<&str> = if quick { small.to_vec() } else { Vec::new() };
+        let shown = std::iter::once(format!("underfoot bench {name}"))
+            .chain(args.iter().map(|a| a.to_string()))
+            .collect::<Vec<_>>()
+            .join(" ");
+        eprintln!("running {shown}");
+        let started = std::time::Instant::now();
+        let o = Command::new(&exe)
+            .arg("bench")
+            .arg(name)
+            .args(&args)
+            .output()
+            .with_context(|| format!("running {shown}"))?;
+        let stdout = String::from_utf8_lossy(&o.stdout);
+        print!("{stdout}");
+        let _ = write!(
+            md,
+            "\n## {name}\n\n`{shown}` ({:.0} s)\n\n```text\n{}",
+            started.elapsed().as_secs_f64(),
+            stdout
+        );
+        if !stdout.ends_with('\n') {
+            md.push('\n');
+        }
+        md.push_str("```\n");
+        if !o.status.success() {
+            let stderr = String::from_utf8_lossy(&o.stderr);
+            let _ = write!(md, "\nFailed ({}):\n\n```text\n{stderr}\n```\n", o.status);
+            eprint!("{stderr}");
+            failed.push(name);
+        }
+    }
+    if let Some(path) = markdown {
+        std::fs::write(path, &md).with_context(|| format!("writing {}", path.display()))?;
+        println!("wrote {}", path.display());
+    }
+    anyhow::ensure!(failed.is_empty(), "failed: {}", failed.join(", "));
+    Ok(())
+}
