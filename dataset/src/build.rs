@@ -4,7 +4,6 @@
 
 use std::fs::File;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, mpsc};
 
 use arrow_array::{ArrayRef, Float64Array, Int64Array, StringArray, UInt32Array};
@@ -19,7 +18,7 @@ use underfoot_sync::{SyncOptions, open_take, sync_take, sync_with_spans};
 
 use crate::contact::ContactParams;
 use crate::error::DatasetError;
-use crate::split::{SplitPlan, plan_splits, read_splits, write_splits};
+use crate::split::{SplitPlan, Splits, plan_splits, read_splits, write_splits};
 use crate::take::{
     SCHEMA_VERSION, SourceFile, SubjectMeta, TakeMetadata, UNITS, cell_areas_source, derive,
     segment_names, write_take,
@@ -107,8 +106,20 @@ pub fn build(
         path: subjects_csv.display().to_string(),
         source: Box::new(source),
     })?;
+    let jobs = list_jobs(raw, out, &subjects);
+    for j in &jobs {
+        let d = j.out.parent().expect("has a folder");
+        std::fs::create_dir_all(d).map_err(io(d))?;
+    }
+    let reports = run_jobs(&jobs, out, options, progress)?;
+    write_tables(out, &subjects, &reports, options)?;
+    Ok(reports)
+}
+
+/// Every take of the raw layout, subject by subject, takes in name order.
+fn list_jobs(raw: &Path, out: &Path, subjects: &[Subject]) -> Vec<Job> {
     let mut jobs = Vec::new();
-    for subject in &subjects {
+    for subject in subjects {
         let dir = raw.join(&subject.id).join("xsens.mvnx");
         let Ok(entries) = std::fs::read_dir(&dir) else {
             continue;
@@ -140,10 +151,18 @@ pub fn build(
             });
         }
     }
-    for j in &jobs {
-        let d = j.out.parent().expect("has a folder");
-        std::fs::create_dir_all(d).map_err(io(d))?;
-    }
+    jobs
+}
+
+/// Builds every job on `options.jobs` threads, takes started in list order;
+/// `progress` hears of each as it ends, on the calling thread. The reports come
+/// back in list order.
+fn run_jobs(
+    jobs: &[Job],
+    out: &Path,
+    options: &BuildOptions,
+    progress: &mut dyn FnMut(&TakeReport, usize, usize),
+) -> Result<Vec<TakeReport>, DatasetError> {
     let total = jobs.len();
     let threads = if options.jobs == 0 {
         std::thread::available_parallelism().map_or(1, |n| n.get())
@@ -151,36 +170,23 @@ pub fn build(
         options.jobs
     }
     .clamp(1, total.max(1));
-    let next = AtomicUsize::new(0);
+    // A pool of our own: `options.jobs` bounds this build, whatever the global pool is.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| DatasetError::Table {
+            path: out.display().to_string(),
+            source: Box::new(e),
+        })?;
     let (tx, rx) = mpsc::channel::<(usize, TakeReport)>();
     let mut reports: Vec<Option<TakeReport>> = vec![None; total];
-    std::thread::scope(|scope| {
-        for _ in 0..threads {
+    // FIFO: the pool's threads take the jobs in list order, as a shared queue would.
+    pool.in_place_scope_fifo(|scope| {
+        for (i, job) in jobs.iter().enumerate() {
             let tx = tx.clone();
-            let (jobs, next) = (&jobs, &next);
-            scope.spawn(move || {
-                loop {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(job) = jobs.get(i) else { break };
-                    let outcome = match build_take(job, options) {
-                        Ok(o) => o,
-                        Err(e) => Outcome::Failed(e.to_string()),
-                    };
-                    let report = TakeReport {
-                        subject: job.subject.id.clone(),
-                        take: job.take.clone(),
-                        path: job
-                            .out
-                            .strip_prefix(out)
-                            .unwrap_or(&job.out)
-                            .display()
-                            .to_string(),
-                        outcome,
-                    };
-                    if tx.send((i, report)).is_err() {
-                        break;
-                    }
-                }
+            scope.spawn_fifo(move |_| {
+                // The receiver outlives the scope's jobs: a send cannot fail.
+                let _ = tx.send((i, report_of(job, out, options)));
             });
         }
         drop(tx);
@@ -191,9 +197,26 @@ pub fn build(
             reports[i] = Some(report);
         }
     });
-    let reports: Vec<TakeReport> = reports.into_iter().flatten().collect();
-    write_tables(out, &subjects, &reports, options)?;
-    Ok(reports)
+    Ok(reports.into_iter().flatten().collect())
+}
+
+/// Builds one take; a failure becomes its report's outcome.
+fn report_of(job: &Job, out: &Path, options: &BuildOptions) -> TakeReport {
+    let outcome = match build_take(job, options) {
+        Ok(o) => o,
+        Err(e) => Outcome::Failed(e.to_string()),
+    };
+    TakeReport {
+        subject: job.subject.id.clone(),
+        take: job.take.clone(),
+        path: job
+            .out
+            .strip_prefix(out)
+            .unwrap_or(&job.out)
+            .display()
+            .to_string(),
+        outcome,
+    }
 }
 
 /// The sources recorded in an existing take file, if it has our metadata.
@@ -320,6 +343,7 @@ fn write_parquet(path: &Path, columns: Vec<(&str, ArrayRef)>) -> Result<(), Data
     crate::table::write(path, fields, arrays, WriterProperties::default())
 }
 
+/// The tables beside the takes: subjects, takes, splits and `info.json`.
 fn write_tables(
     out: &Path,
     subjects: &[Subject],
@@ -332,25 +356,52 @@ fn write_tables(
         Some(old) if old.plan.test_subjects.iter().all(|s| ids.contains(s)) => old.plan,
         _ => SplitPlan::last_fraction(&ids, options.test_fraction),
     };
-    let built: Vec<(String, String, usize)> = reports
+    let ok: Vec<(&TakeReport, usize)> = reports
         .iter()
         .filter_map(|r| match r.outcome {
-            Outcome::Built { frames } | Outcome::Unchanged { frames } => {
-                Some((r.subject.clone(), r.take.clone(), frames))
-            }
+            Outcome::Built { frames } | Outcome::Unchanged { frames } => Some((r, frames)),
             Outcome::Failed(_) => None,
         })
         .collect();
+    let built: Vec<(String, String, usize)> = ok
+        .iter()
+        .map(|(r, frames)| (r.subject.clone(), r.take.clone(), *frames))
+        .collect();
     let splits = plan_splits(&ids, &built, &plan)?;
-    let split = |id: &str| splits.split_of(id).to_string();
-    let s = |v: Vec<String>| -> ArrayRef { Arc::new(StringArray::from(v)) };
+    write_subjects_table(out, subjects, &splits)?;
+    write_takes_table(out, &ok, &splits)?;
+    write_splits(out, &splits)?;
+    write_info(out, subjects, reports, &ok, &splits, options)
+}
+
+fn string_column(v: Vec<String>) -> ArrayRef {
+    Arc::new(StringArray::from(v))
+}
+
+/// `subjects.parquet`: one row per subject of `subjects.csv`, with its split.
+fn write_subjects_table(
+    out: &Path,
+    subjects: &[Subject],
+    splits: &Splits,
+) -> Result<(), DatasetError> {
+    let cm_or_kg = |value: fn(&Subject) -> f32| -> ArrayRef {
+        Arc::new(Float64Array::from(
+            subjects
+                .iter()
+                .map(|x| f64::from(value(x)))
+                .collect::<Vec<_>>(),
+        ))
+    };
     write_parquet(
         &out.join("subjects.parquet"),
         vec![
-            ("id", s(subjects.iter().map(|x| x.id.clone()).collect())),
+            (
+                "id",
+                string_column(subjects.iter().map(|x| x.id.clone()).collect()),
+            ),
             (
                 "sex",
-                s(subjects.iter().map(|x| x.sex.code().to_string()).collect()),
+                string_column(subjects.iter().map(|x| x.sex.code().to_string()).collect()),
             ),
             (
                 "age_years",
@@ -358,42 +409,10 @@ fn write_tables(
                     subjects.iter().map(|x| x.age_years).collect::<Vec<_>>(),
                 )),
             ),
-            (
-                "height_cm",
-                Arc::new(Float64Array::from(
-                    subjects
-                        .iter()
-                        .map(|x| f64::from(x.height_cm))
-                        .collect::<Vec<_>>(),
-                )),
-            ),
-            (
-                "shoe_length_cm",
-                Arc::new(Float64Array::from(
-                    subjects
-                        .iter()
-                        .map(|x| f64::from(x.shoe_length_cm))
-                        .collect::<Vec<_>>(),
-                )),
-            ),
-            (
-                "arm_span_cm",
-                Arc::new(Float64Array::from(
-                    subjects
-                        .iter()
-                        .map(|x| f64::from(x.arm_span_cm))
-                        .collect::<Vec<_>>(),
-                )),
-            ),
-            (
-                "weight_kg",
-                Arc::new(Float64Array::from(
-                    subjects
-                        .iter()
-                        .map(|x| f64::from(x.weight_kg))
-                        .collect::<Vec<_>>(),
-                )),
-            ),
+            ("height_cm", cm_or_kg(|x| x.height_cm)),
+            ("shoe_length_cm", cm_or_kg(|x| x.shoe_length_cm)),
+            ("arm_span_cm", cm_or_kg(|x| x.arm_span_cm)),
+            ("weight_kg", cm_or_kg(|x| x.weight_kg)),
             (
                 "insole_size",
                 Arc::new(UInt32Array::from(
@@ -403,30 +422,34 @@ fn write_tables(
                         .collect::<Vec<_>>(),
                 )),
             ),
-            ("split", s(subjects.iter().map(|x| split(&x.id)).collect())),
+            (
+                "split",
+                string_column(
+                    subjects
+                        .iter()
+                        .map(|x| splits.split_of(&x.id).to_string())
+                        .collect(),
+                ),
+            ),
         ],
-    )?;
-    let ok: Vec<(&TakeReport, usize)> = reports
-        .iter()
-        .filter_map(|r| match r.outcome {
-            Outcome::Built { frames } | Outcome::Unchanged { frames } => Some((r, frames)),
-            Outcome::Failed(_) => None,
-        })
-        .collect();
+    )
+}
+
+/// `takes.parquet`: one row per built (or unchanged) take, with its frame count and split.
+fn write_takes_table(
+    out: &Path,
+    ok: &[(&TakeReport, usize)],
+    splits: &Splits,
+) -> Result<(), DatasetError> {
+    let strings = |value: &dyn Fn(&TakeReport) -> String| {
+        string_column(ok.iter().map(|(r, _)| value(r)).collect())
+    };
     write_parquet(
         &out.join("takes.parquet"),
         vec![
-            (
-                "subject",
-                s(ok.iter().map(|(r, _)| r.subject.clone()).collect()),
-            ),
-            ("take", s(ok.iter().map(|(r, _)| r.take.clone()).collect())),
-            (
-                "activity",
-                s(ok.iter()
-                    .map(|(r, _)| activity_of(&r.take).to_string())
-                    .collect()),
-            ),
+            ("subject", strings(&|r| r.subject.clone())),
+            ("take", strings(&|r| r.take.clone())),
+            ("activity", strings(&|r| activity_of(&r.take).to_string())),
             (
                 "frames",
                 Arc::new(Int64Array::from(
@@ -441,14 +464,24 @@ fn write_tables(
                         .collect::<Vec<_>>(),
                 )),
             ),
-            ("path", s(ok.iter().map(|(r, _)| r.path.clone()).collect())),
+            ("path", strings(&|r| r.path.clone())),
             (
                 "split",
-                s(ok.iter().map(|(r, _)| split(&r.subject)).collect()),
+                strings(&|r| splits.split_of(&r.subject).to_string()),
             ),
         ],
-    )?;
-    write_splits(out, &splits)?;
+    )
+}
+
+/// `info.json`, written beside and renamed into place so that a reader never sees half of it.
+fn write_info(
+    out: &Path,
+    subjects: &[Subject],
+    reports: &[TakeReport],
+    ok: &[(&TakeReport, usize)],
+    splits: &Splits,
+    options: &BuildOptions,
+) -> Result<(), DatasetError> {
     let info = Info {
         schema_version: SCHEMA_VERSION,
         underfoot_version: env!("CARGO_PKG_VERSION"),
@@ -464,7 +497,10 @@ fn write_tables(
             .map(|r| format!("{}/{}", r.subject, r.take))
             .collect(),
         contact_params: &options.contact,
-        splits: ids.iter().map(|id| (id.clone(), split(id))).collect(),
+        splits: subjects
+            .iter()
+            .map(|x| (x.id.clone(), splits.split_of(&x.id).to_string()))
+            .collect(),
         validation_windows: splits.validation.len(),
         validation_window_frames: splits.plan.window,
     };

@@ -9,6 +9,7 @@ use arrow_array::{
     Array, BooleanArray, FixedSizeListArray, Float32Array, Float64Array, Int32Array, RecordBatch,
     StringArray,
 };
+use parquet::file::metadata::KeyValue;
 use parquet::file::reader::{FileReader, SerializedFileReader};
 
 use crate::take::{SCHEMA_VERSION, UNITS};
@@ -143,7 +144,7 @@ fn check_splits(
         }
     }
     for (id, split) in subject_split {
-        if splits.split_of(id) != split {
+        if splits.split_of(id).as_str() != split {
             problems.push(format!(
                 "{name}: subject {id} is {} but subjects.parquet says {split}",
                 splits.split_of(id)
@@ -152,7 +153,7 @@ fn check_splits(
     }
     let mut previous: Option<&crate::split::ValidationWindow> = None;
     for w in &splits.validation {
-        if splits.split_of(&w.subject) != "train" {
+        if splits.split_of(&w.subject) != crate::split::Split::Train {
             problems.push(format!(
                 "{name}: validation window {}/{}@{} is from test subject {}",
                 w.subject, w.take, w.start_frame, w.subject
@@ -184,9 +185,10 @@ fn check_splits(
     problems
 }
 
+/// Every problem of one take file: metadata, schema, frame numbering, time
+/// stamps, value ranges and quaternion norms.
 fn check_take(path: &Path) -> Vec<String> {
     let name = path.display().to_string();
-    let mut problems = Vec::new();
     let Ok(file) = File::open(path) else {
         return vec![format!("{name}: missing")];
     };
@@ -194,8 +196,35 @@ fn check_take(path: &Path) -> Vec<String> {
         return vec![format!("{name}: not a Parquet file")];
     };
     let meta = reader.metadata().file_metadata();
-    match meta
-        .key_value_metadata()
+    let mut problems = check_metadata(&name, meta.key_value_metadata());
+    let batches = match read(path) {
+        Ok(b) => b,
+        Err(e) => return vec![e],
+    };
+    let mut order = FrameOrder {
+        next_frame: 0,
+        last_time: f64::NEG_INFINITY,
+    };
+    for b in &batches {
+        check_schema(&name, b, &mut problems);
+        order.check(&name, b, &mut problems);
+        check_ranges(&name, b, &mut problems);
+        check_quaternions(&name, b, &mut problems);
+    }
+    if order.next_frame as i64 != meta.num_rows() {
+        problems.push(format!(
+            "{name}: {} frames read, {} in the footer",
+            order.next_frame,
+            meta.num_rows()
+        ));
+    }
+    problems
+}
+
+/// The `underfoot` metadata: every key present, a unit for every column.
+fn check_metadata(name: &str, kv: Option<&Vec<KeyValue>>) -> Vec<String> {
+    let mut problems = Vec::new();
+    match kv
         .and_then(|kv| kv.iter().find(|k| k.key == "underfoot"))
         .and_then(|k| k.value.as_deref())
         .map(serde_json::from_str::<serde_json::Value>)
@@ -234,44 +263,56 @@ fn check_take(path: &Path) -> Vec<String> {
         }
         _ => problems.push(format!("{name}: no `underfoot` metadata")),
     }
-    let batches = match read(path) {
-        Ok(b) => b,
-        Err(e) => return vec![e],
-    };
-    let mut next_frame = 0i32;
-    let mut last_time = f64::NEG_INFINITY;
-    for b in &batches {
-        for (col, width) in COLUMNS {
-            let Some(c) = b.column_by_name(col) else {
-                problems.push(format!("{name}: no column {col}"));
-                continue;
-            };
-            let ok = match width {
-                0 => {
-                    c.as_any().is::<Int32Array>()
-                        || c.as_any().is::<Float64Array>()
-                        || c.as_any().is::<Float32Array>()
-                        || c.as_any().is::<BooleanArray>()
-                }
-                w => c
-                    .as_any()
-                    .downcast_ref::<FixedSizeListArray>()
-                    .is_some_and(|l| l.value_length() as usize == w),
-            };
-            if !ok {
-                problems.push(format!("{name}: column {col} has type {}", c.data_type()));
+    problems
+}
+
+/// Every column of [`COLUMNS`] present with its type and list width.
+fn check_schema(name: &str, b: &RecordBatch, problems: &mut Vec<String>) {
+    for (col, width) in COLUMNS {
+        let Some(c) = b.column_by_name(col) else {
+            problems.push(format!("{name}: no column {col}"));
+            continue;
+        };
+        let ok = match width {
+            0 => {
+                c.as_any().is::<Int32Array>()
+                    || c.as_any().is::<Float64Array>()
+                    || c.as_any().is::<Float32Array>()
+                    || c.as_any().is::<BooleanArray>()
             }
+            w => c
+                .as_any()
+                .downcast_ref::<FixedSizeListArray>()
+                .is_some_and(|l| l.value_length() as usize == w),
+        };
+        if !ok {
+            problems.push(format!("{name}: column {col} has type {}", c.data_type()));
         }
+    }
+}
+
+/// Frames numbered 0, 1, 2... and times strictly increasing, across batches.
+struct FrameOrder {
+    next_frame: i32,
+    /// Seconds.
+    last_time: f64,
+}
+
+impl FrameOrder {
+    fn check(&mut self, name: &str, b: &RecordBatch, problems: &mut Vec<String>) {
         if let Some(f) = b
             .column_by_name("frame")
             .and_then(|c| c.as_any().downcast_ref::<Int32Array>())
         {
             for v in f.values() {
-                if *v != next_frame {
-                    problems.push(format!("{name}: frame {v} where {next_frame} was expected"));
+                if *v != self.next_frame {
+                    problems.push(format!(
+                        "{name}: frame {v} where {} was expected",
+                        self.next_frame
+                    ));
                     break;
                 }
-                next_frame += 1;
+                self.next_frame += 1;
             }
         }
         if let Some(t) = b
@@ -279,64 +320,63 @@ fn check_take(path: &Path) -> Vec<String> {
             .and_then(|c| c.as_any().downcast_ref::<Float64Array>())
         {
             for v in t.values() {
-                if !(v.is_finite() && *v > last_time) {
+                if !(v.is_finite() && *v > self.last_time) {
                     problems.push(format!("{name}: time_s {v} does not increase"));
                     break;
                 }
-                last_time = *v;
+                self.last_time = *v;
             }
         }
-        // Values that must be within physical ranges and finite, except the
-        // angular rates, which are NaN where the export had none.
-        for (col, lo, hi, nan_ok) in [
-            ("position", -1e4f32, 1e4f32, false),
-            ("pressure_left", 0.0, 100.0, false),
-            ("pressure_right", 0.0, 100.0, false),
-            ("vgrf_left", 0.0, 10.0, false),
-            ("vgrf_right", 0.0, 10.0, false),
-            ("acc_left", -16.5, 16.5, false),
-            ("acc_right", -16.5, 16.5, false),
-            ("gyro_left", -2100.0, 2100.0, true),
-            ("gyro_right", -2100.0, 2100.0, true),
-        ] {
-            let values = b
-                .column_by_name(col)
-                .and_then(|c| c.as_any().downcast_ref::<FixedSizeListArray>())
-                .and_then(|l| l.values().as_any().downcast_ref::<Float32Array>().cloned());
-            let bad = values.and_then(|v| {
-                v.values()
-                    .iter()
-                    .copied()
-                    .filter(|x| !(nan_ok && x.is_nan()))
-                    .find(|x| !(x.is_finite() && *x >= lo && *x <= hi))
-            });
-            if let Some(bad) = bad {
-                problems.push(format!(
-                    "{name}: {col} holds {bad}, outside {lo}..{hi} or not a number"
-                ));
-            }
-        }
-        let quats = b
-            .column_by_name("orientation")
-            .and_then(|c| c.as_any().downcast_ref::<FixedSizeListArray>())
-            .and_then(|l| l.values().as_any().downcast_ref::<Float32Array>().cloned());
-        let off_unit = quats.and_then(|q| {
-            q.values()
-                .chunks(4)
-                .find(|c| (c.iter().map(|x| x * x).sum::<f32>().sqrt() - 1.0).abs() > 1e-3)
-                .map(|c| c.to_vec())
+    }
+}
+
+/// The `Float32` values of a fixed-size-list column.
+fn list_values(b: &RecordBatch, col: &str) -> Option<Float32Array> {
+    b.column_by_name(col)
+        .and_then(|c| c.as_any().downcast_ref::<FixedSizeListArray>())
+        .and_then(|l| l.values().as_any().downcast_ref::<Float32Array>().cloned())
+}
+
+/// Values that must be within physical ranges and finite, except the angular
+/// rates, which are NaN where the export had none.
+fn check_ranges(name: &str, b: &RecordBatch, problems: &mut Vec<String>) {
+    for (col, lo, hi, nan_ok) in [
+        ("position", -1e4f32, 1e4f32, false),
+        ("pressure_left", 0.0, 100.0, false),
+        ("pressure_right", 0.0, 100.0, false),
+        ("vgrf_left", 0.0, 10.0, false),
+        ("vgrf_right", 0.0, 10.0, false),
+        ("acc_left", -16.5, 16.5, false),
+        ("acc_right", -16.5, 16.5, false),
+        ("gyro_left", -2100.0, 2100.0, true),
+        ("gyro_right", -2100.0, 2100.0, true),
+    ] {
+        let bad = list_values(b, col).and_then(|v| {
+            v.values()
+                .iter()
+                .copied()
+                .filter(|x| !(nan_ok && x.is_nan()))
+                .find(|x| !(x.is_finite() && *x >= lo && *x <= hi))
         });
-        if let Some(bad) = off_unit {
+        if let Some(bad) = bad {
             problems.push(format!(
-                "{name}: orientation {bad:?} is not a unit quaternion"
+                "{name}: {col} holds {bad}, outside {lo}..{hi} or not a number"
             ));
         }
     }
-    if next_frame as i64 != meta.num_rows() {
+}
+
+/// Orientations that are unit quaternions (within 1e-3 of norm 1).
+fn check_quaternions(name: &str, b: &RecordBatch, problems: &mut Vec<String>) {
+    let off_unit = list_values(b, "orientation").and_then(|q| {
+        q.values()
+            .chunks(4)
+            .find(|c| (c.iter().map(|x| x * x).sum::<f32>().sqrt() - 1.0).abs() > 1e-3)
+            .map(|c| c.to_vec())
+    });
+    if let Some(bad) = off_unit {
         problems.push(format!(
-            "{name}: {next_frame} frames read, {} in the footer",
-            meta.num_rows()
+            "{name}: orientation {bad:?} is not a unit quaternion"
         ));
     }
-    problems
 }
