@@ -10,6 +10,7 @@ use crate::error::DatasetError;
 use crate::table::{parquet_error, read_columns};
 
 /// One take's columns, concatenated over its row groups.
+#[derive(Clone, Debug)]
 pub struct TakeColumns {
     /// Frame-major, 23 segments x (x, y, z), metres, Z up.
     pub position: Vec<f32>,
