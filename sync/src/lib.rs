@@ -16,6 +16,10 @@
 //! elsewhere, short insole gaps filled and flagged) and trimmed to the
 //! activity. UnderPressure's `sync.csv` can replace detection, and a detected
 //! alignment can be written as one.
+//!
+//! `sync_take` runs the steps in order: pairing the jumps (`pairing`), each
+//! insole's clock (`fit`), the 100 Hz timeline (`timeline`); `spans` holds
+//! the `sync.csv` paths and [`aligned_csv`] the aligned take's CSV file.
 
 pub mod aligned_csv;
 pub mod clock;
