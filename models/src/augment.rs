@@ -13,6 +13,7 @@
 //! networks read centred positions.
 
 use glam::{Quat, Vec3};
+use nalgebra::DMatrix;
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
@@ -20,7 +21,6 @@ use underfoot_drivers::body::{SEGMENT_COUNT, Segment};
 use underfoot_drivers::skeleton::Skeleton;
 
 use crate::data::{CONTACT_CHANNELS, ORIENTATION_CHANNELS, POSITION_CHANNELS, VGRF_CHANNELS};
-use crate::eigen::symmetric_eigen;
 use crate::network::InputConvention;
 
 /// Where an augmented window is put, and so what its network reads.
@@ -116,17 +116,25 @@ impl Augment {
 }
 
 /// The captured skeletons' mean and principal directions (an SVD of the
-/// centred offsets, through the eigenvectors of their Gram matrix, which is as
-/// small as the number of subjects).
+/// centred offsets, through the eigenvectors of their Gram matrix).
 #[derive(Clone, Debug)]
 pub struct SkeletonBasis {
     pub mean: Skeleton,
     /// (spread in metres along the direction, unit direction over the 22
-    /// non-root offsets x 3).
+    /// non-root offsets x 3), largest spread first, each direction's largest
+    /// component positive (a decomposition fixes them only up to sign).
     pub directions: Vec<(f32, Vec<f32>)>,
 }
 
 const OFFSETS: usize = 3 * (SEGMENT_COUNT - 1);
+
+/// Gram eigenvalues (squared singular values, m²) at or below this are the
+/// centring's lost dimension and rounding, not a direction of the skeletons.
+const GRAM_FLOOR_M2: f64 = 1e-12;
+
+/// Sweeps of the eigensolver's implicit QR before it gives up (a few per
+/// eigenvalue; NaN input would otherwise never converge).
+const EIGEN_ITERATIONS: usize = 10_000;
 
 fn flat(s: &Skeleton) -> Vec<f32> {
     s.offsets_m[1..].iter().flat_map(|v| v.to_array()).collect()
@@ -145,25 +153,31 @@ impl SkeletonBasis {
         let mean: Vec<f64> = (0..OFFSETS)
             .map(|j| rows.iter().map(|r| r[j]).sum::<f64>() / n as f64)
             .collect();
-        let centred: Vec<Vec<f64>> = rows
-            .iter()
-            .map(|r| r.iter().zip(&mean).map(|(a, m)| a - m).collect())
+        let centred = DMatrix::from_fn(n, OFFSETS, |i, j| rows[i][j] - mean[j]);
+        // Through the eigenvectors of the Gram matrix X Xᵀ (as small as the
+        // number of subjects): X's singular values are the roots of its
+        // eigenvalues and its directions Xᵀ u / σ. nalgebra 0.35's own SVD
+        // is unreliable next to the zero singular value that centring always
+        // leaves: at tolerance ε it put a spread of 3 skeletons at 0.0094577 m
+        // where this (and LAPACK) give 0.0094281 m.
+        let gram = &centred * centred.transpose();
+        let eigen = gram.try_symmetric_eigen(f64::EPSILON, EIGEN_ITERATIONS)?;
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by(|&a, &b| eigen.eigenvalues[b].total_cmp(&eigen.eigenvalues[a]));
+        let directions = order
+            .into_iter()
+            .filter(|&k| eigen.eigenvalues[k] > GRAM_FLOOR_M2)
+            .map(|k| {
+                let sv = eigen.eigenvalues[k].sqrt();
+                let dir = centred.tr_mul(&eigen.eigenvectors.column(k)) / sv;
+                let largest = dir
+                    .iter()
+                    .fold(0.0f64, |m, &x| if x.abs() > m.abs() { x } else { m });
+                let sign = if largest < 0.0 { -1.0 } else { 1.0 };
+                let dir = dir.iter().map(|x| (sign * x) as f32).collect();
+                ((sv / (n as f64).sqrt()) as f32, dir)
+            })
             .collect();
-        let mut gram: Vec<Vec<f64>> = (0..n)
-            .map(|i| (0..n).map(|j| dot(&centred[i], &centred[j])).collect())
-            .collect();
-        let (values, vectors) = symmetric_eigen(&mut gram);
-        let mut directions = Vec::new();
-        for (k, &lambda) in values.iter().enumerate() {
-            if lambda <= 1e-12 {
-                continue;
-            }
-            let sv = lambda.sqrt();
-            let v: Vec<f32> = (0..OFFSETS)
-                .map(|j| ((0..n).map(|i| vectors[i][k] * centred[i][j]).sum::<f64>() / sv) as f32)
-                .collect();
-            directions.push(((sv / (n as f64).sqrt()) as f32, v));
-        }
         let mut m = skeletons[0].clone();
         for (i, o) in m.offsets_m.iter_mut().enumerate().skip(1) {
             let b = 3 * (i - 1);
@@ -187,10 +201,6 @@ impl SkeletonBasis {
         }
         s
     }
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// One window being prepared: positions (frames x 69), orientations (frames x

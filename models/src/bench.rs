@@ -8,6 +8,7 @@ use burn::optim::{AdamConfig, GradientsParams};
 use burn::tensor::{Distribution, Tensor};
 
 use crate::backend::Backend;
+use crate::metrics::msle;
 use crate::network::{ConvNet, INPUT_CHANNELS, VGRF_OUTPUTS, softplus};
 
 #[derive(Clone, Debug, serde::Serialize)]
@@ -93,7 +94,7 @@ fn time_layers(
         } else {
             net.vgrf(x.clone())
         };
-        let loss = (f.log1p() - y.clone().log1p()).powi_scalar(2).mean();
+        let loss = msle(f, y.clone());
         let grads = GradientsParams::from_grads(loss.backward(), &net);
         net = optim.step(3e-5, net.clone(), grads);
         let _ = net.conv1.weight.val().into_data();

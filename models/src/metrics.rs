@@ -1,8 +1,37 @@
 //! The paper's metrics: F1 of contact labels over all frames, feet and
 //! locations (with a temporal tolerance), RMSE of per-foot total vGRF in % body
-//! weight, and the median centre-of-pressure error in mm.
+//! weight, and the median centre-of-pressure error in mm; and the MSLE of
+//! vGRFs that Ψ trains on, on tensors.
 
+use burn::tensor::Tensor;
 use serde::Serialize;
+
+/// The mean squared logarithmic error of vGRFs (body weights), mean of
+/// (ln(1 + f) - ln(1 + f̂))² over every value: Ψ's training loss.
+pub fn msle<const D: usize>(estimated: Tensor<D>, measured: Tensor<D>) -> Tensor<1> {
+    squared_log_error(estimated, measured).mean()
+}
+
+/// The MSLE over the values where `mask` (same shape) is 1 and not 0: the sum
+/// of the counted errors over their number, 0 when none counts (so that a
+/// batch without a measured frame adds no gradient instead of NaN).
+pub fn masked_msle<const D: usize>(
+    estimated: Tensor<D>,
+    measured: Tensor<D>,
+    mask: Tensor<D>,
+) -> Tensor<1> {
+    masked_mean(squared_log_error(estimated, measured), mask)
+}
+
+/// The mean of `values` where `mask` (0 or 1, same shape) is 1; 0 without any.
+pub fn masked_mean<const D: usize>(values: Tensor<D>, mask: Tensor<D>) -> Tensor<1> {
+    let counted = mask.clone().sum().clamp_min(1.0);
+    (values * mask).sum() / counted
+}
+
+fn squared_log_error<const D: usize>(estimated: Tensor<D>, measured: Tensor<D>) -> Tensor<D> {
+    (estimated.log1p() - measured.log1p()).powi_scalar(2)
+}
 
 /// Counts of one label comparison.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
@@ -190,5 +219,31 @@ mod tests {
         // sqrt((0.01 + 0 + 0 + 0.04) / 4) = 0.1118
         assert!((r - 11.180_339_9).abs() < 1e-4, "{r}");
         assert_eq!(median(vec![3.0, f64::NAN, 1.0, 2.0]), 2.0);
+    }
+
+    fn scalar(t: Tensor<1>) -> f64 {
+        f64::from(t.into_scalar::<f32>())
+    }
+
+    #[test]
+    fn msle_by_hand() {
+        let device = crate::backend::Backend::Flex.device();
+        let t = |v: [f32; 4]| Tensor::<2>::from_data([[v[0], v[1]], [v[2], v[3]]], &device);
+        // ln(1 + f): 1, 0, ln 4, ln 2 against 0, 0, 1, ln 2.
+        let e = std::f32::consts::E;
+        let estimated = t([e - 1.0, 0.0, 3.0, 1.0]);
+        let measured = t([0.0, 0.0, e - 1.0, 1.0]);
+        let ln4 = 4f64.ln();
+        let all = (1.0 + (ln4 - 1.0).powi(2)) / 4.0;
+        let got = scalar(msle(estimated.clone(), measured.clone()));
+        assert!((got - all).abs() < 1e-6, "{got} vs {all}");
+        // Masked: the third value (error (ln 4 - 1)²) is left out, and the
+        // mean is over the three counted ones.
+        let mask = t([1.0, 1.0, 0.0, 1.0]);
+        let got = scalar(masked_msle(estimated.clone(), measured.clone(), mask));
+        assert!((got - 1.0 / 3.0).abs() < 1e-6, "{got}");
+        // Nothing counted: 0, not NaN.
+        let none = t([0.0; 4]);
+        assert_eq!(scalar(masked_msle(estimated, measured, none)), 0.0);
     }
 }

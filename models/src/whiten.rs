@@ -12,8 +12,8 @@
 use burn::tensor::module::conv1d;
 use burn::tensor::ops::ConvOptions;
 use burn::tensor::{Device, Tensor, TensorData};
+use nalgebra::{DMatrix, DMatrixView};
 
-use crate::eigen::symmetric_eigen;
 use crate::network::{ConvNet, INPUT_CHANNELS, KERNEL, replace_values, values};
 
 /// Values in one patch of conv 1: channel-major, as conv 1's weights
@@ -58,60 +58,83 @@ fn patch(positions: &[f32], frames: usize, t: usize, out: &mut [f64]) {
     }
 }
 
+/// Patches gathered before each rank-`PATCH_BLOCK` update of the sums of
+/// products: large enough for gemm's kernels, small enough to stay in cache
+/// (483 x 256 f64 is about 1 MB).
+const PATCH_BLOCK: usize = 256;
+
+/// Sweeps of the eigensolver's implicit QR before it gives up (it takes two
+/// or three per eigenvalue; NaN input would otherwise never converge).
+const EIGEN_ITERATIONS: usize = 100 * PATCH;
+
+/// The mean patch and the covariance of the patches of `windows`, every
+/// `frame_step`-th frame, as E[p pᵀ] - μ μᵀ. None without any frame.
+fn patch_statistics(windows: &[Vec<f32>], frame_step: usize) -> Option<(Vec<f64>, DMatrix<f64>)> {
+    let mut sum = vec![0.0f64; PATCH];
+    let mut outer = DMatrix::<f64>::zeros(PATCH, PATCH);
+    // Column-major PATCH x PATCH_BLOCK: one patch a column.
+    let mut block = vec![0.0f64; PATCH * PATCH_BLOCK];
+    let (mut filled, mut n) = (0usize, 0usize);
+    let flush = |block: &[f64], filled: usize, outer: &mut DMatrix<f64>| {
+        let b = DMatrixView::from_slice(&block[..filled * PATCH], PATCH, filled);
+        outer.gemm(1.0, &b, &b.transpose(), 1.0);
+    };
+    for w in windows {
+        let frames = w.len() / INPUT_CHANNELS;
+        for t in (0..frames).step_by(frame_step.max(1)) {
+            let p = &mut block[filled * PATCH..(filled + 1) * PATCH];
+            patch(w, frames, t, p);
+            for (s, &pi) in sum.iter_mut().zip(p.iter()) {
+                *s += pi;
+            }
+            filled += 1;
+            n += 1;
+            if filled == PATCH_BLOCK {
+                flush(&block, filled, &mut outer);
+                filled = 0;
+            }
+        }
+    }
+    if n == 0 {
+        return None;
+    }
+    flush(&block, filled, &mut outer);
+    let mean: Vec<f64> = sum.iter().map(|s| s / n as f64).collect();
+    // From one triangle, so that the covariance is exactly symmetric whatever
+    // order gemm summed the two in.
+    let cov = DMatrix::from_fn(PATCH, PATCH, |i, j| {
+        let (r, c) = (i.max(j), i.min(j));
+        outer[(r, c)] / n as f64 - mean[r] * mean[c]
+    });
+    Some((mean, cov))
+}
+
+/// U diag(scale) Uᵀ, row-major.
+fn reassemble(u: &DMatrix<f64>, scale: &[f64]) -> Vec<f64> {
+    let mut scaled = u.clone();
+    for (mut column, &s) in scaled.column_iter_mut().zip(scale) {
+        column *= s;
+    }
+    // The transpose's column-major storage is the row-major order.
+    (scaled * u.transpose()).transpose().as_slice().to_vec()
+}
+
 impl Whitening {
     /// Statistics of the patches of `windows` (each frames x 69, network
     /// input), every `frame_step`-th frame. None without any frame.
     pub fn estimate(windows: &[Vec<f32>], frame_step: usize) -> Option<Whitening> {
-        let mut sum = vec![0.0f64; PATCH];
-        let mut outer = vec![0.0f64; PATCH * PATCH];
-        let mut p = vec![0.0f64; PATCH];
-        let mut n = 0usize;
-        for w in windows {
-            let frames = w.len() / INPUT_CHANNELS;
-            for t in (0..frames).step_by(frame_step.max(1)) {
-                patch(w, frames, t, &mut p);
-                for (i, &pi) in p.iter().enumerate() {
-                    sum[i] += pi;
-                    let row = &mut outer[i * PATCH..(i + 1) * PATCH];
-                    for (o, &pj) in row[i..].iter_mut().zip(&p[i..]) {
-                        *o += pi * pj;
-                    }
-                }
-                n += 1;
-            }
-        }
-        if n == 0 {
-            return None;
-        }
-        let mean: Vec<f64> = sum.iter().map(|s| s / n as f64).collect();
-        let mut cov: Vec<Vec<f64>> = vec![vec![0.0; PATCH]; PATCH];
-        for i in 0..PATCH {
-            for j in i..PATCH {
-                let c = outer[i * PATCH + j] / n as f64 - mean[i] * mean[j];
-                cov[i][j] = c;
-                cov[j][i] = c;
-            }
-        }
-        let (values, vectors) = symmetric_eigen(&mut cov);
+        let (mean, cov) = patch_statistics(windows, frame_step)?;
+        let eigen = cov.try_symmetric_eigen(f64::EPSILON, EIGEN_ITERATIONS)?;
+        let values: Vec<f64> = eigen.eigenvalues.iter().copied().collect();
         let largest = values.iter().cloned().fold(0.0f64, f64::max);
         if largest <= 0.0 {
             return None;
         }
         let floor = largest * EIGEN_FLOOR;
-        let mut forward = vec![0.0f64; PATCH * PATCH];
-        let mut inverse = vec![0.0f64; PATCH * PATCH];
-        for (e, &lambda) in values.iter().enumerate() {
-            let s = lambda.max(floor).sqrt();
-            for i in 0..PATCH {
-                let ui = vectors[i][e];
-                let (fi, ii) = (ui / s, ui * s);
-                for j in 0..PATCH {
-                    let uj = vectors[j][e];
-                    forward[i * PATCH + j] += fi * uj;
-                    inverse[i * PATCH + j] += ii * uj;
-                }
-            }
-        }
+        let root: Vec<f64> = values.iter().map(|l| l.max(floor).sqrt()).collect();
+        let inverse_root: Vec<f64> = root.iter().map(|s| 1.0 / s).collect();
+        let forward = reassemble(&eigen.eigenvectors, &inverse_root);
+        let inverse = reassemble(&eigen.eigenvectors, &root);
         let mut eigenvalues = values;
         eigenvalues.sort_by(|a, b| b.total_cmp(a));
         Some(Whitening {
@@ -152,31 +175,23 @@ impl Whitening {
         let [outputs, channels, kernel] = weight.dims();
         debug_assert_eq!(channels * kernel, PATCH);
         let v = values(&weight);
-        let mut mapped = vec![0.0f32; v.len()];
-        let mut shift = vec![0.0f64; outputs];
-        for o in 0..outputs {
-            let row = &v[o * PATCH..(o + 1) * PATCH];
-            for j in 0..PATCH {
-                let mut acc = 0.0f64;
-                for (i, &x) in row.iter().enumerate() {
-                    acc += f64::from(x) * matrix[i * PATCH + j];
-                }
-                mapped[o * PATCH + j] = acc as f32;
-            }
-            // W μ with W the plain weights: the result when folding, the input
-            // when unfolding.
-            let plain = if sign < 0.0 {
-                &mapped[o * PATCH..(o + 1) * PATCH]
-            } else {
-                row
-            };
-            shift[o] = sign
-                * plain
+        let plain_in = DMatrix::from_fn(outputs, PATCH, |o, i| f64::from(v[o * PATCH + i]));
+        let product = plain_in * DMatrix::from_row_slice(PATCH, PATCH, matrix);
+        // Row-major, as conv 1's weights.
+        let mapped: Vec<f32> = product.transpose().iter().map(|&x| x as f32).collect();
+        // W μ with W the plain weights: the result when folding, the input
+        // when unfolding.
+        let plain = if sign < 0.0 { &mapped } else { &v };
+        let shift: Vec<f64> = plain
+            .chunks_exact(PATCH)
+            .map(|w| {
+                sign * w
                     .iter()
                     .zip(&self.mean)
                     .map(|(&w, m)| f64::from(w) * m)
-                    .sum::<f64>();
-        }
+                    .sum::<f64>()
+            })
+            .collect();
         net.conv1.weight = replace_values(net.conv1.weight, mapped);
         if let Some(bias) = net.conv1.bias.take() {
             let moved: Vec<f32> = values(&bias.val())

@@ -8,6 +8,8 @@ use burn::module::Module;
 use burn::nn::DropoutConfig;
 use burn::tensor::{Device, Distribution, Tensor};
 
+/// The MSLE of training (the fused layers' tests take it from here).
+pub use crate::metrics::msle;
 use crate::network::{ConvNet, INPUT_CHANNELS, VGRF_OUTPUTS, softplus};
 
 /// The bound the fused layers are held to, relative.
@@ -114,11 +116,6 @@ pub fn vgrf_target(batch: usize, frames: usize, device: &Device) -> Tensor<3> {
         Distribution::Uniform(0.0, 0.5),
         device,
     )
-}
-
-/// The MSLE of training.
-pub fn msle(f: Tensor<3>, target: Tensor<3>) -> Tensor<1> {
-    (f.log1p() - target.log1p()).powi_scalar(2).mean()
 }
 
 pub fn compare_gradients(batch: usize, frames: usize) -> Vec<(String, f64)> {
