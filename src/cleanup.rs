@@ -408,7 +408,7 @@ pub fn run_footskate(args: FootskateArgs) -> Result<()> {
                     frames,
                     &underfoot_models::ContactParams::default(),
                     &device,
-                )
+                )?
                 .contact
         }
         (None, Some(ContactsFrom::Dataset)) => input.labels.clone().with_context(|| {

@@ -67,7 +67,7 @@ pub fn evaluate_all(
         let (meta, t) =
             load_checkpoint(m, &device).with_context(|| format!("loading {}", m.display()))?;
         let name = meta.kind.paper_name().to_string();
-        reports.push(evaluate(&name, &t, &data, &params, &device, 7));
+        reports.push(evaluate(&name, &t, &data, &params, &device, 7)?);
         trained.push((name, t));
     }
     let footskate = match footskate {
@@ -75,7 +75,7 @@ pub fn evaluate_all(
             let start = std::time::Instant::now();
             let takes: Vec<_> = data.takes.iter().collect();
             let named: Vec<(&str, &_)> = trained.iter().map(|(n, t)| (n.as_str(), t)).collect();
-            let r = evaluate_footskate(&named, &takes, &params, &device, &config);
+            let r = evaluate_footskate(&named, &takes, &params, &device, &config)?;
             anyhow::ensure!(
                 r.chunks > 0,
                 "--footskate: no two chunks of split {split} (from different takes) share a foot's contact pattern"

@@ -88,7 +88,7 @@ pub fn run(args: InferArgs) -> Result<()> {
             ),
         };
         let frames = time.len();
-        let est = model.estimate(&positions, frames, &ContactParams::default(), &device);
+        let est = model.estimate(&positions, frames, &ContactParams::default(), &device)?;
         let m = InferenceMeta {
             model: meta.kind.name().to_string(),
             checkpoint: args.checkpoint.display().to_string(),

@@ -101,7 +101,7 @@ fn imported_checkpoint_equals_the_published_network_on_raw_positions() {
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let reference = f32s(&out);
         assert_eq!(reference.len(), frames * 32);
-        let est = model.estimate(x, frames, &params, &device);
+        let est = model.estimate(x, frames, &params, &device).unwrap();
         let ours = est.vgrf.expect("Ψ estimates vGRFs");
         let worst = ours
             .iter()

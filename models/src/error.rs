@@ -18,6 +18,9 @@ pub enum ModelError {
     File { path: String, what: String },
     #[error("checkpoint {path}: {what}")]
     Checkpoint { path: String, what: String },
+    /// A tensor's values could not be read as f32 (another element type).
+    #[error("tensor of shape {shape:?}: {what}")]
+    Tensor { shape: Vec<usize>, what: String },
 }
 
 pub fn io_error(path: &std::path::Path) -> impl Fn(std::io::Error) -> ModelError + '_ {

@@ -17,6 +17,7 @@ use underfoot_drivers::CELL_COUNT;
 use underfoot_drivers::insole::outline_m;
 
 use crate::data::{Data, VGRF_CHANNELS};
+use crate::error::ModelError;
 use crate::metrics::{Confusion, confusion, force_rmse_percent, median};
 use crate::model::{ModelKind, Trained};
 
@@ -98,7 +99,7 @@ pub fn evaluate(
     params: &ContactParams,
     device: &Device,
     seed: u64,
-) -> ModelReport {
+) -> Result<ModelReport, ModelError> {
     let kind = model.kind();
     let mut all = Confusion::default();
     let mut by_cat: BTreeMap<&str, Confusion> = BTreeMap::new();
@@ -111,7 +112,7 @@ pub fn evaluate(
     let mut frames = 0;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     for t in &data.takes {
-        let est = model.estimate(&t.positions, t.frames, params, device);
+        let est = model.estimate(&t.positions, t.frames, params, device)?;
         frames += t.frames;
         // Frames whose insole values were invented are no ground truth.
         let mask = t.label_mask(0..t.frames);
@@ -134,7 +135,7 @@ pub fn evaluate(
             }
             let n = Normal::new(0.0, std as f32).expect("a valid std");
             let noisy: Vec<f32> = t.positions.iter().map(|p| p + n.sample(&mut rng)).collect();
-            let e = model.estimate(&noisy, t.frames, params, device);
+            let e = model.estimate(&noisy, t.frames, params, device)?;
             noise[i].add(confusion(&e.contact, &t.contact, 0, Some(&mask)));
         }
         let measured: Vec<[f32; 2]> = (0..t.frames).map(|k| t.force(k)).collect();
@@ -196,7 +197,7 @@ pub fn evaluate(
         }
     }
     let psi = kind == ModelKind::Vgrf;
-    ModelReport {
+    Ok(ModelReport {
         model: name.to_string(),
         kind,
         f1: all.f1(),
@@ -224,5 +225,5 @@ pub fn evaluate(
             .collect(),
         frames,
         traces: traces.into_iter().map(|t| t.1).collect(),
-    }
+    })
 }

@@ -137,11 +137,11 @@ impl Network {
 
     /// The plain network of one trained in `whitening`'s basis (frame
     /// networks have no conv 1 and are returned as they are).
-    pub fn fold(self, whitening: Option<&Whitening>) -> Network {
-        match (self, whitening) {
-            (Network::Conv(n), Some(w)) => Network::Conv(w.fold(n)),
+    pub fn fold(self, whitening: Option<&Whitening>) -> Result<Network, ModelError> {
+        Ok(match (self, whitening) {
+            (Network::Conv(n), Some(w)) => Network::Conv(w.fold(n)?),
             (n, _) => n,
-        }
+        })
     }
 
     /// A fresh convolutional network started with the mean pre-activation
@@ -151,19 +151,19 @@ impl Network {
         input: Tensor<3>,
         first: Option<&FirstLayer>,
         target: &[f32],
-    ) -> Network {
-        match self {
-            Network::Conv(n) => Network::Conv(n.start_outputs_at(input, first, target)),
+    ) -> Result<Network, ModelError> {
+        Ok(match self {
+            Network::Conv(n) => Network::Conv(n.start_outputs_at(input, first, target)?),
             n => n,
-        }
+        })
     }
 
     /// The inverse of `fold`, for resuming.
-    pub fn unfold(self, whitening: Option<&Whitening>) -> Network {
-        match (self, whitening) {
-            (Network::Conv(n), Some(w)) => Network::Conv(w.unfold(n)),
+    pub fn unfold(self, whitening: Option<&Whitening>) -> Result<Network, ModelError> {
+        Ok(match (self, whitening) {
+            (Network::Conv(n), Some(w)) => Network::Conv(w.unfold(n)?),
             (n, _) => n,
-        }
+        })
     }
 }
 
@@ -225,18 +225,18 @@ impl Trained {
         frames: usize,
         params: &ContactParams,
         device: &Device,
-    ) -> Estimate {
+    ) -> Result<Estimate, ModelError> {
         let (kind, net, input) = match self {
             Trained::Thresholds(t) => {
-                return Estimate {
+                return Ok(Estimate {
                     vgrf: None,
                     contact: t.contacts(positions, frames),
-                };
+                });
             }
             Trained::Network(k, n, c) => (*k, n, *c),
         };
-        let raw = chunked_raw(kind, net, input, positions, frames, device);
-        finish(kind, raw, frames, params)
+        let raw = chunked_raw(kind, net, input, positions, frames, device)?;
+        Ok(finish(kind, raw, frames, params))
     }
 
     /// `estimate` of many sequences of the same length (`frames` frames each,
@@ -252,7 +252,7 @@ impl Trained {
         frames: usize,
         params: &ContactParams,
         device: &Device,
-    ) -> Vec<Estimate> {
+    ) -> Result<Vec<Estimate>, ModelError> {
         let (kind, net, input) = match self {
             Trained::Network(k, n, c) if frames <= CHUNK_FRAMES && frames > 0 => (*k, n, *c),
             _ => {
@@ -273,14 +273,14 @@ impl Trained {
             }
             let x =
                 Tensor::<3>::from_data(TensorData::new(x, [batch.len(), frames, channels]), device);
-            let raw = values(&net.forward_raw(x));
+            let raw = values(&net.forward_raw(x))?;
             let per_sequence = raw.len() / batch.len();
             out.extend(
                 raw.chunks_exact(per_sequence)
                     .map(|r| finish(kind, r.to_vec(), frames, params)),
             );
         }
-        out
+        Ok(out)
     }
 }
 
@@ -325,7 +325,7 @@ fn chunked_raw(
     positions: &[f32],
     frames: usize,
     device: &Device,
-) -> Vec<f32> {
+) -> Result<Vec<f32>, ModelError> {
     let mut out = Vec::new();
     let mut start = 0;
     while start < frames {
@@ -341,12 +341,12 @@ fn chunked_raw(
             input,
         );
         let x = Tensor::<3>::from_data(TensorData::new(x, [1, b - a, channels]), device);
-        let raw = values(&net.forward_raw(x));
+        let raw = values(&net.forward_raw(x))?;
         let width = raw.len() / (b - a);
         out.extend_from_slice(&raw[(start - a) * width..(end - a) * width]);
         start = end;
     }
-    out
+    Ok(out)
 }
 
 /// Contacts of frames x 32 vGRFs by the dataset's contact function Γ.
@@ -514,10 +514,12 @@ mod tests {
             (ModelKind::Mlp, InputConvention::Raw),
         ] {
             let trained = Trained::Network(kind, Network::new(kind, &device).unwrap(), input);
-            let batch = trained.estimate_batch(&refs, frames, &params, &device);
+            let batch = trained
+                .estimate_batch(&refs, frames, &params, &device)
+                .unwrap();
             assert_eq!(batch.len(), seqs.len());
             for (s, b) in seqs.iter().zip(&batch) {
-                let one = trained.estimate(s, frames, &params, &device);
+                let one = trained.estimate(s, frames, &params, &device).unwrap();
                 assert_eq!(b.contact, one.contact, "{kind:?}");
                 match (&b.vgrf, &one.vgrf) {
                     (Some(a), Some(e)) => {

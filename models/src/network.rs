@@ -11,6 +11,7 @@ use burn::tensor::activation::sigmoid;
 use burn::tensor::ops::PadMode;
 use burn::tensor::{Device, Tensor, TensorData};
 
+use crate::error::ModelError;
 use crate::fused::{self, Activation};
 use crate::whiten::FirstLayer;
 
@@ -320,25 +321,25 @@ impl ConvNet {
         positions: Tensor<3>,
         first: Option<&FirstLayer>,
         target: &[f32],
-    ) -> ConvNet {
+    ) -> Result<ConvNet, ModelError> {
         if self.head.weight.dims() != [HIDDEN, target.len()] {
-            return self;
+            return Ok(self);
         }
         if let Some(bias) = self.fc2.bias.take() {
-            let lifted: Vec<f32> = values(&bias.val()).iter().map(|b| b + 1.0).collect();
+            let lifted: Vec<f32> = values(&bias.val())?.iter().map(|b| b + 1.0).collect();
             self.fc2.bias = Some(replace_values(bias, lifted));
         }
         let layers = Layers::for_device(&positions.device());
         let h = self.features(positions, first, layers).detach();
         let [b, n, d] = h.dims();
-        let mean_h = values(&h.reshape([b * n, d]).mean_dim(0));
+        let mean_h = values(&h.reshape([b * n, d]).mean_dim(0))?;
         let weight = self.head.weight.val();
         let [inputs, outputs] = weight.dims();
-        let mut w = values(&weight);
+        let mut w = values(&weight)?;
         let norm2: f32 = mean_h.iter().map(|x| x * x).sum();
         if inputs != d || norm2 <= f32::EPSILON {
             // fc 2 silent on every frame: nothing to carry the offset.
-            return self;
+            return Ok(self);
         }
         for (o, &t) in target.iter().enumerate() {
             let now: f32 = (0..inputs).map(|i| mean_h[i] * w[i * outputs + o]).sum();
@@ -348,7 +349,7 @@ impl ConvNet {
             }
         }
         self.head.weight = replace_values(self.head.weight, w);
-        self
+        Ok(self)
     }
 
     /// Ψ: vGRFs `[batch, frames, 32]`, body-weight fractions, non-negative.
@@ -364,11 +365,14 @@ impl ConvNet {
 }
 
 /// A tensor's values, row-major.
-pub(crate) fn values<const D: usize>(t: &Tensor<D>) -> Vec<f32> {
+pub(crate) fn values<const D: usize>(t: &Tensor<D>) -> Result<Vec<f32>, ModelError> {
     t.clone()
         .into_data()
         .try_to_vec::<f32>()
-        .unwrap_or_default()
+        .map_err(|e| ModelError::Tensor {
+            shape: t.dims().to_vec(),
+            what: format!("expected f32 values: {e:?}"),
+        })
 }
 
 /// `param` with new values of the same shape, keeping its id (so that a

@@ -48,6 +48,7 @@ use underfoot_drivers::body::Segment;
 use underfoot_drivers::motion::{quat_wxyz, wxyz};
 
 use crate::data::{ORIENTATION_CHANNELS, POSITION_CHANNELS, TakeData};
+use crate::error::ModelError;
 use crate::footskate::{FootHeights, contact_points, footskate};
 use crate::metrics::{Confusion, confusion};
 use crate::model::{ESTIMATE_BATCH, Trained};
@@ -461,7 +462,7 @@ pub fn evaluate_footskate(
     params: &ContactParams,
     device: &Device,
     config: &FootskateConfig,
-) -> FootskateRobustness {
+) -> Result<FootskateRobustness, ModelError> {
     let selection = select(takes, config.chunks, config.seed);
     let mut skate = Vec::with_capacity(selection.specs.len());
     let mut counts: Vec<Vec<Confusion>> = vec![Vec::new(); models.len()];
@@ -470,7 +471,7 @@ pub fn evaluate_footskate(
         skate.extend(blended.iter().map(|b| b.footskate_m_s));
         let inputs: Vec<&[f32]> = blended.iter().map(|b| b.positions.as_slice()).collect();
         for (m, (_, model)) in models.iter().enumerate() {
-            let estimates = model.estimate_batch(&inputs, CHUNK_FRAMES, params, device);
+            let estimates = model.estimate_batch(&inputs, CHUNK_FRAMES, params, device)?;
             for (e, b) in estimates.iter().zip(&blended) {
                 let f = b.foot;
                 let est: Vec<[bool; 2]> =
@@ -479,7 +480,7 @@ pub fn evaluate_footskate(
             }
         }
     }
-    FootskateRobustness {
+    Ok(FootskateRobustness {
         chunks: skate.len(),
         distinct_pairs: selection.distinct_pairs,
         qualifying_pairs: selection.qualifying_pairs,
@@ -494,7 +495,7 @@ pub fn evaluate_footskate(
             .zip(&counts)
             .map(|((name, _), c)| summarise(name, &skate, c))
             .collect(),
-    }
+    })
 }
 
 fn quantiles(values: &[f64]) -> Option<Quantiles> {

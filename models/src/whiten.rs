@@ -14,6 +14,7 @@ use burn::tensor::ops::ConvOptions;
 use burn::tensor::{Device, Tensor, TensorData};
 use nalgebra::{DMatrix, DMatrixView};
 
+use crate::error::ModelError;
 use crate::network::{ConvNet, INPUT_CHANNELS, KERNEL, replace_values, values};
 
 /// Values in one patch of conv 1: channel-major, as conv 1's weights
@@ -158,23 +159,23 @@ impl Whitening {
 
     /// The plain network (W = V P, b = c - W μ) of one trained in the
     /// whitened basis.
-    pub fn fold(&self, net: ConvNet) -> ConvNet {
+    pub fn fold(&self, net: ConvNet) -> Result<ConvNet, ModelError> {
         self.convert(net, &self.forward, -1.0)
     }
 
     /// The whitened-basis network (V = W P⁻¹, c = b + W μ) of a plain one.
-    pub fn unfold(&self, net: ConvNet) -> ConvNet {
+    pub fn unfold(&self, net: ConvNet) -> Result<ConvNet, ModelError> {
         self.convert(net, &self.inverse, 1.0)
     }
 
     /// Maps conv 1's weights through `matrix` and moves its bias by `sign` x
     /// (the plain weights) μ, keeping the parameters' identities (the
     /// optimiser's state is keyed by them).
-    fn convert(&self, mut net: ConvNet, matrix: &[f64], sign: f64) -> ConvNet {
+    fn convert(&self, mut net: ConvNet, matrix: &[f64], sign: f64) -> Result<ConvNet, ModelError> {
         let weight = net.conv1.weight.val();
         let [outputs, channels, kernel] = weight.dims();
         debug_assert_eq!(channels * kernel, PATCH);
-        let v = values(&weight);
+        let v = values(&weight)?;
         let plain_in = DMatrix::from_fn(outputs, PATCH, |o, i| f64::from(v[o * PATCH + i]));
         let product = plain_in * DMatrix::from_row_slice(PATCH, PATCH, matrix);
         // Row-major, as conv 1's weights.
@@ -194,14 +195,14 @@ impl Whitening {
             .collect();
         net.conv1.weight = replace_values(net.conv1.weight, mapped);
         if let Some(bias) = net.conv1.bias.take() {
-            let moved: Vec<f32> = values(&bias.val())
+            let moved: Vec<f32> = values(&bias.val())?
                 .iter()
                 .zip(&shift)
                 .map(|(&x, s)| (f64::from(x) + s) as f32)
                 .collect();
             net.conv1.bias = Some(replace_values(bias, moved));
         }
-        net
+        Ok(net)
     }
 }
 
@@ -236,6 +237,11 @@ impl ConvNet {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A tensor's values; in tests a failed read is a failure.
+    fn values<const D: usize>(t: &Tensor<D>) -> Vec<f32> {
+        crate::network::values(t).unwrap()
+    }
     use crate::backend::Backend;
     use crate::network::VGRF_OUTPUTS;
     use rand::{Rng, SeedableRng};
@@ -321,7 +327,7 @@ mod tests {
             .swap_dims(1, 2)
             .pad([(half, half)], burn::tensor::ops::PadMode::Edge);
         let (want, magnitude) = conv1_reference(&net, &wh, &data[0]);
-        let folded = wh.fold(net.clone());
+        let folded = wh.fold(net.clone()).unwrap();
         let outputs = [
             (
                 "whitened",
@@ -362,7 +368,7 @@ mod tests {
             assert!((a - b).abs() <= 5e-4 * scale, "{a} vs {b}");
         }
         // Unfolding the folded network gives back V and c.
-        let back = wh.unfold(folded);
+        let back = wh.unfold(folded).unwrap();
         let (v0, v1) = (
             values(&net.conv1.weight.val()),
             values(&back.conv1.weight.val()),

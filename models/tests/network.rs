@@ -65,7 +65,9 @@ fn started_outputs_average_their_targets() {
             load.exp_m1().ln() as f32
         })
         .collect();
-    let net = ConvNet::new(VGRF_OUTPUTS, &device).start_outputs_at(x(), None, &target);
+    let net = ConvNet::new(VGRF_OUTPUTS, &device)
+        .start_outputs_at(x(), None, &target)
+        .unwrap();
     let raw: Vec<f32> = net
         .forward_raw(x())
         .into_data()
@@ -176,7 +178,9 @@ fn chunked_estimates_of_raw_inputs_equal_one_pass() {
         Network::Conv(net),
         InputConvention::Raw,
     );
-    let est = model.estimate(&positions, frames, &ContactParams::default(), &device);
+    let est = model
+        .estimate(&positions, frames, &ContactParams::default(), &device)
+        .unwrap();
     let chunked = est.vgrf.unwrap();
     let worst = chunked
         .iter()

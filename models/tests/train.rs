@@ -131,6 +131,7 @@ fn training_is_deterministic_resumable_and_the_baseline_fits() {
         let frames = 240.min(t.frames);
         model
             .estimate(&t.positions, frames, &Default::default(), &device)
+            .unwrap()
             .vgrf
             .unwrap()
     };

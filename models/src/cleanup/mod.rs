@@ -308,7 +308,13 @@ fn tensor2(v: Vec<f32>, shape: [usize; 2], device: &Device) -> Tensor<2> {
 }
 
 /// Rig positions (frames x 27 x 3, flat) of a motion's orientations and pelvis.
-fn rig_positions(rig: &Rig, q: &[f32], p: &[f32], frames: usize, device: &Device) -> Vec<f32> {
+fn rig_positions(
+    rig: &Rig,
+    q: &[f32],
+    p: &[f32],
+    frames: usize,
+    device: &Device,
+) -> Result<Vec<f32>, ModelError> {
     values(&rig.forward(
         tensor3(q.to_vec(), [frames, SEGMENT_COUNT, 4], device),
         tensor2(p.to_vec(), [frames, 3], device),
@@ -333,7 +339,7 @@ fn vgrf_of(
     rig_positions: &[f32],
     frames: usize,
     device: &Device,
-) -> Vec<f32> {
+) -> Result<Vec<f32>, ModelError> {
     let body = (0..frames)
         .flat_map(|t| rig_positions[t * RIG_JOINTS * 3..][..SEGMENT_COUNT * 3].to_vec())
         .collect();
@@ -379,8 +385,8 @@ pub fn cleanup(
         return Err(ModelError::Config("the motion has no frames".into()));
     }
     let rig = Rig::new(&motion.skeleton, &heights, device);
-    let before = rig_positions(&rig, &motion.orientations, &motion.pelvis_m, f, device);
-    let vgrf_before = vgrf_of(net, input, &before, f, device);
+    let before = rig_positions(&rig, &motion.orientations, &motion.pelvis_m, f, device)?;
+    let vgrf_before = vgrf_of(net, input, &before, f, device)?;
     let contacts = match given {
         Some(c) if c.len() != f => {
             return Err(ModelError::Config(format!(
@@ -424,18 +430,18 @@ pub fn cleanup(
         last = terms;
         let grads = loss.backward();
         if let Some(g) = qt.grad(&grads) {
-            aq.step(&mut q, &values(&g));
+            aq.step(&mut q, &values(&g)?);
         }
         if let Some(g) = pt.grad(&grads) {
-            ap.step(&mut p, &values(&g));
+            ap.step(&mut p, &values(&g)?);
         }
     }
     smooth::normalise(&mut q);
     if let Some(s) = &cfg.smoothing {
-        smooth::smooth(&rig, &mut q, &mut p, s, device);
+        smooth::smooth(&rig, &mut q, &mut p, s, device)?;
     }
-    let after = rig_positions(&rig, &q, &p, f, device);
-    let vgrf_after = vgrf_of(net, input, &after, f, device);
+    let after = rig_positions(&rig, &q, &p, f, device)?;
+    let vgrf_after = vgrf_of(net, input, &after, f, device)?;
     let vgrf_msle = vgrf_before
         .iter()
         .zip(&vgrf_after)

@@ -124,7 +124,9 @@ impl Rig {
 mod tests {
     use super::*;
     use crate::footskate::HeightSource;
-    use crate::network::values;
+    fn values<const D: usize>(t: &burn::tensor::Tensor<D>) -> Vec<f32> {
+        crate::network::values(t).unwrap()
+    }
     use glam::Quat;
 
     pub(crate) fn test_skeleton() -> Skeleton {

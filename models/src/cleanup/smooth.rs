@@ -7,6 +7,7 @@ use underfoot_drivers::body::SEGMENT_COUNT;
 
 use super::adam::Adam;
 use super::rig::Rig;
+use crate::error::ModelError;
 use crate::network::values;
 
 /// The smoothing pass's settings (the published `smooth(size=15, std=3)` with
@@ -77,7 +78,7 @@ pub fn smooth(
     pelvis: &mut [f32],
     cfg: &Smoothing,
     device: &Device,
-) {
+) -> Result<(), ModelError> {
     let frames = pelvis.len() / 3;
     let q0 = Tensor::<3>::from_data(
         TensorData::new(orientations.to_vec(), [frames, SEGMENT_COUNT, 4]),
@@ -85,7 +86,7 @@ pub fn smooth(
     );
     let p0 = Tensor::<2>::from_data(TensorData::new(pelvis.to_vec(), [frames, 3]), device);
     let body = |q: Tensor<3>, p: Tensor<2>| rig.forward(q, p).narrow(1, 0, SEGMENT_COUNT);
-    let positions = values(&body(q0, p0));
+    let positions = values(&body(q0, p0))?;
     let kernel = gaussian_kernel(cfg.taps, cfg.sigma_frames);
     let targets = moving_average(&positions, SEGMENT_COUNT * 3, &kernel);
     let targets =
@@ -113,13 +114,14 @@ pub fn smooth(
         let loss = lq * cfg.quaternion_weight + lp * cfg.position_weight;
         let grads = loss.backward();
         let (gq, gp) = (
-            values(&q.grad(&grads).expect("orientations take gradients")),
-            values(&p.grad(&grads).expect("the pelvis takes gradients")),
+            values(&q.grad(&grads).expect("orientations take gradients"))?,
+            values(&p.grad(&grads).expect("the pelvis takes gradients"))?,
         );
         aq.step(orientations, &gq);
         ap.step(pelvis, &gp);
     }
     normalise(orientations);
+    Ok(())
 }
 
 /// Every quaternion (w, x, y, z) of `orientations` scaled to unit norm.

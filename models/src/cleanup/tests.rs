@@ -1,5 +1,10 @@
 #![allow(clippy::needless_range_loop)] // index loops over parallel arrays read clearer here
 use super::*;
+
+/// A tensor's values; in tests a failed read is a failure.
+fn values<const D: usize>(t: &Tensor<D>) -> Vec<f32> {
+    crate::network::values(t).unwrap()
+}
 use crate::footskate::{HeightSource, contact_points};
 use crate::network::ConvNet;
 use rand::{Rng, SeedableRng};
@@ -171,8 +176,8 @@ fn each_loss_terms_gradient_matches_finite_differences() {
     let sk = test_skeleton();
     let net = fresh_psi(&device);
     let rig = Rig::new(&sk, &heights(), &device);
-    let before = rig_positions(&rig, &q, &p0, frames, &device);
-    let vgrf0 = vgrf_of(&net, InputConvention::Raw, &before, frames, &device);
+    let before = rig_positions(&rig, &q, &p0, frames, &device).unwrap();
+    let vgrf0 = vgrf_of(&net, InputConvention::Raw, &before, frames, &device).unwrap();
     let contacts: Vec<[bool; 4]> = (0..frames)
         .map(|t| [t < 15, (5..20).contains(&t), t >= 10, true])
         .collect();
@@ -562,7 +567,8 @@ fn the_cleanup_matches_the_published_formulas_in_numpy() {
         &motion.pelvis_m,
         frames,
         &device,
-    );
+    )
+    .unwrap();
     let theirs: Vec<f64> = want["positions"]
         .as_array()
         .unwrap()
@@ -656,6 +662,7 @@ fn psi_in_the_loop_is_the_estimate_for_both_input_conventions() {
         let trained = Trained::Network(ModelKind::Vgrf, Network::Conv(net.clone()), input);
         let want = trained
             .estimate(&positions, frames, &ContactParams::default(), &device)
+            .unwrap()
             .vgrf
             .unwrap();
         let got = values(&psi_vgrf(

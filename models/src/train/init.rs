@@ -66,7 +66,7 @@ pub(super) fn start(
             TensorData::new(input, [rows, cfg.window, crate::network::INPUT_CHANNELS]),
             train_device,
         );
-        net = net.start_outputs_at(x, first.as_ref(), &output_start(kind, data));
+        net = net.start_outputs_at(x, first.as_ref(), &output_start(kind, data))?;
     }
     let optim = AdamConfig::new()
         .with_beta_1(cfg.beta_1)
@@ -115,7 +115,7 @@ fn resume_from_last(run: &Run, mut s: Start, train_device: &Device) -> Result<St
     s.net = if paths.training_state().exists() {
         crate::model::load_weights(&paths.training_state(), kind, train_device)?
     } else {
-        n.unfold(s.whitening.as_ref())
+        n.unfold(s.whitening.as_ref())?
     };
     if paths.optimiser().exists() {
         let record = burn::optim::OptimizerRecord::load(paths.optimiser()).map_err(|e| {

@@ -89,12 +89,12 @@ pub fn validation_f1(
     cfg: &TrainConfig,
     params: &ContactParams,
     device: &Device,
-) -> f64 {
+) -> Result<f64, ModelError> {
     let mut c = Confusion::default();
     for &(i, s) in val {
         let t = &data.takes[i];
         let positions = &t.positions[s * POSITION_CHANNELS..(s + cfg.window) * POSITION_CHANNELS];
-        let est = trained.estimate(positions, cfg.window, params, device);
+        let est = trained.estimate(positions, cfg.window, params, device)?;
         let mask = t.label_mask(s..s + cfg.window);
         c.add(confusion(
             &est.contact,
@@ -103,7 +103,7 @@ pub fn validation_f1(
             Some(&mask),
         ));
     }
-    c.f1()
+    Ok(c.f1())
 }
 
 /// What stays fixed over a run: its model, configuration, files, windows and
@@ -227,7 +227,7 @@ impl Run {
             cfg,
             &self.params,
             &self.device,
-        );
+        )?;
         save_checkpoint(
             &self.paths.best(),
             &self.meta(0, 0, Some(f1), Some(th)),

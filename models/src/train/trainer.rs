@@ -196,7 +196,7 @@ impl Trainer {
         let step = s.step;
         let trained = Trained::Network(
             kind,
-            s.net.valid().fold(s.whitening.as_ref()),
+            s.net.valid().fold(s.whitening.as_ref())?,
             cfg.placement(kind).input(),
         );
         let v = validation_f1(
@@ -206,7 +206,7 @@ impl Trainer {
             cfg,
             &run.params,
             &run.device,
-        );
+        )?;
         let Trained::Network(_, valid_net, _) = trained else {
             unreachable!()
         };
