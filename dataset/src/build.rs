@@ -18,6 +18,7 @@ use underfoot_sync::{SyncOptions, open_take, sync_take, sync_with_spans};
 
 use crate::contact::ContactParams;
 use crate::error::DatasetError;
+use crate::layout;
 use crate::split::{SplitPlan, Splits, plan_splits, read_splits, write_splits};
 use crate::take::{
     SCHEMA_VERSION, SourceFile, SubjectMeta, TakeMetadata, UNITS, cell_areas_source, derive,
@@ -143,10 +144,7 @@ fn list_jobs(raw: &Path, out: &Path, subjects: &[Subject]) -> Vec<Job> {
                 mvnx: base.join("xsens.mvnx").join(format!("{take}.mvnx")),
                 text: base.join("moticon.txt").join(format!("{take}.txt")),
                 sync_csv: sync_csv.exists().then_some(sync_csv),
-                out: out
-                    .join("data")
-                    .join(format!("subject={}", subject.id))
-                    .join(format!("{take}.parquet")),
+                out: out.join(layout::take_file(&subject.id, &take)),
                 take,
             });
         }
@@ -393,7 +391,7 @@ fn write_subjects_table(
         ))
     };
     write_parquet(
-        &out.join("subjects.parquet"),
+        &out.join(layout::SUBJECTS),
         vec![
             (
                 "id",
@@ -445,7 +443,7 @@ fn write_takes_table(
         string_column(ok.iter().map(|(r, _)| value(r)).collect())
     };
     write_parquet(
-        &out.join("takes.parquet"),
+        &out.join(layout::TAKES),
         vec![
             ("subject", strings(&|r| r.subject.clone())),
             ("take", strings(&|r| r.take.clone())),
@@ -504,7 +502,7 @@ fn write_info(
         validation_windows: splits.validation.len(),
         validation_window_frames: splits.plan.window,
     };
-    let path = out.join("info.json");
+    let path = out.join(layout::INFO);
     let text = serde_json::to_string_pretty(&info).map_err(|e| DatasetError::Parquet {
         path: path.display().to_string(),
         what: e.to_string(),

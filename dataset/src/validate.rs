@@ -12,6 +12,7 @@ use arrow_array::{
 use parquet::file::metadata::KeyValue;
 use parquet::file::reader::{FileReader, SerializedFileReader};
 
+use crate::layout;
 use crate::take::{SCHEMA_VERSION, UNITS};
 
 /// The take files' columns and, for lists, their widths (0 for scalars).
@@ -59,7 +60,7 @@ fn strings(batches: &[RecordBatch], name: &str) -> Option<Vec<String>> {
 /// Every problem found in the dataset at `root`; empty when it is sound.
 pub fn validate(root: &Path) -> Vec<String> {
     let mut problems = Vec::new();
-    let info_path = root.join("info.json");
+    let info_path = root.join(layout::INFO);
     match std::fs::read_to_string(&info_path).map(|t| serde_json::from_str::<serde_json::Value>(&t))
     {
         Ok(Ok(v)) if v["schema_version"] == SCHEMA_VERSION => {}
@@ -71,14 +72,14 @@ pub fn validate(root: &Path) -> Vec<String> {
         Ok(Err(e)) => problems.push(format!("{}: {e}", info_path.display())),
         Err(e) => problems.push(format!("{}: {e}", info_path.display())),
     }
-    let subjects = match read(&root.join("subjects.parquet")) {
+    let subjects = match read(&root.join(layout::SUBJECTS)) {
         Ok(b) => b,
         Err(e) => {
             problems.push(e);
             return problems;
         }
     };
-    let takes = match read(&root.join("takes.parquet")) {
+    let takes = match read(&root.join(layout::TAKES)) {
         Ok(b) => b,
         Err(e) => {
             problems.push(e);
@@ -131,7 +132,7 @@ fn check_splits(
     subject_split: &BTreeMap<String, String>,
     frames: &BTreeMap<(String, String), usize>,
 ) -> Vec<String> {
-    let name = root.join("splits.json").display().to_string();
+    let name = root.join(layout::SPLITS).display().to_string();
     let splits = match crate::split::read_splits(root) {
         Ok(Some(s)) => s,
         Ok(None) => return vec![format!("{name}: missing")],

@@ -15,6 +15,7 @@ use super::init::Start;
 use super::run::{Progress, Run, TrainSummary, log_line, validation_f1};
 use crate::data::{Data, POSITION_CHANNELS};
 use crate::error::ModelError;
+use crate::metrics::{masked_mean, masked_msle};
 use crate::model::{ModelKind, Trained, save_checkpoint};
 use crate::network::{CONTACT_OUTPUTS, VGRF_OUTPUTS};
 
@@ -43,17 +44,14 @@ pub(super) fn loss_of(
     target: Tensor<3>,
     mask: Tensor<3>,
 ) -> Tensor<1> {
-    let per_output = if kind == ModelKind::Vgrf {
-        // MSLE: (ln(1 + f) - ln(1 + f̂))².
-        let f = crate::network::softplus(raw);
-        (f.log1p() - target.log1p()).powi_scalar(2)
+    if kind == ModelKind::Vgrf {
+        masked_msle(crate::network::softplus(raw), target, mask)
     } else {
         // Binary cross-entropy on logits, in its overflow-free form.
         let x = raw;
-        x.clone().clamp_min(0.0) - x.clone() * target + x.abs().neg().exp().log1p()
-    };
-    let counted = mask.clone().sum().clamp_min(1.0);
-    (per_output * mask).sum() / counted
+        let bce = x.clone().clamp_min(0.0) - x.clone() * target + x.abs().neg().exp().log1p();
+        masked_mean(bce, mask)
+    }
 }
 
 impl Trainer {
