@@ -8,7 +8,6 @@ pub mod backend;
 pub mod bench;
 pub mod cleanup;
 pub mod data;
-pub mod eigen;
 pub mod error;
 pub mod eval;
 pub mod footskate;
