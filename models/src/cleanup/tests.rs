@@ -150,8 +150,43 @@ fn the_rigs_gradients_match_finite_differences_of_an_independent_fk() {
 }
 
 /// Ψ as the cleanup runs it, freshly initialised.
+/// A parameter redrawn from `rng`, uniform within ±`bound`.
+fn redraw<const D: usize>(
+    p: burn::module::Param<Tensor<D>>,
+    bound: f32,
+    rng: &mut ChaCha8Rng,
+) -> burn::module::Param<Tensor<D>> {
+    let n = p.val().shape().num_elements();
+    let v = (0..n).map(|_| rng.random_range(-bound..bound)).collect();
+    crate::network::replace_values(p, v)
+}
+
+/// A fresh Ψ drawn from a seeded stream (burn's default initialisation draws
+/// from the device's generator, which every test running beside this one
+/// shares), within ±1/√fan-in like burn's default: the same network on every
+/// run. A random one made the finite-difference test fail about one run in
+/// seven: the vGRF term's components (about 1e-9) are then at the f32 rounding
+/// floor of its central differences, not a fault of the gradient.
 fn fresh_psi(device: &Device) -> ConvNet {
-    let net = ConvNet::new(crate::network::VGRF_OUTPUTS, device);
+    let mut net = ConvNet::new(crate::network::VGRF_OUTPUTS, device);
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    for conv in [
+        &mut net.conv1,
+        &mut net.conv2,
+        &mut net.conv3,
+        &mut net.conv4,
+    ] {
+        let [_, inputs, kernel] = conv.weight.dims();
+        let bound = 1.0 / ((inputs * kernel) as f32).sqrt();
+        conv.weight = redraw(conv.weight.clone(), bound, &mut rng);
+        conv.bias = conv.bias.take().map(|b| redraw(b, bound, &mut rng));
+    }
+    for lin in [&mut net.fc1, &mut net.fc2, &mut net.head] {
+        let [inputs, _] = lin.weight.dims();
+        let bound = 1.0 / (inputs as f32).sqrt();
+        lin.weight = redraw(lin.weight.clone(), bound, &mut rng);
+        lin.bias = lin.bias.take().map(|b| redraw(b, bound, &mut rng));
+    }
     let (net, _) = psi_network(Trained::Network(
         ModelKind::Vgrf,
         Network::Conv(net),
