@@ -4,10 +4,9 @@ use std::path::Path;
 
 use arrow_array::{Array, BooleanArray, FixedSizeListArray, Float32Array, RecordBatch};
 
-use underfoot_drivers::{CELL_COUNT, SEGMENT_COUNT};
-
 use crate::error::DatasetError;
 use crate::table::{parquet_error, read_columns};
+use crate::take::COLUMNS;
 
 /// One take's columns, concatenated over its row groups.
 #[derive(Clone, Debug)]
@@ -74,25 +73,9 @@ const READ: [&str; 14] = [
     "contact_right_toe",
 ];
 
-/// Values per frame of a take file's list columns (see `take::UNITS`), checked
-/// from the schema before any data is read.
-pub const WIDTHS: [(&str, usize); 12] = [
-    ("position", 3 * SEGMENT_COUNT),
-    ("orientation", 4 * SEGMENT_COUNT),
-    ("pressure_left", CELL_COUNT),
-    ("pressure_right", CELL_COUNT),
-    ("vgrf_left", CELL_COUNT),
-    ("vgrf_right", CELL_COUNT),
-    ("cop_left", 2),
-    ("cop_right", 2),
-    ("acc_left", 3),
-    ("acc_right", 3),
-    ("gyro_left", 3),
-    ("gyro_right", 3),
-];
-
 /// Reads a take file's columns back (what training, export and evaluation
-/// use), checking every list column's width against [`WIDTHS`].
+/// use), checking every column's width against the take files' schema
+/// ([`COLUMNS`]).
 pub fn read_take_columns(path: &Path) -> Result<TakeColumns, DatasetError> {
     let mut t = TakeColumns {
         position: Vec::new(),
@@ -104,7 +87,7 @@ pub fn read_take_columns(path: &Path) -> Result<TakeColumns, DatasetError> {
         filled: Default::default(),
         frames: 0,
     };
-    for b in read_columns(path, &READ, &WIDTHS)? {
+    for b in read_columns(path, &READ, &COLUMNS)? {
         t.frames += b.num_rows();
         t.position.extend(floats(&b, "position", path)?);
         t.orientation.extend(floats(&b, "orientation", path)?);

@@ -51,8 +51,9 @@ pub fn read(path: &Path) -> Result<Vec<RecordBatch>, DatasetError> {
 /// The record batches of `columns` only (a Parquet projection: the other
 /// columns are never decoded), each batch's columns in the file's order. A
 /// column the file lacks is an error naming the file, the column and the
-/// columns it has. When `widths` names a column, its values per row (a
-/// fixed-size list's length, 1 for a plain column) must be that width.
+/// columns it has. When `widths` names a column, its values per row must be
+/// that width: a fixed-size list's length, 0 for a plain column (the
+/// convention of `take::COLUMNS`).
 pub fn read_columns(
     path: &Path,
     columns: &[&str],
@@ -79,12 +80,20 @@ pub fn read_columns(
         };
         let got = match field.data_type() {
             DataType::FixedSizeList(_, n) => *n as usize,
-            _ => 1,
+            _ => 0,
         };
         if got != *width {
+            let shape = |n: usize| match n {
+                0 => "one value (not a list) per frame".to_string(),
+                n => format!("{n} values per frame"),
+            };
             return Err(parquet_error(
                 path,
-                format!("column {name:?} has {got} values per frame, expected {width}"),
+                format!(
+                    "column {name:?} has {}, expected {}",
+                    shape(got),
+                    shape(*width)
+                ),
             ));
         }
     }

@@ -224,6 +224,32 @@ impl SubjectMeta {
     }
 }
 
+/// The take files' columns and, for lists, their widths (0 for scalars).
+pub const COLUMNS: [(&str, usize); 22] = [
+    ("frame", 0),
+    ("time_s", 0),
+    ("position", 69),
+    ("orientation", 92),
+    ("pressure_left", 16),
+    ("pressure_right", 16),
+    ("vgrf_left", 16),
+    ("vgrf_right", 16),
+    ("force_left", 0),
+    ("force_right", 0),
+    ("cop_left", 2),
+    ("cop_right", 2),
+    ("acc_left", 3),
+    ("acc_right", 3),
+    ("gyro_left", 3),
+    ("gyro_right", 3),
+    ("filled_left", 0),
+    ("filled_right", 0),
+    ("contact_left_heel", 0),
+    ("contact_left_toe", 0),
+    ("contact_right_heel", 0),
+    ("contact_right_toe", 0),
+];
+
 /// Units of every column of a take file.
 pub const UNITS: [(&str, &str); 22] = [
     ("frame", "index at 100 Hz"),

@@ -13,33 +13,7 @@ use parquet::file::metadata::KeyValue;
 use parquet::file::reader::{FileReader, SerializedFileReader};
 
 use crate::layout;
-use crate::take::{SCHEMA_VERSION, UNITS};
-
-/// The take files' columns and, for lists, their widths (0 for scalars).
-const COLUMNS: [(&str, usize); 22] = [
-    ("frame", 0),
-    ("time_s", 0),
-    ("position", 69),
-    ("orientation", 92),
-    ("pressure_left", 16),
-    ("pressure_right", 16),
-    ("vgrf_left", 16),
-    ("vgrf_right", 16),
-    ("force_left", 0),
-    ("force_right", 0),
-    ("cop_left", 2),
-    ("cop_right", 2),
-    ("acc_left", 3),
-    ("acc_right", 3),
-    ("gyro_left", 3),
-    ("gyro_right", 3),
-    ("filled_left", 0),
-    ("filled_right", 0),
-    ("contact_left_heel", 0),
-    ("contact_left_toe", 0),
-    ("contact_right_heel", 0),
-    ("contact_right_toe", 0),
-];
+use crate::take::{COLUMNS, SCHEMA_VERSION, UNITS};
 
 fn read(path: &Path) -> Result<Vec<RecordBatch>, String> {
     crate::table::read(path).map_err(|e| e.to_string())
