@@ -12,6 +12,9 @@
 
 use rayon::prelude::*;
 
+use super::microkernel::{self, PackedRhs};
+use super::simd;
+
 pub const KERNEL: usize = 7;
 const HALF: usize = KERNEL / 2;
 
@@ -33,7 +36,7 @@ pub enum Activation {
 
 impl Activation {
     #[inline(always)]
-    fn apply(self, z: f32) -> f32 {
+    pub(super) fn apply(self, z: f32) -> f32 {
         match self {
             Activation::Identity => z,
             Activation::Elu => z.max(0.0) + exp(z.clamp(EXP_FLOOR, 0.0)) - 1.0,
@@ -109,7 +112,64 @@ unsafe fn matmul(
     rhs: *const f32,
     [rhs_rs, rhs_cs]: [usize; 2],
 ) {
-    let parallelism = if m * n * k >= 1 << 20 {
+    let parallel = m * n * k >= 1 << 20;
+    // SAFETY: forwarded from the caller.
+    unsafe {
+        gemm_with(
+            parallel,
+            [m, n, k],
+            dst,
+            dst_rs,
+            lhs,
+            [lhs_rs, lhs_cs],
+            rhs,
+            [rhs_rs, rhs_cs],
+        )
+    }
+}
+
+/// `matmul` on the calling thread, for callers that are themselves parallel
+/// tasks.
+///
+/// # Safety
+/// As for `matmul`.
+#[allow(clippy::too_many_arguments)]
+pub(super) unsafe fn serial_matmul(
+    [m, n, k]: [usize; 3],
+    dst: *mut f32,
+    dst_rs: usize,
+    lhs: *const f32,
+    [lhs_rs, lhs_cs]: [usize; 2],
+    rhs: *const f32,
+    [rhs_rs, rhs_cs]: [usize; 2],
+) {
+    // SAFETY: forwarded from the caller.
+    unsafe {
+        gemm_with(
+            false,
+            [m, n, k],
+            dst,
+            dst_rs,
+            lhs,
+            [lhs_rs, lhs_cs],
+            rhs,
+            [rhs_rs, rhs_cs],
+        )
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+unsafe fn gemm_with(
+    parallel: bool,
+    [m, n, k]: [usize; 3],
+    dst: *mut f32,
+    dst_rs: usize,
+    lhs: *const f32,
+    [lhs_rs, lhs_cs]: [usize; 2],
+    rhs: *const f32,
+    [rhs_rs, rhs_cs]: [usize; 2],
+) {
+    let parallelism = if parallel {
         gemm::Parallelism::Rayon(0)
     } else {
         gemm::Parallelism::None
@@ -527,6 +587,90 @@ pub fn dense_forward(
         });
     }
     z
+}
+
+/// Rows per task of the inference per-frame layers: x's rows (256 KB at 256
+/// inputs) and the product's stay in L2 between the GEMM and the epilogue.
+const DENSE_ROWS_PER_TASK: usize = 240;
+
+/// act(x · w + bias) for inference: tasks of `DENSE_ROWS_PER_TASK` rows, each
+/// a serial GEMM with the bias and activation applied while the rows are
+/// still in cache. Per core a serial GEMM of this size ran at 156 GFLOP/s
+/// here, where gemm's own threading over the whole product reached 111.
+pub fn dense_forward_activated(
+    x: &[f32],
+    w: &[f32],
+    bias: Option<&[f32]>,
+    [rows, inputs, outputs]: [usize; 3],
+    act: Activation,
+) -> Vec<f32> {
+    if rows * outputs == 0 {
+        return Vec::new();
+    }
+    let packed = microkernel::available().then(|| {
+        PackedRhs::new(1, [inputs, outputs], |o, column| {
+            for (r, v) in column.iter_mut().enumerate() {
+                *v = w[r * outputs + o];
+            }
+        })
+    });
+    let mut z = Vec::with_capacity(rows * outputs);
+    z.spare_capacity_mut()[..rows * outputs]
+        .par_chunks_mut(DENSE_ROWS_PER_TASK * outputs)
+        .enumerate()
+        .for_each(|(i, chunk)| {
+            let n = chunk.len() / outputs;
+            let first = i * DENSE_ROWS_PER_TASK;
+            let (dst, lhs) = (
+                chunk.as_mut_ptr().cast::<f32>(),
+                x[first * inputs..].as_ptr(),
+            );
+            // SAFETY: x's rows first..first + n are n x inputs, w is inputs x
+            // outputs, and the chunk n x outputs, which the product writes.
+            let chunk = unsafe {
+                match &packed {
+                    Some(rhs) => microkernel::gemm(n, lhs, inputs, rhs, 0, dst, outputs),
+                    None => serial_matmul(
+                        [n, outputs, inputs],
+                        dst,
+                        outputs,
+                        lhs,
+                        [inputs, 1],
+                        w.as_ptr(),
+                        [outputs, 1],
+                    ),
+                }
+                &mut *(std::ptr::from_mut(chunk) as *mut [f32])
+            };
+            simd::widest(
+                #[inline(always)]
+                || epilogue(chunk, bias, outputs, act),
+            );
+        });
+    // SAFETY: every chunk of the first rows x outputs values was written.
+    unsafe { z.set_len(rows * outputs) };
+    z
+}
+
+/// act(z + bias) in place, row by row, the activation's branch taken once.
+#[inline(always)]
+fn epilogue(z: &mut [f32], bias: Option<&[f32]>, width: usize, act: Activation) {
+    #[inline(always)]
+    fn each(z: &mut [f32], bias: Option<&[f32]>, width: usize, f: impl Fn(f32) -> f32) {
+        match bias {
+            Some(bias) => {
+                for row in z.chunks_exact_mut(width) {
+                    row.iter_mut().zip(bias).for_each(|(v, b)| *v = f(*v + b));
+                }
+            }
+            None => z.iter_mut().for_each(|v| *v = f(*v)),
+        }
+    }
+    match act {
+        Activation::Identity => each(z, bias, width, |z| z),
+        Activation::Elu => each(z, bias, width, elu),
+        Activation::Softplus => each(z, bias, width, softplus),
+    }
 }
 
 /// The gradients of a per-frame layer: of x (`[rows, inputs]`), w (`[inputs,

@@ -8,6 +8,9 @@
 
 pub mod check;
 pub mod kernels;
+pub mod microkernel;
+mod simd;
+pub mod winograd;
 
 use burn::backend::autodiff::Autodiff;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
@@ -186,13 +189,9 @@ fn conv_pre(x: &FlexTensor, w: &FlexTensor, bias: &FlexTensor) -> (Vec<f32>, Con
     )
 }
 
-/// The pre-activations of a per-frame layer, its shape `[rows, inputs,
-/// outputs]` and the output's tensor shape.
-fn dense_pre(
-    x: &FlexTensor,
-    w: &FlexTensor,
-    bias: Option<&FlexTensor>,
-) -> (Vec<f32>, [usize; 3], Vec<usize>) {
+/// A per-frame layer's shape `[rows, inputs, outputs]` and its output
+/// tensor's shape.
+fn dense_shape(x: &FlexTensor, w: &FlexTensor) -> ([usize; 3], Vec<usize>) {
     let shape = x.layout().shape().to_vec();
     let inputs = *shape.last().unwrap_or(&0);
     let rows = values(x).len().checked_div(inputs).unwrap_or(0);
@@ -201,16 +200,45 @@ fn dense_pre(
         w_inputs, inputs,
         "fused dense: input width and weight rows differ"
     );
-    let dims = [rows, inputs, outputs];
     let mut out_shape = shape;
     if let Some(last) = out_shape.last_mut() {
         *last = outputs;
     }
+    ([rows, inputs, outputs], out_shape)
+}
+
+/// The pre-activations of a per-frame layer, its shape `[rows, inputs,
+/// outputs]` and the output's tensor shape.
+fn dense_pre(
+    x: &FlexTensor,
+    w: &FlexTensor,
+    bias: Option<&FlexTensor>,
+) -> (Vec<f32>, [usize; 3], Vec<usize>) {
+    let (dims, out_shape) = dense_shape(x, w);
     (
         kernels::dense_forward(values(x), values(w), bias.map(values), dims),
         dims,
         out_shape,
     )
+}
+
+/// act(x · w + bias) for inference, the epilogue fused into each task.
+fn dense_inference(
+    x: FlexTensor,
+    w: FlexTensor,
+    bias: Option<FlexTensor>,
+    activation: Activation,
+) -> FlexTensor {
+    let (x, w, b) = (f32_tensor(x), f32_tensor(w), bias.map(f32_tensor));
+    let (dims, shape) = dense_shape(&x, &w);
+    let y = kernels::dense_forward_activated(
+        values(&x),
+        values(&w),
+        b.as_ref().map(values),
+        dims,
+        activation,
+    );
+    flex(y, shape)
 }
 
 impl FusedBackend for Flex {
@@ -222,7 +250,7 @@ impl FusedBackend for Flex {
     ) -> FlexTensor {
         let (x, w, b) = (f32_tensor(x), f32_tensor(weight), f32_tensor(bias));
         let s = conv_shape(&x, &w);
-        let y = kernels::conv_forward_activated(values(&x), values(&w), values(&b), s, activation);
+        let y = winograd::conv_forward_activated(values(&x), values(&w), values(&b), s, activation);
         flex(y, vec![s.batch, s.frames, s.outputs])
     }
 
@@ -232,10 +260,7 @@ impl FusedBackend for Flex {
         bias: FlexTensor,
         activation: Activation,
     ) -> FlexTensor {
-        let (x, w, b) = (f32_tensor(x), f32_tensor(weight), f32_tensor(bias));
-        let (mut z, _, shape) = dense_pre(&x, &w, Some(&b));
-        kernels::activate_in_place(&mut z, activation);
-        flex(z, shape)
+        dense_inference(x, weight, Some(bias), activation)
     }
 
     fn fused_dense_no_bias(
@@ -243,10 +268,7 @@ impl FusedBackend for Flex {
         weight: FlexTensor,
         activation: Activation,
     ) -> FlexTensor {
-        let (x, w) = (f32_tensor(x), f32_tensor(weight));
-        let (mut z, _, shape) = dense_pre(&x, &w, None);
-        kernels::activate_in_place(&mut z, activation);
-        flex(z, shape)
+        dense_inference(x, weight, None, activation)
     }
 }
 
