@@ -40,7 +40,7 @@ impl Activation {
         match self {
             Activation::Identity => z,
             Activation::Elu => z.max(0.0) + exp(z.clamp(EXP_FLOOR, 0.0)) - 1.0,
-            Activation::Softplus => z.max(0.0) + exp(-z.abs().min(-EXP_FLOOR)).ln_1p(),
+            Activation::Softplus => z.max(0.0) + ln_1p_unit(exp(-z.abs().min(-EXP_FLOOR))),
         }
     }
 
@@ -94,6 +94,33 @@ pub fn exp(x: f32) -> f32 {
         + 0.5;
     let e = p * r * r + r + 1.0;
     e * f32::from_bits(((n_int + 127) as u32) << 23)
+}
+
+/// ln(1 + u) for u in [0, 1], within 2 ulp of libm's `ln_1p`, branch-free so
+/// that softplus vectorises (libm's is a call per element): Cephes' logf
+/// polynomial on 1 + u halved above √2, plus the rounding of 1 + u divided by
+/// it (which keeps small u exact: 1 + u rounds to 1 below 6e-8).
+#[inline(always)]
+pub fn ln_1p_unit(u: f32) -> f32 {
+    let y = 1.0 + u;
+    let rounding = (u - (y - 1.0)) / y;
+    let high = y > std::f32::consts::SQRT_2;
+    let x = if high { 0.5 * y } else { y } - 1.0;
+    let e = if high { std::f32::consts::LN_2 } else { 0.0 };
+    const P: [f32; 9] = [
+        7.037_683_6e-2,
+        -1.151_461e-1,
+        1.167_699_9e-1,
+        -1.242_014_1e-1,
+        1.424_932_3e-1,
+        -1.666_805_8e-1,
+        2.000_071_5e-1,
+        -2.499_999_4e-1,
+        3.333_333_1e-1,
+    ];
+    let p = P[1..].iter().fold(P[0], |p, &c| p * x + c);
+    let z = x * x;
+    x + (x * z * p - 0.5 * z) + e + rounding
 }
 
 /// dst = lhs · rhs, matrices given by pointer and strides in elements; gemm
@@ -604,10 +631,29 @@ pub fn dense_forward_activated(
     [rows, inputs, outputs]: [usize; 3],
     act: Activation,
 ) -> Vec<f32> {
+    dense_with(
+        x,
+        w,
+        bias,
+        [rows, inputs, outputs],
+        act,
+        microkernel::available(),
+    )
+}
+
+/// `dense_forward_activated` through the micro-kernel or through gemm.
+fn dense_with(
+    x: &[f32],
+    w: &[f32],
+    bias: Option<&[f32]>,
+    [rows, inputs, outputs]: [usize; 3],
+    act: Activation,
+    packed: bool,
+) -> Vec<f32> {
     if rows * outputs == 0 {
         return Vec::new();
     }
-    let packed = microkernel::available().then(|| {
+    let packed = packed.then(|| {
         PackedRhs::new(1, [inputs, outputs], |o, column| {
             for (r, v) in column.iter_mut().enumerate() {
                 *v = w[r * outputs + o];
@@ -714,6 +760,53 @@ pub fn dense_backward(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The inference per-frame layer (tasks, fused epilogue, either GEMM)
+    /// against the training one's pre-activations activated separately.
+    #[test]
+    fn the_inference_dense_layer_is_the_training_one() {
+        for (rows, inputs, outputs) in [(1, 3, 2), (241, 256, 32), (500, 69, 256), (7, 5, 33)] {
+            let x = noise(rows * inputs, 1);
+            let w = noise(inputs * outputs, 2);
+            let bias = noise(outputs, 3);
+            for act in [Activation::Identity, Activation::Elu, Activation::Softplus] {
+                for b in [Some(bias.as_slice()), None] {
+                    let mut want = dense_forward(&x, &w, b, [rows, inputs, outputs]);
+                    activate_in_place(&mut want, act);
+                    for packed in [microkernel::available(), false] {
+                        let got = dense_with(&x, &w, b, [rows, inputs, outputs], act, packed);
+                        let scale = want.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+                        let worst = got
+                            .iter()
+                            .zip(&want)
+                            .fold(0.0f32, |m, (a, b)| m.max((a - b).abs()));
+                        assert!(
+                            got.len() == want.len() && worst <= 1e-6 * scale,
+                            "{rows}x{inputs}x{outputs} {act:?} packed {packed}: {worst:e}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn ln_1p_is_within_two_ulp_of_libm() {
+        let mut u = 0.0f32;
+        let mut worst = 0u32;
+        while u <= 1.0 {
+            let (ours, libm) = (ln_1p_unit(u), u.ln_1p());
+            worst = worst.max(ours.to_bits().abs_diff(libm.to_bits()));
+            // Every float below 1e-6, then steps of about 1e-6 to 1.
+            u = if u < 1e-6 {
+                f32::from_bits(u.to_bits() + 1)
+            } else {
+                u + 9.5e-7
+            };
+        }
+        assert!(worst <= 2, "{worst} ulp");
+        assert_eq!(ln_1p_unit(1.0), 2.0f32.ln());
+    }
 
     #[test]
     fn exp_is_within_two_ulp_of_libm() {

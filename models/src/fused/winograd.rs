@@ -19,6 +19,7 @@
 //! multiplied (8 serial GEMMs) and transformed back in buffers that stay in
 //! the core's L2 cache; rayon spreads the tasks over the cores.
 
+use std::cell::RefCell;
 use std::sync::OnceLock;
 
 use rayon::prelude::*;
@@ -36,6 +37,11 @@ const POINTS: [f64; TILE - 1] = [0.0, 1.0, -1.0, 2.0, -2.0, 0.5, -0.5];
 /// Tiles per parallel task: 8 x 96 x 256 floats of transformed input (768 KB)
 /// and as many of products stay in L2 while the GEMMs run over them.
 const TILES_PER_TASK: usize = 96;
+
+thread_local! {
+    /// A task's transformed inputs and products (see `TILES_PER_TASK`).
+    static SCRATCH: RefCell<(Vec<f32>, Vec<f32>)> = const { RefCell::new((Vec::new(), Vec::new())) };
+}
 
 /// The three transforms of F(2, 7).
 #[derive(Clone, Debug)]
@@ -110,9 +116,9 @@ fn transformed_taps(taps: &[f32]) -> [f32; TILE] {
 
 /// The weights `[outputs, inputs, 7]` transformed into the `TILE` matrices
 /// that the tiles' evaluations are multiplied by.
-fn kernel_transform(w: &[f32], s: ConvShape) -> Weights {
+fn kernel_transform(w: &[f32], s: ConvShape, packed: bool) -> Weights {
     let (c_in, c_out) = (s.inputs, s.outputs);
-    if microkernel::available() {
+    if packed {
         return Weights::Packed(PackedRhs::new(TILE, [c_in, c_out], |o, column| {
             for (c, taps) in w[o * c_in * KERNEL..][..c_in * KERNEL]
                 .chunks_exact(KERNEL)
@@ -145,11 +151,23 @@ pub fn conv_forward_activated(
     s: ConvShape,
     act: Activation,
 ) -> Vec<f32> {
+    conv_with(x, w, bias, s, act, microkernel::available())
+}
+
+/// `conv_forward_activated` through the micro-kernel or through gemm.
+fn conv_with(
+    x: &[f32],
+    w: &[f32],
+    bias: &[f32],
+    s: ConvShape,
+    act: Activation,
+    packed: bool,
+) -> Vec<f32> {
     let (t, c_in, c_out) = (s.frames, s.inputs, s.outputs);
     if s.batch * t == 0 {
         return Vec::new();
     }
-    let u = kernel_transform(w, s);
+    let u = kernel_transform(w, s, packed);
     let per_sequence = t.div_ceil(OUT);
     let tiles = s.batch * per_sequence;
     // The first output row of tile g (sequences end to end, tile by tile).
@@ -161,10 +179,6 @@ pub fn conv_forward_activated(
         }
     };
     let mut y = vec![0.0f32; s.batch * t * c_out];
-    let tpt: usize = std::env::var("WTPT")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(TILES_PER_TASK);
     let mut tasks = Vec::with_capacity(tiles.div_ceil(TILES_PER_TASK));
     let mut rest = y.as_mut_slice();
     for start in (0..tiles).step_by(TILES_PER_TASK) {
@@ -182,15 +196,20 @@ pub fn conv_forward_activated(
         per_sequence,
         act,
     };
-    tasks.into_par_iter().for_each_init(
-        || {
-            (
-                vec![0.0f32; TILE * TILES_PER_TASK * c_in],
-                vec![0.0f32; TILE * TILES_PER_TASK * c_out],
-            )
-        },
-        |(v, m), (start, end, out)| job.run(start..end, out, v, m),
-    );
+    let (need_v, need_m) = (TILE * TILES_PER_TASK * c_in, TILE * TILES_PER_TASK * c_out);
+    tasks.into_par_iter().for_each(|(start, end, out)| {
+        // Each thread keeps its buffers between tasks and passes: fresh
+        // zeroed ones per task cost a memset of 1.5 MB each.
+        SCRATCH.with_borrow_mut(|(v, m)| {
+            if v.len() < need_v {
+                v.resize(need_v, 0.0);
+            }
+            if m.len() < need_m {
+                m.resize(need_m, 0.0);
+            }
+            job.run(start..end, out, v, m)
+        })
+    });
     y
 }
 
@@ -406,8 +425,13 @@ mod tests {
                 .map(|v| v / ((inputs * KERNEL) as f32).sqrt())
                 .collect();
             let bias = noise(outputs, 5);
-            for act in [Activation::Identity, Activation::Elu, Activation::Softplus] {
-                let ours = conv_forward_activated(&x, &w, &bias, s, act);
+            // The micro-kernel where this CPU has AVX-512, and gemm always.
+            let paths = [microkernel::available(), false];
+            for (act, packed) in [Activation::Identity, Activation::Elu, Activation::Softplus]
+                .into_iter()
+                .flat_map(|a| paths.iter().map(move |&p| (a, p)))
+            {
+                let ours = conv_with(&x, &w, &bias, s, act, packed);
                 let theirs = direct(&x, &w, &bias, s, act);
                 assert_eq!(ours.len(), theirs.len());
                 let scale = theirs.iter().fold(0.0f32, |m, v| m.max(v.abs()));
@@ -415,7 +439,10 @@ mod tests {
                     .iter()
                     .zip(&theirs)
                     .fold(0.0f32, |m, (a, b)| m.max((a - b).abs()));
-                assert!(worst <= 5e-6 * scale, "{s:?} {act:?}: {worst:e} of {scale}");
+                assert!(
+                    worst <= 5e-6 * scale,
+                    "{s:?} {act:?} packed {packed}: {worst:e} of {scale}"
+                );
             }
         }
     }
