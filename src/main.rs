@@ -1,5 +1,6 @@
 //! `underfoot`: the command-line program (inspect files, run the demo, benchmarks).
 
+mod allocator;
 mod bench;
 mod bench_all;
 mod ble;
@@ -118,6 +119,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    allocator::keep_freed_memory();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Demo { out, config } => demo::run(out, config),
