@@ -20,6 +20,7 @@
 //! the core's L2 cache; rayon spreads the tasks over the cores.
 
 use std::cell::RefCell;
+use std::mem::MaybeUninit;
 use std::sync::OnceLock;
 
 use rayon::prelude::*;
@@ -178,9 +179,11 @@ fn conv_with(
             (g / per_sequence) * t + OUT * (g % per_sequence)
         }
     };
-    let mut y = vec![0.0f32; s.batch * t * c_out];
+    // Written row by row by the tasks, not zeroed first (a memset of the
+    // whole output was 2.6 % of a pass).
+    let mut y = Vec::with_capacity(s.batch * t * c_out);
     let mut tasks = Vec::with_capacity(tiles.div_ceil(TILES_PER_TASK));
-    let mut rest = y.as_mut_slice();
+    let mut rest = &mut y.spare_capacity_mut()[..s.batch * t * c_out];
     for start in (0..tiles).step_by(TILES_PER_TASK) {
         let end = (start + TILES_PER_TASK).min(tiles);
         let rows = first_row(end) - first_row(start);
@@ -210,7 +213,40 @@ fn conv_with(
             job.run(start..end, out, v, m)
         })
     });
+    // SAFETY: the tasks' rows tile the output (first_row(0) = 0 to
+    // first_row(tiles) = batch·t) and each task writes every value of its rows.
+    unsafe { y.set_len(s.batch * t * c_out) };
     y
+}
+
+/// The first rows of the (p, −p) pairs of points: rows 1 and 2 (±1), 3 and 4
+/// (±2), 5 and 6 (±1/2).
+const PAIRED: [usize; 3] = [1, 3, 5];
+
+/// dst = Σ_j b[j] · frames[j] over the frames `take(j)` keeps and whose
+/// coefficient is not zero; the first term assigns, so nothing is zeroed.
+#[inline(always)]
+fn accumulate(
+    dst: &mut [f32],
+    b: &[f32; TILE],
+    frames: &[&[f32]; TILE],
+    take: impl Fn(usize) -> bool,
+) {
+    let mut first = true;
+    for (j, (&b, frame)) in b.iter().zip(frames).enumerate() {
+        if b == 0.0 || !take(j) {
+            continue;
+        }
+        if first {
+            dst.iter_mut().zip(*frame).for_each(|(d, &x)| *d = b * x);
+            first = false;
+        } else {
+            dst.iter_mut().zip(*frame).for_each(|(d, &x)| *d += b * x);
+        }
+    }
+    if first {
+        dst.fill(0.0);
+    }
 }
 
 /// What every task of one convolution shares.
@@ -226,7 +262,13 @@ struct Job<'a> {
 impl Job<'_> {
     /// Tiles `tiles` into `out` (their output rows), with `v` and `m` as the
     /// transformed inputs and the products.
-    fn run(&self, tiles: std::ops::Range<usize>, out: &mut [f32], v: &mut [f32], m: &mut [f32]) {
+    fn run(
+        &self,
+        tiles: std::ops::Range<usize>,
+        out: &mut [MaybeUninit<f32>],
+        v: &mut [f32],
+        m: &mut [f32],
+    ) {
         widest(
             #[inline(always)]
             || self.run_inline(tiles, out, v, m),
@@ -237,7 +279,7 @@ impl Job<'_> {
     fn run_inline(
         &self,
         tiles: std::ops::Range<usize>,
-        out: &mut [f32],
+        out: &mut [MaybeUninit<f32>],
         v: &mut [f32],
         m: &mut [f32],
     ) {
@@ -290,15 +332,23 @@ impl Job<'_> {
                 let f = (first + j).saturating_sub(KERNEL / 2).min(t - 1);
                 &self.x[(b * t + f) * c_in..][..c_in]
             });
-            for (i, coefficients) in bt.iter().enumerate() {
-                // Plane by plane and frame by frame, each loop two slices
-                // wide so that it vectorises; Bᵀ's zeros are skipped.
-                let dst = &mut v[(i * n + p) * c_in..][..c_in];
-                dst.fill(0.0);
-                for (&b, frame) in coefficients.iter().zip(frames) {
-                    if b != 0.0 {
-                        dst.iter_mut().zip(frame).for_each(|(d, &x)| *d += b * x);
-                    }
+            let at = |i: usize| (i * n + p) * c_in;
+            // The unpaired rows (points 0 and ∞), plane by plane and frame by
+            // frame, each loop two slices wide so that it vectorises, Bᵀ's
+            // zeros skipped.
+            for i in [0, TILE - 1] {
+                accumulate(&mut v[at(i)..][..c_in], &bt[i], &frames, |_| true);
+            }
+            // Rows i and i + 1 of the points p and −p differ in the sign of
+            // the odd frames' terms: the even sum E and the odd sum O give
+            // E + O and E − O, half the products of two rows.
+            for i in PAIRED {
+                let (low, high) = v.split_at_mut(at(i + 1));
+                let (even, odd) = (&mut low[at(i)..][..c_in], &mut high[..c_in]);
+                accumulate(even, &bt[i], &frames, |j| j % 2 == 0);
+                accumulate(odd, &bt[i], &frames, |j| j % 2 == 1);
+                for (e, o) in even.iter_mut().zip(odd.iter_mut()) {
+                    (*e, *o) = (*e + *o, *e - *o);
                 }
             }
         }
@@ -311,7 +361,7 @@ impl Job<'_> {
         &self,
         tiles: std::ops::Range<usize>,
         m: &[f32],
-        out: &mut [f32],
+        out: &mut [MaybeUninit<f32>],
         f: impl Fn(f32) -> f32,
     ) {
         let (t, c_out) = (self.s.frames, self.s.outputs);
@@ -324,7 +374,11 @@ impl Job<'_> {
                 std::array::from_fn(|i| &m[(i * n + p) * c_out..][..c_out]);
             for coefficients in at.iter().take(t - first) {
                 let Some(row) = rows.next() else { return };
-                row.copy_from_slice(&self.bias[..c_out]);
+                for (y, &b) in row.iter_mut().zip(&self.bias[..c_out]) {
+                    y.write(b);
+                }
+                // SAFETY: every value of the row was written just above.
+                let row = unsafe { &mut *(std::ptr::from_mut(row) as *mut [f32]) };
                 for (&a, plane) in coefficients.iter().zip(planes) {
                     if a != 0.0 {
                         row.iter_mut().zip(plane).for_each(|(y, &m)| *y += a * m);
@@ -398,6 +452,21 @@ mod tests {
         // G's first row: the kernel at 0 is its first tap, scaled by 21/4.
         assert!((t.kernel[0][0] - 21.0 / 4.0).abs() < 1e-12);
         assert!(t.kernel[0][1..].iter().all(|&g| g == 0.0));
+    }
+
+    /// The rows paired in the input transform are ±p's: the odd frames'
+    /// terms change sign, the even ones do not, exactly (both rows are one f64
+    /// row scaled alike and rounded).
+    #[test]
+    fn the_paired_rows_differ_in_the_odd_terms_sign() {
+        let bt = &transforms().input;
+        for i in PAIRED {
+            assert_eq!(POINTS[i], -POINTS[i + 1]);
+            for j in 0..TILE {
+                let sign = if j % 2 == 0 { 1.0 } else { -1.0 };
+                assert_eq!(bt[i + 1][j], sign * bt[i][j], "rows {i}, {}: {j}", i + 1);
+            }
+        }
     }
 
     /// Against the one-GEMM direct convolution, relative to the largest
