@@ -462,9 +462,9 @@ mod tests {
         let bt = &transforms().input;
         for i in PAIRED {
             assert_eq!(POINTS[i], -POINTS[i + 1]);
-            for j in 0..TILE {
+            for (j, (&a, &b)) in bt[i].iter().zip(&bt[i + 1]).enumerate() {
                 let sign = if j % 2 == 0 { 1.0 } else { -1.0 };
-                assert_eq!(bt[i + 1][j], sign * bt[i][j], "rows {i}, {}: {j}", i + 1);
+                assert_eq!(b, sign * a, "rows {i}, {}: {j}", i + 1);
             }
         }
     }
