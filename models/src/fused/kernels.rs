@@ -123,6 +123,15 @@ pub fn ln_1p_unit(u: f32) -> f32 {
     x + (x * z * p - 0.5 * z) + e + rounding
 }
 
+/// Who runs a product's threads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Threads {
+    /// gemm's own, over rayon, for products of a million multiply-adds or more.
+    BySize,
+    /// The calling thread only, for callers that are parallel tasks themselves.
+    Caller,
+}
+
 /// dst = lhs · rhs, matrices given by pointer and strides in elements; gemm
 /// picks AVX-512, AVX2 or SSE kernels at run time.
 ///
@@ -130,7 +139,8 @@ pub fn ln_1p_unit(u: f32) -> f32 {
 /// Every element the strides address must lie inside its buffer, and `dst`
 /// must not overlap the inputs.
 #[allow(clippy::too_many_arguments)]
-unsafe fn matmul(
+pub(super) unsafe fn matmul(
+    threads: Threads,
     [m, n, k]: [usize; 3],
     dst: *mut f32,
     dst_rs: usize,
@@ -139,64 +149,7 @@ unsafe fn matmul(
     rhs: *const f32,
     [rhs_rs, rhs_cs]: [usize; 2],
 ) {
-    let parallel = m * n * k >= 1 << 20;
-    // SAFETY: forwarded from the caller.
-    unsafe {
-        gemm_with(
-            parallel,
-            [m, n, k],
-            dst,
-            dst_rs,
-            lhs,
-            [lhs_rs, lhs_cs],
-            rhs,
-            [rhs_rs, rhs_cs],
-        )
-    }
-}
-
-/// `matmul` on the calling thread, for callers that are themselves parallel
-/// tasks.
-///
-/// # Safety
-/// As for `matmul`.
-#[allow(clippy::too_many_arguments)]
-pub(super) unsafe fn serial_matmul(
-    [m, n, k]: [usize; 3],
-    dst: *mut f32,
-    dst_rs: usize,
-    lhs: *const f32,
-    [lhs_rs, lhs_cs]: [usize; 2],
-    rhs: *const f32,
-    [rhs_rs, rhs_cs]: [usize; 2],
-) {
-    // SAFETY: forwarded from the caller.
-    unsafe {
-        gemm_with(
-            false,
-            [m, n, k],
-            dst,
-            dst_rs,
-            lhs,
-            [lhs_rs, lhs_cs],
-            rhs,
-            [rhs_rs, rhs_cs],
-        )
-    }
-}
-
-#[allow(clippy::too_many_arguments)]
-unsafe fn gemm_with(
-    parallel: bool,
-    [m, n, k]: [usize; 3],
-    dst: *mut f32,
-    dst_rs: usize,
-    lhs: *const f32,
-    [lhs_rs, lhs_cs]: [usize; 2],
-    rhs: *const f32,
-    [rhs_rs, rhs_cs]: [usize; 2],
-) {
-    let parallelism = if parallel {
+    let parallelism = if threads == Threads::BySize && m * n * k >= 1 << 20 {
         gemm::Parallelism::Rayon(0)
     } else {
         gemm::Parallelism::None
@@ -244,6 +197,7 @@ unsafe fn product(
     // (dst row stride cols, read_dst false) before the length covers them.
     unsafe {
         matmul(
+            Threads::BySize,
             [rows, cols, k],
             out.as_mut_ptr(),
             cols,
@@ -531,6 +485,7 @@ pub fn conv_backward(
     // below batch·stride·C; rhs row r is zg's row r + 6 < batch·stride.
     unsafe {
         matmul(
+            Threads::BySize,
             [KERNEL * c_in, c_out, rows],
             grad_wr.as_mut_ptr(),
             c_out,
@@ -653,7 +608,8 @@ fn dense_with(
     if rows * outputs == 0 {
         return Vec::new();
     }
-    let packed = packed.then(|| {
+    // Without AVX-512 the micro-kernel would write nothing: gemm then.
+    let packed = (packed && microkernel::available()).then(|| {
         PackedRhs::new(1, [inputs, outputs], |o, column| {
             for (r, v) in column.iter_mut().enumerate() {
                 *v = w[r * outputs + o];
@@ -676,7 +632,8 @@ fn dense_with(
             let chunk = unsafe {
                 match &packed {
                     Some(rhs) => microkernel::gemm(n, lhs, inputs, rhs, 0, dst, outputs),
-                    None => serial_matmul(
+                    None => matmul(
+                        Threads::Caller,
                         [n, outputs, inputs],
                         dst,
                         outputs,
@@ -745,6 +702,7 @@ pub fn dense_backward(
     // SAFETY: xᵀ is read as (i, r) = x[r·I + i]; gz is rows x outputs.
     unsafe {
         matmul(
+            Threads::BySize,
             [inputs, outputs, rows],
             grad_w.as_mut_ptr(),
             outputs,

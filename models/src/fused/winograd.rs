@@ -25,7 +25,7 @@ use std::sync::OnceLock;
 
 use rayon::prelude::*;
 
-use super::kernels::{Activation, ConvShape, KERNEL, serial_matmul};
+use super::kernels::{Activation, ConvShape, KERNEL, Threads, matmul};
 use super::microkernel::{self, PackedRhs};
 use super::simd::widest;
 
@@ -168,7 +168,8 @@ fn conv_with(
     if s.batch * t == 0 {
         return Vec::new();
     }
-    let u = kernel_transform(w, s, packed);
+    // Without AVX-512 the micro-kernel would write nothing: gemm then.
+    let u = kernel_transform(w, s, packed && microkernel::available());
     let per_sequence = t.div_ceil(OUT);
     let tiles = s.batch * per_sequence;
     // The first output row of tile g (sequences end to end, tile by tile).
@@ -297,7 +298,8 @@ impl Job<'_> {
                 },
                 // SAFETY: as above, u's plane c_out x c_in read transposed.
                 Weights::Plain(u) => unsafe {
-                    serial_matmul(
+                    matmul(
+                        Threads::Caller,
                         [n, c_out, c_in],
                         mi,
                         c_out,
