@@ -26,9 +26,9 @@ pub struct PackedRhs {
 }
 
 impl PackedRhs {
-    /// Packs `value(plane, row, column)`; `fill(column, out)` writes the
-    /// `planes x k` values of one column, `out[plane * k + row]` (so that
-    /// whatever the column's values share is computed once).
+    /// Packs what `fill(column, out)` writes: the `planes x k` values of one
+    /// column of every plane, `out[plane * k + row]`, so that whatever a
+    /// column's values share (a kernel's taps) is computed once.
     pub fn new(
         planes: usize,
         [k, n]: [usize; 2],
@@ -53,10 +53,6 @@ impl PackedRhs {
                 });
         }
         PackedRhs { data, planes, k, n }
-    }
-
-    pub fn columns(&self) -> usize {
-        self.n
     }
 }
 

@@ -2,9 +2,12 @@
 //! own backward: each temporal convolution (kernel 7, edge-replicated padding,
 //! bias, activation) is one GEMM over the whole batch with no im2col copy and
 //! no transposes, and each per-frame layer (GEMM, bias, activation; softplus at
-//! the head) one GEMM and one element-wise pass. The generic path (burn's
-//! `Conv1d`, `pad`, `Linear` and element-wise ops) stays the reference: on any
-//! other backend the network takes it, and the tests hold the two equal.
+//! the head) one GEMM and one element-wise pass. Without autodiff (inference,
+//! evaluation, validation) the convolutions take Winograd's F(2, 7) instead
+//! (`winograd`), and the products run on an AVX-512 micro-kernel where the CPU
+//! has one (`microkernel`). The generic path (burn's `Conv1d`, `pad`, `Linear`
+//! and element-wise ops) stays the reference: on any other backend the network
+//! takes it, and the tests hold the two equal.
 
 pub mod check;
 pub mod kernels;
