@@ -3,6 +3,10 @@
 //! an underfoot dataset with the paper's metrics. Contacts from estimated vGRFs
 //! go through the dataset crate's one contact function Γ.
 
+// The fused layers' kernels (`fused`) are the only unsafe code: raw-pointer
+// GEMMs and AVX-512 intrinsics, each block with the reason it is sound.
+#![warn(clippy::undocumented_unsafe_blocks)]
+
 pub mod augment;
 pub mod backend;
 pub mod bench;

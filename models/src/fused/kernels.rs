@@ -21,6 +21,29 @@ const HALF: usize = KERNEL / 2;
 /// Rows per parallel work item of the element-wise passes.
 const ROWS_PER_TASK: usize = 256;
 
+/// The number of values of a buffer of shape `dims`; panics, naming `what`,
+/// where that count does not fit a `usize` (every size the kernels compute
+/// from a checked shape then fits too).
+#[track_caller]
+fn elements(what: &str, dims: &[usize]) -> usize {
+    dims.iter()
+        .try_fold(1usize, |n, &d| n.checked_mul(d))
+        .unwrap_or_else(|| panic!("{what}: a buffer of shape {dims:?} overflows usize"))
+}
+
+/// Panics, naming `what` and the buffer, unless `values` holds exactly the
+/// values of shape `dims`: every safe entry below checks its slices so, since
+/// the GEMMs read them through raw pointers.
+#[track_caller]
+fn check_len(what: &str, name: &str, values: &[f32], dims: &[usize]) {
+    let want = elements(what, dims);
+    assert!(
+        values.len() == want,
+        "{what}: {name} holds {} values, its shape {dims:?} needs {want}",
+        values.len()
+    );
+}
+
 /// The most negative argument of exp, as in `network::elu` and `softplus`.
 const EXP_FLOOR: f32 = -30.0;
 
@@ -212,8 +235,12 @@ unsafe fn product(
 }
 
 /// A fresh vector of `len` values, written chunk by chunk in parallel by
-/// `fill` without being zeroed first; `fill` writes every value of its chunk.
-fn written(
+/// `fill` without being zeroed first.
+///
+/// # Safety
+/// `fill(i, chunk)` must write every value of `chunk` (chunk `i`, `chunk`
+/// values long but the last): the vector's length covers them unread.
+unsafe fn written(
     len: usize,
     chunk: usize,
     fill: impl Fn(usize, &mut [std::mem::MaybeUninit<f32>]) + Sync + Send,
@@ -223,7 +250,8 @@ fn written(
         .par_chunks_mut(chunk)
         .enumerate()
         .for_each(|(i, c)| fill(i, c));
-    // SAFETY: every chunk of the first `len` values was written by `fill`.
+    // SAFETY: every chunk of the first `len` values was written by `fill`
+    // (the caller's contract), and `len` is within the capacity.
     unsafe { out.set_len(len) };
     out
 }
@@ -236,6 +264,26 @@ pub struct ConvShape {
     pub frames: usize,
     pub inputs: usize,
     pub outputs: usize,
+}
+
+impl ConvShape {
+    /// Panics, naming `what`, unless `x` is `[batch, frames, inputs]`, `w`
+    /// `[outputs, inputs, 7]` and `bias` `[outputs]`, and the padded working
+    /// buffers (`[batch, frames + 12, max(inputs, outputs)]`) have a size.
+    #[track_caller]
+    pub(crate) fn check(self, what: &str, x: &[f32], w: &[f32], bias: &[f32]) {
+        let ConvShape {
+            batch,
+            frames,
+            inputs,
+            outputs,
+        } = self;
+        check_len(what, "the input", x, &[batch, frames, inputs]);
+        check_len(what, "the weights", w, &[outputs, inputs, KERNEL]);
+        check_len(what, "the bias", bias, &[outputs]);
+        let padded = frames.saturating_add(4 * HALF);
+        elements(what, &[batch, padded, inputs.max(outputs)]);
+    }
 }
 
 /// Copies `x` (`[batch, frames, channels]`) into blocks of `stride` rows, one
@@ -290,12 +338,15 @@ fn backward_weights(w: &[f32], s: ConvShape) -> Vec<f32> {
 
 /// The pre-activations `[batch, frames, outputs]` of an edge-padded kernel-7
 /// convolution of `x` (`[batch, frames, inputs]`) with weights `[outputs,
-/// inputs, 7]` and `bias` (`[outputs]`).
+/// inputs, 7]` and `bias` (`[outputs]`). Panics unless the slices have these
+/// shapes.
 pub fn conv_forward(x: &[f32], w: &[f32], bias: &[f32], s: ConvShape) -> Vec<f32> {
-    conv_then(x, w, bias, s, |z| z)
+    conv_then("conv_forward", x, w, bias, s, |z| z)
 }
 
-/// act(`conv_forward`), the activation applied in the same pass as the bias.
+/// act(`conv_forward`), the activation applied in the same pass as the bias:
+/// the direct reference that the Winograd convolution is tested against.
+#[cfg(test)]
 pub fn conv_forward_activated(
     x: &[f32],
     w: &[f32],
@@ -303,20 +354,25 @@ pub fn conv_forward_activated(
     s: ConvShape,
     act: Activation,
 ) -> Vec<f32> {
+    const WHAT: &str = "conv_forward_activated";
     match act {
-        Activation::Identity => conv_then(x, w, bias, s, |z| z),
-        Activation::Elu => conv_then(x, w, bias, s, elu),
-        Activation::Softplus => conv_then(x, w, bias, s, softplus),
+        Activation::Identity => conv_then(WHAT, x, w, bias, s, |z| z),
+        Activation::Elu => conv_then(WHAT, x, w, bias, s, elu),
+        Activation::Softplus => conv_then(WHAT, x, w, bias, s, softplus),
     }
 }
 
+/// `conv_forward` then `f`, the shapes checked in the name of `what`.
+#[track_caller]
 fn conv_then(
+    what: &str,
     x: &[f32],
     w: &[f32],
     bias: &[f32],
     s: ConvShape,
     f: impl Fn(f32) -> f32 + Sync,
 ) -> Vec<f32> {
+    s.check(what, x, w, bias);
     let (t, c_in, c_out) = (s.frames, s.inputs, s.outputs);
     if s.batch * t == 0 {
         return Vec::new();
@@ -326,7 +382,8 @@ fn conv_then(
     let weights = forward_weights(w, s);
     let rows = s.batch * stride - 2 * HALF;
     // SAFETY: row r < rows reads padded[r·C .. r·C + 7C] ≤ batch·stride·C;
-    // the weights are 7C x O. The last block of q is t rows long.
+    // the weights are 7C x O (the shape was checked, so no size overflows).
+    // The last block of q is t rows long.
     let q = unsafe {
         product(
             [rows, c_out, KERNEL * c_in],
@@ -363,16 +420,21 @@ pub fn activate_keeping(z: Vec<f32>, act: Activation) -> (Vec<f32>, Vec<f32>) {
 
 fn map_into(y: &mut Vec<f32>, z: &[f32], f: impl Fn(f32) -> f32 + Sync + Send) {
     const CHUNK: usize = ROWS_PER_TASK * 64;
-    *y = written(z.len(), CHUNK, |i, out| {
-        let z = &z[i * CHUNK..];
-        for (o, &z) in out.iter_mut().zip(z) {
-            o.write(f(z));
-        }
-    });
+    // SAFETY: chunk i is y's values i·CHUNK.., and z from i·CHUNK on is at
+    // least as long (both are z.len() values), so the zip writes all of it.
+    *y = unsafe {
+        written(z.len(), CHUNK, |i, out| {
+            let z = &z[i * CHUNK..];
+            for (o, &z) in out.iter_mut().zip(z) {
+                o.write(f(z));
+            }
+        })
+    };
 }
 
 /// Runs `f` over `values` in parallel chunks, with the activation's branch
 /// taken once per chunk so that each loop is straight-line and vectorises.
+#[cfg(test)]
 fn per_element(values: &mut [f32], f: impl Fn(f32) -> f32 + Sync) {
     values
         .par_chunks_mut(ROWS_PER_TASK * 64)
@@ -389,6 +451,8 @@ fn softplus(z: f32) -> f32 {
     Activation::Softplus.apply(z)
 }
 
+/// act(z) in place (the tests' reference for the fused epilogues).
+#[cfg(test)]
 pub fn activate_in_place(z: &mut [f32], act: Activation) {
     match act {
         Activation::Identity => {}
@@ -450,7 +514,8 @@ fn row_gradient(out: &mut [f32], g: &[f32], z: &[f32], sum: &mut [f32], d: impl 
 /// The gradients of a fused convolution: of its input `[batch, frames,
 /// inputs]`, its weights `[outputs, inputs, 7]` and its bias `[outputs]`, from
 /// the gradient `grad` of its activated output, its input `x`, its weights and
-/// its pre-activations `z`.
+/// its pre-activations `z`. Panics unless the slices have these shapes
+/// (`grad` and `z` `[batch, frames, outputs]`).
 pub fn conv_backward(
     grad: &[f32],
     x: &[f32],
@@ -460,7 +525,16 @@ pub fn conv_backward(
     s: ConvShape,
     need_x: bool,
 ) -> (Option<Vec<f32>>, Vec<f32>, Vec<f32>) {
+    const WHAT: &str = "conv_backward";
     let (t, c_in, c_out) = (s.frames, s.inputs, s.outputs);
+    check_len(WHAT, "the gradient", grad, &[s.batch, t, c_out]);
+    check_len(WHAT, "the pre-activations", z, &[s.batch, t, c_out]);
+    check_len(WHAT, "the input", x, &[s.batch, t, c_in]);
+    check_len(WHAT, "the weights", w, &[c_out, c_in, KERNEL]);
+    elements(
+        WHAT,
+        &[s.batch, t.saturating_add(4 * HALF), c_in.max(c_out)],
+    );
     if s.batch * t == 0 {
         let grad_x = need_x.then(Vec::new);
         return (grad_x, vec![0.0; w.len()], vec![0.0; c_out]);
@@ -544,14 +618,18 @@ pub fn conv_backward(
 }
 
 /// The pre-activations `[rows, outputs]` of a per-frame layer: x (`[rows,
-/// inputs]`) · w (`[inputs, outputs]`, burn's `Linear` layout) + bias.
+/// inputs]`) · w (`[inputs, outputs]`, burn's `Linear` layout) + bias
+/// (`[outputs]`). Panics unless the slices have these shapes.
 pub fn dense_forward(
     x: &[f32],
     w: &[f32],
     bias: Option<&[f32]>,
     [rows, inputs, outputs]: [usize; 3],
 ) -> Vec<f32> {
-    // SAFETY: x is rows x inputs, w inputs x outputs.
+    check_dense("dense_forward", x, w, bias, [rows, inputs, outputs]);
+    // SAFETY: x is rows x inputs, w inputs x outputs (checked just above),
+    // and the product writes all rows x outputs values (zeros where inputs
+    // is 0).
     let mut z = unsafe {
         product(
             [rows, outputs, inputs],
@@ -571,6 +649,25 @@ pub fn dense_forward(
     z
 }
 
+/// Panics, naming `what`, unless x is `[rows, inputs]`, w `[inputs,
+/// outputs]`, the bias (if any) `[outputs]` and the output `[rows, outputs]`
+/// has a size.
+#[track_caller]
+fn check_dense(
+    what: &str,
+    x: &[f32],
+    w: &[f32],
+    bias: Option<&[f32]>,
+    [rows, inputs, outputs]: [usize; 3],
+) {
+    check_len(what, "the input", x, &[rows, inputs]);
+    check_len(what, "the weights", w, &[inputs, outputs]);
+    if let Some(bias) = bias {
+        check_len(what, "the bias", bias, &[outputs]);
+    }
+    elements(what, &[rows, outputs]);
+}
+
 /// Rows per task of the inference per-frame layers: x's rows (256 KB at 256
 /// inputs) and the product's stay in L2 between the GEMM and the epilogue.
 const DENSE_ROWS_PER_TASK: usize = 240;
@@ -579,6 +676,7 @@ const DENSE_ROWS_PER_TASK: usize = 240;
 /// a serial GEMM with the bias and activation applied while the rows are
 /// still in cache. Per core a serial GEMM of this size ran at 156 GFLOP/s
 /// here, where gemm's own threading over the whole product reached 111.
+/// Panics unless the slices have the shapes `dense_forward` takes.
 pub fn dense_forward_activated(
     x: &[f32],
     w: &[f32],
@@ -605,6 +703,13 @@ fn dense_with(
     act: Activation,
     packed: bool,
 ) -> Vec<f32> {
+    check_dense(
+        "dense_forward_activated",
+        x,
+        w,
+        bias,
+        [rows, inputs, outputs],
+    );
     if rows * outputs == 0 {
         return Vec::new();
     }
@@ -628,7 +733,9 @@ fn dense_with(
                 x[first * inputs..].as_ptr(),
             );
             // SAFETY: x's rows first..first + n are n x inputs, w is inputs x
-            // outputs, and the chunk n x outputs, which the product writes.
+            // outputs (both checked above), and the chunk n x outputs, which
+            // the product writes whole: gemm (zeros where inputs is 0), or the
+            // micro-kernel, taken only where it runs (it panics elsewhere).
             let chunk = unsafe {
                 match &packed {
                     Some(rhs) => microkernel::gemm(n, lhs, inputs, rhs, 0, dst, outputs),
@@ -677,7 +784,9 @@ fn epilogue(z: &mut [f32], bias: Option<&[f32]>, width: usize, act: Activation) 
 }
 
 /// The gradients of a per-frame layer: of x (`[rows, inputs]`), w (`[inputs,
-/// outputs]`) and the bias (`[outputs]`).
+/// outputs]`) and the bias (`[outputs]`), from the gradient `grad` of its
+/// activated output and its pre-activations `z` (both `[rows, outputs]`).
+/// Panics unless the slices have these shapes.
 pub fn dense_backward(
     grad: &[f32],
     x: &[f32],
@@ -687,8 +796,17 @@ pub fn dense_backward(
     [rows, inputs, outputs]: [usize; 3],
     need_x: bool,
 ) -> (Option<Vec<f32>>, Vec<f32>, Vec<f32>) {
+    const WHAT: &str = "dense_backward";
+    check_dense(WHAT, x, w, None, [rows, inputs, outputs]);
+    check_len(WHAT, "the gradient", grad, &[rows, outputs]);
+    check_len(WHAT, "the pre-activations", z, &[rows, outputs]);
+    if rows * outputs == 0 {
+        let grad_x = need_x.then(|| vec![0.0; rows * inputs]);
+        return (grad_x, vec![0.0; inputs * outputs], vec![0.0; outputs]);
+    }
     let (gz, grad_bias) = pre_activation_gradient(grad, z, act, outputs);
-    // SAFETY: gz is rows x outputs; wᵀ is read as (o, i) = w[i·O + o].
+    // SAFETY: gz is rows x outputs (grad's length, checked); wᵀ is read as
+    // (o, i) = w[i·O + o], w inputs x outputs (checked).
     let grad_x = need_x.then(|| unsafe {
         product(
             [rows, inputs, outputs],
@@ -699,7 +817,8 @@ pub fn dense_backward(
         )
     });
     let mut grad_w = vec![0.0f32; inputs * outputs];
-    // SAFETY: xᵀ is read as (i, r) = x[r·I + i]; gz is rows x outputs.
+    // SAFETY: xᵀ is read as (i, r) = x[r·I + i], x rows x inputs (checked);
+    // gz is rows x outputs.
     unsafe {
         matmul(
             Threads::BySize,
@@ -746,6 +865,147 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Every entry checks its slices against the shape it is given: a short
+    /// slice used to be read past its end (the GEMMs take raw pointers).
+    #[test]
+    #[should_panic(expected = "dense_forward: the input holds 5 values, its shape [2, 3] needs 6")]
+    fn dense_forward_refuses_a_short_input() {
+        dense_forward(&[0.0; 5], &[0.0; 6], None, [2, 3, 2]);
+    }
+
+    #[test]
+    #[should_panic(expected = "dense_forward: the bias holds 1 values, its shape [2] needs 2")]
+    fn dense_forward_refuses_a_short_bias() {
+        dense_forward(&[0.0; 6], &[0.0; 6], Some(&[0.0]), [2, 3, 2]);
+    }
+
+    #[test]
+    #[should_panic(
+        expected = "dense_forward_activated: the weights holds 4 values, its shape [3, 2] needs 6"
+    )]
+    fn dense_forward_activated_refuses_short_weights() {
+        dense_forward_activated(&[0.0; 6], &[0.0; 4], None, [2, 3, 2], Activation::Elu);
+    }
+
+    /// The gemm path too (the micro-kernel's is the public entry's where the
+    /// CPU has AVX-512).
+    #[test]
+    #[should_panic(expected = "dense_forward_activated: the input holds 0 values")]
+    fn dense_with_gemm_refuses_a_short_input() {
+        dense_with(&[], &[0.0; 6], None, [2, 3, 2], Activation::Identity, false);
+    }
+
+    #[test]
+    #[should_panic(
+        expected = "dense_backward: the gradient holds 3 values, its shape [2, 2] needs 4"
+    )]
+    fn dense_backward_refuses_a_short_gradient() {
+        let z = [0.0; 4];
+        dense_backward(
+            &[0.0; 3],
+            &[0.0; 6],
+            &[0.0; 6],
+            &z,
+            Activation::Elu,
+            [2, 3, 2],
+            true,
+        );
+    }
+
+    #[test]
+    #[should_panic(expected = "dense_backward: the input holds 2 values, its shape [2, 3] needs 6")]
+    fn dense_backward_refuses_a_short_input() {
+        let g = [0.0; 4];
+        dense_backward(
+            &g,
+            &[0.0; 2],
+            &[0.0; 6],
+            &g,
+            Activation::Identity,
+            [2, 3, 2],
+            false,
+        );
+    }
+
+    /// A shape whose sizes overflow is refused, not wrapped into a small
+    /// buffer that the GEMM then writes past.
+    #[test]
+    #[should_panic(expected = "dense_forward: a buffer of shape")]
+    fn dense_forward_refuses_a_shape_that_overflows() {
+        dense_forward(&[], &[], None, [usize::MAX, 0, 2]);
+    }
+
+    /// Zero rows and zero inputs are shapes too: empty, and zeros.
+    #[test]
+    fn dense_layers_take_empty_shapes() {
+        assert!(dense_forward(&[], &[0.0; 6], None, [0, 3, 2]).is_empty());
+        assert_eq!(
+            dense_forward(&[], &[], Some(&[1.0, 2.0]), [2, 0, 2]),
+            [1.0, 2.0, 1.0, 2.0]
+        );
+        for packed in [microkernel::available(), false] {
+            let y = dense_with(&[], &[], None, [3, 0, 2], Activation::Identity, packed);
+            assert_eq!(y, [0.0; 6], "packed {packed}");
+        }
+        let (gx, gw, gb) =
+            dense_backward(&[], &[], &[0.0; 6], &[], Activation::Elu, [0, 3, 2], true);
+        assert_eq!((gx, gw, gb), (Some(vec![]), vec![0.0; 6], vec![0.0; 2]));
+    }
+
+    fn small_conv() -> ConvShape {
+        ConvShape {
+            batch: 2,
+            frames: 3,
+            inputs: 2,
+            outputs: 2,
+        }
+    }
+
+    #[test]
+    #[should_panic(expected = "conv_forward: the bias holds 1 values, its shape [2] needs 2")]
+    fn conv_forward_refuses_a_short_bias() {
+        conv_forward(&[0.0; 12], &[0.0; 28], &[0.0], small_conv());
+    }
+
+    #[test]
+    #[should_panic(expected = "conv_forward_activated: the input holds 13 values")]
+    fn conv_forward_activated_refuses_a_long_input() {
+        let s = small_conv();
+        conv_forward_activated(&[0.0; 13], &[0.0; 28], &[0.0; 2], s, Activation::Elu);
+    }
+
+    #[test]
+    #[should_panic(
+        expected = "conv_backward: the weights holds 27 values, its shape [2, 2, 7] needs 28"
+    )]
+    fn conv_backward_refuses_short_weights() {
+        let g = [0.0; 12];
+        conv_backward(
+            &g,
+            &g,
+            &[0.0; 27],
+            &g,
+            Activation::Identity,
+            small_conv(),
+            true,
+        );
+    }
+
+    #[test]
+    #[should_panic(expected = "conv_backward: the pre-activations holds 11 values")]
+    fn conv_backward_refuses_short_pre_activations() {
+        let g = [0.0; 12];
+        conv_backward(
+            &g,
+            &g,
+            &[0.0; 28],
+            &g[1..],
+            Activation::Elu,
+            small_conv(),
+            false,
+        );
     }
 
     #[test]

@@ -69,11 +69,16 @@ pub fn available() -> bool {
 }
 
 /// c[r][j] = Σ_k a[r · lda + k] · rhs(plane, k, j) for r < m, j < rhs's
-/// columns, c's rows `ldc` apart. Does nothing unless [`available`].
+/// columns, c's rows `ldc` apart: every one of those values is written.
+///
+/// # Panics
+/// Unless [`available`] (callers take gemm on a CPU without AVX-512F), and
+/// unless `plane < rhs`'s planes; both are checked before any memory is
+/// touched.
 ///
 /// # Safety
-/// `a` must hold `m` rows of `rhs.k` values `lda` apart, `c` `m` rows of
-/// `rhs.n` values `ldc` apart, not overlapping `a`; `plane < rhs.planes`.
+/// `a` must hold `m` rows of `rhs`'s `k` values `lda` apart, `c` `m` rows of
+/// `rhs`'s `n` values `ldc` apart, not overlapping `a`.
 pub unsafe fn gemm(
     m: usize,
     a: *const f32,
@@ -83,11 +88,30 @@ pub unsafe fn gemm(
     c: *mut f32,
     ldc: usize,
 ) {
+    require(available(), rhs, plane);
     #[cfg(target_arch = "x86_64")]
-    if available() && plane < rhs.planes {
-        // SAFETY: AVX-512F checked; the rest forwarded from the caller.
+    {
+        // SAFETY: AVX-512F and the plane checked just above; the rest
+        // forwarded from the caller.
         unsafe { x86::gemm(m, a, lda, rhs, plane, c, ldc) }
     }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (m, a, lda, c, ldc);
+}
+
+/// What `gemm` checks before it runs: that the CPU has AVX-512F
+/// (`has_avx512`) and that `rhs` has plane `plane`.
+#[track_caller]
+fn require(has_avx512: bool, rhs: &PackedRhs, plane: usize) {
+    assert!(
+        plane < rhs.planes,
+        "microkernel::gemm: plane {plane} of a PackedRhs of {} planes",
+        rhs.planes
+    );
+    assert!(
+        has_avx512,
+        "microkernel::gemm: this CPU has no AVX-512F (check microkernel::available and take gemm)"
+    );
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -95,6 +119,11 @@ mod x86 {
     use super::{MR, NR, PackedRhs};
     use std::arch::x86_64::*;
 
+    /// `super::gemm` once its checks have passed.
+    ///
+    /// # Safety
+    /// The CPU has AVX-512F, `plane < rhs.planes`, and `a` and `c` are as
+    /// `super::gemm` requires.
     #[target_feature(enable = "avx512f")]
     pub unsafe fn gemm(
         m: usize,
@@ -144,6 +173,11 @@ mod x86 {
 
     /// R rows x 32 columns: every step broadcasts one value of each row and
     /// multiplies it into the panel's two registers.
+    ///
+    /// # Safety
+    /// The CPU has AVX-512F; `a` holds R rows of `k` values `lda` apart, `b`
+    /// `k` rows of `NR` values, and `c` R rows `ldc` apart, each at least as
+    /// wide as `masks` select.
     #[inline(always)]
     unsafe fn micro<const R: usize>(
         k: usize,
@@ -179,6 +213,26 @@ mod x86 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// gemm refuses to run, before touching memory, rather than leave c
+    /// unwritten: on a CPU without AVX-512F it used to return doing nothing.
+    #[test]
+    #[should_panic(expected = "microkernel::gemm: this CPU has no AVX-512F")]
+    fn without_avx512_the_kernel_panics() {
+        let rhs = PackedRhs::new(1, [2, 3], |_, out| out.fill(1.0));
+        require(false, &rhs, 0);
+    }
+
+    /// A plane past the packed ones panics (it used to do nothing, leaving c
+    /// unwritten), on any CPU, with dangling pointers never dereferenced.
+    #[test]
+    #[should_panic(expected = "microkernel::gemm: plane 2 of a PackedRhs of 2 planes")]
+    fn a_plane_past_the_packed_ones_panics() {
+        let rhs = PackedRhs::new(2, [2, 3], |_, out| out.fill(1.0));
+        let mut c = [0.0f32; 3];
+        // SAFETY: gemm panics on the plane before reading a or writing c.
+        unsafe { gemm(1, [0.0f32; 2].as_ptr(), 2, &rhs, 2, c.as_mut_ptr(), 3) };
+    }
 
     /// Against a plain triple loop in f64, every remainder of rows (1..12)
     /// and of columns (1, 16, 17, 31, 32, 33), two planes, a row stride

@@ -10,10 +10,13 @@
 //! takes it, and the tests hold the two equal.
 
 pub mod check;
-pub mod kernels;
-pub mod microkernel;
+// The kernels take slices and shapes; the tensors' entries above and below
+// check those shapes, and the kernels check them again (they read through
+// raw pointers), but they are this crate's business only.
+pub(crate) mod kernels;
+pub(crate) mod microkernel;
 mod simd;
-pub mod winograd;
+pub(crate) mod winograd;
 
 use burn::backend::autodiff::Autodiff;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
@@ -109,7 +112,8 @@ pub fn dense(
 /// one f32 per element from its device RNG (70 ms for a 64 x 240 x 256
 /// batch here); this draws one seed from it, so that a seeded device still
 /// gives the same masks, then fills the mask from ChaCha8 streams in
-/// parallel chunks.
+/// parallel chunks. Panics, saying what failed, where the seed cannot be
+/// read from the device's draws.
 pub fn dropout(x: Tensor<3>, prob: f64) -> Tensor<3> {
     let device = x.device();
     if prob <= 0.0 || !matches!(device.as_dispatch(), DispatchDevice::Autodiff(_)) {
@@ -118,12 +122,8 @@ pub fn dropout(x: Tensor<3>, prob: f64) -> Tensor<3> {
     use rand::{Rng, SeedableRng};
     use rayon::prelude::*;
     const CHUNK: usize = 1 << 16;
-    let seed = Tensor::<1>::random([2], Distribution::Uniform(0.0, 16_777_216.0), &device)
-        .into_data()
-        .try_to_vec::<f32>()
-        .unwrap_or_default()
-        .iter()
-        .fold(0u64, |s, &v| (s << 24) | v as u64);
+    let draws = Tensor::<1>::random([2], Distribution::Uniform(0.0, 16_777_216.0), &device);
+    let seed = dropout_seed(&draws.into_data()).unwrap_or_else(|e| panic!("dropout: {e}"));
     let keep = 1.0 - prob;
     let threshold = (keep * 4_294_967_296.0) as u64;
     let scale = (1.0 / keep) as f32;
@@ -141,6 +141,28 @@ pub fn dropout(x: Tensor<3>, prob: f64) -> Tensor<3> {
             }
         });
     x * Tensor::from_data(TensorData::new(mask, shape), &device)
+}
+
+/// A dropout mask's seed from the device RNG's two draws of 24 bits, read
+/// whatever the device's float type; an error names what could not be read
+/// (it used to seed 0, which drops the same values at every step).
+fn dropout_seed(draws: &TensorData) -> Result<u64, crate::ModelError> {
+    let values = draws
+        .try_to_vec_as::<f64>()
+        .map_err(|e| crate::ModelError::Tensor {
+            shape: draws.shape().to_vec(),
+            what: format!("the seed drawn from the device RNG could not be read: {e}"),
+        })?;
+    if values.len() != 2 {
+        return Err(crate::ModelError::Tensor {
+            shape: draws.shape().to_vec(),
+            what: format!(
+                "the seed takes 2 draws, the device RNG gave {}",
+                values.len()
+            ),
+        });
+    }
+    Ok(values.iter().fold(0u64, |s, &v| (s << 24) | v as u64))
 }
 
 /// A contiguous f32 copy of a flex tensor's values (no copy when it already
@@ -196,8 +218,10 @@ fn conv_pre(x: &FlexTensor, w: &FlexTensor, bias: &FlexTensor) -> (Vec<f32>, Con
 /// tensor's shape.
 fn dense_shape(x: &FlexTensor, w: &FlexTensor) -> ([usize; 3], Vec<usize>) {
     let shape = x.layout().shape().to_vec();
-    let inputs = *shape.last().unwrap_or(&0);
-    let rows = values(x).len().checked_div(inputs).unwrap_or(0);
+    let (inputs, rows) = match shape.split_last() {
+        Some((&inputs, leading)) => (inputs, leading.iter().product()),
+        None => (1, 1),
+    };
     let [w_inputs, outputs] = dims::<2>(w);
     assert_eq!(
         w_inputs, inputs,

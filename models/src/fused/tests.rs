@@ -117,3 +117,28 @@ fn fused_batch_gradients_are_the_sums_of_its_sequences() {
     let d = relative_difference(&whole_x, &Tensor::cat(per_sequence_x, 0));
     assert!(d < TOLERANCE, "positions: {d:e}");
 }
+
+/// The dropout seed is read whatever the float type of the device's draws
+/// (an f64 draw used to be read as no values, and every mask seeded 0).
+#[test]
+fn the_dropout_seed_is_read_from_any_float_type() {
+    use burn::tensor::TensorData;
+    let want = (1u64 << 24) | 2;
+    let f32s = TensorData::new(vec![1.0f32, 2.0], [2]);
+    let f64s = TensorData::new(vec![1.0f64, 2.0], [2]);
+    assert_eq!(super::dropout_seed(&f32s).expect("f32 draws"), want);
+    assert_eq!(super::dropout_seed(&f64s).expect("f64 draws"), want);
+}
+
+/// Draws that are not the seed's two are an error that says so.
+#[test]
+fn a_dropout_seed_of_the_wrong_draws_is_an_error() {
+    use burn::tensor::TensorData;
+    let err = super::dropout_seed(&TensorData::new(vec![1.0f32], [1]))
+        .expect_err("one draw is not a seed");
+    assert!(
+        err.to_string()
+            .contains("the seed takes 2 draws, the device RNG gave 1"),
+        "{err}"
+    );
+}

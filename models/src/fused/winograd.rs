@@ -73,8 +73,9 @@ pub fn transforms() -> &'static Transforms {
     static T: OnceLock<Transforms> = OnceLock::new();
     T.get_or_init(|| {
         let v = nalgebra::SMatrix::<f64, TILE, TILE>::from_fn(|i, j| powers::<TILE>(point(i))[j]);
-        // The points are distinct, so the Vandermonde matrix is invertible.
-        let inverse = v.try_inverse().unwrap_or_else(nalgebra::SMatrix::zeros);
+        let inverse = v
+            .try_inverse()
+            .expect("the Vandermonde matrix of distinct points is invertible");
         let mut t = Transforms {
             input: [[0.0; TILE]; TILE],
             kernel: [[0.0; KERNEL]; TILE],
@@ -144,7 +145,8 @@ fn kernel_transform(w: &[f32], s: ConvShape, packed: bool) -> Weights {
 
 /// act(conv(edge-pad(x), w) + bias) as `kernels::conv_forward_activated`
 /// computes it, by F(2, 7): x `[batch, frames, inputs]`, w `[outputs, inputs,
-/// 7]`; `[batch, frames, outputs]`.
+/// 7]`; `[batch, frames, outputs]`. Panics unless the slices have these
+/// shapes.
 pub fn conv_forward_activated(
     x: &[f32],
     w: &[f32],
@@ -164,6 +166,7 @@ fn conv_with(
     act: Activation,
     packed: bool,
 ) -> Vec<f32> {
+    s.check("winograd::conv_forward_activated", x, w, bias);
     let (t, c_in, c_out) = (s.frames, s.inputs, s.outputs);
     if s.batch * t == 0 {
         return Vec::new();
@@ -292,7 +295,8 @@ impl Job<'_> {
             let (vi, mi) = (v[i * n * c_in..].as_ptr(), m[i * n * c_out..].as_mut_ptr());
             match self.weights {
                 // SAFETY: plane i of v is n x c_in, of m n x c_out, apart;
-                // the packed plane is c_in x c_out.
+                // the packed plane i < TILE is c_in x c_out (the weights were
+                // packed only where the micro-kernel runs).
                 Weights::Packed(rhs) => unsafe {
                     microkernel::gemm(n, vi, c_in, rhs, i, mi, c_out)
                 },
@@ -407,6 +411,20 @@ mod tests {
                 (state >> 40) as f32 / (1u64 << 23) as f32 - 1.0
             })
             .collect()
+    }
+
+    #[test]
+    #[should_panic(
+        expected = "winograd::conv_forward_activated: the input holds 5 values, its shape [1, 3, 2] needs 6"
+    )]
+    fn winograd_refuses_a_short_input() {
+        let s = ConvShape {
+            batch: 1,
+            frames: 3,
+            inputs: 2,
+            outputs: 2,
+        };
+        conv_forward_activated(&[0.0; 5], &[0.0; 28], &[0.0; 2], s, Activation::Identity);
     }
 
     /// The transforms reproduce a correlation exactly (in f64, to rounding):
