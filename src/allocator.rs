@@ -21,8 +21,12 @@ const TRIM_THRESHOLD_BYTES: libc::c_int = 1 << 30;
 pub fn keep_freed_memory() -> bool {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     {
-        // SAFETY: mallopt only changes malloc's parameters; it is called
-        // before any other thread starts.
+        // SAFETY: mallopt takes two integers and touches no memory of ours.
+        // glibc's manual marks it MT-Unsafe (const:mallopt: other threads'
+        // malloc reads the parameters it sets), so `main` calls it first,
+        // before any other thread starts. The unit test below calls it beside
+        // other test threads: glibc sets the parameters under the main
+        // arena's lock, and a racing malloc reads a threshold old or new.
         unsafe {
             libc::mallopt(libc::M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES) == 1
                 && libc::mallopt(libc::M_TRIM_THRESHOLD, TRIM_THRESHOLD_BYTES) == 1

@@ -1,5 +1,9 @@
 //! `underfoot`: the command-line program (inspect files, run the demo, benchmarks).
 
+// The allocator policy (`allocator`, libc's mallopt) is the only unsafe
+// code, its block with the reason it is sound.
+#![warn(clippy::undocumented_unsafe_blocks)]
+
 mod allocator;
 mod bench;
 mod bench_all;

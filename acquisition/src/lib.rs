@@ -4,6 +4,8 @@
 //! session manifest, watches each device for stalls and the sync jumps, and
 //! exports a take to the UnderPressure layout.
 
+#![forbid(unsafe_code)]
+
 pub mod config;
 pub mod error;
 pub mod export;

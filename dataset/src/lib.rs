@@ -9,6 +9,8 @@
 //! window exports as sharded Parquet ([`export`]). A built dataset is read
 //! back through [`Dataset::open`] ([`reader`]); [`layout`] names its files.
 
+#![forbid(unsafe_code)]
+
 pub mod build;
 pub mod columns;
 pub mod contact;

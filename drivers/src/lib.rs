@@ -12,6 +12,8 @@
 //! Conventions: metres, seconds, Z up, quaternions w, x, y, z (glam stores x, y, z, w);
 //! pressures in N/cm², accelerations in g, angular rates in dps.
 
+#![forbid(unsafe_code)]
+
 pub mod ble;
 pub mod body;
 pub mod counters;

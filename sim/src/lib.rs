@@ -13,6 +13,8 @@
 //!
 //! Units: metres, seconds, newtons, N/cm², g, dps; Z up; quaternions w, x, y, z.
 
+#![forbid(unsafe_code)]
+
 pub mod activity;
 pub mod anthropometry;
 pub mod clock;

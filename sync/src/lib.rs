@@ -21,6 +21,8 @@
 //! insole's clock (`fit`), the 100 Hz timeline (`timeline`); `spans` holds
 //! the `sync.csv` paths and [`aligned_csv`] the aligned take's CSV file.
 
+#![forbid(unsafe_code)]
+
 pub mod aligned_csv;
 pub mod clock;
 pub mod detect;
