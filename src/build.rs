@@ -102,6 +102,9 @@ pub fn run(args: BuildArgs) -> Result<()> {
         if let Outcome::Failed(e) = &r.outcome {
             bar.println(format!("failed: {}/{}: {e}", r.subject, r.take));
         }
+        for w in &r.warnings {
+            bar.println(format!("warning: {}/{}: {w}", r.subject, r.take));
+        }
     })?;
     bar.finish_and_clear();
     let count = |f: fn(&Outcome) -> bool| reports.iter().filter(|r| f(&r.outcome)).count();

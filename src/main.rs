@@ -156,8 +156,45 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", one_line(&e));
             ExitCode::FAILURE
         }
+    }
+}
+
+/// The error and its causes on one line. Our errors' messages already name
+/// their cause, so a cause whose text is in the line so far is left out
+/// rather than said twice.
+fn one_line(e: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if line.contains(&text) {
+            continue;
+        }
+        if !line.is_empty() {
+            line.push_str(": ");
+        }
+        line.push_str(&text);
+    }
+    line
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_error_chain_prints_each_cause_once() {
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "no such file");
+        let e = anyhow::Error::new(underfoot_acquisition::AcqError::io(
+            std::path::Path::new("/x/session.json"),
+            io,
+        ))
+        .context("take t1 not recorded");
+        assert_eq!(
+            one_line(&e),
+            "take t1 not recorded: /x/session.json: no such file"
+        );
     }
 }

@@ -2,18 +2,19 @@
 
 use std::io::{BufRead, IsTerminal, Write};
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use serde_json::json;
-use tokio::sync::watch;
 use underfoot_acquisition::SessionConfig;
 use underfoot_acquisition::export::ExportOptions;
+use underfoot_acquisition::operator::{
+    Command, Console, LogConsole, StopMode, TakeRun, run_session, run_take,
+};
 use underfoot_acquisition::recorder::{Recorder, StopReason, TakeOutcome};
 use underfoot_acquisition::recover::recover_session;
-use underfoot_acquisition::status::{LiveStatus, TakeState};
-use underfoot_acquisition::view::{Key, LogView, TerminalView, ViewMode};
+use underfoot_acquisition::view::{TerminalView, ViewMode};
 
 #[derive(Args)]
 pub struct RecordArgs {
@@ -158,55 +159,42 @@ fn print_summary(o: &TakeOutcome, reason: StopReason, dir: &Path, as_json: bool)
     println!("  sync jumps seen: {}", o.entry.jumps.len());
 }
 
-/// Draws status snapshots until the take finishes; in a terminal, `q`, Esc
-/// or Ctrl-C ask to stop.
-fn show(
-    mut status: watch::Receiver<LiveStatus>,
-    stop: watch::Sender<bool>,
+/// The console `record` and `session` run on: the full-screen view in a
+/// terminal (unless `--plain`), else log lines on standard error with
+/// `commands` (standard input's, for `session`).
+fn console(
     plain: bool,
-) -> Result<()> {
-    let terminal = !plain && ViewMode::detect() == ViewMode::Terminal;
-    if terminal {
-        let mut view = TerminalView::enter()?;
-        loop {
-            let s = status.borrow_and_update().clone();
-            view.draw(&s)?;
-            if s.state == TakeState::Finished {
-                return Ok(());
-            }
-            if let Some(k) = view.poll_key(Duration::from_millis(100))?
-                && matches!(k, Key::Char('q') | Key::Esc | Key::CtrlC)
-            {
-                let _ = stop.send(true);
-            }
-        }
-    }
-    let mut log = LogView::new(Duration::from_secs(1));
-    let mut err = std::io::stderr();
-    loop {
-        let s = status.borrow_and_update().clone();
-        log.update(&s, &mut err)?;
-        if s.state == TakeState::Finished {
-            return Ok(());
-        }
-        std::thread::sleep(Duration::from_millis(100));
+    commands: Option<std::sync::mpsc::Receiver<Command>>,
+) -> Result<Box<dyn Console>> {
+    if !plain && ViewMode::detect() == ViewMode::Terminal {
+        Ok(Box::new(TerminalView::enter()?))
+    } else {
+        Ok(Box::new(LogConsole::new(std::io::stderr(), commands)))
     }
 }
 
 pub fn record(args: RecordArgs) -> Result<()> {
-    let mut rec = open(&args.config)?;
+    let rec = open(&args.config)?;
     let dir = rec.dir.clone();
     let rt = crate::listen::runtime()?;
-    let (stop_tx, stop_rx) = watch::channel(false);
-    let (status_tx, status_rx) = watch::channel(LiveStatus::idle(&rec.session_name()));
-    let plain = args.plain;
-    let viewer = std::thread::spawn(move || show(status_rx, stop_tx, plain));
-    let result = rt.block_on(rec.record_take(&args.take, args.duration, stop_rx, status_tx));
-    let shown = viewer.join();
-    let (outcome, reason) = result?;
-    if let Ok(Err(e)) = shown {
-        eprintln!("live view: {e:#}");
+    let mut view = console(args.plain, None)?;
+    let run = run_take(
+        &rt,
+        rec,
+        &args.take,
+        args.duration,
+        StopMode::AtOnce,
+        view.as_mut(),
+    );
+    // The terminal is given back before anything is printed.
+    drop(view);
+    let (_, run) = run?;
+    if let Some(e) = &run.console_error {
+        eprintln!("live view: {e}");
     }
+    let (outcome, reason) = run
+        .result
+        .with_context(|| format!("take {} not recorded", args.take))?;
     print_summary(&outcome, reason, &dir, args.json);
     if let Some(e) = outcome.error {
         bail!("take {} stopped early: {e}", outcome.entry.name);
@@ -214,177 +202,53 @@ pub fn record(args: RecordArgs) -> Result<()> {
     Ok(())
 }
 
-/// What the operator asks for in session mode.
-enum Command {
-    Start(String),
-    Stop,
-    Quit,
-}
-
-/// The start jump, the end jump: what the operator is asked to do.
-fn prompt_for(status: &LiveStatus, stopping: bool) -> Option<String> {
-    match (status.jumps_confirmed.len(), stopping) {
-        (0, false) => Some("do the START sync jump (both feet), then carry on".into()),
-        (_, false) => None,
-        (_, true) => Some("do the END sync jump (both feet); Enter again stops without it".into()),
-    }
+/// Standard input's lines as commands, on their own thread.
+fn stdin_commands() -> std::sync::mpsc::Receiver<Command> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in std::io::stdin().lock().lines() {
+            let Ok(line) = line else { break };
+            match Command::parse(&line) {
+                Ok(Some(c)) => {
+                    if tx.send(c).is_err() {
+                        return;
+                    }
+                }
+                Ok(None) => {}
+                Err(usage) => eprintln!("{usage}"),
+            }
+        }
+        // Dropping the sender tells the session that input has ended.
+    });
+    rx
 }
 
 pub fn session(args: SessionArgs) -> Result<()> {
-    let mut rec = open(&args.config)?;
+    let rec = open(&args.config)?;
     let plain =
         args.plain || ViewMode::detect() == ViewMode::Log || !std::io::stdin().is_terminal();
     let rt = crate::listen::runtime()?;
-    let wait_jump = Duration::try_from_secs_f64(rec.config.operator.jump_wait_s.max(0.0))
-        .unwrap_or(Duration::from_secs(15));
-    let prompt_jumps = rec.config.operator.prompt_jumps;
-    // Commands come from the keyboard (terminal) or from standard input lines.
-    let (cmd_tx, cmd_rx) = std::sync::mpsc::channel::<Command>();
-    let mut view = if plain {
-        std::thread::spawn(move || {
-            for line in std::io::stdin().lock().lines() {
-                let Ok(line) = line else { break };
-                let mut words = line.split_whitespace();
-                let c = match (words.next(), words.next()) {
-                    (Some("start"), Some(name)) => Command::Start(name.to_string()),
-                    (Some("stop"), _) => Command::Stop,
-                    (Some("quit"), _) => Command::Quit,
-                    (None, _) => continue,
-                    _ => {
-                        eprintln!("commands: start NAME | stop | quit");
-                        continue;
-                    }
-                };
-                if cmd_tx.send(c).is_err() {
-                    break;
-                }
-            }
-            let _ = cmd_tx.send(Command::Quit);
-        });
-        None
-    } else {
-        drop(cmd_tx);
-        Some(TerminalView::enter()?)
+    // The config check holds jump_wait_s to 0-3600 s.
+    let wait = Duration::from_secs_f64(rec.config.operator.jump_wait_s);
+    let mode = StopMode::AfterEndJump {
+        wait,
+        prompt: rec.config.operator.prompt_jumps,
     };
-    let mut log = LogView::new(Duration::from_secs(1));
-    let mut typed = String::new();
-    let mut idle = LiveStatus::idle(&rec.session_name());
-    loop {
-        // Between takes: a name, then Enter.
-        let name = if let Some(v) = view.as_mut() {
-            idle.prompt = Some(format!(
-                "take name: {typed}_   (Enter starts, q quits when empty)"
-            ));
-            v.draw(&idle)?;
-            match v.poll_key(Duration::from_millis(100))? {
-                Some(Key::Char('q')) if typed.is_empty() => break,
-                Some(Key::CtrlC) | Some(Key::Esc) => break,
-                Some(Key::Char(c)) => {
-                    typed.push(c);
-                    continue;
-                }
-                Some(Key::Backspace) => {
-                    typed.pop();
-                    continue;
-                }
-                Some(Key::Enter) if !typed.is_empty() => std::mem::take(&mut typed),
-                _ => continue,
-            }
-        } else {
-            match cmd_rx.recv() {
-                Ok(Command::Start(n)) => n,
-                Ok(Command::Stop) => {
-                    eprintln!("no take is recording");
-                    continue;
-                }
-                Ok(Command::Quit) | Err(_) => break,
-            }
-        };
-        let (stop_tx, stop_rx) = watch::channel(false);
-        let (status_tx, mut status_rx) = watch::channel(LiveStatus::idle(&rec.session_name()));
-        let (done_tx, done_rx) = std::sync::mpsc::channel();
-        let dir = rec.dir.clone();
-        // The take runs on the runtime while this thread draws and listens.
-        let handle = rt.spawn(async move {
-            let r = rec.record_take(&name, None, stop_rx, status_tx).await;
-            let _ = done_tx.send(());
-            (rec, r)
-        });
-        let mut stop_asked: Option<Instant> = None;
-        let mut jumps_at_stop = 0;
-        loop {
-            let mut s = status_rx.borrow_and_update().clone();
-            if s.state == TakeState::Finished || done_rx.try_recv().is_ok() {
-                break;
-            }
-            let stopping = stop_asked.is_some();
-            s.prompt = if prompt_jumps {
-                prompt_for(&s, stopping)
-            } else {
-                None
-            };
-            if let Some(at) = stop_asked
-                && (!prompt_jumps
-                    || s.jumps_confirmed.len() > jumps_at_stop
-                    || at.elapsed() > wait_jump)
-            {
-                if prompt_jumps && s.jumps_confirmed.len() <= jumps_at_stop {
-                    s.warnings
-                        .push("no END jump confirmed: stopping anyway".into());
-                }
-                let _ = stop_tx.send(true);
-            }
-            let mut request_stop = false;
-            if let Some(v) = view.as_mut() {
-                v.draw(&s)?;
-                if let Some(k) = v.poll_key(Duration::from_millis(100))? {
-                    request_stop = matches!(k, Key::Enter | Key::Char(' ') | Key::CtrlC);
-                }
-            } else {
-                log.update(&s, &mut std::io::stderr())?;
-                match cmd_rx.recv_timeout(Duration::from_millis(100)) {
-                    Ok(Command::Stop) | Ok(Command::Quit) => request_stop = true,
-                    Ok(Command::Start(_)) => eprintln!("a take is recording: stop it first"),
-                    Err(_) => {}
-                }
-            }
-            if request_stop {
-                if stop_asked.is_some() {
-                    let _ = stop_tx.send(true);
-                } else {
-                    stop_asked = Some(Instant::now());
-                    jumps_at_stop = s.jumps_confirmed.len();
-                }
-            }
+    let dir = rec.dir.clone();
+    let mut view = console(plain, plain.then(stdin_commands))?;
+    let mut print = |run: &TakeRun| -> std::io::Result<()> {
+        // The log form's standard output carries one JSON summary per take.
+        if plain && let Ok((outcome, reason)) = &run.result {
+            let line = summary_json(outcome, *reason, &dir).to_string();
+            let mut out = std::io::stdout().lock();
+            writeln!(out, "{line}")?;
+            out.flush()?;
         }
-        let (back, result) = rt.block_on(handle)?;
-        rec = back;
-        match result {
-            Ok((outcome, reason)) => {
-                let line = serde_json::to_string(&summary_json(&outcome, reason, &dir))?;
-                if view.is_some() {
-                    idle.warnings.push(format!(
-                        "take {} {:?}: {} bytes",
-                        outcome.entry.name, outcome.entry.status, outcome.bytes
-                    ));
-                } else {
-                    println!("{line}");
-                    std::io::stdout().flush()?;
-                }
-                if reason == StopReason::Signal {
-                    break;
-                }
-            }
-            Err(e) => {
-                if view.is_some() {
-                    idle.warnings.push(format!("{e}"));
-                } else {
-                    eprintln!("error: {e}");
-                }
-            }
-        }
-    }
+        Ok(())
+    };
+    let ended = run_session(&rt, rec, mode, view.as_mut(), &mut print);
     drop(view);
+    ended?;
     Ok(())
 }
 

@@ -424,3 +424,158 @@ fn a_session_recorded_from_the_simulators_streams_builds_directly() {
     );
     assert!(session.join("export/underpressure/subjects.csv").exists());
 }
+
+/// Runs `record --plain` (5 s asked) on `config` in `dir`, killing it after
+/// 10 s; returns its exit code, the time it took and its standard error.
+fn record_briefly(
+    config: &Path,
+    take: &str,
+    env: &[(&str, &str)],
+) -> (Option<i32>, Duration, String) {
+    let mut cmd = bin();
+    cmd.args(["record", "--config"])
+        .arg(config)
+        .args(["--take", take, "--duration", "5s", "--plain"])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    let t = Instant::now();
+    let mut child = cmd.spawn().unwrap();
+    while child.try_wait().unwrap().is_none() {
+        if t.elapsed() > Duration::from_secs(10) {
+            let _ = child.kill();
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let took = t.elapsed();
+    let (code, _out, err) = output(child);
+    (code, took, err)
+}
+
+/// Each early failure of a take ends `record` within 2 s, non-zero, with one
+/// line naming the device, port or path and the cause.
+#[test]
+fn every_early_failure_of_a_take_ends_record_at_once_with_one_clear_line() {
+    let opengo = |port: u16| {
+        format!(
+            "[[device]]\nname = \"insoles\"\nkind = \"opengo\"\nport = {port}\naddress = \"127.0.0.1\"\n"
+        )
+    };
+    let port = free_port();
+    let _taken = UdpSocket::bind(("127.0.0.1", port)).unwrap();
+    let free = free_port();
+    // (what, devices, output dir override, take, env, words the line must hold)
+    type Case<'a> = (
+        &'a str,
+        String,
+        Option<&'a str>,
+        &'a str,
+        Vec<(&'a str, &'a str)>,
+        Vec<String>,
+    );
+    let cases: Vec<Case> = vec![
+        (
+            "port in use",
+            opengo(port),
+            None,
+            "t1",
+            vec![],
+            vec![
+                "insoles".into(),
+                format!("127.0.0.1:{port}"),
+                "in use by another program".into(),
+            ],
+        ),
+        (
+            "bad take name",
+            opengo(free),
+            None,
+            "../t1",
+            vec![],
+            vec!["take name `../t1`".into()],
+        ),
+        (
+            "missing serial port",
+            "[[device]]\nname = \"tracker\"\nkind = \"xbus\"\npath = \"/dev/underfoot-no-such-tty\"\n".into(),
+            None,
+            "t1",
+            vec![],
+            vec!["tracker".into(), "/dev/underfoot-no-such-tty".into()],
+        ),
+        (
+            "no BlueZ",
+            "[[device]]\nname = \"left\"\nkind = \"ble\"\n".into(),
+            None,
+            "t1",
+            // No system bus at this address, whatever the machine runs.
+            vec![("DBUS_SYSTEM_BUS_ADDRESS", "unix:path=/nonexistent/underfoot-bus")],
+            vec!["left".into(), "D-Bus system bus".into()],
+        ),
+        (
+            "unwritable output folder",
+            opengo(free),
+            Some("blocker/day1"),
+            "t1",
+            vec![],
+            vec!["blocker/day1".into()],
+        ),
+    ];
+    for (what, devices, out_dir, take, env, words) in cases {
+        let dir = tempfile::tempdir().unwrap();
+        let config = write_session(dir.path(), "", &devices);
+        if let Some(out) = out_dir {
+            // A file where the output folder's parent should be.
+            std::fs::write(dir.path().join("blocker"), "not a folder").unwrap();
+            let text = std::fs::read_to_string(&config)
+                .unwrap()
+                .replace("sessions/day1", out);
+            std::fs::write(&config, text).unwrap();
+        }
+        let (code, took, err) = record_briefly(&config, take, &env);
+        assert!(
+            took < Duration::from_secs(2),
+            "{what}: took {took:?}\n{err}"
+        );
+        assert_eq!(code, Some(1), "{what}: {err}");
+        let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("error:")).collect();
+        assert_eq!(lines.len(), 1, "{what}: {err}");
+        for w in &words {
+            assert!(
+                lines[0].contains(w.as_str()),
+                "{what}: `{w}` not in {}",
+                lines[0]
+            );
+        }
+    }
+}
+
+#[test]
+fn an_existing_take_name_or_an_unsavable_manifest_ends_record_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = write_config(dir.path(), free_port());
+    let mut cmd = bin();
+    let o = cmd
+        .args(["record", "--config"])
+        .arg(&config)
+        .args(["--take", "walk_1", "--duration", "200ms", "--plain"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (code, took, err) = record_briefly(&config, "walk_1", &[]);
+    assert!(took < Duration::from_secs(2), "took {took:?}\n{err}");
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains("take `walk_1` is already in") && err.contains("session.json"),
+        "{err}"
+    );
+    // The manifest's atomic save writes this first: a folder in its way.
+    std::fs::create_dir(dir.path().join("sessions/day1/.session.json.tmp")).unwrap();
+    let (code, took, err) = record_briefly(&config, "walk_2", &[]);
+    assert!(took < Duration::from_secs(2), "took {took:?}\n{err}");
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("session.json"), "{err}");
+}

@@ -333,6 +333,12 @@ impl SessionConfig {
                 "subject.sex: expected \"F\" or \"M\", got \"{sex}\""
             ));
         }
+        let wait = self.operator.jump_wait_s;
+        if !(wait.is_finite() && (0.0..=3600.0).contains(&wait)) {
+            return Err(format!(
+                "operator.jump_wait_s must be a number of seconds from 0 to 3600, got {wait}"
+            ));
+        }
         if self.output.flush_ms == 0 {
             return Err("output.flush_ms must be at least 1".into());
         }
@@ -490,6 +496,25 @@ port = 8888
                 .to_string();
             assert!(e.contains(word), "{from} -> {to}: {e}");
         }
+    }
+
+    #[test]
+    fn a_jump_wait_that_is_not_a_time_is_an_error() {
+        // TOML has `nan` and `inf` literals; the session's stop must not wait
+        // forever, nor for a wait that `Duration` cannot hold.
+        for v in ["nan", "inf", "-1.0", "1e300"] {
+            let text = format!("{MINIMAL}\n[operator]\njump_wait_s = {v}\n");
+            let e = SessionConfig::parse(&text, "s.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("s.toml") && e.contains("operator.jump_wait_s"),
+                "{v}: {e}"
+            );
+        }
+        let text = format!("{MINIMAL}\n[operator]\njump_wait_s = 2.5\n");
+        let cfg = SessionConfig::parse(&text, "s.toml").unwrap();
+        assert_eq!(cfg.operator.jump_wait_s, 2.5);
     }
 
     #[test]

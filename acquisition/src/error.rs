@@ -1,9 +1,12 @@
 //! The recorder's errors: each names the file, device or key at fault.
 
 use std::io;
+use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 
 use thiserror::Error;
+use underfoot_drivers::ble::BleError;
+use underfoot_drivers::xbus::XbusError;
 
 #[derive(Debug, Error)]
 pub enum AcqError {
@@ -26,6 +29,19 @@ pub enum AcqError {
     Mcap { path: PathBuf, what: String },
     #[error("device `{device}`: {what}")]
     Device { device: String, what: String },
+    /// A device could not be bound or opened when its take started.
+    #[error("device `{device}`: {source}")]
+    DeviceOpen {
+        device: String,
+        #[source]
+        source: OpenError,
+    },
+    /// The take's name is not usable as a file name.
+    #[error("take name `{name}`: expected letters, digits, `-`, `_` or `.` (it names the file)")]
+    TakeName { name: String },
+    /// The take's name is already in the session.
+    #[error("take `{name}` is already in {}: choose another name", manifest.display())]
+    TakeExists { name: String, manifest: PathBuf },
     #[error("{}: {what}", path.display())]
     Manifest { path: PathBuf, what: String },
     /// Exporting a take: the file at fault (the raw log, the manifest, an
@@ -34,6 +50,78 @@ pub enum AcqError {
     Export { path: PathBuf, what: String },
     #[error("{0}")]
     Other(String),
+}
+
+/// Why a device could not be opened at the start of a take: kept typed so
+/// that a caller can tell a port in use from a missing serial port or an
+/// absent Bluetooth stack without reading the message.
+#[derive(Debug, Error)]
+pub enum OpenError {
+    /// The config lacks what this kind of device needs (checked when the
+    /// config is read, so only a config built in code gets here).
+    #[error("the config gives no {0}")]
+    Missing(&'static str),
+    #[error("{0}")]
+    Config(String),
+    #[error("cannot listen on {addr}: {}", bind_cause(source))]
+    Bind {
+        addr: SocketAddr,
+        #[source]
+        source: io::Error,
+    },
+    #[error("{0}")]
+    Serial(#[source] XbusError),
+    #[error("cannot configure the tracker on {path}: {source}")]
+    Configure {
+        path: String,
+        #[source]
+        source: XbusError,
+    },
+    #[error("{0}")]
+    Bluetooth(#[source] BleError),
+    #[error("opening the device: {0}")]
+    Task(String),
+}
+
+fn bind_cause(e: &io::Error) -> String {
+    match e.kind() {
+        io::ErrorKind::AddrInUse => format!("the port is in use by another program ({e})"),
+        io::ErrorKind::AddrNotAvailable => {
+            format!("the address is not one of this machine's ({e})")
+        }
+        io::ErrorKind::PermissionDenied => format!("not allowed ({e})"),
+        _ => e.to_string(),
+    }
+}
+
+impl OpenError {
+    /// The operating system's error kind, where the cause was one.
+    pub fn io_kind(&self) -> Option<io::ErrorKind> {
+        match self {
+            OpenError::Bind { source, .. } => Some(source.kind()),
+            OpenError::Serial(XbusError::Serial { source, .. }) => match source.kind() {
+                serialport::ErrorKind::Io(kind) => Some(kind),
+                serialport::ErrorKind::NoDevice => Some(io::ErrorKind::NotFound),
+                _ => None,
+            },
+            OpenError::Serial(XbusError::Io(e)) => Some(e.kind()),
+            _ => None,
+        }
+    }
+
+    /// True when the port was bound by another program.
+    pub fn is_port_in_use(&self) -> bool {
+        self.io_kind() == Some(io::ErrorKind::AddrInUse)
+    }
+
+    /// True when there is no Bluetooth stack (no D-Bus system bus, or BlueZ
+    /// lists no adapter).
+    pub fn is_bluetooth_absent(&self) -> bool {
+        matches!(
+            self,
+            OpenError::Bluetooth(BleError::NoSystemBus(_) | BleError::NoAdapter(_))
+        )
+    }
 }
 
 impl AcqError {

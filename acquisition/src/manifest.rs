@@ -181,9 +181,9 @@ pub fn check_take_name(name: &str) -> Result<(), AcqError> {
     if ok {
         Ok(())
     } else {
-        Err(AcqError::Other(format!(
-            "take name `{name}`: expected letters, digits, `-`, `_` or `.` (it names the file)"
-        )))
+        Err(AcqError::TakeName {
+            name: name.to_string(),
+        })
     }
 }
 

@@ -21,7 +21,7 @@ use underfoot_drivers::stamp::HostClock;
 use underfoot_drivers::xbus::{NumberFormat, XbusDevice, XbusError};
 
 use crate::config::{DeviceConfig, DeviceKind, NetTransport, SessionConfig};
-use crate::error::AcqError;
+use crate::error::{AcqError, OpenError};
 use crate::health::{DeviceHealth, HealthEvent, LatencyHistogram};
 use crate::jumps::{Signal, confirmed};
 use crate::manifest::{DeviceEntry, JumpSeen, Manifest, TakeEntry, TakeStatus, check_take_name};
@@ -187,7 +187,7 @@ impl Recorder {
                         None => Box::new(
                             underfoot_drivers::ble::BtleplugTransport::new()
                                 .await
-                                .map_err(|e| e.to_string())?,
+                                .map_err(OpenError::Bluetooth)?,
                         ) as Box<dyn BleTransport>,
                     })
                 } else {
@@ -198,11 +198,14 @@ impl Recorder {
             .await;
             match opened {
                 Ok(t) => tasks.push(t),
-                Err(e) => {
+                Err(source) => {
                     for t in &tasks {
                         t.abort();
                     }
-                    return Err(AcqError::device(&d.name, e));
+                    return Err(AcqError::DeviceOpen {
+                        device: d.name.clone(),
+                        source,
+                    });
                 }
             }
         }
@@ -221,10 +224,10 @@ impl Recorder {
     ) -> Result<(TakeOutcome, StopReason), AcqError> {
         check_take_name(name)?;
         if self.manifest.take(name).is_some() {
-            return Err(AcqError::Other(format!(
-                "take `{name}` is already in {}: choose another name",
-                Manifest::path(&self.dir).display()
-            )));
+            return Err(AcqError::TakeExists {
+                name: name.to_string(),
+                manifest: Manifest::path(&self.dir),
+            });
         }
         let file = format!("{name}.mcap");
         let path = self.dir.join(&file);
@@ -245,7 +248,12 @@ impl Recorder {
         let log = RawLog::create(&path, options, &specs, meta)?;
         let entry = self.new_entry(name, file, &start_utc);
         self.manifest.takes.push(entry);
-        self.manifest.save(&self.dir)?;
+        if let Err(e) = self.manifest.save(&self.dir) {
+            // The take never started: its empty log is closed as a valid file.
+            self.manifest.takes.pop();
+            let _ = log.finish();
+            return Err(e);
+        }
 
         let (tx, rx) = std_mpsc::channel::<Event>();
         let (fail_tx, mut fail_rx) = mpsc::unbounded_channel::<()>();
@@ -422,12 +430,15 @@ async fn open_device(
     tx: std_mpsc::Sender<Event>,
     weight_kg: f32,
     ble: Option<Box<dyn BleTransport>>,
-) -> Result<tokio::task::JoinHandle<()>, String> {
+) -> Task {
     match d.kind {
         DeviceKind::Mvn => open_mvn(dev, d, clock, tx).await,
         DeviceKind::OpenGo => open_opengo(dev, d, clock, tx, weight_kg).await,
         DeviceKind::Xbus => {
-            let path = d.path.clone().ok_or("no path")?;
+            let path = d
+                .path
+                .clone()
+                .ok_or(OpenError::Missing("serial port path"))?;
             let baud = d.baud();
             let name = d.name.clone();
             let first = open_xbus(path.clone(), baud, clock).await?;
@@ -435,11 +446,18 @@ async fn open_device(
                 dev, name, path, baud, clock, first, tx,
             )))
         }
-        DeviceKind::Ble => open_ble(dev, d, clock, tx, weight_kg, ble.ok_or("no BLE transport")?),
+        DeviceKind::Ble => open_ble(
+            dev,
+            d,
+            clock,
+            tx,
+            weight_kg,
+            ble.ok_or(OpenError::Missing("BLE transport"))?,
+        ),
     }
 }
 
-type Task = Result<tokio::task::JoinHandle<()>, String>;
+type Task = Result<tokio::task::JoinHandle<()>, OpenError>;
 
 async fn open_mvn(
     dev: usize,
@@ -447,14 +465,14 @@ async fn open_mvn(
     clock: HostClock,
     tx: std_mpsc::Sender<Event>,
 ) -> Task {
-    let addr = d.listen_addr().ok_or("no port")?;
+    let addr = d.listen_addr().ok_or(OpenError::Missing("port"))?;
     let transport = match d.transport() {
         NetTransport::Udp => Transport::Udp,
         NetTransport::Tcp => Transport::Tcp,
     };
     let mut rx = MvnReceiver::bind(addr, transport, clock)
         .await
-        .map_err(|e| format!("cannot listen on {addr}: {e}"))?;
+        .map_err(|source| OpenError::Bind { addr, source })?;
     let tap = tx.clone();
     rx.set_raw_tap(move |stamp, bytes| {
         let device_s = Header::parse(bytes)
@@ -504,11 +522,11 @@ async fn open_opengo(
     tx: std_mpsc::Sender<Event>,
     weight_kg: f32,
 ) -> Task {
-    let addr = d.listen_addr().ok_or("no port")?;
-    let layout = UdpLayout::parse(&samples::opengo_layout_spec(d))?;
+    let addr = d.listen_addr().ok_or(OpenError::Missing("port"))?;
+    let layout = UdpLayout::parse(&samples::opengo_layout_spec(d)).map_err(OpenError::Config)?;
     let mut rx = OpenGoReceiver::bind(addr, layout, d.rate_hz(), clock)
         .await
-        .map_err(|e| format!("cannot listen on {addr}: {e}"))?;
+        .map_err(|source| OpenError::Bind { addr, source })?;
     let tap = tx.clone();
     rx.set_raw_tap(move |stamp, bytes| {
         let device_s = stamp.device_time_s;
@@ -558,7 +576,9 @@ fn open_ble(
         filter.name = Some(n.clone());
     }
     if let Some(s) = &d.ble_service {
-        filter.service = Some(Uuid::parse_str(s).map_err(|e| e.to_string())?);
+        filter.service = Some(
+            Uuid::parse_str(s).map_err(|e| OpenError::Config(format!("ble_service `{s}`: {e}")))?,
+        );
     }
     let config = BleConfig {
         filter,
@@ -597,20 +617,23 @@ fn open_ble(
     }))
 }
 
-async fn open_xbus(path: String, baud: u32, clock: HostClock) -> Result<XbusDevice, String> {
-    tokio::task::spawn_blocking(move || -> Result<XbusDevice, String> {
+async fn open_xbus(path: String, baud: u32, clock: HostClock) -> Result<XbusDevice, OpenError> {
+    tokio::task::spawn_blocking(move || -> Result<XbusDevice, OpenError> {
         let mut dev = XbusDevice::open(&path, baud)
-            .map_err(|e| e.to_string())?
+            .map_err(OpenError::Serial)?
             .with_clock(clock);
         dev.configure(&underfoot_drivers::xbus::output_config::recording_outputs(
             NumberFormat::Float32,
             100,
         ))
-        .map_err(|e| format!("cannot configure the tracker on {path}: {e}"))?;
+        .map_err(|source| OpenError::Configure {
+            path: path.clone(),
+            source,
+        })?;
         Ok(dev)
     })
     .await
-    .map_err(|e| e.to_string())?
+    .map_err(|e| OpenError::Task(e.to_string()))?
 }
 
 /// Reads a tracker; when its port goes away, reopens it every second until

@@ -9,6 +9,8 @@ use serde::Serialize;
 pub enum TakeState {
     /// Session mode, between takes.
     Idle,
+    /// The take's file and devices are being opened.
+    Starting,
     Recording,
     Stopping,
     Finished,

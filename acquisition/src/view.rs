@@ -77,6 +77,7 @@ fn clock(seconds: f64) -> String {
 fn state_name(state: TakeState) -> &'static str {
     match state {
         TakeState::Idle => "idle",
+        TakeState::Starting => "starting",
         TakeState::Recording => "recording",
         TakeState::Stopping => "stopping",
         TakeState::Finished => "finished",
@@ -517,6 +518,8 @@ fn restore_terminal() {
 /// the terminal restored when it drops.
 pub struct TerminalView {
     terminal: Terminal<CrosstermBackend<Stdout>>,
+    /// Lines told to the operator, shown on the idle screen.
+    pub(crate) told: std::collections::VecDeque<String>,
 }
 
 impl TerminalView {
@@ -536,7 +539,10 @@ impl TerminalView {
         let entered = execute!(io::stdout(), terminal::EnterAlternateScreen, cursor::Hide)
             .and_then(|()| Terminal::new(CrosstermBackend::new(io::stdout())));
         match entered {
-            Ok(terminal) => Ok(TerminalView { terminal }),
+            Ok(terminal) => Ok(TerminalView {
+                terminal,
+                told: std::collections::VecDeque::new(),
+            }),
             Err(e) => {
                 restore_terminal();
                 Err(e)

@@ -14,7 +14,7 @@ use serde::Serialize;
 use underfoot_drivers::Subject;
 use underfoot_drivers::opengo::gaps::GapFill;
 use underfoot_drivers::underpressure::{read_subjects, read_sync};
-use underfoot_sync::{SyncOptions, open_take, sync_take, sync_with_spans};
+use underfoot_sync::{MotionTrack, SyncOptions, open_take, sync_take, sync_with_spans};
 
 use crate::contact::ContactParams;
 use crate::error::DatasetError;
@@ -69,6 +69,9 @@ pub struct TakeReport {
     pub take: String,
     pub path: String,
     pub outcome: Outcome,
+    /// What was built with less than the sources promise (a take without a
+    /// calibration pose has no skeleton offsets), each naming the file.
+    pub warnings: Vec<String>,
 }
 
 struct Job {
@@ -200,7 +203,8 @@ fn run_jobs(
 
 /// Builds one take; a failure becomes its report's outcome.
 fn report_of(job: &Job, out: &Path, options: &BuildOptions) -> TakeReport {
-    let outcome = match build_take(job, options) {
+    let mut warnings = Vec::new();
+    let outcome = match build_take(job, options, &mut warnings) {
         Ok(o) => o,
         Err(e) => Outcome::Failed(e.to_string()),
     };
@@ -214,6 +218,7 @@ fn report_of(job: &Job, out: &Path, options: &BuildOptions) -> TakeReport {
             .display()
             .to_string(),
         outcome,
+        warnings,
     }
 }
 
@@ -233,7 +238,11 @@ fn recorded_sources(path: &Path) -> Option<(Vec<SourceFile>, usize)> {
     Some((sources, meta.num_rows() as usize))
 }
 
-fn build_take(job: &Job, options: &BuildOptions) -> Result<Outcome, DatasetError> {
+fn build_take(
+    job: &Job,
+    options: &BuildOptions,
+    warnings: &mut Vec<String>,
+) -> Result<Outcome, DatasetError> {
     let mut sources = vec![SourceFile::of(&job.mvnx)?, SourceFile::of(&job.text)?];
     if let Some(s) = &job.sync_csv {
         sources.push(SourceFile::of(s)?);
@@ -277,7 +286,10 @@ fn build_take(job: &Job, options: &BuildOptions) -> Result<Outcome, DatasetError
         &options.contact,
         options.gap_fill,
     )?;
-    let skeleton = motion_skeleton(&job.mvnx);
+    // The sync's read of the MVNX already holds its calibration: the file is
+    // not opened a second time (where a failed re-read once left a take with
+    // no skeleton and no word).
+    let skeleton = motion_skeleton(&motion, &job.mvnx, warnings);
     let meta = TakeMetadata {
         schema_version: SCHEMA_VERSION,
         underfoot_version: env!("CARGO_PKG_VERSION"),
@@ -303,16 +315,19 @@ fn build_take(job: &Job, options: &BuildOptions) -> Result<Outcome, DatasetError
     })
 }
 
-/// The skeleton's rest offsets from the MVNX calibration (empty if none).
-fn motion_skeleton(mvnx: &Path) -> Vec<[f32; 3]> {
-    let Ok(reader) = underfoot_drivers::mvnx::MvnxReader::open(mvnx) else {
-        return Vec::new();
-    };
-    reader
-        .header()
-        .skeleton(reader.calibration())
-        .map(|s| s.offsets_m.iter().map(|v| v.to_array()).collect())
-        .unwrap_or_default()
+/// The skeleton's rest offsets from the MVNX calibration; empty, with a
+/// warning that names the file, where the file has no calibration pose.
+fn motion_skeleton(motion: &MotionTrack, mvnx: &Path, warnings: &mut Vec<String>) -> Vec<[f32; 3]> {
+    match &motion.skeleton {
+        Some(s) => s.offsets_m.iter().map(|v| v.to_array()).collect(),
+        None => {
+            warnings.push(format!(
+                "{}: no calibration pose (an identity frame, or a frame with orientations and positions): the take's skeleton_offsets_m is empty",
+                mvnx.display()
+            ));
+            Vec::new()
+        }
+    }
 }
 
 #[derive(Serialize)]
@@ -510,4 +525,44 @@ fn write_info(
     let part = path.with_extension("json.part");
     std::fs::write(&part, text + "\n").map_err(io(&part))?;
     std::fs::rename(&part, &path).map_err(io(&path))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn motion(skeleton: Option<underfoot_drivers::skeleton::Skeleton>) -> MotionTrack {
+        MotionTrack {
+            source: "walk.mvnx".into(),
+            rate_hz: 240.0,
+            t0_s: 0.0,
+            orientations: Vec::new(),
+            positions_m: Vec::new(),
+            velocities: None,
+            accelerations: None,
+            centre_of_mass: None,
+            filled: Vec::new(),
+            skeleton,
+        }
+    }
+
+    #[test]
+    fn a_take_without_a_calibration_pose_says_so() {
+        let mut warnings = Vec::new();
+        let got = motion_skeleton(&motion(None), Path::new("S1/walk.mvnx"), &mut warnings);
+        assert!(got.is_empty());
+        assert_eq!(warnings.len(), 1);
+        assert!(
+            warnings[0].contains("S1/walk.mvnx") && warnings[0].contains("skeleton_offsets_m"),
+            "{warnings:?}"
+        );
+        let mut offsets = [glam::Vec3::ZERO; underfoot_drivers::body::SEGMENT_COUNT];
+        offsets[1] = glam::Vec3::new(0.0, 0.0, 0.1);
+        let skeleton = underfoot_drivers::skeleton::Skeleton { offsets_m: offsets };
+        let mut warnings = Vec::new();
+        let got = motion_skeleton(&motion(Some(skeleton)), Path::new("w.mvnx"), &mut warnings);
+        assert!(warnings.is_empty());
+        assert_eq!(got.len(), underfoot_drivers::body::SEGMENT_COUNT);
+        assert_eq!(got[1], [0.0, 0.0, 0.1]);
+    }
 }

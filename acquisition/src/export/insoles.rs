@@ -78,6 +78,30 @@ pub(super) fn rate_of(device: &RawDevice, notes: &mut Vec<String>) -> Result<f64
     }
 }
 
+/// The rows of a grid whose last row is `span - 1`, refused where the samples
+/// could fill less than half of it: a corrupt time or sequence number must
+/// give an error naming it, not an allocation of its size.
+fn grid_rows(
+    device: &str,
+    path: &Path,
+    span: u64,
+    held: usize,
+    what: impl FnOnce() -> String,
+) -> Result<usize, AcqError> {
+    let bound = 2 * held as u64 + 1000;
+    if span > bound {
+        return Err(AcqError::device(
+            device,
+            format!(
+                "{}: {} for {held} samples would make {span} rows (at most {bound} expected): a corrupt time or counter",
+                path.display(),
+                what()
+            ),
+        ));
+    }
+    Ok(span as usize)
+}
+
 /// An OpenGo device's datagrams on its own clock: row k at `t0 + k / rate`,
 /// where `t0` is the earliest datagram's time; a datagram goes to the nearest
 /// row, and rows no datagram reached keep empty fields.
@@ -127,7 +151,17 @@ pub(super) fn opengo_grid(
             std::collections::btree_map::Entry::Occupied(_) => duplicates += 1,
         }
     }
-    let n = rows.keys().next_back().map_or(0, |k| k + 1) as usize;
+    let last = rows.keys().next_back().copied().unwrap_or(0);
+    let n = grid_rows(
+        &device.name,
+        path,
+        last.saturating_add(1),
+        rows.len(),
+        || {
+            let late = rows.get(&last).map_or(f64::NAN, |s| s.time_s);
+            format!("datagram times {t0} s to {late} s")
+        },
+    )?;
     let mut grid = InsoleGrid {
         time_s: (0..n).map(|k| t0 + k as f64 / rate).collect(),
         sides: [vec![None; n], vec![None; n]],
@@ -244,12 +278,20 @@ pub(super) fn ble_grid(
         placed[i] = s.frames.iter().map(|(k, _, f)| (k + offset, *f)).collect();
     }
     let k0 = placed.iter().flatten().map(|(k, _)| *k).min().unwrap_or(0);
-    let n = placed
+    let span = placed
         .iter()
         .flatten()
         .map(|(k, _)| k - k0 + 1)
         .max()
-        .unwrap_or(0) as usize;
+        .unwrap_or(0);
+    let held = placed.iter().map(Vec::len).sum::<usize>();
+    let n = grid_rows(
+        &list(devices.iter().map(|d| d.name.as_str())),
+        path,
+        span.max(0) as u64,
+        held,
+        || format!("frame sequence numbers spanning {span}"),
+    )?;
     let mut grid = InsoleGrid {
         time_s: (0..n).map(|k| k as f64 / rate).collect(),
         sides: [vec![None; n], vec![None; n]],
@@ -270,4 +312,50 @@ pub(super) fn ble_grid(
         "BLE insoles: rows from the sequence numbers at {rate} Hz, the sides aligned by host receive time"
     ));
     Ok(grid)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn datagram(layout: &UdpLayout, time_s: f64) -> Vec<u8> {
+        let mut s = UdpSample::missing();
+        s.time_s = time_s;
+        s.left.total_force_n = 400.0;
+        let mut buf = Vec::new();
+        layout.write_datagram(&s, &mut buf);
+        buf
+    }
+
+    #[test]
+    fn a_corrupt_datagram_time_is_an_error_not_a_huge_grid() {
+        let layout = UdpLayout::all_channels();
+        let mut times: Vec<f64> = (0..50).map(|i| f64::from(i) / 100.0).collect();
+        let device = |times: &[f64]| RawDevice {
+            name: "insoles".into(),
+            kind: "opengo".into(),
+            metadata: BTreeMap::from([("rate_hz".to_string(), "100".to_string())]),
+            messages: times
+                .iter()
+                .enumerate()
+                .map(|(i, t)| RawMessage {
+                    log_ns: i as u64 * 10_000_000,
+                    data: datagram(&layout, *t),
+                })
+                .collect(),
+        };
+        let path = Path::new("day1/walk_1.mcap");
+        let grid = opengo_grid(&device(&times), path, &mut Vec::new()).unwrap();
+        assert_eq!(grid.time_s.len(), 50);
+        // One datagram a day late: 8.6 million rows for 51 samples.
+        times.push(86_400.0);
+        let e = opengo_grid(&device(&times), path, &mut Vec::new())
+            .err()
+            .expect("a corrupt time must be refused")
+            .to_string();
+        assert!(
+            e.contains("insoles") && e.contains("walk_1.mcap") && e.contains("86400"),
+            "{e}"
+        );
+    }
 }
