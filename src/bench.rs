@@ -68,8 +68,8 @@ pub enum Bench {
         sensor_models: underfoot_sim::SensorModels,
     },
     /// Live protocols: MXTP02 and OpenGo datagrams parsed per second on one
-    /// core; then simulated suits and insoles received on loopback (loss,
-    /// emitter-to-stream latency, CPU).
+    /// core; then simulated suits and insoles received on loopback (loss, the
+    /// latency from each datagram's send to its receive stamp, CPU).
     Live {
         #[arg(long, default_value_t = 50)]
         suits: usize,
@@ -82,6 +82,9 @@ pub enum Bench {
         /// Datagrams per parsing run.
         #[arg(long, default_value_t = 4_000_000)]
         datagrams: u64,
+        /// The loopback figures only, as one JSON object.
+        #[arg(long)]
+        json: bool,
     },
     /// The recorder: simulated suits and insole pairs on loopback recorded as
     /// one take (losses, the recorder's CPU, receive-to-disk latency, MB/min).
@@ -119,11 +122,15 @@ pub enum Bench {
         /// One backend only.
         #[arg(long, value_enum)]
         backend: Option<underfoot_models::Backend>,
-        /// PyTorch's inference and training-step milliseconds measured in the
-        /// same session (e.g. `--pytorch 144,544`), for the ratios; without
-        /// it, the anchor measured on this 2-core machine on 2026-12-16.
-        #[arg(long, value_name = "INFER_MS,STEP_MS")]
-        pytorch: Option<String>,
+        /// A Python interpreter with PyTorch: times Ψ in PyTorch in this same
+        /// run (`bench/pytorch_psi.py`, at the same batch, frames, runs and
+        /// threads) and prints the ratios to it. Without it, no ratio is printed.
+        #[arg(long, value_name = "PYTHON")]
+        pytorch: Option<std::path::PathBuf>,
+        /// With --pytorch: time `DeepNetwork` from this checkout of the
+        /// published UnderPressure code instead of our PyTorch version of it.
+        #[arg(long, value_name = "DIR", requires = "pytorch")]
+        underpressure: Option<std::path::PathBuf>,
         /// Instead of timing: hold the fused layers to the generic ones on
         /// ndarray at this batch and length (outputs and every gradient,
         /// within 1e-5 relative), print which gemm kernels this CPU runs,
@@ -140,6 +147,10 @@ pub enum Bench {
         /// Small sizes: a check that every benchmark runs, not figures to report.
         #[arg(long)]
         quick: bool,
+        /// Passed to `bench models`: PyTorch timed in the same run, for the
+        /// ratios (without it, `models` prints none).
+        #[arg(long, value_name = "PYTHON")]
+        pytorch: Option<std::path::PathBuf>,
     },
 }
 
@@ -163,7 +174,8 @@ pub fn run(what: Bench) -> Result<()> {
             pairs,
             seconds,
             datagrams,
-        } => crate::live_bench::run(suits, pairs, seconds, datagrams),
+            json,
+        } => crate::live_bench::run(suits, pairs, seconds, datagrams, json),
         Bench::Record {
             suits,
             pairs,
@@ -181,15 +193,24 @@ pub fn run(what: Bench) -> Result<()> {
             runs,
             backend,
             pytorch,
+            underpressure,
             check,
         } => {
             if check {
                 models_check(batch, frames)
             } else {
-                models(batch, frames, runs, backend, pytorch)
+                let torch = pytorch.map(|python| PyTorch {
+                    python,
+                    underpressure,
+                });
+                models(batch, frames, runs, backend, torch.as_ref())
             }
         }
-        Bench::All { markdown, quick } => crate::bench_all::run(markdown.as_deref(), quick),
+        Bench::All {
+            markdown,
+            quick,
+            pytorch,
+        } => crate::bench_all::run(markdown.as_deref(), quick, pytorch.as_deref()),
     }
 }
 
@@ -351,53 +372,129 @@ fn peak_rss_mb() -> Option<f64> {
     Some(kb / 1024.0)
 }
 
-/// PyTorch 2.15 CPU, 2 threads, the published UnderPressure network at batch
-/// 64 x 240 on this 2-core machine (2026-12-16, the first of six runs that
-/// day; the others 138-217 ms and 528-911 ms): milliseconds.
-const PYTORCH_ANCHOR_MS: (f64, f64) = (144.0, 544.0);
+/// The PyTorch side of `bench models`: our PyTorch version of Ψ, run by
+/// `python` in this same invocation.
+pub const PYTORCH_SCRIPT: &str = include_str!("../bench/pytorch_psi.py");
+
+/// How to time PyTorch: the interpreter, and optionally the user's checkout of
+/// the published code.
+pub struct PyTorch {
+    pub python: std::path::PathBuf,
+    pub underpressure: Option<std::path::PathBuf>,
+}
+
+/// What the script measured.
+#[derive(serde::Deserialize)]
+struct TorchTiming {
+    torch: String,
+    threads: usize,
+    network: String,
+    parameters: u64,
+    inference_ms: f64,
+    train_step_ms: f64,
+}
+
+/// The threads both sides run on: RAYON_NUM_THREADS where set, else every core.
+fn bench_threads() -> usize {
+    std::env::var("RAYON_NUM_THREADS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .filter(|&n: &usize| n > 0)
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
+
+/// Runs `bench/pytorch_psi.py` (written to a temporary file) with the user's
+/// interpreter; its last line of output is the JSON result.
+fn time_pytorch(t: &PyTorch, batch: usize, frames: usize, runs: usize) -> Result<TorchTiming> {
+    use anyhow::Context as _;
+    let dir = tempfile::tempdir()?;
+    let script = dir.path().join("pytorch_psi.py");
+    std::fs::write(&script, PYTORCH_SCRIPT)?;
+    let mut cmd = std::process::Command::new(&t.python);
+    cmd.arg(&script)
+        .args(["--batch", &batch.to_string()])
+        .args(["--frames", &frames.to_string()])
+        .args(["--runs", &runs.to_string()])
+        .args(["--threads", &bench_threads().to_string()]);
+    if let Some(dir) = &t.underpressure {
+        cmd.arg("--underpressure").arg(dir);
+    }
+    let o = cmd
+        .output()
+        .with_context(|| format!("running {}", t.python.display()))?;
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    anyhow::ensure!(
+        o.status.success(),
+        "the PyTorch timing ({} bench/pytorch_psi.py) failed ({}):\n{}{}",
+        t.python.display(),
+        o.status,
+        stdout,
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let line = stdout
+        .lines()
+        .rev()
+        .find(|l| !l.trim().is_empty())
+        .unwrap_or("");
+    let r: TorchTiming = serde_json::from_str(line)
+        .with_context(|| format!("the PyTorch timing printed no result line: {stdout:?}"))?;
+    anyhow::ensure!(
+        r.inference_ms > 0.0 && r.train_step_ms > 0.0,
+        "the PyTorch timing gave {} ms and {} ms",
+        r.inference_ms,
+        r.train_step_ms
+    );
+    Ok(r)
+}
 
 fn models(
     batch: usize,
     frames: usize,
     runs: usize,
     backend: Option<underfoot_models::Backend>,
-    pytorch: Option<String>,
+    pytorch: Option<&PyTorch>,
 ) -> Result<()> {
     use underfoot_models::Backend;
     let backends: Vec<Backend> = match backend {
         Some(b) => vec![b],
         None => Backend::ALL.to_vec(),
     };
-    let (torch_ms, source) = match pytorch {
-        Some(s) => {
-            let parsed: Option<Vec<f64>> = s.split(',').map(|v| v.trim().parse().ok()).collect();
-            match parsed.as_deref() {
-                Some(&[i, t]) if i > 0.0 && t > 0.0 => ((i, t), "given"),
-                _ => anyhow::bail!(
-                    "--pytorch {s:?}: expected two positive milliseconds, INFER_MS,STEP_MS"
-                ),
-            }
-        }
-        None => (PYTORCH_ANCHOR_MS, "anchor of 2026-12-16"),
-    };
     println!(
         "Ψ (1,005,184 parameters), batch {batch} x {frames} frames, best of {runs}, threads: {}, gemm kernels: {}",
         std::env::var("RAYON_NUM_THREADS").unwrap_or_else(|_| "all cores".into()),
         underfoot_models::fused::check::gemm_kernels(),
     );
-    println!(
-        "PyTorch ({source}): inference {:.0} ms, training step {:.0} ms",
-        torch_ms.0, torch_ms.1
-    );
+    // PyTorch first, in this process's invocation, at the same sizes.
+    let torch_ms = match pytorch {
+        Some(t) => {
+            let r = time_pytorch(t, batch, frames, runs)?;
+            println!(
+                "PyTorch {} ({}, {} parameters, {} threads), measured in this run: inference {:.1} ms, training step {:.1} ms",
+                r.torch, r.network, r.parameters, r.threads, r.inference_ms, r.train_step_ms
+            );
+            Some((r.inference_ms, r.train_step_ms))
+        }
+        None => {
+            println!(
+                "PyTorch: not run (give --pytorch PYTHON for ratios measured in the same run)"
+            );
+            None
+        }
+    };
     let line = |name: &str, inference_s: f64, step_s: f64| {
+        let (infer_ratio, step_ratio) = match torch_ms {
+            Some((i, t)) => (
+                format!(" ({:.2}x PyTorch's frames/s)", i / (1e3 * inference_s)),
+                format!(" ({:.2}x PyTorch's time)", 1e3 * step_s / t),
+            ),
+            None => (String::new(), String::new()),
+        };
         println!(
-            "{name:16} inference {:7.1} ms/batch = {:8.0} frames/s ({:.2}x PyTorch's frames/s); training step {:7.1} ms = {:7.0} frames/s ({:.2}x PyTorch's time)",
+            "{name:16} inference {:7.1} ms/batch = {:8.0} frames/s{infer_ratio}; training step {:7.1} ms = {:7.0} frames/s{step_ratio}",
             1e3 * inference_s,
             (batch * frames) as f64 / inference_s,
-            torch_ms.0 / (1e3 * inference_s),
             1e3 * step_s,
             (batch * frames) as f64 / step_s,
-            1e3 * step_s / torch_ms.1,
         );
     };
     for b in backends {

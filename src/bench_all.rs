@@ -82,7 +82,8 @@ fn machine() -> String {
     )
 }
 
-pub fn run(markdown: Option<&Path>, quick: bool) -> Result<()> {
+/// With `pytorch`, `bench models` also times PyTorch with that interpreter.
+pub fn run(markdown: Option<&Path>, quick: bool, pytorch: Option<&Path>) -> Result<()> {
     let exe = std::env::current_exe().context("finding this program")?;
     let commit = git(&["rev-parse", "--short=12", "HEAD"]).unwrap_or_else(|| "unknown".into());
     let dirty =
@@ -109,6 +110,16 @@ pub fn run(markdown: Option<&Path>, quick: bool) -> Result<()> {
     let _ = writeln!(md, "- machine: {}", machine());
     let _ = writeln!(
         md,
+        "- command: `underfoot bench all{}{}`",
+        if quick { " --quick" } else { "" },
+        if pytorch.is_some() {
+            " --pytorch PYTHON"
+        } else {
+            ""
+        }
+    );
+    let _ = writeln!(
+        md,
         "- build: {}",
         if cfg!(debug_assertions) {
             "debug (figures not representative)"
@@ -123,9 +134,17 @@ pub fn run(markdown: Option<&Path>, quick: bool) -> Result<()> {
     }
     let mut failed = Vec::new();
     for (name, small) in BENCHES {
-        let args: Vec<&str> = if quick { small.to_vec() } else { Vec::new() };
+        let mut args: Vec<String> = if quick {
+            small.iter().map(|a| a.to_string()).collect()
+        } else {
+            Vec::new()
+        };
+        if let (Some(python), "models") = (pytorch, name) {
+            args.push("--pytorch".into());
+            args.push(python.display().to_string());
+        }
         let shown = std::iter::once(format!("underfoot bench {name}"))
-            .chain(args.iter().map(|a| a.to_string()))
+            .chain(args.iter().cloned())
             .collect::<Vec<_>>()
             .join(" ");
         eprintln!("running {shown}");

@@ -100,7 +100,7 @@ pub fn run(
         );
     }
     println!(
-        "cleanup of {frames} frames x {iterations} iterations (+ the 50-iteration smoothing): best {best:.2} s = {:.0} frame-iterations/s (the issue's target: 10 s; the published PyTorch code: 70-150 s on this machine)",
+        "cleanup of {frames} frames x {iterations} iterations (+ the 50-iteration smoothing): best {best:.2} s = {:.0} frame-iterations/s (the project's target: 10 s, a goal, not a measurement; the published PyTorch code is not run here)",
         (frames * iterations) as f64 / best
     );
     Ok(())

@@ -1,7 +1,9 @@
 //! `underfoot bench live`: parsing throughput of the live protocols on one
-//! core, and many simulated devices received on loopback (loss and the
-//! emitter-to-stream latency).
+//! core, and many simulated devices received on loopback (loss, and the
+//! latency from the instant the emitter wrote each datagram to the receiver's
+//! stamp, both on one monotonic clock).
 
+use std::collections::HashMap;
 use std::hint::black_box;
 use std::net::SocketAddr;
 use std::sync::Arc;
@@ -15,7 +17,9 @@ use underfoot_drivers::mvn_stream::{
 use underfoot_drivers::opengo::{OpenGoReceiver, UdpLayout, UdpSample};
 use underfoot_drivers::{Counters, HostClock};
 use underfoot_sim::stream::opengo::export_row;
-use underfoot_sim::stream::{MvnEmitterConfig, OpenGoEmitterConfig, emit_mvn, emit_opengo};
+use underfoot_sim::stream::{
+    MvnEmitterConfig, OpenGoEmitterConfig, SendLog, Sent, emit_mvn, emit_opengo,
+};
 use underfoot_sim::{Activity, Take, TakeConfig};
 
 use crate::listen::runtime;
@@ -110,12 +114,12 @@ fn percentile(v: &mut [f64], p: f64) -> f64 {
     v[((v.len() - 1) as f64 * p).round() as usize]
 }
 
-/// What a receiver saw: counters and the latency of every sample (ms) from
-/// when the emitter's pace made it due.
+/// What a receiver saw: its counters, and when each sample arrived.
 struct Seen {
     counters: Counters,
-    /// (receive UTC ns, device time s) per sample.
-    arrivals: Vec<(i64, f64)>,
+    /// (receive time on the bench's monotonic clock, s; the sample's key:
+    /// an MVN sample counter, an OpenGo row) per sample, in arrival order.
+    arrivals: Vec<(f64, u64)>,
 }
 
 async fn receive_mvn(mut rx: MvnReceiver, done: Arc<AtomicBool>) -> Result<Seen> {
@@ -126,8 +130,8 @@ async fn receive_mvn(mut rx: MvnReceiver, done: Arc<AtomicBool>) -> Result<Seen>
                 let p = p?;
                 if p.sample.header.message_type == MessageType::PoseQuaternion {
                     arrivals.push((
-                        p.stamp.utc_ns,
-                        f64::from(p.sample.header.time_code_ms) / 1000.0,
+                        p.stamp.host_time_s,
+                        u64::from(p.sample.header.sample_counter),
                     ));
                 }
             }
@@ -141,13 +145,28 @@ async fn receive_mvn(mut rx: MvnReceiver, done: Arc<AtomicBool>) -> Result<Seen>
     })
 }
 
-async fn receive_opengo(mut rx: OpenGoReceiver, done: Arc<AtomicBool>) -> Result<Seen> {
+/// The row of `times` (ascending) nearest to `t`.
+fn nearest_row(times: &[f64], t: f64) -> u64 {
+    let i = times.partition_point(|&x| x < t);
+    let best = match (i.checked_sub(1), times.get(i)) {
+        (Some(a), Some(&b)) if (t - times[a]).abs() <= (b - t).abs() => a,
+        (Some(a), None) => a,
+        _ => i,
+    };
+    best as u64
+}
+
+async fn receive_opengo(
+    mut rx: OpenGoReceiver,
+    times: Arc<Vec<f64>>,
+    done: Arc<AtomicBool>,
+) -> Result<Seen> {
     let mut arrivals = Vec::new();
     loop {
         match tokio::time::timeout(std::time::Duration::from_millis(500), rx.next()).await {
             Ok(s) => {
                 let s = s?;
-                arrivals.push((s.stamp.utc_ns, s.sample.time_s));
+                arrivals.push((s.stamp.host_time_s, nearest_row(&times, s.sample.time_s)));
             }
             Err(_) if done.load(std::sync::atomic::Ordering::Relaxed) => break,
             Err(_) => {}
@@ -159,27 +178,85 @@ async fn receive_opengo(mut rx: OpenGoReceiver, done: Arc<AtomicBool>) -> Result
     })
 }
 
-fn latencies_ms(seen: &Seen, start_utc_ns: i64, t0: f64) -> Vec<f64> {
-    seen.arrivals
-        .iter()
-        .map(|&(utc, t)| (utc - start_utc_ns) as f64 / 1e6 - (t - t0) * 1000.0)
-        .collect()
+/// Each arrival's latency, ms: its receive time minus the instant the
+/// emitter sent it. The senders of one sample send it one after another from
+/// one thread, and loopback keeps that order, so a sample's k-th arrival is
+/// its k-th send. Also the arrivals that match no send (none, unless
+/// something other than the emitter sent to the receiver).
+fn latencies_ms(seen: &Seen, sent: &[Sent]) -> (Vec<f64>, usize) {
+    let mut by_sample: HashMap<u64, Vec<f64>> = HashMap::new();
+    for s in sent {
+        by_sample.entry(s.sample).or_default().push(s.at_s);
+    }
+    for v in by_sample.values_mut() {
+        v.sort_by(f64::total_cmp);
+    }
+    let mut nth: HashMap<u64, usize> = HashMap::new();
+    let mut unmatched = 0;
+    let mut out = Vec::with_capacity(seen.arrivals.len());
+    for &(at, key) in &seen.arrivals {
+        let Some(sends) = by_sample.get(&key) else {
+            unmatched += 1;
+            continue;
+        };
+        let k = nth.entry(key).or_default();
+        out.push((at - sends[(*k).min(sends.len() - 1)]) * 1e3);
+        *k += 1;
+    }
+    (out, unmatched)
 }
 
-fn receiving(suits: usize, pairs: usize, seconds: f64) -> Result<()> {
+/// Latency percentiles, ms.
+#[derive(serde::Serialize)]
+struct Latency {
+    samples: usize,
+    p50_ms: f64,
+    p99_ms: f64,
+    max_ms: f64,
+    min_ms: f64,
+}
+
+fn latency(mut v: Vec<f64>) -> Latency {
+    Latency {
+        samples: v.len(),
+        p50_ms: percentile(&mut v, 0.5),
+        p99_ms: percentile(&mut v, 0.99),
+        max_ms: percentile(&mut v, 1.0),
+        min_ms: percentile(&mut v, 0.0),
+    }
+}
+
+#[derive(serde::Serialize)]
+struct Protocol {
+    received: usize,
+    expected: u64,
+    lost: u64,
+    malformed: u64,
+    /// From the instant the emitter wrote each datagram to its socket to the
+    /// receiver's stamp, on one monotonic clock.
+    latency: Latency,
+}
+
+fn receiving(suits: usize, pairs: usize, seconds: f64, json: bool) -> Result<()> {
     let take = Arc::new(take(seconds + 10.0)?);
-    let t0 = take.opengo().time_s.first().copied().unwrap_or(0.0);
+    let times = Arc::new(take.opengo().time_s.clone());
     let any: SocketAddr = "127.0.0.1:0".parse()?;
     runtime()?.block_on(async move {
-        let clock = HostClock::new();
+        // One monotonic origin for the receivers' stamps and the emitters'
+        // send instants.
+        let origin = Instant::now();
+        let clock = HostClock::starting_at(origin);
+        let (mvn_sends, og_sends) = (SendLog::new(origin), SendLog::new(origin));
         let mvn_rx = MvnReceiver::bind(any, Transport::Udp, clock).await?;
         let og_rx = OpenGoReceiver::bind(any, UdpLayout::all_channels(), 100.0, clock).await?;
         let mut mcfg = MvnEmitterConfig::new(mvn_rx.local_addr());
         mcfg.senders = suits;
         mcfg.seconds = Some(seconds);
+        mcfg.sends = Some(mvn_sends.clone());
         let mut ocfg = OpenGoEmitterConfig::new(og_rx.local_addr()?);
         ocfg.senders = pairs;
         ocfg.seconds = Some(seconds);
+        ocfg.sends = Some(og_sends.clone());
         let done = Arc::new(AtomicBool::new(false));
         let stop = Arc::new(AtomicBool::new(false));
         let cpu0 = cpu_seconds();
@@ -189,7 +266,7 @@ fn receiving(suits: usize, pairs: usize, seconds: f64) -> Result<()> {
         let mvn = std::thread::spawn(move || emit_mvn(&tm, &mcfg, &sm));
         let og = std::thread::spawn(move || emit_opengo(&to, &ocfg, &so));
         let rm = tokio::spawn(receive_mvn(mvn_rx, done.clone()));
-        let ro = tokio::spawn(receive_opengo(og_rx, done.clone()));
+        let ro = tokio::spawn(receive_opengo(og_rx, times, done.clone()));
         let mvn_report = tokio::task::spawn_blocking(move || mvn.join()).await?.map_err(|_| anyhow::anyhow!("MVN emitter panicked"))??;
         let og_report = tokio::task::spawn_blocking(move || og.join()).await?.map_err(|_| anyhow::anyhow!("OpenGo emitter panicked"))??;
         done.store(true, std::sync::atomic::Ordering::Relaxed);
@@ -198,35 +275,53 @@ fn receiving(suits: usize, pairs: usize, seconds: f64) -> Result<()> {
         let cpu = cpu_seconds().zip(cpu0).map(|(a, b)| a - b);
         let expected_poses = mvn_report.samples * suits as u64;
         let expected_rows = og_report.samples * pairs as u64;
-        let mut lm = latencies_ms(&m, mvn_report.start_utc_ns, 0.0);
-        let mut lo = latencies_ms(&o, og_report.start_utc_ns, t0);
-        println!(
-            "{suits} suits at 240 Hz (MXTP02 + MXTP25) and {pairs} insole pairs at 100 Hz on loopback for {seconds:.0} s:"
-        );
-        println!(
-            "  MVN:    {} of {expected_poses} poses, lost {}, malformed {}; latency p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms",
-            m.arrivals.len(),
-            m.counters.lost,
-            m.counters.malformed,
-            percentile(&mut lm, 0.5),
-            percentile(&mut lm, 0.99),
-            percentile(&mut lm, 1.0)
-        );
-        println!(
-            "  OpenGo: {} of {expected_rows} samples, lost {}, malformed {}; latency p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms",
-            o.arrivals.len(),
-            o.counters.lost,
-            o.counters.malformed,
-            percentile(&mut lo, 0.5),
-            percentile(&mut lo, 0.99),
-            percentile(&mut lo, 1.0)
-        );
-        if let Some(cpu) = cpu {
+        let (lm, um) = latencies_ms(&m, &mvn_sends.take());
+        let (lo, uo) = latencies_ms(&o, &og_sends.take());
+        anyhow::ensure!(um + uo == 0, "{um} MVN and {uo} OpenGo arrivals match no datagram the emitters sent");
+        let protocol = |seen: &Seen, expected: u64, l: Vec<f64>| Protocol {
+            received: seen.arrivals.len(),
+            expected,
+            lost: seen.counters.lost,
+            malformed: seen.counters.malformed,
+            latency: latency(l),
+        };
+        let (pm, po) = (protocol(&m, expected_poses, lm), protocol(&o, expected_rows, lo));
+        let cpu_percent = cpu.map(|c| 100.0 * c / wall_s);
+        let datagrams_per_s = (mvn_report.datagrams + og_report.datagrams) as f64 / wall_s;
+        if json {
             println!(
-                "  CPU (emitters and receivers together): {:.0} % of one core ({:.0} datagrams/s)",
-                100.0 * cpu / wall_s,
-                (mvn_report.datagrams + og_report.datagrams) as f64 / wall_s
+                "{}",
+                serde_json::json!({
+                    "suits": suits,
+                    "pairs": pairs,
+                    "seconds": seconds,
+                    "mvn": pm,
+                    "opengo": po,
+                    "cpu_percent_of_one_core": cpu_percent,
+                    "datagrams_per_s": datagrams_per_s,
+                })
             );
+        } else {
+            println!(
+                "{suits} suits at 240 Hz (MXTP02 + MXTP25) and {pairs} insole pairs at 100 Hz on loopback for {seconds:.0} s; latency from the emitter's write of each datagram to the receiver's stamp (one monotonic clock):"
+            );
+            for (name, p, what) in [("MVN:   ", &pm, "poses"), ("OpenGo:", &po, "samples")] {
+                println!(
+                    "  {name} {} of {} {what}, lost {}, malformed {}; latency p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+                    p.received,
+                    p.expected,
+                    p.lost,
+                    p.malformed,
+                    p.latency.p50_ms,
+                    p.latency.p99_ms,
+                    p.latency.max_ms
+                );
+            }
+            if let Some(cpu) = cpu_percent {
+                println!(
+                    "  CPU (emitters and receivers together): {cpu:.0} % of one core ({datagrams_per_s:.0} datagrams/s)"
+                );
+            }
         }
         anyhow::ensure!(
             m.arrivals.len() as u64 == expected_poses && o.arrivals.len() as u64 == expected_rows,
@@ -245,10 +340,13 @@ fn cpu_seconds() -> Option<f64> {
     Some(ticks / 100.0)
 }
 
-pub fn run(suits: usize, pairs: usize, seconds: f64, datagrams: u64) -> Result<()> {
-    parsing(datagrams.max(1000))?;
+/// With `json`, the loopback part only, as one JSON object.
+pub fn run(suits: usize, pairs: usize, seconds: f64, datagrams: u64, json: bool) -> Result<()> {
+    if !json {
+        parsing(datagrams.max(1000))?;
+    }
     if seconds > 0.0 {
-        receiving(suits.max(1), pairs.max(1), seconds)?;
+        receiving(suits.max(1), pairs.max(1), seconds, json)?;
     }
     Ok(())
 }

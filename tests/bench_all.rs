@@ -52,4 +52,70 @@ fn bench_all_writes_every_benchmark_into_one_markdown_file() {
     assert!(text.contains("flex (fused)"), "{text}");
     assert_eq!(text.matches("```text\n").count(), 8);
     assert!(!text.contains("Failed ("), "{text}");
+    // No figure that was not measured in this run: no literal anchor, and no
+    // ratio to PyTorch without a PyTorch run (`--pytorch PYTHON`).
+    for quoted in ["70-150", "PyTorch (anchor", "x PyTorch"] {
+        assert!(!text.contains(quoted), "{quoted:?} in\n{text}");
+    }
+    // The committed BENCHMARKS.md is this program's output whole: the same
+    // text as the file just written but for the figures (the code blocks),
+    // the header's values and each section's command and time; nothing
+    // spliced in by hand.
+    let committed =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/BENCHMARKS.md")).unwrap();
+    assert!(committed.contains("\n- build: release\n"), "{committed}");
+    assert!(!committed.contains("- sizes: `--quick`"), "{committed}");
+    assert_eq!(
+        skeleton(&committed),
+        skeleton(&text),
+        "BENCHMARKS.md is not what `underfoot bench all --markdown BENCHMARKS.md` writes: rerun it"
+    );
+}
+
+/// A BENCHMARKS.md without what differs from run to run.
+fn skeleton(md: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut in_block = false;
+    for line in md.lines() {
+        if in_block {
+            if line == "```" {
+                in_block = false;
+                out.push(line.to_string());
+            }
+            continue;
+        }
+        if line.starts_with("```") {
+            in_block = true;
+            out.push(line.to_string());
+            continue;
+        }
+        if line.starts_with("- sizes: ") {
+            continue;
+        }
+        if let Some(key) = [
+            "- commit: ",
+            "- date: ",
+            "- machine: ",
+            "- build: ",
+            "- command: ",
+        ]
+        .into_iter()
+        .find(|k| line.starts_with(k))
+        {
+            out.push(key.to_string());
+            continue;
+        }
+        // "`underfoot bench NAME ARGS` (N s)", and nothing else on the line.
+        let command = line.strip_prefix("`underfoot bench ").and_then(|rest| {
+            let (cmd, time) = rest.split_once("` (")?;
+            let secs = time.strip_suffix(" s)")?;
+            (secs.parse::<u64>().is_ok() && !cmd.contains('`'))
+                .then(|| cmd.split_whitespace().next().unwrap_or("").to_string())
+        });
+        match command {
+            Some(name) => out.push(format!("`underfoot bench {name} ...` (N s)")),
+            None => out.push(line.to_string()),
+        }
+    }
+    out
 }

@@ -11,5 +11,5 @@ pub mod pace;
 pub use impair::{Impairer, Impairments, Injected};
 pub use mvn::{EmitterReport, MvnEmitterConfig, MvnExtras, emit_mvn};
 pub use opengo::{OpenGoEmitterConfig, emit_opengo};
-pub use pace::Pacer;
+pub use pace::{Pacer, SendLog, Sent};
 pub mod xbus;

@@ -15,7 +15,7 @@ use underfoot_drivers::mvn_stream::{
 use underfoot_drivers::{SEGMENT_COUNT, Segment};
 
 use super::impair::{Impairer, Impairments, Injected};
-use super::pace::Pacer;
+use super::pace::{Pacer, SendLog, Sent};
 use crate::pose::Pose;
 use crate::take::Take;
 
@@ -45,6 +45,9 @@ pub struct MvnEmitterConfig {
     /// Fragment messages above this many payload bytes.
     pub max_payload: usize,
     pub impair: Impairments,
+    /// Where to record when each pose (02) went out, per sender and
+    /// character (`None`: not recorded).
+    pub sends: Option<SendLog>,
 }
 
 impl MvnEmitterConfig {
@@ -60,6 +63,7 @@ impl MvnEmitterConfig {
             fingers: false,
             max_payload: 1400,
             impair: Impairments::default(),
+            sends: None,
         }
     }
 }
@@ -320,6 +324,8 @@ pub fn emit_mvn(
         start_utc_ns,
         ..EmitterReport::default()
     };
+    let mut sent: Vec<Sent> = Vec::new();
+    let characters = usize::from(cfg.characters_per_sender.max(1));
     let at = |i: isize| take.pose(i as f64 / rate);
     let mut window: [Pose; 3] = [at(-1), at(0), at(1)];
     for i in 0..frames {
@@ -367,6 +373,15 @@ pub fn emit_mvn(
                         encoder
                             .encode(&h, body, cfg.max_payload, |d| packets.push(d.to_vec()))
                             .map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e))?;
+                        if let Some(log) = &cfg.sends
+                            && body.message_type() == MessageType::PoseQuaternion
+                        {
+                            sent.push(Sent {
+                                sample: u64::from(h.sample_counter),
+                                sender: s * characters + usize::from(character),
+                                at_s: log.now_s(),
+                            });
+                        }
                         if per_sample && !cfg.impair.is_none() {
                             // A message's fragments share its fate.
                             let imp = faults[s].get(character, body.message_type());
@@ -401,6 +416,9 @@ pub fn emit_mvn(
     }
     for f in &faults {
         report.injected.add(&f.injected());
+    }
+    if let Some(log) = &cfg.sends {
+        log.extend(sent);
     }
     report.wall_s = pace.start().elapsed().as_secs_f64();
     Ok(report)

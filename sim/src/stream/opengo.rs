@@ -13,7 +13,7 @@ use underfoot_drivers::opengo::{
 
 use super::impair::{Impairer, Impairments};
 use super::mvn::{EmitterReport, Sink};
-use super::pace::Pacer;
+use super::pace::{Pacer, SendLog, Sent};
 use crate::take::Take;
 
 #[derive(Clone, Debug)]
@@ -25,6 +25,9 @@ pub struct OpenGoEmitterConfig {
     pub senders: usize,
     pub layout: UdpLayout,
     pub impair: Impairments,
+    /// Where to record when each row went out, per sender (`None`: not
+    /// recorded).
+    pub sends: Option<SendLog>,
 }
 
 impl OpenGoEmitterConfig {
@@ -36,6 +39,7 @@ impl OpenGoEmitterConfig {
             senders: 1,
             layout: UdpLayout::all_channels(),
             impair: Impairments::default(),
+            sends: None,
         }
     }
 }
@@ -107,6 +111,7 @@ pub fn emit_opengo(
         ..EmitterReport::default()
     };
     let mut datagram = Vec::with_capacity(512);
+    let mut sent: Vec<Sent> = Vec::new();
     for j in 0..rows {
         if stop.load(Ordering::Relaxed) {
             break;
@@ -116,7 +121,14 @@ pub fn emit_opengo(
         // On the suit's timeline, as a real app streams: emitters started
         // together then send a take's moments together.
         pace.wait(take.schedule.app.to_suit(sample.time_s));
-        for (sink, imp) in sinks.iter_mut().zip(&mut faults) {
+        for (k, (sink, imp)) in sinks.iter_mut().zip(&mut faults).enumerate() {
+            if let Some(log) = &cfg.sends {
+                sent.push(Sent {
+                    sample: j as u64,
+                    sender: k,
+                    at_s: log.now_s(),
+                });
+            }
             if cfg.impair.is_none() {
                 sink.send(&datagram)?;
                 report.datagrams += 1;
@@ -133,6 +145,9 @@ pub fn emit_opengo(
     }
     for f in &faults {
         report.injected.add(&f.injected);
+    }
+    if let Some(log) = &cfg.sends {
+        log.extend(sent);
     }
     report.wall_s = pace.start().elapsed().as_secs_f64();
     Ok(report)
