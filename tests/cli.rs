@@ -1,6 +1,5 @@
 //! End-to-end tests of the `underfoot` program.
 
-use std::path::PathBuf;
 use std::process::Command;
 
 use serde_json::Value;
@@ -17,16 +16,12 @@ fn underfoot(args: &[&str]) -> (bool, String, String) {
     )
 }
 
+/// The fixture `rel` of the running test, or None where it skips (see `underfoot_external`).
 fn fixture(rel: &str) -> Option<String> {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/fixtures")
-        .join(rel);
-    if p.exists() {
-        Some(p.display().to_string())
-    } else {
-        eprintln!("skipped: fixture {} is absent", p.display());
-        None
-    }
+    underfoot_external::needs!()
+        .fixture(rel)
+        .check()
+        .map(|ext| ext.fixture(rel).display().to_string())
 }
 
 #[test]
@@ -295,9 +290,15 @@ fn sync_aligns_a_simulated_take_and_reports_json() {
         "--plot",
         plot.to_str().unwrap(),
     ]);
-    if !ok && err.contains("needs a TrueType font") {
-        eprintln!("skipped the plot: {err}");
-    } else {
+    // The plot's labels need a TrueType font (.ci/run installs fonts-dejavu-core).
+    let no_font = !ok && err.contains("needs a TrueType font");
+    if underfoot_external::Needs::named(
+        "cli::sync_aligns_a_simulated_take_and_reports_json (--plot)",
+    )
+    .that(!no_font, err.trim())
+    .check()
+    .is_some()
+    {
         assert!(ok, "{err}");
         let png = std::fs::read(&plot).unwrap();
         assert_eq!(&png[1..4], b"PNG");

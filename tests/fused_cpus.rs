@@ -3,7 +3,8 @@
 //! generic ones on ndarray, outputs and every gradient within 1e-5) runs here
 //! natively and under QEMU's user-mode emulation of a Haswell (AVX2 + FMA, no
 //! AVX-512) and of a plain x86-64 (SSE2 only). Skips, saying why, where
-//! `qemu-x86_64` is absent (`.ci/run` installs Debian's qemu-user).
+//! `qemu-x86_64` is absent (`.ci/run` installs Debian's qemu-user; under
+//! `UNDERFOOT_REQUIRE_EXTERNAL=1` its absence fails).
 
 use std::process::Command;
 
@@ -38,9 +39,12 @@ fn the_fused_layers_agree_natively() {
 #[cfg(target_arch = "x86_64")]
 #[test]
 fn the_fused_layers_agree_on_cpus_without_avx512() {
-    let qemu = Command::new("qemu-x86_64").arg("--version").output();
-    if !qemu.is_ok_and(|o| o.status.success()) {
-        eprintln!("skipped: qemu-x86_64 (Debian's qemu-user) is not installed");
+    let needs = underfoot_external::needs!().tool(
+        "qemu-x86_64",
+        &["--version"],
+        "install Debian's qemu-user (.ci/run does)",
+    );
+    if needs.check().is_none() {
         return;
     }
     for (cpu, kernels) in [("Haswell", "AVX2+FMA"), ("qemu64", "scalar (no AVX2)")] {

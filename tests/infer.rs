@@ -22,16 +22,17 @@ fn underfoot(args: &[&str]) -> (bool, String, String) {
 
 #[test]
 fn imported_checkpoint_infers_on_an_mvnx_file() {
-    if !common::python_has("numpy", "numpy") {
+    let Some(ext) = underfoot_external::needs!().python(&["numpy"]).check() else {
         return;
-    }
+    };
     let dir = tempfile::tempdir().unwrap();
     let p = |s: &str| dir.path().join(s).display().to_string();
     let script = concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/tests/python/torch_checkpoint.py"
     );
-    let o = Command::new("python3")
+    let o = ext
+        .python()
         .args([
             script,
             &p("model.pt"),

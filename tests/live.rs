@@ -1,7 +1,6 @@
 //! The live-device commands end to end: `sim stream` plays a simulated take
 //! as device traffic on loopback or a pseudo-terminal, `listen` prints it.
 
-use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
@@ -188,27 +187,32 @@ fn listen_opengo_reads_both_sides_and_counts_injected_loss() {
     assert!(report["injected"]["dropped"].as_u64().unwrap() >= lost);
 }
 
-fn fixture(rel: &str) -> Option<PathBuf> {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/fixtures")
-        .join(rel);
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!("skipped: fixture {} is absent", p.display());
-        None
-    }
+#[test]
+fn inspect_xbus_needs_messages() {
+    let (ok, _, err) = run(&["inspect", "--format", "xbus", "Cargo.toml"]);
+    assert!(!ok);
+    assert!(err.contains("--messages"), "{err}");
 }
 
 #[test]
 fn inspect_xbus_messages_prints_the_golden_hex_and_json() {
+    const FILES: [&str; 4] = [
+        "xbus/1/output.bin",
+        "xbus/1/messages.golden",
+        "xbus/2/output.bin",
+        "xbus/2/messages.golden",
+    ];
+    let Some(ext) = FILES
+        .iter()
+        .fold(underfoot_external::needs!(), |n, f| n.fixture(f))
+        .check()
+    else {
+        return;
+    };
     for set in ["1", "2"] {
-        let Some(bin_path) = fixture(&format!("xbus/{set}/output.bin")) else {
-            return;
-        };
+        let bin_path = ext.fixture(&format!("xbus/{set}/output.bin"));
         let golden =
-            std::fs::read_to_string(fixture(&format!("xbus/{set}/messages.golden")).unwrap())
-                .unwrap();
+            std::fs::read_to_string(ext.fixture(&format!("xbus/{set}/messages.golden"))).unwrap();
         let path = bin_path.display().to_string();
         let (ok, out, err) = run(&["inspect", "--format", "xbus", &path, "--messages"]);
         assert!(ok, "{err}");
@@ -225,9 +229,6 @@ fn inspect_xbus_messages_prints_the_golden_hex_and_json() {
         );
         assert_eq!(first["utc_time"]["year"], 2019);
     }
-    let (ok, _, err) = run(&["inspect", "--format", "xbus", "Cargo.toml"]);
-    assert!(!ok);
-    assert!(err.contains("--messages"), "{err}");
 }
 
 #[test]

@@ -11,7 +11,6 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use common::f32s;
 
@@ -22,20 +21,8 @@ use underfoot_sim::activity::Activity;
 use underfoot_sim::session::session_subjects;
 use underfoot_sim::take::{Take, TakeConfig};
 
-/// The published checkpoint, or None (with the reason printed) where the
-/// fixtures are absent.
-fn published_tar() -> Option<PathBuf> {
-    let root = std::env::var("UNDERFOOT_FIXTURES").map_or_else(
-        |_| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/fixtures"),
-        PathBuf::from,
-    );
-    let path = root.join("underpressure/pretrained.tar");
-    if !path.exists() {
-        eprintln!("skipped: {} is absent", path.display());
-        return None;
-    }
-    Some(path)
-}
+/// Where the fixtures keep the published checkpoint.
+const TAR: &str = "underpressure/pretrained.tar";
 
 /// `underfoot import-torch TAR --out DIR/psi.bpk`, as a user runs it.
 fn import(tar: &Path, dir: &Path) -> PathBuf {
@@ -47,10 +34,6 @@ fn import(tar: &Path, dir: &Path) -> PathBuf {
         &ck.display().to_string(),
     ]);
     ck
-}
-
-fn fixture() -> Option<PathBuf> {
-    published_tar().filter(|_| common::python_has("numpy", "numpy"))
 }
 
 /// Raw global positions at 100 Hz of a simulated run (fast motion, far from
@@ -73,7 +56,14 @@ fn positions(frames: usize) -> Vec<f32> {
 
 #[test]
 fn imported_checkpoint_equals_the_published_network_on_raw_positions() {
-    let Some(tar) = fixture() else { return };
+    let Some(ext) = underfoot_external::needs!()
+        .fixture(TAR)
+        .python(&["numpy"])
+        .check()
+    else {
+        return;
+    };
+    let tar = ext.fixture(TAR);
     let dir = tempfile::tempdir().unwrap();
     let ck = import(&tar, dir.path());
     let device = Backend::Flex.device();
@@ -90,7 +80,8 @@ fn imported_checkpoint_equals_the_published_network_on_raw_positions() {
         let (inp, out) = (dir.path().join("in.f32"), dir.path().join("out.f32"));
         let bytes: Vec<u8> = x.iter().flat_map(|v| v.to_le_bytes()).collect();
         std::fs::write(&inp, bytes).unwrap();
-        let o = Command::new("python3")
+        let o = ext
+            .python()
             .arg(script)
             .arg(&tar)
             .arg(&inp)
@@ -166,7 +157,10 @@ fn the_published_checkpoint_leaves_a_clean_walk_nearly_unchanged() {
     // contacts, 0.001 under the truth), and under those the cleanup raises the
     // footskate (0.26 m/s): pinning a swinging foot to one place and the final
     // smoothing's own steps both move feet.
-    let Some(tar) = published_tar() else { return };
+    let Some(ext) = underfoot_external::needs!().fixture(TAR).check() else {
+        return;
+    };
+    let tar = ext.fixture(TAR);
     let dir = tempfile::tempdir().unwrap();
     let ck = import(&tar, dir.path());
     let device = Backend::Flex.device().autodiff();

@@ -12,7 +12,6 @@
 mod common;
 
 use std::path::Path;
-use std::process::Command;
 
 use common::{f32s, underfoot};
 
@@ -41,9 +40,9 @@ fn published_sizes(raw: &Path) {
 
 #[test]
 fn build_equals_the_published_preprocessing() {
-    if !common::python_has("numpy", "numpy") {
+    let Some(ext) = underfoot_external::needs!().python(&["numpy"]).check() else {
         return;
-    }
+    };
     let dir = tempfile::tempdir().unwrap();
     let p = |s: &str| dir.path().join(s).display().to_string();
     let _ = underfoot(&[
@@ -73,7 +72,8 @@ fn build_equals_the_published_preprocessing() {
     for row in ds.takes() {
         let (subject, take) = (&row.subject, &row.take);
         let prefix = dir.path().join(format!("ref-{subject}-{take}"));
-        let o = Command::new("python3")
+        let o = ext
+            .python()
             .arg(script)
             .arg(dir.path().join("raw"))
             .args([subject, take])

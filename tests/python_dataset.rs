@@ -1,7 +1,8 @@
 //! A dataset we build reads in pyarrow and pandas without our code (hive
 //! partitions as one table, fixed-size lists, units in the metadata, splits),
 //! and so does an export of its training split.
-//! `.ci/run` installs pyarrow and pandas; elsewhere the test skips with the reason.
+//! `.ci/run` installs pyarrow and pandas; elsewhere the test skips with the reason
+//! (fails under `UNDERFOOT_REQUIRE_EXTERNAL=1`).
 
 use std::process::Command;
 
@@ -9,15 +10,12 @@ const SCRIPT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/read_dat
 
 #[test]
 fn pyarrow_reads_the_dataset() {
-    let probe = Command::new("python3")
-        .args(["-c", "import pyarrow, pandas"])
-        .output();
-    if !matches!(&probe, Ok(o) if o.status.success()) {
-        eprintln!(
-            "skipped: python3 with pyarrow and pandas is not available (pip install pyarrow pandas)"
-        );
+    let Some(ext) = underfoot_external::needs!()
+        .python(&["pyarrow", "pandas"])
+        .check()
+    else {
         return;
-    }
+    };
     let raw = tempfile::tempdir().unwrap();
     let out = tempfile::tempdir().unwrap();
     let bin = env!("CARGO_BIN_EXE_underfoot");
@@ -69,7 +67,8 @@ fn pyarrow_reads_the_dataset() {
     run(&[
         "export", out_s, "--split", "train", "--out", npz_s, "--format", "npz",
     ]);
-    let o = Command::new("python3")
+    let o = ext
+        .python()
         .args([SCRIPT, out_s, export_s, npz_s, "S1"])
         .output()
         .unwrap();

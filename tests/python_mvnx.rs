@@ -1,6 +1,7 @@
 //! The MVNX files we write read back in the published Python parser `mvnx`
 //! (PyPI, Alex Harston), which indexes children by position. `.ci/run` installs
-//! it; elsewhere the test skips with the reason.
+//! it; elsewhere the test skips with the reason (fails under
+//! `UNDERFOOT_REQUIRE_EXTERNAL=1`).
 
 use std::process::Command;
 
@@ -14,11 +15,9 @@ print(len(m.time), m.time[1], m.position[1][2])
 
 #[test]
 fn python_mvnx_reads_our_files() {
-    let probe = Command::new("python3").args(["-c", "import mvnx"]).output();
-    if !matches!(&probe, Ok(o) if o.status.success()) {
-        eprintln!("skipped: python3 with the `mvnx` package is not available (pip install mvnx)");
+    let Some(ext) = underfoot_external::needs!().python(&["mvnx"]).check() else {
         return;
-    }
+    };
     let dir = tempfile::tempdir().unwrap();
     let run = Command::new(env!("CARGO_BIN_EXE_underfoot"))
         .args([
@@ -42,7 +41,8 @@ fn python_mvnx_reads_our_files() {
         String::from_utf8_lossy(&run.stderr)
     );
     let file = dir.path().join("S1/xsens.mvnx/walk_1.mvnx");
-    let out = Command::new("python3")
+    let out = ext
+        .python()
         .args(["-c", SCRIPT, file.to_str().unwrap()])
         .output()
         .unwrap();

@@ -156,25 +156,18 @@ fn not_an_mcap_file_is_a_clear_error() {
 #[test]
 fn the_python_mcap_library_reads_our_logs() {
     use sha2::{Digest, Sha256};
-    let probe = std::process::Command::new("python3")
-        .args(["-c", "import mcap, zstandard, lz4"])
-        .output();
-    if !matches!(&probe, Ok(o) if o.status.success()) {
-        eprintln!(
-            "skipped: python3 with mcap, zstandard and lz4 is not available (pip install mcap zstandard lz4)"
-        );
+    let Some(ext) = underfoot_external::needs!()
+        .python(&["mcap", "zstandard", "lz4"])
+        .check()
+    else {
         return;
-    }
+    };
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/python/read_mcap.py");
     for c in [Compression::Zstd, Compression::Lz4] {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("t1.mcap");
         write_log(&path, 300, 40, true, c);
-        let o = std::process::Command::new("python3")
-            .arg(script)
-            .arg(&path)
-            .output()
-            .unwrap();
+        let o = ext.python().arg(script).arg(&path).output().unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
         assert_eq!(v["profile"], "underfoot");

@@ -1,5 +1,6 @@
 //! Conformance on real vendor files from `../shared/fixtures` (next to the
-//! workspace). Each test skips, saying why, where the folder is absent.
+//! workspace; `UNDERFOOT_FIXTURES` elsewhere). Each test skips, saying why,
+//! where its file is absent, and fails instead under `UNDERFOOT_REQUIRE_EXTERNAL=1`.
 
 use std::path::PathBuf;
 
@@ -8,20 +9,13 @@ use underfoot_drivers::mvnx::{Element, FrameType, MvnxReader, read_mvnx};
 use underfoot_drivers::opengo::{GapFill, Quantity, gaps, read_opengo};
 use underfoot_drivers::{Segment, Side};
 
+/// The fixture `rel` of the running test, or None where it skips (see
+/// `underfoot_external`).
 fn fixture(rel: &str) -> Option<PathBuf> {
-    let root = std::env::var_os("UNDERFOOT_FIXTURES")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/fixtures"));
-    let path = root.join(rel);
-    if path.exists() {
-        Some(path)
-    } else {
-        eprintln!(
-            "skipped: fixture {} is absent (set UNDERFOOT_FIXTURES to the fixtures folder)",
-            path.display()
-        );
-        None
-    }
+    underfoot_external::needs!()
+        .fixture(rel)
+        .check()
+        .map(|ext| ext.fixture(rel))
 }
 
 #[test]

@@ -1,5 +1,6 @@
 //! Xbus against real captures (einride/xsens-go's test data, in the shared
-//! fixtures; skipped with a message where absent) and property tests of the
+//! fixtures; skipped with a message where absent, failed under
+//! `UNDERFOOT_REQUIRE_EXTERNAL=1`) and property tests of the
 //! framing and the number formats.
 
 use std::fs;
@@ -14,17 +15,14 @@ use underfoot_drivers::xbus::{
     format_output_config, message_id,
 };
 
+/// The fixtures' Xbus folder (its captures `1` and `2`), or None where the
+/// running test skips (see `underfoot_external`).
 fn fixture_dir() -> Option<PathBuf> {
-    let dir = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/fixtures/xbus"
-    ));
-    if dir.join("1/output.bin").is_file() {
-        Some(dir)
-    } else {
-        eprintln!("skipped: no Xbus fixtures at {}", dir.display());
-        None
-    }
+    underfoot_external::needs!()
+        .fixture("xbus/1")
+        .fixture("xbus/2")
+        .check()
+        .map(|ext| ext.fixture("xbus"))
 }
 
 /// Every message of a capture as hex lines, fed in awkward chunks, with the

@@ -3,7 +3,6 @@
 //! equals the script's independent numpy forward pass to 1e-5 on both backends.
 
 use std::path::Path;
-use std::process::Command;
 
 use burn::tensor::{Tensor, TensorData};
 use underfoot_models::Backend;
@@ -14,15 +13,10 @@ const SCRIPT: &str = concat!(
     "/../tests/python/torch_checkpoint.py"
 );
 
-fn numpy_available() -> bool {
-    let ok = Command::new("python3")
-        .args(["-c", "import numpy"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !ok {
-        eprintln!("skipped: python3 with numpy is not available (pip install numpy)");
-    }
-    ok
+/// The Python that writes the checkpoint, or None where the running test
+/// skips (see `underfoot_external`).
+fn numpy() -> Option<underfoot_external::Found> {
+    underfoot_external::needs!().python(&["numpy"]).check()
 }
 
 fn f32s(path: &Path) -> Vec<f32> {
@@ -34,6 +28,7 @@ fn f32s(path: &Path) -> Vec<f32> {
 }
 
 fn write_checkpoint(
+    ext: &underfoot_external::Found,
     dir: &Path,
     frames: usize,
     wrong: bool,
@@ -54,7 +49,7 @@ fn write_checkpoint(
     if wrong {
         args.push("--wrong-shape".into());
     }
-    let o = Command::new("python3").args(&args).output().unwrap();
+    let o = ext.python().args(&args).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let r = if wrong { vec![] } else { f32s(&reference) };
     (pt, f32s(&inp), r)
@@ -62,12 +57,10 @@ fn write_checkpoint(
 
 #[test]
 fn imported_weights_reproduce_the_reference_forward_pass() {
-    if !numpy_available() {
-        return;
-    }
+    let Some(ext) = numpy() else { return };
     let dir = tempfile::tempdir().unwrap();
     let frames = 60;
-    let (pt, input, reference) = write_checkpoint(dir.path(), frames, false);
+    let (pt, input, reference) = write_checkpoint(&ext, dir.path(), frames, false);
     assert_eq!(reference.len(), frames * 32);
     for backend in Backend::ALL {
         let device = backend.device();
@@ -88,18 +81,22 @@ fn imported_weights_reproduce_the_reference_forward_pass() {
 }
 
 #[test]
-fn a_wrong_file_is_a_clear_error() {
-    if !numpy_available() {
-        return;
-    }
+fn a_checkpoint_of_another_network_is_a_clear_error() {
+    let Some(ext) = numpy() else { return };
     let dir = tempfile::tempdir().unwrap();
     let device = Backend::Flex.device();
-    let (pt, _, _) = write_checkpoint(dir.path(), 10, true);
+    let (pt, _, _) = write_checkpoint(&ext, dir.path(), 10, true);
     let e = import_torch(&pt, Some("model"), &device)
         .unwrap_err()
         .to_string();
     assert!(e.contains("does not match UnderPressure's network"), "{e}");
     assert!(e.contains("22") || e.contains("head"), "{e}");
+}
+
+#[test]
+fn a_junk_or_absent_file_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let device = Backend::Flex.device();
     let junk = dir.path().join("junk.pt");
     std::fs::write(&junk, b"not a zip archive at all").unwrap();
     let e = import_torch(&junk, Some("model"), &device)

@@ -1,6 +1,6 @@
-//! What the end-to-end tests share: running the program, asking whether a
-//! Python package is there (skipping with the reason when not), and reading
-//! the raw little-endian files the Python references write.
+//! What the end-to-end tests share: running the program and reading the raw
+//! little-endian files the Python references write. Whether a test that needs
+//! Python or the fixtures runs is `underfoot_external`'s to say.
 
 #![allow(dead_code)]
 
@@ -19,19 +19,6 @@ pub fn underfoot(args: &[&str]) -> String {
         String::from_utf8_lossy(&o.stderr)
     );
     String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-/// Whether python3 imports `modules` (e.g. "numpy"); prints why a test skips
-/// when it does not.
-pub fn python_has(modules: &str, install: &str) -> bool {
-    let ok = Command::new("python3")
-        .args(["-c", &format!("import {modules}")])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !ok {
-        eprintln!("skipped: python3 with {modules} is not available (pip install {install})");
-    }
-    ok
 }
 
 /// A file of little-endian float32 values.

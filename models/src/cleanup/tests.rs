@@ -510,21 +510,13 @@ fn contacts_of_the_wrong_length_are_refused() {
     );
 }
 
-/// numpy is there to run the published formulas; None (with the reason
-/// printed) otherwise.
-fn numpy() -> Option<std::path::PathBuf> {
+/// The published formulas' script and the Python (with numpy) that runs it,
+/// or None where the test skips (see `underfoot_external`).
+fn numpy() -> Option<(std::path::PathBuf, underfoot_external::Found)> {
     let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../tests/python/published_footskate.py");
-    let ok = std::process::Command::new("python3")
-        .args(["-c", "import numpy"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !ok {
-        eprintln!(
-            "skipped: python3 with numpy is needed for the published formulas (pip install numpy)"
-        );
-    }
-    ok.then_some(script)
+    let ext = underfoot_external::needs!().python(&["numpy"]).check()?;
+    Some((script, ext))
 }
 
 #[test]
@@ -535,7 +527,9 @@ fn the_cleanup_matches_the_published_formulas_in_numpy() {
     // quaternion, trajectory and contact losses at moved parameters, the
     // MSLE and the final smoothing's Gaussian average. Tolerances: positions
     // 2e-5 m and losses 1e-4 relative (our f32 tensors against f64).
-    let Some(script) = numpy() else { return };
+    let Some((script, ext)) = numpy() else {
+        return;
+    };
     let device = ad();
     let (motion, contacts, _) = walk(0.4);
     let frames = motion.frames;
@@ -582,7 +576,8 @@ fn the_cleanup_matches_the_published_formulas_in_numpy() {
     let dir = tempfile::tempdir().unwrap();
     let (inp, outp) = (dir.path().join("in.json"), dir.path().join("out.json"));
     std::fs::write(&inp, input.to_string()).unwrap();
-    let o = std::process::Command::new("python3")
+    let o = ext
+        .python()
         .arg(&script)
         .arg(&inp)
         .arg(&outp)
