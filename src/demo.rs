@@ -128,11 +128,17 @@ pub struct DemoConfig {
     pub baselines: BaselineSection,
     pub cleanup: crate::demo_cleanup::CleanupSection,
     pub eval: EvalSection,
+    /// The configuration's text as read, written into the report.
+    #[serde(skip)]
+    pub text: String,
 }
 
 impl DemoConfig {
     pub fn parse(text: &str, name: &str) -> Result<DemoConfig> {
-        toml::from_str(text).with_context(|| format!("{name}: not a demo configuration"))
+        let mut cfg: DemoConfig =
+            toml::from_str(text).with_context(|| format!("{name}: not a demo configuration"))?;
+        cfg.text = text.to_string();
+        Ok(cfg)
     }
 
     pub fn session(&self) -> Result<SessionConfig> {
@@ -356,8 +362,9 @@ pub fn run_demo(cfg: &DemoConfig, dir: &Path) -> Result<DemoOutcome> {
         )?;
     }
     md.push_str(&format!(
-        "\n## Configuration\n\n```toml\n{}```\n\nThe whole demo took {:.0} s.\n",
-        DEFAULT_CONFIG,
+        "\n## Configuration\n\n```toml\n{}{}```\n\nThe whole demo took {:.0} s.\n",
+        cfg.text,
+        if cfg.text.ends_with('\n') { "" } else { "\n" },
         start.elapsed().as_secs_f64()
     ));
     std::fs::write(&report, md)?;

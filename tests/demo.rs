@@ -153,6 +153,13 @@ fn the_demo_chain_runs_end_to_end() {
     assert!(out.path().join("f1_footskate.png").exists());
     let md = std::fs::read_to_string(out.path().join("report.md")).unwrap();
     assert!(md.contains("## Robustness to footskate"), "{md}");
+    // The configuration section is the file given with --config, not the
+    // embedded defaults.
+    let given = std::fs::read_to_string(config).unwrap();
+    assert!(
+        md.contains(&format!("## Configuration\n\n```toml\n{given}")),
+        "the report's configuration is not {config}:\n{md}"
+    );
     assert!(md.contains("![f1_footskate.png](f1_footskate.png)"), "{md}");
     assert!(
         md.contains("| OT (thresholds) |") && md.contains("| Ours (Ψ) |"),
