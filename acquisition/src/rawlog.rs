@@ -11,11 +11,11 @@
 
 use std::collections::BTreeMap;
 use std::fs::{self, File};
-use std::io::{self, BufWriter, Seek, SeekFrom, Write};
+use std::io::{self, BufReader, BufWriter, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use mcap::read::{ChunkReader, LinearReader, Options};
+use mcap::read::ChunkReader;
 use mcap::records::{MessageHeader, Metadata, Record};
 use serde::Serialize;
 
@@ -352,150 +352,230 @@ pub struct ScanSummary {
     pub channels: Vec<ChannelInfo>,
 }
 
+/// Bytes read from the file at a time (the reader's buffer).
+const READ_BUFFER_BYTES: usize = 1 << 20;
+
+/// Schemas and channels seen so far, in file order.
+#[derive(Default)]
+struct Seen {
+    schemas: BTreeMap<u16, (String, String, Vec<u8>)>,
+    channels: Vec<ChannelInfo>,
+}
+
 /// Reads a take's log in file order up to its last whole chunk, calling
 /// `visit` with each message. A torn end (a crash mid-write) is not an
 /// error: it is where [`ScanSummary::stopped_by`] says reading stopped.
+///
+/// The file is streamed record by record through a buffered reader: what is
+/// held at once is one record (a chunk, compressed, and its records,
+/// decompressed), never the file, so a take of any length scans in the
+/// memory of its largest chunk.
 pub fn scan(
     path: &Path,
     mut visit: impl FnMut(&LoggedMessage<'_>),
 ) -> Result<ScanSummary, AcqError> {
-    let buf = fs::read(path).map_err(|e| AcqError::io(path, e))?;
+    let file = File::open(path).map_err(|e| AcqError::io(path, e))?;
+    let file_bytes = file.metadata().map_err(|e| AcqError::io(path, e))?.len();
+    let mut input = BufReader::with_capacity(READ_BUFFER_BYTES, file);
     let mut summary = ScanSummary {
-        file_bytes: buf.len() as u64,
+        file_bytes,
         ..ScanSummary::default()
     };
-    if buf.len() < 8 || &buf[..8] != mcap::MAGIC {
+    let mut magic = [0u8; 8];
+    let has_magic = file_bytes >= 8
+        && match input.read_exact(&mut magic) {
+            Ok(()) => true,
+            Err(e) if e.kind() == io::ErrorKind::UnexpectedEof => false,
+            Err(e) => return Err(read_error(path, 0, e)),
+        };
+    if !has_magic || magic != *mcap::MAGIC {
         return Err(AcqError::Mcap {
             path: path.to_path_buf(),
             what: "not an MCAP file (no magic at byte 0)".into(),
         });
     }
-    let mut schemas: BTreeMap<u16, (String, String, Vec<u8>)> = BTreeMap::new();
-    let mut channels: Vec<ChannelInfo> = Vec::new();
-    let reader = LinearReader::new_with_options(&buf, Options::IgnoreEndMagic.into())
-        .map_err(|e| map_mcap(path, e))?;
-    // The reader does not expose record boundaries: walk the framing (opcode,
-    // u64 length, body) beside it, one record per record it returns.
+    let mut seen = Seen::default();
+    // One record's body at a time; its capacity is reused.
+    let mut body: Vec<u8> = Vec::new();
     let mut offset: u64 = 8;
-    let mut handle = |rec: Record<'_>,
-                      summary: &mut ScanSummary,
-                      channels: &mut Vec<ChannelInfo>,
-                      schemas: &mut BTreeMap<u16, (String, String, Vec<u8>)>|
-     -> Result<(), String> {
-        match rec {
-            Record::Schema { header, data } => {
-                schemas.insert(header.id, (header.name, header.encoding, data.into_owned()));
-            }
-            // A channel record repeated (in the summary) is the same channel.
-            Record::Channel(c) if !channels.iter().any(|x| x.id == c.id) => {
-                let s = schemas.get(&c.schema_id);
-                channels.push(ChannelInfo {
-                    id: c.id,
-                    topic: c.topic,
-                    message_encoding: c.message_encoding,
-                    schema_name: s.map(|s| s.0.clone()),
-                    schema_encoding: s.map(|s| s.1.clone()),
-                    schema_data: s.map(|s| s.2.clone()),
-                    metadata: c.metadata,
-                });
-            }
-            Record::Message { header, data } => {
-                let Some(channel) = channels.iter().find(|c| c.id == header.channel_id) else {
-                    return Err(format!(
-                        "message on channel {} before its channel record",
-                        header.channel_id
-                    ));
-                };
-                summary.messages += 1;
-                summary.first_log_time_ns = Some(
-                    summary
-                        .first_log_time_ns
-                        .map_or(header.log_time, |t| t.min(header.log_time)),
-                );
-                summary.last_log_time_ns = Some(
-                    summary
-                        .last_log_time_ns
-                        .map_or(header.log_time, |t| t.max(header.log_time)),
-                );
-                visit(&LoggedMessage {
-                    channel,
-                    sequence: header.sequence,
-                    log_time_ns: header.log_time,
-                    publish_time_ns: header.publish_time,
-                    data: &data,
-                });
-            }
-            Record::Metadata(m) => summary.metadata.push((m.name, m.metadata)),
-            Record::Footer(_) => summary.complete = true,
-            _ => {}
+    // The framing is walked here (opcode, u64 length, body) with the checks
+    // mcap's own linear reader makes, so that a torn file stops where, and
+    // for the reason, it always did; each body is then parsed by mcap.
+    loop {
+        let remaining = file_bytes - offset;
+        if remaining == 0 {
+            break;
         }
-        Ok(())
-    };
-    for rec in reader {
-        let rec = match rec {
+        let stop = |summary: &mut ScanSummary, e: &dyn std::fmt::Display| {
+            summary.stopped_by = Some(format!("the record at byte {offset}: {e}"));
+        };
+        let mut head = [0u8; 9];
+        if remaining < head.len() as u64 {
+            stop(&mut summary, &mcap::McapError::UnexpectedEof);
+            break;
+        }
+        match input.read_exact(&mut head) {
+            Ok(()) => {}
+            // The file shrank under us: what is left is a torn end.
+            Err(e) if e.kind() == io::ErrorKind::UnexpectedEof => {
+                stop(&mut summary, &mcap::McapError::UnexpectedEof);
+                break;
+            }
+            Err(e) => return Err(read_error(path, offset, e)),
+        }
+        let opcode = head[0];
+        let len = u64::from_le_bytes(head[1..].try_into().expect("8 bytes"));
+        if len > file_bytes {
+            // A length no file this size can hold (a chunk whose header the
+            // writer never came back to fill in): nothing is allocated for it.
+            stop(
+                &mut summary,
+                &mcap::McapError::RecordTooLarge { opcode, len },
+            );
+            break;
+        }
+        if len > remaining - head.len() as u64 {
+            stop(&mut summary, &mcap::McapError::UnexpectedEof);
+            break;
+        }
+        body.clear();
+        match read_body(&mut input, len, &mut body) {
+            Ok(true) => {}
+            Ok(false) => {
+                stop(&mut summary, &mcap::McapError::UnexpectedEof);
+                break;
+            }
+            Err(e) => return Err(read_error(path, offset + head.len() as u64, e)),
+        }
+        let rec = match mcap::parse_record(opcode, &body) {
             Ok(r) => r,
             Err(e) => {
-                summary.stopped_by = Some(e.to_string());
+                stop(&mut summary, &e);
                 break;
             }
         };
-        let len = record_len(&buf, offset);
+        let fail = |what: String| AcqError::Mcap {
+            path: path.to_path_buf(),
+            what: format!("the record at byte {offset}: {what}"),
+        };
+        let footer = matches!(rec, Record::Footer(_));
         if let Record::Chunk { header, data } = rec {
             // A chunk is kept whole or not at all: its CRC covers it.
-            let mut inner = Vec::new();
             let reader = match ChunkReader::new(header, &data) {
                 Ok(r) => r,
                 Err(e) => {
-                    summary.stopped_by = Some(e.to_string());
+                    stop(&mut summary, &e);
                     break;
                 }
             };
+            let mut inner = Vec::new();
             let mut bad = None;
             for r in reader {
                 match r {
                     Ok(r) => inner.push(r),
                     Err(e) => {
-                        bad = Some(e.to_string());
+                        bad = Some(e);
                         break;
                     }
                 }
             }
             if let Some(e) = bad {
-                summary.stopped_by = Some(e);
+                stop(&mut summary, &e);
                 break;
             }
             summary.chunks += 1;
             for r in inner {
-                if let Err(e) = handle(r, &mut summary, &mut channels, &mut schemas) {
-                    return Err(AcqError::Mcap {
-                        path: path.to_path_buf(),
-                        what: e,
-                    });
-                }
+                handle_record(r, &mut summary, &mut seen, &mut visit).map_err(fail)?;
             }
-        } else if let Err(e) = handle(rec, &mut summary, &mut channels, &mut schemas) {
-            return Err(AcqError::Mcap {
-                path: path.to_path_buf(),
-                what: e,
-            });
+        } else {
+            handle_record(rec, &mut summary, &mut seen, &mut visit).map_err(fail)?;
         }
-        offset += len;
-        summary.readable_bytes = offset.min(summary.file_bytes);
+        offset += head.len() as u64 + len;
+        summary.readable_bytes = offset;
+        if footer {
+            // What follows the footer is its magic: the file is whole.
+            break;
+        }
     }
     if summary.complete {
         summary.readable_bytes = summary.file_bytes;
     }
-    summary.channels = channels;
+    summary.channels = seen.channels;
     Ok(summary)
 }
 
-/// Bytes the record at `offset` occupies: opcode, u64 length, body.
-fn record_len(buf: &[u8], offset: u64) -> u64 {
-    let at = offset as usize;
-    match buf.get(at + 1..at + 9) {
-        Some(b) => 9 + u64::from_le_bytes(b.try_into().expect("8 bytes")),
-        None => 0,
+/// Reads `len` bytes into `body`; false if the file ended first.
+fn read_body(input: &mut impl Read, len: u64, body: &mut Vec<u8>) -> io::Result<bool> {
+    // The length was checked against the file's size: this much is there.
+    body.reserve_exact(usize::try_from(len).map_err(io::Error::other)?);
+    let n = input.take(len).read_to_end(body)?;
+    Ok(n as u64 == len)
+}
+
+fn read_error(path: &Path, offset: u64, e: io::Error) -> AcqError {
+    AcqError::io(
+        path,
+        io::Error::new(e.kind(), format!("reading at byte {offset}: {e}")),
+    )
+}
+
+/// Takes one record (of the file, or of a chunk) into the summary; an error
+/// is a log that breaks the format's rules, not a torn end.
+fn handle_record(
+    rec: Record<'_>,
+    summary: &mut ScanSummary,
+    seen: &mut Seen,
+    visit: &mut impl FnMut(&LoggedMessage<'_>),
+) -> Result<(), String> {
+    match rec {
+        Record::Schema { header, data } => {
+            seen.schemas
+                .insert(header.id, (header.name, header.encoding, data.into_owned()));
+        }
+        // A channel record repeated (in the summary) is the same channel.
+        Record::Channel(c) if !seen.channels.iter().any(|x| x.id == c.id) => {
+            let s = seen.schemas.get(&c.schema_id);
+            seen.channels.push(ChannelInfo {
+                id: c.id,
+                topic: c.topic,
+                message_encoding: c.message_encoding,
+                schema_name: s.map(|s| s.0.clone()),
+                schema_encoding: s.map(|s| s.1.clone()),
+                schema_data: s.map(|s| s.2.clone()),
+                metadata: c.metadata,
+            });
+        }
+        Record::Message { header, data } => {
+            let Some(channel) = seen.channels.iter().find(|c| c.id == header.channel_id) else {
+                return Err(format!(
+                    "message on channel {} before its channel record",
+                    header.channel_id
+                ));
+            };
+            summary.messages += 1;
+            summary.first_log_time_ns = Some(
+                summary
+                    .first_log_time_ns
+                    .map_or(header.log_time, |t| t.min(header.log_time)),
+            );
+            summary.last_log_time_ns = Some(
+                summary
+                    .last_log_time_ns
+                    .map_or(header.log_time, |t| t.max(header.log_time)),
+            );
+            visit(&LoggedMessage {
+                channel,
+                sequence: header.sequence,
+                log_time_ns: header.log_time,
+                publish_time_ns: header.publish_time,
+                data: &data,
+            });
+        }
+        Record::Metadata(m) => summary.metadata.push((m.name, m.metadata)),
+        Record::Footer(_) => summary.complete = true,
+        _ => {}
     }
+    Ok(())
 }
 
 /// What [`recover`] did with an interrupted take.
@@ -512,6 +592,10 @@ pub struct Recovery {
 /// Rewrites an interrupted take's log with everything up to its last whole
 /// chunk and a summary, so that indexed readers open it; the original is kept
 /// as `<file>.interrupted`.
+///
+/// The original is streamed ([`scan`]) and each message written to the new
+/// file as it is read: memory holds a chunk of each and the new file's index
+/// (a few kB per 4 MiB chunk), never the take.
 pub fn recover(path: &Path, compression: Compression) -> Result<Recovery, AcqError> {
     let original = PathBuf::from(format!("{}.interrupted", path.display()));
     if original.exists() {
@@ -539,6 +623,11 @@ pub fn recover(path: &Path, compression: Compression) -> Result<Recovery, AcqErr
             env!("CARGO_PKG_VERSION")
         ))
         .compression(compression)
+        // The recorder's chunk size, not mcap's 768 KiB default: the writer
+        // holds an index entry per chunk (about 3 KB with 120 channels) until
+        // the summary, the one part of a recovery's memory that grows with the
+        // take; with 4 MiB chunks an hour of 60 devices needs about 20 MB.
+        .chunk_size(Some(LogOptions::default().chunk_bytes))
         .calculate_chunk_crcs(true)
         .calculate_data_section_crc(true)
         .calculate_summary_section_crc(true)

@@ -219,3 +219,149 @@ proptest! {
         prop_assert_eq!(&msgs[..], &all[..msgs.len()]);
     }
 }
+
+/// What a scan found, for comparing two readers.
+#[derive(Debug, PartialEq)]
+struct Found {
+    messages: Vec<(String, u32, u64, u64, Vec<u8>)>,
+    chunks: u64,
+    readable_bytes: u64,
+    complete: bool,
+    stopped_by: Option<String>,
+    metadata: Vec<(String, BTreeMap<String, String>)>,
+    topics: Vec<String>,
+}
+
+/// The scan as it was before it streamed: the whole file in memory, through
+/// mcap's linear reader, record boundaries from the framing beside it.
+fn in_memory_scan(path: &std::path::Path) -> Found {
+    use mcap::read::{ChunkReader, LinearReader, Options};
+    use mcap::records::Record;
+    let buf = std::fs::read(path).unwrap();
+    let mut found = Found {
+        messages: Vec::new(),
+        chunks: 0,
+        readable_bytes: 0,
+        complete: false,
+        stopped_by: None,
+        metadata: Vec::new(),
+        topics: Vec::new(),
+    };
+    let mut channels: BTreeMap<u16, String> = BTreeMap::new();
+    let mut handle = |r: Record<'_>, found: &mut Found| match r {
+        Record::Channel(c) => {
+            if let std::collections::btree_map::Entry::Vacant(e) = channels.entry(c.id) {
+                found.topics.push(c.topic.clone());
+                e.insert(c.topic);
+            }
+        }
+        Record::Message { header, data } => found.messages.push((
+            channels[&header.channel_id].clone(),
+            header.sequence,
+            header.log_time,
+            header.publish_time,
+            data.into_owned(),
+        )),
+        Record::Metadata(m) => found.metadata.push((m.name, m.metadata)),
+        Record::Footer(_) => found.complete = true,
+        _ => {}
+    };
+    let mut offset = 8usize;
+    for rec in LinearReader::new_with_options(&buf, Options::IgnoreEndMagic.into()).unwrap() {
+        let rec = match rec {
+            Ok(r) => r,
+            Err(e) => {
+                found.stopped_by = Some(e.to_string());
+                break;
+            }
+        };
+        let len = 9 + u64::from_le_bytes(buf[offset + 1..offset + 9].try_into().unwrap()) as usize;
+        if let Record::Chunk { header, data } = rec {
+            let inner: Result<Vec<_>, _> = match ChunkReader::new(header, &data) {
+                Ok(r) => r.collect(),
+                Err(e) => Err(e),
+            };
+            match inner {
+                Ok(inner) => {
+                    found.chunks += 1;
+                    for r in inner {
+                        handle(r, &mut found);
+                    }
+                }
+                Err(e) => {
+                    found.stopped_by = Some(e.to_string());
+                    break;
+                }
+            }
+        } else {
+            handle(rec, &mut found);
+        }
+        offset += len;
+        found.readable_bytes = offset as u64;
+    }
+    if found.complete {
+        found.readable_bytes = buf.len() as u64;
+    }
+    found
+}
+
+fn streaming_scan(path: &std::path::Path) -> Found {
+    let mut messages = Vec::new();
+    let s = scan(path, |m| {
+        messages.push((
+            m.channel.topic.clone(),
+            m.sequence,
+            m.log_time_ns,
+            m.publish_time_ns,
+            m.data.to_vec(),
+        ))
+    })
+    .unwrap();
+    Found {
+        messages,
+        chunks: s.chunks,
+        readable_bytes: s.readable_bytes,
+        complete: s.complete,
+        stopped_by: s.stopped_by,
+        metadata: s.metadata,
+        topics: s.channels.iter().map(|c| c.topic.clone()).collect(),
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(32))]
+    /// The streaming scan finds what reading the whole file into memory
+    /// found, wherever a finished or crashed log is cut: the same messages,
+    /// chunks, readable bytes and metadata, and it stops for the same reason
+    /// (now naming the byte where the unreadable record starts).
+    #[test]
+    fn the_streaming_scan_finds_what_the_in_memory_one_did(
+        cut in 0.0f64..1.0,
+        compression in 0usize..3,
+        finish in any::<bool>(),
+    ) {
+        let c = [Compression::Zstd, Compression::Lz4, Compression::None][compression];
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("t.mcap");
+        write_log(&path, 400, 30, finish, c);
+        let len = std::fs::metadata(&path).unwrap().len();
+        // Whole files too: a tenth of the cases keep every byte.
+        let keep = if cut > 0.9 { len } else { 8 + ((len - 8) as f64 * cut / 0.9) as u64 };
+        let f = std::fs::OpenOptions::new().write(true).open(&path).unwrap();
+        f.set_len(keep).unwrap();
+        drop(f);
+        let mut old = in_memory_scan(&path);
+        let mut new = streaming_scan(&path);
+        match (&old.stopped_by, &new.stopped_by) {
+            (None, None) => {}
+            (Some(o), Some(n)) => prop_assert_eq!(
+                n,
+                &format!("the record at byte {}: {o}", old.readable_bytes)
+            ),
+            (o, n) => prop_assert!(false, "stopped: {:?} then, {:?} now", o, n),
+        }
+        old.stopped_by = None;
+        new.stopped_by = None;
+        prop_assert_eq!(new, old);
+    }
+}
