@@ -13,6 +13,9 @@ use underfoot_drivers::opengo::{Decimals, read_opengo, write_opengo};
 use underfoot_sim::session::session_subjects;
 use underfoot_sim::{Activity, Take, TakeConfig};
 
+#[path = "recover_bench.rs"]
+mod recover_bench;
+
 #[derive(Subcommand)]
 pub enum Bench {
     /// Parse throughput of MVNX and OpenGo text (single thread).
@@ -138,6 +141,9 @@ pub enum Bench {
         #[arg(long)]
         check: bool,
     },
+    /// Recovering a one-hour, 60-device take torn by a crash: its size, the
+    /// time, the peak memory of the scan and of the recovery.
+    Recover(recover_bench::Args),
     /// Every benchmark above at its defaults, each in a child process; with
     /// `--markdown FILE`, their outputs written as FILE (BENCHMARKS.md) with
     /// the commit, the machine and the date.
@@ -206,6 +212,7 @@ pub fn run(what: Bench) -> Result<()> {
                 models(batch, frames, runs, backend, torch.as_ref())
             }
         }
+        Bench::Recover(args) => recover_bench::run(args),
         Bench::All {
             markdown,
             quick,

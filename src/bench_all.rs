@@ -12,7 +12,7 @@ use anyhow::{Context, Result};
 
 /// A benchmark: its subcommand, and the arguments of `--quick` (sizes that
 /// only show that it runs).
-const BENCHES: [(&str, &[&str]); 8] = [
+const BENCHES: [(&str, &[&str]); 9] = [
     (
         "formats",
         &["--mvnx-mb", "2", "--text-mb", "1", "--runs", "1"],
@@ -45,6 +45,7 @@ const BENCHES: [(&str, &[&str]); 8] = [
         &["--frames", "100", "--iterations", "5", "--runs", "1"],
     ),
     ("models", &["--batch", "2", "--frames", "16", "--runs", "1"]),
+    ("recover", &["--minutes", "0.5", "--devices", "6"]),
 ];
 
 /// The output of a child `git`, trimmed, when git and a repository are there.
