@@ -44,13 +44,14 @@ fn bench_all_writes_every_benchmark_into_one_markdown_file() {
             "## live",
             "## record",
             "## cleanup",
-            "## models"
+            "## models",
+            "## recover"
         ]
     );
     // Each section holds its benchmark's own output, verbatim.
     assert!(text.contains("`underfoot bench formats --mvnx-mb 2 --text-mb 1 --runs 1`"));
     assert!(text.contains("flex (fused)"), "{text}");
-    assert_eq!(text.matches("```text\n").count(), 8);
+    assert_eq!(text.matches("```text\n").count(), 9);
     assert!(!text.contains("Failed ("), "{text}");
     // No figure that was not measured in this run: no literal anchor, and no
     // ratio to PyTorch without a PyTorch run (`--pytorch PYTHON`).
