@@ -292,7 +292,7 @@ pub fn run_take(
             .await;
         (rec, r)
     });
-    // (when asked, confirmed jumps then)
+    // When the operator asked to stop, and how many jumps were confirmed then.
     let mut stop_asked: Option<(Instant, usize)> = None;
     let mut quit = false;
     let mut console_error = None;
