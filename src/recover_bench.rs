@@ -17,7 +17,7 @@ use anyhow::{Context, Result, bail, ensure};
 use serde::{Deserialize, Serialize};
 use underfoot_acquisition::SessionConfig;
 use underfoot_acquisition::config::{Compression, DeviceKind};
-use underfoot_acquisition::manifest::{DeviceEntry, Manifest, TakeEntry, TakeStatus};
+use underfoot_acquisition::manifest::{Manifest, TakeEntry};
 use underfoot_acquisition::rawlog::{LogOptions, RawLog, Times, scan};
 use underfoot_acquisition::recover::recover_session;
 use underfoot_acquisition::samples::channel_spec;
@@ -383,20 +383,12 @@ fn write_crashed_take(dir: &Path, file: &Path, minutes: f64, devices: usize) -> 
         .collect();
 
     let mut manifest = Manifest::new(serde_json::json!({"id": "S1"}), toml.clone());
-    manifest.takes.push(TakeEntry {
-        name: "t1".into(),
-        file: "t1.mcap".into(),
-        start_utc: chrono::Utc::now().to_rfc3339(),
-        stop_utc: None,
-        status: TakeStatus::Recording,
-        devices: cfg
-            .devices
-            .iter()
-            .map(|d| DeviceEntry::new(&d.name, d.kind.as_str()))
-            .collect(),
-        jumps: Vec::new(),
-        notes: Vec::new(),
-    });
+    manifest.takes.push(TakeEntry::recording(
+        "t1",
+        "t1.mcap".into(),
+        chrono::Utc::now().to_rfc3339(),
+        &cfg.devices,
+    ));
     manifest.save(dir)?;
 
     let options = LogOptions {

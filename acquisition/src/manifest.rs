@@ -53,6 +53,32 @@ pub struct TakeEntry {
     pub notes: Vec<String>,
 }
 
+impl TakeEntry {
+    /// The entry of a take starting at `start_utc` (RFC 3339) with `devices`,
+    /// each listed from the start, so that a take killed before its first
+    /// manifest refresh still names its devices.
+    pub fn recording(
+        name: &str,
+        file: String,
+        start_utc: String,
+        devices: &[crate::config::DeviceConfig],
+    ) -> TakeEntry {
+        TakeEntry {
+            name: name.to_string(),
+            file,
+            start_utc,
+            stop_utc: None,
+            status: TakeStatus::Recording,
+            devices: devices
+                .iter()
+                .map(|d| DeviceEntry::new(&d.name, d.kind.as_str()))
+                .collect(),
+            jumps: Vec::new(),
+            notes: Vec::new(),
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DeviceEntry {
     pub name: String,

@@ -24,7 +24,7 @@ use crate::config::{DeviceConfig, DeviceKind, NetTransport, SessionConfig};
 use crate::error::{AcqError, OpenError};
 use crate::health::{DeviceHealth, HealthEvent, LatencyHistogram};
 use crate::jumps::{Signal, confirmed};
-use crate::manifest::{DeviceEntry, JumpSeen, Manifest, TakeEntry, TakeStatus, check_take_name};
+use crate::manifest::{JumpSeen, Manifest, TakeEntry, TakeStatus, check_take_name};
 use crate::rawlog::{LogOptions, RawLog, Times};
 use crate::samples::{self, Decoded};
 use crate::status::{LiveStatus, TakeState};
@@ -151,23 +151,12 @@ impl Recorder {
 
     /// The manifest entry of a take starting now.
     fn new_entry(&self, name: &str, file: String, start_utc: &DateTime<Utc>) -> TakeEntry {
-        TakeEntry {
-            name: name.to_string(),
+        TakeEntry::recording(
+            name,
             file,
-            start_utc: start_utc.to_rfc3339_opts(SecondsFormat::Millis, true),
-            stop_utc: None,
-            status: TakeStatus::Recording,
-            // Listed from the start, so that a take killed before its first
-            // manifest refresh still names its devices.
-            devices: self
-                .config
-                .devices
-                .iter()
-                .map(|d| DeviceEntry::new(&d.name, d.kind.as_str()))
-                .collect(),
-            jumps: Vec::new(),
-            notes: Vec::new(),
-        }
+            start_utc.to_rfc3339_opts(SecondsFormat::Millis, true),
+            &self.config.devices,
+        )
     }
 
     /// Binds or opens every device; on a failure the ones already open are
