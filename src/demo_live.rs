@@ -67,6 +67,16 @@ pub fn record(
     ));
     let (suit_port, insole_port) = (free_port()?, free_port()?);
     let s = &subject.subject;
+    // The subject's optional keys, only those known (the config refuses an
+    // empty sex).
+    let known: String = [
+        s.sex.map(|x| format!("sex = \"{}\"\n", x.code())),
+        s.age_years.map(|a| format!("age_years = {a}\n")),
+        s.arm_span_cm.map(|a| format!("arm_span_cm = {a}\n")),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
     let text = format!(
         r#"# The demo's live take: the simulator's suit and insoles on loopback.
 [subject]
@@ -75,10 +85,7 @@ weight_kg = {}
 height_m = {}
 shoe_length_cm = {}
 insole_size = {}
-sex = "{}"
-age_years = {}
-arm_span_cm = {}
-
+{known}
 [output]
 dir = "{}"
 flush_ms = 250
@@ -101,9 +108,6 @@ address = "127.0.0.1"
         s.height_cm / 100.0,
         s.shoe_length_cm,
         s.insole_size,
-        s.sex.code(),
-        s.age_years,
-        s.arm_span_cm,
         session.display()
     );
     let cfg = SessionConfig::parse(&text, "the demo's live session")?;

@@ -69,7 +69,7 @@ pub fn summarise(path: &Path, kind: Option<FileFormat>) -> Result<Value> {
             json!({
                 "format": kind.name(),
                 "subjects": subjects.iter().map(|s| json!({
-                    "id": s.id, "sex": s.sex.code(), "age_years": s.age_years, "height_cm": s.height_cm,
+                    "id": s.id, "sex": s.sex.map(|x| x.code()), "age_years": s.age_years, "height_cm": s.height_cm,
                     "shoe_length_cm": s.shoe_length_cm, "arm_span_cm": s.arm_span_cm, "weight_kg": s.weight_kg,
                     "insole_size": s.insole_size,
                 })).collect::<Vec<_>>(),

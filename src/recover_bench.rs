@@ -387,7 +387,7 @@ fn write_crashed_take(dir: &Path, file: &Path, minutes: f64, devices: usize) -> 
         "t1",
         "t1.mcap".into(),
         chrono::Utc::now().to_rfc3339(),
-        &cfg.devices,
+        &cfg,
     ));
     manifest.save(dir)?;
 

@@ -24,7 +24,8 @@ pub struct SessionConfig {
 }
 
 /// The subject, as `subjects.csv` needs it. Sex, age and arm span are only
-/// metadata: a take records without them, and the export asks for them.
+/// metadata: a take records and exports without them (empty cells of
+/// `subjects.csv`, which `build` accepts with a warning).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SubjectConfig {
@@ -373,8 +374,8 @@ impl SessionConfig {
         Duration::from_millis(self.output.flush_ms)
     }
 
-    /// The subject for `subjects.csv`; the metadata the minimal config leaves
-    /// out must be given by then.
+    /// The subject for `subjects.csv`: what the minimal config leaves out
+    /// (sex, age, arm span) is unknown, written as empty cells.
     pub fn subject(&self) -> Result<Subject, String> {
         self.subject.to_subject()
     }
@@ -382,25 +383,25 @@ impl SessionConfig {
 
 impl SubjectConfig {
     /// The `subjects.csv` row of this `[subject]` table (what the export of a
-    /// take reads back from the manifest); sex, age and arm span must be given.
+    /// take reads back from the manifest). Sex, age and arm span stay unknown
+    /// where the table leaves them out; an error only for a value that is
+    /// given and implausible (the config check refuses those already).
     pub fn to_subject(&self) -> Result<Subject, String> {
         let s = self;
-        let missing = |key: &str| {
-            format!(
-                "subjects.csv needs the subject's {key}: add `{key} = ...` to [subject] in the session config"
-            )
-        };
+        let sex =
+            match s.sex.as_deref() {
+                None => None,
+                Some(code) => Some(Sex::from_code(code).ok_or_else(|| {
+                    format!("subject.sex: expected \"F\" or \"M\", got \"{code}\"")
+                })?),
+            };
         let subject = Subject {
             id: s.id.clone(),
-            sex: s
-                .sex
-                .as_deref()
-                .and_then(Sex::from_code)
-                .ok_or_else(|| missing("sex"))?,
-            age_years: s.age_years.ok_or_else(|| missing("age_years"))?,
+            sex,
+            age_years: s.age_years,
             height_cm: s.height_m * 100.0,
             shoe_length_cm: s.shoe_length_cm,
-            arm_span_cm: s.arm_span_cm.ok_or_else(|| missing("arm_span_cm"))?,
+            arm_span_cm: s.arm_span_cm,
             weight_kg: s.weight_kg,
             insole_size: s.insole_size,
         };
@@ -454,9 +455,11 @@ port = 8888
         assert_eq!(c.devices[1].kind, DeviceKind::OpenGo);
         assert_eq!(c.devices[1].rate_hz(), 100.0);
         assert!(c.operator.prompt_jumps);
-        // The minimal form records; the export asks for the rest.
-        let e = c.subject().unwrap_err();
-        assert!(e.contains("sex"), "{e}");
+        // The minimal form records and exports: what it leaves out is unknown.
+        let s = c.subject().unwrap();
+        assert_eq!((s.sex, s.age_years, s.arm_span_cm), (None, None, None));
+        assert_eq!(s.missing_fields(), ["sex", "age_years", "arm_span_cm"]);
+        assert_eq!(s.height_cm, 178.0);
     }
 
     #[test]
@@ -527,8 +530,10 @@ port = 8888
             .unwrap()
             .subject()
             .unwrap();
-        assert_eq!(s.sex, Sex::Female);
+        assert_eq!(s.sex, Some(Sex::Female));
         assert_eq!(s.height_cm, 178.0);
-        assert_eq!(s.age_years, 31);
+        assert_eq!(s.age_years, Some(31));
+        assert_eq!(s.arm_span_cm, Some(176.0));
+        assert!(s.missing_fields().is_empty());
     }
 }

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::config::{SessionConfig, SubjectConfig};
 use crate::error::AcqError;
 
 pub const MANIFEST_FILE: &str = "session.json";
@@ -16,6 +17,9 @@ pub const MANIFEST_FILE: &str = "session.json";
 pub struct Manifest {
     /// `underfoot-session/1`.
     pub format: String,
+    /// The `[subject]` of the config the session was first opened with.
+    /// Each take records its own ([`TakeEntry::subject`]); this one is only
+    /// the fallback for takes of manifests written before that.
     pub subject: serde_json::Value,
     /// The config the session ran with, as TOML text, for provenance.
     pub config: String,
@@ -44,6 +48,13 @@ pub struct TakeEntry {
     pub start_utc: String,
     pub stop_utc: Option<String>,
     pub status: TakeStatus,
+    /// The `[subject]` as configured when the take started: a config changed
+    /// between takes applies to the next take, not to those recorded. `None`
+    /// in manifests written before subjects were recorded per take (the
+    /// export then reads the take log's metadata, else the session's
+    /// `subject`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub subject: Option<SubjectConfig>,
     pub devices: Vec<DeviceEntry>,
     /// Sync jumps the recorder saw live, per device.
     #[serde(default)]
@@ -54,14 +65,15 @@ pub struct TakeEntry {
 }
 
 impl TakeEntry {
-    /// The entry of a take starting at `start_utc` (RFC 3339) with `devices`,
-    /// each listed from the start, so that a take killed before its first
-    /// manifest refresh still names its devices.
+    /// The entry of a take starting at `start_utc` (RFC 3339) with the
+    /// config's subject and devices, each device listed from the start, so
+    /// that a take killed before its first manifest refresh still names its
+    /// devices and its subject.
     pub fn recording(
         name: &str,
         file: String,
         start_utc: String,
-        devices: &[crate::config::DeviceConfig],
+        config: &SessionConfig,
     ) -> TakeEntry {
         TakeEntry {
             name: name.to_string(),
@@ -69,7 +81,9 @@ impl TakeEntry {
             start_utc,
             stop_utc: None,
             status: TakeStatus::Recording,
-            devices: devices
+            subject: Some(config.subject.clone()),
+            devices: config
+                .devices
                 .iter()
                 .map(|d| DeviceEntry::new(&d.name, d.kind.as_str()))
                 .collect(),
@@ -227,6 +241,7 @@ mod tests {
             start_utc: "2026-12-15T10:00:00Z".into(),
             stop_utc: None,
             status: TakeStatus::Recording,
+            subject: None,
             devices: vec![DeviceEntry {
                 name: "suit".into(),
                 kind: "mvn".into(),

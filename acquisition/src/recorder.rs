@@ -155,7 +155,7 @@ impl Recorder {
             name,
             file,
             start_utc.to_rfc3339_opts(SecondsFormat::Millis, true),
-            &self.config.devices,
+            &self.config,
         )
     }
 

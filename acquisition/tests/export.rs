@@ -51,9 +51,9 @@ fn subject_config(s: &Subject) -> SubjectConfig {
         height_m: s.height_cm / 100.0,
         shoe_length_cm: s.shoe_length_cm,
         insole_size: s.insole_size,
-        sex: Some(s.sex.code().to_string()),
-        age_years: Some(s.age_years),
-        arm_span_cm: Some(s.arm_span_cm),
+        sex: s.sex.map(|x| x.code().to_string()),
+        age_years: s.age_years,
+        arm_span_cm: s.arm_span_cm,
     }
 }
 
@@ -270,6 +270,7 @@ fn record(dir: &Path, take: &Take, rec: &Recording) -> Sent {
         start_utc,
         stop_utc: None,
         status: TakeStatus::Complete,
+        subject: Some(rec.subject.clone()),
         devices: if rec.ble {
             vec![
                 device("suit", "mvn"),
@@ -326,7 +327,7 @@ fn a_recorded_take_exports_what_was_sent_and_syncs() {
         ..sim_subject.clone()
     };
     let stale = Subject {
-        age_years: 99,
+        age_years: Some(99),
         ..sim_subject.clone()
     };
     write_subjects(out.path().join("subjects.csv"), &[s9.clone(), stale]).unwrap();
@@ -528,24 +529,40 @@ fn garbage_is_counted_and_a_missing_take_is_named() {
 }
 
 #[test]
-fn a_subject_without_its_metadata_is_a_clear_error() {
+fn a_subject_without_its_metadata_exports_with_empty_cells() {
+    // The README's minimal [subject]: no sex, age or arm span.
     let take = sim_take();
     let session = tempfile::tempdir().unwrap();
     let out = tempfile::tempdir().unwrap();
     let mut subject = subject_config(&take.subject.subject);
+    subject.sex = None;
+    subject.age_years = None;
     subject.arm_span_cm = None;
     let rec = Recording {
-        subject,
+        subject: subject.clone(),
         garbage: Vec::new(),
         scale: true,
         ble: false,
     };
     record(session.path(), &take, &rec);
-    let e = export_take(session.path(), TAKE, out.path(), &ExportOptions::default())
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("arm_span_cm"), "{e}");
-    assert!(!out.path().join("subjects.csv").exists());
+    let summary = export_take(session.path(), TAKE, out.path(), &ExportOptions::default())
+        .unwrap_or_else(|e| panic!("{e}"));
+    let s = subject.to_subject().unwrap();
+    assert_eq!(
+        std::fs::read_to_string(out.path().join("subjects.csv")).unwrap(),
+        format!(
+            "Id,Gender,Age,Height,Shoe Length,Arm Length,Weight,Insoles Size\n{},,,{},{},,{},{}\n",
+            s.id, s.height_cm, s.shoe_length_cm, s.weight_kg, s.insole_size
+        )
+    );
+    assert!(
+        summary
+            .notes
+            .iter()
+            .any(|n| n.contains("sex, age_years, arm_span_cm")),
+        "{:?}",
+        summary.notes
+    );
 }
 
 #[test]

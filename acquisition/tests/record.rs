@@ -51,6 +51,16 @@ fn free_port() -> u16 {
 
 fn config(dir: &Path, take: &Take, devices: &str) -> SessionConfig {
     let s = &take.subject.subject;
+    // The subject's optional keys, only those known (the config refuses an
+    // empty sex).
+    let known: String = [
+        s.sex.map(|x| format!("sex = \"{}\"\n", x.code())),
+        s.age_years.map(|a| format!("age_years = {a}\n")),
+        s.arm_span_cm.map(|a| format!("arm_span_cm = {a}\n")),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
     let text = format!(
         r#"
 [subject]
@@ -59,10 +69,7 @@ weight_kg = {}
 height_m = {}
 shoe_length_cm = {}
 insole_size = {}
-sex = "{}"
-age_years = {}
-arm_span_cm = {}
-
+{known}
 [output]
 dir = "{}"
 flush_ms = 100
@@ -73,9 +80,6 @@ flush_ms = 100
         s.height_cm / 100.0,
         s.shoe_length_cm,
         s.insole_size,
-        s.sex.code(),
-        s.age_years,
-        s.arm_span_cm,
         dir.display()
     );
     SessionConfig::parse(&text, "test.toml").unwrap()

@@ -203,7 +203,7 @@ fn run_jobs(
 
 /// Builds one take; a failure becomes its report's outcome.
 fn report_of(job: &Job, out: &Path, options: &BuildOptions) -> TakeReport {
-    let mut warnings = Vec::new();
+    let mut warnings: Vec<String> = subject_warning(&job.subject).into_iter().collect();
     let outcome = match build_take(job, options, &mut warnings) {
         Ok(o) => o,
         Err(e) => Outcome::Failed(e.to_string()),
@@ -220,6 +220,20 @@ fn report_of(job: &Job, out: &Path, options: &BuildOptions) -> TakeReport {
         outcome,
         warnings,
     }
+}
+
+/// A warning naming the subject's fields that `subjects.csv` left empty (an
+/// export of a take whose session config did not give them): the take builds,
+/// and they are null in its metadata and in `subjects.parquet`.
+fn subject_warning(subject: &Subject) -> Option<String> {
+    let missing = subject.missing_fields();
+    (!missing.is_empty()).then(|| {
+        format!(
+            "subjects.csv: subject {} has no {} (empty): null in the take's metadata and in subjects.parquet",
+            subject.id,
+            missing.join(", ")
+        )
+    })
 }
 
 /// The sources recorded in an existing take file, if it has our metadata.
@@ -347,10 +361,15 @@ struct Info<'a> {
     validation_window_frames: usize,
 }
 
+/// The subjects' optional fields (an empty cell of `subjects.csv` is null):
+/// nullable in every build, so that the schema does not depend on whether
+/// some subject lacks them.
+const NULLABLE_COLUMNS: [&str; 3] = ["sex", "age_years", "arm_span_cm"];
+
 fn write_parquet(path: &Path, columns: Vec<(&str, ArrayRef)>) -> Result<(), DatasetError> {
     let fields = columns
         .iter()
-        .map(|(n, a)| Field::new(*n, a.data_type().clone(), false))
+        .map(|(n, a)| Field::new(*n, a.data_type().clone(), NULLABLE_COLUMNS.contains(n)))
         .collect();
     let arrays = columns.into_iter().map(|c| c.1).collect();
     crate::table::write(path, fields, arrays, WriterProperties::default())
@@ -414,7 +433,12 @@ fn write_subjects_table(
             ),
             (
                 "sex",
-                string_column(subjects.iter().map(|x| x.sex.code().to_string()).collect()),
+                Arc::new(StringArray::from(
+                    subjects
+                        .iter()
+                        .map(|x| x.sex.map(|s| s.code()))
+                        .collect::<Vec<_>>(),
+                )),
             ),
             (
                 "age_years",
@@ -424,7 +448,15 @@ fn write_subjects_table(
             ),
             ("height_cm", cm_or_kg(|x| x.height_cm)),
             ("shoe_length_cm", cm_or_kg(|x| x.shoe_length_cm)),
-            ("arm_span_cm", cm_or_kg(|x| x.arm_span_cm)),
+            (
+                "arm_span_cm",
+                Arc::new(Float64Array::from(
+                    subjects
+                        .iter()
+                        .map(|x| x.arm_span_cm.map(f64::from))
+                        .collect::<Vec<_>>(),
+                )),
+            ),
             ("weight_kg", cm_or_kg(|x| x.weight_kg)),
             (
                 "insole_size",

@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use arrow_array::{Float64Array, Int64Array, RecordBatch, StringArray, UInt32Array};
+use arrow_array::{Array, Float64Array, Int64Array, RecordBatch, StringArray, UInt32Array};
 
 use crate::columns::{TakeColumns, read_take_columns};
 use crate::error::DatasetError;
@@ -17,12 +17,13 @@ use crate::table::{column, parquet_error, read};
 #[derive(Clone, Debug, PartialEq)]
 pub struct SubjectRow {
     pub id: String,
-    /// `M`, `F` or `X` as the raw `subjects.csv` gave it.
-    pub sex: String,
-    pub age_years: u32,
+    /// `M` or `F` as the raw `subjects.csv` gave it; `None` where its cell
+    /// was empty (unknown), as for the age and the arm span.
+    pub sex: Option<String>,
+    pub age_years: Option<u32>,
     pub height_cm: f64,
     pub shoe_length_cm: f64,
-    pub arm_span_cm: f64,
+    pub arm_span_cm: Option<f64>,
     /// Body mass, kg: the vGRFs are divided by its weight.
     pub weight_kg: f64,
     /// The insole size (its cell areas).
@@ -86,12 +87,18 @@ fn read_subjects(path: &Path) -> Result<Vec<SubjectRow>, DatasetError> {
     let mut out = Vec::new();
     for b in read(path)? {
         let id = strings_of(&b, "id", path)?;
-        let sex = strings_of(&b, "sex", path)?;
+        // Sex, age and arm span are nullable: null is an empty cell of the
+        // raw subjects.csv (datasets built before wrote these columns
+        // without nulls, and read the same).
+        let sex: Vec<Option<String>> = column::<StringArray>(&b, "sex", path, "string")?
+            .iter()
+            .map(|v| v.map(str::to_string))
+            .collect();
         let age = column::<UInt32Array>(&b, "age_years", path, "uint32")?;
         let size = column::<UInt32Array>(&b, "insole_size", path, "uint32")?;
         let height = f64s(&b, "height_cm", path)?;
         let shoe = f64s(&b, "shoe_length_cm", path)?;
-        let span = f64s(&b, "arm_span_cm", path)?;
+        let span = column::<Float64Array>(&b, "arm_span_cm", path, "float64")?;
         let weight = f64s(&b, "weight_kg", path)?;
         let split = splits_of(&b, path)?;
         for (i, (id, sex)) in id.into_iter().zip(sex).enumerate() {
@@ -104,10 +111,10 @@ fn read_subjects(path: &Path) -> Result<Vec<SubjectRow>, DatasetError> {
             out.push(SubjectRow {
                 id,
                 sex,
-                age_years: age.value(i),
+                age_years: age.is_valid(i).then(|| age.value(i)),
                 height_cm: height[i],
                 shoe_length_cm: shoe[i],
-                arm_span_cm: span[i],
+                arm_span_cm: span.is_valid(i).then(|| span.value(i)),
                 weight_kg: weight[i],
                 insole_size,
                 split: split[i],

@@ -197,14 +197,16 @@ pub fn cell_areas_source(size: u8) -> &'static str {
     }
 }
 
+/// The take's subject in its metadata JSON; the fields `subjects.csv` left
+/// empty are `null` (unknown), never a made-up value.
 #[derive(Clone, Debug, Serialize)]
 pub struct SubjectMeta {
     pub id: String,
-    pub sex: &'static str,
-    pub age_years: u32,
+    pub sex: Option<&'static str>,
+    pub age_years: Option<u32>,
     pub height_cm: f32,
     pub shoe_length_cm: f32,
-    pub arm_span_cm: f32,
+    pub arm_span_cm: Option<f32>,
     pub weight_kg: f32,
     pub insole_size: u8,
 }
@@ -213,7 +215,7 @@ impl SubjectMeta {
     pub fn of(s: &Subject) -> SubjectMeta {
         SubjectMeta {
             id: s.id.clone(),
-            sex: s.sex.code(),
+            sex: s.sex.map(|x| x.code()),
             age_years: s.age_years,
             height_cm: s.height_cm,
             shoe_length_cm: s.shoe_length_cm,

@@ -35,15 +35,21 @@ impl fmt::Display for Sex {
 }
 
 /// A subject of a capture session.
+///
+/// Sex, age and arm span are descriptive metadata that no stage computes
+/// with, so they may be unknown (`None`: an empty cell of `subjects.csv`, a
+/// session config that left them out); weight, height, shoe length and insole
+/// size are required (the vGRF divides by the weight, the cell areas follow
+/// the insole size).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Subject {
     /// Identifier, e.g. "S1".
     pub id: String,
-    pub sex: Sex,
-    pub age_years: u32,
+    pub sex: Option<Sex>,
+    pub age_years: Option<u32>,
     pub height_cm: f32,
     pub shoe_length_cm: f32,
-    pub arm_span_cm: f32,
+    pub arm_span_cm: Option<f32>,
     /// Weight with the full equipment on, kg: the vGRF normalisation.
     pub weight_kg: f32,
     /// Moticon insole size (1..=8 for OpenGo).
@@ -72,11 +78,13 @@ impl Subject {
             return Err(SubjectError::EmptyId);
         }
         for (field, value) in [
-            ("height_cm", self.height_cm),
-            ("shoe_length_cm", self.shoe_length_cm),
+            ("height_cm", Some(self.height_cm)),
+            ("shoe_length_cm", Some(self.shoe_length_cm)),
             ("arm_span_cm", self.arm_span_cm),
-            ("weight_kg", self.weight_kg),
+            ("weight_kg", Some(self.weight_kg)),
         ] {
+            // An unknown arm span is allowed; a known one must be plausible.
+            let Some(value) = value else { continue };
             if !(value.is_finite() && value > 0.0) {
                 return Err(SubjectError::NotPositive {
                     id: self.id.clone(),
@@ -92,5 +100,19 @@ impl Subject {
             });
         }
         Ok(())
+    }
+
+    /// The optional fields that are unknown, by their names in the session
+    /// config and the dataset (`sex`, `age_years`, `arm_span_cm`), so that a
+    /// warning can name what is missing.
+    pub fn missing_fields(&self) -> Vec<&'static str> {
+        [
+            ("sex", self.sex.is_none()),
+            ("age_years", self.age_years.is_none()),
+            ("arm_span_cm", self.arm_span_cm.is_none()),
+        ]
+        .into_iter()
+        .filter_map(|(name, missing)| missing.then_some(name))
+        .collect()
     }
 }

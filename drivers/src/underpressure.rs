@@ -108,6 +108,17 @@ fn columns<const N: usize>(
     Ok(out)
 }
 
+/// An optional cell: `Some(None)` when empty (unknown), `Some(Some(v))` when
+/// it parses, `None` when it holds something that does not parse (an error:
+/// only emptiness means unknown).
+fn optional<T>(cell: &str, parse: impl FnOnce(&str) -> Option<T>) -> Option<Option<T>> {
+    if cell.is_empty() {
+        Some(None)
+    } else {
+        parse(cell).map(Some)
+    }
+}
+
 pub fn read_subjects(path: impl AsRef<Path>) -> Result<Vec<Subject>, LayoutError> {
     let (name, f) = open(path.as_ref())?;
     read_subjects_from(f, &name)
@@ -135,15 +146,20 @@ pub fn read_subjects_from(source: impl Read, file: &str) -> Result<Vec<Subject>,
             })
         };
         let num = |i: usize| field(i).parse::<f32>().map_err(|_| bad(i, "a number"));
+        // Gender, Age and Arm Length may be empty (unknown): an export writes
+        // what the session config knew. A cell with text must still parse.
+        let sex = optional(field(1), Sex::from_code).ok_or_else(|| bad(1, "M, F or empty"))?;
+        let age_years = optional(field(2), |v| v.parse().ok())
+            .ok_or_else(|| bad(2, "an age in whole years, or empty"))?;
+        let arm_span_cm = optional(field(5), |v| v.parse::<f32>().ok())
+            .ok_or_else(|| bad(5, "a number, or empty"))?;
         let subject = Subject {
             id: field(0).to_string(),
-            sex: Sex::from_code(field(1)).ok_or_else(|| bad(1, "M or F"))?,
-            age_years: field(2)
-                .parse()
-                .map_err(|_| bad(2, "an age in whole years"))?,
+            sex,
+            age_years,
             height_cm: num(3)?,
             shoe_length_cm: num(4)?,
-            arm_span_cm: num(5)?,
+            arm_span_cm,
             weight_kg: num(6)?,
             insole_size: field(7).parse().map_err(|_| bad(7, "an insole size"))?,
         };
@@ -161,13 +177,16 @@ pub fn write_subjects_to(out: impl Write, subjects: &[Subject]) -> io::Result<()
     let mut w = csv::Writer::from_writer(out);
     w.write_record(SUBJECT_COLUMNS)?;
     for s in subjects {
+        // An unknown field is an empty cell, which `read_subjects` reads back
+        // as unknown.
+        let or_empty = |v: Option<String>| v.unwrap_or_default();
         w.write_record([
             s.id.clone(),
-            s.sex.code().to_string(),
-            s.age_years.to_string(),
+            or_empty(s.sex.map(|x| x.code().to_string())),
+            or_empty(s.age_years.map(|x| x.to_string())),
             s.height_cm.to_string(),
             s.shoe_length_cm.to_string(),
-            s.arm_span_cm.to_string(),
+            or_empty(s.arm_span_cm.map(|x| x.to_string())),
             s.weight_kg.to_string(),
             s.insole_size.to_string(),
         ])?;
@@ -310,11 +329,11 @@ mod tests {
             s[1],
             Subject {
                 id: "S4".into(),
-                sex: Sex::Female,
-                age_years: 25,
+                sex: Some(Sex::Female),
+                age_years: Some(25),
                 height_cm: 167.0,
                 shoe_length_cm: 27.0,
-                arm_span_cm: 162.0,
+                arm_span_cm: Some(162.0),
                 weight_kg: 65.0,
                 insole_size: 4
             }
@@ -322,6 +341,156 @@ mod tests {
         let mut out = Vec::new();
         write_subjects_to(&mut out, &s).unwrap();
         assert_eq!(String::from_utf8(out).unwrap(), SUBJECTS);
+    }
+
+    const HEADER: &str = "Id,Gender,Age,Height,Shoe Length,Arm Length,Weight,Insoles Size\n";
+
+    #[test]
+    fn unknown_fields_are_empty_cells_both_ways() {
+        let s = Subject {
+            id: "S1".into(),
+            sex: None,
+            age_years: None,
+            height_cm: 178.0,
+            shoe_length_cm: 27.0,
+            arm_span_cm: None,
+            weight_kg: 72.5,
+            insole_size: 7,
+        };
+        let mut out = Vec::new();
+        write_subjects_to(&mut out, std::slice::from_ref(&s)).unwrap();
+        assert_eq!(
+            String::from_utf8(out.clone()).unwrap(),
+            format!("{HEADER}S1,,,178,27,,72.5,7\n")
+        );
+        assert_eq!(read_subjects_from(&out[..], "subjects.csv").unwrap(), [s]);
+        // Spaces around an empty cell are trimmed away: still unknown.
+        let text = format!("{HEADER}S2, , ,170,26,  ,60,5\n");
+        let back = read_subjects_from(text.as_bytes(), "subjects.csv").unwrap();
+        assert_eq!(
+            back[0].missing_fields(),
+            ["sex", "age_years", "arm_span_cm"]
+        );
+    }
+
+    #[test]
+    fn a_malformed_cell_names_the_file_line_and_column() {
+        for (row, column, value) in [
+            (
+                "S1,M,48,175,28,173,91,6\nS2,X,30,170,26,170,60,5",
+                "Gender",
+                "X",
+            ),
+            (
+                "S1,M,48,175,28,173,91,6\nS2,F,thirty,170,26,170,60,5",
+                "Age",
+                "thirty",
+            ),
+            (
+                "S1,M,48,175,28,173,91,6\nS2,F,30,170,26,1.7m,60,5",
+                "Arm Length",
+                "1.7m",
+            ),
+            // The required fields may not be empty.
+            (
+                "S1,M,48,175,28,173,91,6\nS2,F,30,170,26,170,,5",
+                "Weight",
+                "",
+            ),
+            (
+                "S1,M,48,175,28,173,91,6\nS2,F,30,,26,170,60,5",
+                "Height",
+                "",
+            ),
+            (
+                "S1,M,48,175,28,173,91,6\nS2,F,30,170,26,170,60,",
+                "Insoles Size",
+                "",
+            ),
+        ] {
+            let text = format!("{HEADER}{row}\n");
+            let e = read_subjects_from(text.as_bytes(), "subjects.csv").unwrap_err();
+            assert_eq!(e.line, 3, "{e}");
+            assert!(
+                matches!(&e.kind, LayoutErrorKind::Value { column: c, value: v, .. } if *c == column && v == value),
+                "{e}"
+            );
+            let shown = e.to_string();
+            assert!(
+                shown.starts_with(&format!(
+                    "subjects.csv: line 3: column `{column}`: expected "
+                )),
+                "{shown}"
+            );
+        }
+        // A known arm span must still be a plausible one.
+        let text = format!("{HEADER}S1,M,48,175,28,-3,91,6\n");
+        let e = read_subjects_from(text.as_bytes(), "subjects.csv").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "subjects.csv: line 2: subject S1: arm_span_cm must be a positive finite number, got -3"
+        );
+    }
+
+    mod round_trip {
+        use super::*;
+        use proptest::prelude::*;
+
+        /// Positive finite values: `to_string` writes the shortest text that
+        /// parses back to the same f32, so any of them must survive.
+        fn positive() -> impl Strategy<Value = f32> {
+            1e-3f32..1e4f32
+        }
+
+        fn subject() -> impl Strategy<Value = Subject> {
+            (
+                "S[0-9]{1,3}",
+                proptest::option::of(prop_oneof![Just(Sex::Female), Just(Sex::Male)]),
+                proptest::option::of(0u32..130),
+                positive(),
+                positive(),
+                proptest::option::of(positive()),
+                positive(),
+                1u8..=8,
+            )
+                .prop_map(
+                    |(
+                        id,
+                        sex,
+                        age_years,
+                        height_cm,
+                        shoe_length_cm,
+                        arm_span_cm,
+                        weight_kg,
+                        insole_size,
+                    )| {
+                        Subject {
+                            id,
+                            sex,
+                            age_years,
+                            height_cm,
+                            shoe_length_cm,
+                            arm_span_cm,
+                            weight_kg,
+                            insole_size,
+                        }
+                    },
+                )
+        }
+
+        proptest! {
+            #[test]
+            fn write_then_read_gives_the_subjects_back(subjects in proptest::collection::vec(subject(), 0..6)) {
+                let mut out = Vec::new();
+                write_subjects_to(&mut out, &subjects).unwrap();
+                let back = read_subjects_from(&out[..], "subjects.csv").unwrap();
+                prop_assert_eq!(&back, &subjects);
+                // And writing what was read gives the same bytes.
+                let mut again = Vec::new();
+                write_subjects_to(&mut again, &back).unwrap();
+                prop_assert_eq!(again, out);
+            }
+        }
     }
 
     #[test]

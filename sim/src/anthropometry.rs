@@ -324,11 +324,11 @@ pub fn random_subject(rng: &mut impl Rng, id: &str) -> SimSubject {
     let insole_size = insole_size_for_shoe(shoe_length_cm);
     let subject = Subject {
         id: id.to_string(),
-        sex: if female { Sex::Female } else { Sex::Male },
-        age_years: rng.random_range(20..=55),
+        sex: Some(if female { Sex::Female } else { Sex::Male }),
+        age_years: Some(rng.random_range(20..=55)),
         height_cm: height_cm.round(),
         shoe_length_cm,
-        arm_span_cm,
+        arm_span_cm: Some(arm_span_cm),
         weight_kg,
         insole_size,
     };

@@ -2,7 +2,7 @@
 //! dataset builder reads recordings and vendor exports alike:
 //!
 //! ```text
-//! OUT/subjects.csv                        the session's subject (other rows kept)
+//! OUT/subjects.csv                        the take's subject (other rows kept)
 //! OUT/<subject>/xsens.mvnx/<take>.mvnx    MVNX 4 from the suit's raw MVN datagrams
 //! OUT/<subject>/moticon.txt/<take>.txt    OpenGo text export from the insoles' raw bytes
 //! ```
@@ -32,7 +32,7 @@ use underfoot_drivers::{SEGMENT_COUNT, Segment, Skeleton, Subject};
 
 use crate::config::SubjectConfig;
 use crate::error::AcqError;
-use crate::manifest::{MANIFEST_FILE, Manifest};
+use crate::manifest::{MANIFEST_FILE, Manifest, TakeEntry};
 use crate::rawlog::{TAKE_METADATA, scan};
 
 mod insoles;
@@ -121,21 +121,11 @@ pub fn export_take(
             list(manifest.takes.iter().map(|t| t.name.as_str()))
         ),
     })?;
-    // The subject is checked before anything is written: a take without the
-    // subject's metadata cannot go into subjects.csv.
-    let subject_config: SubjectConfig =
-        serde_json::from_value(manifest.subject.clone()).map_err(|e| AcqError::Export {
-            path: manifest_path.clone(),
-            what: format!("`subject` is not a [subject] table: {e}"),
-        })?;
-    let subject = subject_config
-        .to_subject()
-        .map_err(|what| AcqError::Config {
-            file: manifest_path.display().to_string(),
-            what,
-        })?;
     let log_path = session_dir.join(&entry.file);
     let (devices, take_meta) = read_raw(&log_path)?;
+    let mut notes = Vec::new();
+    // The take's own subject, checked before anything is written.
+    let subject = take_subject(&manifest, entry, &take_meta, &manifest_path, &mut notes)?;
     let start_utc = take_meta
         .get("start_utc")
         .cloned()
@@ -146,7 +136,6 @@ pub fn export_take(
     })?;
     let start_ms = start.timestamp_millis();
 
-    let mut notes = Vec::new();
     let suit = pick_suit(&devices, opts, &log_path)?;
     let insoles = pick_insoles(&devices, opts, &log_path)?;
 
@@ -195,7 +184,7 @@ pub fn export_take(
     })?;
 
     let csv_path = out_raw_dir.join("subjects.csv");
-    merge_subject(&csv_path, &subject)?;
+    merge_subject(&csv_path, &subject, &mut notes)?;
 
     if suit_take.malformed > 0 {
         notes.push(format!(
@@ -400,8 +389,57 @@ fn pick_insoles<'a>(
     Ok(Insoles::Ble(ble))
 }
 
+/// The subject of a take, as configured when it started: the manifest's
+/// entry, else (manifests written before subjects were recorded per take) the
+/// `subject` of the take log's metadata record, which the recorder always
+/// wrote per take, else the session's first `[subject]`. Notes say which was
+/// used when it is not the entry's, and which fields are unknown.
+fn take_subject(
+    manifest: &Manifest,
+    entry: &TakeEntry,
+    take_meta: &BTreeMap<String, String>,
+    manifest_path: &Path,
+    notes: &mut Vec<String>,
+) -> Result<Subject, AcqError> {
+    let bad = |what: String| AcqError::Export {
+        path: manifest_path.to_path_buf(),
+        what,
+    };
+    let config: SubjectConfig = match (&entry.subject, take_meta.get("subject")) {
+        (Some(s), _) => s.clone(),
+        (None, Some(text)) => {
+            notes.push(format!(
+                "the manifest has no subject for take `{}` (written before subjects were recorded per take): the take log's subject is used",
+                entry.name
+            ));
+            serde_json::from_str(text).map_err(|e| {
+                bad(format!(
+                    "take `{}`: the log's subject is not a [subject] table: {e}",
+                    entry.name
+                ))
+            })?
+        }
+        (None, None) => {
+            notes.push(format!(
+                "the manifest has no subject for take `{}` (written before subjects were recorded per take): the session's subject is used",
+                entry.name
+            ));
+            serde_json::from_value(manifest.subject.clone())
+                .map_err(|e| bad(format!("`subject` is not a [subject] table: {e}")))?
+        }
+    };
+    let subject = config.to_subject().map_err(|what| AcqError::Config {
+        file: manifest_path.display().to_string(),
+        what: format!("take `{}`: {what}", entry.name),
+    })?;
+    Ok(subject)
+}
+
 /// Adds or replaces the subject's row of `subjects.csv`, keeping the others.
-fn merge_subject(path: &Path, subject: &Subject) -> Result<(), AcqError> {
+/// A field the take's subject does not know keeps the existing row's value
+/// (filled in by hand, or by an export of a take that knew it) instead of
+/// being emptied; what stays unknown is written empty and noted.
+fn merge_subject(path: &Path, subject: &Subject, notes: &mut Vec<String>) -> Result<(), AcqError> {
     let mut subjects = if path.exists() {
         read_subjects(path).map_err(|e| AcqError::Export {
             path: path.to_path_buf(),
@@ -410,11 +448,85 @@ fn merge_subject(path: &Path, subject: &Subject) -> Result<(), AcqError> {
     } else {
         Vec::new()
     };
+    let mut merged = subject.clone();
     match subjects.iter_mut().find(|s| s.id == subject.id) {
-        Some(s) => *s = subject.clone(),
-        None => subjects.push(subject.clone()),
+        Some(s) => {
+            merged.sex = merged.sex.or(s.sex);
+            merged.age_years = merged.age_years.or(s.age_years);
+            merged.arm_span_cm = merged.arm_span_cm.or(s.arm_span_cm);
+            let kept: Vec<&str> = subject
+                .missing_fields()
+                .into_iter()
+                .filter(|f| !merged.missing_fields().contains(f))
+                .collect();
+            if !kept.is_empty() {
+                notes.push(format!(
+                    "subjects.csv: {}'s {} kept from the existing row (not in the take's [subject])",
+                    subject.id,
+                    kept.join(", ")
+                ));
+            }
+            let changed = changed_fields(s, &merged);
+            if !changed.is_empty() {
+                // One row per subject: the takes of this subject exported
+                // before are built with the new row too.
+                notes.push(format!(
+                    "subjects.csv: {}'s row changed ({}): every take of {} in this folder is built with it",
+                    subject.id,
+                    changed.join(", "),
+                    subject.id
+                ));
+            }
+            *s = merged.clone();
+        }
+        None => subjects.push(merged.clone()),
+    }
+    let missing = merged.missing_fields();
+    if !missing.is_empty() {
+        notes.push(format!(
+            "subjects.csv: {} has no {} in the take's [subject]: written empty (build accepts it and warns; add them to [subject] in the session config for the next takes)",
+            subject.id,
+            missing.join(", ")
+        ));
     }
     atomic_write(path, |out| write_subjects_to(out, &subjects))
+}
+
+/// The fields that differ between two rows of a subject, as `name old -> new`
+/// (an unknown value as `empty`).
+fn changed_fields(old: &Subject, new: &Subject) -> Vec<String> {
+    fn text<T: ToString>(v: Option<T>) -> String {
+        v.map_or_else(|| "empty".to_string(), |v| v.to_string())
+    }
+    [
+        ("sex", text(old.sex), text(new.sex)),
+        ("age_years", text(old.age_years), text(new.age_years)),
+        (
+            "height_cm",
+            text(Some(old.height_cm)),
+            text(Some(new.height_cm)),
+        ),
+        (
+            "shoe_length_cm",
+            text(Some(old.shoe_length_cm)),
+            text(Some(new.shoe_length_cm)),
+        ),
+        ("arm_span_cm", text(old.arm_span_cm), text(new.arm_span_cm)),
+        (
+            "weight_kg",
+            text(Some(old.weight_kg)),
+            text(Some(new.weight_kg)),
+        ),
+        (
+            "insole_size",
+            text(Some(old.insole_size)),
+            text(Some(new.insole_size)),
+        ),
+    ]
+    .into_iter()
+    .filter(|(_, a, b)| a != b)
+    .map(|(name, a, b)| format!("{name} {a} -> {b}"))
+    .collect()
 }
 
 /// Writes `path` through a `.part` file renamed when complete: an interrupted
