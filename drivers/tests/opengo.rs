@@ -230,6 +230,59 @@ fn errors_name_the_line_and_what_was_expected() {
     assert!(matches!(e.kind, OpenGoErrorKind::MissingTime), "{e}");
 }
 
+#[test]
+fn a_partial_channel_group_is_refused_by_name() {
+    let good = sample_text();
+    let without = |name: &str| without_column(&good, name);
+    let e = read(&without("left pressure 5[N/cm²]")).unwrap_err();
+    assert_eq!(e.line, 10);
+    assert_eq!(
+        e.to_string(),
+        "take.txt: line 10: no column `left pressure 5[N/cm²]`: an insole's export holds its 16 pressure cells"
+    );
+    let e = read(&without("right acceleration Z[g]")).unwrap_err();
+    assert!(
+        matches!(&e.kind, OpenGoErrorKind::MissingColumn { side: Side::Right, column, .. } if column == "acceleration Z[g]"),
+        "{e}"
+    );
+    let e = read(&without("left center of pressure Y[-0.5...+0.5]")).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("`left center of pressure Y[-0.5...+0.5]`"),
+        "{e}"
+    );
+    // A whole group left out by the export's settings is a valid file.
+    let mut text = good.clone();
+    for axis in ["X", "Y", "Z"] {
+        for side in ["left", "right"] {
+            text = without_column(&text, &format!("{side} angular {axis}[dps]"));
+        }
+    }
+    let e = read(&text).unwrap();
+    assert!(e.channel(Side::Left, Quantity::AngularRate(0)).is_none());
+    assert_eq!(e.rows(), 3);
+}
+
+/// `text` without the column `name`, in its header and every row.
+fn without_column(text: &str, name: &str) -> String {
+    let lines: Vec<&str> = text.lines().collect();
+    let header = lines.iter().position(|l| l.starts_with("# time")).unwrap();
+    let at = lines[header].split('\t').position(|c| c == name).unwrap();
+    lines
+        .iter()
+        .enumerate()
+        .map(|(i, l)| {
+            if i < header {
+                return l.to_string();
+            }
+            let mut f: Vec<&str> = l.split('\t').collect();
+            f.remove(at);
+            f.join("\t")
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
 /// `rate_hz` divides rather than multiplies so that times are the doubles nearest to
 /// their 2-decimal text, as a reader gets them.
 fn export(rows: usize, values: &[f32], present: &[bool], rate_hz: f64) -> OpenGoExport {

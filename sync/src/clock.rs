@@ -56,6 +56,17 @@ pub enum ClockSource {
     SyncCsv,
 }
 
+/// The names the README and the JSON report use.
+impl std::fmt::Display for ClockSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            ClockSource::Jumps => "jumps",
+            ClockSource::WholeTake => "whole-take",
+            ClockSource::SyncCsv => "sync-csv",
+        })
+    }
+}
+
 /// The state of an insole's angular-rate channels.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]

@@ -41,6 +41,15 @@ pub enum SyncError {
         device: String,
         overlap_s: f64,
     },
+    #[error(
+        "take {take}: sync quality {quality:.2}, below the {min_quality:.2} a dataset accepts ({why}); check that both files are of the same take, or {HINT}"
+    )]
+    LowQuality {
+        take: String,
+        quality: f64,
+        min_quality: f64,
+        why: String,
+    },
     #[error("take {take}: sync.csv {what}")]
     Spans { take: String, what: String },
 }

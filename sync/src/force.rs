@@ -44,6 +44,17 @@ pub enum AccelerationSource {
     Positions,
 }
 
+/// The names the README and the JSON report use.
+impl std::fmt::Display for AccelerationSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            AccelerationSource::CentreOfMass => "centre-of-mass",
+            AccelerationSource::Segments => "segments",
+            AccelerationSource::Positions => "positions",
+        })
+    }
+}
+
 /// Per segment origin, its weight in the body's centre of mass: each segment's
 /// own centre is taken halfway to its distal child (its origin for the end
 /// segments), so the weights are linear in positions and in accelerations.

@@ -61,6 +61,14 @@ pub use track::{InsoleTrack, MotionTrack, open_take, read_take};
 pub const ALIGNED_RATE_HZ: f64 = 100.0;
 /// A take is flagged good when every insole's expected error is within this, ms.
 pub const GOOD_EXPECTED_ERROR_MS: f64 = 2.0;
+/// The least quality a detected alignment may have to be used (by `build`, and
+/// by `sync` for its exit status): 0.2 is an expected error of 4 ms with
+/// every jump well detected. At 100 Hz a sample spans 10 ms; an alignment not
+/// known to within half of it does not put the pressures in the right frame.
+/// The takes of a correct pairing score 0.58-0.95 under the simulator's random
+/// sensor models; the suit file of one take with the insoles of another
+/// scores 0.00 or fails outright.
+pub const MIN_QUALITY: f64 = 0.2;
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct SyncOptions {
@@ -69,6 +77,9 @@ pub struct SyncOptions {
     pub max_gap_rows: usize,
     /// Trim the sync jumps and the quiet standing around them.
     pub trim: bool,
+    /// A detected alignment below this quality (0..1) is an error
+    /// ([`SyncError::LowQuality`]); 0 accepts every alignment, to look at it.
+    pub min_quality: f64,
 }
 
 impl Default for SyncOptions {
@@ -76,6 +87,7 @@ impl Default for SyncOptions {
         SyncOptions {
             max_gap_rows: 10,
             trim: true,
+            min_quality: MIN_QUALITY,
         }
     }
 }
@@ -237,8 +249,56 @@ pub fn sync_take(
         missing,
         notes,
     };
+    check_quality(&report, options.min_quality)?;
     Ok(SyncResult {
         take: aligned,
         report,
+    })
+}
+
+/// An error where `report`'s quality is below `min_quality`, naming what
+/// lowered it.
+pub fn check_quality(report: &SyncReport, min_quality: f64) -> Result<(), SyncError> {
+    if report.quality >= min_quality {
+        return Ok(());
+    }
+    let mut why = Vec::new();
+    for (name, fit) in [
+        ("left insole", &report.left_insole),
+        ("right insole", &report.right_insole),
+    ] {
+        match fit.expected_error_ms {
+            Some(e) if e >= 5.0 * (1.0 - min_quality) => {
+                why.push(format!("the {name}'s expected error is {e:.1} ms"))
+            }
+            Some(_) => {}
+            None => why.push(format!("the {name}'s error cannot be estimated")),
+        }
+        if fit.jumps_used < 2 {
+            why.push(format!(
+                "the {name} matched {} sync jump(s) of the suit's, not 2",
+                fit.jumps_used
+            ));
+        }
+    }
+    let weakest = report
+        .jumps
+        .suit
+        .iter()
+        .map(|j| j.quality)
+        .fold(1.0, f64::min);
+    if weakest < 0.5 {
+        why.push(format!(
+            "the weakest jump was detected with quality {weakest:.2}"
+        ));
+    }
+    if why.is_empty() {
+        why.push("the jumps were weakly detected".into());
+    }
+    Err(SyncError::LowQuality {
+        take: report.take.clone(),
+        quality: report.quality,
+        min_quality,
+        why: why.join(", "),
     })
 }

@@ -23,7 +23,7 @@ pub(crate) fn paired_jumps(
     let suit_all = detect::body_jumps(&suit_t, &suit_s);
     let describe_suit = || {
         detect::describe_body(
-            &format!("centre-of-mass force (from {:?})", suit.source),
+            &format!("centre-of-mass force (from {})", suit.source),
             &suit_t,
             &suit_s,
             &suit_all,

@@ -14,7 +14,7 @@ use common::simulated_with;
 use underfoot_drivers::Side;
 use underfoot_sim::sensor::{SensorModel, SensorModels};
 use underfoot_sim::{Activity, Take, TakeConfig};
-use underfoot_sync::{SyncOptions, SyncResult, sync_take};
+use underfoot_sync::{SyncError, SyncOptions, SyncResult, sync_take};
 
 /// |timing error| (ms) of each insole at both jumps and mid-take.
 fn errors(take: &Take, result: &SyncResult) -> Vec<f64> {
@@ -172,13 +172,25 @@ fn a_take_that_lost_its_last_jump_is_flagged_and_its_expected_error_covers_the_e
         track.total_force_n.truncate(keep);
         track.cop.truncate(keep);
     }
-    let result = sync_take(
+    // A dataset does not take it: its expected error mid-take is over 5 ms.
+    let refused = sync_take(
         "walk",
         &motion,
         [&insoles[0], &insoles[1]],
         &SyncOptions::default(),
     )
-    .unwrap();
+    .unwrap_err();
+    assert!(
+        matches!(&refused, SyncError::LowQuality { quality, why, .. }
+            if *quality < underfoot_sync::MIN_QUALITY && why.contains("matched 1 sync jump(s)")),
+        "{refused}"
+    );
+    // Its report, asked for whatever the quality, says why.
+    let options = SyncOptions {
+        min_quality: 0.0,
+        ..SyncOptions::default()
+    };
+    let result = sync_take("walk", &motion, [&insoles[0], &insoles[1]], &options).unwrap();
     let r = &result.report;
     assert!(!r.good, "one jump cannot be good: {:?}", r.notes);
     assert!(r.notes.iter().any(|n| n.contains("one usable sync jump")));

@@ -25,6 +25,16 @@ pub enum Transport {
     Tcp,
 }
 
+/// As the session config spells it (`transport = "udp"`).
+impl std::fmt::Display for Transport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Transport::Udp => "udp",
+            Transport::Tcp => "tcp",
+        })
+    }
+}
+
 enum TcpEvent {
     Datagram(u32, Vec<u8>, Stamp),
     /// Bytes skipped to find the next "MXTP".

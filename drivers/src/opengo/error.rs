@@ -47,4 +47,10 @@ pub enum OpenGoErrorKind {
     },
     #[error("not UTF-8 text")]
     NotUtf8,
+    #[error("no column `{side} {column}`: {why}")]
+    MissingColumn {
+        side: crate::body::Side,
+        column: String,
+        why: &'static str,
+    },
 }

@@ -88,6 +88,7 @@ pub fn read_opengo_from(
         let first = body.split('\t').next().unwrap_or("");
         if first == "time" || first.starts_with("time[") {
             columns = parse_columns(body, options, &mut channels, &mut extras)
+                .and_then(|c| check_groups(&channels).map(|()| c))
                 .map_err(|k| err(line_no, k))?;
             break;
         }
@@ -249,6 +250,56 @@ fn parse_columns(
         }
     }
     Ok(columns)
+}
+
+/// The first column missing from a side's channel groups. Moticon's export
+/// settings include or leave out whole groups (the IMU, the centre of
+/// pressure), never one axis or one cell of them; a partial group is a file
+/// cut or edited by hand, and would be read as a sensor that measured nothing.
+/// A side with any column must have its 16 pressures.
+fn check_groups(channels: &[Channel]) -> Result<(), OpenGoErrorKind> {
+    let axes = |q: fn(u8) -> Quantity, n: u8| (0..n).map(q).collect::<Vec<_>>();
+    let groups = [
+        (
+            (1..=16).map(Quantity::Pressure).collect(),
+            true,
+            "an insole's export holds its 16 pressure cells",
+        ),
+        (
+            axes(Quantity::Acceleration, 3),
+            false,
+            "the side has other acceleration axes, and an export holds all three or none",
+        ),
+        (
+            axes(Quantity::AngularRate, 3),
+            false,
+            "the side has other angular rate axes, and an export holds all three or none",
+        ),
+        (
+            axes(Quantity::Cop, 2),
+            false,
+            "the side has the other centre-of-pressure axis, and an export holds both or none",
+        ),
+    ];
+    for side in [Side::Left, Side::Right] {
+        let has = |q: Quantity| channels.iter().any(|c| c.side == side && c.quantity == q);
+        if !channels.iter().any(|c| c.side == side) {
+            continue;
+        }
+        for (group, required, why) in &groups {
+            let present = group.iter().filter(|q| has(**q)).count();
+            if present == group.len() || (present == 0 && !*required) {
+                continue;
+            }
+            let missing = group.iter().find(|q| !has(**q)).expect("counted above");
+            return Err(OpenGoErrorKind::MissingColumn {
+                side,
+                column: missing.column_name(),
+                why,
+            });
+        }
+    }
+    Ok(())
 }
 
 /// `quantity[unit]` -> (`quantity`, `unit`).
