@@ -2,6 +2,7 @@
 //! derived and written as Parquet, in parallel, incrementally, failures reported
 //! and the build going on.
 
+use std::collections::{BTreeSet, HashMap};
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, mpsc};
@@ -25,6 +26,10 @@ use crate::take::{
     segment_names, write_take,
 };
 
+mod out_folder;
+use out_folder::Target;
+pub use out_folder::{Existing, RawInput};
+
 #[derive(Clone, Debug)]
 pub struct BuildOptions {
     /// Worker threads (0: one per core).
@@ -36,6 +41,9 @@ pub struct BuildOptions {
     /// How insole gaps the sync left are filled (linear with edges replicated,
     /// UnderPressure's convention, by default).
     pub gap_fill: GapFill,
+    /// What to do with a dataset already in the out folder (by default: update
+    /// one of the same raw input, refuse any other).
+    pub existing: Existing,
 }
 
 impl Default for BuildOptions {
@@ -46,6 +54,7 @@ impl Default for BuildOptions {
             contact: ContactParams::default(),
             test_fraction: 0.3,
             gap_fill: GapFill::Linear,
+            existing: Existing::default(),
         }
     }
 }
@@ -98,6 +107,28 @@ pub fn activity_of(take: &str) -> &str {
     }
 }
 
+/// How a build treated its out folder.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Written {
+    /// The folder was absent or empty.
+    New,
+    /// A dataset updated in place: of the same raw input, or (`--update`) of another.
+    Updated { same_input: bool },
+    /// A dataset replaced whole (`--overwrite`).
+    Replaced,
+}
+
+/// What a build did.
+#[derive(Clone, Debug)]
+pub struct Built {
+    pub reports: Vec<TakeReport>,
+    pub written: Written,
+    /// Take files of the dataset there before that the new take list lacks
+    /// (relative to the dataset folder), deleted.
+    pub removed: Vec<String>,
+    pub raw_input: RawInput,
+}
+
 /// Builds `out` from the raw layout under `raw`; `progress` hears of every take.
 pub fn build(
     raw: &Path,
@@ -105,19 +136,140 @@ pub fn build(
     options: &BuildOptions,
     progress: &mut dyn FnMut(&TakeReport, usize, usize),
 ) -> Result<Vec<TakeReport>, DatasetError> {
+    Ok(build_dataset(raw, out, options, progress)?.reports)
+}
+
+/// Builds `out` from the raw layout under `raw`, as [`build`], saying how the
+/// out folder was treated. A folder holding a dataset of another raw input is
+/// refused unless `options.existing` says otherwise; a build in which no take
+/// is built is an error and leaves the folder as it found it.
+pub fn build_dataset(
+    raw: &Path,
+    out: &Path,
+    options: &BuildOptions,
+    progress: &mut dyn FnMut(&TakeReport, usize, usize),
+) -> Result<Built, DatasetError> {
     let subjects_csv = raw.join("subjects.csv");
+    if !raw.is_dir() {
+        // The OS's word for it, once ("No such file or directory").
+        let e = std::fs::read_dir(raw).err().unwrap_or_else(|| {
+            std::io::Error::new(std::io::ErrorKind::NotADirectory, "not a folder")
+        });
+        return Err(io(raw)(e));
+    }
+    if !subjects_csv.is_file() {
+        return Err(DatasetError::NotRaw {
+            path: raw.display().to_string(),
+        });
+    }
     let subjects = read_subjects(&subjects_csv).map_err(|source| DatasetError::Layout {
         path: subjects_csv.display().to_string(),
         source: Box::new(source),
     })?;
-    let jobs = list_jobs(raw, out, &subjects);
+    // Canonical, so that the recorded sources and the raw input's identity do
+    // not depend on the working folder or on how the path was spelled.
+    let raw = std::fs::canonicalize(raw).map_err(io(raw))?;
+    let listed = list_jobs(&raw, out, &subjects);
+    let names: Vec<(String, String)> = listed
+        .iter()
+        .map(|j| (j.subject.id.clone(), j.take.clone()))
+        .collect();
+    let input = RawInput::of(&raw, &subjects_csv, &names)?;
+    out_folder::recover(out)?;
+    let target = out_folder::decide(out, &input, options.existing)?;
+    let existed = out.exists();
+    let dir = match target {
+        Target::Replace => out_folder::staging(out)?,
+        Target::Fresh | Target::InPlace { .. } => out.to_path_buf(),
+    };
+    std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+    // Written first, removed last: a build killed in between is known as one
+    // (validate says so) and the next build of this input goes on from it.
+    out_folder::mark_building(&dir, &input)?;
+    let jobs = if dir == out {
+        listed
+    } else {
+        list_jobs(&raw, &dir, &subjects)
+    };
     for j in &jobs {
         let d = j.out.parent().expect("has a folder");
         std::fs::create_dir_all(d).map_err(io(d))?;
     }
-    let reports = run_jobs(&jobs, out, options, progress)?;
-    write_tables(out, &subjects, &reports, options)?;
-    Ok(reports)
+    let reports = run_jobs(&jobs, &dir, options, progress)?;
+    if !reports
+        .iter()
+        .any(|r| !matches!(r.outcome, Outcome::Failed(_)))
+    {
+        undo(&dir, out, target, existed);
+        return Err(no_take_built(&raw, &reports));
+    }
+    let same_input = matches!(target, Target::InPlace { same_input: true });
+    write_tables(&dir, &subjects, &reports, options, &input, same_input)?;
+    let listed: BTreeSet<PathBuf> = reports
+        .iter()
+        .filter(|r| !matches!(r.outcome, Outcome::Failed(_)))
+        .map(|r| PathBuf::from(&r.path))
+        .collect();
+    // Nothing else under data/: pyarrow reads every file there as part of the
+    // dataset, and a take that failed this time must not keep its old file.
+    let removed = out_folder::remove_unlisted(&dir, &listed)?;
+    out_folder::unmark_building(&dir)?;
+    let written = match target {
+        Target::Fresh => Written::New,
+        Target::InPlace { same_input } => Written::Updated { same_input },
+        Target::Replace => {
+            out_folder::swap_in(&dir, out)?;
+            Written::Replaced
+        }
+    };
+    Ok(Built {
+        reports,
+        written,
+        removed,
+        raw_input: input,
+    })
+}
+
+/// Leaves the out folder as the build found it, where no take was built: a
+/// new folder's files gone, a dataset updated in place untouched (no take
+/// file was written: every take failed, and failed takes write nothing).
+fn undo(dir: &Path, out: &Path, target: Target, existed: bool) {
+    // Best effort: the error the caller returns is the build's, not this.
+    match target {
+        Target::Replace => {
+            let _ = std::fs::remove_dir_all(dir);
+        }
+        Target::Fresh => {
+            let _ = std::fs::remove_dir_all(out.join(layout::DATA));
+            let _ = out_folder::unmark_building(out);
+            if !existed {
+                let _ = std::fs::remove_dir(out);
+            }
+        }
+        Target::InPlace { .. } => {
+            let _ = out_folder::unmark_building(out);
+        }
+    }
+}
+
+/// The error of a build in which no take was built, with the first failure.
+fn no_take_built(raw: &Path, reports: &[TakeReport]) -> DatasetError {
+    let what = match reports.iter().find_map(|r| match &r.outcome {
+        Outcome::Failed(why) => Some((r, why)),
+        _ => None,
+    }) {
+        Some((r, why)) => format!(
+            "all {} takes failed (the first, {}/{}: {why})",
+            reports.len(),
+            r.subject,
+            r.take
+        ),
+        None => "it has no take (S<n>/xsens.mvnx/<take>.mvnx with S<n>/moticon.txt/<take>.txt, for a subject of subjects.csv)".into(),
+    };
+    DatasetError::NoTakeBuilt {
+        raw: raw.display().to_string(),
+        what,
+    }
 }
 
 /// Every take of the raw layout, subject by subject, takes in name order.
@@ -236,8 +388,8 @@ fn subject_warning(subject: &Subject) -> Option<String> {
     })
 }
 
-/// The sources recorded in an existing take file, if it has our metadata.
-fn recorded_sources(path: &Path) -> Option<(Vec<SourceFile>, usize)> {
+/// An existing take file's `underfoot` metadata and its rows, if it has ours.
+fn recorded_metadata(path: &Path) -> Option<(serde_json::Value, usize)> {
     let reader = SerializedFileReader::new(File::open(path).ok()?).ok()?;
     let meta = reader.metadata().file_metadata();
     let kv = meta
@@ -245,11 +397,44 @@ fn recorded_sources(path: &Path) -> Option<(Vec<SourceFile>, usize)> {
         .iter()
         .find(|kv| kv.key == "underfoot")?;
     let v: serde_json::Value = serde_json::from_str(kv.value.as_deref()?).ok()?;
-    if v["schema_version"].as_u64()? != u64::from(SCHEMA_VERSION) {
-        return None;
+    Some((v, meta.num_rows() as usize))
+}
+
+/// The paths of the sources an existing take file records (none where it has
+/// no metadata of ours).
+pub(crate) fn recorded_source_paths(path: &Path) -> Vec<String> {
+    recorded_metadata(path)
+        .and_then(|(v, _)| serde_json::from_value::<Vec<SourceFile>>(v["sources"].clone()).ok())
+        .map(|s| s.into_iter().map(|f| f.path).collect())
+        .unwrap_or_default()
+}
+
+/// `value` as JSON read back from its text, as the take file's metadata is,
+/// so that the two compare equal when they were written from equal values
+/// (an f32 printed and parsed is not the f32 widened).
+fn as_written(value: &impl Serialize) -> Option<serde_json::Value> {
+    serde_json::from_str(&serde_json::to_string(value).ok()?).ok()
+}
+
+/// The frames of the take file of `job` if it was built from these very
+/// `sources`, for this subject (`subjects.csv` gives the weight the vGRFs are
+/// divided by) and with these parameters, by this schema: then it is kept.
+fn unchanged(job: &Job, sources: &[SourceFile], options: &BuildOptions) -> Option<usize> {
+    let (v, frames) = recorded_metadata(&job.out)?;
+    let same = v["schema_version"].as_u64()? == u64::from(SCHEMA_VERSION)
+        && v["sources"] == as_written(&sources)?
+        && v["subject"] == as_written(&SubjectMeta::of(&job.subject))?
+        && v["contact_params"] == as_written(&options.contact)?
+        && v["gap_fill"] == as_written(&gap_fill_name(options.gap_fill))?;
+    same.then_some(frames)
+}
+
+/// How the metadata names a gap filling.
+fn gap_fill_name(gap_fill: GapFill) -> &'static str {
+    match gap_fill {
+        GapFill::Linear => "linear, edges replicated",
+        GapFill::Previous => "previous sample",
     }
-    let sources = serde_json::from_value(v["sources"].clone()).ok()?;
-    Some((sources, meta.num_rows() as usize))
 }
 
 fn build_take(
@@ -261,9 +446,7 @@ fn build_take(
     if let Some(s) = &job.sync_csv {
         sources.push(SourceFile::of(s)?);
     }
-    if let Some((old, frames)) = recorded_sources(&job.out)
-        && old == sources
-    {
+    if let Some(frames) = unchanged(job, &sources, options) {
         return Ok(Outcome::Unchanged { frames });
     }
     let name = job.mvnx.display().to_string();
@@ -316,10 +499,7 @@ fn build_take(
         skeleton_offsets_m: skeleton,
         sync: &result.report,
         contact_params: &options.contact,
-        gap_fill: match options.gap_fill {
-            GapFill::Linear => "linear, edges replicated",
-            GapFill::Previous => "previous sample",
-        },
+        gap_fill: gap_fill_name(options.gap_fill),
         cell_areas: cell_areas_source(job.subject.insole_size),
         sources: &sources,
     };
@@ -359,7 +539,23 @@ struct Info<'a> {
     splits: Vec<(String, String)>,
     validation_windows: usize,
     validation_window_frames: usize,
+    /// What the dataset was built from: a later build of another raw input
+    /// into this folder is refused unless told to update or overwrite it.
+    raw_input: &'a RawInput,
 }
+
+/// Units of the columns of `subjects.parquet` and `takes.parquet` that have
+/// one, written as each Arrow field's `unit` metadata (where pyarrow's
+/// `schema.field(name).metadata` shows it).
+pub const TABLE_UNITS: [(&str, &str); 7] = [
+    ("age_years", "years"),
+    ("height_cm", "cm"),
+    ("shoe_length_cm", "cm"),
+    ("arm_span_cm", "cm"),
+    ("weight_kg", "kg"),
+    ("frames", "frames at 100 Hz"),
+    ("seconds", "s"),
+];
 
 /// The subjects' optional fields (an empty cell of `subjects.csv` is null):
 /// nullable in every build, so that the schema does not depend on whether
@@ -369,7 +565,15 @@ const NULLABLE_COLUMNS: [&str; 3] = ["sex", "age_years", "arm_span_cm"];
 fn write_parquet(path: &Path, columns: Vec<(&str, ArrayRef)>) -> Result<(), DatasetError> {
     let fields = columns
         .iter()
-        .map(|(n, a)| Field::new(*n, a.data_type().clone(), NULLABLE_COLUMNS.contains(n)))
+        .map(|(n, a)| {
+            let field = Field::new(*n, a.data_type().clone(), NULLABLE_COLUMNS.contains(n));
+            match TABLE_UNITS.iter().find(|(c, _)| c == n) {
+                Some((_, unit)) => {
+                    field.with_metadata(HashMap::from([("unit".to_string(), unit.to_string())]))
+                }
+                None => field,
+            }
+        })
         .collect();
     let arrays = columns.into_iter().map(|c| c.1).collect();
     crate::table::write(path, fields, arrays, WriterProperties::default())
@@ -381,10 +585,14 @@ fn write_tables(
     subjects: &[Subject],
     reports: &[TakeReport],
     options: &BuildOptions,
+    raw_input: &RawInput,
+    same_input: bool,
 ) -> Result<(), DatasetError> {
     let ids: Vec<String> = subjects.iter().map(|s| s.id.clone()).collect();
-    // A split chosen earlier (`underfoot split`) survives rebuilds.
-    let plan = match read_splits(out)? {
+    // A split chosen earlier (`underfoot split`) survives rebuilds of the
+    // same raw input; another input's subjects S1, S2... are other people.
+    let old = if same_input { read_splits(out)? } else { None };
+    let plan = match old {
         Some(old) if old.plan.test_subjects.iter().all(|s| ids.contains(s)) => old.plan,
         _ => SplitPlan::last_fraction(&ids, options.test_fraction),
     };
@@ -403,7 +611,7 @@ fn write_tables(
     write_subjects_table(out, subjects, &splits)?;
     write_takes_table(out, &ok, &splits)?;
     write_splits(out, &splits)?;
-    write_info(out, subjects, reports, &ok, &splits, options)
+    write_info(out, subjects, reports, &ok, &splits, options, raw_input)
 }
 
 fn string_column(v: Vec<String>) -> ArrayRef {
@@ -526,6 +734,7 @@ fn write_info(
     ok: &[(&TakeReport, usize)],
     splits: &Splits,
     options: &BuildOptions,
+    raw_input: &RawInput,
 ) -> Result<(), DatasetError> {
     let info = Info {
         schema_version: SCHEMA_VERSION,
@@ -548,6 +757,7 @@ fn write_info(
             .collect(),
         validation_windows: splits.validation.len(),
         validation_window_frames: splits.plan.window,
+        raw_input,
     };
     let path = out.join(layout::INFO);
     let text = serde_json::to_string_pretty(&info).map_err(|e| DatasetError::Parquet {

@@ -73,6 +73,25 @@ const READ: [&str; 14] = [
     "contact_right_toe",
 ];
 
+/// Every column of a Parquet file with its Arrow field's `unit` metadata
+/// (`None` where it has none), in the file's order: the take files carry
+/// [`crate::take::UNITS`] there, the tables the units of
+/// [`crate::build::TABLE_UNITS`].
+pub fn column_units(path: &Path) -> Result<Vec<(String, Option<String>)>, DatasetError> {
+    let file = std::fs::File::open(path).map_err(|e| DatasetError::Io {
+        path: path.display().to_string(),
+        source: e,
+    })?;
+    let builder = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file)
+        .map_err(|e| crate::table::table_error(path, e))?;
+    Ok(builder
+        .schema()
+        .fields()
+        .iter()
+        .map(|f| (f.name().clone(), f.metadata().get("unit").cloned()))
+        .collect())
+}
+
 /// Reads a take file's columns back (what training, export and evaluation
 /// use), checking every column's width against the take files' schema
 /// ([`COLUMNS`]).

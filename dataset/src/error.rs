@@ -25,8 +25,9 @@ pub enum DatasetError {
         #[source]
         source: Box<underfoot_sync::SyncError>,
     },
-    /// `subjects.csv` or a `sync.csv` of the raw layout.
-    #[error("{path}: {source}")]
+    /// `subjects.csv` or a `sync.csv` of the raw layout. The layout error
+    /// names its file and line already: said once.
+    #[error("{source}")]
     Layout {
         path: String,
         #[source]
@@ -45,4 +46,22 @@ pub enum DatasetError {
         "{path}: the {side} insole has no sample in the aligned take; a take needs both insoles (check the export's {side} columns or the sync)"
     )]
     InsoleAbsent { path: String, side: String },
+    /// A build's input folder has no `subjects.csv`.
+    #[error(
+        "no subjects.csv in {path}: not an UnderPressure raw folder (nor a recorded session with session.json)"
+    )]
+    NotRaw { path: String },
+    /// A build refused its out folder (another build's dataset, a folder that
+    /// is not a dataset): `what` says why and what to pass.
+    #[error("{path}: {what}")]
+    OutFolder { path: String, what: String },
+    /// A build in which no take was built (every one failed, or the raw
+    /// folder has none): there is no dataset to write.
+    #[error("no take was built from {raw}: {what}")]
+    NoTakeBuilt { raw: String, what: String },
+    /// A dataset whose `takes.parquet` lists no take.
+    #[error(
+        "{path}: no take in takes.parquet: nothing to count (a build in which every take failed is not a dataset)"
+    )]
+    NoTake { path: String },
 }

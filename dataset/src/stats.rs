@@ -26,9 +26,16 @@ pub struct Stats {
     pub forces: Vec<f32>,
 }
 
-/// Reads the dataset's tables and take files (each take's forces and contacts only).
+/// Reads the dataset's tables and take files (each take's forces and contacts
+/// only). A dataset without a take is an error: there is nothing to count, and
+/// a table of zeros would read as a dataset.
 pub fn stats(root: &Path) -> Result<Stats, DatasetError> {
     let d = Dataset::open(root)?;
+    if d.takes().is_empty() {
+        return Err(DatasetError::NoTake {
+            path: root.display().to_string(),
+        });
+    }
     let mut out = Stats::default();
     let mut on: BTreeMap<String, (usize, usize)> = BTreeMap::new();
     let columns = [

@@ -1,6 +1,7 @@
 //! One take of the dataset: derived quantities from an aligned take, and the
 //! Parquet file with its metadata.
 
+use std::collections::HashMap;
 use std::fs::File;
 use std::path::Path;
 use std::sync::Arc;
@@ -24,8 +25,9 @@ use crate::vgrf::{centre_of_pressure_mm, vgrf};
 /// or of how their values are derived, so that a rebuild replaces older takes
 /// (2: the published Γ, positions by forward kinematics, the published `sync.csv`
 /// mapping; 3: detected alignments matched on the vertical force, angular rates
-/// NaN where the export has none).
-pub const SCHEMA_VERSION: u32 = 3;
+/// NaN where the export has none; 4: every column's unit as its Arrow field's
+/// `unit` metadata).
+pub const SCHEMA_VERSION: u32 = 4;
 
 /// Rows per Parquet row group: a minute at 100 Hz.
 const ROW_GROUP: usize = 6000;
@@ -281,6 +283,17 @@ pub const UNITS: [(&str, &str); 22] = [
     ("contact_right_toe", "contact function, toes"),
 ];
 
+/// The Arrow field metadata of a take file's column: its unit from [`UNITS`]
+/// under the key `unit`, where Python users look
+/// (`pyarrow.parquet.read_table(f).schema.field(name).metadata`).
+pub fn unit_metadata(column: &str) -> HashMap<String, String> {
+    UNITS
+        .iter()
+        .filter(|(c, _)| *c == column)
+        .map(|(_, unit)| ("unit".to_string(), unit.to_string()))
+        .collect()
+}
+
 fn flat<const N: usize>(rows: &[[f32; N]]) -> Vec<f32> {
     rows.iter().flat_map(|r| r.iter().copied()).collect()
 }
@@ -374,6 +387,13 @@ pub fn write_take(
             ));
         }
     }
+    let fields = fields
+        .into_iter()
+        .map(|f| {
+            let unit = unit_metadata(f.name());
+            f.with_metadata(unit)
+        })
+        .collect();
     let json = serde_json::to_string(meta).map_err(|e| table_error(path, e))?;
     let props = zstd()
         .set_max_row_group_row_count(Some(ROW_GROUP))

@@ -1,9 +1,9 @@
 //! Checking a built dataset: schema, metadata, units, ranges, NaNs and leaks
 //! between splits. Every problem is listed with the file it is in.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::fs::File;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use arrow_array::{
     Array, BooleanArray, FixedSizeListArray, Float32Array, Float64Array, Int32Array, RecordBatch,
@@ -37,7 +37,14 @@ pub fn validate(root: &Path) -> Vec<String> {
     let info_path = root.join(layout::INFO);
     match std::fs::read_to_string(&info_path).map(|t| serde_json::from_str::<serde_json::Value>(&t))
     {
-        Ok(Ok(v)) if v["schema_version"] == SCHEMA_VERSION => {}
+        Ok(Ok(v)) if v["schema_version"] == SCHEMA_VERSION => {
+            if v.get("raw_input").is_none() {
+                problems.push(format!(
+                    "{}: no raw_input (which raw folder the dataset was built from)",
+                    info_path.display()
+                ));
+            }
+        }
         Ok(Ok(v)) => problems.push(format!(
             "{}: schema version {} (expected {SCHEMA_VERSION})",
             info_path.display(),
@@ -45,6 +52,13 @@ pub fn validate(root: &Path) -> Vec<String> {
         )),
         Ok(Err(e)) => problems.push(format!("{}: {e}", info_path.display())),
         Err(e) => problems.push(format!("{}: {e}", info_path.display())),
+    }
+    let building = root.join(layout::BUILDING);
+    if building.exists() {
+        problems.push(format!(
+            "{}: a build into this folder did not finish (killed?): its tables and take files may disagree; run the build again",
+            building.display()
+        ));
     }
     let subjects = match read(&root.join(layout::SUBJECTS)) {
         Ok(b) => b,
@@ -77,6 +91,15 @@ pub fn validate(root: &Path) -> Vec<String> {
         problems.push("takes.parquet: missing subject, take, path or split column".into());
         return problems;
     };
+    if t_subject.is_empty() {
+        problems.push(format!(
+            "{}: no take: not a dataset (every take failed to build, or the raw folder had none)",
+            root.join(layout::TAKES).display()
+        ));
+    }
+    let frames: BTreeMap<(String, String), usize> = crate::split::dataset_takes(root)
+        .map(|t| t.into_iter().map(|(s, k, f)| ((s, k), f)).collect())
+        .unwrap_or_default();
     for i in 0..t_subject.len() {
         // A subject's takes all sit in its split: no subject leaks between splits.
         match subject_split.get(&t_subject[i]) {
@@ -90,13 +113,45 @@ pub fn validate(root: &Path) -> Vec<String> {
                 t_subject[i]
             )),
         }
-        problems.extend(check_take(&root.join(&t_path[i])));
+        let listed = frames.get(&(t_subject[i].clone(), t_take[i].clone()));
+        problems.extend(check_take(&root.join(&t_path[i]), listed.copied()));
     }
-    let frames: BTreeMap<(String, String), usize> = crate::split::dataset_takes(root)
-        .map(|t| t.into_iter().map(|(s, k, f)| ((s, k), f)).collect())
-        .unwrap_or_default();
+    problems.extend(check_unlisted(root, &t_path));
     problems.extend(check_splits(root, &subject_split, &frames));
     problems
+}
+
+/// Every file under `data/` that `takes.parquet` does not list: pyarrow and
+/// DuckDB read the whole folder as the dataset, so a file left there by
+/// another build (or a killed write) would be read as part of this one.
+fn check_unlisted(root: &Path, listed: &[String]) -> Vec<String> {
+    let listed: BTreeSet<PathBuf> = listed.iter().map(PathBuf::from).collect();
+    let mut files = Vec::new();
+    let mut stack = vec![root.join(layout::DATA)];
+    while let Some(dir) = stack.pop() {
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        for p in entries.filter_map(|e| e.ok()).map(|e| e.path()) {
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                files.push(p);
+            }
+        }
+    }
+    files.sort();
+    files
+        .into_iter()
+        .filter(|p| !listed.contains(p.strip_prefix(root).unwrap_or(p)))
+        .map(|p| {
+            format!(
+                "{}: not a take of takes.parquet, yet readers of {} read it (left by another build? build with --update or --overwrite, or delete it)",
+                p.display(),
+                layout::DATA
+            )
+        })
+        .collect()
 }
 
 /// `splits.json` agrees with the tables, no test subject trains, and the
@@ -113,6 +168,22 @@ fn check_splits(
         Err(e) => return vec![e.to_string()],
     };
     let mut problems = Vec::new();
+    // A split kept from another build would train on people this dataset
+    // does not have.
+    let named: BTreeSet<&String> = splits
+        .train_subjects
+        .iter()
+        .chain(&splits.test_subjects)
+        .chain(&splits.plan.test_subjects)
+        .chain(splits.validation.iter().map(|w| &w.subject))
+        .collect();
+    for s in named {
+        if !subject_split.contains_key(s) {
+            problems.push(format!(
+                "{name}: names subject {s}, which subjects.parquet does not have (a split of another dataset? run underfoot split)"
+            ));
+        }
+    }
     for s in &splits.test_subjects {
         if splits.train_subjects.contains(s) {
             problems.push(format!("{name}: subject {s} is in both train and test"));
@@ -160,9 +231,10 @@ fn check_splits(
     problems
 }
 
-/// Every problem of one take file: metadata, schema, frame numbering, time
-/// stamps, value ranges and quaternion norms.
-fn check_take(path: &Path) -> Vec<String> {
+/// Every problem of one take file: metadata, schema, units, frame numbering,
+/// time stamps, value ranges, quaternion norms, and its rows against the
+/// `listed_frames` of `takes.parquet`.
+fn check_take(path: &Path, listed_frames: Option<usize>) -> Vec<String> {
     let name = path.display().to_string();
     let Ok(file) = File::open(path) else {
         return vec![format!("{name}: missing")];
@@ -172,6 +244,15 @@ fn check_take(path: &Path) -> Vec<String> {
     };
     let meta = reader.metadata().file_metadata();
     let mut problems = check_metadata(&name, meta.key_value_metadata());
+    if let Some(n) = listed_frames
+        && n as i64 != meta.num_rows()
+    {
+        problems.push(format!(
+            "{name}: {} frames, but takes.parquet lists {n}",
+            meta.num_rows()
+        ));
+    }
+    problems.extend(check_field_units(path, &name));
     let batches = match read(path) {
         Ok(b) => b,
         Err(e) => return vec![e],
@@ -237,6 +318,29 @@ fn check_metadata(name: &str, kv: Option<&Vec<KeyValue>>) -> Vec<String> {
             }
         }
         _ => problems.push(format!("{name}: no `underfoot` metadata")),
+    }
+    problems
+}
+
+/// Every column's Arrow field metadata `unit`, as [`UNITS`] gives it.
+fn check_field_units(path: &Path, name: &str) -> Vec<String> {
+    let units = match crate::columns::column_units(path) {
+        Ok(u) => u,
+        Err(e) => return vec![e.to_string()],
+    };
+    let mut problems = Vec::new();
+    for (col, unit) in UNITS {
+        match units.iter().find(|(c, _)| c == col) {
+            Some((_, Some(u))) if u == unit => {}
+            Some((_, Some(u))) => problems.push(format!(
+                "{name}: column {col}'s field metadata says unit {u:?}, expected {unit:?}"
+            )),
+            Some((_, None)) => problems.push(format!(
+                "{name}: column {col} has no unit in its field metadata"
+            )),
+            // A missing column is check_schema's to say.
+            None => {}
+        }
     }
     problems
 }

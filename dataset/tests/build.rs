@@ -88,7 +88,7 @@ fn builds_reads_back_and_rebuilds_incrementally() {
         .clone()
         .unwrap();
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
-    assert_eq!(v["schema_version"], 3);
+    assert_eq!(v["schema_version"], 4);
     // The metadata says which contact function made the labels.
     assert_eq!(v["contact_params"]["location_rescale"], "both-feet");
     assert_eq!(v["subject"]["id"], "S1");
@@ -226,16 +226,15 @@ fn an_insole_absent_from_a_whole_take_fails_its_build() {
         "obj,start,stop\nmocap,600,2400\nleft_insole,300,1050\nright_insole,300,1050\n",
     )
     .unwrap();
-    let reports = build(
+    // Its only take failed: no dataset, and the error says why.
+    let why = build(
         raw.path(),
         out.path(),
         &BuildOptions::default(),
         &mut |_, _, _| {},
     )
-    .unwrap();
-    let Outcome::Failed(why) = &reports[0].outcome else {
-        panic!("built a take without its right insole: {:?}", reports[0])
-    };
+    .expect_err("built a take without its right insole")
+    .to_string();
     assert!(
         why.contains("walk_1.txt") && why.contains("right insole has no sample"),
         "{why}"
