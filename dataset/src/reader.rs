@@ -244,3 +244,105 @@ impl Dataset {
         read_take_columns(&self.take_path(take))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use std::fs::File;
+
+    use parquet::file::reader::{FileReader, SerializedFileReader};
+    use underfoot_drivers::underpressure::{read_subjects, write_subjects};
+    use underfoot_sim::session::simulate_session;
+    use underfoot_sim::{Activity, SessionConfig};
+
+    use super::*;
+    use crate::build::{BuildOptions, Outcome, build};
+
+    /// The `underfoot` metadata JSON of a take file.
+    fn take_metadata(path: &Path) -> serde_json::Value {
+        let reader = SerializedFileReader::new(File::open(path).unwrap()).unwrap();
+        let kv = reader
+            .metadata()
+            .file_metadata()
+            .key_value_metadata()
+            .unwrap();
+        let json = kv.iter().find(|k| k.key == "underfoot").unwrap();
+        serde_json::from_str(json.value.as_deref().unwrap()).unwrap()
+    }
+
+    #[test]
+    fn a_subject_with_empty_fields_builds_with_a_warning_and_reads_back_as_unknown() {
+        let raw = tempfile::tempdir().unwrap();
+        let out = tempfile::tempdir().unwrap();
+        let cfg = SessionConfig::new(2, vec![Activity::Walk], 6.0, 5);
+        simulate_session(&cfg, raw.path(), 1, &mut |_| {}).unwrap();
+        // S1 as export-take writes a take of the README's minimal config:
+        // no sex, age or arm span.
+        let csv = raw.path().join("subjects.csv");
+        let mut subjects = read_subjects(&csv).unwrap();
+        subjects[0].sex = None;
+        subjects[0].age_years = None;
+        subjects[0].arm_span_cm = None;
+        write_subjects(&csv, &subjects).unwrap();
+
+        let reports = build(
+            raw.path(),
+            out.path(),
+            &BuildOptions::default(),
+            &mut |_, _, _| {},
+        )
+        .unwrap();
+        assert_eq!(reports.len(), 2);
+        for r in &reports {
+            assert!(
+                matches!(r.outcome, Outcome::Built { .. }),
+                "{}: {:?}",
+                r.take,
+                r.outcome
+            );
+            let warned: Vec<&String> = r
+                .warnings
+                .iter()
+                .filter(|w| w.contains("subjects.csv"))
+                .collect();
+            if r.subject == "S1" {
+                assert_eq!(warned.len(), 1, "{:?}", r.warnings);
+                assert!(
+                    warned[0].contains("subject S1 has no sex, age_years, arm_span_cm"),
+                    "{}",
+                    warned[0]
+                );
+            } else {
+                assert!(warned.is_empty(), "{:?}", r.warnings);
+            }
+        }
+
+        // subjects.parquet: nullable columns, null for S1 only.
+        let d = Dataset::open(out.path()).unwrap();
+        let s1 = d.subject("S1").unwrap();
+        assert_eq!((&s1.sex, s1.age_years, s1.arm_span_cm), (&None, None, None));
+        assert!((s1.weight_kg - f64::from(subjects[0].weight_kg)).abs() < 1e-4);
+        let s2 = d.subject("S2").unwrap();
+        assert_eq!(s2.sex.as_deref(), subjects[1].sex.map(|s| s.code()));
+        assert_eq!(s2.age_years, subjects[1].age_years);
+        assert!(s2.arm_span_cm.is_some());
+        let schema = read(&out.path().join(layout::SUBJECTS)).unwrap()[0].schema();
+        for name in ["sex", "age_years", "arm_span_cm"] {
+            assert!(
+                schema.field_with_name(name).unwrap().is_nullable(),
+                "{name}"
+            );
+        }
+        assert!(!schema.field_with_name("weight_kg").unwrap().is_nullable());
+
+        // The take's metadata: null, not a made-up value.
+        let take = d.find("S1", &reports[0].take).unwrap();
+        let v = take_metadata(&d.take_path(take));
+        for name in ["sex", "age_years", "arm_span_cm"] {
+            assert!(v["subject"][name].is_null(), "{name}: {}", v["subject"]);
+        }
+        assert_eq!(v["subject"]["insole_size"], subjects[0].insole_size);
+        let take = d.find("S2", &reports[1].take).unwrap();
+        let v = take_metadata(&d.take_path(take));
+        assert!(v["subject"]["sex"].is_string(), "{}", v["subject"]);
+    }
+}

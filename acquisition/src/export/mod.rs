@@ -553,6 +553,64 @@ fn atomic_write(
 mod tests {
     use super::*;
 
+    fn subject_config(id: &str, weight_kg: f32) -> SubjectConfig {
+        SubjectConfig {
+            id: id.into(),
+            weight_kg,
+            height_m: 1.78,
+            shoe_length_cm: 27.0,
+            insole_size: 7,
+            sex: None,
+            age_years: None,
+            arm_span_cm: None,
+        }
+    }
+
+    #[test]
+    fn a_take_without_its_own_subject_falls_back_to_its_log_then_to_the_session() {
+        let session = serde_json::to_value(subject_config("S1", 70.0)).unwrap();
+        let mut manifest = Manifest::new(session, String::new());
+        let mut entry = TakeEntry {
+            name: "walk_1".into(),
+            file: "walk_1.mcap".into(),
+            start_utc: "2026-12-15T10:00:00Z".into(),
+            stop_utc: None,
+            status: crate::manifest::TakeStatus::Complete,
+            subject: Some(subject_config("S1", 72.0)),
+            devices: Vec::new(),
+            jumps: Vec::new(),
+            notes: Vec::new(),
+        };
+        manifest.takes.push(entry.clone());
+        let log = BTreeMap::from([(
+            "subject".to_string(),
+            serde_json::to_string(&subject_config("S1", 71.0)).unwrap(),
+        )]);
+        let path = Path::new("session.json");
+        let mut notes = Vec::new();
+        let weight =
+            |entry: &TakeEntry, log: &BTreeMap<String, String>, notes: &mut Vec<String>| {
+                take_subject(&manifest, entry, log, path, notes)
+                    .unwrap()
+                    .weight_kg
+            };
+        // The entry's own subject wins, without a note.
+        assert_eq!(weight(&entry, &log, &mut notes), 72.0);
+        assert!(notes.is_empty(), "{notes:?}");
+        // An old manifest: the log's metadata, then the session's subject.
+        entry.subject = None;
+        assert_eq!(weight(&entry, &log, &mut notes), 71.0);
+        assert!(notes[0].contains("the take log's subject"), "{notes:?}");
+        assert_eq!(weight(&entry, &BTreeMap::new(), &mut notes), 70.0);
+        assert!(notes[1].contains("the session's subject"), "{notes:?}");
+        // A log subject that is not a [subject] table is an error naming the take.
+        let bad = BTreeMap::from([("subject".to_string(), "{\"id\": 3}".to_string())]);
+        let e = take_subject(&manifest, &entry, &bad, path, &mut notes)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("walk_1") && e.contains("session.json"), "{e}");
+    }
+
     #[test]
     fn the_rate_of_whole_millisecond_time_codes_is_not_the_single_step_rate() {
         // 240 Hz written in whole ms: steps of 4 and 5 ms.
