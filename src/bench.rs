@@ -60,7 +60,12 @@ pub enum Bench {
         #[arg(long, default_value_t = 240)]
         seeds: u64,
         /// Activity seconds of those takes.
-        #[arg(long, default_value_t = 15.0)]
+        #[arg(
+            long,
+            default_value_t = 15.0,
+            allow_negative_numbers = true,
+            value_parser = crate::seconds::seconds
+        )]
         seconds: f64,
         /// Takes with 60 s of activity for the drift errors.
         #[arg(long, default_value_t = 12)]
@@ -80,7 +85,12 @@ pub enum Bench {
         #[arg(long, default_value_t = 100)]
         pairs: usize,
         /// Seconds on loopback (0: parsing only).
-        #[arg(long, default_value_t = 30.0)]
+        #[arg(
+            long,
+            default_value_t = 30.0,
+            allow_negative_numbers = true,
+            value_parser = crate::seconds::seconds
+        )]
         seconds: f64,
         /// Datagrams per parsing run.
         #[arg(long, default_value_t = 4_000_000)]
@@ -97,7 +107,12 @@ pub enum Bench {
         /// Insole pairs (one OpenGo device each: 20 pairs are 40 insoles).
         #[arg(long, default_value_t = 20)]
         pairs: usize,
-        #[arg(long, default_value_t = 60.0)]
+        #[arg(
+            long,
+            default_value_t = 60.0,
+            allow_negative_numbers = true,
+            value_parser = crate::seconds::seconds
+        )]
         seconds: f64,
     },
     /// Footskate cleanup of one simulated walk with the published settings.

@@ -35,14 +35,24 @@ pub struct ListenBleArgs {
     #[arg(long)]
     pub json: bool,
     /// Longest scan per connection attempt, seconds.
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(
+        long,
+        default_value_t = 5.0,
+        allow_negative_numbers = true,
+        value_parser = crate::seconds::seconds
+    )]
     pub scan_seconds: f64,
 }
 
 #[derive(Args)]
 pub struct StreamBleArgs {
     /// Seconds of walking in the simulated take (sync jumps come on top).
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(
+        long,
+        default_value_t = 10.0,
+        allow_negative_numbers = true,
+        value_parser = crate::seconds::seconds
+    )]
     pub seconds: f64,
     /// Pace relative to real time (0: as fast as the driver takes them).
     #[arg(long, default_value_t = 1.0)]

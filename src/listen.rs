@@ -188,8 +188,8 @@ async fn mvn(a: NetArgs) -> Result<()> {
     };
     let mut rx = MvnReceiver::bind(addr, transport, HostClock::new())
         .await
-        .with_context(|| format!("binding {transport:?} port {}", a.port))?;
-    eprintln!("listening for MVN on {} ({transport:?})", rx.local_addr());
+        .with_context(|| format!("binding {transport} port {}", a.port))?;
+    eprintln!("listening for MVN on {} ({transport})", rx.local_addr());
     let mut poses = 0u64;
     let ctrl_c = tokio::signal::ctrl_c();
     tokio::pin!(ctrl_c);

@@ -23,6 +23,7 @@ mod listen;
 mod live_bench;
 mod record;
 mod record_bench;
+mod seconds;
 mod sim;
 mod split;
 mod stats;
@@ -124,6 +125,7 @@ enum Command {
 
 fn main() -> ExitCode {
     allocator::keep_freed_memory();
+    end_quietly_on_a_closed_pipe();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Demo { out, config } => demo::run(out, config),
@@ -159,6 +161,20 @@ fn main() -> ExitCode {
             eprintln!("error: {}", one_line(&e));
             ExitCode::FAILURE
         }
+    }
+}
+
+/// Rust ignores SIGPIPE, so that `underfoot inspect F | head` would panic
+/// in `println!` once `head` has gone; the default action ends the program
+/// as it ends `cat`.
+fn end_quietly_on_a_closed_pipe() {
+    #[cfg(unix)]
+    // SAFETY: called first in `main`, before any thread exists, and it
+    // installs no handler (the default disposition). Sockets are unaffected:
+    // std and tokio send with MSG_NOSIGNAL, so a closed peer is still an
+    // EPIPE error; the program writes to no other pipe but its output.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }
 

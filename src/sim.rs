@@ -27,7 +27,12 @@ pub struct SimArgs {
     #[arg(long, default_value = "walk,run", value_delimiter = ',')]
     pub activities: Vec<String>,
     /// Seconds of activity per take (the sync jumps and quiet standing come on top).
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(
+        long,
+        default_value_t = 30.0,
+        allow_negative_numbers = true,
+        value_parser = crate::seconds::seconds
+    )]
     pub seconds: f64,
     /// Random seed: the same seed writes the same bytes.
     #[arg(long, default_value_t = 1)]

@@ -36,7 +36,12 @@ pub struct TakeArgs {
     #[arg(long, default_value = "walk")]
     pub activity: String,
     /// Seconds of activity (the sync jumps and quiet standing come on top).
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(
+        long,
+        default_value_t = 30.0,
+        allow_negative_numbers = true,
+        value_parser = crate::seconds::seconds
+    )]
     pub seconds: f64,
     /// Random seed of the subject, the take and the faults.
     #[arg(long, default_value_t = 1)]
@@ -208,7 +213,7 @@ fn mvn(a: StreamMvnArgs) -> Result<()> {
     cfg.impair = a.take.impairments()?;
     if !a.take.json {
         eprintln!(
-            "sending {:.1} s of {} at {} Hz to {} ({:?})",
+            "sending {:.1} s of {} at {} Hz to {} ({})",
             take.duration_s(),
             a.take.activity,
             take.suit_rate_hz(),

@@ -2,12 +2,12 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::Args;
 use underfoot_drivers::underpressure::{read_sync, write_sync};
 use underfoot_sync::{
-    InsoleTrack, MotionTrack, SyncOptions, SyncResult, spans_of, sync_take, sync_with_spans,
-    write_aligned,
+    InsoleTrack, MotionTrack, SyncOptions, SyncReport, SyncResult, check_quality, spans_of,
+    sync_take, sync_with_spans, write_aligned,
 };
 
 #[derive(Args)]
@@ -35,6 +35,12 @@ pub struct SyncArgs {
     /// alignment, as a PNG.
     #[arg(long)]
     pub plot: Option<PathBuf>,
+    /// The least quality (0..1) of a detected alignment: below it the command
+    /// prints the report and the plot, writes no `--out` or
+    /// `--write-sync-csv`, and exits non-zero. The default is what `build`
+    /// accepts; 0 accepts every alignment.
+    #[arg(long, default_value_t = underfoot_sync::MIN_QUALITY)]
+    pub min_quality: f64,
 }
 
 /// Reads a take's two files into the sync's inputs.
@@ -48,8 +54,11 @@ pub fn align(args: &SyncArgs) -> Result<(SyncResult, MotionTrack, [InsoleTrack; 
         .mvnx
         .file_stem()
         .map_or_else(|| "take".to_string(), |s| s.to_string_lossy().into_owned());
+    // Judged after the report is printed, so that a refused alignment can
+    // still be looked at.
     let options = SyncOptions {
         trim: !args.no_trim,
+        min_quality: 0.0,
         ..SyncOptions::default()
     };
     let result = match &args.sync_csv {
@@ -64,8 +73,19 @@ pub fn align(args: &SyncArgs) -> Result<(SyncResult, MotionTrack, [InsoleTrack; 
 }
 
 pub fn run(args: SyncArgs) -> Result<()> {
+    if !(0.0..=1.0).contains(&args.min_quality) {
+        bail!(
+            "--min-quality {}: expected a quality from 0 to 1",
+            args.min_quality
+        );
+    }
     let (result, motion, insoles) = align(&args)?;
     let r = &result.report;
+    if let Some(path) = &args.plot {
+        crate::sync_plot::plot(path, r, &motion, [&insoles[0], &insoles[1]])?;
+    }
+    print_report(r, args.json)?;
+    check_quality(r, args.min_quality)?;
     if let Some(path) = &args.write_sync_csv {
         write_sync(path, &spans_of(r, &motion, [&insoles[0], &insoles[1]]))
             .with_context(|| format!("writing {}", path.display()))?;
@@ -73,10 +93,11 @@ pub fn run(args: SyncArgs) -> Result<()> {
     if let Some(path) = &args.out {
         write_aligned(path, &result.take).with_context(|| format!("writing {}", path.display()))?;
     }
-    if let Some(path) = &args.plot {
-        crate::sync_plot::plot(path, r, &motion, [&insoles[0], &insoles[1]])?;
-    }
-    if args.json {
+    Ok(())
+}
+
+fn print_report(r: &SyncReport, json: bool) -> Result<()> {
+    if json {
         println!("{}", serde_json::to_string_pretty(r)?);
         return Ok(());
     }
@@ -87,7 +108,7 @@ pub fn run(args: SyncArgs) -> Result<()> {
         r.quality,
         if r.good { "good" } else { "check it" },
         r.suit_acceleration
-            .map(|s| format!("; suit force from {s:?}"))
+            .map(|s| format!("; suit force from {s}"))
             .unwrap_or_default()
     );
     for (name, fit) in [
@@ -95,7 +116,7 @@ pub fn run(args: SyncArgs) -> Result<()> {
         ("right insole", &r.right_insole),
     ] {
         println!(
-            "  {name:12}  t_suit = t_insole * (1 {:+.2e}) {:+.4} s   ({:+.1} ppm; from {:?}: {} jumps, {} windows{}{})",
+            "  {name:12}  t_suit = t_insole * (1 {:+.2e}) {:+.4} s   ({:+.1} ppm; from {}: {} jumps, {} windows{}{})",
             fit.model.drift_ppm * 1e-6,
             fit.model.offset_s,
             fit.model.drift_ppm,

@@ -36,11 +36,18 @@ pub fn simulate_and_sync(
     let take = Take::new(subject, activity.name(), &config, seed);
     let (mvnx, text) = take.file_bytes()?;
     let (motion, insoles) = read_take(&mvnx[..], "take.mvnx", &text[..], "take.txt")?;
+    // Every alignment is measured against the truth, the ones `build` would
+    // refuse for their quality too: how often the quality is right is part of
+    // what the bench reports.
+    let options = SyncOptions {
+        min_quality: 0.0,
+        ..SyncOptions::default()
+    };
     let result = sync_take(
         activity.name(),
         &motion,
         [&insoles[0], &insoles[1]],
-        &SyncOptions::default(),
+        &options,
     )
     .with_context(|| format!("seed {seed} ({activity}, {sensors} sensor model)"))?;
     Ok((take, motion, insoles, result))
@@ -105,7 +112,7 @@ pub fn run(seeds: u64, seconds: f64, long_takes: u64, sensors: SensorModels) -> 
                 let worst = e[k].iter().fold(0.0f64, |m, x| m.max(x.abs()));
                 worst <= fits[k].expected_error_ms.unwrap_or(f64::INFINITY)
             }),
-            sources: fits.map(|f| format!("{:?}", f.source)),
+            sources: fits.map(|f| f.source.to_string()),
             imu_lag_ms: fits.iter().filter_map(|f| f.imu_lag_ms).collect(),
             causal_s: take.sensor.insoles[0].filter.causal_time_constant_s,
         });

@@ -229,7 +229,12 @@ pub struct StreamXbusArgs {
     #[arg(long, default_value_t = 1.0)]
     pub speed: f64,
     /// Device seconds to stream once measuring.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(
+        long,
+        default_value_t = 30.0,
+        allow_negative_numbers = true,
+        value_parser = crate::seconds::seconds
+    )]
     pub seconds: f64,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,

@@ -75,9 +75,25 @@ fn inspect_opengo_json() {
 fn inspect_bad_input_fails_with_the_position() {
     let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("bad.txt");
+    // A one-insole export: the left side's 16 cells, the second row's first
+    // cell not a number.
+    let header: Vec<String> = (1..=16)
+        .map(|c| format!("left pressure {c}[N/cm²]"))
+        .collect();
+    let cells = |first: &str| {
+        std::iter::once(first.to_string())
+            .chain((2..=16).map(|c| format!("{c}.5")))
+            .collect::<Vec<_>>()
+            .join("\t")
+    };
     std::fs::write(
         &bad,
-        "# Size: 6\n# time\tleft pressure 1[N/cm²]\n0.00\t1.25\n0.01\tabc\n",
+        format!(
+            "# Size: 6\n# time\t{}\n0.00\t{}\n0.01\t{}\n",
+            header.join("\t"),
+            cells("1.25"),
+            cells("abc")
+        ),
     )
     .unwrap();
     let (ok, _, err) = underfoot(&["inspect", bad.to_str().unwrap()]);
@@ -99,6 +115,98 @@ fn inspect_bad_input_fails_with_the_position() {
     let (ok, _, err) = underfoot(&["inspect", dir.path().join("absent.mvnx").to_str().unwrap()]);
     assert!(!ok);
     assert!(err.contains("absent.mvnx"), "{err}");
+
+    // A cell's column left out: the export is refused at its header line,
+    // naming the column, not summarised as a sensor that measured nothing.
+    let partial = dir.path().join("partial.txt");
+    let without_5: Vec<&String> = header.iter().filter(|h| !h.contains(" 5[")).collect();
+    let row: Vec<String> = (0..15).map(|c| format!("{c}.5")).collect();
+    std::fs::write(
+        &partial,
+        format!(
+            "# Size: 6\n# time\t{}\n0.00\t{}\n",
+            without_5
+                .iter()
+                .map(|h| h.as_str())
+                .collect::<Vec<_>>()
+                .join("\t"),
+            row.join("\t")
+        ),
+    )
+    .unwrap();
+    for json in [false, true] {
+        let mut args = vec!["inspect", partial.to_str().unwrap()];
+        if json {
+            args.push("--json");
+        }
+        let (ok, out, err) = underfoot(&args);
+        assert!(!ok, "{out}");
+        assert!(
+            err.contains("partial.txt: line 2: no column `left pressure 5[N/cm²]`"),
+            "{err}"
+        );
+    }
+}
+
+#[test]
+fn negative_times_are_told_they_are_negative() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("s");
+    let (ok, _, err) = underfoot(&["sim", "--out", out.to_str().unwrap(), "--seconds", "-5"]);
+    assert!(!ok);
+    assert!(
+        err.contains("`-5`: a number of seconds cannot be negative"),
+        "{err}"
+    );
+    assert!(!err.contains("unexpected argument"), "{err}");
+    let config = dir.path().join("session.toml");
+    std::fs::write(&config, "").unwrap();
+    let (ok, _, err) = underfoot(&[
+        "record",
+        "--config",
+        config.to_str().unwrap(),
+        "--take",
+        "t1",
+        "--duration",
+        "-5s",
+    ]);
+    assert!(!ok);
+    assert!(
+        err.contains("`-5s`: a duration cannot be negative"),
+        "{err}"
+    );
+    let (ok, _, err) = underfoot(&["sim", "stream", "mvn", "--seconds", "-1"]);
+    assert!(!ok);
+    assert!(err.contains("cannot be negative"), "{err}");
+}
+
+#[test]
+fn a_closed_output_pipe_ends_the_program_without_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let (ok, _, err) = underfoot(&[
+        "sim",
+        "--out",
+        dir.path().to_str().unwrap(),
+        "--activities",
+        "walk",
+        "--seconds",
+        "5",
+    ]);
+    assert!(ok, "{err}");
+    let mvnx = dir.path().join("S1/xsens.mvnx/walk_1.mvnx");
+    // The read end is closed before the file is parsed, so the summary's
+    // write meets a pipe without a reader (as `underfoot inspect F | head`
+    // does once `head` has its lines).
+    let mut child = Command::new(env!("CARGO_BIN_EXE_underfoot"))
+        .args(["inspect", mvnx.to_str().unwrap(), "--json"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
 }
 
 #[test]
@@ -308,6 +416,65 @@ fn sync_aligns_a_simulated_take_and_reports_json() {
     let (ok, _, err) = underfoot(&["sync", text.to_str().unwrap(), text.to_str().unwrap()]);
     assert!(!ok);
     assert!(err.contains("walk_1.txt"), "{err}");
+}
+
+#[test]
+fn sync_of_two_takes_files_fails_on_its_quality() {
+    let dir = tempfile::tempdir().unwrap();
+    let (ok, _, err) = underfoot(&[
+        "sim",
+        "--out",
+        dir.path().to_str().unwrap(),
+        "--activities",
+        "walk,run",
+        "--seconds",
+        "15",
+    ]);
+    assert!(ok, "{err}");
+    let mvnx = dir.path().join("S1/xsens.mvnx/walk_1.mvnx");
+    let own = dir.path().join("S1/moticon.txt/walk_1.txt");
+    let other = dir.path().join("S1/moticon.txt/run_1.txt");
+    let aligned = dir.path().join("aligned.csv");
+    let (ok, out, err) = underfoot(&[
+        "sync",
+        mvnx.to_str().unwrap(),
+        other.to_str().unwrap(),
+        "--out",
+        aligned.to_str().unwrap(),
+    ]);
+    assert!(!ok, "{out}");
+    // The report is printed for review, then the refusal with its reasons.
+    assert!(
+        out.contains("take walk_1 aligned by detected (quality 0.00"),
+        "{out}"
+    );
+    assert!(
+        err.contains("sync quality 0.00, below the 0.20 a dataset accepts"),
+        "{err}"
+    );
+    assert!(err.contains("matched 1 sync jump(s)"), "{err}");
+    assert!(err.contains("same take"), "{err}");
+    assert!(!aligned.exists(), "a refused alignment was written");
+    // Asked to accept any quality, it writes the alignment.
+    let (ok, _, err) = underfoot(&[
+        "sync",
+        mvnx.to_str().unwrap(),
+        other.to_str().unwrap(),
+        "--min-quality",
+        "0",
+        "--out",
+        aligned.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(aligned.exists());
+    // The take's own files: good, and the words of the docs, not Rust's.
+    let (ok, out, err) = underfoot(&["sync", mvnx.to_str().unwrap(), own.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(out.contains("suit force from centre-of-mass"), "{out}");
+    assert!(out.contains("ppm; from "), "{out}");
+    for rust in ["CentreOfMass", "WholeTake", "Jumps:", "SyncCsv"] {
+        assert!(!out.contains(rust), "{rust} in {out}");
+    }
 }
 
 #[test]
