@@ -291,20 +291,25 @@ pub fn recover(args: RecoverArgs) -> Result<()> {
         println!("{}", serde_json::to_string(&done)?);
         return Ok(());
     }
-    if done.is_empty() {
+    if done.recovered.is_empty() && done.skipped.is_empty() {
         println!("{}: no interrupted take", args.session.display());
     }
-    for t in &done {
+    for s in &done.skipped {
+        println!("take {}: {}", s.take, s.message);
+    }
+    for t in &done.recovered {
         let s = &t.recovery.scan;
+        let original = match &t.recovery.original {
+            Some(o) => format!("; the original is {}", o.display()),
+            None => String::new(),
+        };
         println!(
-            "{}: kept {} messages in {} chunks ({} of {} bytes readable); the original is {}",
-            t.take,
-            s.messages,
-            s.chunks,
-            s.readable_bytes,
-            s.file_bytes,
-            t.recovery.original.display()
+            "take {}: kept {} messages in {} chunks ({} of {} bytes readable){original}",
+            t.take, s.messages, s.chunks, s.readable_bytes, s.file_bytes,
         );
+        for r in &t.resolved {
+            println!("  {r}");
+        }
         for (topic, n) in &t.recovery.per_topic {
             println!("  {topic}: {n}");
         }

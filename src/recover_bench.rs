@@ -66,7 +66,7 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(dir) = &args.child_recover {
         return child(|| {
             let done = recover_session(dir, None)?;
-            let [t] = &done[..] else {
+            let [t] = &done.recovered[..] else {
                 bail!("{}: expected one interrupted take", dir.display());
             };
             let s = &t.recovery.scan;

@@ -181,7 +181,7 @@ fn sigkill_mid_take_keeps_every_sample_older_than_the_flush_period() {
         String::from_utf8_lossy(&out.stderr)
     );
     let report: Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(report[0]["take"], "walk_1");
+    assert_eq!(report["recovered"][0]["take"], "walk_1");
     let (got, complete) = raw_in(&file);
     assert!(complete, "recover finishes the file");
     assert_eq!(got, before, "recovery keeps exactly what was readable");
@@ -215,6 +215,110 @@ fn sigkill_mid_take_keeps_every_sample_older_than_the_flush_period() {
         m["takes"][0]["devices"][0]["raw_records"].as_u64().unwrap() as usize,
         got.len()
     );
+}
+
+/// `underfoot recover` on the session, its exit status and standard output.
+fn recover_cli(session: &Path, extra: &[&str]) -> (bool, String) {
+    let out = bin()
+        .arg("recover")
+        .arg(session)
+        .args(extra)
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr),
+    )
+}
+
+/// Whether another process holds the lock of a take's log.
+fn lock_is_held(take_file: &Path) -> bool {
+    let lock = underfoot_acquisition::lock::take_lock_path(take_file);
+    let f = std::fs::File::open(&lock).unwrap();
+    match f.try_lock() {
+        Ok(()) => false,
+        Err(std::fs::TryLockError::WouldBlock) => true,
+        Err(std::fs::TryLockError::Error(e)) => panic!("{}: {e}", lock.display()),
+    }
+}
+
+#[test]
+fn recover_leaves_a_live_take_alone_and_recovers_it_once_after_its_recorder_is_killed() {
+    let dir = tempfile::tempdir().unwrap();
+    let port = free_port();
+    let config = write_config(dir.path(), port);
+    let session = dir.path().join("sessions/day1");
+    let file = session.join("walk_1.mcap");
+    let mut child = start(dir.path(), &config, "walk_1", None);
+    let sender = std::thread::spawn(move || send(port, 400));
+    std::thread::sleep(Duration::from_millis(800));
+    // Another process (the recorder) holds the take's lock.
+    assert!(lock_is_held(&file));
+    let (ok, json) = recover_cli(&session, &["--json"]);
+    assert!(ok, "{json}");
+    let report: Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(report["recovered"].as_array().unwrap().len(), 0, "{json}");
+    assert_eq!(report["skipped"][0]["take"], "walk_1");
+    assert_eq!(report["skipped"][0]["reason"], "locked");
+    let (ok, text) = recover_cli(&session, &["--take", "walk_1"]);
+    assert!(ok, "{text}");
+    let pid = child.id();
+    assert_eq!(
+        text.trim(),
+        format!(
+            "take walk_1: being recorded (locked by a running recorder (pid {pid})): not touched"
+        )
+    );
+    assert!(!session.join("walk_1.mcap.interrupted").exists());
+    assert_eq!(
+        manifest(dir.path()).unwrap()["takes"][0]["status"],
+        "recording"
+    );
+    let sent = sender.join().unwrap();
+    // Several flush periods: everything sent is on disk before the kill.
+    std::thread::sleep(Duration::from_millis(6 * FLUSH_MS));
+    child.kill().unwrap(); // SIGKILL
+    let _ = child.wait();
+    // The kernel dropped the lock with the process; its file stays.
+    assert!(underfoot_acquisition::lock::take_lock_path(&file).exists());
+    assert!(!lock_is_held(&file));
+    let (before, complete) = raw_in(&file);
+    assert!(!complete);
+    assert_eq!(before.len(), sent.len(), "every datagram was flushed");
+    let (ok, json) = recover_cli(&session, &["--json"]);
+    assert!(ok, "{json}");
+    let report: Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(report["recovered"][0]["take"], "walk_1", "{json}");
+    assert_eq!(
+        report["recovered"][0]["recovery"]["per_topic"]["insoles/raw"],
+        sent.len() as u64
+    );
+    let (got, complete) = raw_in(&file);
+    assert!(complete);
+    assert_eq!(got, before);
+    let m = manifest(dir.path()).unwrap();
+    assert_eq!(m["takes"][0]["status"], "recovered");
+    assert_eq!(m["takes"][0]["file"], "walk_1.mcap");
+    assert!(!underfoot_acquisition::lock::take_lock_path(&file).exists());
+    // Exactly once: a second run finds nothing, and named, says why.
+    let (ok, text) = recover_cli(&session, &[]);
+    assert!(ok, "{text}");
+    assert_eq!(
+        text.trim(),
+        format!("{}: no interrupted take", session.display())
+    );
+    let (ok, text) = recover_cli(&session, &["--take", "walk_1"]);
+    assert!(ok, "{text}");
+    assert_eq!(
+        text.trim(),
+        format!(
+            "take walk_1: already recovered: {} holds {} messages, {} no more: not recovered again",
+            file.display(),
+            scan(&file, |_| {}).unwrap().messages,
+            session.join("walk_1.mcap.interrupted").display()
+        )
+    );
+    assert_eq!(raw_in(&file).0, before);
 }
 
 #[test]

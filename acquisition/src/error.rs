@@ -44,6 +44,19 @@ pub enum AcqError {
     TakeExists { name: String, manifest: PathBuf },
     #[error("{}: {what}", path.display())]
     Manifest { path: PathBuf, what: String },
+    /// Another process holds the take's lock: a recorder writing it, or a
+    /// `recover` rewriting it. `holder` is what that process wrote in the
+    /// lock file, where it could be read.
+    #[error(
+        "take `{take}` is locked by {} ({}): it is being recorded or recovered",
+        holder.as_deref().unwrap_or("another process"),
+        lock.display()
+    )]
+    TakeLocked {
+        take: String,
+        lock: PathBuf,
+        holder: Option<String>,
+    },
     /// Exporting a take: the file at fault (the raw log, the manifest, an
     /// output) and what was expected of it.
     #[error("{}: {what}", path.display())]

@@ -11,6 +11,7 @@ pub mod error;
 pub mod export;
 pub mod health;
 pub mod jumps;
+pub mod lock;
 pub mod manifest;
 pub mod operator;
 pub mod rawlog;

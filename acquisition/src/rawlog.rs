@@ -582,29 +582,117 @@ fn handle_record(
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Recovery {
     pub file: PathBuf,
-    /// The interrupted original, kept beside it.
-    pub original: PathBuf,
+    /// The interrupted original, kept beside it; none where the log was
+    /// already finished and nothing was rewritten.
+    pub original: Option<PathBuf>,
     pub scan: ScanSummary,
     /// Messages kept per topic.
     pub per_topic: BTreeMap<String, u64>,
+}
+
+/// `<file><suffix>`, beside the take's log.
+fn beside(path: &Path, suffix: &str) -> PathBuf {
+    let mut name = path.as_os_str().to_owned();
+    name.push(suffix);
+    PathBuf::from(name)
+}
+
+/// Where [`recover`] keeps the interrupted original: `<file>.interrupted`.
+pub fn interrupted_path(path: &Path) -> PathBuf {
+    beside(path, ".interrupted")
+}
+
+/// Where a recovered copy is written before it replaces the log:
+/// `<file>.recovering`. One left behind is a recovery that did not finish.
+pub fn recovering_path(path: &Path) -> PathBuf {
+    beside(path, ".recovering")
+}
+
+/// Where a shorter copy goes when the fuller `.interrupted` file takes its
+/// place: `<file>.partial`.
+pub fn partial_path(path: &Path) -> PathBuf {
+    beside(path, ".partial")
+}
+
+/// Makes the folder's entries (renames, links) durable.
+pub fn sync_dir_of(path: &Path) -> Result<(), AcqError> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    File::open(dir)
+        .and_then(|d| d.sync_all())
+        .map_err(|e| AcqError::io(dir, e))
+}
+
+/// Messages per topic and the scan of a log, read through once.
+pub fn count_topics(path: &Path) -> Result<(ScanSummary, BTreeMap<String, u64>), AcqError> {
+    let mut per_topic: BTreeMap<String, u64> = BTreeMap::new();
+    let s = scan(path, |m| {
+        *per_topic.entry(m.channel.topic.clone()).or_default() += 1;
+    })?;
+    Ok((s, per_topic))
 }
 
 /// Rewrites an interrupted take's log with everything up to its last whole
 /// chunk and a summary, so that indexed readers open it; the original is kept
 /// as `<file>.interrupted`.
 ///
-/// The original is streamed ([`scan`]) and each message written to the new
-/// file as it is read: memory holds a chunk of each and the new file's index
-/// (a few kB per 4 MiB chunk), never the take.
+/// Each step leaves a state a rerun can tell apart, and the log's path
+/// never holds less than it did: the copy is written to `<file>.recovering`
+/// and fsynced, the original is hard-linked to `<file>.interrupted` (renamed
+/// where the file system has no hard links), and only then does the copy
+/// replace the log by a rename. [`crate::recover::recover_session`] finishes
+/// whatever a crash left halfway.
 pub fn recover(path: &Path, compression: Compression) -> Result<Recovery, AcqError> {
-    let original = PathBuf::from(format!("{}.interrupted", path.display()));
+    let original = interrupted_path(path);
     if original.exists() {
         return Err(AcqError::Other(format!(
             "{} exists: this take was already recovered once; move it away to recover again",
             original.display()
         )));
     }
-    let tmp = PathBuf::from(format!("{}.recovering", path.display()));
+    let tmp = recovering_path(path);
+    let (scan, per_topic) = rewrite(path, &tmp, compression)?;
+    keep_original(path, &original)?;
+    fs::rename(&tmp, path).map_err(|e| AcqError::io(path, e))?;
+    sync_dir_of(path)?;
+    Ok(Recovery {
+        file: path.to_path_buf(),
+        original: Some(original),
+        scan,
+        per_topic,
+    })
+}
+
+/// Keeps the log at `path` as `original` too, durably.
+fn keep_original(path: &Path, original: &Path) -> Result<(), AcqError> {
+    match fs::hard_link(path, original) {
+        Ok(()) => {}
+        Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {
+            return Err(AcqError::io(original, e));
+        }
+        // FAT and exFAT (a lab's USB disk) have no hard links: the original
+        // moves instead, and a crash before the copy's rename leaves only
+        // `.interrupted`, which a rerun recovers from.
+        Err(_) => fs::rename(path, original).map_err(|e| AcqError::io(path, e))?,
+    }
+    sync_dir_of(path)
+}
+
+/// Writes what `source` holds up to its last whole chunk into `tmp` (a
+/// stale one is replaced) as a finished MCAP, fsynced.
+///
+/// The source is streamed ([`scan`]) and each message written to the new
+/// file as it is read: memory holds a chunk of each and the new file's index
+/// (a few kB per 4 MiB chunk), never the take.
+pub fn rewrite(
+    source: &Path,
+    tmp: &Path,
+    compression: Compression,
+) -> Result<(ScanSummary, BTreeMap<String, u64>), AcqError> {
+    let path = source;
+    let tmp = tmp.to_path_buf();
     let _ = fs::remove_file(&tmp);
     let file = File::options()
         .write(true)
@@ -713,25 +801,11 @@ pub fn recover(path: &Path, compression: Compression) -> Result<Recovery, AcqErr
     }
     w.finish().map_err(|e| map_mcap(&tmp, e))?;
     let mut f = w.into_inner();
+    // SyncedFile's flush is an fsync: the copy is whole on disk before
+    // anything is renamed.
     f.flush().map_err(|e| AcqError::io(&tmp, e))?;
     drop(f);
-    fs::rename(path, &original).map_err(|e| AcqError::io(path, e))?;
-    fs::rename(&tmp, path).map_err(|e| AcqError::io(path, e))?;
-    if let Some(dir) = path.parent()
-        && let Ok(d) = File::open(if dir.as_os_str().is_empty() {
-            Path::new(".")
-        } else {
-            dir
-        })
-    {
-        let _ = d.sync_all();
-    }
-    Ok(Recovery {
-        file: path.to_path_buf(),
-        original,
-        scan,
-        per_topic,
-    })
+    Ok((scan, per_topic))
 }
 
 /// The channel of a topic in a scanned log.

@@ -24,6 +24,7 @@ use crate::config::{DeviceConfig, DeviceKind, NetTransport, SessionConfig};
 use crate::error::{AcqError, OpenError};
 use crate::health::{DeviceHealth, HealthEvent, LatencyHistogram};
 use crate::jumps::{Signal, confirmed};
+use crate::lock::{self, TakeLock, read_manifest, update_manifest};
 use crate::manifest::{JumpSeen, Manifest, TakeEntry, TakeStatus, check_take_name};
 use crate::rawlog::{LogOptions, RawLog, Times};
 use crate::samples::{self, Decoded};
@@ -212,6 +213,10 @@ impl Recorder {
         status: watch::Sender<LiveStatus>,
     ) -> Result<(TakeOutcome, StopReason), AcqError> {
         check_take_name(name)?;
+        // What `recover` (or another recorder) changed since the last take.
+        if Manifest::path(&self.dir).exists() {
+            self.manifest = read_manifest(&self.dir)?;
+        }
         if self.manifest.take(name).is_some() {
             return Err(AcqError::TakeExists {
                 name: name.to_string(),
@@ -220,6 +225,10 @@ impl Recorder {
         }
         let file = format!("{name}.mcap");
         let path = self.dir.join(&file);
+        // Held until the take's final state is in the manifest: `recover`
+        // leaves a locked take alone, and the kernel drops the lock with a
+        // killed recorder, so a dead take is never mistaken for a live one.
+        let take_lock = TakeLock::try_acquire(name, &path, &lock::holder("recorder"))?;
         let start = Instant::now();
         let start_utc: DateTime<Utc> = Utc::now();
         let specs: Vec<_> = self
@@ -236,12 +245,27 @@ impl Recorder {
         };
         let log = RawLog::create(&path, options, &specs, meta)?;
         let entry = self.new_entry(name, file, &start_utc);
-        self.manifest.takes.push(entry);
-        if let Err(e) = self.manifest.save(&self.dir) {
-            // The take never started: its empty log is closed as a valid file.
-            self.manifest.takes.pop();
-            let _ = log.finish();
-            return Err(e);
+        let started = update_manifest(
+            &self.dir,
+            || self.manifest.clone(),
+            |m| {
+                if m.take(name).is_some() {
+                    return Err(AcqError::TakeExists {
+                        name: name.to_string(),
+                        manifest: Manifest::path(&self.dir),
+                    });
+                }
+                m.takes.push(entry);
+                Ok(())
+            },
+        );
+        match started {
+            Ok((m, ())) => self.manifest = m,
+            Err(e) => {
+                // The take never started: its empty log is closed as a valid file.
+                let _ = log.finish();
+                return Err(e);
+            }
         }
 
         let (tx, rx) = std_mpsc::channel::<Event>();
@@ -253,12 +277,22 @@ impl Recorder {
                 // Nothing was recorded: the log is closed as a valid empty
                 // file and the take marked failed, with the reason.
                 let _ = log.finish();
-                if let Some(t) = self.manifest.take_mut(name) {
-                    t.status = TakeStatus::Failed;
-                    t.stop_utc = Some(Utc::now().to_rfc3339_opts(SecondsFormat::Millis, true));
-                    t.notes.push(format!("not started: {e}"));
-                }
-                self.manifest.save(&self.dir)?;
+                let note = format!("not started: {e}");
+                let (m, ()) = update_manifest(
+                    &self.dir,
+                    || self.manifest.clone(),
+                    |m| {
+                        if let Some(t) = m.take_mut(name) {
+                            t.status = TakeStatus::Failed;
+                            t.stop_utc =
+                                Some(Utc::now().to_rfc3339_opts(SecondsFormat::Millis, true));
+                            t.notes.push(note);
+                        }
+                        Ok(())
+                    },
+                )?;
+                self.manifest = m;
+                drop(take_lock);
                 return Err(e);
             }
         };
@@ -280,6 +314,7 @@ impl Recorder {
             .collect();
         let writer = Writer {
             log: Some(log),
+            take_lock: Some(take_lock),
             health,
             rx,
             start,
@@ -692,6 +727,8 @@ async fn xbus_task(
 
 struct Writer {
     log: Option<RawLog>,
+    /// The take's lock, released once the take's final state is saved.
+    take_lock: Option<TakeLock>,
     health: Vec<DeviceHealth>,
     rx: std_mpsc::Receiver<Event>,
     start: Instant,
@@ -820,6 +857,8 @@ impl Writer {
             self.note(format!("stopped: {e}"));
         }
         self.save_manifest(Some(status));
+        // Only now may `recover` look at the take: it is finished and says so.
+        drop(self.take_lock.take());
         self.live.state = TakeState::Finished;
         self.live.bytes_written = bytes;
         self.publish(now);
@@ -988,18 +1027,36 @@ impl Writer {
     fn save_manifest(&mut self, finished: Option<TakeStatus>) {
         self.dirty = false;
         let devices = self.health.iter().map(|h| h.entry()).collect();
-        if let Some(t) = self.manifest.take_mut(&self.take) {
-            t.devices = devices;
-            if let Some(s) = finished {
-                t.status = s;
-                t.stop_utc = Some(Utc::now().to_rfc3339_opts(SecondsFormat::Millis, true));
-            }
+        let Some(t) = self.manifest.take_mut(&self.take) else {
+            return;
+        };
+        t.devices = devices;
+        if let Some(s) = finished {
+            t.status = s;
+            t.stop_utc = Some(Utc::now().to_rfc3339_opts(SecondsFormat::Millis, true));
         }
-        if let Err(e) = self.manifest.save(&self.dir) {
-            // The take goes on: its log is what matters, and the manifest is
-            // written again at the next change.
-            let w = format!("cannot write the manifest: {e}");
-            self.warn(w);
+        let entry = t.clone();
+        // Only this take's entry is ours: the rest is read from disk, so that
+        // what `recover` wrote about other takes meanwhile is kept.
+        let saved = update_manifest(
+            &self.dir,
+            || self.manifest.clone(),
+            |m| {
+                match m.take_mut(&entry.name) {
+                    Some(t) => *t = entry,
+                    None => m.takes.push(entry),
+                }
+                Ok(())
+            },
+        );
+        match saved {
+            Ok((m, ())) => self.manifest = m,
+            Err(e) => {
+                // The take goes on: its log is what matters, and the manifest
+                // is written again at the next change.
+                let w = format!("cannot write the manifest: {e}");
+                self.warn(w);
+            }
         }
     }
 }

@@ -1,6 +1,17 @@
 //! Finalising takes a crash left open: each log is rewritten up to its last
 //! whole chunk with a summary, and the manifest says what was kept.
+//!
+//! A take is recovered at most once and never while it is live: each take is
+//! worked on under its lock (`<take>.mcap.lock`, see [`crate::lock`]), which
+//! a running recorder holds for the whole take, and the manifest is read
+//! again once the lock is held, so that what another process finished in
+//! the meantime is seen. What a crash left halfway (a `.recovering` copy, an
+//! `.interrupted` original with a manifest still saying `recording`, a log
+//! shorter than the `.interrupted` file beside it) is resolved to the fuller
+//! file, and the report says what was done.
 
+use std::fs::{self, File};
+use std::io::{Read, Seek, SeekFrom};
 use std::path::Path;
 
 use chrono::{DateTime, SecondsFormat, Utc};
@@ -8,50 +19,411 @@ use serde::Serialize;
 
 use crate::config::Compression;
 use crate::error::AcqError;
-use crate::manifest::{Manifest, TakeStatus};
-use crate::rawlog::{Recovery, recover};
+use crate::lock::{self, TakeLock, read_manifest, update_manifest};
+use crate::manifest::{Manifest, TakeEntry, TakeStatus};
+use crate::rawlog::{
+    Recovery, count_topics, interrupted_path, partial_path, recover, recovering_path, rewrite,
+    sync_dir_of,
+};
+
+/// What one `recover` did, take by take.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct RecoverReport {
+    pub recovered: Vec<RecoveredTake>,
+    /// Takes left as they were, each with why.
+    pub skipped: Vec<SkippedTake>,
+}
 
 #[derive(Clone, Debug, Serialize)]
 pub struct RecoveredTake {
     pub take: String,
     pub recovery: Recovery,
+    /// What an earlier, unfinished recovery (or an older recorder) had left
+    /// and what was done about it, one sentence each.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub resolved: Vec<String>,
 }
 
-/// Recovers every take still marked `recording` (or only `take`).
-pub fn recover_session(dir: &Path, take: Option<&str>) -> Result<Vec<RecoveredTake>, AcqError> {
-    let mut manifest = Manifest::load(dir)?;
-    let names: Vec<String> = manifest
-        .takes
-        .iter()
-        .filter(|t| match take {
-            Some(n) => t.name == n,
-            None => t.status == TakeStatus::Recording,
-        })
-        .map(|t| t.name.clone())
-        .collect();
-    if let Some(n) = take
-        && names.is_empty()
-    {
-        return Err(AcqError::Other(format!(
-            "take `{n}` is not in {}",
-            Manifest::path(dir).display()
-        )));
-    }
-    let mut out = Vec::new();
-    for name in names {
-        let entry = manifest.take(&name).cloned().expect("listed above");
-        if entry.status == TakeStatus::Complete {
-            return Err(AcqError::Other(format!(
-                "take `{name}` is complete: nothing to recover"
-            )));
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SkipReason {
+    /// A recorder (or another `recover`) holds the take's lock.
+    Locked,
+    /// Recovered before: recovering again would rewrite the copy and lose
+    /// the original.
+    AlreadyRecovered,
+    /// Finished by its recorder.
+    Complete,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct SkippedTake {
+    pub take: String,
+    pub reason: SkipReason,
+    /// The sentence the command prints.
+    pub message: String,
+}
+
+/// Recovers every take a crash left open (marked `recording`, or with what
+/// an interrupted recovery left beside it), or only `take`, whatever its
+/// state. A take being recorded is skipped and not touched.
+pub fn recover_session(dir: &Path, take: Option<&str>) -> Result<RecoverReport, AcqError> {
+    // Loaded plainly first, so that a folder with no session names
+    // `session.json` rather than the lock file beside it.
+    Manifest::load(dir)?;
+    let manifest = read_manifest(dir)?;
+    let names: Vec<String> = match take {
+        Some(n) => {
+            if manifest.take(n).is_none() {
+                return Err(AcqError::Other(format!(
+                    "take `{n}` is not in {}",
+                    Manifest::path(dir).display()
+                )));
+            }
+            vec![n.to_string()]
         }
-        let path = dir.join(&entry.file);
-        let r = recover(&path, Compression::Zstd)?;
-        let t = manifest.take_mut(&name).expect("listed above");
-        t.status = TakeStatus::Recovered;
-        if let Some(ns) = r.scan.last_log_time_ns {
-            let at = DateTime::<Utc>::from_timestamp_nanos(ns as i64);
-            t.stop_utc = Some(at.to_rfc3339_opts(SecondsFormat::Millis, true));
+        None => manifest
+            .takes
+            .iter()
+            .filter(|t| needs_looking_at(dir, t))
+            .map(|t| t.name.clone())
+            .collect(),
+    };
+    let mut report = RecoverReport::default();
+    for name in names {
+        match recover_take(dir, &name, take.is_some())? {
+            Done::Recovered(r) => report.recovered.push(*r),
+            Done::Skipped(s) => report.skipped.push(s),
+            Done::Nothing => {}
+        }
+    }
+    Ok(report)
+}
+
+/// Whether a take may need `recover` when no take is named: cheap checks
+/// only (file names, the log's last bytes), since a session holds many
+/// finished takes.
+fn needs_looking_at(dir: &Path, t: &TakeEntry) -> bool {
+    let path = dir.join(&t.file);
+    let left_over = interrupted_path(&path).exists();
+    match t.status {
+        TakeStatus::Recording => true,
+        _ if recovering_path(&path).exists() => true,
+        TakeStatus::Recovered => left_over && !ends_with_magic(&path),
+        TakeStatus::Complete | TakeStatus::Failed => left_over,
+    }
+}
+
+/// True when the file ends with the MCAP magic (a finished log), read from
+/// its last 8 bytes.
+fn ends_with_magic(path: &Path) -> bool {
+    let check = || -> std::io::Result<bool> {
+        let mut f = File::open(path)?;
+        let len = f.metadata()?.len();
+        if len < 16 {
+            return Ok(false);
+        }
+        f.seek(SeekFrom::Start(len - 8))?;
+        let mut tail = [0u8; 8];
+        f.read_exact(&mut tail)?;
+        Ok(tail == *mcap::MAGIC)
+    };
+    check().unwrap_or(false)
+}
+
+enum Done {
+    Recovered(Box<RecoveredTake>),
+    Skipped(SkippedTake),
+    Nothing,
+}
+
+fn skipped(take: &str, reason: SkipReason, message: String) -> Done {
+    Done::Skipped(SkippedTake {
+        take: take.to_string(),
+        reason,
+        message,
+    })
+}
+
+fn status_word(s: TakeStatus) -> &'static str {
+    match s {
+        TakeStatus::Recording => "recording",
+        TakeStatus::Complete => "complete",
+        TakeStatus::Recovered => "recovered",
+        TakeStatus::Failed => "failed",
+    }
+}
+
+/// Recovers (or resolves, or skips) one take under its lock. `named`: the
+/// operator asked for this take, so even a take with nothing to do is
+/// reported.
+fn recover_take(dir: &Path, name: &str, named: bool) -> Result<Done, AcqError> {
+    let Some(first) = read_manifest(dir)?.take(name).cloned() else {
+        return Ok(Done::Nothing);
+    };
+    let path = dir.join(&first.file);
+    let _lock = match TakeLock::try_acquire(name, &path, &lock::holder("recover")) {
+        Ok(l) => l,
+        Err(AcqError::TakeLocked { holder, .. }) => {
+            let message = match holder {
+                Some(h) if h.starts_with("recorder") => {
+                    format!("being recorded (locked by a running {h}): not touched")
+                }
+                Some(h) => format!("being recovered (locked by {h}): not touched"),
+                None => "locked by another process (a recorder or a recover): not touched".into(),
+            };
+            return Ok(skipped(name, SkipReason::Locked, message));
+        }
+        Err(e) => return Err(e),
+    };
+    // Whatever held the lock before may have finished the take meanwhile.
+    let Some(entry) = read_manifest(dir)?.take(name).cloned() else {
+        return Ok(Done::Nothing);
+    };
+    let path = dir.join(&entry.file);
+    let original = interrupted_path(&path);
+    let tmp = recovering_path(&path);
+    let mut resolved = Vec::new();
+    if tmp.exists() {
+        // Written before anything was renamed: the files it came from are
+        // still there, so it is only a partial copy.
+        fs::remove_file(&tmp).map_err(|e| AcqError::io(&tmp, e))?;
+        resolved.push(format!(
+            "removed {}, a copy an earlier recovery did not finish",
+            tmp.display()
+        ));
+    }
+    if original.exists() {
+        return resolve(dir, &entry, &path, &original, named, resolved);
+    }
+    let tell = named || !resolved.is_empty();
+    let nothing = |reason, message: String| {
+        if tell {
+            Ok(skipped(name, reason, message))
+        } else {
+            Ok(Done::Nothing)
+        }
+    };
+    match entry.status {
+        TakeStatus::Complete => nothing(
+            SkipReason::Complete,
+            "finished by its recorder: nothing to recover".into(),
+        ),
+        TakeStatus::Recovered => nothing(
+            SkipReason::AlreadyRecovered,
+            format!(
+                "already recovered ({}): not recovered again",
+                path.display()
+            ),
+        ),
+        TakeStatus::Recording | TakeStatus::Failed => {
+            let (scan, per_topic) = count_topics(&path)?;
+            let recovery = if scan.complete {
+                // The recorder finished its file but died before saving
+                // the manifest: there is nothing to rewrite.
+                resolved.push(format!(
+                    "{} was already finished; only the manifest was updated",
+                    path.display()
+                ));
+                Recovery {
+                    file: path.clone(),
+                    original: None,
+                    scan,
+                    per_topic,
+                }
+            } else {
+                recover(&path, Compression::Zstd)?
+            };
+            mark_recovered(dir, name, &recovery, true)?;
+            Ok(Done::Recovered(Box::new(RecoveredTake {
+                take: name.to_string(),
+                recovery,
+                resolved,
+            })))
+        }
+    }
+}
+
+/// A take with an `.interrupted` file beside its log: the fuller of the two
+/// becomes (or stays) the take's log, finished, and the manifest says so.
+fn resolve(
+    dir: &Path,
+    entry: &TakeEntry,
+    path: &Path,
+    original: &Path,
+    named: bool,
+    mut resolved: Vec<String>,
+) -> Result<Done, AcqError> {
+    let name = entry.name.as_str();
+    let (kept, kept_topics) = count_topics(original)?;
+    // A log that is missing or unreadable holds nothing to keep.
+    let log = if path.exists() {
+        count_topics(path).ok()
+    } else {
+        None
+    };
+    match log {
+        Some((scan, per_topic)) if scan.complete && scan.messages >= kept.messages => {
+            // The normal state after a recovery: the log is the finished
+            // copy of everything readable in the original.
+            match entry.status {
+                TakeStatus::Recording | TakeStatus::Failed => {
+                    resolved.push(format!(
+                        "{} was already recovered from {} ({} messages) but the manifest still said `{}`: it now says `recovered`",
+                        path.display(),
+                        original.display(),
+                        scan.messages,
+                        status_word(entry.status)
+                    ));
+                    let recovery = Recovery {
+                        file: path.to_path_buf(),
+                        original: Some(original.to_path_buf()),
+                        scan,
+                        per_topic,
+                    };
+                    mark_recovered(dir, name, &recovery, true)?;
+                    Ok(Done::Recovered(Box::new(RecoveredTake {
+                        take: name.to_string(),
+                        recovery,
+                        resolved,
+                    })))
+                }
+                status if named || !resolved.is_empty() => {
+                    let reason = if status == TakeStatus::Complete {
+                        SkipReason::Complete
+                    } else {
+                        SkipReason::AlreadyRecovered
+                    };
+                    Ok(skipped(
+                        name,
+                        reason,
+                        format!(
+                            "already {}: {} holds {} messages, {} no more: not recovered again",
+                            status_word(status),
+                            path.display(),
+                            scan.messages,
+                            original.display()
+                        ),
+                    ))
+                }
+                _ => Ok(Done::Nothing),
+            }
+        }
+        log if kept.complete => {
+            // A finished file under the `.interrupted` name holding more
+            // than the log: a recorder finished it after an older `recover`
+            // had replaced the log under it. It becomes the log again.
+            let partial = partial_path(path);
+            let shorter = match &log {
+                Some((s, _)) => format!("only {} messages", s.messages),
+                None => "nothing readable".into(),
+            };
+            if path.exists() {
+                if partial.exists() {
+                    return Err(AcqError::Other(format!(
+                        "{} holds more than {} but {} is in the way: move it away and run recover again",
+                        original.display(),
+                        path.display(),
+                        partial.display()
+                    )));
+                }
+                fs::rename(path, &partial).map_err(|e| AcqError::io(path, e))?;
+                sync_dir_of(path)?;
+            }
+            fs::rename(original, path).map_err(|e| AcqError::io(original, e))?;
+            sync_dir_of(path)?;
+            resolved.push(format!(
+                "{} is finished and holds {} messages, {} {shorter}: it is the take's log again{}",
+                original.display(),
+                kept.messages,
+                path.display(),
+                if log.is_some() {
+                    format!(" (the shorter copy is kept as {})", partial.display())
+                } else {
+                    String::new()
+                }
+            ));
+            let recovery = Recovery {
+                file: path.to_path_buf(),
+                original: None,
+                scan: kept,
+                per_topic: kept_topics,
+            };
+            // A take its recorder finished stays `complete`.
+            let recovered = entry.status != TakeStatus::Complete;
+            mark_recovered(dir, name, &recovery, recovered)?;
+            Ok(Done::Recovered(Box::new(RecoveredTake {
+                take: name.to_string(),
+                recovery,
+                resolved,
+            })))
+        }
+        log => {
+            // The original is torn and the log holds less (a crash between
+            // the two renames of a recovery without hard links leaves no
+            // log at all): recover from the original again.
+            let what = match &log {
+                None if path.exists() => "is not a readable log".to_string(),
+                None => "is missing".to_string(),
+                Some((s, _)) if !s.complete => {
+                    format!("is not finished ({} messages)", s.messages)
+                }
+                Some((s, _)) => format!("holds only {} messages", s.messages),
+            };
+            let tmp = recovering_path(path);
+            let (scan, per_topic) = rewrite(original, &tmp, Compression::Zstd)?;
+            fs::rename(&tmp, path).map_err(|e| AcqError::io(path, e))?;
+            sync_dir_of(path)?;
+            resolved.push(format!(
+                "{} {what}: recovered again from {} ({} messages)",
+                path.display(),
+                original.display(),
+                scan.messages
+            ));
+            let recovery = Recovery {
+                file: path.to_path_buf(),
+                original: Some(original.to_path_buf()),
+                scan,
+                per_topic,
+            };
+            mark_recovered(dir, name, &recovery, true)?;
+            Ok(Done::Recovered(Box::new(RecoveredTake {
+                take: name.to_string(),
+                recovery,
+                resolved,
+            })))
+        }
+    }
+}
+
+/// Writes what was kept into the take's entry (`recovered`: its status
+/// becomes `recovered`, else it keeps its own), under the manifest lock.
+fn mark_recovered(dir: &Path, name: &str, r: &Recovery, recovered: bool) -> Result<(), AcqError> {
+    let note = format!(
+        "recovered: kept {} messages in {} chunks, {} of {} bytes readable ({})",
+        r.scan.messages,
+        r.scan.chunks,
+        r.scan.readable_bytes,
+        r.scan.file_bytes,
+        r.scan
+            .stopped_by
+            .as_deref()
+            .unwrap_or("the file ended cleanly"),
+    );
+    let missing = || Manifest::new(serde_json::Value::Null, String::new());
+    update_manifest(dir, missing, |m| {
+        let Some(t) = m.take_mut(name) else {
+            return Err(AcqError::Manifest {
+                path: Manifest::path(dir),
+                what: format!("take `{name}` left the manifest during its recovery"),
+            });
+        };
+        if recovered {
+            t.status = TakeStatus::Recovered;
+            if let Some(ns) = r.scan.last_log_time_ns {
+                let at = DateTime::<Utc>::from_timestamp_nanos(ns as i64);
+                t.stop_utc = Some(at.to_rfc3339_opts(SecondsFormat::Millis, true));
+            }
         }
         for d in &mut t.devices {
             d.raw_records = r
@@ -60,22 +432,8 @@ pub fn recover_session(dir: &Path, take: Option<&str>) -> Result<Vec<RecoveredTa
                 .copied()
                 .unwrap_or(0);
         }
-        t.notes.push(format!(
-            "recovered: kept {} messages in {} chunks, {} of {} bytes readable ({})",
-            r.scan.messages,
-            r.scan.chunks,
-            r.scan.readable_bytes,
-            r.scan.file_bytes,
-            r.scan
-                .stopped_by
-                .as_deref()
-                .unwrap_or("the file ended cleanly"),
-        ));
-        manifest.save(dir)?;
-        out.push(RecoveredTake {
-            take: name,
-            recovery: r,
-        });
-    }
-    Ok(out)
+        t.notes.push(note);
+        Ok(())
+    })?;
+    Ok(())
 }

@@ -128,7 +128,7 @@ fn a_crash_keeps_every_flushed_message_and_recovery_finishes_the_file() {
     }
     let r = recover(&path, Compression::Zstd).unwrap();
     assert_eq!(r.scan.messages as usize, 2 * msgs.len());
-    assert!(r.original.exists());
+    assert!(r.original.as_ref().is_some_and(|o| o.exists()));
     let (again, complete) = raw_messages(&path);
     assert!(complete);
     assert_eq!(again, msgs);
