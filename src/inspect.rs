@@ -10,6 +10,8 @@ use underfoot_drivers::mvnx::MvnxReader;
 use underfoot_drivers::opengo::{OpenGoFormat, read_opengo};
 use underfoot_drivers::underpressure::{read_subjects, read_sync};
 
+use crate::written;
+
 /// Formats named on the command line.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Format {
@@ -69,8 +71,9 @@ pub fn summarise(path: &Path, kind: Option<FileFormat>) -> Result<Value> {
             json!({
                 "format": kind.name(),
                 "subjects": subjects.iter().map(|s| json!({
-                    "id": s.id, "sex": s.sex.map(|x| x.code()), "age_years": s.age_years, "height_cm": s.height_cm,
-                    "shoe_length_cm": s.shoe_length_cm, "arm_span_cm": s.arm_span_cm, "weight_kg": s.weight_kg,
+                    "id": s.id, "sex": s.sex.map(|x| x.code()), "age_years": s.age_years, "height_cm": written::json(&s.height_cm),
+                    "shoe_length_cm": written::json(&s.shoe_length_cm), "arm_span_cm": written::json(&s.arm_span_cm),
+                    "weight_kg": written::json(&s.weight_kg),
                     "insole_size": s.insole_size,
                 })).collect::<Vec<_>>(),
             })
@@ -110,7 +113,9 @@ fn opengo(path: &Path) -> Result<Value> {
     let per_side =
         |f: &dyn Fn(Side) -> Value| json!({"left": f(Side::Left), "right": f(Side::Right)});
     let duration = match (e.time_s.first(), e.time_s.last(), rate) {
-        (Some(a), Some(b), Some(r)) => b - a + 1.0 / r,
+        // To the microsecond: the times are written to the 10 ms, and the sum
+        // would otherwise print 27.330000000000002.
+        (Some(a), Some(b), Some(r)) => ((b - a + 1.0 / r) * 1e6).round() / 1e6,
         _ => 0.0,
     };
     Ok(json!({

@@ -10,7 +10,7 @@ use underfoot_drivers::mvn_stream::{Body, MessageType, MvnPacket, MvnReceiver, T
 use underfoot_drivers::opengo::{OpenGoReceiver, SideValues, UdpLayout, UdpSample};
 use underfoot_drivers::{Counters, HostClock, Stamped};
 
-use crate::{ble, xbus};
+use crate::{ble, written, xbus};
 
 #[derive(Subcommand)]
 pub enum Listen {
@@ -133,8 +133,8 @@ pub fn pose_json(p: &Stamped<MvnPacket>) -> Option<Value> {
             json!({
                 "id": it.segment_id,
                 "kind": h.segment_kind(k).name(),
-                "position": it.position_m,
-                "orientation": it.orientation_wxyz,
+                "position": written::json(&it.position_m),
+                "orientation": written::json(&it.orientation_wxyz),
             })
         })
         .collect();
@@ -214,11 +214,11 @@ async fn mvn(a: NetArgs) -> Result<()> {
 
 fn side_json(v: &SideValues) -> Value {
     json!({
-        "pressure": v.pressure_n_cm2,
-        "acceleration": v.acceleration_g,
-        "angular": v.angular_rate_dps,
-        "force": v.total_force_n,
-        "cop": v.cop,
+        "pressure": written::json(&v.pressure_n_cm2),
+        "acceleration": written::json(&v.acceleration_g),
+        "angular": written::json(&v.angular_rate_dps),
+        "force": written::json(&v.total_force_n),
+        "cop": written::json(&v.cop),
     })
 }
 

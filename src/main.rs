@@ -33,6 +33,7 @@ mod sync_bench;
 mod sync_plot;
 mod train;
 mod validate;
+mod written;
 mod xbus;
 
 use std::path::PathBuf;

@@ -25,7 +25,9 @@ pub struct RecordArgs {
     #[arg(long)]
     pub take: String,
     /// Stop after this long (`60s`, `2m`, `90`); otherwise at Ctrl-C, SIGTERM or `q`.
-    #[arg(long, value_parser = parse_duration)]
+    // Hyphen values reach the parser, so that `-5s` is told it is negative
+    // rather than taken for an option.
+    #[arg(long, value_parser = parse_duration, allow_hyphen_values = true)]
     pub duration: Option<Duration>,
     /// Print the take's summary as one JSON object.
     #[arg(long)]
@@ -95,6 +97,9 @@ pub fn parse_duration(s: &str) -> Result<Duration, String> {
         .trim()
         .parse()
         .map_err(|_| format!("`{s}`: expected a duration such as 60s, 2m or 90"))?;
+    if v < 0.0 {
+        return Err(format!("`{s}`: a duration cannot be negative"));
+    }
     let scale = match unit {
         "ms" => 1e-3,
         "s" => 1.0,
@@ -118,7 +123,7 @@ fn summary_json(o: &TakeOutcome, reason: StopReason, dir: &Path) -> serde_json::
         "file": o.file,
         "session": dir,
         "status": o.entry.status,
-        "stop": format!("{reason:?}").to_lowercase(),
+        "stop": reason.as_str(),
         "start_utc": o.entry.start_utc,
         "stop_utc": o.entry.stop_utc,
         "bytes": o.bytes,
@@ -138,7 +143,7 @@ fn print_summary(o: &TakeOutcome, reason: StopReason, dir: &Path, as_json: bool)
         return;
     }
     println!(
-        "take {} ({:?}, stopped: {reason:?}): {} bytes in {} flushes; receive-to-disk p99 {:.1} ms",
+        "take {} ({}, stopped by {reason}): {} bytes in {} flushes; receive-to-disk p99 {:.1} ms",
         o.entry.name,
         o.entry.status,
         o.bytes,
@@ -329,5 +334,9 @@ mod tests {
         assert_eq!(parse_duration("500ms").unwrap(), Duration::from_millis(500));
         assert!(parse_duration("abc").is_err());
         assert!(parse_duration("3 parsecs").is_err());
+        assert_eq!(
+            parse_duration("-5s").unwrap_err(),
+            "`-5s`: a duration cannot be negative"
+        );
     }
 }

@@ -35,16 +35,34 @@ pub fn sample_json(s: &XbusSample) -> Map<String, Value> {
     );
     put("status_byte", s.status_byte.map(|v| json!(v)));
     put("status_word", s.status_word.map(|v| json!(v)));
-    put("quaternion", s.quaternion.map(|v| json!(v)));
-    put("euler", s.euler.map(|v| json!(v)));
-    put("rotation_matrix", s.rotation_matrix.map(|v| json!(v)));
-    put("acceleration", s.acceleration.map(|v| json!(v)));
-    put("free_acceleration", s.free_acceleration.map(|v| json!(v)));
-    put("delta_v", s.delta_v.map(|v| json!(v)));
-    put("rate_of_turn", s.rate_of_turn.map(|v| json!(v)));
-    put("magnetic_field", s.magnetic_field.map(|v| json!(v)));
-    put("delta_q", s.delta_q.map(|v| json!(v)));
-    put("temperature", s.temperature.map(|v| json!(v)));
+    put("quaternion", s.quaternion.map(|v| crate::written::json(&v)));
+    put("euler", s.euler.map(|v| crate::written::json(&v)));
+    put(
+        "rotation_matrix",
+        s.rotation_matrix.map(|v| crate::written::json(&v)),
+    );
+    put(
+        "acceleration",
+        s.acceleration.map(|v| crate::written::json(&v)),
+    );
+    put(
+        "free_acceleration",
+        s.free_acceleration.map(|v| crate::written::json(&v)),
+    );
+    put("delta_v", s.delta_v.map(|v| crate::written::json(&v)));
+    put(
+        "rate_of_turn",
+        s.rate_of_turn.map(|v| crate::written::json(&v)),
+    );
+    put(
+        "magnetic_field",
+        s.magnetic_field.map(|v| crate::written::json(&v)),
+    );
+    put("delta_q", s.delta_q.map(|v| crate::written::json(&v)));
+    put(
+        "temperature",
+        s.temperature.map(|v| crate::written::json(&v)),
+    );
     m
 }
 

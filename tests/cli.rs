@@ -149,6 +149,25 @@ fn inspect_bad_input_fails_with_the_position() {
 }
 
 #[test]
+fn json_numbers_keep_the_value_that_was_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("subjects.csv");
+    std::fs::write(
+        &csv,
+        "Id,Gender,Age,Height,Shoe Length,Arm Length,Weight,Insoles Size\nS1,F,31,178.3,26.7,,61.9,5\n",
+    )
+    .unwrap();
+    let (ok, out, err) = underfoot(&["inspect", csv.to_str().unwrap(), "--json"]);
+    assert!(ok, "{err}");
+    assert!(
+        out.contains(
+            r#""height_cm":178.3,"shoe_length_cm":26.7,"arm_span_cm":null,"weight_kg":61.9"#
+        ),
+        "{out}"
+    );
+}
+
+#[test]
 fn negative_times_are_told_they_are_negative() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("s");

@@ -339,7 +339,15 @@ fn sigterm_finishes_the_take_cleanly() {
     );
     let (code, out, err) = output(child);
     assert_eq!(code, Some(0), "{out}\n{err}");
-    assert!(out.contains("take t1"), "{out}");
+    // In the manifest's words, not Rust's variant names.
+    assert!(
+        out.contains("take t1 (complete, stopped by a signal)"),
+        "{out}"
+    );
+    // The subject's numbers as the config wrote them, not widened from f32.
+    let m = manifest(dir.path()).unwrap();
+    assert_eq!(m["subject"]["height_m"].to_string(), "1.78");
+    assert_eq!(m["takes"][0]["subject"]["height_m"].to_string(), "1.78");
     let (got, complete) = raw_in(&dir.path().join("sessions/day1/t1.mcap"));
     assert!(complete);
     let sent: Vec<Vec<u8>> = sent.into_iter().map(|s| s.1).collect();

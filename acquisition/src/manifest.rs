@@ -39,6 +39,18 @@ pub enum TakeStatus {
     Failed,
 }
 
+/// As `session.json` spells it.
+impl std::fmt::Display for TakeStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            TakeStatus::Recording => "recording",
+            TakeStatus::Complete => "complete",
+            TakeStatus::Recovered => "recovered",
+            TakeStatus::Failed => "failed",
+        })
+    }
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TakeEntry {
     pub name: String,

@@ -226,7 +226,7 @@ impl TakeRun {
         match &self.result {
             Ok((o, reason)) => {
                 let mut line = format!(
-                    "take {} {:?} (stopped: {reason:?}): {} bytes",
+                    "take {} {} (stopped by {reason}): {} bytes",
                     o.entry.name, o.entry.status, o.bytes
                 );
                 if let Some(e) = &o.error {
@@ -705,7 +705,8 @@ mod tests {
             told.contains("take bad/name not recorded: take name `bad/name`"),
             "{told}"
         );
-        assert!(told.contains("take walk_1 Complete"), "{told}");
+        // The manifest's word for the status, not Rust's variant name.
+        assert!(told.contains("take walk_1 complete (stopped by "), "{told}");
         assert_eq!(
             rec.manifest.take("walk_1").unwrap().status,
             TakeStatus::Complete

@@ -95,6 +95,30 @@ pub enum StopReason {
     Error,
 }
 
+/// The operator's words, as `record --json` writes them in `stop`.
+impl std::fmt::Display for StopReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            StopReason::Duration => "its duration",
+            StopReason::Requested => "the operator",
+            StopReason::Signal => "a signal",
+            StopReason::Error => "an error",
+        })
+    }
+}
+
+impl StopReason {
+    /// `record --json`'s `stop` value.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            StopReason::Duration => "duration",
+            StopReason::Requested => "requested",
+            StopReason::Signal => "signal",
+            StopReason::Error => "error",
+        }
+    }
+}
+
 /// A capture session: its config, folder and manifest.
 pub struct Recorder {
     pub config: SessionConfig,
@@ -110,7 +134,11 @@ impl Recorder {
     pub fn open(config: SessionConfig, config_text: String) -> Result<Recorder, AcqError> {
         let dir = config.output.dir.clone();
         std::fs::create_dir_all(&dir).map_err(|e| AcqError::io(&dir, e))?;
-        let subject = serde_json::to_value(&config.subject).unwrap_or_default();
+        // Through text, so that the f32 fields keep the value that was written
+        // (`to_value` widens 1.78 to 1.7799999713897705).
+        let subject = serde_json::to_string(&config.subject)
+            .and_then(|text| serde_json::from_str(&text))
+            .unwrap_or_default();
         let manifest = Manifest::load_or_new(&dir, subject, config_text.clone())?;
         Ok(Recorder {
             config,
