@@ -75,6 +75,10 @@ pub struct CleanupArgs {
     /// Print the report as one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// Exit 0 even when the output has more footskate than the input (it is
+    /// written either way; without this the command fails after writing it).
+    #[arg(long)]
+    pub allow_worse: bool,
     #[arg(long, value_enum, default_value_t = Backend::Flex)]
     pub backend: Backend,
 }
@@ -230,6 +234,7 @@ pub fn run_cleanup(args: CleanupArgs) -> Result<()> {
     let summary = serde_json::json!({
         "footskate_before_m_s": r.footskate_before_m_s,
         "footskate_after_m_s": r.footskate_after_m_s,
+        "worse": r.worse,
         "vgrf_msle": r.vgrf_msle,
         "max_joint_displacement_m": r.max_joint_displacement_m,
         "contact_frames": r.contact_frames,
@@ -255,21 +260,37 @@ pub fn run_cleanup(args: CleanupArgs) -> Result<()> {
         &out.vgrf_after,
         &provenance,
     )?;
+    let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.4}"));
     if args.json {
         println!("{summary}");
     } else {
-        let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.4}"));
         println!(
-            "{}: {} frames, {} in contact; footskate {} -> {} m/s; vGRF MSLE {:.2e}; largest joint displacement {:.1} mm; {} iterations in {:.1} s -> {}",
+            "{}: {} frames, {} in contact; footskate {} -> {} m/s{}; vGRF MSLE {:.2e}; largest joint displacement {:.1} mm; {} iterations in {:.1} s -> {}",
             args.input.display(),
             out.motion.frames,
             r.contact_frames,
             f(r.footskate_before_m_s),
             f(r.footskate_after_m_s),
+            if r.worse {
+                " (worse: more footskate than the input)"
+            } else {
+                ""
+            },
             r.vgrf_msle,
             1000.0 * r.max_joint_displacement_m,
             r.iterations,
             r.seconds,
+            args.out.display()
+        );
+    }
+    // The output stays written (its metadata's report says `worse`) so that
+    // it can be looked at; the exit status is what a script sees.
+    if r.worse && !args.allow_worse {
+        bail!(
+            "the cleanup left {} with more footskate than it had ({} -> {} m/s); {} was written anyway; --allow-worse accepts it",
+            args.input.display(),
+            f(r.footskate_before_m_s),
+            f(r.footskate_after_m_s),
             args.out.display()
         );
     }

@@ -327,6 +327,8 @@ pub fn run_demo(cfg: &DemoConfig, dir: &Path) -> Result<DemoOutcome> {
         cfg.psi.backend,
         &report_dir,
         footskate,
+        // The demo evaluates on its test subjects: a leak is a bug.
+        false,
     )?;
     print!("{}", underfoot_models::report::table(&evaluation.models));
     if let Some(f) = &evaluation.footskate {

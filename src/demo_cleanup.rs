@@ -108,9 +108,12 @@ pub fn section(d: &DemoCleanup, cfg: &CleanupSection) -> String {
     let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
     let row = |name: &str, r: &CleanupReport| {
         format!(
-            "| {name} | {} | {} | {:.1e} | {:.1} | {} | {:.1} |\n",
+            "| {name} | {} | {}{} | {:.1e} | {:.1} | {} | {:.1} |\n",
             f(r.footskate_before_m_s),
             f(r.footskate_after_m_s),
+            // A clean take can come out with more footskate: say so where
+            // the number is, as `underfoot cleanup` does.
+            if r.worse { " (worse)" } else { "" },
             r.vgrf_msle,
             1000.0 * r.max_joint_displacement_m,
             r.contact_frames,

@@ -1,15 +1,20 @@
 //! `underfoot eval`: evaluate trained models on a split and write
 //! `report.json`, `report.md` and PNG plots.
 
+use std::collections::BTreeSet;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::Args;
 use plotters::prelude::*;
 use underfoot_dataset::Split;
+use underfoot_models::data::Data;
 use underfoot_models::eval::{ModelReport, evaluate};
-use underfoot_models::model::load_checkpoint;
+use underfoot_models::model::{CheckpointMeta, Trained, load_checkpoint};
+use underfoot_models::provenance::{
+    DatasetOrigin, LeakCheck, check_leak, leak_error, row_label, run_name,
+};
 use underfoot_models::report::{footskate_table, report_json, report_markdown, table};
 use underfoot_models::robustness::{FootskateConfig, FootskateRobustness, evaluate_footskate};
 use underfoot_models::{Backend, ContactParams};
@@ -39,16 +44,120 @@ pub struct EvalArgs {
     /// Seed of `--footskate`'s pairs and weights.
     #[arg(long, default_value_t = 0)]
     pub footskate_seed: u64,
+    /// Evaluate a checkpoint even on subjects it trained or validated on
+    /// (to measure how it fits its own training data, say); the report
+    /// marks the row. Without it such a checkpoint is refused.
+    #[arg(long)]
+    pub allow_leak: bool,
 }
 
 /// What `evaluate_all` measured.
 pub struct Evaluation {
     pub models: Vec<ModelReport>,
     pub footskate: Option<FootskateRobustness>,
+    /// The evaluated dataset's folder and hashes.
+    pub dataset: Option<DatasetOrigin>,
+}
+
+/// A checkpoint loaded for evaluation, with its row's label.
+struct Loaded {
+    path: PathBuf,
+    meta: CheckpointMeta,
+    trained: Trained,
+    run: String,
+    label: String,
+    leaked: Vec<String>,
+}
+
+/// Checks every loaded checkpoint against the split before any is
+/// evaluated (evaluation takes minutes; a refusal should not wait for it):
+/// one whose training or validation subjects are in the split is refused
+/// unless `allow_leak`; one that does not say what it trained on gets a
+/// note. Rows are labelled by model and run, and by path where two runs
+/// share a name.
+fn check_all(
+    checkpoints: Vec<(PathBuf, CheckpointMeta, Trained)>,
+    data: &Data,
+    dataset: &Path,
+    split: Split,
+    allow_leak: bool,
+) -> Result<Vec<Loaded>> {
+    let subjects: BTreeSet<&str> = data.takes.iter().map(|t| t.subject.as_str()).collect();
+    let mut loaded = Vec::new();
+    for (path, meta, trained) in checkpoints {
+        let m = &path;
+        let run = run_name(&meta, m);
+        let leaked = match check_leak(&meta, subjects.iter().copied()) {
+            LeakCheck::Clean => Vec::new(),
+            LeakCheck::Unknown => {
+                // `import-torch` names its file in the source; the published
+                // Ψ trained on the public dataset's subjects, which a split
+                // of that dataset may hold.
+                let why = if meta.source.starts_with("imported from PyTorch") {
+                    "imported with import-torch: the published Ψ trained on the public dataset's own subjects"
+                } else {
+                    "written before checkpoints recorded it"
+                };
+                eprintln!(
+                    "note: {} does not record what it was trained on ({why}): evaluated without checking that split {split} holds none of its training subjects",
+                    m.display()
+                );
+                Vec::new()
+            }
+            LeakCheck::Leak {
+                run,
+                subjects: seen,
+            } => {
+                let e = leak_error(m, &run, split, dataset, seen.clone());
+                if !allow_leak {
+                    bail!(
+                        "{e}; evaluate it on a split of other subjects, or pass --allow-leak to evaluate it anyway (the report marks the row)"
+                    );
+                }
+                eprintln!(
+                    "warning: {e}; evaluated anyway (--allow-leak), the report marks the row"
+                );
+                seen
+            }
+        };
+        if let (Some(p), Some(here)) = (
+            meta.provenance.as_ref().and_then(|p| p.dataset.as_ref()),
+            data.origin.as_ref(),
+        ) && p.takes_sha256 != here.takes_sha256
+        {
+            eprintln!(
+                "note: {} was trained on {} (takes.parquet {}), not on this dataset (takes.parquet {}): subjects are compared by id",
+                m.display(),
+                p.path,
+                p.short_hash(),
+                here.short_hash()
+            );
+        }
+        let label = row_label(meta.kind, &run);
+        loaded.push(Loaded {
+            path: path.clone(),
+            meta,
+            trained,
+            run,
+            label,
+            leaked,
+        });
+    }
+    // Two checkpoints of runs that share a name (run folders `a/psi` and
+    // `b/psi`): their paths tell the rows apart.
+    let labels: Vec<String> = loaded.iter().map(|l| l.label.clone()).collect();
+    for l in &mut loaded {
+        if labels.iter().filter(|x| **x == l.label).count() > 1 {
+            l.label = format!("{} — {}", l.meta.kind.paper_name(), l.path.display());
+        }
+    }
+    Ok(loaded)
 }
 
 /// Evaluates each checkpoint on `split` of `dataset` (and, with `footskate`,
-/// against footskate on blended chunks of it) and writes the report.
+/// against footskate on blended chunks of it) and writes the report. A
+/// checkpoint trained or validated on subjects of the split is refused
+/// unless `allow_leak`.
 pub fn evaluate_all(
     models: &[PathBuf],
     dataset: &Path,
@@ -56,19 +165,29 @@ pub fn evaluate_all(
     backend: Backend,
     out: &Path,
     footskate: Option<FootskateConfig>,
+    allow_leak: bool,
 ) -> Result<Evaluation> {
     let data = underfoot_models::data::load(dataset, &[split])
         .with_context(|| format!("loading split {split} of {}", dataset.display()))?;
     let device = backend.device();
     let params = ContactParams::default();
-    let mut reports = Vec::new();
-    let mut trained = Vec::new();
+    let mut checkpoints = Vec::new();
     for m in models {
         let (meta, t) =
             load_checkpoint(m, &device).with_context(|| format!("loading {}", m.display()))?;
-        let name = meta.kind.paper_name().to_string();
-        reports.push(evaluate(&name, &t, &data, &params, &device, 7)?);
-        trained.push((name, t));
+        checkpoints.push((m.clone(), meta, t));
+    }
+    let loaded = check_all(checkpoints, &data, dataset, split, allow_leak)?;
+    let mut reports = Vec::new();
+    let mut trained = Vec::new();
+    for l in loaded {
+        let mut r = evaluate(&l.label, &l.trained, &data, &params, &device, 7)?;
+        r.run = Some(l.run);
+        r.checkpoint = Some(l.path.display().to_string());
+        r.provenance = l.meta.provenance;
+        r.leaked_subjects = l.leaked;
+        reports.push(r);
+        trained.push((l.label, l.trained));
     }
     let footskate = match footskate {
         Some(config) => {
@@ -94,6 +213,7 @@ pub fn evaluate_all(
     let evaluation = Evaluation {
         models: reports,
         footskate,
+        dataset: data.origin.clone(),
     };
     write_report(out, dataset, split, &evaluation)?;
     Ok(evaluation)
@@ -123,6 +243,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
         args.backend,
         &args.out,
         footskate,
+        args.allow_leak,
     )?;
     print!("{}", table(&evaluation.models));
     if let Some(f) = &evaluation.footskate {
@@ -137,7 +258,9 @@ fn write_report(out: &Path, dataset: &Path, split: Split, evaluation: &Evaluatio
     let reports = &evaluation.models;
     let name = dataset.display().to_string();
     let footskate = evaluation.footskate.as_ref();
-    let json = report_json(&name, split, reports, footskate)?;
+    let mut json = report_json(&name, split, reports, footskate)?;
+    // The evaluated dataset's hashes, to compare with each row's provenance.
+    json["dataset_origin"] = serde_json::to_value(&evaluation.dataset)?;
     std::fs::write(
         out.join("report.json"),
         serde_json::to_string_pretty(&json)? + "\n",

@@ -39,6 +39,9 @@ pub fn run(args: ImportTorchArgs) -> Result<()> {
         source: format!("imported from PyTorch checkpoint {}", args.file.display()),
         // The published Ψ reads global positions as captured.
         input: InputConvention::Raw,
+        // Not trained here: the published Ψ trained on the public dataset's
+        // own subjects, which `eval` says it cannot check.
+        provenance: None,
     };
     save_checkpoint(&args.out, &meta, Some(&Network::Conv(net)))?;
     println!(

@@ -23,8 +23,11 @@ fn underfoot(args: &[&str]) -> (bool, String, String) {
     )
 }
 
+/// A fresh Ψ drawn from a fixed seed: the same network, and so the same
+/// contacts and cleanup, on every run.
 fn fresh_psi(path: &Path) {
     let device = Backend::Flex.device();
+    device.seed(7);
     let meta = CheckpointMeta {
         kind: ModelKind::Vgrf,
         underfoot_version: env!("CARGO_PKG_VERSION").to_string(),
@@ -35,6 +38,7 @@ fn fresh_psi(path: &Path) {
         thresholds: None,
         source: "freshly initialised (test)".into(),
         input: InputConvention::Raw,
+        provenance: None,
     };
     let net = Network::new(ModelKind::Vgrf, &device).unwrap();
     save_checkpoint(path, &meta, Some(&net)).unwrap();
@@ -69,6 +73,8 @@ fn cleanup_writes_mvnx_and_parquet_that_footskate_reads_back() {
         "--iterations",
         "3",
         "--json",
+        // A fresh Ψ's contacts make any motion worse: that is tested below.
+        "--allow-worse",
     ]);
     assert!(ok, "{err}");
     let r: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
@@ -129,6 +135,7 @@ fn cleanup_writes_mvnx_and_parquet_that_footskate_reads_back() {
         "2",
         "--no-smoothing",
         "--no-vgrf-loss",
+        "--allow-worse",
     ]);
     assert!(ok, "{err}");
     let (ok, out, err) = underfoot(&[
@@ -184,4 +191,80 @@ fn cleanup_refuses_what_it_cannot_use() {
     ]);
     assert!(!ok);
     assert!(err.contains("bad.mvnx"), "{err}");
+}
+
+#[test]
+fn a_cleanup_that_leaves_more_footskate_says_so_and_fails_unless_allowed() {
+    // A clean simulated walk, built into a dataset so that the cleanup runs
+    // under its true contact labels (the footskate measured before is then
+    // the walk's own, near 0). Measured: 0.0014 -> 0.172 m/s with this
+    // fresh Ψ in 20 iterations, 0.0014 -> 0.165 with the published one.
+    let dir = tempfile::tempdir().unwrap();
+    let p = |s: &str| dir.path().join(s).display().to_string();
+    fresh_psi(&dir.path().join("psi.bpk"));
+    let (ok, _, err) = underfoot(&[
+        "sim",
+        "--out",
+        &p("raw"),
+        "--subjects",
+        "1",
+        "--activities",
+        "walk",
+        "--seconds",
+        "5",
+        "--seed",
+        "3",
+    ]);
+    assert!(ok, "{err}");
+    let (ok, _, err) = underfoot(&["build", &p("raw"), "--out", &p("ds")]);
+    assert!(ok, "{err}");
+    let take = dir
+        .path()
+        .join("ds")
+        .join(underfoot_dataset::layout::take_file("S1", "walk_1"))
+        .display()
+        .to_string();
+    let (psi, out) = (p("psi.bpk"), p("clean.parquet"));
+    let clean = |extra: &[&str]| {
+        let mut args = vec![
+            "cleanup",
+            psi.as_str(),
+            take.as_str(),
+            "--out",
+            out.as_str(),
+            "--contacts-from",
+            "dataset",
+            "--iterations",
+            "20",
+        ];
+        args.extend_from_slice(extra);
+        underfoot(&args)
+    };
+    let (ok, stdout, err) = clean(&["--json"]);
+    let r: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    let (before, after) = (
+        r["footskate_before_m_s"].as_f64().unwrap(),
+        r["footskate_after_m_s"].as_f64().unwrap(),
+    );
+    assert!(before < 0.01, "the clean walk skates at {before} m/s");
+    assert!(after > 10.0 * before, "{r}");
+    assert_eq!(r["worse"], true, "{r}");
+    assert!(!ok, "a worse cleanup exited 0: {stdout}");
+    assert!(
+        err.contains(&format!(
+            "with more footskate than it had ({before:.4} -> {after:.4} m/s); {out} was written anyway; --allow-worse accepts it"
+        )),
+        "{err}"
+    );
+    // The output is there to be looked at, and says what it is.
+    assert!(dir.path().join("clean.parquet").exists());
+    // Told to accept it: exit 0, the summary line still says so.
+    let (ok, stdout, err) = clean(&["--allow-worse"]);
+    assert!(ok, "{err}");
+    assert!(
+        stdout.contains(&format!(
+            "footskate {before:.4} -> {after:.4} m/s (worse: more footskate than the input)"
+        )),
+        "{stdout}"
+    );
 }

@@ -162,7 +162,9 @@ fn the_demo_chain_runs_end_to_end() {
     );
     assert!(md.contains("![f1_footskate.png](f1_footskate.png)"), "{md}");
     assert!(
-        md.contains("| OT (thresholds) |") && md.contains("| Ours (Ψ) |"),
+        // Rows are labelled by run: the demo's runs are named by model.
+        md.contains("| OT (thresholds) — run thresholds |")
+            && md.contains("| Ours (Ψ) — run vgrf |"),
         "{md}"
     );
     assert!(md.matches("\n| S").count() >= 19, "sync rows: {md}");
@@ -222,7 +224,9 @@ fn the_demo_chain_runs_end_to_end() {
         .arg(&take)
         .arg("--out")
         .arg(&cleaned)
-        .args(["--contacts-from", "dataset", "--json"])
+        // The measure here is the distortion, not the footskate: a clean
+        // take may come out with more, which fails without --allow-worse.
+        .args(["--contacts-from", "dataset", "--json", "--allow-worse"])
         .output()
         .unwrap();
     assert!(o.status.success(), "{o:?}");

@@ -10,6 +10,7 @@ use underfoot_dataset::{Dataset, Split, layout};
 use underfoot_drivers::CELL_COUNT;
 
 use crate::error::ModelError;
+use crate::provenance::DatasetOrigin;
 
 /// Position channels per frame (23 segments x 3).
 pub const POSITION_CHANNELS: usize = 69;
@@ -83,6 +84,9 @@ impl TakeData {
 pub struct Data {
     pub takes: Vec<TakeData>,
     pub validation: Vec<ValidationWindow>,
+    /// The dataset the takes were read from (none for data built in memory):
+    /// training records it in its checkpoints.
+    pub origin: Option<DatasetOrigin>,
 }
 
 impl Data {
@@ -97,6 +101,7 @@ pub fn load(dataset: &Path, splits: &[Split]) -> Result<Data, ModelError> {
     let d = Dataset::open(dataset)?;
     let mut out = Data {
         validation: d.validation_windows().to_vec(),
+        origin: Some(DatasetOrigin::of(&d)?),
         ..Data::default()
     };
     for row in d.takes().iter().filter(|t| splits.contains(&t.split)) {

@@ -18,6 +18,20 @@ pub enum ModelError {
     File { path: String, what: String },
     #[error("checkpoint {path}: {what}")]
     Checkpoint { path: String, what: String },
+    /// A checkpoint about to be evaluated on subjects it trained or
+    /// validated on: its scores there would say what it memorised, not how
+    /// it does on people it has not seen.
+    #[error(
+        "checkpoint {checkpoint} (run {run}) trained or validated on subject(s) {} of split {split} of {dataset}: its scores there would not be a test",
+        .subjects.join(", ")
+    )]
+    Leak {
+        checkpoint: String,
+        run: String,
+        split: String,
+        dataset: String,
+        subjects: Vec<String>,
+    },
     /// A tensor's values could not be read as f32 (another element type).
     #[error("tensor of shape {shape:?}: {what}")]
     Tensor { shape: Vec<usize>, what: String },

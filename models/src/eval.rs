@@ -20,6 +20,7 @@ use crate::data::{Data, VGRF_CHANNELS};
 use crate::error::ModelError;
 use crate::metrics::{Confusion, confusion, force_rmse_percent, median};
 use crate::model::{ModelKind, Trained};
+use crate::provenance::Provenance;
 
 /// The paper's categories of activities.
 pub const CATEGORIES: [&str; 6] = [
@@ -68,8 +69,18 @@ pub struct Trace {
 
 #[derive(Clone, Debug, Serialize)]
 pub struct ModelReport {
+    /// The row's label: the model and its run (`Ours (Ψ) — run psi-a`).
     pub model: String,
     pub kind: ModelKind,
+    /// The run (see `provenance::run_name`) and the checkpoint evaluated,
+    /// when it came from a file.
+    pub run: Option<String>,
+    pub checkpoint: Option<String>,
+    /// What the checkpoint says it was trained on (none: imported or older).
+    pub provenance: Option<Provenance>,
+    /// Subjects of the evaluated split that the model trained or validated
+    /// on: empty, unless told to evaluate a leak anyway.
+    pub leaked_subjects: Vec<String>,
     pub f1: f64,
     pub precision: f64,
     pub recall: f64,
@@ -200,6 +211,10 @@ pub fn evaluate(
     Ok(ModelReport {
         model: name.to_string(),
         kind,
+        run: None,
+        checkpoint: None,
+        provenance: None,
+        leaked_subjects: Vec::new(),
         f1: all.f1(),
         precision: all.precision(),
         recall: all.recall(),

@@ -21,6 +21,7 @@ pub mod infer;
 pub mod metrics;
 pub mod model;
 pub mod network;
+pub mod provenance;
 pub mod report;
 pub mod robustness;
 pub mod thresholds;

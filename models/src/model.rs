@@ -19,6 +19,7 @@ use crate::network::{
     CONTACT_OUTPUTS, ConvNet, Init, InputConvention, RECEPTIVE_HALF, VGRF_OUTPUTS,
     centre_horizontally, values,
 };
+use crate::provenance::Provenance;
 use crate::thresholds::Thresholds;
 use crate::whiten::{FirstLayer, Whitening};
 
@@ -385,6 +386,11 @@ pub struct CheckpointMeta {
     /// which were all centred).
     #[serde(default = "InputConvention::legacy")]
     pub input: InputConvention,
+    /// What it was trained on: the dataset, the split, the subjects, the
+    /// run (absent in checkpoints imported with `import-torch` and in those
+    /// written before it existed).
+    #[serde(default)]
+    pub provenance: Option<Provenance>,
 }
 
 /// `NAME.json` for a checkpoint path given as `NAME.bpk`, `NAME.json` or `NAME`;

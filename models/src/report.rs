@@ -136,8 +136,59 @@ pub fn report_json(
     Ok(json)
 }
 
+/// The report's section on where each row came from: its checkpoint, the
+/// dataset and split it trained on, its training and validation subjects;
+/// then any row evaluated on subjects it trained on.
+pub fn runs_section(reports: &[ModelReport]) -> String {
+    let mut md = String::from(
+        "\n## Runs\n\n| row | checkpoint | trained on | takes.parquet SHA-256 | test subjects of its split | training subjects | validation subjects |\n|---|---|---|---|---|---|---|\n",
+    );
+    for r in reports {
+        let checkpoint = r.checkpoint.as_deref().unwrap_or("–");
+        match &r.provenance {
+            None => {
+                let _ = writeln!(
+                    md,
+                    "| {} | {checkpoint} | not recorded (imported, or older than the record) | – | – | – | – |",
+                    r.model
+                );
+            }
+            Some(p) => {
+                let (path, hash, test) = match &p.dataset {
+                    Some(d) => (
+                        d.path.as_str(),
+                        d.short_hash(),
+                        d.split_plan
+                            .as_ref()
+                            .map_or("–".to_string(), |s| s.test_subjects.join(", ")),
+                    ),
+                    None => ("data in memory", "–", "–".to_string()),
+                };
+                let _ = writeln!(
+                    md,
+                    "| {} | {checkpoint} | split {} of {path} | {hash} | {test} | {} | {} |",
+                    r.model,
+                    p.split,
+                    p.training_subjects.join(", "),
+                    p.validation_subjects.join(", ")
+                );
+            }
+        }
+    }
+    for r in reports.iter().filter(|r| !r.leaked_subjects.is_empty()) {
+        let _ = writeln!(
+            md,
+            "\n**{}** was evaluated on subject(s) it trained or validated on ({}), as told (`--allow-leak`): its scores are not a test.",
+            r.model,
+            r.leaked_subjects.join(", ")
+        );
+    }
+    md
+}
+
 /// `report.md` up to its plots: F1 per category, vGRF RMSE per category, F1
-/// against tolerance and noise, and the footskate section when measured.
+/// against tolerance and noise, the footskate section when measured, and
+/// where each row came from.
 pub fn report_markdown(
     dataset: &str,
     split: Split,
@@ -192,6 +243,7 @@ pub fn report_markdown(
     if let Some(f) = footskate {
         md.push_str(&footskate_section(f));
     }
+    md.push_str(&runs_section(reports));
     md
 }
 
@@ -206,6 +258,10 @@ mod tests {
         ModelReport {
             model: "Ours (Ψ)".into(),
             kind: ModelKind::Vgrf,
+            run: None,
+            checkpoint: None,
+            provenance: None,
+            leaked_subjects: Vec::new(),
             f1: 0.9512,
             precision: 0.95,
             recall: 0.95,
@@ -261,6 +317,14 @@ mod tests {
             "{md}"
         );
         assert!(!md.contains("Robustness to footskate"));
+        // Where the row came from: not recorded for this one.
+        assert!(
+            md.contains("## Runs\n\n| row | checkpoint | trained on |")
+                && md.contains(
+                    "| Ours (Ψ) | – | not recorded (imported, or older than the record) | – | – | – | – |"
+                ),
+            "{md}"
+        );
         let json = report_json("/data/ds", Split::Test, &[psi()], None).unwrap();
         assert_eq!(json["split"], "test");
         assert_eq!(json["dataset"], "/data/ds");

@@ -205,3 +205,69 @@ fn training_is_deterministic_resumable_and_the_baseline_fits() {
         "{th:?}"
     );
 }
+
+#[test]
+fn a_checkpoint_records_the_dataset_split_subjects_and_run_it_trained_on() {
+    use sha2::{Digest, Sha256};
+    let dir = tempfile::tempdir().unwrap();
+    dataset(dir.path());
+    let ds = dir.path().join("ds");
+    let data = load(&ds, &[underfoot_dataset::Split::Train]).unwrap();
+    // The thresholds baseline: fitted in a second, its checkpoint written
+    // by the same code as the networks'.
+    train(
+        ModelKind::Thresholds,
+        data,
+        &small(0),
+        &dir.path().join("ot-a"),
+        false,
+        "test",
+        &mut |_| {},
+    )
+    .unwrap();
+    let device = underfoot_models::Backend::Flex.device();
+    let (meta, _) = load_checkpoint(&dir.path().join("ot-a"), &device).unwrap();
+    let p = meta.provenance.expect("a trained checkpoint's provenance");
+    assert_eq!(p.run, "ot-a");
+    assert_eq!(p.split, underfoot_dataset::Split::Train);
+    // S3 is the test subject: it neither trains nor validates.
+    assert_eq!(p.training_subjects, ["S1", "S2"]);
+    let splits: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(ds.join("splits.json")).unwrap()).unwrap();
+    let mut validation: Vec<&str> = splits["validation"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w["subject"].as_str().unwrap())
+        .collect();
+    validation.sort();
+    validation.dedup();
+    assert!(!validation.is_empty());
+    assert_eq!(p.validation_subjects, validation);
+    let d = p.dataset.expect("the dataset it was read from");
+    assert_eq!(
+        d.path,
+        std::fs::canonicalize(&ds).unwrap().display().to_string()
+    );
+    let sha = |f: &str| format!("{:x}", Sha256::digest(std::fs::read(ds.join(f)).unwrap()));
+    assert_eq!(d.takes_sha256, sha("takes.parquet"));
+    assert_eq!(d.takes_sha256.len(), 64);
+    assert_eq!(
+        d.splits_sha256.as_deref(),
+        Some(sha("splits.json").as_str())
+    );
+    let plan = d.split_plan.unwrap();
+    assert_eq!(plan.test_subjects, ["S3"]);
+    assert_eq!((plan.seed, plan.window), (1, 240));
+    // The record is what eval checks: S3 is clean, S1 a leak.
+    use underfoot_models::provenance::{LeakCheck, check_leak};
+    let (meta, _) = load_checkpoint(&dir.path().join("ot-a/best.json"), &device).unwrap();
+    assert_eq!(check_leak(&meta, ["S3"]), LeakCheck::Clean);
+    assert_eq!(
+        check_leak(&meta, ["S1", "S3"]),
+        LeakCheck::Leak {
+            run: "ot-a".into(),
+            subjects: vec!["S1".into()]
+        }
+    );
+}

@@ -177,6 +177,11 @@ pub struct CleanupReport {
     pub footskate_after_m_s: Option<f64>,
     pub footskate_before: Footskate,
     pub footskate_after: Footskate,
+    /// The output has more footskate than the input (under the same
+    /// contacts): the cleanup made the motion worse, as it can on a motion
+    /// that was clean to begin with. `underfoot cleanup` fails on it unless
+    /// told `--allow-worse`.
+    pub worse: bool,
     /// MSLE of Ψ's vGRFs of the output to those of the input.
     pub vgrf_msle: f64,
     /// Largest displacement of a segment origin, metres.
@@ -367,6 +372,13 @@ fn displacement(before: &[f32], after: &[f32], frames: usize) -> (f64, f64) {
     (max_d, sum_d / (frames * SEGMENT_COUNT) as f64)
 }
 
+/// Whether footskate `after` exceeds `before` (m/s). Both are measured under
+/// the same contacts, so one is absent only when no location is ever in
+/// contact, and then there is nothing to be worse at.
+pub fn is_worse(before_m_s: Option<f64>, after_m_s: Option<f64>) -> bool {
+    matches!((before_m_s, after_m_s), (Some(b), Some(a)) if a > b)
+}
+
 /// Cleans `motion` (at 100 Hz) with Ψ (`net`, from [`psi_network`], on the
 /// autodiff device `device`), under Γ(Ψ)'s contacts or, when given, under
 /// `given` contacts (frames x 4, e.g. a dataset's measured labels).
@@ -451,7 +463,9 @@ pub fn cleanup(
     let (max_d, mean_d) = displacement(&before, &after, f);
     let fs_before = footskate(&points_before, &contacts, RATE_HZ);
     let fs_after = footskate(&points_of(&after, f), &contacts, RATE_HZ);
+    let worse = is_worse(fs_before.overall_m_s, fs_after.overall_m_s);
     let report = CleanupReport {
+        worse,
         footskate_before_m_s: fs_before.overall_m_s,
         footskate_after_m_s: fs_after.overall_m_s,
         footskate_before: fs_before,

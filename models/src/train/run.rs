@@ -16,6 +16,7 @@ use crate::data::{Data, POSITION_CHANNELS};
 use crate::error::{ModelError, io_error};
 use crate::metrics::{Confusion, confusion};
 use crate::model::{CheckpointMeta, ModelKind, Trained, save_checkpoint};
+use crate::provenance::Provenance;
 use crate::thresholds::Thresholds;
 
 /// What the training loop reports as it goes.
@@ -118,6 +119,8 @@ pub(super) struct Run {
     pub(super) train_slots: Vec<Slot>,
     pub(super) val_slots: Vec<Slot>,
     config_json: Option<serde_json::Value>,
+    /// What every checkpoint of the run records it was trained on.
+    provenance: Provenance,
     /// The inference device: validation runs on it.
     pub(super) device: Device,
 }
@@ -165,7 +168,12 @@ impl Run {
             params: ContactParams::default(),
             train_slots,
             val_slots,
-            config_json: serde_json::to_value(cfg).ok(),
+            // Through text, so that the f32 settings keep the value that was
+            // written (`to_value` widens 0.9 to 0.8999999761581421).
+            config_json: serde_json::to_string(cfg)
+                .and_then(|text| serde_json::from_str(&text))
+                .ok(),
+            provenance: Provenance::of_run(run_dir, data),
             device: cfg.backend.device(),
         })
     }
@@ -188,6 +196,7 @@ impl Run {
             thresholds,
             source: self.source.clone(),
             input: self.cfg.placement(self.kind).input(),
+            provenance: Some(self.provenance.clone()),
         }
     }
 

@@ -45,6 +45,7 @@ fn outputs_start_at_the_training_takes_optimal_constants() {
     let data = Data {
         takes: vec![take(Split::Train, 10, load), take(Split::Test, 10, |_| 3.0)],
         validation: Vec::new(),
+        origin: None,
     };
     let pre = output_start(ModelKind::Vgrf, &data);
     let softplus = |x: f32| x.exp().ln_1p();
