@@ -13,6 +13,8 @@ use std::collections::BTreeMap;
 use std::fs::{self, File};
 use std::io::{self, BufReader, BufWriter, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicI32, Ordering};
 use std::time::{Duration, Instant};
 
 use mcap::read::ChunkReader;
@@ -64,6 +66,10 @@ impl Default for LogOptions {
 pub struct SyncedFile {
     inner: BufWriter<File>,
     written: u64,
+    /// The OS error of the last failed write or flush (0: none), shared
+    /// with the log: mcap reports an I/O error met while writing a record
+    /// as a parse error, which would hide a full disk.
+    os_error: Arc<AtomicI32>,
 }
 
 impl SyncedFile {
@@ -71,20 +77,28 @@ impl SyncedFile {
         SyncedFile {
             inner: BufWriter::with_capacity(1 << 20, file),
             written: 0,
+            os_error: Arc::new(AtomicI32::new(0)),
         }
+    }
+
+    fn keep(&self, e: io::Error) -> io::Error {
+        if let Some(code) = e.raw_os_error() {
+            self.os_error.store(code, Ordering::Relaxed);
+        }
+        e
     }
 }
 
 impl Write for SyncedFile {
     fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
-        let n = self.inner.write(buf)?;
+        let n = self.inner.write(buf).map_err(|e| self.keep(e))?;
         self.written += n as u64;
         Ok(n)
     }
 
     fn flush(&mut self) -> io::Result<()> {
-        self.inner.flush()?;
-        self.inner.get_ref().sync_data()
+        self.inner.flush().map_err(|e| self.keep(e))?;
+        self.inner.get_ref().sync_data().map_err(|e| self.keep(e))
     }
 }
 
@@ -112,6 +126,8 @@ pub struct RawLog {
     period: Duration,
     last_flush: Instant,
     flushes: u64,
+    /// The file's last OS error (see [`SyncedFile`]).
+    os_error: Arc<AtomicI32>,
 }
 
 /// When a message was received and what the device said its time was, ns
@@ -149,8 +165,10 @@ impl RawLog {
             .calculate_chunk_crcs(true)
             .calculate_data_section_crc(true)
             .calculate_summary_section_crc(true);
-        let mcap_err = |e: mcap::McapError| map_mcap(path, e);
-        let mut w = opts.create(SyncedFile::new(file)).map_err(mcap_err)?;
+        let synced = SyncedFile::new(file);
+        let os_error = Arc::clone(&synced.os_error);
+        let mcap_err = |e: mcap::McapError| map_write(path, e, &os_error);
+        let mut w = opts.create(synced).map_err(mcap_err)?;
         w.write_metadata(&Metadata {
             name: TAKE_METADATA.into(),
             metadata: take_metadata,
@@ -180,6 +198,7 @@ impl RawLog {
             period: options.flush_period,
             last_flush: Instant::now(),
             flushes: 0,
+            os_error,
         };
         // The channels are on disk before the first sample.
         log.flush()?;
@@ -203,7 +222,7 @@ impl RawLog {
         if let Some(w) = self.writer.take() {
             std::mem::forget(w);
         }
-        map_mcap(&self.path, e)
+        map_write(&self.path, e, &self.os_error)
     }
 
     fn write(
@@ -279,11 +298,29 @@ impl RawLog {
             path: self.path.clone(),
             what: "the log was closed by an earlier error".into(),
         })?;
-        w.finish().map_err(|e| map_mcap(&self.path, e))?;
+        w.finish()
+            .map_err(|e| map_write(&self.path, e, &self.os_error))?;
         let mut f = w.into_inner();
         f.flush().map_err(|e| AcqError::io(&self.path, e))?;
         Ok(f.written)
     }
+}
+
+/// [`map_mcap`] for an error met writing `path`, where the file's own last
+/// OS error tells a full disk that mcap reported as something else.
+fn map_write(path: &Path, e: mcap::McapError, os_error: &AtomicI32) -> AcqError {
+    let code = os_error.load(Ordering::Relaxed);
+    if !matches!(e, mcap::McapError::Io(_)) && code != 0 {
+        let io = io::Error::from_raw_os_error(code);
+        if is_disk_full(&io) {
+            return AcqError::DiskFull {
+                path: path.to_path_buf(),
+                bytes: fs::metadata(path).map_or(0, |m| m.len()),
+                source: io,
+            };
+        }
+    }
+    map_mcap(path, e)
 }
 
 fn map_mcap(path: &Path, e: mcap::McapError) -> AcqError {
