@@ -6,7 +6,7 @@ use std::time::Instant;
 use anyhow::{Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use underfoot_dataset::build::{BuildOptions, Outcome, build};
+use underfoot_dataset::build::{BuildOptions, Existing, Outcome, Written, build_dataset};
 
 #[derive(Args)]
 pub struct BuildArgs {
@@ -14,9 +14,24 @@ pub struct BuildArgs {
     /// or a recorded session folder (with session.json): its complete and
     /// recovered takes are exported into `<session>/export/underpressure` first.
     pub raw: PathBuf,
-    /// The dataset folder to write (updated in place: unchanged takes are kept).
+    /// The dataset folder to write: absent or empty, or a dataset built before
+    /// from the same raw folder (or a copy of it: the same subjects.csv and
+    /// take list), which is updated in place: unchanged takes are kept, take
+    /// files the new take list lacks are deleted. A dataset of another raw
+    /// folder is refused unless --overwrite or --update; a non-empty folder
+    /// that is not a dataset is always refused.
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace the dataset in --out whole, whatever it was built from: the new
+    /// one is built beside it and renamed into place, so a killed build
+    /// leaves the old dataset or the new one, never a mix.
+    #[arg(long, conflicts_with = "update")]
+    pub overwrite: bool,
+    /// Rebuild the dataset in --out in place even if it was built from another
+    /// raw folder: only takes of the same raw input whose sources are
+    /// unchanged are kept, the take files the new take list lacks are deleted.
+    #[arg(long)]
+    pub update: bool,
     /// Worker threads (0: one per core).
     #[arg(long, default_value_t = 0)]
     pub jobs: usize,
@@ -45,7 +60,7 @@ fn raw_input(path: &std::path::Path) -> Result<PathBuf> {
     for t in &manifest.takes {
         if !matches!(t.status, TakeStatus::Complete | TakeStatus::Recovered) {
             println!(
-                "session {}: take {} is {:?}, skipped",
+                "session {}: take {} is {}, skipped",
                 path.display(),
                 t.name,
                 t.status
@@ -82,9 +97,17 @@ pub fn run(args: BuildArgs) -> Result<()> {
         GapFillArg::Linear => underfoot_drivers::opengo::gaps::GapFill::Linear,
         GapFillArg::Previous => underfoot_drivers::opengo::gaps::GapFill::Previous,
     };
+    let existing = if args.overwrite {
+        Existing::Overwrite
+    } else if args.update {
+        Existing::Update
+    } else {
+        Existing::SameInput
+    };
     let options = BuildOptions {
         jobs: args.jobs,
         gap_fill,
+        existing,
         ..BuildOptions::default()
     };
     let bar = ProgressBar::new(0);
@@ -95,7 +118,7 @@ pub fn run(args: BuildArgs) -> Result<()> {
         .expect("valid template"),
     );
     let start = Instant::now();
-    let reports = build(&raw, &args.out, &options, &mut |r, done, total| {
+    let result = build_dataset(&raw, &args.out, &options, &mut |r, done, total| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
         bar.set_message(format!("{}/{}", r.subject, r.take));
@@ -105,8 +128,10 @@ pub fn run(args: BuildArgs) -> Result<()> {
         for w in &r.warnings {
             bar.println(format!("warning: {}/{}: {w}", r.subject, r.take));
         }
-    })?;
+    });
     bar.finish_and_clear();
+    let done = result?;
+    let reports = &done.reports;
     let count = |f: fn(&Outcome) -> bool| reports.iter().filter(|r| f(&r.outcome)).count();
     let built = count(|o| matches!(o, Outcome::Built { .. }));
     let unchanged = count(|o| matches!(o, Outcome::Unchanged { .. }));
@@ -124,7 +149,26 @@ pub fn run(args: BuildArgs) -> Result<()> {
         frames as f64 / 6000.0,
         start.elapsed().as_secs_f64()
     );
-    for r in &reports {
+    match done.written {
+        Written::New => {}
+        Written::Updated { same_input: true } => {}
+        Written::Updated { same_input: false } => println!(
+            "  updated in place from {} (--update): none of the other raw input's takes kept",
+            done.raw_input.path
+        ),
+        Written::Replaced => println!(
+            "  replaced the dataset that was in {} (--overwrite)",
+            args.out.display()
+        ),
+    }
+    if !done.removed.is_empty() {
+        println!(
+            "  deleted {} take files the new take list lacks: {}",
+            done.removed.len(),
+            done.removed.join(", ")
+        );
+    }
+    for r in reports {
         if let Outcome::Failed(e) = &r.outcome {
             println!("  failed {}/{}: {e}", r.subject, r.take);
         }
