@@ -274,6 +274,27 @@ fn validate_names_unlisted_take_files_and_split_subjects_the_dataset_lacks() {
         problems[0].contains("names subject S7, which subjects.parquet does not have"),
         "{problems:?}"
     );
+    // A build killed mid-way leaves its building.json: validate says so, and
+    // the next build of the same raw input finishes the job.
+    let raw_input = info(ds.path())["raw_input"].clone();
+    std::fs::write(
+        ds.path().join(layout::BUILDING),
+        serde_json::json!({ "raw_input": raw_input }).to_string(),
+    )
+    .unwrap();
+    let problems = validate(ds.path());
+    assert!(
+        problems.iter().any(|p| p.contains("did not finish")),
+        "{problems:?}"
+    );
+    build(
+        a.path(),
+        ds.path(),
+        &BuildOptions::default(),
+        &mut |_, _, _| {},
+    )
+    .unwrap();
+    assert_eq!(validate(ds.path()), Vec::<String>::new());
 }
 
 #[test]
