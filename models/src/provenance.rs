@@ -107,6 +107,44 @@ impl Provenance {
         }
     }
 
+    /// Whether a run that started on `self` may continue on `now`: the same
+    /// takes and split (by content: the folder may have moved) and so the
+    /// same subjects. Otherwise its checkpoints would record only the data
+    /// of its last part: a subject it trained on before a re-split would be
+    /// missing from the record, and `eval` could not see that leak.
+    pub fn same_data(&self, now: &Provenance) -> bool {
+        let hashes = |p: &Provenance| {
+            p.dataset
+                .as_ref()
+                .map(|d| (d.takes_sha256.clone(), d.splits_sha256.clone()))
+        };
+        let same_files = match (hashes(self), hashes(now)) {
+            (Some(a), Some(b)) => a == b,
+            // Data built in memory on either side: the subjects decide.
+            _ => true,
+        };
+        same_files
+            && self.split == now.split
+            && self.training_subjects == now.training_subjects
+            && self.validation_subjects == now.validation_subjects
+    }
+
+    /// A short account for messages: the dataset, its takes' hash and the
+    /// subjects.
+    pub fn describe(&self) -> String {
+        let dataset = self
+            .dataset
+            .as_ref()
+            .map_or("data in memory".to_string(), |d| {
+                format!("{} (takes.parquet {})", d.path, d.short_hash())
+            });
+        format!(
+            "{dataset}, training subjects {}, validation subjects {}",
+            self.training_subjects.join(", "),
+            self.validation_subjects.join(", ")
+        )
+    }
+
     /// The subjects of `evaluated` (a split's subjects) that this model
     /// trained or validated on, sorted.
     pub fn seen_among<'a>(&self, evaluated: impl IntoIterator<Item = &'a str>) -> Vec<String> {

@@ -270,4 +270,46 @@ fn a_checkpoint_records_the_dataset_split_subjects_and_run_it_trained_on() {
             subjects: vec!["S1".into()]
         }
     );
+
+    // A run resumed after a re-split would record only the new split's
+    // subjects, and hide that it trained on S2: refused.
+    let fresh = || load(&ds, &[underfoot_dataset::Split::Train]).unwrap();
+    let mlp = dir.path().join("mlp");
+    train(
+        ModelKind::Mlp,
+        fresh(),
+        &small(2),
+        &mlp,
+        false,
+        "test",
+        &mut |_| {},
+    )
+    .unwrap();
+    split_dataset(
+        &ds,
+        &SplitPlan {
+            test_subjects: vec!["S2".into()],
+            val_fraction: 0.2,
+            window: 240,
+            seed: 1,
+        },
+    )
+    .unwrap();
+    let e = train(
+        ModelKind::Mlp,
+        fresh(),
+        &small(4),
+        &mlp,
+        true,
+        "test",
+        &mut |_| {},
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("training subjects S1, S2,")
+            && e.contains("training subjects S1, S3,")
+            && e.contains("resume on the data it started on"),
+        "{e}"
+    );
 }

@@ -98,6 +98,20 @@ fn resume_from_last(run: &Run, mut s: Start, train_device: &Device) -> Result<St
             what: format!("is a {} run, not {}", m.kind.name(), kind.name()),
         });
     }
+    if let Some(was) = m
+        .provenance
+        .as_ref()
+        .filter(|p| !p.same_data(&run.provenance))
+    {
+        return Err(ModelError::Checkpoint {
+            path: paths.last().display().to_string(),
+            what: format!(
+                "started on {}; this run's data is {}: resume on the data it started on, or train a fresh run (without --resume)",
+                was.describe(),
+                run.provenance.describe()
+            ),
+        });
+    }
     let input = cfg.placement(kind).input();
     if kind.joints().is_none() && m.input != input {
         return Err(ModelError::Checkpoint {

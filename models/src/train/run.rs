@@ -120,7 +120,7 @@ pub(super) struct Run {
     pub(super) val_slots: Vec<Slot>,
     config_json: Option<serde_json::Value>,
     /// What every checkpoint of the run records it was trained on.
-    provenance: Provenance,
+    pub(super) provenance: Provenance,
     /// The inference device: validation runs on it.
     pub(super) device: Device,
 }
