@@ -59,9 +59,12 @@ impl DatasetOrigin {
         })
     }
 
-    /// The first 12 hex digits of the takes' hash, for messages.
+    /// The first 12 hex digits of the takes' hash, for messages (all of it
+    /// when a hand-edited checkpoint holds something shorter or not hex).
     pub fn short_hash(&self) -> &str {
-        &self.takes_sha256[..self.takes_sha256.len().min(12)]
+        self.takes_sha256
+            .get(..12)
+            .unwrap_or(self.takes_sha256.as_str())
     }
 }
 
@@ -293,6 +296,20 @@ mod tests {
             }
         );
         assert_eq!(check_leak(&meta(None), ["S1"]), LeakCheck::Unknown);
+    }
+
+    #[test]
+    fn a_short_hash_is_twelve_digits_or_whatever_a_hand_edited_file_holds() {
+        let origin = |h: &str| DatasetOrigin {
+            path: "/ds".into(),
+            takes_sha256: h.into(),
+            splits_sha256: None,
+            split_plan: None,
+        };
+        assert_eq!(origin(&"ab".repeat(32)).short_hash(), "abababababab");
+        assert_eq!(origin("abc").short_hash(), "abc");
+        // Byte 12 inside a character: no slice there.
+        assert_eq!(origin("aéééééé").short_hash(), "aéééééé");
     }
 
     #[test]
