@@ -50,30 +50,20 @@ pub enum GapFillArg {
 
 /// The raw folder of a build input: itself, or a session's export.
 fn raw_input(path: &std::path::Path) -> Result<PathBuf> {
-    use underfoot_acquisition::manifest::{MANIFEST_FILE, Manifest, TakeStatus};
+    use underfoot_acquisition::export::{ExportOptions, export_session};
+    use underfoot_acquisition::manifest::MANIFEST_FILE;
     if !path.join(MANIFEST_FILE).exists() {
         return Ok(path.to_path_buf());
     }
-    let manifest = Manifest::load(path)?;
     let out = path.join("export").join("underpressure");
-    let mut n = 0;
-    for t in &manifest.takes {
-        if !matches!(t.status, TakeStatus::Complete | TakeStatus::Recovered) {
-            println!(
-                "session {}: take {} is {}, skipped",
-                path.display(),
-                t.name,
-                t.status
-            );
-            continue;
-        }
-        let s = underfoot_acquisition::export::export_take(
-            path,
-            &t.name,
-            &out,
-            &underfoot_acquisition::export::ExportOptions::default(),
-        )?;
-        n += 1;
+    let session = export_session(path, &out, &ExportOptions::default())?;
+    for (take, status) in &session.skipped {
+        println!(
+            "session {}: take {take} is {status}, skipped",
+            path.display()
+        );
+    }
+    for s in &session.exported {
         println!(
             "session {}: exported {} ({} suit frames, {} insole rows)",
             path.display(),
@@ -81,12 +71,9 @@ fn raw_input(path: &std::path::Path) -> Result<PathBuf> {
             s.suit_frames,
             s.insole_rows
         );
-    }
-    if n == 0 {
-        bail!(
-            "session {}: no complete or recovered take to build",
-            path.display()
-        );
+        for note in &s.notes {
+            println!("  note: {note}");
+        }
     }
     Ok(out)
 }

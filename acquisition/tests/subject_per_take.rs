@@ -15,7 +15,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use tokio::sync::watch;
 use underfoot_acquisition::SessionConfig;
-use underfoot_acquisition::export::{ExportOptions, export_take};
+use underfoot_acquisition::export::{ExportOptions, export_session, export_take};
 use underfoot_acquisition::manifest::{Manifest, TakeStatus};
 use underfoot_acquisition::recorder::Recorder;
 use underfoot_acquisition::status::LiveStatus;
@@ -226,6 +226,17 @@ fn a_subject_changed_between_two_takes_applies_to_the_next_and_each_exports_its_
         "{:?}",
         x.notes
     );
+
+    // The whole session as build input is refused before anything is
+    // written: one of its takes would be built with the other's weight.
+    let all = dir.path().join("raw_all");
+    let e = export_session(&session, &all, &ExportOptions::default()).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("subject S1's takes disagree on weight_kg (walk_1 72.5, walk_2 74)"),
+        "{e}"
+    );
+    assert!(!all.exists());
 
     // A manifest written before subjects were recorded per take: each take's
     // log still holds the subject it was recorded with.

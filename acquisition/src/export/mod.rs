@@ -36,7 +36,10 @@ use crate::manifest::{MANIFEST_FILE, Manifest, TakeEntry};
 use crate::rawlog::{TAKE_METADATA, scan};
 
 mod insoles;
+mod session;
 mod suit;
+
+pub use session::{SessionExport, export_session};
 
 use insoles::*;
 use suit::*;
