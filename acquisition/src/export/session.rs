@@ -67,7 +67,7 @@ fn subject_conflict(takes: &[&TakeEntry]) -> Option<String> {
             if sa.id != sb.id {
                 continue;
             }
-            for (field, va, vb) in differences(sa, sb) {
+            if let Some((field, va, vb)) = differences(sa, sb).into_iter().next() {
                 return Some(format!(
                     "subject {}'s takes disagree on {field} ({} {va}, {} {vb}): subjects.csv holds one row per subject, so one take would be built with the other's value; export the takes with `export-take` into separate folders, or give the subject of the later takes its own id",
                     sa.id, a.name, b.name
