@@ -128,6 +128,20 @@ pub struct RawLog {
     flushes: u64,
     /// The file's last OS error (see [`SyncedFile`]).
     os_error: Arc<AtomicI32>,
+    /// The file's (device, inode) when created, to tell whether the path
+    /// still names it.
+    identity: Option<(u64, u64)>,
+}
+
+#[cfg(unix)]
+fn identity(m: &fs::Metadata) -> Option<(u64, u64)> {
+    use std::os::unix::fs::MetadataExt;
+    Some((m.dev(), m.ino()))
+}
+
+#[cfg(not(unix))]
+fn identity(_: &fs::Metadata) -> Option<(u64, u64)> {
+    None
 }
 
 /// When a message was received and what the device said its time was, ns
@@ -165,6 +179,7 @@ impl RawLog {
             .calculate_chunk_crcs(true)
             .calculate_data_section_crc(true)
             .calculate_summary_section_crc(true);
+        let created = file.metadata().ok().as_ref().and_then(identity);
         let synced = SyncedFile::new(file);
         let os_error = Arc::clone(&synced.os_error);
         let mcap_err = |e: mcap::McapError| map_write(path, e, &os_error);
@@ -199,6 +214,7 @@ impl RawLog {
             last_flush: Instant::now(),
             flushes: 0,
             os_error,
+            identity: created,
         };
         // The channels are on disk before the first sample.
         log.flush()?;
@@ -207,6 +223,20 @@ impl RawLog {
 
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// True when the log's path no longer names the file this log writes
+    /// (another program moved or replaced it): whatever is written goes to
+    /// the moved file, not to the path.
+    pub fn replaced(&self) -> bool {
+        match self.identity {
+            Some(id) => fs::metadata(&self.path)
+                .ok()
+                .as_ref()
+                .and_then(identity)
+                .is_none_or(|now| now != id),
+            None => false,
+        }
     }
 
     fn writer(&mut self) -> Result<&mut mcap::Writer<SyncedFile>, AcqError> {

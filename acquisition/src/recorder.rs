@@ -857,10 +857,19 @@ impl Writer {
         if let Some(log) = self.log.take() {
             flushes = log.flushes();
             let path = log.path().to_path_buf();
+            // Never `complete` on a path that holds another file: the lock
+            // keeps our own `recover` off, but not other programs.
+            let replaced = log.replaced();
             if error.is_none() {
                 match log.finish() {
                     Ok(b) => bytes = b,
                     Err(e) => error = Some(e),
+                }
+                if replaced && error.is_none() {
+                    error = Some(AcqError::Mcap {
+                        path: path.clone(),
+                        what: "the file was moved or replaced by another program during the take: what was recorded is in the moved file, not in the one at this path".into(),
+                    });
                 }
             } else {
                 // Not finished: the file ends at its last flushed chunk,

@@ -190,6 +190,64 @@ fn the_recorder_refuses_a_take_whose_lock_is_held() {
     assert_eq!(outcome.entry.status, TakeStatus::Complete);
 }
 
+#[test]
+fn a_take_whose_log_another_program_replaced_does_not_end_complete() {
+    let dir = tempfile::tempdir().unwrap();
+    let port = free_port();
+    let (cfg, text) = config(dir.path(), port);
+    let mut rec = Recorder::open(cfg, text).unwrap();
+    let (stop_tx, stop_rx) = watch::channel(false);
+    let (status_tx, _status_rx) = watch::channel(LiveStatus::idle("s"));
+    let file = dir.path().join("live.mcap");
+    let moved = dir.path().join("live.mcap.moved");
+    let (f, m) = (file.clone(), moved.clone());
+    const SENT: u64 = 100;
+    let sender = thread::spawn(move || {
+        thread::sleep(Duration::from_millis(300));
+        let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let layout = UdpLayout::all_channels();
+        let mut buf = Vec::new();
+        for i in 0..SENT {
+            let mut s = UdpSample::missing();
+            s.time_s = i as f64 / 100.0;
+            layout.write_datagram(&s, &mut buf);
+            sock.send_to(&buf, ("127.0.0.1", port)).unwrap();
+            thread::sleep(Duration::from_millis(5));
+            if i == SENT / 2 {
+                // What a program ignoring the lock (an older `recover`) does.
+                std::fs::rename(&f, &m).unwrap();
+                std::fs::write(&f, b"someone else's file").unwrap();
+            }
+        }
+        thread::sleep(Duration::from_millis(300));
+        stop_tx.send(true).unwrap();
+    });
+    let (outcome, reason) = runtime()
+        .block_on(rec.record_take("live", None, stop_rx, status_tx))
+        .unwrap();
+    sender.join().unwrap();
+    assert_eq!(reason, underfoot_acquisition::recorder::StopReason::Error);
+    assert_eq!(outcome.entry.status, TakeStatus::Failed);
+    let e = outcome.error.unwrap().to_string();
+    assert!(e.contains("moved or replaced by another program"), "{e}");
+    let t = take_entry_of(dir.path(), "live");
+    assert_eq!(t.status, TakeStatus::Failed);
+    assert!(
+        t.notes.iter().any(|n| n.contains("moved or replaced")),
+        "{:?}",
+        t.notes
+    );
+    // The recorder's data went on into the file that was moved, whole.
+    let (raw, complete) = raw_messages(&moved);
+    assert!(complete);
+    assert_eq!(raw.len() as u64, SENT);
+    assert_eq!(std::fs::read(&file).unwrap(), b"someone else's file");
+}
+
+fn take_entry_of(dir: &Path, name: &str) -> underfoot_acquisition::manifest::TakeEntry {
+    Manifest::load(dir).unwrap().take(name).unwrap().clone()
+}
+
 fn spec(name: &str) -> ChannelSpec {
     ChannelSpec {
         device: name.into(),
@@ -238,7 +296,7 @@ fn session(dir: &Path, status: &str) {
 }
 
 fn take_entry(dir: &Path) -> underfoot_acquisition::manifest::TakeEntry {
-    Manifest::load(dir).unwrap().take("t1").unwrap().clone()
+    take_entry_of(dir, "t1")
 }
 
 #[test]
