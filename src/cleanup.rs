@@ -247,8 +247,9 @@ pub fn run_cleanup(args: CleanupArgs) -> Result<()> {
         "model": meta.kind.name(),
         "input_convention": convention.name(),
         "contacts_from": format!("{:?}", args.contacts_from).to_lowercase(),
-        "config": cfg,
-        "report": r,
+        // f32 settings and heights as written, not widened (crate::written).
+        "config": crate::written::json(&cfg),
+        "report": crate::written::json(r),
         "frame_rate_hz": 100.0,
         "underfoot_version": env!("CARGO_PKG_VERSION"),
     });
@@ -465,7 +466,7 @@ pub fn run_footskate(args: FootskateArgs) -> Result<()> {
                 "per_location": per,
                 "steps_in_contact": fs.steps,
                 "frames": frames,
-                "heights": input.heights,
+                "heights": crate::written::json(&input.heights),
             })
         );
     } else {

@@ -260,7 +260,7 @@ fn write_report(out: &Path, dataset: &Path, split: Split, evaluation: &Evaluatio
     let footskate = evaluation.footskate.as_ref();
     let mut json = report_json(&name, split, reports, footskate)?;
     // The evaluated dataset's hashes, to compare with each row's provenance.
-    json["dataset_origin"] = serde_json::to_value(&evaluation.dataset)?;
+    json["dataset_origin"] = underfoot_models::report::as_written(&evaluation.dataset)?;
     std::fs::write(
         out.join("report.json"),
         serde_json::to_string_pretty(&json)? + "\n",

@@ -237,4 +237,58 @@ fn the_demo_chain_runs_end_to_end() {
     );
     assert_eq!(c["wobbled_ik_only"]["loss_last"]["vgrf"], 0.0);
     assert!(stdout.contains("where everything is"), "{stdout}");
+
+    // Every JSON file of the demo keeps its numbers as written: none is an
+    // f32 widened to f64 digits it never had (1.78 -> 1.7799999713897705).
+    // `cleanup.json` holds no written number: its losses and displacements
+    // are results of the cleanup's f32 arithmetic, reported in f64.
+    let mut widened = Vec::new();
+    for path in json_files(out.path())
+        .into_iter()
+        .filter(|p| !p.ends_with("cleanup.json"))
+    {
+        let v: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        widened_f32(&v, &path.display().to_string(), &mut widened);
+    }
+    assert!(widened.is_empty(), "{widened:#?}");
+}
+
+/// Every `.json` file under `dir`.
+fn json_files(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap().flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            out.extend(json_files(&p));
+        } else if p.extension().is_some_and(|x| x == "json") {
+            out.push(p);
+        }
+    }
+    out
+}
+
+/// The numbers of `v` that are an f32 printed with an f64's digits: equal to
+/// their f32 and longer than its shortest decimal. A value computed in f64
+/// is an f32 exactly only by a chance of about 2^-29.
+fn widened_f32(v: &Value, at: &str, out: &mut Vec<String>) {
+    match v {
+        Value::Number(n) if n.is_f64() => {
+            let x = n.as_f64().unwrap();
+            let narrow = x as f32;
+            if f64::from(narrow) == x && format!("{narrow}").len() < format!("{x}").len() {
+                out.push(format!("{at}: {x} (written {narrow})"));
+            }
+        }
+        Value::Array(items) => {
+            for (i, item) in items.iter().enumerate() {
+                widened_f32(item, &format!("{at}[{i}]"), out);
+            }
+        }
+        Value::Object(map) => {
+            for (k, item) in map {
+                widened_f32(item, &format!("{at}.{k}"), out);
+            }
+        }
+        _ => {}
+    }
 }

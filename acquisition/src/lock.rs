@@ -111,14 +111,7 @@ pub fn update_manifest<T>(
     new: impl FnOnce() -> Manifest,
     change: impl FnOnce(&mut Manifest) -> Result<T, AcqError>,
 ) -> Result<(Manifest, T), AcqError> {
-    let path = manifest_lock_path(dir);
-    let lock = File::options()
-        .write(true)
-        .create(true)
-        .truncate(false)
-        .open(&path)
-        .map_err(|e| AcqError::io(&path, e))?;
-    lock.lock().map_err(|e| AcqError::io(&path, e))?;
+    let lock = manifest_lock(dir)?;
     let mut manifest = if Manifest::path(dir).exists() {
         Manifest::load(dir)?
     } else {
@@ -132,6 +125,12 @@ pub fn update_manifest<T>(
 
 /// Reads `session.json` under the manifest lock (never half a write).
 pub fn read_manifest(dir: &Path) -> Result<Manifest, AcqError> {
+    let _lock = manifest_lock(dir)?;
+    Manifest::load(dir)
+}
+
+/// The session's manifest lock, held until the file is dropped.
+fn manifest_lock(dir: &Path) -> Result<File, AcqError> {
     let path = manifest_lock_path(dir);
     let lock = File::options()
         .write(true)
@@ -140,7 +139,7 @@ pub fn read_manifest(dir: &Path) -> Result<Manifest, AcqError> {
         .open(&path)
         .map_err(|e| AcqError::io(&path, e))?;
     lock.lock().map_err(|e| AcqError::io(&path, e))?;
-    Manifest::load(dir)
+    Ok(lock)
 }
 
 #[cfg(test)]

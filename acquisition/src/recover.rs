@@ -145,15 +145,6 @@ fn skipped(take: &str, reason: SkipReason, message: String) -> Done {
     })
 }
 
-fn status_word(s: TakeStatus) -> &'static str {
-    match s {
-        TakeStatus::Recording => "recording",
-        TakeStatus::Complete => "complete",
-        TakeStatus::Recovered => "recovered",
-        TakeStatus::Failed => "failed",
-    }
-}
-
 /// Recovers (or resolves, or skips) one take under its lock. `named`: the
 /// operator asked for this take, so even a take with nothing to do is
 /// reported.
@@ -234,12 +225,7 @@ fn recover_take(dir: &Path, name: &str, named: bool) -> Result<Done, AcqError> {
             } else {
                 recover(&path, Compression::Zstd)?
             };
-            mark_recovered(dir, name, &recovery, true)?;
-            Ok(Done::Recovered(Box::new(RecoveredTake {
-                take: name.to_string(),
-                recovery,
-                resolved,
-            })))
+            done(dir, name, recovery, resolved, true)
         }
     }
 }
@@ -273,7 +259,7 @@ fn resolve(
                         path.display(),
                         original.display(),
                         scan.messages,
-                        status_word(entry.status)
+                        entry.status
                     ));
                     let recovery = Recovery {
                         file: path.to_path_buf(),
@@ -281,12 +267,7 @@ fn resolve(
                         scan,
                         per_topic,
                     };
-                    mark_recovered(dir, name, &recovery, true)?;
-                    Ok(Done::Recovered(Box::new(RecoveredTake {
-                        take: name.to_string(),
-                        recovery,
-                        resolved,
-                    })))
+                    done(dir, name, recovery, resolved, true)
                 }
                 status if named || !resolved.is_empty() => {
                     let reason = if status == TakeStatus::Complete {
@@ -299,7 +280,7 @@ fn resolve(
                         reason,
                         format!(
                             "already {}: {} holds {} messages, {} no more: not recovered again",
-                            status_word(status),
+                            status,
                             path.display(),
                             scan.messages,
                             original.display()
@@ -351,12 +332,7 @@ fn resolve(
             };
             // A take its recorder finished stays `complete`.
             let recovered = entry.status != TakeStatus::Complete;
-            mark_recovered(dir, name, &recovery, recovered)?;
-            Ok(Done::Recovered(Box::new(RecoveredTake {
-                take: name.to_string(),
-                recovery,
-                resolved,
-            })))
+            done(dir, name, recovery, resolved, recovered)
         }
         log => {
             // The original is torn and the log holds less (a crash between
@@ -386,18 +362,29 @@ fn resolve(
                 scan,
                 per_topic,
             };
-            mark_recovered(dir, name, &recovery, true)?;
-            Ok(Done::Recovered(Box::new(RecoveredTake {
-                take: name.to_string(),
-                recovery,
-                resolved,
-            })))
+            done(dir, name, recovery, resolved, true)
         }
     }
 }
 
 /// Writes what was kept into the take's entry (`recovered`: its status
 /// becomes `recovered`, else it keeps its own), under the manifest lock.
+/// Records `recovery` in the manifest (see [`mark_recovered`]) and reports it.
+fn done(
+    dir: &Path,
+    name: &str,
+    recovery: Recovery,
+    resolved: Vec<String>,
+    recovered: bool,
+) -> Result<Done, AcqError> {
+    mark_recovered(dir, name, &recovery, recovered)?;
+    Ok(Done::Recovered(Box::new(RecoveredTake {
+        take: name.to_string(),
+        recovery,
+        resolved,
+    })))
+}
+
 fn mark_recovered(dir: &Path, name: &str, r: &Recovery, recovered: bool) -> Result<(), AcqError> {
     let note = format!(
         "recovered: kept {} messages in {} chunks, {} of {} bytes readable ({})",

@@ -227,6 +227,13 @@ pub fn read_splits(dataset: &Path) -> Result<Option<Splits>, DatasetError> {
         .map_err(|e| parquet_error(&path, format!("not a splits file: {e}")))
 }
 
+/// Units of the columns of `validation.parquet` that have one (Arrow field
+/// metadata `unit`, as in the take files).
+pub const VALIDATION_UNITS: [(&str, &str); 2] = [
+    ("start_frame", "index at 100 Hz"),
+    ("frames", "frames at 100 Hz"),
+];
+
 /// Writes `splits.json` and `validation.parquet` (each atomically).
 pub fn write_splits(dataset: &Path, splits: &Splits) -> Result<(), DatasetError> {
     let v = &splits.validation;
@@ -250,7 +257,16 @@ pub fn write_splits(dataset: &Path, splits: &Splits) -> Result<(), DatasetError>
         &dataset.join(layout::VALIDATION),
         columns
             .iter()
-            .map(|(n, a)| Field::new(*n, a.data_type().clone(), false))
+            .map(|(n, a)| {
+                let field = Field::new(*n, a.data_type().clone(), false);
+                match VALIDATION_UNITS.iter().find(|(c, _)| c == n) {
+                    Some((_, unit)) => field.with_metadata(std::collections::HashMap::from([(
+                        "unit".to_string(),
+                        unit.to_string(),
+                    )])),
+                    None => field,
+                }
+            })
             .collect(),
         columns.into_iter().map(|c| c.1).collect(),
         WriterProperties::default(),

@@ -418,4 +418,14 @@ fn every_column_carries_its_unit_as_arrow_field_metadata() {
     underfoot_dataset::split::split_dataset(ds.path(), &plan).unwrap();
     let subjects = column_units(&ds.path().join(layout::SUBJECTS)).unwrap();
     assert!(subjects.contains(&("weight_kg".into(), Some("kg".into()))));
+    let windows = column_units(&ds.path().join(layout::VALIDATION)).unwrap();
+    assert_eq!(
+        windows,
+        [
+            ("subject".into(), None),
+            ("take".into(), None),
+            ("start_frame".into(), Some("index at 100 Hz".into())),
+            ("frames".into(), Some("frames at 100 Hz".into())),
+        ]
+    );
 }

@@ -182,9 +182,10 @@ pub fn evaluate(
                         let o = k * VGRF_CHANNELS + s * CELL_COUNT;
                         let cells: [f32; CELL_COUNT] = std::array::from_fn(|c| v[o + c]);
                         let cop = centre_of_pressure_mm(&cells, length_m, width_m);
-                        let d = f64::from(
-                            (cop[0] - t.cop_mm[k][s][0]).hypot(cop[1] - t.cop_mm[k][s][1]),
-                        );
+                        // In f64: an f32 distance would print, widened, digits
+                        // it never had.
+                        let d = (f64::from(cop[0]) - f64::from(t.cop_mm[k][s][0]))
+                            .hypot(f64::from(cop[1]) - f64::from(t.cop_mm[k][s][1]));
                         cop_errors.push(d);
                     }
                 }

@@ -128,12 +128,21 @@ pub fn report_json(
         "dataset": dataset,
         "split": split.as_str(),
         "underfoot_version": env!("CARGO_PKG_VERSION"),
-        "models": reports,
+        "models": as_written(reports)?,
     });
     if let Some(f) = footskate {
-        json["footskate"] = serde_json::to_value(f)?;
+        json["footskate"] = as_written(f)?;
     }
     Ok(json)
+}
+
+/// `v` as JSON through its text, so that f32 values (the traces' measured
+/// forces, read from the take files) keep their shortest decimal:
+/// `serde_json::to_value` widens 0.553227 to 0.5532270073890686.
+pub fn as_written<T: serde::Serialize + ?Sized>(
+    v: &T,
+) -> Result<serde_json::Value, serde_json::Error> {
+    serde_json::from_str(&serde_json::to_string(v)?)
 }
 
 /// The report's section on where each row came from: its checkpoint, the

@@ -3,6 +3,7 @@
 //! label the simulator's contacts well.
 
 use std::path::Path;
+use std::sync::Mutex;
 
 use underfoot_dataset::build::{BuildOptions, build};
 use underfoot_dataset::split::{SplitPlan, split_dataset};
@@ -45,8 +46,14 @@ fn small(steps: usize) -> TrainConfig {
     }
 }
 
+/// The backend's random generator is the process's (`train` seeds it), so
+/// two trainings at once on the test harness's threads draw from each other's
+/// stream: the tests of this file that train run one at a time.
+static TRAINING: Mutex<()> = Mutex::new(());
+
 #[test]
 fn training_is_deterministic_resumable_and_the_baseline_fits() {
+    let _one_at_a_time = TRAINING.lock().unwrap_or_else(|e| e.into_inner());
     let dir = tempfile::tempdir().unwrap();
     dataset(dir.path());
     let ds = dir.path().join("ds");
@@ -208,6 +215,7 @@ fn training_is_deterministic_resumable_and_the_baseline_fits() {
 
 #[test]
 fn a_checkpoint_records_the_dataset_split_subjects_and_run_it_trained_on() {
+    let _one_at_a_time = TRAINING.lock().unwrap_or_else(|e| e.into_inner());
     use sha2::{Digest, Sha256};
     let dir = tempfile::tempdir().unwrap();
     dataset(dir.path());

@@ -498,38 +498,26 @@ fn merge_subject(path: &Path, subject: &Subject, notes: &mut Vec<String>) -> Res
 /// The fields that differ between two rows of a subject, as `name old -> new`
 /// (an unknown value as `empty`).
 fn changed_fields(old: &Subject, new: &Subject) -> Vec<String> {
-    fn text<T: ToString>(v: Option<T>) -> String {
-        v.map_or_else(|| "empty".to_string(), |v| v.to_string())
-    }
+    let text = |v: &Option<String>| v.clone().unwrap_or_else(|| "empty".to_string());
+    subject_fields(old)
+        .into_iter()
+        .zip(subject_fields(new))
+        .filter(|((_, a), (_, b))| a != b)
+        .map(|((name, a), (_, b))| format!("{name} {} -> {}", text(&a), text(&b)))
+        .collect()
+}
+
+/// A subject's `subjects.csv` fields by name, as text (`None`: unknown).
+fn subject_fields(s: &Subject) -> [(&'static str, Option<String>); 7] {
     [
-        ("sex", text(old.sex), text(new.sex)),
-        ("age_years", text(old.age_years), text(new.age_years)),
-        (
-            "height_cm",
-            text(Some(old.height_cm)),
-            text(Some(new.height_cm)),
-        ),
-        (
-            "shoe_length_cm",
-            text(Some(old.shoe_length_cm)),
-            text(Some(new.shoe_length_cm)),
-        ),
-        ("arm_span_cm", text(old.arm_span_cm), text(new.arm_span_cm)),
-        (
-            "weight_kg",
-            text(Some(old.weight_kg)),
-            text(Some(new.weight_kg)),
-        ),
-        (
-            "insole_size",
-            text(Some(old.insole_size)),
-            text(Some(new.insole_size)),
-        ),
+        ("sex", s.sex.map(|x| x.to_string())),
+        ("age_years", s.age_years.map(|x| x.to_string())),
+        ("height_cm", Some(s.height_cm.to_string())),
+        ("shoe_length_cm", Some(s.shoe_length_cm.to_string())),
+        ("arm_span_cm", s.arm_span_cm.map(|x| x.to_string())),
+        ("weight_kg", Some(s.weight_kg.to_string())),
+        ("insole_size", Some(s.insole_size.to_string())),
     ]
-    .into_iter()
-    .filter(|(_, a, b)| a != b)
-    .map(|(name, a, b)| format!("{name} {a} -> {b}"))
-    .collect()
 }
 
 /// Writes `path` through a `.part` file renamed when complete: an interrupted

@@ -4,11 +4,12 @@
 
 use std::path::Path;
 
-use crate::config::SubjectConfig;
+use underfoot_drivers::Subject;
+
 use crate::error::AcqError;
 use crate::manifest::{MANIFEST_FILE, Manifest, TakeEntry, TakeStatus};
 
-use super::{ExportOptions, ExportSummary, export_take};
+use super::{ExportOptions, ExportSummary, export_take, subject_fields};
 
 /// What [`export_session`] wrote and left out.
 #[derive(Clone, Debug, PartialEq)]
@@ -60,14 +61,27 @@ pub fn export_session(
 /// operator's message. A field one take leaves unknown is no disagreement:
 /// the export keeps the value known.
 fn subject_conflict(takes: &[&TakeEntry]) -> Option<String> {
+    // A subject the config check let through always converts; one that does
+    // not is the export's to refuse, with its own message.
+    let subjects: Vec<Option<Subject>> = takes
+        .iter()
+        .map(|t| t.subject.as_ref().and_then(|s| s.to_subject().ok()))
+        .collect();
     for (i, a) in takes.iter().enumerate() {
-        let Some(sa) = &a.subject else { continue };
-        for b in &takes[i + 1..] {
-            let Some(sb) = &b.subject else { continue };
+        let Some(sa) = &subjects[i] else { continue };
+        for (b, sb) in takes.iter().zip(&subjects).skip(i + 1) {
+            let Some(sb) = sb else { continue };
             if sa.id != sb.id {
                 continue;
             }
-            if let Some((field, va, vb)) = differences(sa, sb).into_iter().next() {
+            let both_known = subject_fields(sa)
+                .into_iter()
+                .zip(subject_fields(sb))
+                .find_map(|((field, va), (_, vb))| match (va, vb) {
+                    (Some(va), Some(vb)) if va != vb => Some((field, va, vb)),
+                    _ => None,
+                });
+            if let Some((field, va, vb)) = both_known {
                 return Some(format!(
                     "subject {}'s takes disagree on {field} ({} {va}, {} {vb}): subjects.csv holds one row per subject, so one take would be built with the other's value; export the takes with `export-take` into separate folders, or give the subject of the later takes its own id",
                     sa.id, a.name, b.name
@@ -78,39 +92,11 @@ fn subject_conflict(takes: &[&TakeEntry]) -> Option<String> {
     None
 }
 
-/// The fields both subjects know and disagree on: (name, a's value, b's).
-fn differences(a: &SubjectConfig, b: &SubjectConfig) -> Vec<(&'static str, String, String)> {
-    fn known<T: PartialEq + ToString>(
-        name: &'static str,
-        a: Option<T>,
-        b: Option<T>,
-    ) -> Option<(&'static str, String, String)> {
-        match (a, b) {
-            (Some(a), Some(b)) if a != b => Some((name, a.to_string(), b.to_string())),
-            _ => None,
-        }
-    }
-    [
-        known("weight_kg", Some(a.weight_kg), Some(b.weight_kg)),
-        known("height_m", Some(a.height_m), Some(b.height_m)),
-        known(
-            "shoe_length_cm",
-            Some(a.shoe_length_cm),
-            Some(b.shoe_length_cm),
-        ),
-        known("insole_size", Some(a.insole_size), Some(b.insole_size)),
-        known("sex", a.sex.clone(), b.sex.clone()),
-        known("age_years", a.age_years, b.age_years),
-        known("arm_span_cm", a.arm_span_cm, b.arm_span_cm),
-    ]
-    .into_iter()
-    .flatten()
-    .collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    use crate::config::SubjectConfig;
 
     fn take(name: &str, id: &str, weight_kg: f32, sex: Option<&str>) -> TakeEntry {
         TakeEntry {
