@@ -126,8 +126,12 @@ enum Command {
 
 fn main() -> ExitCode {
     allocator::keep_freed_memory();
-    end_quietly_on_a_closed_pipe();
     let cli = Cli::parse();
+    // A recorder whose output pipe closes keeps recording: its writes fail
+    // and it finishes the take; every other command ends as `cat` does.
+    if !matches!(cli.command, Command::Record(_) | Command::Session(_)) {
+        end_quietly_on_a_closed_pipe();
+    }
     let result = match cli.command {
         Command::Demo { out, config } => demo::run(out, config),
         Command::Inspect {
@@ -170,7 +174,7 @@ fn main() -> ExitCode {
 /// as it ends `cat`.
 fn end_quietly_on_a_closed_pipe() {
     #[cfg(unix)]
-    // SAFETY: called first in `main`, before any thread exists, and it
+    // SAFETY: called in `main` before any thread exists, and it
     // installs no handler (the default disposition). Sockets are unaffected:
     // std and tokio send with MSG_NOSIGNAL, so a closed peer is still an
     // EPIPE error; the program writes to no other pipe but its output.

@@ -137,31 +137,36 @@ fn summary_json(o: &TakeOutcome, reason: StopReason, dir: &Path) -> serde_json::
     })
 }
 
+/// The take's summary on standard output. A closed output (its reader gone)
+/// is no error of the take's, which is finished and on disk: the summary is
+/// then lost, not the exit status.
 fn print_summary(o: &TakeOutcome, reason: StopReason, dir: &Path, as_json: bool) {
-    if as_json {
-        println!("{}", summary_json(o, reason, dir));
-        return;
-    }
-    println!(
-        "take {} ({}, stopped by {reason}): {} bytes in {} flushes; receive-to-disk p99 {:.1} ms",
-        o.entry.name,
-        o.entry.status,
-        o.bytes,
-        o.flushes,
-        o.latency.quantile(0.99).unwrap_or(f64::NAN)
-    );
-    for d in &o.entry.devices {
-        println!(
-            "  {:<12} {:<7} received {:>8} lost {:>5} malformed {:>4} gaps {}",
-            d.name,
-            d.kind,
-            d.received,
-            d.lost,
-            d.malformed,
-            d.gaps.len()
+    let text = if as_json {
+        summary_json(o, reason, dir).to_string()
+    } else {
+        let mut t = format!(
+            "take {} ({}, stopped by {reason}): {} bytes in {} flushes; receive-to-disk p99 {:.1} ms",
+            o.entry.name,
+            o.entry.status,
+            o.bytes,
+            o.flushes,
+            o.latency.quantile(0.99).unwrap_or(f64::NAN)
         );
-    }
-    println!("  sync jumps seen: {}", o.entry.jumps.len());
+        for d in &o.entry.devices {
+            t.push_str(&format!(
+                "\n  {:<12} {:<7} received {:>8} lost {:>5} malformed {:>4} gaps {}",
+                d.name,
+                d.kind,
+                d.received,
+                d.lost,
+                d.malformed,
+                d.gaps.len()
+            ));
+        }
+        t.push_str(&format!("\n  sync jumps seen: {}", o.entry.jumps.len()));
+        t
+    };
+    let _ = writeln!(std::io::stdout(), "{text}");
 }
 
 /// The console `record` and `session` run on: the full-screen view in a

@@ -359,6 +359,39 @@ fn sigterm_finishes_the_take_cleanly() {
 }
 
 #[test]
+fn a_recorder_whose_output_pipe_closes_finishes_its_take() {
+    let dir = tempfile::tempdir().unwrap();
+    let port = free_port();
+    let config = write_config(dir.path(), port);
+    let mut child = start(dir.path(), &config, "t1", None);
+    // The reader of its output goes away (a `| head` that has had its lines):
+    // the take goes on, and SIGTERM still finishes it whole.
+    drop(child.stdout.take());
+    let sent = send(port, 100);
+    std::thread::sleep(Duration::from_millis(200));
+    let pid = child.id().to_string();
+    assert!(
+        Command::new("kill")
+            .args(["-TERM", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let status = child.wait().unwrap();
+    // Killed by SIGPIPE it would have no exit code; panicking on its summary,
+    // 101.
+    assert_eq!(status.code(), Some(0), "{status:?}");
+    let (got, complete) = raw_in(&dir.path().join("sessions/day1/t1.mcap"));
+    assert!(complete);
+    let sent: Vec<Vec<u8>> = sent.into_iter().map(|s| s.1).collect();
+    assert_eq!(got, sent);
+    assert_eq!(
+        manifest(dir.path()).unwrap()["takes"][0]["status"],
+        "complete"
+    );
+}
+
+#[test]
 fn a_full_disk_stops_the_take_with_a_clear_error_and_a_readable_file() {
     let dir = tempfile::tempdir().unwrap();
     let port = free_port();
