@@ -2,19 +2,9 @@
 //! build into another raw input's dataset, a folder that is not a raw
 //! session, a build in which every take failed.
 
-use std::process::Command;
+mod common;
 
-fn underfoot(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_underfoot"))
-        .args(args)
-        .output()
-        .expect("run underfoot");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use common::run_underfoot as underfoot;
 
 /// A simulated raw session: `subjects` subjects walking 6 s, seeded.
 fn sim(subjects: &str, seed: &str) -> tempfile::TempDir {

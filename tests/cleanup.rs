@@ -6,22 +6,13 @@
 //! the demo's trained Ψ in `tests/demo.rs`.
 
 use std::path::Path;
-use std::process::Command;
 
 use underfoot_models::model::{CheckpointMeta, ModelKind, Network, save_checkpoint};
 use underfoot_models::{Backend, InputConvention};
 
-fn underfoot(args: &[&str]) -> (bool, String, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_underfoot"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        o.status.success(),
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
-}
+mod common;
+
+use common::run_underfoot as underfoot;
 
 /// A fresh Ψ drawn from a fixed seed: the same network, and so the same
 /// contacts and cleanup, on every run.

@@ -4,17 +4,9 @@ use std::process::Command;
 
 use serde_json::Value;
 
-fn underfoot(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_underfoot"))
-        .args(args)
-        .output()
-        .expect("run underfoot");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+mod common;
+
+use common::run_underfoot as underfoot;
 
 /// The fixture `rel` of the running test, or None where it skips (see `underfoot_external`).
 fn fixture(rel: &str) -> Option<String> {

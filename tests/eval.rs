@@ -6,19 +6,10 @@
 //! same code as the networks'.
 
 use std::path::Path;
-use std::process::Command;
 
-fn underfoot(args: &[&str]) -> (bool, String, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_underfoot"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        o.status.success(),
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
-}
+mod common;
+
+use common::run_underfoot as underfoot;
 
 fn ok(args: &[&str]) -> (String, String) {
     let (ok, out, err) = underfoot(args);

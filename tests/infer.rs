@@ -2,23 +2,11 @@
 //! checkpoint (written without PyTorch) imported with `import-torch`, then
 //! `infer` on a 240 Hz MVNX file, resampled to 100 Hz.
 
-mod common;
-
-use std::process::Command;
-
 use arrow_array::Array;
 
-fn underfoot(args: &[&str]) -> (bool, String, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_underfoot"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        o.status.success(),
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
-}
+mod common;
+
+use common::run_underfoot as underfoot;
 
 #[test]
 fn imported_checkpoint_infers_on_an_mvnx_file() {

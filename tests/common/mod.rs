@@ -7,6 +7,20 @@
 use std::path::Path;
 use std::process::Command;
 
+/// Runs `underfoot` with `args`: whether it succeeded, its stdout and its
+/// stderr.
+pub fn run_underfoot(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_underfoot"))
+        .args(args)
+        .output()
+        .expect("run underfoot");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
 /// Runs `underfoot` with `args`; panics with its stderr if it fails.
 pub fn underfoot(args: &[&str]) -> String {
     let o = Command::new(env!("CARGO_BIN_EXE_underfoot"))

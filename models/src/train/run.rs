@@ -168,11 +168,9 @@ impl Run {
             params: ContactParams::default(),
             train_slots,
             val_slots,
-            // Through text, so that the f32 settings keep the value that was
-            // written (`to_value` widens 0.9 to 0.8999999761581421).
-            config_json: serde_json::to_string(cfg)
-                .and_then(|text| serde_json::from_str(&text))
-                .ok(),
+            // The f32 settings as written (`to_value` widens 0.9 to
+            // 0.8999999761581421).
+            config_json: crate::report::as_written(cfg).ok(),
             provenance: Provenance::of_run(run_dir, data),
             device: cfg.backend.device(),
         })
