@@ -104,7 +104,10 @@ impl Write for SyncedFile {
 
 impl Seek for SyncedFile {
     fn seek(&mut self, pos: SeekFrom) -> io::Result<u64> {
-        self.inner.seek(pos)
+        // A seek writes out the buffer first: on a full disk it is the seek
+        // that fails, inside binrw's writing of a chunk header, which mcap
+        // then reports as a parse error.
+        self.inner.seek(pos).map_err(|e| self.keep(e))
     }
 }
 
@@ -878,4 +881,29 @@ pub fn rewrite(
 /// The channel of a topic in a scanned log.
 pub fn channel<'a>(channels: &'a [ChannelInfo], topic: &str) -> Option<&'a ChannelInfo> {
     channels.iter().find(|c| c.topic == topic)
+}
+
+#[cfg(all(test, target_os = "linux"))]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_seek_that_meets_a_full_disk_keeps_its_os_error() {
+        // /dev/full refuses every write with ENOSPC (28); the bytes wait in
+        // the buffer until the seek writes them out.
+        let file = File::options().write(true).open("/dev/full").unwrap();
+        let mut f = SyncedFile::new(file);
+        f.write_all(b"chunk header").unwrap();
+        let e = f.stream_position().unwrap_err();
+        assert_eq!(e.raw_os_error(), Some(28));
+        assert_eq!(f.os_error.load(Ordering::Relaxed), 28);
+        // mcap's error for it is not an I/O error (a parse error, which
+        // needs binrw to build here; any non-I/O error takes the same path).
+        let mcap_err = mcap::McapError::InvalidSchemaId;
+        let path = Path::new("/dev/full");
+        assert!(matches!(
+            map_write(path, mcap_err, &f.os_error),
+            AcqError::DiskFull { .. }
+        ));
+    }
 }
