@@ -2,7 +2,7 @@
 //! build into another raw input's dataset, a folder that is not a raw
 //! session, a build in which every take failed.
 
-mod common;
+use crate::common;
 
 use common::run_underfoot as underfoot;
 

@@ -10,7 +10,7 @@ use std::path::Path;
 use underfoot_models::model::{CheckpointMeta, ModelKind, Network, save_checkpoint};
 use underfoot_models::{Backend, InputConvention};
 
-mod common;
+use crate::common;
 
 use common::run_underfoot as underfoot;
 

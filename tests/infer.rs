@@ -4,7 +4,7 @@
 
 use arrow_array::Array;
 
-mod common;
+use crate::common;
 
 use common::run_underfoot as underfoot;
 

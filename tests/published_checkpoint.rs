@@ -8,7 +8,7 @@
 //! labels. 1000 frames are estimated in 240-frame chunks with ±12 frames of
 //! context, which must not show.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 

@@ -9,7 +9,7 @@
 //! (float32 rounding of the two implementations, measured at a few µm), contact
 //! labels equal on at least 99.95 % of label-frames.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 

@@ -4,7 +4,7 @@
 //! <= 3 ms for each insole at both jumps and at the middle of the take; drift
 //! error <= 5 ppm when the jumps are at least 60 s apart.
 
-mod common;
+use crate::common;
 
 use common::{simulated, simulated_with};
 use underfoot_drivers::Side;

@@ -1,7 +1,7 @@
 //! The aligned take against the simulator's truth, the sync.csv path, and the
 //! errors a take that cannot be aligned gets.
 
-mod common;
+use crate::common;
 
 use common::{simulated, simulated_with};
 use underfoot_drivers::Segment;

@@ -8,7 +8,7 @@
 //! 95th percentile <= 3 ms and every take with an error over 5 ms is flagged;
 //! a position-only MVNX with 0.5 mm of noise syncs.
 
-mod common;
+use crate::common;
 
 use common::simulated_with;
 use underfoot_drivers::Side;

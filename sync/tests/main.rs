@@ -1,0 +1,9 @@
+//! Sync accuracy and alignment on randomised simulated takes.
+//!
+//! One test binary for the crate's tests: as binaries of their own, each
+//! linked the crate and all its dependencies again.
+
+mod common;
+mod accuracy;
+mod alignment;
+mod sensor_models;
