@@ -17,7 +17,7 @@ fn imported_checkpoint_infers_on_an_mvnx_file() {
     let p = |s: &str| dir.path().join(s).display().to_string();
     let script = concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/tests/python/torch_checkpoint.py"
+        "/models/tests/python/torch_checkpoint.py"
     );
     let o = ext
         .python()

@@ -162,7 +162,7 @@ fn the_python_mcap_library_reads_our_logs() {
     else {
         return;
     };
-    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/python/read_mcap.py");
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/read_mcap.py");
     for c in [Compression::Zstd, Compression::Lz4] {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("t1.mcap");

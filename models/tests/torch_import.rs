@@ -10,7 +10,7 @@ use underfoot_models::torch::import_torch;
 
 const SCRIPT: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
-    "/../tests/python/torch_checkpoint.py"
+    "/tests/python/torch_checkpoint.py"
 );
 
 /// The Python that writes the checkpoint, or None where the running test

@@ -514,14 +514,14 @@ fn contacts_of_the_wrong_length_are_refused() {
 /// or None where the test skips (see `underfoot_external`).
 fn numpy() -> Option<(std::path::PathBuf, underfoot_external::Found)> {
     let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../tests/python/published_footskate.py");
+        .join("tests/python/published_footskate.py");
     let ext = underfoot_external::needs!().python(&["numpy"]).check()?;
     Some((script, ext))
 }
 
 #[test]
 fn the_cleanup_matches_the_published_formulas_in_numpy() {
-    // tests/python/published_footskate.py computes, from the published
+    // models/tests/python/published_footskate.py computes, from the published
     // definitions, the extended skeleton's FK (local rotations composed down
     // the chain), the regressed heights, the ranges, targets, weights, the
     // quaternion, trajectory and contact losses at moved parameters, the
