@@ -530,7 +530,7 @@ fn garbage_is_counted_and_a_missing_take_is_named() {
 
 #[test]
 fn a_subject_without_its_metadata_exports_with_empty_cells() {
-    // The README's minimal [subject]: no sex, age or arm span.
+    // The minimal [subject] of docs/recording.md: no sex, age or arm span.
     let take = sim_take();
     let session = tempfile::tempdir().unwrap();
     let out = tempfile::tempdir().unwrap();

@@ -1,8 +1,8 @@
 //! The subject of a take, from the recorder to the dataset: takes recorded
-//! with the README's minimal session config (no sex, age or arm span) export
-//! with those cells empty and build with a warning; a subject changed in the
-//! config between two takes applies to the next take, and each take exports
-//! its own.
+//! with the minimal session config of docs/recording.md (no sex, age or arm
+//! span) export with those cells empty and build with a warning; a subject
+//! changed in the config between two takes applies to the next take, and each
+//! take exports its own.
 
 use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
@@ -28,14 +28,15 @@ use underfoot_sim::{Activity, Take, TakeConfig, random_subject};
 
 const HEADER: &str = "Id,Gender,Age,Height,Shoe Length,Arm Length,Weight,Insoles Size\n";
 
-/// The README's minimal session config, as written there (the first TOML
-/// block of "Recording sessions"), with free ports in place of its own.
+/// The minimal session config of docs/recording.md, as written there (its
+/// first TOML block), with free ports in place of its own.
 fn readme_config(suit_port: u16, insole_port: u16) -> String {
-    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../README.md"))
-        .expect("README.md beside the workspace");
-    let section = &readme[readme
-        .find("## Recording sessions")
-        .expect("a Recording sessions section")..];
+    let page =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/recording.md"))
+            .expect("docs/recording.md in the workspace");
+    let section = &page[page
+        .find("## The session config")
+        .expect("a session config section")..];
     let start = section.find("```toml\n").expect("a TOML block") + "```toml\n".len();
     let text = &section[start..start + section[start..].find("```").expect("its end")];
     assert!(
@@ -131,7 +132,7 @@ fn a_take_of_the_readme_minimal_config_exports_with_empty_cells_and_builds_with_
     let x = export_take(&session, "walk_1", &raw, &ExportOptions::default())
         .unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(x.subject, "S1");
-    // The README's subject, its unknown cells empty.
+    // The config's subject, its unknown cells empty.
     assert_eq!(
         std::fs::read_to_string(raw.join("subjects.csv")).unwrap(),
         format!("{HEADER}S1,,,178,27,,72.5,7\n")

@@ -275,7 +275,7 @@ mod tests {
         let out = tempfile::tempdir().unwrap();
         let cfg = SessionConfig::new(2, vec![Activity::Walk], 6.0, 5);
         simulate_session(&cfg, raw.path(), 1, &mut |_| {}).unwrap();
-        // S1 as export-take writes a take of the README's minimal config:
+        // S1 as export-take writes a take of the minimal config (docs/recording.md):
         // no sex, age or arm span.
         let csv = raw.path().join("subjects.csv");
         let mut subjects = read_subjects(&csv).unwrap();
