@@ -23,6 +23,7 @@ pub mod motion;
 pub mod mvn_stream;
 pub mod mvnx;
 pub mod opengo;
+pub mod quantile;
 pub mod skeleton;
 #[cfg(feature = "live")]
 pub mod socket;

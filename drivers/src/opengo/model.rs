@@ -185,17 +185,13 @@ impl OpenGoExport {
 
     /// Frame rate from the timestamps: the reciprocal of the median time step.
     pub fn frame_rate_hz(&self) -> Option<f64> {
-        let mut dt: Vec<f64> = self
+        let dt: Vec<f64> = self
             .time_s
             .windows(2)
             .map(|w| w[1] - w[0])
             .filter(|d| *d > 0.0)
             .collect();
-        if dt.is_empty() {
-            return None;
-        }
-        dt.sort_by(f64::total_cmp);
-        let median = dt[dt.len() / 2];
+        let median = crate::quantile::median(&dt)?;
         // Timestamps are written with a few decimals: round away the float noise.
         Some((1.0 / median * 1000.0).round() / 1000.0)
     }
