@@ -12,6 +12,7 @@ pub mod export;
 pub mod health;
 pub mod jumps;
 pub mod lock;
+pub mod loopback;
 pub mod manifest;
 pub mod operator;
 pub mod rawlog;

@@ -127,6 +127,8 @@ pub struct Recorder {
     pub dir: PathBuf,
     pub manifest: Manifest,
     ble: BTreeMap<String, BleFactory>,
+    /// Sockets bound by the caller, by device name ([`Recorder::set_udp_socket`]).
+    udp: BTreeMap<String, std::net::UdpSocket>,
 }
 
 impl Recorder {
@@ -146,12 +148,28 @@ impl Recorder {
             dir,
             manifest,
             ble: BTreeMap::new(),
+            udp: BTreeMap::new(),
         })
     }
 
     /// Gives a BLE device its links (instead of BlueZ).
     pub fn set_ble_transport(&mut self, device: &str, factory: BleFactory) {
         self.ble.insert(device.to_string(), factory);
+    }
+
+    /// Gives a UDP device (MVN over UDP, OpenGo) a socket its caller bound,
+    /// to listen on at every take instead of binding the config's port: a
+    /// harness that binds port 0 holds the port from the moment it is
+    /// chosen, so that no other program can take it first. The socket's
+    /// port must be the one the config gives the device (the config text is
+    /// what the take's log keeps).
+    pub fn set_udp_socket(&mut self, device: &str, socket: std::net::UdpSocket) {
+        self.udp.insert(device.to_string(), socket);
+    }
+
+    /// The address of the socket handed for `device`, if one was.
+    pub fn udp_socket_addr(&self, device: &str) -> Option<std::net::SocketAddr> {
+        self.udp.get(device)?.local_addr().ok()
     }
 
     pub fn session_name(&self) -> String {
@@ -198,6 +216,7 @@ impl Recorder {
         let mut tasks: Vec<tokio::task::JoinHandle<()>> = Vec::new();
         let weight_kg = self.config.subject.weight_kg;
         for (i, d) in self.config.devices.iter().enumerate() {
+            let bound = self.udp.get(&d.name).map(|s| handed_socket(d, s));
             let opened = async {
                 let ble = if d.kind == DeviceKind::Ble {
                     Some(match self.ble.get_mut(&d.name) {
@@ -211,7 +230,8 @@ impl Recorder {
                 } else {
                     None
                 };
-                open_device(i, d, clock, tx.clone(), weight_kg, ble).await
+                let bound = bound.transpose()?;
+                open_device(i, d, clock, tx.clone(), weight_kg, ble, bound).await
             }
             .await;
             match opened {
@@ -482,10 +502,18 @@ async fn open_device(
     tx: std_mpsc::Sender<Event>,
     weight_kg: f32,
     ble: Option<Box<dyn BleTransport>>,
+    bound: Option<std::net::UdpSocket>,
 ) -> Task {
+    if bound.is_some() && !matches!(d.kind, DeviceKind::Mvn | DeviceKind::OpenGo) {
+        return Err(OpenError::Config(format!(
+            "device `{}` ({}) listens on no UDP socket",
+            d.name,
+            d.kind.as_str()
+        )));
+    }
     match d.kind {
-        DeviceKind::Mvn => open_mvn(dev, d, clock, tx).await,
-        DeviceKind::OpenGo => open_opengo(dev, d, clock, tx, weight_kg).await,
+        DeviceKind::Mvn => open_mvn(dev, d, clock, tx, bound).await,
+        DeviceKind::OpenGo => open_opengo(dev, d, clock, tx, weight_kg, bound).await,
         DeviceKind::Xbus => {
             let path = d
                 .path
@@ -511,20 +539,67 @@ async fn open_device(
 
 type Task = Result<tokio::task::JoinHandle<()>, OpenError>;
 
+/// A copy of the socket handed for `d` (the recorder keeps the original for
+/// the next take), when it is bound to the port the config gives.
+fn handed_socket(
+    d: &DeviceConfig,
+    s: &std::net::UdpSocket,
+) -> Result<std::net::UdpSocket, OpenError> {
+    let local = s.local_addr().map_err(|e| {
+        OpenError::Config(format!(
+            "device `{}`: the socket handed to the recorder: {e}",
+            d.name
+        ))
+    })?;
+    if d.port != Some(local.port()) {
+        return Err(OpenError::Config(format!(
+            "device `{}`: the socket handed to the recorder is bound to {local}, the config gives port {}",
+            d.name,
+            d.port.map_or("none".to_string(), |p| p.to_string())
+        )));
+    }
+    let bind = |source| OpenError::Bind {
+        addr: local,
+        source,
+    };
+    let socket = s.try_clone().map_err(bind)?;
+    // What arrived between takes is no part of this one: a port bound at
+    // the take's start would not have received it.
+    socket.set_nonblocking(true).map_err(bind)?;
+    let mut buf = [0u8; 2048];
+    loop {
+        match socket.recv_from(&mut buf) {
+            Ok(_) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => break,
+            Err(e) => return Err(bind(e)),
+        }
+    }
+    Ok(socket)
+}
+
 async fn open_mvn(
     dev: usize,
     d: &DeviceConfig,
     clock: HostClock,
     tx: std_mpsc::Sender<Event>,
+    bound: Option<std::net::UdpSocket>,
 ) -> Task {
     let addr = d.listen_addr().ok_or(OpenError::Missing("port"))?;
     let transport = match d.transport() {
         NetTransport::Udp => Transport::Udp,
         NetTransport::Tcp => Transport::Tcp,
     };
-    let mut rx = MvnReceiver::bind(addr, transport, clock)
-        .await
-        .map_err(|source| OpenError::Bind { addr, source })?;
+    let mut rx = match bound {
+        Some(_) if transport == Transport::Tcp => {
+            return Err(OpenError::Config(format!(
+                "device `{}`: a UDP socket was handed for a TCP stream",
+                d.name
+            )));
+        }
+        Some(socket) => MvnReceiver::from_udp_socket(socket, clock),
+        None => MvnReceiver::bind(addr, transport, clock).await,
+    }
+    .map_err(|source| OpenError::Bind { addr, source })?;
     let tap = tx.clone();
     rx.set_raw_tap(move |stamp, bytes| {
         let device_s = Header::parse(bytes)
@@ -573,12 +648,15 @@ async fn open_opengo(
     clock: HostClock,
     tx: std_mpsc::Sender<Event>,
     weight_kg: f32,
+    bound: Option<std::net::UdpSocket>,
 ) -> Task {
     let addr = d.listen_addr().ok_or(OpenError::Missing("port"))?;
     let layout = UdpLayout::parse(&samples::opengo_layout_spec(d)).map_err(OpenError::Config)?;
-    let mut rx = OpenGoReceiver::bind(addr, layout, d.rate_hz(), clock)
-        .await
-        .map_err(|source| OpenError::Bind { addr, source })?;
+    let mut rx = match bound {
+        Some(socket) => OpenGoReceiver::from_udp_socket(socket, layout, d.rate_hz(), clock),
+        None => OpenGoReceiver::bind(addr, layout, d.rate_hz(), clock).await,
+    }
+    .map_err(|source| OpenError::Bind { addr, source })?;
     let tap = tx.clone();
     rx.set_raw_tap(move |stamp, bytes| {
         let device_s = stamp.device_time_s;

@@ -114,7 +114,22 @@ impl MvnReceiver {
                 (Input::Tcp { rx, accept }, local)
             }
         };
-        Ok(MvnReceiver {
+        Ok(MvnReceiver::over(input, local, clock))
+    }
+
+    /// A UDP receiver on a socket its caller bound already (see
+    /// [`crate::socket::adopt_udp`]); needs a tokio runtime, as `bind` does.
+    pub fn from_udp_socket(
+        socket: std::net::UdpSocket,
+        clock: HostClock,
+    ) -> io::Result<MvnReceiver> {
+        let socket = crate::socket::adopt_udp(socket, crate::socket::RECV_BUFFER_BYTES)?;
+        let local = socket.local_addr()?;
+        Ok(MvnReceiver::over(Input::Udp(socket), local, clock))
+    }
+
+    fn over(input: Input, local: SocketAddr, clock: HostClock) -> MvnReceiver {
+        MvnReceiver {
             input,
             local,
             buf: vec![0; 65536],
@@ -129,7 +144,7 @@ impl MvnReceiver {
                 log: BurstLog::default(),
                 tap: None,
             },
-        })
+        }
     }
 
     pub fn local_addr(&self) -> SocketAddr {

@@ -29,6 +29,17 @@ pub struct OpenGoReceiver {
     tap: Option<Tap>,
 }
 
+fn check_rate(rate_hz: f64) -> io::Result<()> {
+    if rate_hz.is_finite() && rate_hz > 0.0 {
+        Ok(())
+    } else {
+        Err(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            format!("sample rate {rate_hz} Hz"),
+        ))
+    }
+}
+
 impl OpenGoReceiver {
     /// `rate_hz` is the insoles' sample rate (100 Hz by default in the app):
     /// the time field is read as a sample index on that grid.
@@ -38,14 +49,27 @@ impl OpenGoReceiver {
         rate_hz: f64,
         clock: HostClock,
     ) -> io::Result<OpenGoReceiver> {
-        if !(rate_hz.is_finite() && rate_hz > 0.0) {
-            return Err(io::Error::new(
-                io::ErrorKind::InvalidInput,
-                format!("sample rate {rate_hz} Hz"),
-            ));
-        }
-        Ok(OpenGoReceiver {
-            socket: crate::socket::bind_udp(addr, crate::socket::RECV_BUFFER_BYTES)?,
+        check_rate(rate_hz)?;
+        let socket = crate::socket::bind_udp(addr, crate::socket::RECV_BUFFER_BYTES)?;
+        Ok(OpenGoReceiver::over(socket, layout, rate_hz, clock))
+    }
+
+    /// A receiver on a socket its caller bound already (see
+    /// [`crate::socket::adopt_udp`]); needs a tokio runtime, as `bind` does.
+    pub fn from_udp_socket(
+        socket: std::net::UdpSocket,
+        layout: UdpLayout,
+        rate_hz: f64,
+        clock: HostClock,
+    ) -> io::Result<OpenGoReceiver> {
+        check_rate(rate_hz)?;
+        let socket = crate::socket::adopt_udp(socket, crate::socket::RECV_BUFFER_BYTES)?;
+        Ok(OpenGoReceiver::over(socket, layout, rate_hz, clock))
+    }
+
+    fn over(socket: UdpSocket, layout: UdpLayout, rate_hz: f64, clock: HostClock) -> Self {
+        OpenGoReceiver {
+            socket,
             layout,
             rate_hz,
             buf: vec![0; 65536],
@@ -54,7 +78,7 @@ impl OpenGoReceiver {
             clock,
             log: BurstLog::default(),
             tap: None,
-        })
+        }
     }
 
     pub fn local_addr(&self) -> io::Result<SocketAddr> {
