@@ -19,7 +19,9 @@
 //!
 //! `sync_take` runs the steps in order: pairing the jumps (`pairing`), each
 //! insole's clock (`fit`), the 100 Hz timeline (`timeline`); `spans` holds
-//! the `sync.csv` paths and [`aligned_csv`] the aligned take's CSV file.
+//! the `sync.csv` paths and [`aligned_csv`] the aligned take's CSV file;
+//! [`motion`] resamples a suit's motion alone (an MVNX file at any rate) onto
+//! the same 100 Hz timeline.
 
 #![forbid(unsafe_code)]
 
@@ -31,6 +33,7 @@ mod fit;
 pub mod force;
 mod insole;
 pub mod matching;
+pub mod motion;
 mod pairing;
 pub mod resample;
 pub mod signal;
@@ -51,6 +54,7 @@ pub use error::SyncError;
 use fit::{check_overlap, final_fit, jump_anchors, window_anchors};
 use force::SuitForce;
 use insole::Insole;
+pub use motion::{ResampledMotion, resample_motion};
 use pairing::{JumpPair, paired_jumps};
 pub use resample::{AlignedInsole, AlignedTake, MissingSpan};
 pub use spans::{spans_of, sync_with_spans};

@@ -4,6 +4,7 @@
 
 use glam::Vec3;
 
+use super::body_motion::FOOT_CONTACT_LABELS;
 use super::model::{FrameCounts, JointInfo, MvnxHeader, PointInfo, SegmentInfo};
 use crate::body::{SEGMENT_COUNT, Segment};
 use crate::skeleton::Skeleton;
@@ -67,14 +68,7 @@ pub fn full_body_header(
             joints: joints.len(),
         },
         joints,
-        foot_contacts: [
-            "LeftFoot_Heel",
-            "LeftFoot_Toe",
-            "RightFoot_Heel",
-            "RightFoot_Toe",
-        ]
-        .map(String::from)
-        .to_vec(),
+        foot_contacts: FOOT_CONTACT_LABELS.map(String::from).to_vec(),
         ..MvnxHeader::default()
     }
 }

@@ -1,10 +1,12 @@
 //! MVNX, the XML export of Xsens MVN (versions 3 and 4): a streaming reader that
-//! never holds more than one frame, and a writer of version-4 files.
+//! never holds more than one frame, a writer of version-4 files, and a
+//! full-body motion's file ([`body_motion_file`]).
 //!
 //! Layout: `mvnx > subject > segments, sensors, joints, ..., frames > frame*`.
 //! Calibration frames (v3 `npose`/`tpose`, v4 `identity`/`tpose`/`tpose-isb`) come
 //! before the `normal` frames; the reader keeps them apart.
 
+mod body_motion;
 mod error;
 mod full_body;
 mod model;
@@ -12,6 +14,7 @@ mod reader;
 mod tally;
 mod writer;
 
+pub use body_motion::{BodyMotion, FOOT_CONTACT_LABELS, body_motion_file, identity_frame};
 pub use error::{MvnxError, MvnxErrorKind};
 pub use full_body::full_body_header;
 pub use model::{

@@ -345,6 +345,17 @@ pub enum BodyError {
     MissingElement { frame: i64, element: &'static str },
     #[error("no frame with orientations and positions to take the skeleton from")]
     NoPose,
+    #[error("a body motion is written as the 23 segments of the full body; the header has {found}")]
+    SegmentCount { found: usize },
+    #[error("{what}: {found} values, expected {expected} ({frames} frames)")]
+    Length {
+        what: &'static str,
+        found: usize,
+        expected: usize,
+        frames: usize,
+    },
+    #[error("frame rate {0} Hz")]
+    Rate(f64),
     #[error(transparent)]
     Skeleton(#[from] SkeletonError),
 }
