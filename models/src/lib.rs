@@ -3,9 +3,9 @@
 //! an underfoot dataset with the paper's metrics. Contacts from estimated vGRFs
 //! go through the dataset crate's one contact function Γ.
 
-// The fused layers' kernels (`fused`) are the only unsafe code: raw-pointer
-// GEMMs and AVX-512 intrinsics, each block with the reason it is sound.
-#![warn(clippy::undocumented_unsafe_blocks)]
+// The fused layers' kernels, the only unsafe code (raw-pointer GEMMs and
+// AVX-512 intrinsics), are the underfoot-fused crate's, with its own lints.
+#![forbid(unsafe_code)]
 
 pub mod augment;
 pub mod backend;

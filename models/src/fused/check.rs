@@ -1,8 +1,9 @@
 //! The fused layers held to the generic ones on ndarray, the portable
 //! reference: Ψ's outputs and every gradient of the training loss, as the
 //! largest difference relative to the reference tensor's largest magnitude.
-//! The unit tests and `underfoot bench models --check` (which CI also runs
-//! under an emulated AVX2-only and SSE2-only CPU) both use it.
+//! The unit tests and `underfoot bench models --check` both use it; each
+//! layer on its own, on emulated AVX2-only and SSE2-only CPUs too, is held to
+//! burn's generic layers by underfoot-fused's tests.
 
 use burn::module::Module;
 use burn::nn::DropoutConfig;
@@ -12,57 +13,10 @@ use burn::tensor::{Device, Distribution, Tensor};
 pub use crate::metrics::msle;
 use crate::network::{ConvNet, INPUT_CHANNELS, VGRF_OUTPUTS, softplus};
 
-/// The bound the fused layers are held to, relative.
-pub const TOLERANCE: f64 = 1e-5;
-
-/// Which kernels gemm runs on this CPU (it chooses at run time).
-pub fn gemm_kernels() -> &'static str {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            "AVX-512"
-        } else if std::arch::is_x86_feature_detected!("avx2")
-            && std::arch::is_x86_feature_detected!("fma")
-        {
-            "AVX2+FMA"
-        } else {
-            "scalar (no AVX2)"
-        }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        "the target's portable kernels"
-    }
-}
-
-/// The largest difference between two tensors' values, relative to the
-/// largest magnitude of the reference.
-pub fn relative_difference<const D: usize>(ours: &Tensor<D>, reference: &Tensor<D>) -> f64 {
-    let a = ours
-        .clone()
-        .into_data()
-        .try_to_vec::<f32>()
-        .unwrap_or_default();
-    let b = reference
-        .clone()
-        .into_data()
-        .try_to_vec::<f32>()
-        .unwrap_or_default();
-    if a.len() != b.len() || a.is_empty() {
-        return f64::INFINITY;
-    }
-    let scale = b.iter().fold(0.0f64, |m, v| m.max(f64::from(v.abs())));
-    let worst = a
-        .iter()
-        .zip(&b)
-        .fold(0.0f64, |m, (x, y)| m.max(f64::from((x - y).abs())));
-    if scale == 0.0 { worst } else { worst / scale }
-}
-
-#[allow(deprecated)] // burn marks NdArray deprecated; it is our portable reference
-pub fn reference_device() -> Device {
-    Device::ndarray()
-}
+/// The bound, the measure and the reference of the fused layers' agreement,
+/// and which kernels gemm runs here.
+pub use underfoot_fused::agreement::{TOLERANCE, reference_device, relative_difference};
+pub use underfoot_fused::gemm_kernels;
 
 fn on<const D: usize>(t: &Tensor<D>, device: &Device) -> Tensor<D> {
     Tensor::from_data(t.clone().into_data(), device)

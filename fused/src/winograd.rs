@@ -399,7 +399,7 @@ impl Job<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fused::kernels::conv_forward_activated as direct;
+    use crate::kernels::conv_forward_activated as direct;
 
     fn noise(n: usize, seed: u64) -> Vec<f32> {
         let mut state = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;

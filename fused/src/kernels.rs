@@ -44,16 +44,18 @@ fn check_len(what: &str, name: &str, values: &[f32], dims: &[usize]) {
     );
 }
 
-/// The most negative argument of exp, as in `network::elu` and `softplus`.
+/// The most negative argument of exp: below it ELU is -1 and softplus 0 to f32
+/// precision, and the values and gradients stay normal floats (subnormals are
+/// many times slower). underfoot-models' generic `elu` and `softplus` use it too.
 const EXP_FLOOR: f32 = -30.0;
 
 /// What follows a fused layer's GEMM and bias.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Activation {
     Identity,
-    /// ELU (alpha 1), as `network::elu` computes it.
+    /// ELU (alpha 1): max(z, 0) + exp(clamp(z, -30, 0)) - 1.
     Elu,
-    /// Softplus, as `network::softplus` computes it.
+    /// Softplus, ln(1 + e^z): max(z, 0) + ln(1 + e^-min(|z|, 30)).
     Softplus,
 }
 
