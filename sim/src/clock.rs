@@ -10,7 +10,7 @@
 
 use rand::Rng;
 use rand_distr::{Distribution, Normal, Poisson};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use underfoot_drivers::Side;
 
 /// Insole export rate, Hz.
@@ -53,7 +53,7 @@ impl Default for ClockConfig {
 }
 
 /// A linear clock model: `t_suit = t_device * (1 + drift_ppm * 1e-6) + offset_s`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ClockModel {
     pub offset_s: f64,
     pub drift_ppm: f64,

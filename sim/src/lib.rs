@@ -37,5 +37,5 @@ pub use activity::Activity;
 pub use anthropometry::{SimSubject, random_subject};
 pub use sensor::{SensorModel, SensorModels};
 pub use session::{SessionConfig, simulate_session};
-pub use sync_check::ClockErrors;
+pub use sync_check::{ClockErrors, SyncTruth};
 pub use take::{Take, TakeConfig};
