@@ -3,15 +3,14 @@
 //! and the build going on.
 
 use std::collections::{BTreeSet, HashMap};
-use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, mpsc};
 
 use arrow_array::{ArrayRef, Float64Array, Int64Array, StringArray, UInt32Array};
 use arrow_schema::Field;
 use parquet::file::properties::WriterProperties;
-use parquet::file::reader::{FileReader, SerializedFileReader};
 use serde::Serialize;
+use serde::de::DeserializeOwned;
 use underfoot_drivers::Subject;
 use underfoot_drivers::opengo::gaps::GapFill;
 use underfoot_drivers::underpressure::{read_subjects, read_sync};
@@ -25,6 +24,7 @@ use crate::take::{
     SCHEMA_VERSION, SourceFile, SubjectMeta, TakeMetadata, UNITS, cell_areas_source, derive,
     segment_names, write_take,
 };
+use crate::take_metadata::{self, TakeFooter};
 
 mod out_folder;
 use out_folder::Target;
@@ -388,31 +388,19 @@ fn subject_warning(subject: &Subject) -> Option<String> {
     })
 }
 
-/// An existing take file's `underfoot` metadata and its rows, if it has ours.
-fn recorded_metadata(path: &Path) -> Option<(serde_json::Value, usize)> {
-    let reader = SerializedFileReader::new(File::open(path).ok()?).ok()?;
-    let meta = reader.metadata().file_metadata();
-    let kv = meta
-        .key_value_metadata()?
-        .iter()
-        .find(|kv| kv.key == "underfoot")?;
-    let v: serde_json::Value = serde_json::from_str(kv.value.as_deref()?).ok()?;
-    Some((v, meta.num_rows() as usize))
-}
-
 /// The paths of the sources an existing take file records (none where it has
 /// no metadata of ours).
 pub(crate) fn recorded_source_paths(path: &Path) -> Vec<String> {
-    recorded_metadata(path)
-        .and_then(|(v, _)| serde_json::from_value::<Vec<SourceFile>>(v["sources"].clone()).ok())
-        .map(|s| s.into_iter().map(|f| f.path).collect())
+    take_metadata::read(path)
+        .map(|m| m.sources.into_iter().map(|f| f.path).collect())
         .unwrap_or_default()
 }
 
-/// `value` as JSON read back from its text, as the take file's metadata is,
-/// so that the two compare equal when they were written from equal values
-/// (an f32 printed and parsed is not the f32 widened).
-fn as_written(value: &impl Serialize) -> Option<serde_json::Value> {
+/// `value` read back from its JSON text, as the take file's metadata is, so
+/// that the two compare equal when they were written from equal values
+/// (serde_json's default float parsing need not give back the very float it
+/// printed).
+fn as_written<T: Serialize + DeserializeOwned>(value: &T) -> Option<T> {
     serde_json::from_str(&serde_json::to_string(value).ok()?).ok()
 }
 
@@ -420,13 +408,14 @@ fn as_written(value: &impl Serialize) -> Option<serde_json::Value> {
 /// `sources`, for this subject (`subjects.csv` gives the weight the vGRFs are
 /// divided by) and with these parameters, by this schema: then it is kept.
 fn unchanged(job: &Job, sources: &[SourceFile], options: &BuildOptions) -> Option<usize> {
-    let (v, frames) = recorded_metadata(&job.out)?;
-    let same = v["schema_version"].as_u64()? == u64::from(SCHEMA_VERSION)
-        && v["sources"] == as_written(&sources)?
-        && v["subject"] == as_written(&SubjectMeta::of(&job.subject))?
-        && v["contact_params"] == as_written(&options.contact)?
-        && v["gap_fill"] == as_written(&gap_fill_name(options.gap_fill))?;
-    same.then_some(frames)
+    // A file of another schema may not parse: it is rebuilt like a changed one.
+    let TakeFooter { metadata: m, rows } = take_metadata::read_footer(&job.out).ok()?;
+    let same = m.schema_version == SCHEMA_VERSION
+        && m.sources == sources
+        && m.subject == as_written(&SubjectMeta::of(&job.subject))?
+        && m.contact_params == as_written(&options.contact)?
+        && m.gap_fill == gap_fill_name(options.gap_fill);
+    same.then_some(rows)
 }
 
 /// How the metadata names a gap filling.

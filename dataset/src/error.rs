@@ -59,6 +59,13 @@ pub enum DatasetError {
     /// folder has none): there is no dataset to write.
     #[error("no take was built from {raw}: {what}")]
     NoTakeBuilt { raw: String, what: String },
+    /// A take file whose metadata is absent or malformed.
+    #[error("{path}: {problem}")]
+    Metadata {
+        path: String,
+        #[source]
+        problem: crate::take_metadata::MetadataProblem,
+    },
     /// A dataset whose `takes.parquet` lists no take.
     #[error(
         "{path}: no take in takes.parquet: nothing to count (a build in which every take failed is not a dataset)"

@@ -4,7 +4,7 @@
 //!
 //! Built so far: vGRF from pressures ([`vgrf`]), the contact function Γ
 //! ([`contact`]), and a take's derived quantities written as Parquet with its
-//! metadata ([`take`]), and a dataset built from the raw layout ([`build`]).
+//! metadata ([`take`], read back typed by [`take_metadata`]), and a dataset built from the raw layout ([`build`]).
 //! Validation of a built dataset ([`validate`]), its statistics ([`stats`]) and
 //! window exports as sharded Parquet ([`export`]). A built dataset is read
 //! back through [`Dataset::open`] ([`reader`]); [`layout`] names its files.
@@ -20,8 +20,11 @@ pub mod layout;
 pub mod reader;
 pub mod split;
 pub mod stats;
+#[cfg(feature = "plots")]
+pub mod stats_figure;
 pub mod table;
 pub mod take;
+pub mod take_metadata;
 pub mod validate;
 pub mod vgrf;
 

@@ -247,27 +247,12 @@ impl Dataset {
 
 #[cfg(test)]
 mod tests {
-    use std::fs::File;
-
-    use parquet::file::reader::{FileReader, SerializedFileReader};
     use underfoot_drivers::underpressure::{read_subjects, write_subjects};
     use underfoot_sim::session::simulate_session;
     use underfoot_sim::{Activity, SessionConfig};
 
     use super::*;
     use crate::build::{BuildOptions, Outcome, build};
-
-    /// The `underfoot` metadata JSON of a take file.
-    fn take_metadata(path: &Path) -> serde_json::Value {
-        let reader = SerializedFileReader::new(File::open(path).unwrap()).unwrap();
-        let kv = reader
-            .metadata()
-            .file_metadata()
-            .key_value_metadata()
-            .unwrap();
-        let json = kv.iter().find(|k| k.key == "underfoot").unwrap();
-        serde_json::from_str(json.value.as_deref().unwrap()).unwrap()
-    }
 
     #[test]
     fn a_subject_with_empty_fields_builds_with_a_warning_and_reads_back_as_unknown() {
@@ -336,13 +321,19 @@ mod tests {
 
         // The take's metadata: null, not a made-up value.
         let take = d.find("S1", &reports[0].take).unwrap();
-        let v = take_metadata(&d.take_path(take));
-        for name in ["sex", "age_years", "arm_span_cm"] {
-            assert!(v["subject"][name].is_null(), "{name}: {}", v["subject"]);
-        }
-        assert_eq!(v["subject"]["insole_size"], subjects[0].insole_size);
+        let s = crate::take_metadata::read(&d.take_path(take))
+            .unwrap()
+            .subject;
+        assert_eq!(
+            (&s.sex, s.age_years, s.arm_span_cm),
+            (&None, None, None),
+            "{s:?}"
+        );
+        assert_eq!(s.insole_size, subjects[0].insole_size);
         let take = d.find("S2", &reports[1].take).unwrap();
-        let v = take_metadata(&d.take_path(take));
-        assert!(v["subject"]["sex"].is_string(), "{}", v["subject"]);
+        let s = crate::take_metadata::read(&d.take_path(take))
+            .unwrap()
+            .subject;
+        assert!(s.sex.is_some(), "{s:?}");
     }
 }

@@ -6,6 +6,7 @@ use std::path::Path;
 
 use arrow_array::{BooleanArray, Float32Array};
 use serde::Serialize;
+use underfoot_drivers::quantile::Sorted;
 
 use crate::error::DatasetError;
 use crate::reader::Dataset;
@@ -18,7 +19,8 @@ pub struct Stats {
     /// Fraction of frames in contact, per label (`left_heel`, ...).
     pub contact_ratio: BTreeMap<String, f64>,
     /// Per-foot total vGRF (body weights) percentiles 5, 25, 50, 75, 95, 99 and max,
-    /// over frames with the foot loaded (above 0.01).
+    /// over frames with the foot loaded (above 0.01), by the workspace's one
+    /// definition ([`underfoot_drivers::quantile`]).
     pub force_percentiles: Vec<(u8, f64)>,
     pub force_max: f64,
     /// Per-foot total vGRF of every frame, for plotting (body weights).
@@ -75,15 +77,18 @@ pub fn stats(root: &Path) -> Result<Stats, DatasetError> {
         .into_iter()
         .map(|(k, (a, n))| (k, a as f64 / n.max(1) as f64))
         .collect();
-    let mut loaded: Vec<f32> = out.forces.iter().copied().filter(|f| *f > 0.01).collect();
-    loaded.sort_by(f32::total_cmp);
-    if !loaded.is_empty() {
-        let at = |p: f64| f64::from(loaded[((loaded.len() - 1) as f64 * p).round() as usize]);
+    let loaded = Sorted::new(
+        out.forces
+            .iter()
+            .filter(|f| **f > 0.01)
+            .map(|&f| f64::from(f)),
+    );
+    if let Some(max) = loaded.quantile(1.0) {
         out.force_percentiles = [5u8, 25, 50, 75, 95, 99]
             .iter()
-            .map(|&p| (p, at(f64::from(p) / 100.0)))
+            .filter_map(|&p| Some((p, loaded.quantile(f64::from(p) / 100.0)?)))
             .collect();
-        out.force_max = at(1.0);
+        out.force_max = max;
     }
     Ok(out)
 }

@@ -168,7 +168,8 @@ impl SourceFile {
     }
 }
 
-/// The metadata every take file carries (key `underfoot`, JSON).
+/// The metadata every take file carries (key `underfoot`, JSON); read back by
+/// [`crate::take_metadata`].
 #[derive(Clone, Debug, Serialize)]
 pub struct TakeMetadata<'a> {
     pub schema_version: u32,
@@ -201,10 +202,10 @@ pub fn cell_areas_source(size: u8) -> &'static str {
 
 /// The take's subject in its metadata JSON; the fields `subjects.csv` left
 /// empty are `null` (unknown), never a made-up value.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct SubjectMeta {
     pub id: String,
-    pub sex: Option<&'static str>,
+    pub sex: Option<String>,
     pub age_years: Option<u32>,
     pub height_cm: f32,
     pub shoe_length_cm: f32,
@@ -217,7 +218,7 @@ impl SubjectMeta {
     pub fn of(s: &Subject) -> SubjectMeta {
         SubjectMeta {
             id: s.id.clone(),
-            sex: s.sex.map(|x| x.code()),
+            sex: s.sex.map(|x| x.code().to_string()),
             age_years: s.age_years,
             height_cm: s.height_cm,
             shoe_length_cm: s.shoe_length_cm,
@@ -397,7 +398,10 @@ pub fn write_take(
     let json = serde_json::to_string(meta).map_err(|e| table_error(path, e))?;
     let props = zstd()
         .set_max_row_group_row_count(Some(ROW_GROUP))
-        .set_key_value_metadata(Some(vec![KeyValue::new("underfoot".to_string(), json)]))
+        .set_key_value_metadata(Some(vec![KeyValue::new(
+            crate::take_metadata::METADATA_KEY.to_string(),
+            json,
+        )]))
         .build();
     write(path, fields, columns, props)
 }

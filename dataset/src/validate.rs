@@ -14,6 +14,7 @@ use parquet::file::reader::{FileReader, SerializedFileReader};
 
 use crate::layout;
 use crate::take::{COLUMNS, SCHEMA_VERSION, UNITS};
+use crate::take_metadata;
 
 fn read(path: &Path) -> Result<Vec<RecordBatch>, String> {
     crate::table::read(path).map_err(|e| e.to_string())
@@ -277,49 +278,18 @@ fn check_take(path: &Path, listed_frames: Option<usize>) -> Vec<String> {
     problems
 }
 
-/// The `underfoot` metadata: every key present, a unit for every column.
+/// The `underfoot` metadata: it reads as a take's ([`take_metadata`]: every
+/// key present and well formed), with a unit for every column.
 fn check_metadata(name: &str, kv: Option<&Vec<KeyValue>>) -> Vec<String> {
-    let mut problems = Vec::new();
-    match kv
-        .and_then(|kv| kv.iter().find(|k| k.key == "underfoot"))
-        .and_then(|k| k.value.as_deref())
-        .map(serde_json::from_str::<serde_json::Value>)
-    {
-        Some(Ok(v)) => {
-            for key in [
-                "schema_version",
-                "subject",
-                "take",
-                "frame_rate_hz",
-                "units",
-                "segments",
-                "skeleton_offsets_m",
-                "sync",
-                "contact_params",
-                "sources",
-                "underfoot_version",
-            ] {
-                if v.get(key).is_none() {
-                    problems.push(format!("{name}: metadata has no {key}"));
-                }
-            }
-            let units: Vec<String> = v["units"]
-                .as_array()
-                .map(|u| {
-                    u.iter()
-                        .filter_map(|p| p[0].as_str().map(String::from))
-                        .collect()
-                })
-                .unwrap_or_default();
-            for (col, _) in UNITS {
-                if !units.iter().any(|u| u == col) {
-                    problems.push(format!("{name}: metadata gives no unit for {col}"));
-                }
-            }
-        }
-        _ => problems.push(format!("{name}: no `underfoot` metadata")),
-    }
-    problems
+    let metadata = match take_metadata::from_key_value(name, kv) {
+        Ok(m) => m,
+        Err(e) => return vec![e.to_string()],
+    };
+    UNITS
+        .iter()
+        .filter(|(col, _)| !metadata.units.iter().any(|(c, _)| c == col))
+        .map(|(col, _)| format!("{name}: metadata gives no unit for {col}"))
+        .collect()
 }
 
 /// Every column's Arrow field metadata `unit`, as [`UNITS`] gives it.
