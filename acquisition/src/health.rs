@@ -54,20 +54,25 @@ impl LatencyHistogram {
         self.count
     }
 
-    /// The `q` quantile (0..1), ms, to the bin's upper edge.
+    /// The `q` quantile (0..=1), ms, by the workspace's one definition
+    /// ([`underfoot_drivers::quantile`]) over the latencies each taken at its
+    /// bin's upper edge (so never below the true quantile by more than a bin).
     pub fn quantile(&self, q: f64) -> Option<f64> {
-        if self.count == 0 {
-            return None;
-        }
-        let want = ((q * self.count as f64).ceil() as u64).clamp(1, self.count);
+        let n = usize::try_from(self.count).ok()?;
+        underfoot_drivers::quantile::ranked_quantile(n, q, |rank| self.at_rank(rank as u64))
+    }
+
+    /// The upper edge of the bin that holds the latency of rank `rank`
+    /// (0: the least), ms.
+    fn at_rank(&self, rank: u64) -> f64 {
         let mut seen = 0;
         for (i, n) in self.bins.iter().enumerate() {
             seen += n;
-            if seen >= want {
-                return Some((i + 1) as f64 * BIN_MS);
+            if seen > rank {
+                return (i + 1) as f64 * BIN_MS;
             }
         }
-        None
+        self.bins.len() as f64 * BIN_MS
     }
 }
 
@@ -329,10 +334,15 @@ mod tests {
         h.on_raw(1.2);
         h.on_flush(1.25);
         assert_eq!(h.latency.count(), 2);
+        // 250 ms and 50 ms, each to its bin's upper edge (0.1 ms bins), then
+        // interpolated between the two ranks: 50.1 + q (250.1 - 50.1) ms.
         let p99 = h.latency.quantile(0.99).unwrap();
-        assert!((p99 - 250.1).abs() < 0.11, "{p99}");
+        assert!((p99 - 248.1).abs() < 0.11, "{p99}");
         let p50 = h.latency.quantile(0.5).unwrap();
-        assert!((p50 - 50.1).abs() < 0.11, "{p50}");
+        assert!((p50 - 150.1).abs() < 0.11, "{p50}");
+        assert!((h.latency.quantile(1.0).unwrap() - 250.1).abs() < 0.11);
+        assert!((h.latency.quantile(0.0).unwrap() - 50.1).abs() < 0.11);
+        assert_eq!(LatencyHistogram::default().quantile(0.5), None);
     }
 
     #[test]

@@ -165,7 +165,7 @@ pub(super) fn rate_from_time_codes(samples: &[(u32, u32)]) -> Option<f64> {
     if lag == 0 {
         return None;
     }
-    let mut steps: Vec<f64> = samples
+    let steps: Vec<f64> = samples
         .iter()
         .filter_map(|a| {
             let want = a.0.checked_add(lag)?;
@@ -174,11 +174,7 @@ pub(super) fn rate_from_time_codes(samples: &[(u32, u32)]) -> Option<f64> {
             (dt > 0).then(|| f64::from(dt) / f64::from(lag))
         })
         .collect();
-    if steps.is_empty() {
-        return None;
-    }
-    steps.sort_by(f64::total_cmp);
-    let median_ms = steps[steps.len() / 2];
+    let median_ms = underfoot_drivers::quantile::median(&steps)?;
     // Round away the float noise of the division (1000 / 4.1666.. ms).
     Some((1000.0 / median_ms * 1000.0).round() / 1000.0)
 }
