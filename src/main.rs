@@ -30,7 +30,6 @@ mod stats;
 mod stream;
 mod sync;
 mod sync_bench;
-mod sync_plot;
 mod train;
 mod validate;
 mod written;

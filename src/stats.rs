@@ -20,7 +20,7 @@ pub struct StatsArgs {
 pub fn run(args: StatsArgs) -> Result<()> {
     let s = underfoot_dataset::stats::stats(&args.dataset)?;
     if let Some(path) = &args.plot {
-        plot(path, &s)?;
+        underfoot_dataset::stats_figure::draw_stats(path, &s)?;
     }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&s)?);
@@ -37,67 +37,6 @@ pub fn run(args: StatsArgs) -> Result<()> {
         p.join(", "),
         s.force_max
     );
-    Ok(())
-}
-
-fn plot(path: &std::path::Path, s: &underfoot_dataset::stats::Stats) -> Result<()> {
-    use plotters::prelude::*;
-    crate::sync_plot::register_font()?;
-    let root = BitMapBackend::new(path, (1200, 500)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let (left, right) = root.split_horizontally(600);
-    let activities: Vec<(&String, f64)> = s
-        .minutes
-        .iter()
-        .map(|(a, m)| (a, m.values().sum()))
-        .collect();
-    let top = activities.iter().map(|a| a.1).fold(0.1, f64::max) * 1.1;
-    let mut chart = ChartBuilder::on(&left)
-        .caption("minutes per activity", ("sans-serif", 18))
-        .margin(10)
-        .x_label_area_size(60)
-        .y_label_area_size(50)
-        .build_cartesian_2d(0..activities.len(), 0.0..top)?;
-    chart
-        .configure_mesh()
-        .x_labels(activities.len())
-        .x_label_formatter(&|i| activities.get(*i).map_or(String::new(), |a| a.0.clone()))
-        .y_desc("minutes")
-        .label_style(("sans-serif", 11))
-        .draw()?;
-    chart.draw_series(
-        activities
-            .iter()
-            .enumerate()
-            .map(|(i, a)| Rectangle::new([(i, 0.0), (i + 1, a.1)], BLUE.mix(0.6).filled())),
-    )?;
-    let bins = 60usize;
-    let max = 3.0f64;
-    let mut counts = vec![0usize; bins];
-    for f in s.forces.iter().filter(|f| **f > 0.01) {
-        let b = ((f64::from(*f) / max) * bins as f64).floor() as usize;
-        counts[b.min(bins - 1)] += 1;
-    }
-    let peak = counts.iter().copied().max().unwrap_or(1).max(1) as f64;
-    let mut hist = ChartBuilder::on(&right)
-        .caption("per-foot vGRF when loaded", ("sans-serif", 18))
-        .margin(10)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..max, 0.0..peak * 1.1)?;
-    hist.configure_mesh()
-        .x_desc("body weights")
-        .y_desc("frames")
-        .label_style(("sans-serif", 11))
-        .draw()?;
-    hist.draw_series(counts.iter().enumerate().map(|(i, c)| {
-        let x0 = i as f64 * max / bins as f64;
-        Rectangle::new(
-            [(x0, 0.0), (x0 + max / bins as f64, *c as f64)],
-            RED.mix(0.6).filled(),
-        )
-    }))?;
-    root.present()?;
     Ok(())
 }
 

@@ -82,7 +82,7 @@ pub fn run(args: SyncArgs) -> Result<()> {
     let (result, motion, insoles) = align(&args)?;
     let r = &result.report;
     if let Some(path) = &args.plot {
-        crate::sync_plot::plot(path, r, &motion, [&insoles[0], &insoles[1]])?;
+        underfoot_sync::plot::plot_jumps(path, r, &motion, [&insoles[0], &insoles[1]])?;
     }
     print_report(r, args.json)?;
     check_quality(r, args.min_quality)?;

@@ -545,6 +545,20 @@ fn build_stats_validate_on_a_simulated_session() {
     let v: Value = serde_json::from_str(&json).unwrap();
     assert!(v["minutes"]["walk"]["S1"].as_f64().unwrap() > 0.05);
     assert_eq!(v["contact_ratio"].as_object().unwrap().len(), 4);
+    // The figure: a PNG of 1200 x 500 (its IHDR's width and height).
+    let png_path = ds.path().join("stats.png");
+    let (ok, _, err) = underfoot(&["stats", ds_s, "--plot", png_path.to_str().unwrap()]);
+    let no_font = !ok && err.contains("needs a TrueType font");
+    if underfoot_external::Needs::named("cli::build_stats_validate_on_a_simulated_session (--plot)")
+        .that(!no_font, err.trim())
+        .check()
+        .is_some()
+    {
+        assert!(ok, "{err}");
+        let png = std::fs::read(&png_path).unwrap();
+        assert_eq!(&png[1..4], b"PNG");
+        assert_eq!(&png[16..24], &[0, 0, 4, 176, 0, 0, 1, 244]);
+    }
     // A broken dataset: non-zero exit naming the problem.
     std::fs::remove_file(ds.path().join("data/subject=S1/walk_1.parquet")).unwrap();
     let (ok, out, _) = underfoot(&["validate", ds_s]);

@@ -35,6 +35,8 @@ mod insole;
 pub mod matching;
 pub mod motion;
 mod pairing;
+#[cfg(feature = "plots")]
+pub mod plot;
 pub mod resample;
 pub mod signal;
 #[cfg(test)]
