@@ -520,13 +520,13 @@ mod tests {
                 let miss = (truth.to_suit(a.device_s) - a.suit_s).abs();
                 assert!(miss < 0.002, "{side:?}: {miss} s at {a:?}");
             }
-            let mut misses: Vec<f64> = windows[k]
+            let misses: Vec<f64> = windows[k]
                 .iter()
                 .map(|a| (truth.to_suit(a.device_s) - a.suit_s).abs())
                 .collect();
             assert!(misses.len() >= 5, "{side:?}: {misses:?}");
-            misses.sort_by(f64::total_cmp);
-            assert!(misses[misses.len() / 2] < 0.001, "{side:?}: {misses:?}");
+            let median = underfoot_drivers::quantile::median(&misses).unwrap();
+            assert!(median < 0.001, "{side:?}: {misses:?}");
             let fit = final_fit("walk", &d[k], &jumps[k], &windows[k], &mut Vec::new()).unwrap();
             let e = take.clock_errors(side, fit.model.offset_s, fit.model.drift_ppm);
             assert!(e.timing_ms.iter().all(|x| x.abs() < 2.0), "{side:?}: {e:?}");

@@ -13,6 +13,7 @@
 
 use glam::Vec3;
 use serde::Serialize;
+use underfoot_drivers::quantile::{self, Sorted};
 use underfoot_drivers::{SEGMENT_COUNT, Segment};
 
 use crate::track::{InsoleTrack, MotionTrack};
@@ -284,14 +285,18 @@ pub fn lowpass_rows(t: &[f64], v: &[f32], sigma_s: f64, coverage: f64) -> Vec<f3
 /// (above a third of its 99th percentile), so standing reads about 1 whatever
 /// the insoles' gain.
 pub fn load_level(v: &[f32]) -> Option<f32> {
-    let mut x: Vec<f32> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    let x = Sorted::new(v.iter().filter(|x| x.is_finite()).map(|&x| f64::from(x)));
     if x.len() < 10 {
         return None;
     }
-    x.sort_by(f32::total_cmp);
-    let p99 = x[(x.len() - 1) * 99 / 100];
-    let loaded: Vec<f32> = x.into_iter().filter(|v| *v > p99 / 3.0).collect();
-    let m = loaded.get(loaded.len() / 2).copied()?;
+    let p99 = x.quantile(0.99)?;
+    let loaded: Vec<f64> = x
+        .values()
+        .iter()
+        .copied()
+        .filter(|v| *v > p99 / 3.0)
+        .collect();
+    let m = quantile::median(&loaded)? as f32;
     (m > 0.0).then_some(m)
 }
 

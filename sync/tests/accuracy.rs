@@ -27,9 +27,9 @@ fn errors(take: &Take, result: &SyncResult) -> (Vec<f64>, Vec<f64>) {
     (timing, drift)
 }
 
-fn percentile(mut v: Vec<f64>, p: f64) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[((v.len() - 1) as f64 * p).round() as usize]
+/// The workspace's one quantile definition; an empty list fails the test.
+fn percentile(v: Vec<f64>, p: f64) -> f64 {
+    underfoot_drivers::quantile::quantile(&v, p).expect("errors to rank")
 }
 
 const ACTIVITIES: [Activity; 6] = [
