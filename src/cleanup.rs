@@ -1,25 +1,18 @@
 //! `underfoot cleanup` (footskate cleanup with Ψ in the loop) and
 //! `underfoot footskate` (the footskate measure). Inputs are MVNX files at any
-//! frame rate (resampled to 100 Hz: slerp, then forward kinematics on the
-//! file's skeleton) or Parquet files with the dataset's `position` and
-//! `orientation` columns (a dataset take, or a cleanup's output).
+//! frame rate or Parquet files with the dataset's `position` and
+//! `orientation` columns (`underfoot_models::cleanup::MotionInput`).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
-use glam::Quat;
-use underfoot_drivers::body::SEGMENT_COUNT;
-use underfoot_drivers::mvnx::{
-    Element, FrameType, MvnxFile, MvnxFrame, MvnxHeader, full_body_header, read_mvnx, write_mvnx,
-};
 use underfoot_models::Backend;
-use underfoot_models::cleanup::{CleanupConfig, Motion, cleanup, psi_network};
-use underfoot_models::footskate::{FootHeights, LOCATIONS, contact_points, footskate};
-use underfoot_models::infer::{read_motion, write_motion_estimate};
-use underfoot_models::model::{Estimate, load_checkpoint};
-use underfoot_sync::MotionTrack;
-use underfoot_sync::resample::motion_at;
+use underfoot_models::cleanup::{
+    CleanupConfig, CleanupReport, MotionInput, cleanup, psi_network, write_cleaned,
+};
+use underfoot_models::footskate::{LOCATIONS, contact_points, footskate};
+use underfoot_models::model::load_checkpoint;
 
 /// Where the contacts come from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -101,89 +94,6 @@ pub struct FootskateArgs {
     pub backend: Backend,
 }
 
-/// A motion at 100 Hz with what came with it.
-struct Input {
-    motion: Motion,
-    /// Segment positions as the file holds them (resampled), frames x 69.
-    positions: Vec<f32>,
-    heights: FootHeights,
-    labels: Option<Vec<[bool; 4]>>,
-    mvnx: Option<MvnxHeader>,
-}
-
-fn extension(path: &Path) -> String {
-    path.extension()
-        .and_then(|e| e.to_str())
-        .unwrap_or("")
-        .to_ascii_lowercase()
-}
-
-fn read_input(path: &Path, regress: bool) -> Result<Input> {
-    match extension(path).as_str() {
-        "mvnx" => read_mvnx_input(path, regress),
-        "parquet" => {
-            let c = read_motion(path)?;
-            if c.frames == 0 {
-                bail!("{}: no frames", path.display());
-            }
-            let motion = Motion::from_poses(&c.positions, &c.orientations, c.frames)
-                .with_context(|| path.display().to_string())?;
-            Ok(Input {
-                heights: FootHeights::regressed_from_positions(&c.positions),
-                positions: c.positions,
-                motion,
-                labels: c.contacts,
-                mvnx: None,
-            })
-        }
-        _ => bail!("{}: expected an .mvnx or .parquet file", path.display()),
-    }
-}
-
-fn read_mvnx_input(path: &Path, regress: bool) -> Result<Input> {
-    let file = read_mvnx(path).with_context(|| format!("reading {}", path.display()))?;
-    let name = path.display().to_string();
-    let track = MotionTrack::from_mvnx(&name, &file.header, &file.calibration, &file.frames)?;
-    if track.is_empty() {
-        bail!("{name}: no frames");
-    }
-    let skeleton = match &track.skeleton {
-        Some(s) => s.clone(),
-        None => file
-            .skeleton()
-            .with_context(|| format!("{name}: the skeleton"))?,
-    };
-    let n = ((track.end_s() - track.time_s(0)) * 100.0).floor() as usize + 1;
-    let (mut orientations, mut pelvis, mut positions) = (Vec::new(), Vec::new(), Vec::new());
-    for k in 0..n {
-        let (q, p, _, _) = motion_at(&track, k as f64 / 100.0 * track.rate_hz);
-        orientations.extend(q.iter().flat_map(|q| [q.w, q.x, q.y, q.z]));
-        pelvis.extend(p[0].to_array());
-        positions.extend(p.iter().flat_map(|v| v.to_array()));
-    }
-    let identity = file
-        .calibration
-        .iter()
-        .any(|f| f.frame_type == FrameType::Identity);
-    let heights = match (regress, identity) {
-        (false, true) => FootHeights::from_rest_pose(&skeleton)
-            .unwrap_or_else(|| FootHeights::regressed_from_skeleton(&skeleton)),
-        _ => FootHeights::regressed_from_skeleton(&skeleton),
-    };
-    Ok(Input {
-        motion: Motion {
-            frames: n,
-            orientations,
-            pelvis_m: pelvis,
-            skeleton,
-        },
-        positions,
-        heights,
-        labels: None,
-        mvnx: Some(file.header),
-    })
-}
-
 fn config(args: &CleanupArgs) -> CleanupConfig {
     let d = CleanupConfig::default();
     CleanupConfig {
@@ -210,7 +120,7 @@ pub fn run_cleanup(args: CleanupArgs) -> Result<()> {
         .with_context(|| format!("loading {}", args.checkpoint.display()))?;
     let (net, convention) =
         psi_network(trained).with_context(|| args.checkpoint.display().to_string())?;
-    let input = read_input(&args.input, args.regress_foot_heights)?;
+    let input = MotionInput::read(&args.input, args.regress_foot_heights)?;
     let given = match args.contacts_from {
         ContactsFrom::Psi => None,
         ContactsFrom::Dataset => Some(input.labels.as_deref().with_context(|| {
@@ -231,16 +141,6 @@ pub fn run_cleanup(args: CleanupArgs) -> Result<()> {
         &device,
     )?;
     let r = &out.report;
-    let summary = serde_json::json!({
-        "footskate_before_m_s": r.footskate_before_m_s,
-        "footskate_after_m_s": r.footskate_after_m_s,
-        "worse": r.worse,
-        "vgrf_msle": r.vgrf_msle,
-        "max_joint_displacement_m": r.max_joint_displacement_m,
-        "contact_frames": r.contact_frames,
-        "iterations": r.iterations,
-        "seconds": r.seconds,
-    });
     let provenance = serde_json::json!({
         "input": args.input.display().to_string(),
         "checkpoint": args.checkpoint.display().to_string(),
@@ -253,22 +153,30 @@ pub fn run_cleanup(args: CleanupArgs) -> Result<()> {
         "frame_rate_hz": 100.0,
         "underfoot_version": env!("CARGO_PKG_VERSION"),
     });
-    write_output(
-        &args.out,
-        &input,
-        &out.motion,
-        &out.contacts,
-        &out.vgrf_after,
-        &provenance,
-    )?;
+    write_cleaned(&args.out, &input, &out, &provenance.to_string())?;
+    print_cleanup(&args, out.motion.frames, r)
+}
+
+/// The cleanup's summary line (or JSON object); an error after it when the
+/// output has more footskate than the input, unless `--allow-worse`.
+fn print_cleanup(args: &CleanupArgs, frames: usize, r: &CleanupReport) -> Result<()> {
     let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.4}"));
     if args.json {
+        let summary = serde_json::json!({
+            "footskate_before_m_s": r.footskate_before_m_s,
+            "footskate_after_m_s": r.footskate_after_m_s,
+            "worse": r.worse,
+            "vgrf_msle": r.vgrf_msle,
+            "max_joint_displacement_m": r.max_joint_displacement_m,
+            "contact_frames": r.contact_frames,
+            "iterations": r.iterations,
+            "seconds": r.seconds,
+        });
         println!("{summary}");
     } else {
         println!(
-            "{}: {} frames, {} in contact; footskate {} -> {} m/s{}; vGRF MSLE {:.2e}; largest joint displacement {:.1} mm; {} iterations in {:.1} s -> {}",
+            "{}: {frames} frames, {} in contact; footskate {} -> {} m/s{}; vGRF MSLE {:.2e}; largest joint displacement {:.1} mm; {} iterations in {:.1} s -> {}",
             args.input.display(),
-            out.motion.frames,
             r.contact_frames,
             f(r.footskate_before_m_s),
             f(r.footskate_after_m_s),
@@ -298,126 +206,8 @@ pub fn run_cleanup(args: CleanupArgs) -> Result<()> {
     Ok(())
 }
 
-fn write_output(
-    path: &Path,
-    input: &Input,
-    motion: &Motion,
-    contacts: &[[bool; 4]],
-    vgrf: &[f32],
-    provenance: &serde_json::Value,
-) -> Result<()> {
-    match extension(path).as_str() {
-        "mvnx" => write_mvnx_output(path, input, motion, contacts, provenance),
-        "parquet" => {
-            let time: Vec<f64> = (0..motion.frames).map(|k| k as f64 / 100.0).collect();
-            let estimate = Estimate {
-                vgrf: Some(vgrf.to_vec()),
-                contact: contacts.to_vec(),
-            };
-            write_motion_estimate(
-                path,
-                &time,
-                Some((&motion.positions(), &motion.orientations)),
-                &estimate,
-                provenance.to_string(),
-            )?;
-            Ok(())
-        }
-        _ => bail!(
-            "{}: the output must end in .mvnx or .parquet",
-            path.display()
-        ),
-    }
-}
-
-/// The identity calibration frame of a skeleton, in `columns` order.
-fn identity_frame(motion: &Motion, columns: &[usize; SEGMENT_COUNT]) -> MvnxFrame {
-    let sk = &motion.skeleton;
-    let rest = sk.forward_kinematics(sk.offsets_m[0], &[Quat::IDENTITY; SEGMENT_COUNT]);
-    let mut f = MvnxFrame::new(FrameType::Identity, 0.0, -1);
-    f.set(
-        Element::Orientation,
-        placed(columns, |_| vec![1.0, 0.0, 0.0, 0.0]),
-    );
-    f.set(
-        Element::Position,
-        placed(columns, |s| rest[s].to_array().to_vec()),
-    );
-    f
-}
-
-/// Per-segment values (in `Segment::ALL` order) laid out in the file's columns.
-fn placed(columns: &[usize; SEGMENT_COUNT], value: impl Fn(usize) -> Vec<f32>) -> Vec<f32> {
-    let mut by_column: Vec<Vec<f32>> = vec![Vec::new(); SEGMENT_COUNT];
-    for (s, &c) in columns.iter().enumerate() {
-        by_column[c] = value(s);
-    }
-    by_column.concat()
-}
-
-fn write_mvnx_output(
-    path: &Path,
-    input: &Input,
-    motion: &Motion,
-    contacts: &[[bool; 4]],
-    provenance: &serde_json::Value,
-) -> Result<()> {
-    let comment = format!("footskate cleanup by underfoot: {provenance}");
-    let mut header = match &input.mvnx {
-        Some(h) if h.segments.len() == SEGMENT_COUNT => h.clone(),
-        Some(h) => bail!(
-            "{}: the cleanup writes the 23-segment body; the input has {} segments",
-            path.display(),
-            h.segments.len()
-        ),
-        None => full_body_header(&motion.skeleton, "cleaned", "", &[]),
-    };
-    header.version = 4;
-    header.frame_rate_hz = 100.0;
-    header.comment = Some(comment);
-    header.foot_contacts = [
-        "LeftFoot_Heel",
-        "LeftFoot_Toe",
-        "RightFoot_Heel",
-        "RightFoot_Toe",
-    ]
-    .map(String::from)
-    .to_vec();
-    let columns = header.body_columns()?;
-    let positions = motion.positions();
-    let frames = (0..motion.frames)
-        .map(|k| {
-            let mut f = MvnxFrame::new(FrameType::Normal, k as f64 * 10.0, k as i64);
-            let q = &motion.orientations[k * SEGMENT_COUNT * 4..][..SEGMENT_COUNT * 4];
-            let p = &positions[k * SEGMENT_COUNT * 3..][..SEGMENT_COUNT * 3];
-            f.set(
-                Element::Orientation,
-                placed(&columns, |s| q[s * 4..s * 4 + 4].to_vec()),
-            );
-            f.set(
-                Element::Position,
-                placed(&columns, |s| p[s * 3..s * 3 + 3].to_vec()),
-            );
-            f.set(
-                Element::FootContacts,
-                contacts[k]
-                    .iter()
-                    .map(|&c| f32::from(u8::from(c)))
-                    .collect(),
-            );
-            f
-        })
-        .collect();
-    let file = MvnxFile {
-        calibration: vec![identity_frame(motion, &columns)],
-        header,
-        frames,
-    };
-    write_mvnx(path, &file).with_context(|| format!("writing {}", path.display()))
-}
-
 pub fn run_footskate(args: FootskateArgs) -> Result<()> {
-    let input = read_input(&args.input, args.regress_foot_heights)?;
+    let input = MotionInput::read(&args.input, args.regress_foot_heights)?;
     let frames = input.motion.frames;
     let contacts = match (&args.checkpoint, args.contacts_from) {
         (Some(ck), _) => {
@@ -426,7 +216,7 @@ pub fn run_footskate(args: FootskateArgs) -> Result<()> {
                 .with_context(|| format!("loading {}", ck.display()))?;
             model
                 .estimate(
-                    &input.positions,
+                    &input.positions_m,
                     frames,
                     &underfoot_models::ContactParams::default(),
                     &device,
@@ -442,7 +232,7 @@ pub fn run_footskate(args: FootskateArgs) -> Result<()> {
         _ => bail!("give --checkpoint C (contacts from Ψ) or --contacts-from dataset"),
     };
     let points = contact_points(
-        &input.positions,
+        &input.positions_m,
         &input.motion.orientations,
         frames,
         &input.heights,

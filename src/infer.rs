@@ -11,8 +11,7 @@ use underfoot_dataset::columns::read_take_columns;
 use underfoot_models::infer::{INFERENCE_UNITS, InferenceMeta, write_estimate};
 use underfoot_models::model::load_checkpoint;
 use underfoot_models::{Backend, ContactParams};
-use underfoot_sync::MotionTrack;
-use underfoot_sync::resample::motion_at;
+use underfoot_sync::{MotionTrack, resample_motion};
 
 #[derive(Args)]
 pub struct InferArgs {
@@ -31,20 +30,8 @@ pub struct InferArgs {
 fn mvnx_positions(path: &Path) -> Result<(Vec<f64>, Vec<f32>)> {
     let file = std::fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
     let track = MotionTrack::read(std::io::BufReader::new(file), &path.display().to_string())?;
-    if track.is_empty() {
-        bail!("{}: no frames", path.display());
-    }
-    let t0 = track.time_s(0);
-    let n = ((track.end_s() - t0) * 100.0).floor() as usize + 1;
-    let mut time = Vec::with_capacity(n);
-    let mut positions = Vec::with_capacity(n * 69);
-    for k in 0..n {
-        let t = t0 + k as f64 / 100.0;
-        let (_, p, _, _) = motion_at(&track, (t - t0) * track.rate_hz);
-        time.push(t);
-        positions.extend(p.iter().flat_map(|v| v.to_array()));
-    }
-    Ok((time, positions))
+    let motion = resample_motion(&track)?;
+    Ok((motion.time_s, motion.positions_m))
 }
 
 fn take_positions(path: &Path) -> Result<(Vec<f64>, Vec<f32>)> {

@@ -1,8 +1,18 @@
 //! The evaluation report: `report.json`'s content and `report.md`'s tables
 //! (the paper's Table 5.2 layout, vGRF error per category, F1 against
-//! tolerance and noise, footskate robustness). The command line adds the plots.
+//! tolerance and noise, footskate robustness), the whole run that writes
+//! them ([`evaluate_report`]: checkpoints checked against the split, then
+//! evaluated) and, with the `plots` feature, its PNG plots ([`plots`]).
+
+mod evaluation;
+#[cfg(feature = "plots")]
+pub mod plots;
 
 use std::fmt::Write as _;
+
+pub use evaluation::{
+    CheckedEvaluation, EvalNote, EvalRequest, Evaluation, check, evaluate_report,
+};
 
 use underfoot_dataset::Split;
 

@@ -13,6 +13,7 @@
 //! are normalised and the published smoothing pass runs.
 
 pub mod adam;
+pub mod files;
 pub mod psi;
 pub mod ranges;
 pub mod rig;
@@ -34,6 +35,7 @@ use crate::footskate::{FootHeights, Footskate, footskate};
 use crate::model::{ModelKind, Network, Trained, vgrf_contacts};
 use crate::network::{ConvNet, InputConvention, values};
 use adam::Adam;
+pub use files::{MotionInput, write_cleaned};
 use psi::psi_vgrf;
 use ranges::{ContactTargets, contact_ranges, contact_targets};
 use rig::{RIG_JOINTS, Rig};
