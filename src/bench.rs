@@ -1,20 +1,13 @@
-//! `underfoot bench`: throughput measurements on generated files.
+//! `underfoot bench`: the benches' arguments; the measuring is
+//! `underfoot_bench`'s, which writes its report to this program's output.
 
-use std::fs::File;
-use std::io::BufWriter;
-use std::path::Path;
-use std::time::Instant;
+use std::io::Write;
+use std::path::PathBuf;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::Subcommand;
-use underfoot_drivers::mvnx::MvnxReader;
-use underfoot_drivers::opengo::{Decimals, read_opengo, write_opengo};
-
-use underfoot_sim::session::session_subjects;
-use underfoot_sim::{Activity, Take, TakeConfig};
-
-#[path = "recover_bench.rs"]
-mod recover_bench;
+use underfoot_bench::models::PyTorch;
+use underfoot_bench::recover::Options;
 
 #[derive(Subcommand)]
 pub enum Bench {
@@ -64,7 +57,7 @@ pub enum Bench {
             long,
             default_value_t = 15.0,
             allow_negative_numbers = true,
-            value_parser = crate::seconds::seconds
+            value_parser = crate::arg_value::seconds
         )]
         seconds: f64,
         /// Takes with 60 s of activity for the drift errors.
@@ -89,7 +82,7 @@ pub enum Bench {
             long,
             default_value_t = 30.0,
             allow_negative_numbers = true,
-            value_parser = crate::seconds::seconds
+            value_parser = crate::arg_value::seconds
         )]
         seconds: f64,
         /// Datagrams per parsing run.
@@ -111,7 +104,7 @@ pub enum Bench {
             long,
             default_value_t = 60.0,
             allow_negative_numbers = true,
-            value_parser = crate::seconds::seconds
+            value_parser = crate::arg_value::seconds
         )]
         seconds: f64,
     },
@@ -158,7 +151,7 @@ pub enum Bench {
     },
     /// Recovering a one-hour, 60-device take torn by a crash: its size, the
     /// time, the peak memory of the scan and of the recovery.
-    Recover(recover_bench::Args),
+    Recover(RecoverArgs),
     /// Every benchmark above at its defaults, each in a child process; with
     /// `--markdown FILE`, their outputs written as FILE (BENCHMARKS.md) with
     /// the commit, the machine and the date.
@@ -175,39 +168,74 @@ pub enum Bench {
     },
 }
 
+#[derive(clap::Args)]
+pub struct RecoverArgs {
+    /// Minutes of recording in the take.
+    #[arg(long, default_value_t = 60.0)]
+    minutes: f64,
+    /// Devices: a third MVN suits at 60 Hz, a third OpenGo insole pairs at
+    /// 100 Hz, a third Xbus trackers at 100 Hz.
+    #[arg(long, default_value_t = 60)]
+    devices: usize,
+    /// Folder to write the session into (a temporary folder by default,
+    /// removed after); it needs about twice the take's size.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// (Internal) scan this raw log and print what it took, as JSON.
+    #[arg(long, hide = true)]
+    child_scan: Option<PathBuf>,
+    /// (Internal) recover this session and print what it took, as JSON.
+    #[arg(long, hide = true)]
+    child_recover: Option<PathBuf>,
+}
+
+/// This program, for the benches that run it in child processes.
+fn program() -> Result<PathBuf> {
+    std::env::current_exe().context("finding this program")
+}
+
 pub fn run(what: Bench) -> Result<()> {
+    let mut stdout = std::io::stdout().lock();
+    let out: &mut dyn Write = &mut stdout;
     match what {
         Bench::Formats {
             mvnx_mb,
             text_mb,
             runs,
-        } => formats(mvnx_mb, text_mb, runs.max(1)),
-        Bench::Sim { minutes, jobs, out } => sim(minutes, jobs, out),
-        Bench::Build { minutes, jobs } => build(minutes, jobs),
+        } => underfoot_bench::formats::run(mvnx_mb, text_mb, runs, out)?,
+        Bench::Sim {
+            minutes,
+            jobs,
+            out: dir,
+        } => {
+            let (dir, _tmp) = crate::demo::folder(dir)?;
+            underfoot_bench::simulation::run(minutes, jobs, &dir, out)?
+        }
+        Bench::Build { minutes, jobs } => underfoot_bench::build::run(minutes, jobs, out)?,
         Bench::Sync {
             seeds,
             seconds,
             long_takes,
             sensor_models,
-        } => crate::sync_bench::run(seeds, seconds, long_takes, sensor_models),
+        } => underfoot_bench::sync::run(seeds, seconds, long_takes, sensor_models, out)?,
         Bench::Live {
             suits,
             pairs,
             seconds,
             datagrams,
             json,
-        } => crate::live_bench::run(suits, pairs, seconds, datagrams, json),
+        } => underfoot_bench::live::run(suits, pairs, seconds, datagrams, json, out)?,
         Bench::Record {
             suits,
             pairs,
             seconds,
-        } => crate::record_bench::run(suits, pairs, seconds),
+        } => underfoot_bench::record::run(suits, pairs, seconds, out)?,
         Bench::Cleanup {
             frames,
             iterations,
             runs,
             checkpoint,
-        } => crate::cleanup_bench::run(frames, iterations, runs, checkpoint),
+        } => underfoot_bench::cleanup::run(frames, iterations, runs, checkpoint.as_deref(), out)?,
         Bench::Models {
             batch,
             frames,
@@ -216,257 +244,33 @@ pub fn run(what: Bench) -> Result<()> {
             pytorch,
             underpressure,
             check,
-        } => {
-            if check {
-                models_check(batch, frames)
-            } else {
-                let torch = pytorch.map(|python| PyTorch {
-                    python,
-                    underpressure,
-                });
-                models(batch, frames, runs, backend, torch.as_ref())
-            }
-        }
-        Bench::Recover(args) => recover_bench::run(args),
+        } => models(
+            batch,
+            frames,
+            runs,
+            backend,
+            pytorch.map(|python| PyTorch {
+                python,
+                underpressure,
+            }),
+            check,
+            out,
+        )?,
+        Bench::Recover(args) => recover(args, out)?,
         Bench::All {
             markdown,
             quick,
             pytorch,
-        } => crate::bench_all::run(markdown.as_deref(), quick, pytorch.as_deref()),
-    }
-}
-
-const MB: f64 = 1e6;
-
-fn formats(mvnx_mb: u64, text_mb: u64, runs: usize) -> Result<()> {
-    let dir = tempfile::tempdir()?;
-    let mvnx = dir.path().join("bench.mvnx");
-    let frames = write_mvnx(&mvnx, mvnx_mb * 1_000_000)?;
-    let size = std::fs::metadata(&mvnx)?.len() as f64;
-    let (best, count) = best_of(runs, || {
-        let mut n = 0usize;
-        for f in MvnxReader::open(&mvnx)? {
-            f?;
-            n += 1;
-        }
-        Ok(n)
-    })?;
-    anyhow::ensure!(count == frames, "read {count} of {frames} frames");
-    println!(
-        "MVNX  {:7.1} MB, {frames} frames (all elements): best of {runs} {:.3} s = {:6.1} MB/s, {:.0} frames/s",
-        size / MB,
-        best,
-        size / MB / best,
-        frames as f64 / best
-    );
-
-    let txt = dir.path().join("bench.txt");
-    // About 2 MB of text per minute of walking (both insoles at 100 Hz).
-    let export = corpus_take((text_mb as f64 / 2.0 * 60.0).max(10.0)).opengo();
-    let rows = export.rows();
-    write_opengo(&txt, &export, Decimals::Moticon)?;
-    let size = std::fs::metadata(&txt)?.len() as f64;
-    let (best, count) = best_of(runs, || Ok(read_opengo(&txt)?.rows()))?;
-    anyhow::ensure!(count == rows, "read {count} of {rows} rows");
-    println!(
-        "text  {:7.1} MB, {rows} rows: best of {runs} {:.3} s = {:6.1} MB/s, {:.0} rows/s",
-        size / MB,
-        best,
-        size / MB / best,
-        rows as f64 / best
-    );
-    if let Some(peak) = peak_rss_mb() {
-        println!(
-            "peak resident memory of this process: {peak:.0} MB (the MVNX reader holds one frame at a time)"
-        );
+        } => underfoot_bench::all::run(
+            &program()?,
+            markdown.as_deref(),
+            quick,
+            pytorch.as_deref(),
+            out,
+            &mut std::io::stderr(),
+        )?,
     }
     Ok(())
-}
-
-/// A simulated walking take of about `seconds` of activity: the corpus.
-fn corpus_take(seconds: f64) -> Take {
-    let subject = &session_subjects(1, 1)[0];
-    Take::new(
-        subject,
-        "bench",
-        &TakeConfig::new(Activity::Walk, seconds),
-        1,
-    )
-}
-
-fn write_mvnx(path: &Path, bytes: u64) -> Result<usize> {
-    // About 57 MB per minute with every kinematic element.
-    let take = corpus_take((bytes as f64 / 57e6 * 60.0 - 12.0).max(10.0));
-    take.write_mvnx(BufWriter::new(File::create(path)?))?;
-    Ok(take.suit_frames)
-}
-
-fn sim(minutes: f64, jobs: usize, out: Option<std::path::PathBuf>) -> Result<()> {
-    let (dir, _tmp) = crate::demo::folder(out)?;
-    let activities = Activity::ALL.to_vec();
-    // Each take adds about 12 s of sync jumps and quiet standing to its activity.
-    let per_take = (minutes * 60.0 / activities.len() as f64 - 12.0).max(5.0);
-    let cfg = underfoot_sim::SessionConfig::new(1, activities, per_take, 1);
-    let start = Instant::now();
-    let summary = crate::sim::simulate(&cfg, &dir, jobs, true)?;
-    let wall = start.elapsed().as_secs_f64();
-    let recorded: f64 = summary.takes.iter().map(|t| t.seconds).sum::<f64>() / 60.0;
-    let mvnx: f64 = summary.takes.iter().map(|t| t.mvnx_bytes as f64).sum();
-    let text: f64 = summary.takes.iter().map(|t| t.text_bytes as f64).sum();
-    let threads = if jobs == 0 {
-        std::thread::available_parallelism().map_or(1, |n| n.get())
-    } else {
-        jobs
-    };
-    println!(
-        "sim   {:.1} min recorded ({} takes, {threads} threads) in {wall:.1} s: {:.0}x real time; one subject-hour in {:.1} s",
-        recorded,
-        summary.takes.len(),
-        recorded * 60.0 / wall,
-        wall * 60.0 / recorded
-    );
-    println!(
-        "      MVNX {:.1} MB/min of recording ({:.0} MB), text {:.2} MB/min ({:.0} MB); written at {:.0} MB/s",
-        mvnx / MB / recorded,
-        mvnx / MB,
-        text / MB / recorded,
-        text / MB,
-        (mvnx + text) / MB / wall
-    );
-    Ok(())
-}
-
-fn build(minutes: f64, jobs: usize) -> Result<()> {
-    let raw = tempfile::tempdir()?;
-    let out = tempfile::tempdir()?;
-    let activities = Activity::ALL.to_vec();
-    let per_take = (minutes * 60.0 / activities.len() as f64 - 12.0).max(5.0);
-    let cfg = underfoot_sim::SessionConfig::new(1, activities, per_take, 3);
-    let summary = crate::sim::simulate(&cfg, raw.path(), 0, true)?;
-    let bytes: u64 = summary
-        .takes
-        .iter()
-        .map(|t| t.mvnx_bytes + t.text_bytes)
-        .sum();
-    let recorded: f64 = summary.takes.iter().map(|t| t.seconds).sum::<f64>() / 60.0;
-    let options = underfoot_dataset::build::BuildOptions {
-        jobs,
-        ..Default::default()
-    };
-    let start = Instant::now();
-    let reports =
-        underfoot_dataset::build::build(raw.path(), out.path(), &options, &mut |_, _, _| {})?;
-    let wall = start.elapsed().as_secs_f64();
-    let failed = reports
-        .iter()
-        .filter(|r| matches!(r.outcome, underfoot_dataset::build::Outcome::Failed(_)))
-        .count();
-    anyhow::ensure!(failed == 0, "{failed} takes failed");
-    let threads = if jobs == 0 {
-        std::thread::available_parallelism().map_or(1, |n| n.get())
-    } else {
-        jobs
-    };
-    println!(
-        "build {recorded:.1} min recorded ({} takes, {:.0} MB of MVNX and text) in {wall:.2} s on {threads} threads: {:.0} MB/s of raw input",
-        reports.len(),
-        bytes as f64 / MB,
-        bytes as f64 / MB / wall
-    );
-    Ok(())
-}
-
-fn best_of(runs: usize, mut f: impl FnMut() -> Result<usize>) -> Result<(f64, usize)> {
-    let mut best = f64::INFINITY;
-    let mut out = 0;
-    for _ in 0..runs {
-        let t = Instant::now();
-        out = f()?;
-        best = best.min(t.elapsed().as_secs_f64());
-    }
-    Ok((best, out))
-}
-
-fn peak_rss_mb() -> Option<f64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb / 1024.0)
-}
-
-/// The PyTorch side of `bench models`: our PyTorch version of Ψ, run by
-/// `python` in this same invocation.
-pub const PYTORCH_SCRIPT: &str = include_str!("../bench/pytorch_psi.py");
-
-/// How to time PyTorch: the interpreter, and optionally the user's checkout of
-/// the published code.
-pub struct PyTorch {
-    pub python: std::path::PathBuf,
-    pub underpressure: Option<std::path::PathBuf>,
-}
-
-/// What the script measured.
-#[derive(serde::Deserialize)]
-struct TorchTiming {
-    torch: String,
-    threads: usize,
-    network: String,
-    parameters: u64,
-    inference_ms: f64,
-    train_step_ms: f64,
-}
-
-/// The threads both sides run on: RAYON_NUM_THREADS where set, else every core.
-fn bench_threads() -> usize {
-    std::env::var("RAYON_NUM_THREADS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .filter(|&n: &usize| n > 0)
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-}
-
-/// Runs `bench/pytorch_psi.py` (written to a temporary file) with the user's
-/// interpreter; its last line of output is the JSON result.
-fn time_pytorch(t: &PyTorch, batch: usize, frames: usize, runs: usize) -> Result<TorchTiming> {
-    use anyhow::Context as _;
-    let dir = tempfile::tempdir()?;
-    let script = dir.path().join("pytorch_psi.py");
-    std::fs::write(&script, PYTORCH_SCRIPT)?;
-    let mut cmd = std::process::Command::new(&t.python);
-    cmd.arg(&script)
-        .args(["--batch", &batch.to_string()])
-        .args(["--frames", &frames.to_string()])
-        .args(["--runs", &runs.to_string()])
-        .args(["--threads", &bench_threads().to_string()]);
-    if let Some(dir) = &t.underpressure {
-        cmd.arg("--underpressure").arg(dir);
-    }
-    let o = cmd
-        .output()
-        .with_context(|| format!("running {}", t.python.display()))?;
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    anyhow::ensure!(
-        o.status.success(),
-        "the PyTorch timing ({} bench/pytorch_psi.py) failed ({}):\n{}{}",
-        t.python.display(),
-        o.status,
-        stdout,
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let line = stdout
-        .lines()
-        .rev()
-        .find(|l| !l.trim().is_empty())
-        .unwrap_or("");
-    let r: TorchTiming = serde_json::from_str(line)
-        .with_context(|| format!("the PyTorch timing printed no result line: {stdout:?}"))?;
-    anyhow::ensure!(
-        r.inference_ms > 0.0 && r.train_step_ms > 0.0,
-        "the PyTorch timing gave {} ms and {} ms",
-        r.inference_ms,
-        r.train_step_ms
-    );
-    Ok(r)
 }
 
 fn models(
@@ -474,90 +278,29 @@ fn models(
     frames: usize,
     runs: usize,
     backend: Option<underfoot_models::Backend>,
-    pytorch: Option<&PyTorch>,
+    pytorch: Option<PyTorch>,
+    check: bool,
+    out: &mut dyn Write,
 ) -> Result<()> {
-    use underfoot_models::Backend;
-    let backends: Vec<Backend> = match backend {
-        Some(b) => vec![b],
-        None => Backend::ALL.to_vec(),
-    };
-    println!(
-        "Ψ (1,005,184 parameters), batch {batch} x {frames} frames, best of {runs}, threads: {}, gemm kernels: {}",
-        std::env::var("RAYON_NUM_THREADS").unwrap_or_else(|_| "all cores".into()),
-        underfoot_models::fused::check::gemm_kernels(),
-    );
-    // PyTorch first, in this process's invocation, at the same sizes.
-    let torch_ms = match pytorch {
-        Some(t) => {
-            let r = time_pytorch(t, batch, frames, runs)?;
-            println!(
-                "PyTorch {} ({}, {} parameters, {} threads), measured in this run: inference {:.1} ms, training step {:.1} ms",
-                r.torch, r.network, r.parameters, r.threads, r.inference_ms, r.train_step_ms
-            );
-            Some((r.inference_ms, r.train_step_ms))
-        }
-        None => {
-            println!(
-                "PyTorch: not run (give --pytorch PYTHON for ratios measured in the same run)"
-            );
-            None
-        }
-    };
-    let line = |name: &str, inference_s: f64, step_s: f64| {
-        let (infer_ratio, step_ratio) = match torch_ms {
-            Some((i, t)) => (
-                format!(" ({:.2}x PyTorch's frames/s)", i / (1e3 * inference_s)),
-                format!(" ({:.2}x PyTorch's time)", 1e3 * step_s / t),
-            ),
-            None => (String::new(), String::new()),
-        };
-        println!(
-            "{name:16} inference {:7.1} ms/batch = {:8.0} frames/s{infer_ratio}; training step {:7.1} ms = {:7.0} frames/s{step_ratio}",
-            1e3 * inference_s,
-            (batch * frames) as f64 / inference_s,
-            1e3 * step_s,
-            (batch * frames) as f64 / step_s,
-        );
-    };
-    for b in backends {
-        let t = underfoot_models::bench::time_psi(b, batch, frames, runs);
-        match t.generic {
-            Some((inference_s, step_s)) => {
-                line(
-                    &format!("{} (fused)", b.name()),
-                    t.inference_s,
-                    t.train_step_s,
-                );
-                line(&format!("{} (generic)", b.name()), inference_s, step_s);
-            }
-            None => line(b.name(), t.inference_s, t.train_step_s),
-        }
+    if check {
+        underfoot_bench::models::check_fused(batch, frames, out)?;
+    } else {
+        underfoot_bench::models::run(batch, frames, runs, backend, pytorch.as_ref(), out)?;
     }
     Ok(())
 }
 
-fn models_check(batch: usize, frames: usize) -> Result<()> {
-    use underfoot_models::fused::check;
-    println!(
-        "fused layers (flex) against the generic ones (ndarray), batch {batch} x {frames} frames, gemm kernels: {}",
-        check::gemm_kernels()
-    );
-    let compared = check::compare(batch, frames);
-    let mut failed = Vec::new();
-    for (name, d) in &compared {
-        println!("  {name:28} {d:.2e}");
-        // NaN counts as a failure.
-        if d.is_nan() || *d >= check::TOLERANCE {
-            failed.push(name.as_str());
-        }
+fn recover(args: RecoverArgs, out: &mut dyn Write) -> Result<()> {
+    if let Some(path) = &args.child_scan {
+        return Ok(underfoot_bench::recover::child_scan(path, out)?);
     }
-    if !failed.is_empty() {
-        anyhow::bail!(
-            "the fused layers differ from the generic ones by more than {:e} in: {}",
-            check::TOLERANCE,
-            failed.join(", ")
-        );
+    if let Some(dir) = &args.child_recover {
+        return Ok(underfoot_bench::recover::child_recover(dir, out)?);
     }
-    println!("all {} within {:e}", compared.len(), check::TOLERANCE);
-    Ok(())
+    let options = Options {
+        minutes: args.minutes,
+        devices: args.devices,
+        dir: args.out,
+    };
+    Ok(underfoot_bench::recover::run(&options, &program()?, out)?)
 }

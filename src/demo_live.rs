@@ -3,19 +3,16 @@
 //! exported into the raw layout beside the simulated ones.
 
 use std::fmt::Write as _;
-use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use anyhow::{Context, Result, anyhow};
-use tokio::sync::watch;
-use underfoot_acquisition::SessionConfig;
+use anyhow::{Context, Result};
+use underfoot_acquisition::config::{DeviceKind, SubjectConfig};
 use underfoot_acquisition::export::{ExportOptions, ExportSummary, export_take};
+use underfoot_acquisition::loopback::{self, LoopbackSession, Sender, TakeLimits};
 use underfoot_acquisition::manifest::TakeEntry;
-use underfoot_acquisition::recorder::Recorder;
-use underfoot_acquisition::status::LiveStatus;
+use underfoot_sim::stream::opengo::rows_skipped;
 use underfoot_sim::stream::{MvnEmitterConfig, OpenGoEmitterConfig, emit_mvn, emit_opengo};
 use underfoot_sim::{Activity, SimSubject, Take, TakeConfig};
 
@@ -29,10 +26,6 @@ pub struct LiveTake {
     pub jumps_confirmed: usize,
     /// Time stamps the simulated app skipped (never sent, counted as lost).
     pub skipped_by_app: u64,
-}
-
-fn free_port() -> Result<u16> {
-    Ok(UdpSocket::bind("127.0.0.1:0")?.local_addr()?.port())
 }
 
 /// The first `walk_<k>` the subject does not have yet in `raw`.
@@ -65,128 +58,91 @@ pub fn record(
         &TakeConfig::new(Activity::Walk, seconds),
         seed,
     ));
-    let (suit_port, insole_port) = (free_port()?, free_port()?);
     let s = &subject.subject;
-    // The subject's optional keys, only those known (the config refuses an
-    // empty sex).
-    let known: String = [
-        s.sex.map(|x| format!("sex = \"{}\"\n", x.code())),
-        s.age_years.map(|a| format!("age_years = {a}\n")),
-        s.arm_span_cm.map(|a| format!("arm_span_cm = {a}\n")),
-    ]
-    .into_iter()
-    .flatten()
-    .collect();
-    let text = format!(
-        r#"# The demo's live take: the simulator's suit and insoles on loopback.
-[subject]
-id = "{}"
-weight_kg = {}
-height_m = {}
-shoe_length_cm = {}
-insole_size = {}
-{known}
-[output]
-dir = "{}"
-flush_ms = 250
-
-[[device]]
-name = "suit"
-kind = "mvn"
-transport = "udp"
-port = {suit_port}
-address = "127.0.0.1"
-
-[[device]]
-name = "insoles"
-kind = "opengo"
-port = {insole_port}
-address = "127.0.0.1"
-"#,
-        s.id,
-        s.weight_kg,
-        s.height_cm / 100.0,
-        s.shoe_length_cm,
-        s.insole_size,
-        session.display()
-    );
-    let cfg = SessionConfig::parse(&text, "the demo's live session")?;
-    let mut rec = Recorder::open(cfg, text)?;
-    let stop = Arc::new(AtomicBool::new(false));
-    let (stop_tx, stop_rx) = watch::channel(false);
-    let (status_tx, status_rx) = watch::channel(LiveStatus::idle("demo"));
-    // Both emitters start together, as devices streaming one take; the take
-    // ends half a second after the last datagram.
-    let emitters = {
-        let (take, stop) = (take.clone(), stop.clone());
-        std::thread::spawn(move || -> Result<(u64, u64)> {
-            std::thread::sleep(Duration::from_millis(500));
-            let to = |p: u16| -> SocketAddr { SocketAddr::from(([127, 0, 0, 1], p)) };
-            let (t2, s2) = (take.clone(), stop.clone());
-            let insoles = std::thread::spawn(move || {
-                emit_opengo(&t2, &OpenGoEmitterConfig::new(to(insole_port)), &s2)
-            });
-            let suit = emit_mvn(&take, &MvnEmitterConfig::new(to(suit_port)), &stop)?;
-            let insoles = insoles
-                .join()
-                .map_err(|_| anyhow!("the insole emitter panicked"))??;
-            std::thread::sleep(Duration::from_millis(500));
-            let _ = stop_tx.send(true);
-            Ok((suit.datagrams, insoles.datagrams))
-        })
+    let devices = [
+        ("suit".to_string(), DeviceKind::Mvn),
+        ("insoles".to_string(), DeviceKind::OpenGo),
+    ];
+    let mut rec = LoopbackSession::bind(
+        SubjectConfig::from_subject(s),
+        session.clone(),
+        &devices,
+        "The demo's live take: the simulator's suit and insoles on loopback.",
+    )?
+    .open()?;
+    // The take ends half a second after the last datagram.
+    let limits = TakeLimits {
+        tail: Duration::from_millis(500),
+        limit: Duration::from_secs_f64(take.duration_s() + 30.0),
     };
-    let limit = Duration::from_secs_f64(take.duration_s() + 30.0);
     let rt = crate::listen::runtime()?;
-    let (outcome, _) = rt.block_on(rec.record_take(&name, Some(limit), stop_rx, status_tx))?;
-    stop.store(true, Ordering::Relaxed);
-    let (suit_sent, insoles_sent) = emitters
-        .join()
-        .map_err(|_| anyhow!("the emitters panicked"))??;
+    let recorded = rt.block_on(loopback::record(&mut rec, &name, senders(&take), limits))?;
+    let outcome = recorded.outcome;
     if let Some(e) = outcome.error {
         return Err(e).context("recording the live take");
     }
-    let export = export_take(&session, &name, raw, &ExportOptions::default())?;
-    // The simulator's truth of the take, for the sync table's error column.
-    let files = underfoot_sim::truth::FilesTruth {
-        mvnx: format!("{}/xsens.mvnx/{name}.mvnx", s.id),
-        opengo: format!("{}/moticon.txt/{name}.txt", s.id),
-        frames: String::new(),
-    };
-    let truth_path = raw.join(&s.id).join("truth").join(format!("{name}.json"));
-    std::fs::create_dir_all(truth_path.parent().expect("has a folder"))?;
-    std::fs::write(&truth_path, serde_json::to_vec_pretty(&take.truth(files))?)?;
-    let logged = |d: &str| {
-        outcome
-            .entry
-            .devices
+    for device in ["suit", "insoles"] {
+        let sent = recorded
+            .sent
             .iter()
-            .find(|x| x.name == d)
-            .map_or(0, |x| x.raw_records)
-    };
-    anyhow::ensure!(
-        logged("suit") == suit_sent && logged("insoles") == insoles_sent,
-        "the live take logged {} of {suit_sent} suit and {} of {insoles_sent} insole datagrams",
-        logged("suit"),
-        logged("insoles")
-    );
-    let jumps_confirmed = status_rx.borrow().jumps_confirmed.len();
-    // The simulated app skips a time stamp now and then, as the real one does.
-    let export_truth = take.opengo();
-    let skipped_by_app = match (export_truth.time_s.first(), export_truth.time_s.last()) {
-        (Some(a), Some(b)) => {
-            (((b - a) * 100.0).round() as u64 + 1).saturating_sub(export_truth.rows() as u64)
-        }
-        _ => 0,
-    };
+            .find(|(n, _)| n == device)
+            .map_or(0, |x| x.1);
+        let d = outcome.entry.devices.iter().find(|x| x.name == device);
+        let logged = d.map_or(0, |x| x.raw_records);
+        anyhow::ensure!(
+            logged == sent,
+            "the live take logged {logged} of {sent} {device} datagrams"
+        );
+    }
+    let export = export_take(&session, &name, raw, &ExportOptions::default())?;
+    write_truth(raw, &s.id, &name, &take)?;
     Ok(LiveTake {
         entry: outcome.entry,
         export,
         session,
         bytes: outcome.bytes,
         latency_p99_ms: outcome.latency.quantile(0.99),
-        jumps_confirmed,
-        skipped_by_app,
+        jumps_confirmed: recorded.status.jumps_confirmed.len(),
+        // The simulated app skips a time stamp now and then, as the real one does.
+        skipped_by_app: rows_skipped(&take.opengo(), None),
     })
+}
+
+/// The simulator's suit and insoles streaming `take`, each returning the
+/// datagrams it sent.
+fn senders(take: &Arc<Take>) -> Vec<Sender<u64>> {
+    let (suit, insoles) = (take.clone(), take.clone());
+    vec![
+        Sender {
+            device: "suit".into(),
+            send: Box::new(move |to, stop| {
+                emit_mvn(&suit, &MvnEmitterConfig::new(to), &stop)
+                    .map(|r| r.datagrams)
+                    .map_err(|e| e.to_string())
+            }),
+        },
+        Sender {
+            device: "insoles".into(),
+            send: Box::new(move |to, stop| {
+                emit_opengo(&insoles, &OpenGoEmitterConfig::new(to), &stop)
+                    .map(|r| r.datagrams)
+                    .map_err(|e| e.to_string())
+            }),
+        },
+    ]
+}
+
+/// The simulator's truth of the take, for the sync table's error column.
+fn write_truth(raw: &Path, subject: &str, name: &str, take: &Take) -> Result<()> {
+    let files = underfoot_sim::truth::FilesTruth {
+        mvnx: format!("{subject}/xsens.mvnx/{name}.mvnx"),
+        opengo: format!("{subject}/moticon.txt/{name}.txt"),
+        frames: String::new(),
+    };
+    let truth_path = raw.join(subject).join("truth").join(format!("{name}.json"));
+    std::fs::create_dir_all(truth_path.parent().expect("has a folder"))?;
+    std::fs::write(&truth_path, serde_json::to_vec_pretty(&take.truth(files))?)?;
+    Ok(())
 }
 
 /// The report's section on the live take: how it was recorded and what was lost.

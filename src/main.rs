@@ -6,11 +6,9 @@
 
 mod allocator;
 mod bench;
-mod bench_all;
 mod ble;
 mod build;
 mod cleanup;
-mod cleanup_bench;
 mod demo;
 mod demo_cleanup;
 mod demo_live;
@@ -20,16 +18,13 @@ mod import_torch;
 mod infer;
 mod inspect;
 mod listen;
-mod live_bench;
 mod record;
-mod record_bench;
 mod seconds;
 mod sim;
 mod split;
 mod stats;
 mod stream;
 mod sync;
-mod sync_bench;
 mod train;
 mod validate;
 mod written;

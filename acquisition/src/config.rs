@@ -382,6 +382,21 @@ impl SessionConfig {
 }
 
 impl SubjectConfig {
+    /// The `[subject]` table of a `subjects.csv` row: the inverse of
+    /// [`SubjectConfig::to_subject`] (a simulated subject's config).
+    pub fn from_subject(s: &Subject) -> SubjectConfig {
+        SubjectConfig {
+            id: s.id.clone(),
+            weight_kg: s.weight_kg,
+            height_m: s.height_cm / 100.0,
+            shoe_length_cm: s.shoe_length_cm,
+            insole_size: s.insole_size,
+            sex: s.sex.map(|x| x.code().to_string()),
+            age_years: s.age_years,
+            arm_span_cm: s.arm_span_cm,
+        }
+    }
+
     /// The `subjects.csv` row of this `[subject]` table (what the export of a
     /// take reads back from the manifest). Sex, age and arm span stay unknown
     /// where the table leaves them out; an error only for a value that is
@@ -413,6 +428,24 @@ impl SubjectConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_subject_table_reads_back_as_the_subject_it_was_made_of() {
+        let subject = Subject {
+            id: "S7".into(),
+            sex: Some(Sex::Male),
+            age_years: Some(31),
+            height_cm: 175.0,
+            shoe_length_cm: 28.5,
+            arm_span_cm: None,
+            weight_kg: 80.5,
+            insole_size: 6,
+        };
+        let table = SubjectConfig::from_subject(&subject);
+        assert_eq!(table.height_m, 1.75);
+        assert_eq!(table.sex.as_deref(), Some("M"));
+        assert_eq!(table.to_subject().unwrap(), subject);
+    }
 
     const MINIMAL: &str = r#"
 [subject]

@@ -82,6 +82,30 @@ pub fn export_row(export: &OpenGoExport, j: usize) -> UdpSample {
     s
 }
 
+/// The rows an emitter sends of `export`: those of its first `seconds` of
+/// time stamps (all for `None`).
+fn rows_sent(export: &OpenGoExport, seconds: Option<f64>) -> usize {
+    let t0 = export.time_s.first().copied().unwrap_or(0.0);
+    match seconds {
+        Some(s) => export.time_s.iter().take_while(|t| **t - t0 < s).count(),
+        None => export.rows(),
+    }
+}
+
+/// The time stamps of the app's 100 Hz grid that it skipped, as the real
+/// app now and then does, among the rows an emitter with `seconds` sends:
+/// never sent, a receiver counts them as lost.
+pub fn rows_skipped(export: &OpenGoExport, seconds: Option<f64>) -> u64 {
+    let rows = rows_sent(export, seconds);
+    match (export.time_s.first(), rows.checked_sub(1)) {
+        (Some(first), Some(last)) => {
+            let grid = ((export.time_s[last] - first) * 100.0).round() as u64 + 1;
+            grid.saturating_sub(rows as u64)
+        }
+        _ => 0,
+    }
+}
+
 /// Sends the take's insole rows at the pace of their time column.
 /// Blocking: run it on a thread of its own.
 pub fn emit_opengo(
@@ -90,11 +114,7 @@ pub fn emit_opengo(
     stop: &AtomicBool,
 ) -> io::Result<EmitterReport> {
     let export = take.opengo();
-    let t0 = export.time_s.first().copied().unwrap_or(0.0);
-    let rows = match cfg.seconds {
-        Some(s) => export.time_s.iter().take_while(|t| **t - t0 < s).count(),
-        None => export.rows(),
-    };
+    let rows = rows_sent(&export, cfg.seconds);
     let mut sinks = (0..cfg.senders.max(1))
         .map(|_| Sink::open(cfg.to, Transport::Udp))
         .collect::<io::Result<Vec<_>>>()?;
@@ -151,4 +171,37 @@ pub fn emit_opengo(
     }
     report.wall_s = pace.start().elapsed().as_secs_f64();
     Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A simulated take's export with the time column given (all that the
+    /// counts read).
+    fn export(time_s: Vec<f64>) -> OpenGoExport {
+        let subject = &crate::session::session_subjects(1, 1)[0];
+        let take = Take::new(
+            subject,
+            "t",
+            &crate::take::TakeConfig::new(crate::Activity::Idle, 1.0),
+            1,
+        );
+        OpenGoExport {
+            time_s,
+            ..take.opengo()
+        }
+    }
+
+    #[test]
+    fn a_skipped_time_stamp_is_counted_within_the_rows_sent() {
+        // 0.00 .. 0.08 s without 0.02, 0.04 and 0.07: three skipped.
+        let e = export(vec![0.0, 0.01, 0.03, 0.05, 0.06, 0.08]);
+        assert_eq!(rows_skipped(&e, None), 3);
+        // The first 0.05 s send 0.00, 0.01, 0.03: 0.02 skipped.
+        assert_eq!(rows_sent(&e, Some(0.05)), 3);
+        assert_eq!(rows_skipped(&e, Some(0.05)), 1);
+        assert_eq!(rows_skipped(&export(Vec::new()), None), 0);
+        assert_eq!(rows_skipped(&export(vec![0.0, 0.01, 0.02]), None), 0);
+    }
 }

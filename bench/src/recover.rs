@@ -3,17 +3,19 @@
 //! own raw-log writer (its chunk size and 250 ms flush period), the writer is
 //! then dropped without finishing as a crash would drop it and the file is
 //! torn inside its last chunk, and `underfoot recover`'s code rebuilds it.
-//! Scanning and recovering each run in a child process of this program, so
-//! that each one's peak resident memory (the kernel's high-water mark,
-//! `VmHWM`) is its own and not the synthesis's.
+//! Scanning and recovering each run in a child process of the program
+//! (`underfoot bench recover --child-scan FILE` and `--child-recover DIR`,
+//! which call [`child_scan`] and [`child_recover`]), so that each one's peak
+//! resident memory (the kernel's high-water mark, `VmHWM`) is its own and
+//! not the synthesis's.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
 
-use anyhow::{Context, Result, bail, ensure};
 use serde::{Deserialize, Serialize};
 use underfoot_acquisition::SessionConfig;
 use underfoot_acquisition::config::{Compression, DeviceKind};
@@ -22,25 +24,19 @@ use underfoot_acquisition::rawlog::{LogOptions, RawLog, Times, scan};
 use underfoot_acquisition::recover::recover_session;
 use underfoot_acquisition::samples::channel_spec;
 
-#[derive(clap::Args)]
-pub struct Args {
+use crate::error::{BenchError, check};
+use crate::usage::status_kb;
+
+/// The take to tear and recover.
+pub struct Options {
     /// Minutes of recording in the take.
-    #[arg(long, default_value_t = 60.0)]
-    minutes: f64,
+    pub minutes: f64,
     /// Devices: a third MVN suits at 60 Hz, a third OpenGo insole pairs at
     /// 100 Hz, a third Xbus trackers at 100 Hz.
-    #[arg(long, default_value_t = 60)]
-    devices: usize,
-    /// Folder to write the session into (a temporary folder by default,
+    pub devices: usize,
+    /// Folder to write the session into (a temporary folder when `None`,
     /// removed after); it needs about twice the take's size.
-    #[arg(long)]
-    out: Option<PathBuf>,
-    /// (Internal) scan this raw log and print what it took, as JSON.
-    #[arg(long, hide = true)]
-    child_scan: Option<PathBuf>,
-    /// (Internal) recover this session and print what it took, as JSON.
-    #[arg(long, hide = true)]
-    child_recover: Option<PathBuf>,
+    pub dir: Option<PathBuf>,
 }
 
 /// What a child measured.
@@ -56,31 +52,41 @@ struct Measured {
     peak_rss_kb: Option<u64>,
 }
 
-pub fn run(args: Args) -> Result<()> {
-    if let Some(path) = &args.child_scan {
-        return child(|| {
-            let s = scan(path, |_| {})?;
-            Ok((s.messages, s.chunks, s.readable_bytes, s.file_bytes))
-        });
-    }
-    if let Some(dir) = &args.child_recover {
-        return child(|| {
-            let done = recover_session(dir, None)?;
-            let [t] = &done.recovered[..] else {
-                bail!("{}: expected one interrupted take", dir.display());
-            };
-            let s = &t.recovery.scan;
-            Ok((s.messages, s.chunks, s.readable_bytes, s.file_bytes))
-        });
-    }
-    ensure!(
-        args.minutes > 0.0 && args.devices > 0,
-        "--minutes and --devices must be positive"
-    );
+/// Scans the raw log at `path` and writes what it took as one JSON line
+/// (the child process's step).
+pub fn child_scan(path: &Path, out: &mut dyn Write) -> Result<(), BenchError> {
+    child(out, || {
+        let s = scan(path, |_| {})?;
+        Ok((s.messages, s.chunks, s.readable_bytes, s.file_bytes))
+    })
+}
+
+/// Recovers the session in `dir` and writes what it took as one JSON line
+/// (the child process's step).
+pub fn child_recover(dir: &Path, out: &mut dyn Write) -> Result<(), BenchError> {
+    child(out, || {
+        let done = recover_session(dir, None)?;
+        let [t] = &done.recovered[..] else {
+            return Err(BenchError::Check(format!(
+                "{}: expected one interrupted take",
+                dir.display()
+            )));
+        };
+        let s = &t.recovery.scan;
+        Ok((s.messages, s.chunks, s.readable_bytes, s.file_bytes))
+    })
+}
+
+/// Writes the torn take, then has `program` (underfoot) scan and recover it
+/// in child processes.
+pub fn run(args: &Options, program: &Path, out: &mut dyn Write) -> Result<(), BenchError> {
+    check(args.minutes > 0.0 && args.devices > 0, || {
+        "--minutes and --devices must be positive".into()
+    })?;
     let tmp;
-    let dir = match &args.out {
+    let dir = match &args.dir {
         Some(d) => {
-            std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
+            std::fs::create_dir_all(d).map_err(BenchError::file(d))?;
             d.clone()
         }
         None => {
@@ -89,21 +95,22 @@ pub fn run(args: Args) -> Result<()> {
         }
     };
     let file = dir.join("t1.mcap");
-    ensure!(
-        !file.exists(),
-        "{} exists: give an empty folder",
-        file.display()
-    );
+    check(!file.exists(), || {
+        format!("{} exists: give an empty folder", file.display())
+    })?;
     let w = write_crashed_take(&dir, &file, args.minutes, args.devices)?;
-    let torn = std::fs::metadata(&file)?.len();
-    let exe = std::env::current_exe().context("finding this program")?;
-    let scanned = spawn(&exe, "--child-scan", &file)?;
-    let recovered = spawn(&exe, "--child-recover", &dir)?;
-    ensure!(
+    let torn = std::fs::metadata(&file)
+        .map_err(BenchError::file(&file))?
+        .len();
+    let scanned = spawn(program, "--child-scan", &file)?;
+    let recovered = spawn(program, "--child-recover", &dir)?;
+    check(
         scanned.messages == recovered.messages && scanned.chunks == recovered.chunks,
-        "the scan and the recovery disagree"
-    );
-    let recovered_bytes = std::fs::metadata(&file)?.len();
+        || "the scan and the recovery disagree".to_string(),
+    )?;
+    let recovered_bytes = std::fs::metadata(&file)
+        .map_err(BenchError::file(&file))?
+        .len();
 
     let gb = |b: u64| b as f64 / 1e9;
     let mb_kb = |kb: Option<u64>| {
@@ -111,11 +118,13 @@ pub fn run(args: Args) -> Result<()> {
             format!("{:.1} MB", k as f64 / 1024.0)
         })
     };
-    println!(
+    writeln!(
+        out,
         "a {}-minute take of {} devices ({}) torn by a crash inside its last chunk:",
         args.minutes, args.devices, w.mix
-    );
-    println!(
+    )?;
+    writeln!(
+        out,
         "  written: {:.2} GB, {} messages (raw + JSON samples, zstd, {} MB chunks flushed every {} ms: {:.0} MB per minute of recording) in {:.0} s; {:.2} GB left on disk after the crash",
         gb(w.bytes),
         w.messages,
@@ -124,7 +133,7 @@ pub fn run(args: Args) -> Result<()> {
         w.bytes as f64 / 1e6 / args.minutes,
         w.seconds,
         gb(torn),
-    );
+    )?;
     let line = |what: &str, m: &Measured| {
         format!(
             "  {what}: {} messages in {} chunks, {} of {} bytes readable, in {:.1} s ({:.0} MB/s of the torn file); peak RSS {} (at its start {}; the file is {:.2} GB)",
@@ -139,21 +148,26 @@ pub fn run(args: Args) -> Result<()> {
             gb(m.file_bytes),
         )
     };
-    println!("{}", line("scan", &scanned));
-    println!("{}", line("recover", &recovered));
-    println!(
+    writeln!(out, "{}", line("scan", &scanned))?;
+    writeln!(out, "{}", line("recover", &recovered))?;
+    writeln!(
+        out,
         "  recovered file: {:.2} GB, complete; kept {:.2} % of the messages written",
         gb(recovered_bytes),
         100.0 * recovered.messages as f64 / w.messages as f64
-    );
-    println!(
+    )?;
+    writeln!(
+        out,
         "  peak RSS is the kernel's high-water mark (VmHWM) of a child process that runs only that step (`underfoot recover`'s code), program and libraries included"
-    );
+    )?;
     Ok(())
 }
 
 /// Runs a step in this (child) process and prints its [`Measured`].
-fn child(step: impl FnOnce() -> Result<(u64, u64, u64, u64)>) -> Result<()> {
+fn child(
+    out: &mut dyn Write,
+    step: impl FnOnce() -> Result<(u64, u64, u64, u64), BenchError>,
+) -> Result<(), BenchError> {
     let rss_start_kb = status_kb("VmRSS:");
     let t = Instant::now();
     let (messages, chunks, readable_bytes, file_bytes) = step()?;
@@ -166,33 +180,32 @@ fn child(step: impl FnOnce() -> Result<(u64, u64, u64, u64)>) -> Result<()> {
         rss_start_kb,
         peak_rss_kb: status_kb("VmHWM:"),
     };
-    println!("{}", serde_json::to_string(&m)?);
+    writeln!(out, "{}", serde_json::to_string(&m)?)?;
     Ok(())
 }
 
-/// A field of /proc/self/status in kB (Linux).
-fn status_kb(field: &str) -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = s.lines().find(|l| l.starts_with(field))?;
-    line.split_whitespace().nth(1)?.parse().ok()
-}
-
-fn spawn(exe: &Path, flag: &str, path: &Path) -> Result<Measured> {
+fn spawn(exe: &Path, flag: &str, path: &Path) -> Result<Measured, BenchError> {
+    let command = format!("{} bench recover {flag} {}", exe.display(), path.display());
     let o = Command::new(exe)
         .args(["bench", "recover", flag])
         .arg(path)
         .output()
-        .with_context(|| format!("running {} bench recover {flag}", exe.display()))?;
-    ensure!(
-        o.status.success(),
-        "bench recover {flag} {}: {}\n{}",
-        path.display(),
-        o.status,
-        String::from_utf8_lossy(&o.stderr)
-    );
+        .map_err(|e| BenchError::Child {
+            command: command.clone(),
+            what: format!("cannot run it: {e}"),
+        })?;
+    if !o.status.success() {
+        return Err(BenchError::Child {
+            command,
+            what: format!("{}\n{}", o.status, String::from_utf8_lossy(&o.stderr)),
+        });
+    }
     let out = String::from_utf8_lossy(&o.stdout);
     let last = out.lines().last().unwrap_or_default();
-    serde_json::from_str(last).with_context(|| format!("reading the child's figures from `{last}`"))
+    serde_json::from_str(last).map_err(|e| BenchError::Child {
+        command,
+        what: format!("its figures `{last}` do not read: {e}"),
+    })
 }
 
 /// One device's messages: templates of the sizes the real ones have, whose
@@ -347,7 +360,12 @@ struct Written {
 
 /// Writes the session: its manifest (the take marked `recording`, as a crash
 /// leaves it) and the take, flushed every period, then torn.
-fn write_crashed_take(dir: &Path, file: &Path, minutes: f64, devices: usize) -> Result<Written> {
+fn write_crashed_take(
+    dir: &Path,
+    file: &Path,
+    minutes: f64,
+    devices: usize,
+) -> Result<Written, BenchError> {
     let kinds = [DeviceKind::Mvn, DeviceKind::OpenGo, DeviceKind::Xbus];
     let mut toml = String::from(
         "[subject]\nid = \"S1\"\nweight_kg = 70\nheight_m = 1.75\nshoe_length_cm = 27\ninsole_size = 42\n\n[output]\ndir = \".\"\nflush_ms = 250\n\n",

@@ -1,14 +1,15 @@
 //! `underfoot bench all`: every benchmark at its defaults, one after another,
-//! each in a child process of this program (so that one's threads and memory
+//! each in a child process of the program (so that one's threads and memory
 //! do not colour the next), and with `--markdown`, their output as
 //! BENCHMARKS.md with the commit, the machine and the date: the one place the
 //! project's measured figures live.
 
 use std::fmt::Write as _;
+use std::io::Write;
 use std::path::Path;
 use std::process::Command;
 
-use anyhow::{Context, Result};
+use crate::error::{BenchError, check};
 
 /// A benchmark: its subcommand, and the arguments of `--quick` (sizes that
 /// only show that it runs).
@@ -83,9 +84,9 @@ fn machine() -> String {
     )
 }
 
-/// With `pytorch`, `bench models` also times PyTorch with that interpreter.
-pub fn run(markdown: Option<&Path>, quick: bool, pytorch: Option<&Path>) -> Result<()> {
-    let exe = std::env::current_exe().context("finding this program")?;
+/// BENCHMARKS.md's header: the commit, the date, the machine, the command
+/// and the build.
+fn header(quick: bool, pytorch: bool) -> String {
     let commit = git(&["rev-parse", "--short=12", "HEAD"]).unwrap_or_else(|| "unknown".into());
     let dirty =
         git(&["status", "--porcelain", "--untracked-files=no"]).is_some_and(|s| !s.is_empty());
@@ -113,11 +114,7 @@ pub fn run(markdown: Option<&Path>, quick: bool, pytorch: Option<&Path>) -> Resu
         md,
         "- command: `underfoot bench all{}{}`",
         if quick { " --quick" } else { "" },
-        if pytorch.is_some() {
-            " --pytorch PYTHON"
-        } else {
-            ""
-        }
+        if pytorch { " --pytorch PYTHON" } else { "" }
     );
     let _ = writeln!(
         md,
@@ -133,6 +130,23 @@ pub fn run(markdown: Option<&Path>, quick: bool, pytorch: Option<&Path>) -> Resu
             "- sizes: `--quick` (a check that every benchmark runs; not figures to report)\n",
         );
     }
+    md
+}
+
+/// Runs `underfoot bench NAME` of every bench with `program` (underfoot),
+/// each child's output copied to `out` as it ends, and with `markdown`,
+/// writes them there as BENCHMARKS.md; `log` gets which runs and what a
+/// failed one said. With `pytorch`, `bench models` also times PyTorch with
+/// that interpreter.
+pub fn run(
+    program: &Path,
+    markdown: Option<&Path>,
+    quick: bool,
+    pytorch: Option<&Path>,
+    out: &mut dyn Write,
+    log: &mut dyn Write,
+) -> Result<(), BenchError> {
+    let mut md = header(quick, pytorch.is_some());
     let mut failed = Vec::new();
     for (name, small) in BENCHES {
         let mut args: Vec<String> = if quick {
@@ -148,16 +162,19 @@ pub fn run(markdown: Option<&Path>, quick: bool, pytorch: Option<&Path>) -> Resu
             .chain(args.iter().cloned())
             .collect::<Vec<_>>()
             .join(" ");
-        eprintln!("running {shown}");
+        writeln!(log, "running {shown}")?;
         let started = std::time::Instant::now();
-        let o = Command::new(&exe)
+        let o = Command::new(program)
             .arg("bench")
             .arg(name)
             .args(&args)
             .output()
-            .with_context(|| format!("running {shown}"))?;
+            .map_err(|e| BenchError::Child {
+                command: shown.clone(),
+                what: format!("cannot run {}: {e}", program.display()),
+            })?;
         let stdout = String::from_utf8_lossy(&o.stdout);
-        print!("{stdout}");
+        write!(out, "{stdout}")?;
         let _ = write!(
             md,
             "\n## {name}\n\n`{shown}` ({:.0} s)\n\n```text\n{}",
@@ -171,14 +188,15 @@ pub fn run(markdown: Option<&Path>, quick: bool, pytorch: Option<&Path>) -> Resu
         if !o.status.success() {
             let stderr = String::from_utf8_lossy(&o.stderr);
             let _ = write!(md, "\nFailed ({}):\n\n```text\n{stderr}\n```\n", o.status);
-            eprint!("{stderr}");
+            write!(log, "{stderr}")?;
             failed.push(name);
         }
     }
     if let Some(path) = markdown {
-        std::fs::write(path, &md).with_context(|| format!("writing {}", path.display()))?;
-        println!("wrote {}", path.display());
+        std::fs::write(path, &md).map_err(BenchError::file(path))?;
+        writeln!(out, "wrote {}", path.display())?;
     }
-    anyhow::ensure!(failed.is_empty(), "failed: {}", failed.join(", "));
-    Ok(())
+    check(failed.is_empty(), || {
+        format!("failed: {}", failed.join(", "))
+    })
 }

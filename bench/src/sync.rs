@@ -2,13 +2,15 @@
 //! model class, and its speed.
 
 use std::collections::BTreeMap;
+use std::io::Write;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
 use underfoot_drivers::Side;
 use underfoot_sim::session::session_subjects;
 use underfoot_sim::{Activity, ClockErrors, SensorModels, Take, TakeConfig};
 use underfoot_sync::{InsoleTrack, MotionTrack, SyncOptions, SyncResult, read_take, sync_take};
+
+use crate::error::BenchError;
 
 const ACTIVITIES: [Activity; 8] = [
     Activity::Walk,
@@ -27,7 +29,7 @@ pub fn simulate_and_sync(
     seconds: f64,
     seed: u64,
     sensors: SensorModels,
-) -> Result<(Take, MotionTrack, [InsoleTrack; 2], SyncResult)> {
+) -> Result<(Take, MotionTrack, [InsoleTrack; 2], SyncResult), BenchError> {
     let subject = &session_subjects(4, seed / 7)[(seed % 4) as usize];
     let config = TakeConfig {
         sensors,
@@ -49,7 +51,10 @@ pub fn simulate_and_sync(
         [&insoles[0], &insoles[1]],
         &options,
     )
-    .with_context(|| format!("seed {seed} ({activity}, {sensors} sensor model)"))?;
+    .map_err(|source| BenchError::SyncOf {
+        take: format!("seed {seed} ({activity}, {sensors} sensor model)"),
+        source: Box::new(source),
+    })?;
     Ok((take, motion, insoles, result))
 }
 
@@ -67,12 +72,8 @@ pub fn timing_errors(take: &Take, r: &SyncResult) -> [[f64; 3]; 2] {
     clock_errors(take, r).map(|e| e.timing_ms)
 }
 
-fn stats(mut v: Vec<f64>) -> (f64, f64, f64) {
-    if v.is_empty() {
-        return (f64::NAN, f64::NAN, f64::NAN);
-    }
-    v.sort_by(f64::total_cmp);
-    let at = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+fn stats(v: Vec<f64>) -> (f64, f64, f64) {
+    let at = |p| underfoot_drivers::quantile::quantile(&v, p).unwrap_or(f64::NAN);
     (at(0.5), at(0.95), at(1.0))
 }
 
@@ -89,7 +90,16 @@ struct Outcome {
     causal_s: f64,
 }
 
-pub fn run(seeds: u64, seconds: f64, long_takes: u64, sensors: SensorModels) -> Result<()> {
+/// The sync's timing errors over `seeds` takes of `seconds` of activity, per
+/// sensor-model class, its drift errors and speed over `long_takes` takes
+/// of 60 s.
+pub fn run(
+    seeds: u64,
+    seconds: f64,
+    long_takes: u64,
+    sensors: SensorModels,
+    out: &mut dyn Write,
+) -> Result<(), BenchError> {
     let mut table: [[Vec<f64>; 3]; 2] = Default::default();
     let mut outcomes = Vec::new();
     for seed in 0..seeds {
@@ -117,21 +127,26 @@ pub fn run(seeds: u64, seconds: f64, long_takes: u64, sensors: SensorModels) -> 
             causal_s: take.sensor.insoles[0].filter.causal_time_constant_s,
         });
     }
-    println!(
+    writeln!(
+        out,
         "sync timing |error| over {seeds} simulated takes ({seconds} s of activity each, {sensors} sensor models), ms:"
-    );
-    println!(
+    )?;
+    writeln!(
+        out,
         "  {:<13} {:>10} {:>10} {:>10} {:>10}",
         "insole", "event", "median", "95th pct", "max"
-    );
+    )?;
     for (side, name) in ["left", "right"].iter().enumerate() {
         for (k, event) in ["first jump", "last jump", "mid-take"].iter().enumerate() {
             let (m, p, x) = stats(table[side][k].clone());
-            println!("  {name:<13} {event:>10} {m:>10.3} {p:>10.3} {x:>10.3}");
+            writeln!(
+                out,
+                "  {name:<13} {event:>10} {m:>10.3} {p:>10.3} {x:>10.3}"
+            )?;
         }
     }
-    print_classes(&outcomes);
-    print_quality(&outcomes);
+    print_classes(&outcomes, out)?;
+    print_quality(&outcomes, out)?;
     let mut drift = Vec::new();
     let mut speed = f64::INFINITY;
     for seed in 0..long_takes {
@@ -155,45 +170,53 @@ pub fn run(seeds: u64, seconds: f64, long_takes: u64, sensors: SensorModels) -> 
     }
     if !drift.is_empty() {
         let (m, p, x) = stats(drift);
-        println!(
+        writeln!(
+            out,
             "drift |error| over {long_takes} takes with jumps about 70 s apart, ppm: median {m:.2}, 95th pct {p:.2}, max {x:.2}"
-        );
-        println!(
+        )?;
+        writeln!(
+            out,
             "speed: sync of a take with 60 s of activity (detection, matching, fit, resampling, trimming) in {:.1} ms (best of 3 runs on 3 takes, one thread)",
             speed * 1000.0
-        );
+        )?;
     }
     Ok(())
 }
 
 /// The error table per sensor-model class: each take's six |errors| pooled.
-fn print_classes(outcomes: &[Outcome]) {
+fn print_classes(outcomes: &[Outcome], out: &mut dyn Write) -> std::io::Result<()> {
     let mut by: BTreeMap<(&str, String), Vec<&Outcome>> = BTreeMap::new();
     for o in outcomes {
         for (what, class) in &o.classes {
             by.entry((what, class.clone())).or_default().push(o);
         }
     }
-    println!("per sensor-model class (|error| at both jumps and mid-take, both insoles), ms:");
-    println!(
+    writeln!(
+        out,
+        "per sensor-model class (|error| at both jumps and mid-take, both insoles), ms:"
+    )?;
+    writeln!(
+        out,
         "  {:<18} {:<22} {:>5} {:>8} {:>9} {:>8} {:>6}",
         "what", "class", "takes", "median", "95th pct", "max", "good"
-    );
+    )?;
     for ((what, class), list) in &by {
         let errors: Vec<f64> = list.iter().flat_map(|o| o.errors.iter().copied()).collect();
         let (m, p, x) = stats(errors);
         let good = list.iter().filter(|o| o.good).count();
-        println!(
+        writeln!(
+            out,
             "  {what:<18} {class:<22} {:>5} {m:>8.3} {p:>9.3} {x:>8.3} {:>6}",
             list.len(),
             format!("{good}/{}", list.len())
-        );
+        )?;
     }
+    Ok(())
 }
 
 /// Whether the report's quality predicts the error, the clock sources, and
 /// the IMU lag the sync measured against the causal filters drawn.
-fn print_quality(outcomes: &[Outcome]) {
+fn print_quality(outcomes: &[Outcome], out: &mut dyn Write) -> std::io::Result<()> {
     let good: Vec<f64> = outcomes
         .iter()
         .filter(|o| o.good)
@@ -209,28 +232,30 @@ fn print_quality(outcomes: &[Outcome]) {
         .filter(|c| *c)
         .count();
     let (_, p95_good, _) = stats(good);
-    println!(
+    writeln!(
+        out,
         "quality: {} of {} takes flagged good, their 95th pct |error| {p95_good:.3} ms; {} takes over 5 ms, {} of them flagged; |error| within the reported expected error for {covered} of {} insoles",
         outcomes.iter().filter(|o| o.good).count(),
         outcomes.len(),
         bad.len(),
         bad.iter().filter(|o| !o.good).count(),
         2 * outcomes.len()
-    );
+    )?;
     let mut sources: BTreeMap<&str, usize> = BTreeMap::new();
     for o in outcomes {
         for s in &o.sources {
             *sources.entry(s.as_str()).or_default() += 1;
         }
     }
-    println!(
+    writeln!(
+        out,
         "clock sources (per insole): {}",
         sources
             .iter()
             .map(|(k, v)| format!("{k} {v}"))
             .collect::<Vec<_>>()
             .join(", ")
-    );
+    )?;
     // The measured IMU lag against the drawn causal time constant.
     let pairs: Vec<(f64, f64)> = outcomes
         .iter()
@@ -250,9 +275,11 @@ fn print_quality(outcomes: &[Outcome]) {
         } else {
             String::new()
         };
-        println!(
+        writeln!(
+            out,
             "IMU lag behind the pressures, measured per insole: mean {my:.1} ms over {} insoles{slope}",
             pairs.len()
-        );
+        )?;
     }
+    Ok(())
 }

@@ -3,9 +3,9 @@
 //! architecture (freshly initialised unless a checkpoint is given: the cost
 //! does not depend on the weights).
 
-use std::path::PathBuf;
+use std::io::Write;
+use std::path::Path;
 
-use anyhow::{Context, Result};
 use underfoot_models::cleanup::{CleanupConfig, Motion, cleanup, psi_network};
 use underfoot_models::footskate::FootHeights;
 use underfoot_models::model::{ModelKind, Network, Trained, load_checkpoint};
@@ -13,6 +13,8 @@ use underfoot_models::{Backend, InputConvention};
 use underfoot_sim::activity::Activity;
 use underfoot_sim::session::session_subjects;
 use underfoot_sim::take::{Take, TakeConfig};
+
+use crate::error::BenchError;
 
 /// A simulated walk of `frames` at 100 Hz with a 1 cm, 4 Hz wobble of the
 /// whole body, so that there is footskate to clean.
@@ -52,22 +54,23 @@ fn wobbled_walk(frames: usize) -> (Motion, FootHeights) {
     )
 }
 
+/// Cleans a simulated walk of `frames` for `iterations`, best of `runs`, with
+/// Ψ from `checkpoint` (freshly initialised without one).
 pub fn run(
     frames: usize,
     iterations: usize,
     runs: usize,
-    checkpoint: Option<PathBuf>,
-) -> Result<()> {
+    checkpoint: Option<&Path>,
+    out: &mut dyn Write,
+) -> Result<(), BenchError> {
     let device = Backend::Flex.device().autodiff();
-    let trained = match &checkpoint {
-        Some(c) => {
-            load_checkpoint(c, &device)
-                .with_context(|| format!("loading {}", c.display()))?
-                .1
-        }
+    let trained = match checkpoint {
+        Some(c) => load_checkpoint(c, &device)?.1,
         None => Trained::Network(
             ModelKind::Vgrf,
-            Network::new(ModelKind::Vgrf, &device).expect("Ψ"),
+            // Only a thresholds kind has no network.
+            Network::new(ModelKind::Vgrf, &device)
+                .ok_or_else(|| BenchError::Check("Ψ (vGRF) has no network".into()))?,
             InputConvention::Raw,
         ),
     };
@@ -79,11 +82,11 @@ pub fn run(
     };
     let mut best = f64::INFINITY;
     for run in 0..runs.max(1) {
-        let out = cleanup(&net, convention, &motion, heights, None, &cfg, &device)?;
-        let r = &out.report;
+        let cleaned = cleanup(&net, convention, &motion, heights, None, &cfg, &device)?;
+        let r = &cleaned.report;
         best = best.min(r.seconds);
         // An untrained Ψ's contacts are arbitrary: its footskate figures mean nothing.
-        let skate = match &checkpoint {
+        let skate = match checkpoint {
             Some(_) => format!(
                 ", footskate {:.3} -> {:.3} m/s",
                 r.footskate_before_m_s.unwrap_or(f64::NAN),
@@ -91,17 +94,19 @@ pub fn run(
             ),
             None => String::new(),
         };
-        println!(
+        writeln!(
+            out,
             "run {}: {:.2} s ({:.1} ms per iteration, {} contact frames{skate})",
             run + 1,
             r.seconds,
             1000.0 * r.seconds / iterations.max(1) as f64,
             r.contact_frames,
-        );
+        )?;
     }
-    println!(
+    writeln!(
+        out,
         "cleanup of {frames} frames x {iterations} iterations (+ the 50-iteration smoothing): best {best:.2} s = {:.0} frame-iterations/s (the project's target: 10 s, a goal, not a measurement; the published PyTorch code is not run here)",
         (frames * iterations) as f64 / best
-    );
+    )?;
     Ok(())
 }

@@ -5,12 +5,12 @@
 
 use std::collections::HashMap;
 use std::hint::black_box;
-use std::net::SocketAddr;
+use std::io::Write;
+use std::net::{Ipv4Addr, SocketAddr};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
 use underfoot_drivers::mvn_stream::{
     Body, Datagram, Encoder, Header, Message, MessageType, MvnReceiver, QuatItem, Transport,
 };
@@ -18,17 +18,19 @@ use underfoot_drivers::opengo::{OpenGoReceiver, UdpLayout, UdpSample};
 use underfoot_drivers::{Counters, HostClock};
 use underfoot_sim::stream::opengo::export_row;
 use underfoot_sim::stream::{
-    MvnEmitterConfig, OpenGoEmitterConfig, SendLog, Sent, emit_mvn, emit_opengo,
+    EmitterReport, MvnEmitterConfig, OpenGoEmitterConfig, SendLog, Sent, emit_mvn, emit_opengo,
 };
 use underfoot_sim::{Activity, Take, TakeConfig};
 
-use crate::listen::runtime;
+use crate::error::{BenchError, check};
+use crate::runtime;
+use crate::usage::process_cpu_seconds as cpu_seconds;
 
-fn take(seconds: f64) -> Result<Take> {
+fn take(seconds: f64) -> Result<Take, BenchError> {
     let subject = underfoot_sim::session::session_subjects(1, 3)
         .into_iter()
         .next()
-        .context("no simulated subject")?;
+        .ok_or_else(|| BenchError::Check("no simulated subject".into()))?;
     Ok(Take::new(
         &subject,
         "bench",
@@ -52,7 +54,7 @@ fn rate(n: u64, mut f: impl FnMut() -> u64) -> f64 {
     n as f64 / best
 }
 
-fn parsing(n: u64) -> Result<()> {
+fn parsing(n: u64, out: &mut dyn Write) -> Result<(), BenchError> {
     let items: Vec<QuatItem> = (1..=23)
         .map(|id| QuatItem {
             segment_id: id,
@@ -80,12 +82,13 @@ fn parsing(n: u64) -> Result<()> {
             _ => 0,
         }
     });
-    println!(
+    writeln!(
+        out,
         "MXTP02 (760 B, 23 segments), one core: {:.2} M datagrams/s decoded in place ({:.0} MB/s), {:.2} M/s into owned samples",
         views / 1e6,
         views * dgram.len() as f64 / 1e6,
         owned / 1e6
-    );
+    )?;
     let take = take(10.0)?;
     let export = take.opengo();
     let layout = UdpLayout::all_channels();
@@ -98,20 +101,17 @@ fn parsing(n: u64) -> Result<()> {
             .expect("valid");
         s.left.total_force_n.to_bits() as u64
     });
-    println!(
+    writeln!(
+        out,
         "OpenGo text datagram ({} B, 51 values), one core: {:.2} M datagrams/s",
         text.len(),
         opengo / 1e6
-    );
+    )?;
     Ok(())
 }
 
 fn percentile(v: &mut [f64], p: f64) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    v[((v.len() - 1) as f64 * p).round() as usize]
+    underfoot_drivers::quantile::quantile(v, p).unwrap_or(f64::NAN)
 }
 
 /// What a receiver saw: its counters, and when each sample arrived.
@@ -122,7 +122,7 @@ struct Seen {
     arrivals: Vec<(f64, u64)>,
 }
 
-async fn receive_mvn(mut rx: MvnReceiver, done: Arc<AtomicBool>) -> Result<Seen> {
+async fn receive_mvn(mut rx: MvnReceiver, done: Arc<AtomicBool>) -> Result<Seen, BenchError> {
     let mut arrivals = Vec::new();
     loop {
         match tokio::time::timeout(std::time::Duration::from_millis(500), rx.next()).await {
@@ -160,7 +160,7 @@ async fn receive_opengo(
     mut rx: OpenGoReceiver,
     times: Arc<Vec<f64>>,
     done: Arc<AtomicBool>,
-) -> Result<Seen> {
+) -> Result<Seen, BenchError> {
     let mut arrivals = Vec::new();
     loop {
         match tokio::time::timeout(std::time::Duration::from_millis(500), rx.next()).await {
@@ -237,116 +237,169 @@ struct Protocol {
     latency: Latency,
 }
 
-fn receiving(suits: usize, pairs: usize, seconds: f64, json: bool) -> Result<()> {
+/// What the emitters sent and the receivers saw on loopback.
+struct Received {
+    mvn: Protocol,
+    opengo: Protocol,
+    cpu_percent: Option<f64>,
+    datagrams_per_s: f64,
+}
+
+fn receiving(
+    suits: usize,
+    pairs: usize,
+    seconds: f64,
+    json: bool,
+    out: &mut dyn Write,
+) -> Result<(), BenchError> {
     let take = Arc::new(take(seconds + 10.0)?);
-    let times = Arc::new(take.opengo().time_s.clone());
-    let any: SocketAddr = "127.0.0.1:0".parse()?;
-    runtime()?.block_on(async move {
-        // One monotonic origin for the receivers' stamps and the emitters'
-        // send instants.
-        let origin = Instant::now();
-        let clock = HostClock::starting_at(origin);
-        let (mvn_sends, og_sends) = (SendLog::new(origin), SendLog::new(origin));
-        let mvn_rx = MvnReceiver::bind(any, Transport::Udp, clock).await?;
-        let og_rx = OpenGoReceiver::bind(any, UdpLayout::all_channels(), 100.0, clock).await?;
-        let mut mcfg = MvnEmitterConfig::new(mvn_rx.local_addr());
-        mcfg.senders = suits;
-        mcfg.seconds = Some(seconds);
-        mcfg.sends = Some(mvn_sends.clone());
-        let mut ocfg = OpenGoEmitterConfig::new(og_rx.local_addr()?);
-        ocfg.senders = pairs;
-        ocfg.seconds = Some(seconds);
-        ocfg.sends = Some(og_sends.clone());
-        let done = Arc::new(AtomicBool::new(false));
-        let stop = Arc::new(AtomicBool::new(false));
-        let cpu0 = cpu_seconds();
-        let wall = Instant::now();
-        let (tm, to) = (take.clone(), take.clone());
-        let (sm, so) = (stop.clone(), stop.clone());
-        let mvn = std::thread::spawn(move || emit_mvn(&tm, &mcfg, &sm));
-        let og = std::thread::spawn(move || emit_opengo(&to, &ocfg, &so));
-        let rm = tokio::spawn(receive_mvn(mvn_rx, done.clone()));
-        let ro = tokio::spawn(receive_opengo(og_rx, times, done.clone()));
-        let mvn_report = tokio::task::spawn_blocking(move || mvn.join()).await?.map_err(|_| anyhow::anyhow!("MVN emitter panicked"))??;
-        let og_report = tokio::task::spawn_blocking(move || og.join()).await?.map_err(|_| anyhow::anyhow!("OpenGo emitter panicked"))??;
-        done.store(true, std::sync::atomic::Ordering::Relaxed);
-        let (m, o) = (rm.await??, ro.await??);
-        let wall_s = wall.elapsed().as_secs_f64() - 0.5;
-        let cpu = cpu_seconds().zip(cpu0).map(|(a, b)| a - b);
-        let expected_poses = mvn_report.samples * suits as u64;
-        let expected_rows = og_report.samples * pairs as u64;
-        let (lm, um) = latencies_ms(&m, &mvn_sends.take());
-        let (lo, uo) = latencies_ms(&o, &og_sends.take());
-        anyhow::ensure!(um + uo == 0, "{um} MVN and {uo} OpenGo arrivals match no datagram the emitters sent");
-        let protocol = |seen: &Seen, expected: u64, l: Vec<f64>| Protocol {
-            received: seen.arrivals.len(),
-            expected,
-            lost: seen.counters.lost,
-            malformed: seen.counters.malformed,
-            latency: latency(l),
-        };
-        let (pm, po) = (protocol(&m, expected_poses, lm), protocol(&o, expected_rows, lo));
-        let cpu_percent = cpu.map(|c| 100.0 * c / wall_s);
-        let datagrams_per_s = (mvn_report.datagrams + og_report.datagrams) as f64 / wall_s;
-        if json {
-            println!(
-                "{}",
-                serde_json::json!({
-                    "suits": suits,
-                    "pairs": pairs,
-                    "seconds": seconds,
-                    "mvn": pm,
-                    "opengo": po,
-                    "cpu_percent_of_one_core": cpu_percent,
-                    "datagrams_per_s": datagrams_per_s,
-                })
-            );
-        } else {
-            println!(
-                "{suits} suits at 240 Hz (MXTP02 + MXTP25) and {pairs} insole pairs at 100 Hz on loopback for {seconds:.0} s; latency from the emitter's write of each datagram to the receiver's stamp (one monotonic clock):"
-            );
-            for (name, p, what) in [("MVN:   ", &pm, "poses"), ("OpenGo:", &po, "samples")] {
-                println!(
-                    "  {name} {} of {} {what}, lost {}, malformed {}; latency p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms",
-                    p.received,
-                    p.expected,
-                    p.lost,
-                    p.malformed,
-                    p.latency.p50_ms,
-                    p.latency.p99_ms,
-                    p.latency.max_ms
-                );
-            }
-            if let Some(cpu) = cpu_percent {
-                println!(
-                    "  CPU (emitters and receivers together): {cpu:.0} % of one core ({datagrams_per_s:.0} datagrams/s)"
-                );
-            }
+    let r = runtime()?.block_on(receive(take, suits, pairs, seconds))?;
+    if json {
+        writeln!(
+            out,
+            "{}",
+            serde_json::json!({
+                "suits": suits,
+                "pairs": pairs,
+                "seconds": seconds,
+                "mvn": r.mvn,
+                "opengo": r.opengo,
+                "cpu_percent_of_one_core": r.cpu_percent,
+                "datagrams_per_s": r.datagrams_per_s,
+            })
+        )?;
+    } else {
+        writeln!(
+            out,
+            "{suits} suits at 240 Hz (MXTP02 + MXTP25) and {pairs} insole pairs at 100 Hz on loopback for {seconds:.0} s; latency from the emitter's write of each datagram to the receiver's stamp (one monotonic clock):"
+        )?;
+        for (name, p, what) in [
+            ("MVN:   ", &r.mvn, "poses"),
+            ("OpenGo:", &r.opengo, "samples"),
+        ] {
+            writeln!(
+                out,
+                "  {name} {} of {} {what}, lost {}, malformed {}; latency p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+                p.received,
+                p.expected,
+                p.lost,
+                p.malformed,
+                p.latency.p50_ms,
+                p.latency.p99_ms,
+                p.latency.max_ms
+            )?;
         }
-        anyhow::ensure!(
-            m.arrivals.len() as u64 == expected_poses && o.arrivals.len() as u64 == expected_rows,
-            "samples were lost on loopback"
-        );
-        Ok(())
+        if let Some(cpu) = r.cpu_percent {
+            writeln!(
+                out,
+                "  CPU (emitters and receivers together): {cpu:.0} % of one core ({:.0} datagrams/s)",
+                r.datagrams_per_s
+            )?;
+        }
+    }
+    check(
+        r.mvn.received as u64 == r.mvn.expected && r.opengo.received as u64 == r.opengo.expected,
+        || "samples were lost on loopback".into(),
+    )
+}
+
+/// An emitter thread's result, or why there is none.
+fn emitted(
+    joined: Result<std::thread::Result<std::io::Result<EmitterReport>>, tokio::task::JoinError>,
+    what: &str,
+) -> Result<EmitterReport, BenchError> {
+    match joined {
+        Ok(Ok(r)) => Ok(r?),
+        _ => Err(BenchError::Check(format!("the {what} emitter panicked"))),
+    }
+}
+
+/// A receiver task's result, or why there is none.
+fn seen(
+    joined: Result<Result<Seen, BenchError>, tokio::task::JoinError>,
+) -> Result<Seen, BenchError> {
+    joined.map_err(|e| BenchError::Check(format!("a receiver stopped: {e}")))?
+}
+
+async fn receive(
+    take: Arc<Take>,
+    suits: usize,
+    pairs: usize,
+    seconds: f64,
+) -> Result<Received, BenchError> {
+    let times = Arc::new(take.opengo().time_s.clone());
+    let any = SocketAddr::from((Ipv4Addr::LOCALHOST, 0));
+    // One monotonic origin for the receivers' stamps and the emitters'
+    // send instants.
+    let origin = Instant::now();
+    let clock = HostClock::starting_at(origin);
+    let (mvn_sends, og_sends) = (SendLog::new(origin), SendLog::new(origin));
+    let mvn_rx = MvnReceiver::bind(any, Transport::Udp, clock).await?;
+    let og_rx = OpenGoReceiver::bind(any, UdpLayout::all_channels(), 100.0, clock).await?;
+    let mut mcfg = MvnEmitterConfig::new(mvn_rx.local_addr());
+    mcfg.senders = suits;
+    mcfg.seconds = Some(seconds);
+    mcfg.sends = Some(mvn_sends.clone());
+    let mut ocfg = OpenGoEmitterConfig::new(og_rx.local_addr()?);
+    ocfg.senders = pairs;
+    ocfg.seconds = Some(seconds);
+    ocfg.sends = Some(og_sends.clone());
+    let done = Arc::new(AtomicBool::new(false));
+    let stop = Arc::new(AtomicBool::new(false));
+    let cpu0 = cpu_seconds();
+    let wall = Instant::now();
+    let (tm, to) = (take.clone(), take.clone());
+    let (sm, so) = (stop.clone(), stop.clone());
+    let mvn = std::thread::spawn(move || emit_mvn(&tm, &mcfg, &sm));
+    let og = std::thread::spawn(move || emit_opengo(&to, &ocfg, &so));
+    let rm = tokio::spawn(receive_mvn(mvn_rx, done.clone()));
+    let ro = tokio::spawn(receive_opengo(og_rx, times, done.clone()));
+    let mvn_report = emitted(tokio::task::spawn_blocking(move || mvn.join()).await, "MVN")?;
+    let og_report = emitted(
+        tokio::task::spawn_blocking(move || og.join()).await,
+        "OpenGo",
+    )?;
+    done.store(true, std::sync::atomic::Ordering::Relaxed);
+    let (m, o) = (seen(rm.await)?, seen(ro.await)?);
+    // The receivers wait half a second of silence before they end.
+    let wall_s = wall.elapsed().as_secs_f64() - 0.5;
+    let cpu = cpu_seconds().zip(cpu0).map(|(a, b)| a - b);
+    let (lm, um) = latencies_ms(&m, &mvn_sends.take());
+    let (lo, uo) = latencies_ms(&o, &og_sends.take());
+    check(um + uo == 0, || {
+        format!("{um} MVN and {uo} OpenGo arrivals match no datagram the emitters sent")
+    })?;
+    let protocol = |seen: &Seen, expected: u64, l: Vec<f64>| Protocol {
+        received: seen.arrivals.len(),
+        expected,
+        lost: seen.counters.lost,
+        malformed: seen.counters.malformed,
+        latency: latency(l),
+    };
+    Ok(Received {
+        mvn: protocol(&m, mvn_report.samples * suits as u64, lm),
+        opengo: protocol(&o, og_report.samples * pairs as u64, lo),
+        cpu_percent: cpu.map(|c| 100.0 * c / wall_s),
+        datagrams_per_s: (mvn_report.datagrams + og_report.datagrams) as f64 / wall_s,
     })
 }
 
-/// This process's user + system CPU seconds (Linux), from /proc/self/stat.
-fn cpu_seconds() -> Option<f64> {
-    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
-    let rest = stat.rsplit_once(')')?.1;
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
-    Some(ticks / 100.0)
-}
-
 /// With `json`, the loopback part only, as one JSON object.
-pub fn run(suits: usize, pairs: usize, seconds: f64, datagrams: u64, json: bool) -> Result<()> {
+/// Parsing `datagrams` of each protocol, then `suits` and `pairs` received
+/// on loopback for `seconds` (none for 0).
+pub fn run(
+    suits: usize,
+    pairs: usize,
+    seconds: f64,
+    datagrams: u64,
+    json: bool,
+    out: &mut dyn Write,
+) -> Result<(), BenchError> {
     if !json {
-        parsing(datagrams.max(1000))?;
+        parsing(datagrams.max(1000), out)?;
     }
     if seconds > 0.0 {
-        receiving(suits.max(1), pairs.max(1), seconds, json)?;
+        receiving(suits.max(1), pairs.max(1), seconds, json, out)?;
     }
     Ok(())
 }
