@@ -5,30 +5,23 @@
 #![warn(clippy::undocumented_unsafe_blocks)]
 
 mod allocator;
+mod arg_value;
 mod bench;
-mod ble;
-mod build;
 mod cleanup;
+mod cmd;
 mod demo;
 mod demo_cleanup;
 mod demo_live;
+mod device;
 mod eval;
-mod export;
-mod import_torch;
 mod infer;
-mod inspect;
-mod listen;
-mod record;
-mod seconds;
-mod sim;
-mod split;
-mod stats;
-mod stream;
-mod sync;
-mod train;
-mod validate;
 mod written;
-mod xbus;
+
+// The commands by their names, as `crate::train` and the like.
+use cmd::{
+    build, export, export_take, import_torch, inspect, listen, record, recover, session, sim,
+    split, stats, stream, sync, train, validate,
+};
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -79,11 +72,11 @@ enum Command {
     /// Record one take from the devices of a session config (MCAP raw log, manifest).
     Record(record::RecordArgs),
     /// Run a capture day: name, start and stop takes; the sync jumps are confirmed live.
-    Session(record::SessionArgs),
+    Session(session::SessionArgs),
     /// Finalise takes a crash or a kill left open (keeps every whole chunk).
-    Recover(record::RecoverArgs),
+    Recover(recover::RecoverArgs),
     /// Write a recorded take as MVNX + OpenGo text + subjects.csv (the raw layout `build` reads).
-    ExportTake(record::ExportTakeArgs),
+    ExportTake(export_take::ExportTakeArgs),
     /// Simulate a capture session (suit MVNX, insole text exports, truth).
     Sim(sim::SimArgs),
     /// Align a take: the suit's MVNX and the insoles' text export.
@@ -135,10 +128,10 @@ fn main() -> ExitCode {
             messages,
         } => inspect::run(&file, json, format, messages),
         Command::Listen { device } => listen::run(device),
-        Command::Record(args) => record::record(args),
-        Command::Session(args) => record::session(args),
-        Command::Recover(args) => record::recover(args),
-        Command::ExportTake(args) => record::export_take(args),
+        Command::Record(args) => record::run(args),
+        Command::Session(args) => session::run(args),
+        Command::Recover(args) => recover::run(args),
+        Command::ExportTake(args) => export_take::run(args),
         Command::Sim(args) => sim::run(args),
         Command::Sync(args) => sync::run(args),
         Command::Build(args) => build::run(args),

@@ -22,8 +22,6 @@ pub mod split;
 pub mod stats;
 #[cfg(feature = "plots")]
 pub mod stats_figure;
-#[cfg(feature = "plots")]
-pub mod stats_figure;
 pub mod table;
 pub mod take;
 pub mod take_metadata;

@@ -31,7 +31,7 @@ pub struct SimArgs {
         long,
         default_value_t = 30.0,
         allow_negative_numbers = true,
-        value_parser = crate::seconds::seconds
+        value_parser = crate::arg_value::seconds
     )]
     pub seconds: f64,
     /// Random seed: the same seed writes the same bytes.

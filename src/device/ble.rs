@@ -39,7 +39,7 @@ pub struct ListenBleArgs {
         long,
         default_value_t = 5.0,
         allow_negative_numbers = true,
-        value_parser = crate::seconds::seconds
+        value_parser = crate::arg_value::seconds
     )]
     pub scan_seconds: f64,
 }
@@ -51,7 +51,7 @@ pub struct StreamBleArgs {
         long,
         default_value_t = 10.0,
         allow_negative_numbers = true,
-        value_parser = crate::seconds::seconds
+        value_parser = crate::arg_value::seconds
     )]
     pub seconds: f64,
     /// Pace relative to real time (0: as fast as the driver takes them).

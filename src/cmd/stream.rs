@@ -15,7 +15,7 @@ use underfoot_sim::stream::{
 };
 use underfoot_sim::{Activity, Take, TakeConfig};
 
-use crate::{ble, xbus};
+use crate::device::{ble, xbus};
 
 #[derive(Subcommand)]
 pub enum Stream {
@@ -40,7 +40,7 @@ pub struct TakeArgs {
         long,
         default_value_t = 30.0,
         allow_negative_numbers = true,
-        value_parser = crate::seconds::seconds
+        value_parser = crate::arg_value::seconds
     )]
     pub seconds: f64,
     /// Random seed of the subject, the take and the faults.

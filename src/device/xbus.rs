@@ -251,7 +251,7 @@ pub struct StreamXbusArgs {
         long,
         default_value_t = 30.0,
         allow_negative_numbers = true,
-        value_parser = crate::seconds::seconds
+        value_parser = crate::arg_value::seconds
     )]
     pub seconds: f64,
     #[arg(long, default_value_t = 0)]

@@ -27,7 +27,7 @@ pub fn run(path: &Path, as_json: bool, format: Option<Format>, messages: bool) -
             messages,
             "an Xbus capture is listed message by message: add --messages"
         );
-        return crate::xbus::inspect_messages(path, as_json);
+        return crate::device::xbus::inspect_messages(path, as_json);
     }
     anyhow::ensure!(
         !messages,

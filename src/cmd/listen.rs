@@ -10,7 +10,8 @@ use underfoot_drivers::mvn_stream::{Body, MessageType, MvnPacket, MvnReceiver, T
 use underfoot_drivers::opengo::{OpenGoReceiver, SideValues, UdpLayout, UdpSample};
 use underfoot_drivers::{Counters, HostClock, Stamped};
 
-use crate::{ble, written, xbus};
+use crate::device::{ble, xbus};
+use crate::written;
 
 #[derive(Subcommand)]
 pub enum Listen {

@@ -1,0 +1,18 @@
+//! One module a subcommand: its arguments, the library call, what it prints.
+
+pub mod build;
+pub mod export;
+pub mod export_take;
+pub mod import_torch;
+pub mod inspect;
+pub mod listen;
+pub mod record;
+pub mod recover;
+pub mod session;
+pub mod sim;
+pub mod split;
+pub mod stats;
+pub mod stream;
+pub mod sync;
+pub mod train;
+pub mod validate;
