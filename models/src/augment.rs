@@ -383,12 +383,42 @@ fn mirror(w: &mut Window, frames: usize, reflect: bool) {
     // New skeletons need orientations mirrored too; mirroring comes after them.
 }
 
+/// The windows the tests augment and what they measure on them.
+#[cfg(test)]
+mod windows {
+    use super::*;
+
+    /// A window of `positions` (m, whole frames): no orientations, skeleton,
+    /// load or contact, both feet measured.
+    pub(super) fn window_of(positions: Vec<f32>) -> Window<'static> {
+        let frames = positions.len() / POSITION_CHANNELS;
+        Window {
+            positions,
+            orientations: &[],
+            skeleton: None,
+            basis: None,
+            vgrf: vec![0.0; frames * VGRF_CHANNELS],
+            contact: vec![[false; 4]; frames],
+            measured: vec![[true; 2]; frames],
+        }
+    }
+
+    /// The distance between points `i` and `j` (x, y, z triples) of `p`, m.
+    pub(super) fn dist(p: &[f32], i: usize, j: usize) -> f32 {
+        (0..3)
+            .map(|a| (p[3 * i + a] - p[3 * j + a]).powi(2))
+            .sum::<f32>()
+            .sqrt()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
     use underfoot_drivers::body::Side;
+    use windows::{dist, window_of};
 
     #[test]
     fn mirroring_twice_is_the_identity_and_swaps_the_feet() {
@@ -431,15 +461,7 @@ mod tests {
         let positions: Vec<f32> = (0..frames * POSITION_CHANNELS)
             .map(|i| (i % 7) as f32 * 0.1)
             .collect();
-        let mut w = Window {
-            positions: positions.clone(),
-            orientations: &[],
-            skeleton: None,
-            basis: None,
-            vgrf: vec![0.0; frames * VGRF_CHANNELS],
-            contact: vec![[false; 4]; frames],
-            measured: vec![[true; 2]; frames],
-        };
+        let mut w = window_of(positions.clone());
         let a = Augment {
             placement: Placement::Local,
             scale_std: 0.0,
@@ -449,14 +471,8 @@ mod tests {
         };
         a.apply(&mut w, &mut ChaCha8Rng::seed_from_u64(1));
         // Distances between segments survive a rigid motion.
-        let d = |p: &[f32], i: usize, j: usize| {
-            ((p[3 * i] - p[3 * j]).powi(2)
-                + (p[3 * i + 1] - p[3 * j + 1]).powi(2)
-                + (p[3 * i + 2] - p[3 * j + 2]).powi(2))
-            .sqrt()
-        };
         for (i, j) in [(0, 5), (3, 22), (10, 17)] {
-            assert!((d(&w.positions, i, j) - d(&positions, i, j)).abs() < 1e-4);
+            assert!((dist(&w.positions, i, j) - dist(&positions, i, j)).abs() < 1e-4);
         }
         // Heights are untouched without scaling.
         for k in 0..frames * 23 {
@@ -482,14 +498,24 @@ mod basis_tests {
         s
     }
 
+    /// The first `n` (at most 5) of a few captured skeletons: scaled, and with
+    /// a longer or shorter right upper arm.
+    fn captured(n: usize) -> Vec<Skeleton> {
+        [
+            (1.0, 0.0),
+            (1.1, 0.02),
+            (0.9, -0.02),
+            (1.0, 0.04),
+            (1.05, -0.01),
+        ][..n]
+            .iter()
+            .map(|&(scale, arm)| skeleton(scale, arm))
+            .collect()
+    }
+
     #[test]
     fn the_basis_spans_the_captured_skeletons() {
-        let caps = [
-            skeleton(1.0, 0.0),
-            skeleton(1.1, 0.02),
-            skeleton(0.9, -0.02),
-            skeleton(1.0, 0.04),
-        ];
+        let caps = captured(4);
         let b = SkeletonBasis::new(&caps).unwrap();
         assert!(b.directions.len() <= 3 && !b.directions.is_empty());
         for (_, d) in &b.directions {
@@ -523,13 +549,7 @@ mod basis_tests {
 
     #[test]
     fn drawn_skeletons_vary_along_the_basis_with_the_configured_spread() {
-        let caps = [
-            skeleton(1.0, 0.0),
-            skeleton(1.1, 0.02),
-            skeleton(0.9, -0.02),
-            skeleton(1.0, 0.04),
-            skeleton(1.05, -0.01),
-        ];
+        let caps = captured(5);
         let b = SkeletonBasis::new(&caps).unwrap();
         let a = Augment {
             skeleton_basis_std: 2.0,
@@ -583,22 +603,17 @@ mod basis_tests {
 
 #[cfg(test)]
 mod placement_tests {
+    use super::windows::{dist, window_of};
     use super::*;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
     fn window(frames: usize) -> Window<'static> {
-        Window {
-            positions: (0..frames * POSITION_CHANNELS)
+        window_of(
+            (0..frames * POSITION_CHANNELS)
                 .map(|i| ((i * 37) % 101) as f32 * 0.01 + if i % 3 == 2 { 0.5 } else { 2.0 })
                 .collect(),
-            orientations: &[],
-            skeleton: None,
-            basis: None,
-            vgrf: vec![0.0; frames * VGRF_CHANNELS],
-            contact: vec![[false; 4]; frames],
-            measured: vec![[true; 2]; frames],
-        }
+        )
     }
 
     fn mean(p: &[f32]) -> [f64; 3] {
@@ -610,13 +625,6 @@ mod placement_tests {
             }
         }
         m
-    }
-
-    fn dist(p: &[f32], i: usize, j: usize) -> f32 {
-        (0..3)
-            .map(|a| (p[3 * i + a] - p[3 * j + a]).powi(2))
-            .sum::<f32>()
-            .sqrt()
     }
 
     #[test]
