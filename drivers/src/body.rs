@@ -38,11 +38,29 @@ impl fmt::Display for Side {
     }
 }
 
-/// A segment of the MVN body. The discriminant is the segment's index in MVN's
-/// order; the wire ID used by MVN's network stream and MVNX files is index + 1.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
-#[repr(u8)]
-pub enum Segment {
+/// Declares [`Segment`], [`Segment::ALL`] and the MVN labels from one list, so
+/// the order (the wire IDs) and the labels cannot drift apart.
+macro_rules! segments {
+    ($($segment:ident),+ $(,)?) => {
+        /// A segment of the MVN body. The discriminant is the segment's index in MVN's
+        /// order; the wire ID used by MVN's network stream and MVNX files is index + 1.
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+        #[repr(u8)]
+        pub enum Segment {
+            $($segment),+
+        }
+
+        impl Segment {
+            /// All segments in MVN order (index order).
+            pub const ALL: [Segment; SEGMENT_COUNT] = [$(Segment::$segment),+];
+        }
+
+        /// The label MVN uses for each segment: its variant's name.
+        const LABELS: [&str; SEGMENT_COUNT] = [$(stringify!($segment)),+];
+    };
+}
+
+segments!(
     Pelvis,
     L5,
     L3,
@@ -66,38 +84,11 @@ pub enum Segment {
     LeftLowerLeg,
     LeftFoot,
     LeftToe,
-}
+);
 
 use Segment::*;
 
 impl Segment {
-    /// All segments in MVN order (index order).
-    pub const ALL: [Segment; SEGMENT_COUNT] = [
-        Pelvis,
-        L5,
-        L3,
-        T12,
-        T8,
-        Neck,
-        Head,
-        RightShoulder,
-        RightUpperArm,
-        RightForeArm,
-        RightHand,
-        LeftShoulder,
-        LeftUpperArm,
-        LeftForeArm,
-        LeftHand,
-        RightUpperLeg,
-        RightLowerLeg,
-        RightFoot,
-        RightToe,
-        LeftUpperLeg,
-        LeftLowerLeg,
-        LeftFoot,
-        LeftToe,
-    ];
-
     pub fn index(self) -> usize {
         self as usize
     }
@@ -219,32 +210,6 @@ impl fmt::Display for Segment {
         f.write_str(self.label())
     }
 }
-
-const LABELS: [&str; SEGMENT_COUNT] = [
-    "Pelvis",
-    "L5",
-    "L3",
-    "T12",
-    "T8",
-    "Neck",
-    "Head",
-    "RightShoulder",
-    "RightUpperArm",
-    "RightForeArm",
-    "RightHand",
-    "LeftShoulder",
-    "LeftUpperArm",
-    "LeftForeArm",
-    "LeftHand",
-    "RightUpperLeg",
-    "RightLowerLeg",
-    "RightFoot",
-    "RightToe",
-    "LeftUpperLeg",
-    "LeftLowerLeg",
-    "LeftFoot",
-    "LeftToe",
-];
 
 const UNDERPRESSURE_NAMES: [&str; SEGMENT_COUNT] = [
     "pelvis",

@@ -442,40 +442,28 @@ mod tests {
             1e-3f32..1e4f32
         }
 
-        fn subject() -> impl Strategy<Value = Subject> {
-            (
-                "S[0-9]{1,3}",
-                proptest::option::of(prop_oneof![Just(Sex::Female), Just(Sex::Male)]),
-                proptest::option::of(0u32..130),
-                positive(),
-                positive(),
-                proptest::option::of(positive()),
-                positive(),
-                1u8..=8,
-            )
-                .prop_map(
-                    |(
-                        id,
-                        sex,
-                        age_years,
-                        height_cm,
-                        shoe_length_cm,
-                        arm_span_cm,
-                        weight_kg,
-                        insole_size,
-                    )| {
-                        Subject {
-                            id,
-                            sex,
-                            age_years,
-                            height_cm,
-                            shoe_length_cm,
-                            arm_span_cm,
-                            weight_kg,
-                            insole_size,
-                        }
-                    },
-                )
+        prop_compose! {
+            fn subject()(
+                id in "S[0-9]{1,3}",
+                sex in proptest::option::of(prop_oneof![Just(Sex::Female), Just(Sex::Male)]),
+                age_years in proptest::option::of(0u32..130),
+                height_cm in positive(),
+                shoe_length_cm in positive(),
+                arm_span_cm in proptest::option::of(positive()),
+                weight_kg in positive(),
+                insole_size in 1u8..=8,
+            ) -> Subject {
+                Subject {
+                    id,
+                    sex,
+                    age_years,
+                    height_cm,
+                    shoe_length_cm,
+                    arm_span_cm,
+                    weight_kg,
+                    insole_size,
+                }
+            }
         }
 
         proptest! {

@@ -67,13 +67,7 @@ pub fn read_opengo_from(
 
     // Header block, up to and including the column header line.
     loop {
-        raw.clear();
-        line_no += 1;
-        if source
-            .read_until(b'\n', &mut raw)
-            .map_err(|e| err(line_no, e.into()))?
-            == 0
-        {
+        if !next_line(&mut source, &mut raw, &mut line_no).map_err(|k| err(line_no, k))? {
             return Err(err(line_no, OpenGoErrorKind::NoColumnHeader));
         }
         let line = std::str::from_utf8(&raw).map_err(|_| err(line_no, OpenGoErrorKind::NotUtf8))?;
@@ -98,13 +92,7 @@ pub fn read_opengo_from(
     let expected = columns.len();
     let mut time_s = Vec::new();
     loop {
-        raw.clear();
-        line_no += 1;
-        if source
-            .read_until(b'\n', &mut raw)
-            .map_err(|e| err(line_no, e.into()))?
-            == 0
-        {
+        if !next_line(&mut source, &mut raw, &mut line_no).map_err(|k| err(line_no, k))? {
             break;
         }
         let mut line: &[u8] = &raw;
@@ -186,6 +174,18 @@ pub fn read_opengo_from(
         channels,
         extras,
     })
+}
+
+/// Reads the next line into `raw` (its earlier bytes dropped), counting it in
+/// `line_no`; `false` at the end of the source.
+fn next_line(
+    source: &mut impl BufRead,
+    raw: &mut Vec<u8>,
+    line_no: &mut usize,
+) -> Result<bool, OpenGoErrorKind> {
+    raw.clear();
+    *line_no += 1;
+    Ok(source.read_until(b'\n', raw)? != 0)
 }
 
 fn lossy(b: &[u8]) -> String {
