@@ -17,6 +17,7 @@
 pub mod ble;
 pub mod body;
 pub mod counters;
+pub mod csv_row;
 pub mod format;
 pub mod insole;
 pub mod motion;

@@ -8,6 +8,7 @@ use std::io::{self, Write};
 
 use serde::Serialize;
 use underfoot_drivers::CELL_COUNT;
+use underfoot_drivers::csv_row::CsvRow;
 
 use crate::clock::{ClockConfig, ClockModel, Gap};
 use crate::insole::InsoleNoise;
@@ -162,9 +163,9 @@ impl TruthFrame {
     pub fn write_csv(out: &mut impl Write, frames: &[TruthFrame]) -> io::Result<()> {
         let mut w = csv::Writer::from_writer(out);
         w.write_record(Self::header())?;
-        let mut row = Row::default();
+        let mut row = CsvRow::default();
         for f in frames {
-            row.record.clear();
+            row.clear();
             row.push(f.frame);
             row.push(format_args!("{:.4}", f.time_s));
             for v in [f.force_bw[0], f.force_bw[1], f.chair_bw] {
@@ -181,25 +182,9 @@ impl TruthFrame {
             for v in f.vgrf.iter().flatten() {
                 row.push(v);
             }
-            w.write_byte_record(&row.record)?;
+            w.write_byte_record(row.record())?;
         }
         w.flush()
-    }
-}
-
-/// A CSV record built from displayed values, its buffers kept between rows.
-#[derive(Default)]
-struct Row {
-    record: csv::ByteRecord,
-    text: String,
-}
-
-impl Row {
-    fn push(&mut self, value: impl std::fmt::Display) {
-        use std::fmt::Write as _;
-        self.text.clear();
-        write!(self.text, "{value}").expect("formatting into a String cannot fail");
-        self.record.push_field(self.text.as_bytes());
     }
 }
 

@@ -8,11 +8,11 @@
 //! `<side>_present`, `<side>_filled` (0 or 1). Missing insole values are empty
 //! fields; numbers are printed as Rust prints them (shortest round trip).
 
-use std::fmt::Display;
 use std::fs::File;
 use std::io::{self, Write};
 use std::path::Path;
 
+use underfoot_drivers::csv_row::CsvRow;
 use underfoot_drivers::{CELL_COUNT, SEGMENT_COUNT, Segment};
 
 use crate::resample::AlignedTake;
@@ -56,9 +56,9 @@ pub fn write_aligned(path: &Path, take: &AlignedTake) -> io::Result<()> {
 pub fn write_aligned_to(out: impl Write, take: &AlignedTake) -> io::Result<()> {
     let mut w = csv::Writer::from_writer(out);
     w.write_record(aligned_header())?;
-    let mut row = Row::default();
+    let mut row = CsvRow::default();
     for k in 0..take.frames() {
-        row.record.clear();
+        row.clear();
         row.push(format_args!("{:.4}", take.time_s[k]));
         for s in 0..SEGMENT_COUNT {
             for v in take.positions_m[k][s].to_array() {
@@ -86,34 +86,9 @@ pub fn write_aligned_to(out: impl Write, take: &AlignedTake) -> io::Result<()> {
             row.push(u8::from(ins.present[k]));
             row.push(u8::from(ins.filled[k]));
         }
-        w.write_byte_record(&row.record)?;
+        w.write_byte_record(row.record())?;
     }
     w.flush()
-}
-
-/// A CSV record built from displayed values, its buffers kept between rows.
-#[derive(Default)]
-struct Row {
-    record: csv::ByteRecord,
-    text: String,
-}
-
-impl Row {
-    fn push(&mut self, value: impl Display) {
-        use std::fmt::Write as _;
-        self.text.clear();
-        write!(self.text, "{value}").expect("formatting into a String cannot fail");
-        self.record.push_field(self.text.as_bytes());
-    }
-
-    /// A value, or an empty field where it is NaN or infinite (missing).
-    fn push_finite(&mut self, value: f32) {
-        if value.is_finite() {
-            self.push(value);
-        } else {
-            self.record.push_field(b"");
-        }
-    }
 }
 
 #[cfg(test)]
