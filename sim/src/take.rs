@@ -9,7 +9,7 @@ use glam::Vec2;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use underfoot_drivers::mvnx::MvnxWriter;
-use underfoot_drivers::opengo::{Channel, OpenGoExport, OpenGoFormat, OpenGoHeader, Quantity};
+use underfoot_drivers::opengo::{OpenGoExport, OpenGoFormat, OpenGoHeader, Quantity};
 use underfoot_drivers::underpressure::{Span, SyncSpans};
 use underfoot_drivers::{CELL_COUNT, InsoleSample, Side};
 
@@ -321,34 +321,16 @@ impl Take {
         header.name = Some(self.name.clone());
         header.notes = Some(format!("underfoot-sim {}", self.config.activity));
         header.tag = Some(String::new());
-        let mut channels = Vec::new();
-        for (s, side) in Side::BOTH.into_iter().enumerate() {
-            let gyro_absent = models[s].gyro == Gyro::Absent;
-            for quantity in Quantity::all() {
-                let absent = gyro_absent && matches!(quantity, Quantity::AngularRate(_));
-                let present: Vec<bool> =
-                    samples[s].iter().map(|x| x.is_some() && !absent).collect();
-                let values = samples[s]
-                    .iter()
-                    .map(|x| match x {
-                        Some(x) if !absent => sample_value(x, quantity),
-                        _ => f32::NAN,
-                    })
-                    .collect();
-                channels.push(Channel {
-                    side,
-                    quantity,
-                    values,
-                    present,
-                });
-            }
-        }
-        OpenGoExport {
+        OpenGoExport::from_samples(
             header,
-            time_s: self.schedule.time_s.clone(),
-            channels,
-            extras: Vec::new(),
-        }
+            self.schedule.time_s.clone(),
+            [&samples[0], &samples[1]],
+            |s, x, quantity| {
+                let absent =
+                    models[s].gyro == Gyro::Absent && matches!(quantity, Quantity::AngularRate(_));
+                (!absent).then(|| x.value(quantity))
+            },
+        )
     }
 
     /// Per-frame truth at 100 Hz on the suit's clock, over the suit's recording.
@@ -499,16 +481,6 @@ impl Take {
             left_insole: insole(Side::Left),
             right_insole: insole(Side::Right),
         }
-    }
-}
-
-fn sample_value(s: &InsoleSample, q: Quantity) -> f32 {
-    match q {
-        Quantity::Pressure(c) => s.pressure_n_cm2[usize::from(c) - 1],
-        Quantity::Acceleration(a) => s.acceleration_g[usize::from(a)],
-        Quantity::AngularRate(a) => s.angular_rate_dps[usize::from(a)],
-        Quantity::TotalForce => s.total_force_n,
-        Quantity::Cop(a) => s.cop[usize::from(a)],
     }
 }
 

@@ -4,7 +4,7 @@ use super::*;
 use underfoot_drivers::Side;
 use underfoot_drivers::ble::InsoleFrame;
 use underfoot_drivers::insole::InsoleSample;
-use underfoot_drivers::opengo::{Channel, OpenGoExport, Quantity, UdpLayout, UdpSample};
+use underfoot_drivers::opengo::{OpenGoExport, UdpLayout, UdpSample};
 
 /// The insoles on one time grid: row k at the grid's k-th instant.
 pub(super) struct InsoleGrid {
@@ -24,38 +24,12 @@ impl InsoleGrid {
     /// missing (or a value is NaN: a channel the layout lacks), as the sim and
     /// the OpenGo software write them.
     pub(super) fn to_export(&self, header: OpenGoHeader) -> OpenGoExport {
-        let mut channels = Vec::new();
-        for (s, side) in Side::BOTH.into_iter().enumerate() {
-            for quantity in Quantity::all() {
-                let values: Vec<f32> = self.sides[s]
-                    .iter()
-                    .map(|x| x.as_ref().map_or(f32::NAN, |x| value(x, quantity)))
-                    .collect();
-                let present = values.iter().map(|v| !v.is_nan()).collect();
-                channels.push(Channel {
-                    side,
-                    quantity,
-                    values,
-                    present,
-                });
-            }
-        }
-        OpenGoExport {
+        OpenGoExport::from_samples(
             header,
-            time_s: self.time_s.clone(),
-            channels,
-            extras: Vec::new(),
-        }
-    }
-}
-
-pub(super) fn value(s: &InsoleSample, q: Quantity) -> f32 {
-    match q {
-        Quantity::Pressure(c) => s.pressure_n_cm2[usize::from(c) - 1],
-        Quantity::Acceleration(a) => s.acceleration_g[usize::from(a)],
-        Quantity::AngularRate(a) => s.angular_rate_dps[usize::from(a)],
-        Quantity::TotalForce => s.total_force_n,
-        Quantity::Cop(a) => s.cop[usize::from(a)],
+            self.time_s.clone(),
+            [&self.sides[0], &self.sides[1]],
+            |_, x, quantity| Some(x.value(quantity)).filter(|v| !v.is_nan()),
+        )
     }
 }
 

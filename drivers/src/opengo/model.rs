@@ -116,6 +116,19 @@ impl Quantity {
 /// Number of per-side quantities.
 pub const QUANTITY_COUNT: usize = 25;
 
+impl InsoleSample {
+    /// The sample's value of one per-side quantity, in the export's units.
+    pub fn value(&self, quantity: Quantity) -> f32 {
+        match quantity {
+            Quantity::Pressure(c) => self.pressure_n_cm2[usize::from(c) - 1],
+            Quantity::Acceleration(a) => self.acceleration_g[usize::from(a)],
+            Quantity::AngularRate(a) => self.angular_rate_dps[usize::from(a)],
+            Quantity::TotalForce => self.total_force_n,
+            Quantity::Cop(a) => self.cop[usize::from(a)],
+        }
+    }
+}
+
 /// One per-side column. `present[i]` is false where row i's field was empty;
 /// the value there is NaN.
 #[derive(Clone, Debug, PartialEq)]
@@ -153,6 +166,39 @@ pub struct OpenGoExport {
 }
 
 impl OpenGoExport {
+    /// An export of both insoles' rows: `sides` in [`Side::BOTH`] order, `None`
+    /// where a row's sample is missing; every per-side column in file order, no
+    /// extra columns. `field(s, sample, quantity)` gives a field of side `s`'s
+    /// sample, `None` to leave it empty.
+    pub fn from_samples(
+        header: OpenGoHeader,
+        time_s: Vec<f64>,
+        sides: [&[Option<InsoleSample>]; 2],
+        mut field: impl FnMut(usize, &InsoleSample, Quantity) -> Option<f32>,
+    ) -> OpenGoExport {
+        let mut channels = Vec::new();
+        for (s, side) in Side::BOTH.into_iter().enumerate() {
+            for quantity in Quantity::all() {
+                let fields: Vec<Option<f32>> = sides[s]
+                    .iter()
+                    .map(|x| x.as_ref().and_then(|x| field(s, x, quantity)))
+                    .collect();
+                channels.push(Channel {
+                    side,
+                    quantity,
+                    values: fields.iter().map(|v| v.unwrap_or(f32::NAN)).collect(),
+                    present: fields.iter().map(Option::is_some).collect(),
+                });
+            }
+        }
+        OpenGoExport {
+            header,
+            time_s,
+            channels,
+            extras: Vec::new(),
+        }
+    }
+
     pub fn rows(&self) -> usize {
         self.time_s.len()
     }
