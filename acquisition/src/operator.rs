@@ -499,15 +499,38 @@ mod tests {
     }
 
     fn screen_text(terminal: &Terminal<TestBackend>) -> String {
-        let buffer = terminal.backend().buffer();
-        (0..buffer.area.height)
-            .map(|y| {
-                (0..buffer.area.width)
-                    .map(|x| buffer[(x, y)].symbol())
-                    .collect::<String>()
-                    + "\n"
-            })
+        crate::view::screen_rows(terminal)
+            .into_iter()
+            .map(|row| row + "\n")
             .collect()
+    }
+
+    /// Runs a capture day on one OpenGo device listening on `port`, its files
+    /// in `dir`, driven from `console`: no jump is prompted and a take ends a
+    /// second after its end jump. Returns the recorder and, take by take, its
+    /// name and whether it was recorded.
+    fn capture_day(
+        rt: &Runtime,
+        dir: &Path,
+        port: u16,
+        console: &mut dyn Console,
+    ) -> (Recorder, Vec<(String, bool)>) {
+        let mut runs = Vec::new();
+        let rec = run_session(
+            rt,
+            recorder(dir, &opengo(port), "[operator]\nprompt_jumps = false\n"),
+            StopMode::AfterEndJump {
+                wait: Duration::from_secs(1),
+                prompt: false,
+            },
+            console,
+            &mut |r| {
+                runs.push((r.name.clone(), r.result.is_ok()));
+                Ok(())
+            },
+        )
+        .unwrap();
+        (rec, runs)
     }
 
     /// Runs a take that must fail early, in the log form and in the terminal
@@ -659,7 +682,6 @@ mod tests {
     #[test]
     fn a_session_tells_why_a_take_failed_and_goes_on() {
         let port = free_port();
-        let operator = "[operator]\nprompt_jumps = false\n";
         let rt = runtime();
         // The log form: commands on a channel.
         let dir = tempfile::tempdir().unwrap();
@@ -677,21 +699,7 @@ mod tests {
             tx.send(Command::Quit).unwrap();
             tx
         });
-        let mut runs = Vec::new();
-        let rec = run_session(
-            &rt,
-            recorder(dir.path(), &opengo(port), operator),
-            StopMode::AfterEndJump {
-                wait: Duration::from_secs(1),
-                prompt: false,
-            },
-            &mut log,
-            &mut |r| {
-                runs.push((r.name.clone(), r.result.is_ok()));
-                Ok(())
-            },
-        )
-        .unwrap();
+        let (rec, runs) = capture_day(&rt, dir.path(), port, &mut log);
         let _tx = feeder.join().unwrap();
         assert_eq!(
             runs,
@@ -728,21 +736,7 @@ mod tests {
         // Typed once the take has stopped: `q` on the idle screen ends the day.
         script.push((Duration::from_millis(1200), Key::Char('q')));
         let mut term = screen(script);
-        let mut runs = Vec::new();
-        let rec = run_session(
-            &rt,
-            recorder(dir.path(), &opengo(port), operator),
-            StopMode::AfterEndJump {
-                wait: Duration::from_secs(1),
-                prompt: false,
-            },
-            &mut term,
-            &mut |r| {
-                runs.push((r.name.clone(), r.result.is_ok()));
-                Ok(())
-            },
-        )
-        .unwrap();
+        let (rec, runs) = capture_day(&rt, dir.path(), port, &mut term);
         assert_eq!(
             rec.manifest.take("run_1").unwrap().status,
             TakeStatus::Complete
@@ -770,27 +764,9 @@ mod tests {
             std::thread::sleep(Duration::from_secs(5));
         });
         let t = Instant::now();
-        let mut runs = 0;
-        let rec = run_session(
-            &rt,
-            recorder(
-                dir.path(),
-                &opengo(port),
-                "[operator]\nprompt_jumps = false\n",
-            ),
-            StopMode::AfterEndJump {
-                wait: Duration::from_secs(1),
-                prompt: false,
-            },
-            &mut log,
-            &mut |_| {
-                runs += 1;
-                Ok(())
-            },
-        )
-        .unwrap();
+        let (rec, runs) = capture_day(&rt, dir.path(), port, &mut log);
         assert!(t.elapsed() < Duration::from_secs(3), "{:?}", t.elapsed());
-        assert_eq!(runs, 1);
+        assert_eq!(runs, [("walk_1".to_string(), true)]);
         assert_eq!(
             rec.manifest.take("walk_1").unwrap().status,
             TakeStatus::Complete

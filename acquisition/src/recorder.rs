@@ -17,7 +17,7 @@ use underfoot_drivers::ble::{BleConfig, BleInsoleDriver, BleTransport, ScanFilte
 use underfoot_drivers::counters::Counters;
 use underfoot_drivers::mvn_stream::{Header, MvnReceiver, Transport};
 use underfoot_drivers::opengo::{OpenGoReceiver, UdpLayout};
-use underfoot_drivers::stamp::HostClock;
+use underfoot_drivers::stamp::{HostClock, Stamp};
 use underfoot_drivers::xbus::{NumberFormat, XbusDevice, XbusError};
 
 use crate::config::{DeviceConfig, DeviceKind, NetTransport, SessionConfig};
@@ -494,6 +494,26 @@ fn send_raw(
     });
 }
 
+/// A UDP receiver's raw tap: every datagram to the writer as received, with
+/// the device time in seconds that `device_s` finds in its stamp or bytes.
+fn raw_tap(
+    tx: &std_mpsc::Sender<Event>,
+    dev: usize,
+    device_s: fn(&Stamp, &[u8]) -> Option<f64>,
+) -> impl FnMut(&Stamp, &[u8]) + Send + 'static {
+    let tx = tx.clone();
+    move |stamp, bytes| {
+        send_raw(
+            &tx,
+            dev,
+            stamp.host_time_s,
+            stamp.utc_ns,
+            device_s(stamp, bytes),
+            bytes.to_vec(),
+        );
+    }
+}
+
 /// Binds or opens a device and spawns the task that feeds the writer.
 async fn open_device(
     dev: usize,
@@ -600,20 +620,12 @@ async fn open_mvn(
         None => MvnReceiver::bind(addr, transport, clock).await,
     }
     .map_err(|source| OpenError::Bind { addr, source })?;
-    let tap = tx.clone();
-    rx.set_raw_tap(move |stamp, bytes| {
-        let device_s = Header::parse(bytes)
+    // The stream's stamp carries no device time: the datagram's time code is it.
+    rx.set_raw_tap(raw_tap(&tx, dev, |_, bytes| {
+        Header::parse(bytes)
             .ok()
-            .map(|h| f64::from(h.time_code_ms) / 1000.0);
-        send_raw(
-            &tap,
-            dev,
-            stamp.host_time_s,
-            stamp.utc_ns,
-            device_s,
-            bytes.to_vec(),
-        );
-    });
+            .map(|h| f64::from(h.time_code_ms) / 1000.0)
+    }));
     Ok(tokio::spawn(async move {
         loop {
             match rx.next().await {
@@ -657,18 +669,7 @@ async fn open_opengo(
         None => OpenGoReceiver::bind(addr, layout, d.rate_hz(), clock).await,
     }
     .map_err(|source| OpenError::Bind { addr, source })?;
-    let tap = tx.clone();
-    rx.set_raw_tap(move |stamp, bytes| {
-        let device_s = stamp.device_time_s;
-        send_raw(
-            &tap,
-            dev,
-            stamp.host_time_s,
-            stamp.utc_ns,
-            device_s,
-            bytes.to_vec(),
-        );
-    });
+    rx.set_raw_tap(raw_tap(&tx, dev, |stamp, _| stamp.device_time_s));
     Ok(tokio::spawn(async move {
         loop {
             match rx.next().await {

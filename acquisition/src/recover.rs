@@ -10,6 +10,7 @@
 //! shorter than the `.interrupted` file beside it) is resolved to the fuller
 //! file, and the report says what was done.
 
+use std::collections::BTreeMap;
 use std::fs::{self, File};
 use std::io::{Read, Seek, SeekFrom};
 use std::path::Path;
@@ -22,8 +23,8 @@ use crate::error::AcqError;
 use crate::lock::{self, TakeLock, read_manifest, update_manifest};
 use crate::manifest::{Manifest, TakeEntry, TakeStatus};
 use crate::rawlog::{
-    Recovery, count_topics, interrupted_path, partial_path, recover, recovering_path, rewrite,
-    sync_dir_of,
+    Recovery, ScanSummary, count_topics, interrupted_path, partial_path, recover, recovering_path,
+    rewrite, sync_dir_of,
 };
 
 /// What one `recover` did, take by take.
@@ -261,13 +262,7 @@ fn resolve(
                         scan.messages,
                         entry.status
                     ));
-                    let recovery = Recovery {
-                        file: path.to_path_buf(),
-                        original: Some(original.to_path_buf()),
-                        scan,
-                        per_topic,
-                    };
-                    done(dir, name, recovery, resolved, true)
+                    recovered_from(dir, name, path, original, (scan, per_topic), resolved)
                 }
                 status if named || !resolved.is_empty() => {
                     let reason = if status == TakeStatus::Complete {
@@ -356,15 +351,28 @@ fn resolve(
                 original.display(),
                 scan.messages
             ));
-            let recovery = Recovery {
-                file: path.to_path_buf(),
-                original: Some(original.to_path_buf()),
-                scan,
-                per_topic,
-            };
-            done(dir, name, recovery, resolved, true)
+            recovered_from(dir, name, path, original, (scan, per_topic), resolved)
         }
     }
+}
+
+/// The take's log `path` is the finished copy of `original`, holding the
+/// messages `scan` and `per_topic` count: the take is recovered.
+fn recovered_from(
+    dir: &Path,
+    name: &str,
+    path: &Path,
+    original: &Path,
+    (scan, per_topic): (ScanSummary, BTreeMap<String, u64>),
+    resolved: Vec<String>,
+) -> Result<Done, AcqError> {
+    let recovery = Recovery {
+        file: path.to_path_buf(),
+        original: Some(original.to_path_buf()),
+        scan,
+        per_topic,
+    };
+    done(dir, name, recovery, resolved, true)
 }
 
 /// Writes what was kept into the take's entry (`recovered`: its status

@@ -572,6 +572,19 @@ impl Drop for TerminalView {
     }
 }
 
+/// What a test backend shows, one string a row.
+#[cfg(test)]
+pub(crate) fn screen_rows(terminal: &Terminal<ratatui::backend::TestBackend>) -> Vec<String> {
+    let buffer = terminal.backend().buffer();
+    (0..buffer.area.height)
+        .map(|y| {
+            (0..buffer.area.width)
+                .map(|x| buffer[(x, y)].symbol())
+                .collect::<String>()
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -633,14 +646,7 @@ mod tests {
     fn render(status: &LiveStatus, width: u16, height: u16) -> Vec<String> {
         let mut terminal = Terminal::new(TestBackend::new(width, height)).expect("test backend");
         terminal.draw(|f| draw(f, status)).expect("draw");
-        let buffer = terminal.backend().buffer();
-        (0..buffer.area.height)
-            .map(|y| {
-                (0..buffer.area.width)
-                    .map(|x| buffer[(x, y)].symbol())
-                    .collect::<String>()
-            })
-            .collect()
+        screen_rows(&terminal)
     }
 
     fn screen_has(lines: &[String], needle: &str) -> bool {
