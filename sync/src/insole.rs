@@ -44,7 +44,7 @@ mod tests {
     use underfoot_drivers::Side;
 
     use super::*;
-    use crate::simulated::track;
+    use crate::simulated::{standing_suit, track};
 
     #[test]
     fn an_insole_keeps_its_level_and_leaves_missing_rows_out_of_matching() {
@@ -52,14 +52,7 @@ mod tests {
         let mut t = track(Side::Right, 2.0, &force);
         t.present[150] = false;
         force[150] = f32::NAN;
-        let suit = SuitForce {
-            t0_s: 0.0,
-            rate_hz: 240.0,
-            values: vec![1.0; 10],
-            valid: vec![true; 10],
-            source: force::AccelerationSource::CentreOfMass,
-            sigma_s: 0.015,
-        };
+        let suit = standing_suit();
         let d = Insole::new(&t, &suit);
         assert_eq!(d.name, "right insole");
         assert_eq!((d.force.len(), d.detect_force.len()), (300, 300));

@@ -141,7 +141,7 @@ mod tests {
     use underfoot_sim::Activity;
 
     use super::*;
-    use crate::simulated::{simulated, track};
+    use crate::simulated::{simulated, standing_suit, track};
     use crate::track::InsoleTrack;
 
     fn jump(takeoff_s: f64, flight_s: f64, quality: f64) -> JumpEvent {
@@ -199,14 +199,7 @@ mod tests {
             track(Side::Left, 0.0, &left),
             track(Side::Right, 0.0, &right),
         ];
-        let suit = SuitForce {
-            t0_s: 0.0,
-            rate_hz: 240.0,
-            values: vec![1.0; 10],
-            valid: vec![true; 10],
-            source: force::AccelerationSource::CentreOfMass,
-            sigma_s: 0.015,
-        };
+        let suit = standing_suit();
         let (load, level) = summed_load("t", &devices(&tracks, &suit)).unwrap();
         assert!((level - 700.0).abs() < 0.01, "{level}");
         assert!((load[100] - 1.0).abs() < 1e-4 && load[220].abs() < 1e-4);

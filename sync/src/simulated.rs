@@ -6,6 +6,7 @@ use underfoot_drivers::{CELL_COUNT, Side};
 use underfoot_sim::session::session_subjects;
 use underfoot_sim::{Activity, Take, TakeConfig};
 
+use crate::force::{AccelerationSource, SuitForce};
 use crate::track::{InsoleTrack, MotionTrack, read_take};
 
 /// A simulated take of `seconds` of `activity` between its sync jumps.
@@ -42,5 +43,18 @@ pub(crate) fn track(side: Side, t0_s: f64, force_n: &[f32]) -> InsoleTrack {
         angular_rate_dps: vec![Vec3::ZERO; n],
         total_force_n: force_n.to_vec(),
         cop: vec![[0.0, 0.0]; n],
+    }
+}
+
+/// A suit force of one body weight over ten frames at 240 Hz from 0 s, for
+/// tests whose insoles are all that matters.
+pub(crate) fn standing_suit() -> SuitForce {
+    SuitForce {
+        t0_s: 0.0,
+        rate_hz: 240.0,
+        values: vec![1.0; 10],
+        valid: vec![true; 10],
+        source: AccelerationSource::CentreOfMass,
+        sigma_s: 0.015,
     }
 }
