@@ -146,19 +146,11 @@ pub fn force_rmse_percent(estimated: &[[f32; 2]], measured: &[[f32; 2]]) -> f64 
     }
 }
 
-/// Median of finite values; NaN when there are none.
+/// Median of finite values by the workspace's one definition
+/// ([`underfoot_drivers::quantile`]); NaN when there are none.
 pub fn median(mut values: Vec<f64>) -> f64 {
     values.retain(|v| v.is_finite());
-    if values.is_empty() {
-        return f64::NAN;
-    }
-    values.sort_by(f64::total_cmp);
-    let m = values.len() / 2;
-    if values.len() % 2 == 1 {
-        values[m]
-    } else {
-        0.5 * (values[m - 1] + values[m])
-    }
+    underfoot_drivers::quantile::median(&values).unwrap_or(f64::NAN)
 }
 
 #[cfg(test)]
@@ -219,6 +211,16 @@ mod tests {
         // sqrt((0.01 + 0 + 0 + 0.04) / 4) = 0.1118
         assert!((r - 11.180_339_9).abs() < 1e-4, "{r}");
         assert_eq!(median(vec![3.0, f64::NAN, 1.0, 2.0]), 2.0);
+    }
+
+    /// The CoP median error: an even count's is the mean of the middle two
+    /// (numpy.median), infinities are left out like NaN, none is NaN.
+    #[test]
+    fn the_median_error_is_the_workspace_definition() {
+        assert_eq!(median(vec![4.0, 1.0, 3.0, 2.0]), 2.5);
+        assert_eq!(median(vec![4.0, f64::INFINITY, 1.0]), 2.5);
+        assert!(median(Vec::new()).is_nan());
+        assert!(median(vec![f64::NAN]).is_nan());
     }
 
     fn scalar(t: Tensor<1>) -> f64 {

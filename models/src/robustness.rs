@@ -46,6 +46,7 @@ use serde::Serialize;
 use underfoot_dataset::ContactParams;
 use underfoot_drivers::body::Segment;
 use underfoot_drivers::motion::{quat_wxyz, wxyz};
+use underfoot_drivers::quantile::Sorted;
 
 use crate::data::{ORIENTATION_CHANNELS, POSITION_CHANNELS, TakeData};
 use crate::error::ModelError;
@@ -498,19 +499,18 @@ pub fn evaluate_footskate(
     })
 }
 
+/// By the workspace's one definition ([`underfoot_drivers::quantile`]).
 fn quantiles(values: &[f64]) -> Option<Quantiles> {
-    let mut v = values.to_vec();
-    v.sort_by(f64::total_cmp);
-    let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
-    (!v.is_empty()).then(|| Quantiles {
-        min: v[0],
-        p10: q(0.1),
-        p25: q(0.25),
-        median: q(0.5),
-        p75: q(0.75),
-        p90: q(0.9),
-        max: v[v.len() - 1],
-        mean: v.iter().sum::<f64>() / v.len() as f64,
+    let v = Sorted::new(values.iter().copied());
+    Some(Quantiles {
+        min: v.quantile(0.0)?,
+        p10: v.quantile(0.1)?,
+        p25: v.quantile(0.25)?,
+        median: v.quantile(0.5)?,
+        p75: v.quantile(0.75)?,
+        p90: v.quantile(0.9)?,
+        max: v.quantile(1.0)?,
+        mean: v.values().iter().sum::<f64>() / v.len() as f64,
     })
 }
 
@@ -570,6 +570,23 @@ pub fn summarise(model: &str, footskate_m_s: &[f64], counts: &[Confusion]) -> Mo
 mod tests {
     use super::*;
     use underfoot_drivers::body::SEGMENT_COUNT;
+
+    /// numpy.percentile([0.4, 0.1, 0.3, 0.2], [0, 10, 25, 50, 75, 90, 100])
+    /// (its default, linear): 0.1, 0.13, 0.175, 0.25, 0.325, 0.37, 0.4.
+    #[test]
+    fn footskate_quantiles_are_the_workspace_definition() {
+        let q = quantiles(&[0.4, 0.1, 0.3, 0.2]).unwrap();
+        let got = [q.min, q.p10, q.p25, q.median, q.p75, q.p90, q.max, q.mean];
+        let want = [0.1, 0.13, 0.175, 0.25, 0.325, 0.37, 0.4, 0.25];
+        for (g, w) in got.iter().zip(want) {
+            assert!((g - w).abs() < 1e-12, "{got:?}");
+        }
+        assert_eq!(quantiles(&[]), None);
+        assert_eq!(
+            quantiles(&[0.02]).map(|q| (q.p10, q.p90)),
+            Some((0.02, 0.02))
+        );
+    }
 
     /// A still standing body (positions 69 values): pelvis at (x, y, 1),
     /// hips 0.1 m either side in y, ankles 0.1 m and balls 0.02 m up, balls
