@@ -6,6 +6,7 @@
 /// duplicates and late ones included; `lost` is the number of sequence numbers
 /// never seen (a late arrival takes its loss back).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct Counters {
     pub received: u64,
     pub lost: u64,
@@ -22,6 +23,37 @@ impl Counters {
         self.out_of_order += o.out_of_order;
         self.duplicated += o.duplicated;
         self.malformed += o.malformed;
+    }
+}
+
+/// Counters followed by a device's own counts (reconnects, skipped bytes,
+/// ...): serialised as one flat object, the five counters first, then `extra`
+/// in its order (the listeners' `{"counters": ...}`).
+#[derive(Clone, Copy, Debug)]
+pub struct CountersWith<'a> {
+    pub counters: &'a Counters,
+    pub extra: &'a [(&'a str, u64)],
+}
+
+#[cfg(feature = "serde")]
+impl serde::Serialize for CountersWith<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let c = self.counters;
+        let mut m = s.serialize_map(Some(5 + self.extra.len()))?;
+        for (k, v) in [
+            ("received", c.received),
+            ("lost", c.lost),
+            ("out_of_order", c.out_of_order),
+            ("duplicated", c.duplicated),
+            ("malformed", c.malformed),
+        ]
+        .into_iter()
+        .chain(self.extra.iter().copied())
+        {
+            m.serialize_entry(k, &v)?;
+        }
+        m.end()
     }
 }
 
@@ -219,5 +251,38 @@ mod tests {
         let (c, a) = run(256, &seqs);
         assert!(a.iter().all(|x| *x == Arrival::InOrder), "{a:?}");
         assert_eq!((c.lost, c.duplicated, c.out_of_order), (0, 0, 0));
+    }
+}
+
+#[cfg(all(test, feature = "serde"))]
+mod json_tests {
+    use super::*;
+
+    const COUNTS: Counters = Counters {
+        received: 10,
+        lost: 2,
+        out_of_order: 1,
+        duplicated: 3,
+        malformed: 4,
+    };
+
+    #[test]
+    fn counters_serialise_with_their_field_names() {
+        assert_eq!(
+            serde_json::to_string(&COUNTS).unwrap(),
+            r#"{"received":10,"lost":2,"out_of_order":1,"duplicated":3,"malformed":4}"#
+        );
+    }
+
+    #[test]
+    fn a_device_s_own_counts_follow_the_counters_in_one_object() {
+        let with = CountersWith {
+            counters: &COUNTS,
+            extra: &[("reconnects", 5), ("skipped_bytes", 17)],
+        };
+        assert_eq!(
+            serde_json::to_string(&with).unwrap(),
+            r#"{"received":10,"lost":2,"out_of_order":1,"duplicated":3,"malformed":4,"reconnects":5,"skipped_bytes":17}"#
+        );
     }
 }

@@ -78,7 +78,12 @@ impl Default for BleConfig {
     }
 }
 
-/// One delivered sample, with the notification it came from.
+/// One delivered sample, with the notification it came from. Serialised
+/// (feature `serde`) as `listen ble --json` prints it: `time` (insole clock,
+/// s), `host_time_s` (the host's monotonic receive time), `side`, `pressure`
+/// (N/cm², cells 1..16), `acceleration` (g), `angular` (dps), `force` (N),
+/// `cop` (normalised insole frame), `sequence` (the frame's); each f32 as its
+/// shortest decimal.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BleSample {
     pub stamped: Stamped<InsoleSample>,
@@ -317,6 +322,73 @@ impl<T: BleTransport> BleInsoleDriver<T> {
                 }
             }
         }
+    }
+}
+
+#[cfg(feature = "serde")]
+impl serde::Serialize for BleSample {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let x = &self.stamped.sample;
+        let mut m = s.serialize_struct("BleSample", 9)?;
+        m.serialize_field("time", &x.device_time_s)?;
+        m.serialize_field("host_time_s", &self.stamped.stamp.host_time_s)?;
+        m.serialize_field("side", x.side.name())?;
+        m.serialize_field("pressure", &x.pressure_n_cm2)?;
+        m.serialize_field("acceleration", &x.acceleration_g.to_array())?;
+        m.serialize_field("angular", &x.angular_rate_dps.to_array())?;
+        m.serialize_field("force", &x.total_force_n)?;
+        m.serialize_field("cop", &x.cop.to_array())?;
+        m.serialize_field("sequence", &self.sequence)?;
+        m.end()
+    }
+}
+
+#[cfg(all(test, feature = "serde"))]
+mod json_tests {
+    use super::*;
+    use crate::Side;
+    use crate::stamp::Stamp;
+    use glam::{Vec2, Vec3};
+
+    #[test]
+    fn a_sample_serialises_as_the_listener_prints_it() {
+        let mut pressure_n_cm2 = [0.0f32; crate::CELL_COUNT];
+        pressure_n_cm2[0] = 2.25;
+        pressure_n_cm2[15] = 0.5;
+        let sample = BleSample {
+            stamped: Stamped {
+                stamp: Stamp {
+                    device_time_s: Some(3.21),
+                    host_time_s: 0.75,
+                    utc_ns: 0,
+                },
+                sample: InsoleSample {
+                    side: Side::Right,
+                    device_time_s: 3.21,
+                    pressure_n_cm2,
+                    acceleration_g: Vec3::new(0.02, -0.98, 0.1),
+                    angular_rate_dps: Vec3::new(12.5, 0.0, -1.0),
+                    total_force_n: 380.0,
+                    cop: Vec2::new(0.1, -0.05),
+                },
+            },
+            raw: vec![0; 4],
+            sequence: 41,
+            arrival: Arrival::InOrder,
+            peripheral: "sim".into(),
+        };
+        let zeros = vec!["0.0"; 14].join(",");
+        assert_eq!(
+            serde_json::to_string(&sample).unwrap(),
+            format!(
+                concat!(
+                    r#"{{"time":3.21,"host_time_s":0.75,"side":"right","pressure":[2.25,{},0.5],"#,
+                    r#""acceleration":[0.02,-0.98,0.1],"angular":[12.5,0.0,-1.0],"force":380.0,"cop":[0.1,-0.05],"sequence":41}}"#
+                ),
+                zeros
+            )
+        );
     }
 }
 

@@ -391,3 +391,114 @@ impl Body {
         }
     }
 }
+
+/// A received pose sample (type 02) as `listen mvn --json` prints it
+/// (serialised with feature `serde`): `sample_counter`, `time_code_ms`,
+/// `character`, `host_time_s` (the host's monotonic receive time), and
+/// `segments`, each `{"id", "kind", "position" (m, x y z), "orientation"
+/// (w x y z)}`, each f32 as its shortest decimal.
+#[derive(Clone, Copy, Debug)]
+pub struct PoseRecord<'a> {
+    pub packet: &'a crate::Stamped<MvnPacket>,
+    pub segments: &'a [QuatItem],
+}
+
+impl crate::Stamped<MvnPacket> {
+    /// The pose record of a type-02 message; `None` for every other type.
+    pub fn pose_record(&self) -> Option<PoseRecord<'_>> {
+        match &self.sample.body {
+            Body::PoseQuaternion(items) => Some(PoseRecord {
+                packet: self,
+                segments: items,
+            }),
+            _ => None,
+        }
+    }
+}
+
+#[cfg(feature = "serde")]
+impl serde::Serialize for PoseRecord<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        #[derive(serde::Serialize)]
+        struct Segment {
+            id: i32,
+            kind: &'static str,
+            position: [f32; 3],
+            orientation: [f32; 4],
+        }
+        let h = &self.packet.sample.header;
+        let segments: Vec<Segment> = self
+            .segments
+            .iter()
+            .enumerate()
+            .map(|(k, it)| Segment {
+                id: it.segment_id,
+                kind: h.segment_kind(k).name(),
+                position: it.position_m,
+                orientation: it.orientation_wxyz,
+            })
+            .collect();
+        let mut m = s.serialize_struct("PoseRecord", 5)?;
+        m.serialize_field("sample_counter", &h.sample_counter)?;
+        m.serialize_field("time_code_ms", &h.time_code_ms)?;
+        m.serialize_field("character", &h.character)?;
+        m.serialize_field("host_time_s", &self.packet.stamp.host_time_s)?;
+        m.serialize_field("segments", &segments)?;
+        m.end()
+    }
+}
+
+#[cfg(all(test, feature = "serde"))]
+mod json_tests {
+    use super::*;
+    use crate::{Stamp, Stamped};
+
+    fn stamped(body: Body) -> Stamped<MvnPacket> {
+        let mut header = Header::new(MessageType::PoseQuaternion, 42, 1_250);
+        header.character = 1;
+        header.body_segments = 1;
+        header.finger_segments = 2;
+        Stamped {
+            stamp: Stamp {
+                device_time_s: Some(1.25),
+                host_time_s: 2.5,
+                utc_ns: 0,
+            },
+            sample: MvnPacket { header, body },
+        }
+    }
+
+    #[test]
+    fn a_pose_serialises_as_the_listener_prints_it() {
+        let item = |id, x| QuatItem {
+            segment_id: id,
+            position_m: [x, 0.1, 0.95],
+            orientation_wxyz: [1.0, 0.0, 0.0, 0.0],
+        };
+        let p = stamped(Body::PoseQuaternion(vec![
+            item(1, 0.3),
+            item(24, -0.2),
+            item(44, 0.0),
+        ]));
+        let record = p.pose_record().expect("a type-02 message has a pose");
+        assert_eq!(
+            serde_json::to_string(&record).unwrap(),
+            concat!(
+                r#"{"sample_counter":42,"time_code_ms":1250,"character":1,"host_time_s":2.5,"segments":["#,
+                r#"{"id":1,"kind":"body","position":[0.3,0.1,0.95],"orientation":[1.0,0.0,0.0,0.0]},"#,
+                r#"{"id":24,"kind":"left_finger","position":[-0.2,0.1,0.95],"orientation":[1.0,0.0,0.0,0.0]},"#,
+                r#"{"id":44,"kind":"right_finger","position":[0.0,0.1,0.95],"orientation":[1.0,0.0,0.0,0.0]}]}"#
+            )
+        );
+    }
+
+    #[test]
+    fn only_a_type_02_message_has_a_pose() {
+        assert!(
+            stamped(Body::TimeCode("00:00:01.250".into()))
+                .pose_record()
+                .is_none()
+        );
+    }
+}

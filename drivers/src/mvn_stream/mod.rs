@@ -24,7 +24,8 @@ pub use items::{
     TrackerItem,
 };
 pub use message::{
-    Body, Datagram, Items, Message, Metadata, MvnPacket, ScaleInfo, ScalePoint, ScaleView,
+    Body, Datagram, Items, Message, Metadata, MvnPacket, PoseRecord, ScaleInfo, ScalePoint,
+    ScaleView,
 };
 pub use reassembly::{Reassembled, Reassembler};
 #[cfg(feature = "live")]

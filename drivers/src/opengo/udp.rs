@@ -255,11 +255,20 @@ pub enum UdpError {
 }
 
 /// One side's values in a datagram; NaN where the layout or the sender has none.
+/// Serialised (feature `serde`) as `listen opengo --json` prints a side:
+/// `pressure` (N/cm², cells 1..16), `acceleration` (g), `angular` (dps),
+/// `force` (N), `cop` (normalised insole frame); each f32 as its shortest
+/// decimal, NaN as null.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct SideValues {
+    #[cfg_attr(feature = "serde", serde(rename = "pressure"))]
     pub pressure_n_cm2: [f32; CELL_COUNT],
+    #[cfg_attr(feature = "serde", serde(rename = "acceleration"))]
     pub acceleration_g: [f32; 3],
+    #[cfg_attr(feature = "serde", serde(rename = "angular"))]
     pub angular_rate_dps: [f32; 3],
+    #[cfg_attr(feature = "serde", serde(rename = "force"))]
     pub total_force_n: f32,
     pub cop: [f32; 2],
 }
@@ -331,5 +340,64 @@ impl UdpSample {
             Side::Left => &mut self.left,
             Side::Right => &mut self.right,
         }
+    }
+}
+
+/// A received datagram as `listen opengo --json` prints it: `time` (the
+/// app's time, s), `host_time_s` (the host's monotonic receive time), `left`,
+/// `right`.
+#[cfg(feature = "serde")]
+impl serde::Serialize for crate::Stamped<UdpSample> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let mut m = s.serialize_struct("UdpSample", 4)?;
+        m.serialize_field("time", &self.sample.time_s)?;
+        m.serialize_field("host_time_s", &self.stamp.host_time_s)?;
+        m.serialize_field("left", &self.sample.left)?;
+        m.serialize_field("right", &self.sample.right)?;
+        m.end()
+    }
+}
+
+#[cfg(all(test, feature = "serde"))]
+mod json_tests {
+    use super::*;
+    use crate::{Stamp, Stamped};
+
+    #[test]
+    fn a_datagram_serialises_as_the_listener_prints_it() {
+        let mut left = SideValues::MISSING;
+        left.pressure_n_cm2[0] = 1.25;
+        left.pressure_n_cm2[15] = 0.1;
+        left.acceleration_g = [0.98, -0.02, 0.1];
+        left.angular_rate_dps = [1.5, 0.0, -3.0];
+        left.total_force_n = 412.0;
+        left.cop = [0.12, -0.03];
+        let stamped = Stamped {
+            stamp: Stamp {
+                device_time_s: Some(1.23),
+                host_time_s: 4.5,
+                utc_ns: 0,
+            },
+            sample: UdpSample {
+                time_s: 1.23,
+                left,
+                right: SideValues::MISSING,
+            },
+        };
+        let nulls = |n: usize| vec!["null"; n].join(",");
+        let expected = format!(
+            concat!(
+                r#"{{"time":1.23,"host_time_s":4.5,"#,
+                r#""left":{{"pressure":[1.25,{},0.1],"acceleration":[0.98,-0.02,0.1],"angular":[1.5,0.0,-3.0],"force":412.0,"cop":[0.12,-0.03]}},"#,
+                r#""right":{{"pressure":[{}],"acceleration":[{}],"angular":[{}],"force":null,"cop":[{}]}}}}"#
+            ),
+            nulls(14),
+            nulls(16),
+            nulls(3),
+            nulls(3),
+            nulls(2)
+        );
+        assert_eq!(serde_json::to_string(&stamped).unwrap(), expected);
     }
 }

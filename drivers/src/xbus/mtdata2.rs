@@ -8,6 +8,7 @@ use super::data_id::{self as id, CoordinateFrame, NumberFormat};
 
 /// UtcTime (0x1010): 12 bytes on the wire.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct UtcTime {
     /// Nanoseconds within the second.
     pub ns: u32,
@@ -29,6 +30,9 @@ pub struct RawItem {
 }
 
 /// One MTData2 message, every field `None` where the message has no such item.
+/// Serialised (feature `serde`) as the JSON of `inspect --messages` and
+/// `listen xbus`: the items present, under their field names, in field order;
+/// `frame` and the undecoded items are left out.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct XbusSample {
     pub packet_counter: Option<u16>,
@@ -318,6 +322,126 @@ pub fn encode_mtdata2(
         push_item(out, item.data_id, &item.data)?;
     }
     Ok(())
+}
+
+#[cfg(feature = "serde")]
+impl XbusSample {
+    fn serialize_items<M: serde::ser::SerializeMap>(&self, m: &mut M) -> Result<(), M::Error> {
+        fn put<M: serde::ser::SerializeMap, T: serde::Serialize>(
+            m: &mut M,
+            key: &str,
+            value: &Option<T>,
+        ) -> Result<(), M::Error> {
+            match value {
+                Some(v) => m.serialize_entry(key, v),
+                None => Ok(()),
+            }
+        }
+        put(m, "packet_counter", &self.packet_counter)?;
+        put(m, "sample_time_fine", &self.sample_time_fine)?;
+        put(m, "sample_time_coarse", &self.sample_time_coarse)?;
+        put(m, "utc_time", &self.utc_time)?;
+        put(m, "status_byte", &self.status_byte)?;
+        put(m, "status_word", &self.status_word)?;
+        put(m, "quaternion", &self.quaternion)?;
+        put(m, "euler", &self.euler)?;
+        put(m, "rotation_matrix", &self.rotation_matrix)?;
+        put(m, "acceleration", &self.acceleration)?;
+        put(m, "free_acceleration", &self.free_acceleration)?;
+        put(m, "delta_v", &self.delta_v)?;
+        put(m, "rate_of_turn", &self.rate_of_turn)?;
+        put(m, "magnetic_field", &self.magnetic_field)?;
+        put(m, "delta_q", &self.delta_q)?;
+        put(m, "temperature", &self.temperature)
+    }
+}
+
+#[cfg(feature = "serde")]
+impl serde::Serialize for XbusSample {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut m = s.serialize_map(None)?;
+        self.serialize_items(&mut m)?;
+        m.end()
+    }
+}
+
+/// A received sample: its items, then `host_time_s` (the host's monotonic
+/// receive time, seconds).
+#[cfg(feature = "serde")]
+impl serde::Serialize for crate::Stamped<XbusSample> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut m = s.serialize_map(None)?;
+        self.sample.serialize_items(&mut m)?;
+        m.serialize_entry("host_time_s", &self.stamp.host_time_s)?;
+        m.end()
+    }
+}
+
+#[cfg(all(test, feature = "serde"))]
+mod json_tests {
+    use super::*;
+    use crate::{Stamp, Stamped};
+
+    fn sample() -> XbusSample {
+        XbusSample {
+            packet_counter: Some(7),
+            sample_time_fine: Some(123_456),
+            utc_time: Some(UtcTime {
+                ns: 5_000,
+                year: 2019,
+                month: 3,
+                day: 14,
+                hour: 9,
+                minute: 26,
+                second: 53,
+                flags: 7,
+            }),
+            quaternion: Some([1.0, 0.0, -0.5, 0.25]),
+            acceleration: Some([0.1, -9.81, 0.0]),
+            temperature: Some(21.5),
+            frame: Some(CoordinateFrame::default()),
+            unknown: vec![RawItem {
+                data_id: 0x7010,
+                data: vec![1, 2],
+            }],
+            ..XbusSample::default()
+        }
+    }
+
+    #[test]
+    fn a_sample_serialises_the_items_it_has_in_field_order() {
+        assert_eq!(
+            serde_json::to_string(&sample()).unwrap(),
+            concat!(
+                r#"{"packet_counter":7,"sample_time_fine":123456,"#,
+                r#""utc_time":{"ns":5000,"year":2019,"month":3,"day":14,"hour":9,"minute":26,"second":53,"flags":7},"#,
+                r#""quaternion":[1.0,0.0,-0.5,0.25],"acceleration":[0.1,-9.81,0.0],"temperature":21.5}"#
+            )
+        );
+        assert_eq!(serde_json::to_string(&XbusSample::default()).unwrap(), "{}");
+    }
+
+    #[test]
+    fn a_received_sample_ends_with_its_host_time() {
+        let stamped = Stamped {
+            stamp: Stamp {
+                device_time_s: Some(12.3456),
+                host_time_s: 0.5,
+                utc_ns: 1,
+            },
+            sample: XbusSample {
+                packet_counter: Some(65535),
+                rate_of_turn: Some([0.5, 0.0, -1.0]),
+                ..XbusSample::default()
+            },
+        };
+        assert_eq!(
+            serde_json::to_value(&stamped).unwrap(),
+            serde_json::json!({"packet_counter": 65535, "rate_of_turn": [0.5, 0.0, -1.0], "host_time_s": 0.5})
+        );
+    }
 }
 
 #[cfg(test)]
