@@ -10,8 +10,6 @@ mod bench;
 mod cleanup;
 mod cmd;
 mod demo;
-mod demo_cleanup;
-mod demo_live;
 mod device;
 mod eval;
 mod infer;
@@ -46,7 +44,7 @@ enum Command {
         /// Folder for the demo's files (`demo-out` by default).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// A TOML file replacing the embedded defaults (src/demo.toml).
+        /// A TOML file replacing the embedded defaults (demo/demo.toml).
         #[arg(long)]
         config: Option<PathBuf>,
     },

@@ -7,7 +7,6 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
 
-use anyhow::{Context, Result};
 use underfoot_acquisition::config::{DeviceKind, SubjectConfig};
 use underfoot_acquisition::export::{ExportOptions, ExportSummary, export_take};
 use underfoot_acquisition::loopback::{self, LoopbackSession, Sender, TakeLimits};
@@ -16,7 +15,10 @@ use underfoot_sim::stream::opengo::rows_skipped;
 use underfoot_sim::stream::{MvnEmitterConfig, OpenGoEmitterConfig, emit_mvn, emit_opengo};
 use underfoot_sim::{Activity, SimSubject, Take, TakeConfig};
 
+use crate::DemoError;
+
 /// What the report shows of the live take.
+#[derive(Debug)]
 pub struct LiveTake {
     pub entry: TakeEntry,
     pub export: ExportSummary,
@@ -49,8 +51,12 @@ pub fn record(
     subject: &SimSubject,
     seconds: f64,
     seed: u64,
-) -> Result<LiveTake> {
+) -> Result<LiveTake, DemoError> {
     let session = dir.join("sessions").join("demo");
+    let acq = |source| DemoError::Live {
+        session: session.clone(),
+        source: Box::new(source),
+    };
     let name = take_name(raw, &subject.subject.id);
     let take = Arc::new(Take::new(
         subject,
@@ -68,18 +74,25 @@ pub fn record(
         session.clone(),
         &devices,
         "The demo's live take: the simulator's suit and insoles on loopback.",
-    )?
-    .open()?;
+    )
+    .and_then(|s| s.open())
+    .map_err(acq)?;
     // The take ends half a second after the last datagram.
     let limits = TakeLimits {
         tail: Duration::from_millis(500),
         limit: Duration::from_secs_f64(take.duration_s() + 30.0),
     };
-    let rt = crate::listen::runtime()?;
-    let recorded = rt.block_on(loopback::record(&mut rec, &name, senders(&take), limits))?;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .map_err(|source| DemoError::Runtime { source })?;
+    let recorded = rt
+        .block_on(loopback::record(&mut rec, &name, senders(&take), limits))
+        .map_err(acq)?;
     let outcome = recorded.outcome;
     if let Some(e) = outcome.error {
-        return Err(e).context("recording the live take");
+        return Err(acq(e));
     }
     for device in ["suit", "insoles"] {
         let sent = recorded
@@ -89,12 +102,16 @@ pub fn record(
             .map_or(0, |x| x.1);
         let d = outcome.entry.devices.iter().find(|x| x.name == device);
         let logged = d.map_or(0, |x| x.raw_records);
-        anyhow::ensure!(
-            logged == sent,
-            "the live take logged {logged} of {sent} {device} datagrams"
-        );
+        if logged != sent {
+            return Err(DemoError::LiveLoss {
+                take: name,
+                device: device.into(),
+                logged,
+                sent,
+            });
+        }
     }
-    let export = export_take(&session, &name, raw, &ExportOptions::default())?;
+    let export = export_take(&session, &name, raw, &ExportOptions::default()).map_err(acq)?;
     write_truth(raw, &s.id, &name, &take)?;
     Ok(LiveTake {
         entry: outcome.entry,
@@ -133,16 +150,21 @@ fn senders(take: &Arc<Take>) -> Vec<Sender<u64>> {
 }
 
 /// The simulator's truth of the take, for the sync table's error column.
-fn write_truth(raw: &Path, subject: &str, name: &str, take: &Take) -> Result<()> {
+fn write_truth(raw: &Path, subject: &str, name: &str, take: &Take) -> Result<(), DemoError> {
     let files = underfoot_sim::truth::FilesTruth {
         mvnx: format!("{subject}/xsens.mvnx/{name}.mvnx"),
         opengo: format!("{subject}/moticon.txt/{name}.txt"),
         frames: String::new(),
     };
-    let truth_path = raw.join(subject).join("truth").join(format!("{name}.json"));
-    std::fs::create_dir_all(truth_path.parent().expect("has a folder"))?;
-    std::fs::write(&truth_path, serde_json::to_vec_pretty(&take.truth(files))?)?;
-    Ok(())
+    let folder = raw.join(subject).join("truth");
+    let path = folder.join(format!("{name}.json"));
+    let json = serde_json::to_vec_pretty(&take.truth(files)).map_err(|source| DemoError::Json {
+        path: path.clone(),
+        source,
+    })?;
+    std::fs::create_dir_all(&folder)
+        .and_then(|()| std::fs::write(&path, json))
+        .map_err(|source| DemoError::LiveTruth { path, source })
 }
 
 /// The report's section on the live take: how it was recorded and what was lost.

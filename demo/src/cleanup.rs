@@ -6,41 +6,16 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result};
-use serde::{Deserialize, Serialize};
-use underfoot_models::Backend;
+use serde::Serialize;
 use underfoot_models::cleanup::{CleanupConfig, CleanupReport, Motion, cleanup, psi_network};
 use underfoot_models::footskate::FootHeights;
 use underfoot_models::model::load_checkpoint;
+use underfoot_models::{Backend, ModelError};
 
-/// `[cleanup]` of the demo's config.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct CleanupSection {
-    pub enabled: bool,
-    /// The take cleaned, of the first test subject.
-    pub take: String,
-    /// Frames of it (from its first), at 100 Hz.
-    pub frames: usize,
-    /// Amplitude of the injected wobble, metres (0.7 of it sideways).
-    pub wobble_m: f64,
-    pub wobble_hz: f64,
-    pub iterations: usize,
-}
+use crate::DemoError;
+use crate::config::CleanupSection;
 
-impl Default for CleanupSection {
-    fn default() -> Self {
-        CleanupSection {
-            enabled: true,
-            take: "walk_1".into(),
-            frames: 500,
-            wobble_m: 0.01,
-            wobble_hz: 4.0,
-            iterations: CleanupConfig::default().iterations,
-        }
-    }
-}
-
+/// What `cleanup.json` holds: the take cleaned three ways.
 #[derive(Clone, Debug, Serialize)]
 pub struct DemoCleanup {
     pub subject: String,
@@ -61,32 +36,47 @@ fn wobble(m: &Motion, amp: f64, hz: f64) -> Motion {
     out
 }
 
+/// Cleans take `cfg.take` of `subject` in `dataset` with the Ψ of run
+/// folder `psi`: as recorded, wobbled, and wobbled with IK only.
 pub fn run(
     cfg: &CleanupSection,
     dataset: &Path,
     subject: &str,
     psi: &Path,
     backend: Backend,
-) -> Result<DemoCleanup> {
-    let d = underfoot_dataset::Dataset::open(dataset)?;
+) -> Result<DemoCleanup, DemoError> {
+    let at = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| DemoError::Cleanup {
+            path,
+            source: Box::new(source),
+        }
+    };
+    let d =
+        underfoot_dataset::Dataset::open(dataset).map_err(|e| at(dataset)(ModelError::from(e)))?;
     let row = d
         .find(subject, &cfg.take)
-        .with_context(|| format!("[cleanup] no take {subject}/{} in the dataset", cfg.take))?;
+        .ok_or_else(|| DemoError::CleanupTake {
+            dataset: dataset.to_path_buf(),
+            subject: subject.to_string(),
+            take: cfg.take.clone(),
+        })?;
     let path = d.take_path(row);
-    let c = underfoot_models::infer::read_motion(&path)
-        .with_context(|| format!("[cleanup] take {}", path.display()))?;
+    let c = underfoot_models::infer::read_motion(&path).map_err(at(&path))?;
     let frames = cfg.frames.min(c.frames);
-    let motion = Motion::from_poses(&c.positions, &c.orientations, frames)?;
+    let motion = Motion::from_poses(&c.positions, &c.orientations, frames).map_err(at(&path))?;
     let heights = FootHeights::regressed_from_positions(&c.positions);
     let device = backend.device().autodiff();
-    let (_, trained) = load_checkpoint(psi, &device)?;
-    let (net, convention) = psi_network(trained)?;
+    let (_, trained) = load_checkpoint(psi, &device).map_err(at(psi))?;
+    let (net, convention) = psi_network(trained).map_err(at(psi))?;
     let settings = CleanupConfig {
         iterations: cfg.iterations,
         ..CleanupConfig::default()
     };
-    let clean = |m: &Motion, s: &CleanupConfig| -> Result<CleanupReport> {
-        Ok(cleanup(&net, convention, m, heights, None, s, &device)?.report)
+    let clean = |m: &Motion, s: &CleanupConfig| -> Result<CleanupReport, DemoError> {
+        cleanup(&net, convention, m, heights, None, s, &device)
+            .map(|c| c.report)
+            .map_err(at(&path))
     };
     let wobbled = wobble(&motion, cfg.wobble_m, cfg.wobble_hz);
     let ik_only = CleanupConfig {
