@@ -844,7 +844,13 @@ mod tests {
     /// against the training one's pre-activations activated separately.
     #[test]
     fn the_inference_dense_layer_is_the_training_one() {
-        for (rows, inputs, outputs) in [(1, 3, 2), (241, 256, 32), (500, 69, 256), (7, 5, 33)] {
+        // Under Miri, narrow layers whose rows still span two tasks (240 rows).
+        let shapes: &[(usize, usize, usize)] = if cfg!(miri) {
+            &[(1, 3, 2), (241, 3, 5), (7, 5, 33)]
+        } else {
+            &[(1, 3, 2), (241, 256, 32), (500, 69, 256), (7, 5, 33)]
+        };
+        for &(rows, inputs, outputs) in shapes {
             let x = noise(rows * inputs, 1);
             let w = noise(inputs * outputs, 2);
             let bias = noise(outputs, 3);
@@ -1011,6 +1017,7 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(miri, ignore = "a million values: safe code, hours under Miri")]
     fn ln_1p_is_within_two_ulp_of_libm() {
         let mut u = 0.0f32;
         let mut worst = 0u32;
@@ -1029,6 +1036,7 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(miri, ignore = "a million values: safe code, hours under Miri")]
     fn exp_is_within_two_ulp_of_libm() {
         let mut x = -87.0f32;
         while x < 88.0 {

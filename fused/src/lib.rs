@@ -27,7 +27,7 @@
 //!   layers (`underfoot-models` does, and holds the whole of Ψ to them).
 //!
 //! # What is unsafe, and why it is sound
-//! This is the workspace's only crate with unsafe code (the others
+//! This is the only library crate with unsafe code (the others
 //! `forbid(unsafe_code)`). Three kinds, each block with a `// SAFETY:` comment
 //! (`clippy::undocumented_unsafe_blocks` and `unsafe_op_in_unsafe_fn` are
 //! denied here):
@@ -42,8 +42,25 @@
 //! - AVX-512 intrinsics and `#[target_feature]` functions, called only after
 //!   `is_x86_feature_detected!` has found the feature on this CPU.
 //!
-//! Miri: the kernels take `cargo +nightly miri test -p underfoot-fused` where a
-//! nightly toolchain with Miri is installed (MIRI_STATUS).
+//! # Miri
+//! The kernels' own tests (`kernels::`, `microkernel::`, `winograd::`) run
+//! under Miri with a nightly toolchain that has it (`rustup component add
+//! --toolchain nightly miri rust-src`):
+//!
+//! ```text
+//! MIRIFLAGS="-Zmiri-tree-borrows -Zmiri-permissive-provenance" \
+//!     cargo +nightly miri test -p underfoot-fused --lib -- kernels:: microkernel:: winograd::
+//! ```
+//!
+//! Under Miri they take smaller shapes, that still span two tasks. The libm
+//! sweeps (safe code, a million values each) and the layer tests through
+//! burn's tensors are ignored. Tree borrows, because rayon's crossbeam-epoch
+//! breaks the Stacked Borrows rules (inside crossbeam's own code, on rayon's
+//! worker threads). Miri reports the target's baseline features (SSE2), so
+//! gemm runs its kernels for CPUs without AVX2, `simd::widest` the baseline
+//! loops, and the micro-kernel is not reached: its AVX-512 arm is checked
+//! natively only (its tests compare every value it writes, and that it
+//! writes no column past the product's).
 
 #![deny(unsafe_op_in_unsafe_fn)]
 #![deny(clippy::undocumented_unsafe_blocks)]

@@ -20,12 +20,20 @@ const EXPECT_KERNELS: &str = "UNDERFOOT_FUSED_EXPECT_KERNELS";
 const ACTIVATIONS: [Activation; 3] = [Activation::Identity, Activation::Elu, Activation::Softplus];
 
 /// `[batch, frames]`: one frame (the padding is all of the kernel's input),
-/// fewer frames than the kernel, an odd count (a half Winograd tile), and a
-/// batch with frames enough for several Winograd and dense tasks.
-const SHAPES: [[usize; 2]; 4] = [[1, 1], [1, 5], [2, 7], [3, 240]];
+/// fewer frames than the kernel, an odd count (a half Winograd tile), and
+/// rows enough for two Winograd tasks (96 tiles each), two inference dense
+/// tasks (240 rows) and two gradient chunks (256 rows).
+const SHAPES: [[usize; 2]; 4] = [[1, 1], [1, 5], [2, 7], [3, 100]];
 
-/// Ψ's convolutions `[inputs, outputs]`.
-const CONVS: [[usize; 2]; 3] = [[69, 128], [128, 256], [256, 256]];
+/// The convolutions `[inputs, outputs]` and activations: Ψ's three widths
+/// with its ELU, and the other activations at the first width.
+const CONVS: [([usize; 2], Activation); 5] = [
+    ([69, 128], Activation::Elu),
+    ([128, 256], Activation::Elu),
+    ([256, 256], Activation::Elu),
+    ([69, 128], Activation::Identity),
+    ([69, 128], Activation::Softplus),
+];
 
 fn on<const D: usize>(t: &Tensor<D>, device: &Device) -> Tensor<D> {
     Tensor::from_data(t.clone().into_data(), device)
@@ -64,6 +72,15 @@ fn generic_dense(x: Tensor<3>, w: Tensor<2>, b: Option<Tensor<1>>, act: Activati
     generic_activation(z, act)
 }
 
+fn tracked_on<const D: usize>(t: &Tensor<D>, device: &Device) -> Tensor<D> {
+    let t = on(t, device);
+    if device.is_autodiff() {
+        t.require_grad()
+    } else {
+        t
+    }
+}
+
 /// A layer's inputs: x `[batch, frames, inputs]`, its weights and its bias.
 struct Inputs<const W: usize> {
     x: Tensor<3>,
@@ -72,11 +89,12 @@ struct Inputs<const W: usize> {
 }
 
 impl<const W: usize> Inputs<W> {
+    /// A copy on `device`, its tensors tracked where `device` is autodiff's.
     fn on(&self, device: &Device) -> Inputs<W> {
         Inputs {
-            x: on(&self.x, device).require_grad(),
-            w: on(&self.w, device).require_grad(),
-            b: self.b.as_ref().map(|b| on(b, device).require_grad()),
+            x: tracked_on(&self.x, device),
+            w: tracked_on(&self.w, device),
+            b: self.b.as_ref().map(|b| tracked_on(b, device)),
         }
     }
 }
@@ -115,7 +133,7 @@ fn compare<const W: usize>(
     out
 }
 
-/// Every layer Ψ has, at every shape and activation: the failures, named.
+/// Every layer Ψ has, and each activation, at `shapes`: the failures, named.
 fn disagreements(shapes: &[[usize; 2]]) -> Vec<String> {
     let flex = Device::flex();
     let mut failed = Vec::new();
@@ -130,21 +148,21 @@ fn disagreements(shapes: &[[usize; 2]]) -> Vec<String> {
         }
     };
     for &[batch, frames] in shapes {
+        for ([inputs, outputs], act) in CONVS {
+            let layer = Inputs {
+                x: uniform([batch, frames, inputs], 1.0, &flex),
+                w: uniform([outputs, inputs, 7], 0.1, &flex),
+                b: Some(uniform([outputs], 0.5, &flex)),
+            };
+            let compared = compare(
+                &layer,
+                |l| conv7(l.x.clone(), l.w.clone(), l.b.clone().expect("bias"), act),
+                |l| generic_conv7(l.x.clone(), l.w.clone(), l.b.clone().expect("bias"), act),
+            );
+            let what = format!("conv7 {inputs} -> {outputs}, {act:?}, {batch} x {frames}");
+            judge(what, compared, 5);
+        }
         for act in ACTIVATIONS {
-            for [inputs, outputs] in CONVS {
-                let layer = Inputs {
-                    x: uniform([batch, frames, inputs], 1.0, &flex),
-                    w: uniform([outputs, inputs, 7], 0.1, &flex),
-                    b: Some(uniform([outputs], 0.5, &flex)),
-                };
-                let compared = compare(
-                    &layer,
-                    |l| conv7(l.x.clone(), l.w.clone(), l.b.clone().expect("bias"), act),
-                    |l| generic_conv7(l.x.clone(), l.w.clone(), l.b.clone().expect("bias"), act),
-                );
-                let what = format!("conv7 {inputs} -> {outputs}, {act:?}, {batch} x {frames}");
-                judge(what, compared, 5);
-            }
             // fc 1 and fc 2 (256 -> 256, biased), and the head (256 -> 32, no bias).
             for (outputs, biased) in [(256, true), (32, false)] {
                 let layer = Inputs {
@@ -165,10 +183,15 @@ fn disagreements(shapes: &[[usize; 2]]) -> Vec<String> {
     failed
 }
 
-/// Natively at every shape; under emulation (`EXPECT_KERNELS` set) on the
-/// shapes but the longest, which would take minutes there, after checking
-/// that gemm found the emulated CPU's kernels.
+/// Natively at every shape; under emulation (`EXPECT_KERNELS` set), after
+/// checking that gemm found the emulated CPU's kernels, at the three short
+/// ones (the same code paths; the longest only splits them into more tasks,
+/// and emulation is some 10 times slower).
 #[test]
+#[cfg_attr(
+    miri,
+    ignore = "burn's tensors: the kernels' own tests cover the unsafe code"
+)]
 fn every_fused_layer_agrees_with_the_generic_one() {
     let shapes = match std::env::var(EXPECT_KERNELS) {
         Ok(want) => {
@@ -192,6 +215,10 @@ fn every_fused_layer_agrees_with_the_generic_one() {
 /// qemu-user; under `UNDERFOOT_REQUIRE_EXTERNAL=1` its absence fails).
 #[cfg(target_arch = "x86_64")]
 #[test]
+#[cfg_attr(
+    miri,
+    ignore = "burn's tensors: the kernels' own tests cover the unsafe code"
+)]
 fn every_fused_layer_agrees_on_cpus_without_avx512() {
     let needs = underfoot_external::needs!().tool(
         "qemu-x86_64",

@@ -494,14 +494,20 @@ mod tests {
     /// activation.
     #[test]
     fn winograd_equals_the_direct_convolution() {
-        for (batch, frames, inputs, outputs) in [
-            (1, 1, 3, 2),
-            (1, 2, 5, 4),
-            (2, 3, 69, 16),
-            (3, 5, 8, 8),
-            (2, 240, 69, 128),
-            (5, 97, 128, 256),
-        ] {
+        // Under Miri, narrow layers whose tiles still span two tasks (96 tiles).
+        let shapes: &[(usize, usize, usize, usize)] = if cfg!(miri) {
+            &[(1, 1, 3, 2), (1, 2, 5, 4), (3, 5, 8, 8), (1, 200, 3, 2)]
+        } else {
+            &[
+                (1, 1, 3, 2),
+                (1, 2, 5, 4),
+                (2, 3, 69, 16),
+                (3, 5, 8, 8),
+                (2, 240, 69, 128),
+                (5, 97, 128, 256),
+            ]
+        };
+        for &(batch, frames, inputs, outputs) in shapes {
             let s = ConvShape {
                 batch,
                 frames,
