@@ -47,7 +47,7 @@ pub struct EvalArgs {
 /// telling the checks' notes before the evaluation's minutes. A checkpoint
 /// trained or validated on subjects of the split is refused unless
 /// `allow_leak`.
-pub fn evaluate_all(
+fn evaluate_all(
     models: &[PathBuf],
     dataset: &Path,
     split: Split,

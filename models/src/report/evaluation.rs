@@ -461,10 +461,14 @@ mod tests {
         let md = std::fs::read_to_string(d.join("report/report.md")).unwrap();
         assert!(md.starts_with("# Evaluation on split `test` of `"), "{md}");
         assert!(md.contains("\n## Plots\n\n"), "{md}");
+        // With a font, the plots are drawn; without, report.md says why.
+        #[cfg(feature = "plots")]
+        if underfoot_plot::register_font().is_ok() {
+            assert!(e.plots.is_ok(), "{:?}", e.plots);
+        }
         // The thresholds have no vGRF: the F1 curves only, no traces.
         match &e.plots {
             Ok(files) => {
-                assert!(cfg!(feature = "plots"));
                 assert_eq!(files, &["f1_tolerance.png", "f1_noise.png"]);
                 for f in files {
                     let png = std::fs::read(d.join("report").join(f)).unwrap();
