@@ -129,6 +129,40 @@ pub struct Built {
     pub raw_input: RawInput,
 }
 
+/// A build's takes by outcome, and the frames (100 Hz) of those the dataset holds.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Tally {
+    pub built: usize,
+    pub unchanged: usize,
+    pub failed: usize,
+    pub frames: usize,
+}
+
+impl Tally {
+    pub fn of(reports: &[TakeReport]) -> Tally {
+        let mut t = Tally::default();
+        for r in reports {
+            match r.outcome {
+                Outcome::Built { frames } => {
+                    t.built += 1;
+                    t.frames += frames;
+                }
+                Outcome::Unchanged { frames } => {
+                    t.unchanged += 1;
+                    t.frames += frames;
+                }
+                Outcome::Failed(_) => t.failed += 1,
+            }
+        }
+        t
+    }
+
+    /// The dataset's length in minutes at 100 Hz.
+    pub fn minutes(&self) -> f64 {
+        self.frames as f64 / 6000.0
+    }
+}
+
 /// Builds `out` from the raw layout under `raw`; `progress` hears of every take.
 pub fn build(
     raw: &Path,
@@ -761,6 +795,35 @@ fn write_info(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_tally_counts_takes_by_outcome_and_the_frames_kept() {
+        let report = |outcome| TakeReport {
+            subject: "S1".into(),
+            take: "walk_1".into(),
+            path: String::new(),
+            outcome,
+            warnings: Vec::new(),
+        };
+        let reports = [
+            report(Outcome::Built { frames: 1200 }),
+            report(Outcome::Unchanged { frames: 6000 }),
+            report(Outcome::Failed("no jumps".into())),
+            report(Outcome::Built { frames: 3 }),
+        ];
+        let t = Tally::of(&reports);
+        assert_eq!(
+            t,
+            Tally {
+                built: 2,
+                unchanged: 1,
+                failed: 1,
+                frames: 7203
+            }
+        );
+        assert_eq!(t.minutes(), 7203.0 / 6000.0);
+        assert_eq!(Tally::of(&[]), Tally::default());
+    }
 
     fn motion(skeleton: Option<underfoot_drivers::skeleton::Skeleton>) -> MotionTrack {
         MotionTrack {

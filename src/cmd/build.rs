@@ -1,12 +1,14 @@
 //! `underfoot build`: a dataset from the UnderPressure raw layout.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use underfoot_dataset::build::{BuildOptions, Existing, Outcome, Written, build_dataset};
+use underfoot_dataset::build::{
+    BuildOptions, Built, Existing, Outcome, Tally, Written, build_dataset,
+};
 
 #[derive(Args)]
 pub struct BuildArgs {
@@ -80,21 +82,19 @@ fn raw_input(path: &std::path::Path) -> Result<PathBuf> {
 
 pub fn run(args: BuildArgs) -> Result<()> {
     let raw = raw_input(&args.raw)?;
-    let gap_fill = match args.gap_fill {
-        GapFillArg::Linear => underfoot_drivers::opengo::gaps::GapFill::Linear,
-        GapFillArg::Previous => underfoot_drivers::opengo::gaps::GapFill::Previous,
-    };
-    let existing = if args.overwrite {
-        Existing::Overwrite
-    } else if args.update {
-        Existing::Update
-    } else {
-        Existing::SameInput
-    };
     let options = BuildOptions {
         jobs: args.jobs,
-        gap_fill,
-        existing,
+        gap_fill: match args.gap_fill {
+            GapFillArg::Linear => underfoot_drivers::opengo::gaps::GapFill::Linear,
+            GapFillArg::Previous => underfoot_drivers::opengo::gaps::GapFill::Previous,
+        },
+        existing: if args.overwrite {
+            Existing::Overwrite
+        } else if args.update {
+            Existing::Update
+        } else {
+            Existing::SameInput
+        },
         ..BuildOptions::default()
     };
     let bar = ProgressBar::new(0);
@@ -118,24 +118,25 @@ pub fn run(args: BuildArgs) -> Result<()> {
     });
     bar.finish_and_clear();
     let done = result?;
-    let reports = &done.reports;
-    let count = |f: fn(&Outcome) -> bool| reports.iter().filter(|r| f(&r.outcome)).count();
-    let built = count(|o| matches!(o, Outcome::Built { .. }));
-    let unchanged = count(|o| matches!(o, Outcome::Unchanged { .. }));
-    let failed = count(|o| matches!(o, Outcome::Failed(_)));
-    let frames: usize = reports
-        .iter()
-        .map(|r| match r.outcome {
-            Outcome::Built { frames } | Outcome::Unchanged { frames } => frames,
-            Outcome::Failed(_) => 0,
-        })
-        .sum();
+    let t = Tally::of(&done.reports);
     println!(
-        "dataset {}: {built} takes built, {unchanged} unchanged, {failed} failed; {:.1} min at 100 Hz; {:.1} s",
+        "dataset {}: {} takes built, {} unchanged, {} failed; {:.1} min at 100 Hz; {:.1} s",
         args.out.display(),
-        frames as f64 / 6000.0,
+        t.built,
+        t.unchanged,
+        t.failed,
+        t.minutes(),
         start.elapsed().as_secs_f64()
     );
+    print_folder(&done, &args.out);
+    if t.failed > 0 {
+        bail!("{} of {} takes failed", t.failed, done.reports.len());
+    }
+    Ok(())
+}
+
+/// What the build did to the out folder, and each failed take.
+fn print_folder(done: &Built, out: &Path) {
     match done.written {
         Written::New => {}
         Written::Updated { same_input: true } => {}
@@ -145,7 +146,7 @@ pub fn run(args: BuildArgs) -> Result<()> {
         ),
         Written::Replaced => println!(
             "  replaced the dataset that was in {} (--overwrite)",
-            args.out.display()
+            out.display()
         ),
     }
     if !done.removed.is_empty() {
@@ -155,13 +156,9 @@ pub fn run(args: BuildArgs) -> Result<()> {
             done.removed.join(", ")
         );
     }
-    for r in reports {
+    for r in &done.reports {
         if let Outcome::Failed(e) = &r.outcome {
             println!("  failed {}/{}: {e}", r.subject, r.take);
         }
     }
-    if failed > 0 {
-        bail!("{failed} of {} takes failed", reports.len());
-    }
-    Ok(())
 }
