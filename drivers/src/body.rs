@@ -188,6 +188,12 @@ impl Segment {
         }
     }
 
+    /// Whether the segment carries a sensor in a full-body MVN Link/Awinda suit
+    /// (17 do; MVN infers the lower spine, the neck and the toes).
+    pub fn has_sensor(self) -> bool {
+        !matches!(self, L5 | L3 | T12 | Neck | RightToe | LeftToe)
+    }
+
     /// The foot segment of a side (the insole sits under it).
     pub fn foot(side: Side) -> Segment {
         match side {
@@ -237,30 +243,40 @@ const UNDERPRESSURE_NAMES: [&str; SEGMENT_COUNT] = [
     "left_foot",
 ];
 
-/// The 17 segments that carry a sensor in a full-body MVN Link/Awinda suit.
-pub const SENSOR_SEGMENTS: [Segment; 17] = [
-    Pelvis,
-    T8,
-    Head,
-    RightShoulder,
-    RightUpperArm,
-    RightForeArm,
-    RightHand,
-    LeftShoulder,
-    LeftUpperArm,
-    LeftForeArm,
-    LeftHand,
-    RightUpperLeg,
-    RightLowerLeg,
-    RightFoot,
-    LeftUpperLeg,
-    LeftLowerLeg,
-    LeftFoot,
-];
-
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_full_body_suit_has_seventeen_sensors_in_mvn_order() {
+        let sensors: Vec<&str> = Segment::ALL
+            .into_iter()
+            .filter(|s| s.has_sensor())
+            .map(Segment::label)
+            .collect();
+        assert_eq!(
+            sensors,
+            [
+                "Pelvis",
+                "T8",
+                "Head",
+                "RightShoulder",
+                "RightUpperArm",
+                "RightForeArm",
+                "RightHand",
+                "LeftShoulder",
+                "LeftUpperArm",
+                "LeftForeArm",
+                "LeftHand",
+                "RightUpperLeg",
+                "RightLowerLeg",
+                "RightFoot",
+                "LeftUpperLeg",
+                "LeftLowerLeg",
+                "LeftFoot",
+            ]
+        );
+    }
 
     #[test]
     fn wire_ids_follow_index() {

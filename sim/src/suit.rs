@@ -2,9 +2,8 @@
 //! frames, and normal frames from sampled poses with MVN's derived elements.
 
 use glam::{Quat, Vec3};
-use underfoot_drivers::body::SENSOR_SEGMENTS;
 use underfoot_drivers::mvnx::{Element, FrameType, MvnxFrame, MvnxHeader, full_body_header};
-use underfoot_drivers::{SEGMENT_COUNT, Skeleton};
+use underfoot_drivers::{SEGMENT_COUNT, Segment, Skeleton};
 
 use crate::insole::angular_velocity;
 use crate::pose::Pose;
@@ -22,8 +21,9 @@ pub fn six(v: f32) -> f32 {
 /// (the drivers' [`full_body_header`], which the recorder's export shares),
 /// written by the simulator at the fixed sensor model's rate.
 pub fn mvnx_header(skeleton: &Skeleton, subject_label: &str, comment: &str) -> MvnxHeader {
-    let sensors: Vec<String> = SENSOR_SEGMENTS
-        .iter()
+    let sensors: Vec<String> = Segment::ALL
+        .into_iter()
+        .filter(|s| s.has_sensor())
         .map(|s| s.label().to_string())
         .collect();
     MvnxHeader {
