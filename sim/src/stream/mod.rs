@@ -3,6 +3,7 @@
 //! notifications), at real-time pace or faster, with injected faults.
 
 pub mod ble;
+pub mod ble_pair;
 pub mod impair;
 pub mod mvn;
 pub mod opengo;

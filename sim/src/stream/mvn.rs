@@ -86,6 +86,38 @@ pub struct EmitterReport {
     pub receiver_closed: bool,
 }
 
+/// As `sim stream mvn|opengo --json` prints it: `samples`, `datagrams`,
+/// `wall_s`, `receiver_closed` and `injected` (`dropped`, `reordered`,
+/// `duplicated`, `garbage`).
+impl serde::Serialize for EmitterReport {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        #[derive(serde::Serialize)]
+        struct Faults {
+            dropped: u64,
+            reordered: u64,
+            duplicated: u64,
+            garbage: u64,
+        }
+        let i = self.injected;
+        let mut m = s.serialize_struct("EmitterReport", 5)?;
+        m.serialize_field("samples", &self.samples)?;
+        m.serialize_field("datagrams", &self.datagrams)?;
+        m.serialize_field("wall_s", &self.wall_s)?;
+        m.serialize_field("receiver_closed", &self.receiver_closed)?;
+        m.serialize_field(
+            "injected",
+            &Faults {
+                dropped: i.dropped,
+                reordered: i.reordered,
+                duplicated: i.duplicated,
+                garbage: i.garbage,
+            },
+        )?;
+        m.end()
+    }
+}
+
 /// A TCP peer that went away: the end of an emitter's run, not a failure.
 pub(crate) fn receiver_closed(e: &io::Error) -> bool {
     matches!(
@@ -422,6 +454,36 @@ pub fn emit_mvn(
     }
     report.wall_s = pace.start().elapsed().as_secs_f64();
     Ok(report)
+}
+
+#[cfg(test)]
+mod json_tests {
+    use super::*;
+
+    #[test]
+    fn a_report_serialises_as_sim_stream_prints_it() {
+        let report = EmitterReport {
+            samples: 1200,
+            datagrams: 2410,
+            injected: Injected {
+                sent: 2400,
+                dropped: 3,
+                reordered: 2,
+                duplicated: 1,
+                garbage: 4,
+            },
+            start_utc_ns: 1_700_000_000_000_000_000,
+            wall_s: 5.25,
+            receiver_closed: false,
+        };
+        assert_eq!(
+            serde_json::to_string(&report).unwrap(),
+            concat!(
+                r#"{"samples":1200,"datagrams":2410,"wall_s":5.25,"receiver_closed":false,"#,
+                r#""injected":{"dropped":3,"reordered":2,"duplicated":1,"garbage":4}}"#
+            )
+        );
+    }
 }
 
 #[cfg(test)]
