@@ -48,7 +48,7 @@
 //! --toolchain nightly miri rust-src`):
 //!
 //! ```text
-//! MIRIFLAGS="-Zmiri-tree-borrows -Zmiri-permissive-provenance" \
+//! MIRIFLAGS="-Zmiri-tree-borrows -Zmiri-permissive-provenance -Zmiri-ignore-leaks" \
 //!     cargo +nightly miri test -p underfoot-fused --lib -- kernels:: microkernel:: winograd::
 //! ```
 //!
@@ -56,11 +56,12 @@
 //! sweeps (safe code, a million values each) and the layer tests through
 //! burn's tensors are ignored. Tree borrows, because rayon's crossbeam-epoch
 //! breaks the Stacked Borrows rules (inside crossbeam's own code, on rayon's
-//! worker threads). Miri reports the target's baseline features (SSE2), so
-//! gemm runs its kernels for CPUs without AVX2, `simd::widest` the baseline
-//! loops, and the micro-kernel is not reached: its AVX-512 arm is checked
-//! natively only (its tests compare every value it writes, and that it
-//! writes no column past the product's).
+//! worker threads); ignore-leaks, because rayon's workers are still alive
+//! when the test harness returns. Miri reports the target's baseline
+//! features (SSE2), so gemm runs its kernels for CPUs without AVX2,
+//! `simd::widest` the baseline loops, and the micro-kernel is not reached:
+//! its AVX-512 arm is checked natively only (its tests compare every value
+//! it writes, and that it writes no column past the product's).
 
 #![deny(unsafe_op_in_unsafe_fn)]
 #![deny(clippy::undocumented_unsafe_blocks)]
