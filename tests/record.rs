@@ -547,6 +547,7 @@ fn a_session_recorded_from_the_simulators_streams_builds_directly() {
     let (code, out, err) = output(child);
     assert_eq!(code, Some(0), "{out}\n{err}");
     let session = dir.path().join("sessions/day1");
+    let before = listing(&session);
     let o = bin()
         .arg("build")
         .arg(&session)
@@ -562,12 +563,55 @@ fn a_session_recorded_from_the_simulators_streams_builds_directly() {
     );
     assert!(text.contains("exported walk_1"), "{text}");
     assert!(text.contains("1 takes built"), "{text}");
-    assert!(
-        session
-            .join("export/underpressure/S1/xsens.mvnx/walk_1.mvnx")
-            .exists()
+    // The session is read, never written: the export went to a temporary
+    // folder, which is gone, and the dataset names the session it came from.
+    assert_eq!(listing(&session), before);
+    let info: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("dataset/info.json")).unwrap(),
+    )
+    .unwrap();
+    let canonical = std::fs::canonicalize(&session).unwrap();
+    assert_eq!(
+        info["raw_input"]["session"].as_str(),
+        Some(canonical.to_str().unwrap())
     );
-    assert!(session.join("export/underpressure/subjects.csv").exists());
+    let exported = std::path::PathBuf::from(info["raw_input"]["path"].as_str().unwrap());
+    assert!(!exported.starts_with(&canonical), "{exported:?}");
+    assert!(!exported.exists(), "{exported:?}");
+    // Built again from the session: the same raw input, nothing rebuilt.
+    let o = bin()
+        .arg("build")
+        .arg(&session)
+        .arg("--out")
+        .arg(dir.path().join("dataset"))
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{text}");
+    assert!(text.contains("0 takes built, 1 unchanged"), "{text}");
+}
+
+/// Every file below `dir` with its length and contents' hash, sorted.
+fn listing(dir: &Path) -> Vec<(String, u64, u64)> {
+    use std::hash::{Hash, Hasher};
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+                continue;
+            }
+            let bytes = std::fs::read(&p).unwrap();
+            let mut h = std::collections::hash_map::DefaultHasher::new();
+            bytes.hash(&mut h);
+            let name = p.strip_prefix(dir).unwrap().display().to_string();
+            out.push((name, bytes.len() as u64, h.finish()));
+        }
+    }
+    out.sort();
+    out
 }
 
 /// Runs `record --plain` (5 s asked) on `config` in `dir`, killing it after

@@ -44,6 +44,9 @@ pub struct BuildOptions {
     /// What to do with a dataset already in the out folder (by default: update
     /// one of the same raw input, refuse any other).
     pub existing: Existing,
+    /// The recorded session the raw folder was exported from (a temporary
+    /// export, gone after the build): recorded as the raw input's `session`.
+    pub session: Option<PathBuf>,
 }
 
 impl Default for BuildOptions {
@@ -55,6 +58,7 @@ impl Default for BuildOptions {
             test_fraction: 0.3,
             gap_fill: GapFill::Linear,
             existing: Existing::default(),
+            session: None,
         }
     }
 }
@@ -208,7 +212,8 @@ pub fn build_dataset(
         .iter()
         .map(|j| (j.subject.id.clone(), j.take.clone()))
         .collect();
-    let input = RawInput::of(&raw, &subjects_csv, &names)?;
+    let mut input = RawInput::of(&raw, &subjects_csv, &names)?;
+    input.session = options.session.as_ref().map(|s| s.display().to_string());
     out_folder::recover(out)?;
     let target = out_folder::decide(out, &input, options.existing)?;
     let existed = out.exists();
@@ -445,11 +450,22 @@ fn unchanged(job: &Job, sources: &[SourceFile], options: &BuildOptions) -> Optio
     // A file of another schema may not parse: it is rebuilt like a changed one.
     let TakeFooter { metadata: m, rows } = take_metadata::read_footer(&job.out).ok()?;
     let same = m.schema_version == SCHEMA_VERSION
-        && m.sources == sources
+        && same_contents(&m.sources, sources)
         && m.subject == as_written(&SubjectMeta::of(&job.subject))?
         && m.contact_params == as_written(&options.contact)?
         && m.gap_fill == gap_fill_name(options.gap_fill);
     same.then_some(rows)
+}
+
+/// The same files by content, wherever they are now: a copy of the raw
+/// folder, or a session exported again to a new temporary folder, builds
+/// the same take (as [`RawInput::same_as`] holds such a copy the same input).
+fn same_contents(built: &[SourceFile], now: &[SourceFile]) -> bool {
+    built.len() == now.len()
+        && built
+            .iter()
+            .zip(now)
+            .all(|(a, b)| a.bytes == b.bytes && a.sha256 == b.sha256)
 }
 
 /// How the metadata names a gap filling.

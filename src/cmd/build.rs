@@ -6,6 +6,8 @@ use std::time::Instant;
 use anyhow::{Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use underfoot_acquisition::export::{ExportOptions, TemporaryExport, export_session_for_build};
+use underfoot_acquisition::manifest::MANIFEST_FILE;
 use underfoot_dataset::build::{
     BuildOptions, Built, Existing, Outcome, Tally, Written, build_dataset,
 };
@@ -14,7 +16,8 @@ use underfoot_dataset::build::{
 pub struct BuildArgs {
     /// The raw layout (subjects.csv and S<n>/{xsens.mvnx,moticon.txt,sync.csv}),
     /// or a recorded session folder (with session.json): its complete and
-    /// recovered takes are exported into `<session>/export/underpressure` first.
+    /// recovered takes are exported into a temporary folder first (the
+    /// session is not written to; info.json's raw_input names it).
     pub raw: PathBuf,
     /// The dataset folder to write: absent or empty, or a dataset built before
     /// from the same raw folder (or a copy of it: the same subjects.csv and
@@ -50,15 +53,14 @@ pub enum GapFillArg {
     Previous,
 }
 
-/// The raw folder of a build input: itself, or a session's export.
-fn raw_input(path: &std::path::Path) -> Result<PathBuf> {
-    use underfoot_acquisition::export::{ExportOptions, export_session};
-    use underfoot_acquisition::manifest::MANIFEST_FILE;
+/// A session's complete and recovered takes exported to a temporary raw
+/// folder, what was exported printed; `None` for a raw folder.
+fn session_export(path: &Path) -> Result<Option<TemporaryExport>> {
     if !path.join(MANIFEST_FILE).exists() {
-        return Ok(path.to_path_buf());
+        return Ok(None);
     }
-    let out = path.join("export").join("underpressure");
-    let session = export_session(path, &out, &ExportOptions::default())?;
+    let temporary = export_session_for_build(path, &ExportOptions::default())?;
+    let session = &temporary.export;
     for (take, status) in &session.skipped {
         println!(
             "session {}: take {take} is {status}, skipped",
@@ -77,11 +79,13 @@ fn raw_input(path: &std::path::Path) -> Result<PathBuf> {
             println!("  note: {note}");
         }
     }
-    Ok(out)
+    Ok(Some(temporary))
 }
 
 pub fn run(args: BuildArgs) -> Result<()> {
-    let raw = raw_input(&args.raw)?;
+    // Dropped (deleted) once the build has read it.
+    let export = session_export(&args.raw)?;
+    let raw = export.as_ref().map_or(args.raw.as_path(), |e| e.raw_dir());
     let options = BuildOptions {
         jobs: args.jobs,
         gap_fill: match args.gap_fill {
@@ -95,6 +99,7 @@ pub fn run(args: BuildArgs) -> Result<()> {
         } else {
             Existing::SameInput
         },
+        session: export.as_ref().map(|e| e.session.clone()),
         ..BuildOptions::default()
     };
     let bar = ProgressBar::new(0);
@@ -105,7 +110,7 @@ pub fn run(args: BuildArgs) -> Result<()> {
         .expect("valid template"),
     );
     let start = Instant::now();
-    let result = build_dataset(&raw, &args.out, &options, &mut |r, done, total| {
+    let result = build_dataset(raw, &args.out, &options, &mut |r, done, total| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
         bar.set_message(format!("{}/{}", r.subject, r.take));
@@ -142,7 +147,10 @@ fn print_folder(done: &Built, out: &Path) {
         Written::Updated { same_input: true } => {}
         Written::Updated { same_input: false } => println!(
             "  updated in place from {} (--update): none of the other raw input's takes kept",
-            done.raw_input.path
+            done.raw_input
+                .session
+                .as_deref()
+                .unwrap_or(&done.raw_input.path)
         ),
         Written::Replaced => println!(
             "  replaced the dataset that was in {} (--overwrite)",

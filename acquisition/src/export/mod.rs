@@ -39,7 +39,7 @@ mod insoles;
 mod session;
 mod suit;
 
-pub use session::{SessionExport, export_session};
+pub use session::{SessionExport, TemporaryExport, export_session, export_session_for_build};
 
 use insoles::*;
 use suit::*;

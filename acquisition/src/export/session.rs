@@ -2,7 +2,7 @@
 //! exported into one raw folder, after checking that the folder's one
 //! `subjects.csv` row per subject fits every take of that subject.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use underfoot_drivers::Subject;
 
@@ -10,6 +10,44 @@ use crate::error::AcqError;
 use crate::manifest::{MANIFEST_FILE, Manifest, TakeEntry, TakeStatus};
 
 use super::{ExportOptions, ExportSummary, export_take, subject_fields};
+
+/// A session exported into a temporary raw folder for a build
+/// ([`export_session_for_build`]): the folder is deleted when this is
+/// dropped, the session is never written to.
+#[derive(Debug)]
+pub struct TemporaryExport {
+    dir: tempfile::TempDir,
+    /// The session folder, canonical.
+    pub session: PathBuf,
+    pub export: SessionExport,
+}
+
+impl TemporaryExport {
+    /// The raw folder (the UnderPressure layout) the takes were exported to.
+    pub fn raw_dir(&self) -> &Path {
+        self.dir.path()
+    }
+}
+
+/// Exports the session in `session_dir` as [`export_session`] does, into a
+/// new temporary folder: a build reads a recorded session without writing
+/// into it (the raw logs and the manifest stay as the recorder left them).
+pub fn export_session_for_build(
+    session_dir: &Path,
+    opts: &ExportOptions,
+) -> Result<TemporaryExport, AcqError> {
+    let session = std::fs::canonicalize(session_dir).map_err(|e| AcqError::io(session_dir, e))?;
+    let dir = tempfile::Builder::new()
+        .prefix("underfoot-session-export-")
+        .tempdir()
+        .map_err(|e| AcqError::io(&std::env::temp_dir(), e))?;
+    let export = export_session(&session, dir.path(), opts)?;
+    Ok(TemporaryExport {
+        dir,
+        session,
+        export,
+    })
+}
 
 /// What [`export_session`] wrote and left out.
 #[derive(Clone, Debug, PartialEq)]

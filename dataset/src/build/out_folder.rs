@@ -50,6 +50,10 @@ pub struct RawInput {
     pub take_list_sha256: String,
     /// Takes in the list.
     pub takes: usize,
+    /// The recorded session the raw folder was a temporary export of (its
+    /// `path` is then gone; the hashes identify what was built).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub session: Option<String>,
 }
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> DatasetError + '_ {
@@ -81,6 +85,7 @@ impl RawInput {
             subjects_csv_sha256: sha256_hex(&text),
             take_list_sha256: sha256_hex(list.as_bytes()),
             takes: takes.len(),
+            session: None,
         })
     }
 
@@ -339,6 +344,7 @@ mod tests {
             subjects_csv_sha256: subjects.into(),
             take_list_sha256: takes.into(),
             takes: 1,
+            session: None,
         }
     }
 
