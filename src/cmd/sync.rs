@@ -22,7 +22,7 @@ pub struct SyncArgs {
     /// Print one JSON object (clock models, jumps, quality) instead of text.
     #[arg(long)]
     pub json: bool,
-    /// Write the aligned take (100 Hz CSV, see the README) here.
+    /// Write the aligned take (100 Hz CSV; its columns: docs/sync.md) here.
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Write the detected alignment as a sync.csv here, for review.

@@ -56,7 +56,7 @@ pub enum ClockSource {
     SyncCsv,
 }
 
-/// The names the README and the JSON report use.
+/// The names the docs and the JSON report use.
 impl std::fmt::Display for ClockSource {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(match self {

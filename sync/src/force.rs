@@ -45,7 +45,7 @@ pub enum AccelerationSource {
     Positions,
 }
 
-/// The names the README and the JSON report use.
+/// The names the docs and the JSON report use.
 impl std::fmt::Display for AccelerationSource {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(match self {

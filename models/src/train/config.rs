@@ -53,9 +53,8 @@ pub struct TrainConfig {
     /// loss-optimal constant (see `ConvNet::start_outputs_at`).
     pub start_outputs: bool,
     /// How a fresh convolutional network's weights are drawn: burn's defaults
-    /// unless told (in the demo's 7-minute run they reached test F1 0.962 and
-    /// vGRF RMSE 7.8 % BW, the published Xavier normal 0.954 and 13.0 %; see
-    /// README).
+    /// (Kaiming uniform) unless the published Xavier normal is asked for
+    /// (docs/models.md).
     pub init: Init,
     /// Thresholds baseline: grid points per axis and refinement levels.
     pub threshold_grid: usize,
