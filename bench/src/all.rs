@@ -93,7 +93,7 @@ fn header(quick: bool, pytorch: bool) -> String {
     let mut md = String::from(
         "# Benchmarks\n\nWritten by `underfoot bench all --markdown BENCHMARKS.md` (release build); \
          rerun it rather than editing this file. Each section is one benchmark's output, \
-         verbatim; the README explains what each measures.\n\n",
+         verbatim; docs/benchmarks.md says what each measures.\n\n",
     );
     let _ = writeln!(
         md,
