@@ -3,12 +3,12 @@
 //! One test binary for the crate's tests: as binaries of their own, each
 //! linked the crate and all its dependencies again.
 
-mod common;
 mod bench_all;
 mod bench_figures;
 mod build_out;
 mod cleanup;
 mod cli;
+mod common;
 mod demo;
 mod eval;
 mod fused_cpus;

@@ -3,7 +3,7 @@
 //! One test binary for the crate's tests: as binaries of their own, each
 //! linked the crate and all its dependencies again.
 
-mod common;
 mod accuracy;
 mod alignment;
+mod common;
 mod sensor_models;
