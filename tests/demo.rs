@@ -237,6 +237,28 @@ fn the_demo_chain_runs_end_to_end() {
     );
     assert_eq!(c["wobbled_ik_only"]["loss_last"]["vgrf"], 0.0);
     assert!(stdout.contains("where everything is"), "{stdout}");
+    // The demo says each stage as it completes, in the chain's order.
+    let mut at = 0;
+    for said in [
+        "  simulated 6 subjects x 3 activities: ",
+        "  recorded  walk_2 of S1 live on loopback (MVN + OpenGo UDP): ",
+        "  dataset   ",
+        ": 19 takes, ",
+        "minutes ",
+        "  split     train S1,S2,S3 (",
+        "vgrf: 300 steps (",
+        "thresholds: ",
+        "mlp: ",
+        "footskate: 2000 blended chunks from ",
+        "  cleanup   S4/walk_1: footskate ",
+        "\nwhere everything is:\n",
+        "  underfoot train ",
+    ] {
+        let i = stdout[at..]
+            .find(said)
+            .unwrap_or_else(|| panic!("{said:?} is not said after byte {at}:\n{stdout}"));
+        at += i + said.len();
+    }
 
     // Every JSON file of the demo keeps its numbers as written: none is an
     // f32 widened to f64 digits it never had (1.78 -> 1.7799999713897705).
