@@ -95,21 +95,9 @@ impl Progress for Printer {
     }
 
     fn training(&mut self, kind: ModelKind, p: &underfoot_models::train::Progress) {
-        let bar = self.bar(|| {
-            ProgressStyle::with_template(
-                "{prefix:12} {bar:30} {pos}/{len} steps  {msg}  [{elapsed_precise} < {eta}]",
-            )
-            .expect("valid template")
-        });
+        let bar = self.bar(crate::train::step_bar_style);
         bar.set_prefix(kind.name());
-        bar.set_length(p.total_steps as u64);
-        bar.set_position(p.step as u64);
-        bar.set_message(format!(
-            "loss {:.4}  F1 {}  best {}",
-            p.loss,
-            p.validation_f1.map_or("-".into(), |f| format!("{f:.3}")),
-            p.best_f1.map_or("-".into(), |f| format!("{f:.3}")),
-        ));
+        crate::train::show_step(bar, p);
     }
 
     fn stage(&mut self, stage: Stage<'_>) {
@@ -169,19 +157,9 @@ fn print_live(r: &underfoot_demo::Recorded) {
 
 /// As `underfoot train` says it.
 fn print_trained(t: &underfoot_demo::Trained) {
-    let s = &t.summary;
     println!(
-        "{}: {} steps ({} epochs) in {:.0} s on {}; best validation F1 {:.3} at step {}; {} training and {} validation windows; {}",
-        t.kind.name(),
-        s.steps,
-        s.epochs,
-        s.seconds,
-        t.backend.name(),
-        s.best_f1,
-        s.best_step,
-        s.training_windows,
-        s.validation_windows,
-        s.best.display()
+        "{}",
+        crate::train::trained_line(t.kind, t.backend, &t.summary)
     );
 }
 

@@ -8,7 +8,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use underfoot_dataset::Split;
 use underfoot_models::Backend;
 use underfoot_models::model::ModelKind;
-use underfoot_models::train::{TrainConfig, TrainSummary, train};
+use underfoot_models::train::{Progress, TrainConfig, TrainSummary, train};
 
 #[derive(Args)]
 pub struct TrainArgs {
@@ -55,12 +55,7 @@ pub fn train_with_bar(
     let data = underfoot_models::data::load(dataset, &[Split::Train])
         .with_context(|| format!("loading the training split of {}", dataset.display()))?;
     let bar = ProgressBar::new(0);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{prefix:12} {bar:30} {pos}/{len} steps  {msg}  [{elapsed_precise} < {eta}]",
-        )
-        .expect("valid template"),
-    );
+    bar.set_style(step_bar_style());
     bar.set_prefix(kind.name());
     let summary = train(
         kind,
@@ -69,33 +64,48 @@ pub fn train_with_bar(
         out,
         resume,
         &dataset.display().to_string(),
-        &mut |p| {
-            bar.set_length(p.total_steps as u64);
-            bar.set_position(p.step as u64);
-            bar.set_message(format!(
-                "loss {:.4}  F1 {}  best {}",
-                p.loss,
-                p.validation_f1.map_or("-".into(), |f| format!("{f:.3}")),
-                p.best_f1.map_or("-".into(), |f| format!("{f:.3}")),
-            ));
-        },
+        &mut |p| show_step(&bar, p),
     )
     .with_context(|| format!("training {} into {}", kind.name(), out.display()))?;
     bar.finish_and_clear();
-    println!(
+    println!("{}", trained_line(kind, cfg.backend, &summary));
+    Ok(summary)
+}
+
+/// The training bar: the model, its steps, loss and validation F1.
+pub fn step_bar_style() -> ProgressStyle {
+    ProgressStyle::with_template(
+        "{prefix:12} {bar:30} {pos}/{len} steps  {msg}  [{elapsed_precise} < {eta}]",
+    )
+    .expect("valid template")
+}
+
+pub fn show_step(bar: &ProgressBar, p: &Progress) {
+    bar.set_length(p.total_steps as u64);
+    bar.set_position(p.step as u64);
+    bar.set_message(format!(
+        "loss {:.4}  F1 {}  best {}",
+        p.loss,
+        p.validation_f1.map_or("-".into(), |f| format!("{f:.3}")),
+        p.best_f1.map_or("-".into(), |f| format!("{f:.3}")),
+    ));
+}
+
+/// What a finished training says (`train`, and the demo for each model).
+pub fn trained_line(kind: ModelKind, backend: Backend, s: &TrainSummary) -> String {
+    format!(
         "{}: {} steps ({} epochs) in {:.0} s on {}; best validation F1 {:.3} at step {}; {} training and {} validation windows; {}",
         kind.name(),
-        summary.steps,
-        summary.epochs,
-        summary.seconds,
-        cfg.backend.name(),
-        summary.best_f1,
-        summary.best_step,
-        summary.training_windows,
-        summary.validation_windows,
-        summary.best.display()
-    );
-    Ok(summary)
+        s.steps,
+        s.epochs,
+        s.seconds,
+        backend.name(),
+        s.best_f1,
+        s.best_step,
+        s.training_windows,
+        s.validation_windows,
+        s.best.display()
+    )
 }
 
 pub fn run(args: TrainArgs) -> Result<()> {
