@@ -5,13 +5,12 @@ use std::net::{Ipv4Addr, SocketAddr};
 
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
-use serde_json::{Value, json};
+use underfoot_drivers::counters::CountersWith;
 use underfoot_drivers::mvn_stream::{Body, MessageType, MvnPacket, MvnReceiver, Transport};
-use underfoot_drivers::opengo::{OpenGoReceiver, SideValues, UdpLayout, UdpSample};
-use underfoot_drivers::{Counters, HostClock, Stamped};
+use underfoot_drivers::opengo::{OpenGoReceiver, UdpLayout};
+use underfoot_drivers::{Counters, HostClock};
 
 use crate::device::{ble, xbus};
-use crate::written;
 
 #[derive(Subcommand)]
 pub enum Listen {
@@ -81,25 +80,6 @@ pub fn runtime() -> Result<tokio::runtime::Runtime> {
         .context("starting the async runtime")
 }
 
-/// A stream's counters, with a device's own extra counts (reconnects,
-/// skipped bytes, ...).
-pub fn counters_json(c: &Counters, extra: &[(&str, u64)]) -> Value {
-    let mut m = serde_json::Map::new();
-    for (k, v) in [
-        ("received", c.received),
-        ("lost", c.lost),
-        ("out_of_order", c.out_of_order),
-        ("duplicated", c.duplicated),
-        ("malformed", c.malformed),
-    ]
-    .into_iter()
-    .chain(extra.iter().copied())
-    {
-        m.insert(k.to_string(), json!(v));
-    }
-    Value::Object(m)
-}
-
 pub fn counters_text(c: &Counters, extra: &[(&str, u64)]) -> String {
     let mut t = format!(
         "received {}, lost {}, out of order {}, duplicated {}, malformed {}",
@@ -116,36 +96,11 @@ pub fn counters_text(c: &Counters, extra: &[(&str, u64)]) -> String {
 /// only samples.
 pub fn print_counters(c: &Counters, extra: &[(&str, u64)], as_json: bool) {
     if as_json {
-        eprintln!("{}", json!({ "counters": counters_json(c, extra) }));
+        let counters = CountersWith { counters: c, extra };
+        eprintln!("{}", serde_json::json!({ "counters": counters }));
     } else {
         eprintln!("{}", counters_text(c, extra));
     }
-}
-
-pub fn pose_json(p: &Stamped<MvnPacket>) -> Option<Value> {
-    let Body::PoseQuaternion(items) = &p.sample.body else {
-        return None;
-    };
-    let h = &p.sample.header;
-    let segments: Vec<Value> = items
-        .iter()
-        .enumerate()
-        .map(|(k, it)| {
-            json!({
-                "id": it.segment_id,
-                "kind": h.segment_kind(k).name(),
-                "position": written::json(&it.position_m),
-                "orientation": written::json(&it.orientation_wxyz),
-            })
-        })
-        .collect();
-    Some(json!({
-        "sample_counter": h.sample_counter,
-        "time_code_ms": h.time_code_ms,
-        "character": h.character,
-        "host_time_s": p.stamp.host_time_s,
-        "segments": segments,
-    }))
 }
 
 fn describe(p: &MvnPacket) -> String {
@@ -201,8 +156,8 @@ async fn mvn(a: NetArgs) -> Result<()> {
         };
         let is_pose = p.sample.header.message_type == MessageType::PoseQuaternion;
         if a.json {
-            if let Some(v) = pose_json(&p) {
-                println!("{v}");
+            if let Some(pose) = p.pose_record() {
+                println!("{}", serde_json::to_string(&pose)?);
             }
         } else {
             println!("{:10.3} s  {}", p.stamp.host_time_s, describe(&p.sample));
@@ -211,25 +166,6 @@ async fn mvn(a: NetArgs) -> Result<()> {
     }
     print_counters(&rx.counters(), &[], a.json);
     Ok(())
-}
-
-fn side_json(v: &SideValues) -> Value {
-    json!({
-        "pressure": written::json(&v.pressure_n_cm2),
-        "acceleration": written::json(&v.acceleration_g),
-        "angular": written::json(&v.angular_rate_dps),
-        "force": written::json(&v.total_force_n),
-        "cop": written::json(&v.cop),
-    })
-}
-
-pub fn opengo_json(s: &Stamped<UdpSample>) -> Value {
-    json!({
-        "time": s.sample.time_s,
-        "host_time_s": s.stamp.host_time_s,
-        "left": side_json(&s.sample.left),
-        "right": side_json(&s.sample.right),
-    })
 }
 
 async fn opengo(a: OpenGoArgs) -> Result<()> {
@@ -253,7 +189,7 @@ async fn opengo(a: OpenGoArgs) -> Result<()> {
             _ = &mut ctrl_c => break,
         };
         if a.json {
-            println!("{}", opengo_json(&s));
+            println!("{}", serde_json::to_string(&s)?);
         } else {
             println!(
                 "{:10.3} s  time {:.3} s  force left {} N right {} N",

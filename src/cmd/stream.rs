@@ -6,7 +6,6 @@ use std::sync::atomic::AtomicBool;
 
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
-use serde_json::json;
 use underfoot_drivers::mvn_stream::Transport;
 use underfoot_drivers::opengo::UdpLayout;
 use underfoot_sim::session::session_subjects;
@@ -156,24 +155,10 @@ pub fn run(what: Stream) -> Result<()> {
     }
 }
 
-fn print_report(what: &str, r: &EmitterReport, as_json: bool) {
+fn print_report(what: &str, r: &EmitterReport, as_json: bool) -> Result<()> {
     let i = r.injected;
     if as_json {
-        println!(
-            "{}",
-            json!({
-                "samples": r.samples,
-                "datagrams": r.datagrams,
-                "wall_s": r.wall_s,
-                "receiver_closed": r.receiver_closed,
-                "injected": {
-                    "dropped": i.dropped,
-                    "reordered": i.reordered,
-                    "duplicated": i.duplicated,
-                    "garbage": i.garbage,
-                },
-            })
-        );
+        println!("{}", serde_json::to_string(r)?);
     } else {
         println!(
             "{what}: {} samples, {} datagrams in {:.2} s; injected: dropped {}, reordered {}, duplicated {}, garbage {}",
@@ -183,6 +168,7 @@ fn print_report(what: &str, r: &EmitterReport, as_json: bool) {
             println!("{what}: the receiver closed the connection");
         }
     }
+    Ok(())
 }
 
 fn mvn(a: StreamMvnArgs) -> Result<()> {
@@ -223,8 +209,7 @@ fn mvn(a: StreamMvnArgs) -> Result<()> {
     }
     let report = emit_mvn(&take, &cfg, &AtomicBool::new(false))
         .with_context(|| format!("sending to {}", a.to))?;
-    print_report("MVN", &report, a.take.json);
-    Ok(())
+    print_report("MVN", &report, a.take.json)
 }
 
 fn opengo(a: StreamOpenGoArgs) -> Result<()> {
@@ -241,6 +226,5 @@ fn opengo(a: StreamOpenGoArgs) -> Result<()> {
     cfg.impair = a.take.impairments()?;
     let report = emit_opengo(&take, &cfg, &AtomicBool::new(false))
         .with_context(|| format!("sending to {}", a.to))?;
-    print_report("OpenGo", &report, a.take.json);
-    Ok(())
+    print_report("OpenGo", &report, a.take.json)
 }

@@ -6,17 +6,16 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use serde_json::json;
 
-use crate::listen::{counters_json, counters_text, print_counters};
+use crate::listen::{counters_text, print_counters};
 use underfoot_drivers::ble::profile::SERVICE_UUID;
 use underfoot_drivers::ble::{
-    Backoff, BleConfig, BleError, BleInsoleDriver, BleSample, BtleplugTransport, ScanFilter, Uuid,
+    BleConfig, BleInsoleDriver, BleSample, BtleplugTransport, ScanFilter, Uuid,
 };
-use underfoot_drivers::{Counters, Side};
 use underfoot_sim::session::session_subjects;
 use underfoot_sim::stream::Impairments;
-use underfoot_sim::stream::ble::{SimBleConfig, SimBleReport, SimBleTransport, take_samples};
+use underfoot_sim::stream::ble::SimBleConfig;
+use underfoot_sim::stream::ble_pair::{BleSideRun, stream_pair};
 use underfoot_sim::{Activity, Take, TakeConfig};
 
 #[derive(Args)]
@@ -90,21 +89,6 @@ fn parse_service(s: Option<&str>) -> Result<Option<Uuid>> {
     }
 }
 
-fn sample_json(s: &BleSample) -> serde_json::Value {
-    let x = &s.stamped.sample;
-    json!({
-        "time": x.device_time_s,
-        "host_time_s": s.stamped.stamp.host_time_s,
-        "side": x.side.name(),
-        "pressure": x.pressure_n_cm2,
-        "acceleration": x.acceleration_g.to_array(),
-        "angular": x.angular_rate_dps.to_array(),
-        "force": x.total_force_n,
-        "cop": x.cop.to_array(),
-        "sequence": s.sequence,
-    })
-}
-
 /// `underfoot listen-ble`: samples of one live insole until `--count` or
 /// until the link is lost for good.
 pub fn listen(args: ListenBleArgs) -> Result<()> {
@@ -140,7 +124,7 @@ pub fn listen(args: ListenBleArgs) -> Result<()> {
                 Some(Err(e)) => break Err(e),
                 Some(Ok(s)) => {
                     n += 1;
-                    print_sample(&s, args.json);
+                    print_sample(&s, args.json)?;
                 }
             }
         };
@@ -149,13 +133,13 @@ pub fn listen(args: ListenBleArgs) -> Result<()> {
             &[("reconnects", driver.reconnects())],
             args.json,
         );
-        result.map_err(anyhow::Error::from)
+        Ok(result?)
     })
 }
 
-fn print_sample(s: &BleSample, as_json: bool) {
+fn print_sample(s: &BleSample, as_json: bool) -> Result<()> {
     if as_json {
-        println!("{}", sample_json(s));
+        println!("{}", serde_json::to_string(s)?);
     } else {
         let x = &s.stamped.sample;
         println!(
@@ -168,77 +152,7 @@ fn print_sample(s: &BleSample, as_json: bool) {
             x.cop.y
         );
     }
-}
-
-/// What one side of `stream-ble` ended with.
-struct SideRun {
-    side: Side,
-    samples: u64,
-    delivered: u64,
-    counters: Counters,
-    reconnects: u64,
-    report: SimBleReport,
-    end: Option<BleError>,
-}
-
-fn side_number(side: Side) -> u64 {
-    match side {
-        Side::Left => 1,
-        Side::Right => 2,
-    }
-}
-
-async fn run_side(take: &Take, side: Side, args: &StreamBleArgs) -> SideRun {
-    let samples = take_samples(take, side);
-    let sim = SimBleConfig {
-        speed: args.speed,
-        impairments: Impairments {
-            loss: args.loss,
-            reorder: args.reorder,
-            duplicate: args.duplicate,
-            garbage: args.garbage,
-            // Different faults on the two sides.
-            seed: args.seed ^ (side_number(side) << 32),
-        },
-        drop_after: args.drop_after,
-        serial: format!("SIM{:04}", args.seed % 10_000),
-        first_sequence: 0,
-    };
-    let n = samples.len() as u64;
-    let transport = SimBleTransport::new(samples, side, &sim);
-    let config = BleConfig {
-        filter: ScanFilter {
-            name: transport.peripheral().name.clone(),
-            service: Some(Uuid::from_u128(SERVICE_UUID)),
-        },
-        scan_timeout: Duration::from_millis(100),
-        backoff: Backoff {
-            initial: Duration::from_millis(20),
-            max: Duration::from_millis(100),
-            factor: 2.0,
-        },
-        // The simulated insole stops advertising after the take: this ends the run.
-        max_reconnects: Some(3),
-        ..BleConfig::default()
-    };
-    let mut driver = BleInsoleDriver::new(transport, config);
-    let mut delivered = 0u64;
-    let end = loop {
-        match driver.next().await {
-            Some(Ok(_)) => delivered += 1,
-            Some(Err(e)) => break Some(e),
-            None => break None,
-        }
-    };
-    SideRun {
-        side,
-        samples: n,
-        delivered,
-        counters: driver.counters(),
-        reconnects: driver.reconnects(),
-        report: driver.transport().report(),
-        end,
-    }
+    Ok(())
 }
 
 /// `underfoot stream-ble`: a simulated take's insoles through the simulated
@@ -266,72 +180,51 @@ pub fn stream(args: StreamBleArgs) -> Result<()> {
         &TakeConfig::new(Activity::Walk, args.seconds),
         args.seed,
     );
-    let runs = crate::listen::runtime()?.block_on(async {
-        let (l, r) = tokio::join!(
-            run_side(&take, Side::Left, &args),
-            run_side(&take, Side::Right, &args)
-        );
-        [l, r]
-    });
+    let config = SimBleConfig {
+        speed: args.speed,
+        impairments: Impairments {
+            loss: args.loss,
+            reorder: args.reorder,
+            duplicate: args.duplicate,
+            garbage: args.garbage,
+            seed: args.seed,
+        },
+        drop_after: args.drop_after,
+        serial: format!("SIM{:04}", args.seed % 10_000),
+        first_sequence: 0,
+    };
+    let runs = crate::listen::runtime()?.block_on(stream_pair(&take, &config));
     for run in &runs {
-        let i = run.report.injected;
-        let c = &run.counters;
-        // After the take the insole stops advertising: giving up then is the
-        // normal end; anything else is worth showing.
-        let end = match &run.end {
-            Some(BleError::ReconnectsExhausted { .. }) if run.report.finished => None,
-            Some(e) => Some(e.to_string()),
-            None => None,
-        };
-        let matches = c.received == i.sent
-            && c.lost == i.dropped
-            && c.out_of_order == i.reordered
-            && c.duplicated == i.duplicated
-            && c.malformed == i.garbage
-            && run.reconnects == run.report.drops;
         if args.json {
-            println!(
-                "{}",
-                json!({
-                    "side": run.side.name(),
-                    "samples": run.samples,
-                    "delivered": run.delivered,
-                    "injected": {
-                        "sent": i.sent,
-                        "dropped": i.dropped,
-                        "reordered": i.reordered,
-                        "duplicated": i.duplicated,
-                        "garbage": i.garbage,
-                        "connection_drops": run.report.drops,
-                    },
-                    "counted": counters_json(c, &[("reconnects", run.reconnects)]),
-                    "match": matches,
-                    "error": end,
-                })
-            );
+            println!("{}", serde_json::to_string(run)?);
         } else {
-            println!(
-                "{}: {} samples, {} delivered\n  injected: sent {}, dropped {}, reordered {}, duplicated {}, garbage {}, connection drops {}\n  counted:  {}\n  {}",
-                run.side.name(),
-                run.samples,
-                run.delivered,
-                i.sent,
-                i.dropped,
-                i.reordered,
-                i.duplicated,
-                i.garbage,
-                run.report.drops,
-                counters_text(c, &[("reconnects", run.reconnects)]),
-                if matches {
-                    "counters match the injected faults"
-                } else {
-                    "counters DIFFER from the injected faults"
-                }
-            );
-            if let Some(e) = &end {
-                println!("  ended: {e}");
-            }
+            print_side_text(run);
         }
     }
     Ok(())
+}
+
+fn print_side_text(run: &BleSideRun) {
+    let i = run.report.injected;
+    println!(
+        "{}: {} samples, {} delivered\n  injected: sent {}, dropped {}, reordered {}, duplicated {}, garbage {}, connection drops {}\n  counted:  {}\n  {}",
+        run.side.name(),
+        run.samples,
+        run.delivered,
+        i.sent,
+        i.dropped,
+        i.reordered,
+        i.duplicated,
+        i.garbage,
+        run.report.drops,
+        counters_text(&run.counters, &[("reconnects", run.reconnects)]),
+        if run.counters_match() {
+            "counters match the injected faults"
+        } else {
+            "counters DIFFER from the injected faults"
+        }
+    );
+    if let Some(e) = run.abnormal_end() {
+        println!("  ended: {e}");
+    }
 }

@@ -8,63 +8,11 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
-use serde_json::{Map, Value, json};
 use underfoot_drivers::xbus::data_id::NumberFormat;
 use underfoot_drivers::xbus::frame::{DecodeEvent, FrameDecoder, MAX_DATA_LEN};
-use underfoot_drivers::xbus::{XbusDevice, XbusSample, decode_mtdata2, message_id};
+use underfoot_drivers::xbus::{XbusDevice, decode_mtdata2, message_id};
 use underfoot_sim::stream::xbus::{MtiConfig, MtiEmitter, PtyPair, default_outputs};
 use underfoot_sim::{Activity, Take, TakeConfig};
-
-/// The keys of a sample, where present (the JSON of `inspect` and `listen`).
-pub fn sample_json(s: &XbusSample) -> Map<String, Value> {
-    let mut m = Map::new();
-    let mut put = |k: &str, v: Option<Value>| {
-        if let Some(v) = v {
-            m.insert(k.to_string(), v);
-        }
-    };
-    put("packet_counter", s.packet_counter.map(|v| json!(v)));
-    put("sample_time_fine", s.sample_time_fine.map(|v| json!(v)));
-    put("sample_time_coarse", s.sample_time_coarse.map(|v| json!(v)));
-    put(
-        "utc_time",
-        s.utc_time.map(|u| {
-            json!({"ns": u.ns, "year": u.year, "month": u.month, "day": u.day, "hour": u.hour,
-                   "minute": u.minute, "second": u.second, "flags": u.flags})
-        }),
-    );
-    put("status_byte", s.status_byte.map(|v| json!(v)));
-    put("status_word", s.status_word.map(|v| json!(v)));
-    put("quaternion", s.quaternion.map(|v| crate::written::json(&v)));
-    put("euler", s.euler.map(|v| crate::written::json(&v)));
-    put(
-        "rotation_matrix",
-        s.rotation_matrix.map(|v| crate::written::json(&v)),
-    );
-    put(
-        "acceleration",
-        s.acceleration.map(|v| crate::written::json(&v)),
-    );
-    put(
-        "free_acceleration",
-        s.free_acceleration.map(|v| crate::written::json(&v)),
-    );
-    put("delta_v", s.delta_v.map(|v| crate::written::json(&v)));
-    put(
-        "rate_of_turn",
-        s.rate_of_turn.map(|v| crate::written::json(&v)),
-    );
-    put(
-        "magnetic_field",
-        s.magnetic_field.map(|v| crate::written::json(&v)),
-    );
-    put("delta_q", s.delta_q.map(|v| crate::written::json(&v)));
-    put(
-        "temperature",
-        s.temperature.map(|v| crate::written::json(&v)),
-    );
-    m
-}
 
 /// Every Xbus message of a raw capture as one lowercase hex line (preamble
 /// through checksum), or with `json` one object per MTData2 message. Bytes
@@ -84,8 +32,9 @@ pub fn inspect_messages(path: &Path, json: bool) -> Result<()> {
             }
             DecodeEvent::Frame(f) if f.message_id == message_id::MTDATA2 => {
                 match decode_mtdata2(f.data) {
-                    Ok(s) => writeln!(out, "{}", Value::Object(sample_json(&s)))
-                        .map_err(anyhow::Error::from),
+                    Ok(s) => serde_json::to_string(&s)
+                        .map_err(anyhow::Error::from)
+                        .and_then(|line| writeln!(out, "{line}").map_err(anyhow::Error::from)),
                     // One bad message does not hide the rest of the capture.
                     Err(e) => {
                         eprintln!(
@@ -200,9 +149,7 @@ pub fn listen(args: ListenXbusArgs) -> Result<()> {
             };
             n += 1;
             if args.json {
-                let mut m = sample_json(&s.sample);
-                m.insert("host_time_s".into(), json!(s.stamp.host_time_s));
-                writeln!(out, "{}", Value::Object(m))?;
+                writeln!(out, "{}", serde_json::to_string(&s)?)?;
             } else {
                 let q = s.sample.quaternion.map_or_else(
                     || "-".into(),
