@@ -6,19 +6,14 @@
 
 mod allocator;
 mod arg_value;
-mod bench;
-mod cleanup;
 mod cmd;
-mod demo;
 mod device;
-mod eval;
-mod infer;
 mod written;
 
 // The commands by their names, as `crate::train` and the like.
 use cmd::{
-    build, export, export_take, import_torch, inspect, listen, record, recover, session, sim,
-    split, stats, stream, sync, train, validate,
+    bench, build, cleanup, demo, eval, export, export_take, footskate, import_torch, infer,
+    inspect, listen, record, recover, session, sim, split, stats, stream, sync, train, validate,
 };
 
 use std::path::PathBuf;
@@ -99,7 +94,7 @@ enum Command {
     /// Clean the footskate of a motion with Ψ in the loop (MVNX or take Parquet in, MVNX 4 or Parquet out).
     Cleanup(cleanup::CleanupArgs),
     /// The footskate of a motion: mean horizontal speed of its contact points in contact (m/s).
-    Footskate(cleanup::FootskateArgs),
+    Footskate(footskate::FootskateArgs),
     /// Convert the published PyTorch checkpoint of Ψ into an underfoot checkpoint.
     ImportTorch(import_torch::ImportTorchArgs),
     /// Measure throughputs.
@@ -141,8 +136,8 @@ fn main() -> ExitCode {
         Command::Eval(args) => eval::run(args),
         Command::Infer(args) => infer::run(args),
         Command::ImportTorch(args) => import_torch::run(args),
-        Command::Cleanup(args) => cleanup::run_cleanup(args),
-        Command::Footskate(args) => cleanup::run_footskate(args),
+        Command::Cleanup(args) => cleanup::run(args),
+        Command::Footskate(args) => footskate::run(args),
         Command::Bench { what } => bench::run(what),
     };
     match result {

@@ -1,9 +1,15 @@
 //! One module a subcommand: its arguments, the library call, what it prints.
 
+pub mod bench;
 pub mod build;
+pub mod cleanup;
+pub mod demo;
+pub mod eval;
 pub mod export;
 pub mod export_take;
+pub mod footskate;
 pub mod import_torch;
+pub mod infer;
 pub mod inspect;
 pub mod listen;
 pub mod record;
