@@ -28,6 +28,45 @@ pub enum Stream {
     Ble(ble::StreamBleArgs),
 }
 
+/// The faults a stream injects, each a probability per message.
+#[derive(Args, Clone)]
+pub struct Faults {
+    /// Probability per message that it is never sent.
+    #[arg(long, default_value_t = 0.0)]
+    pub loss: f64,
+    /// Probability per message that it is sent after the next one.
+    #[arg(long, default_value_t = 0.0)]
+    pub reorder: f64,
+    /// Probability per message that it is sent twice.
+    #[arg(long, default_value_t = 0.0)]
+    pub duplicate: f64,
+    /// Probability per message that one of random bytes goes first.
+    #[arg(long, default_value_t = 0.0)]
+    pub garbage: f64,
+}
+
+impl Faults {
+    /// The simulator's impairments, drawn from `seed`; a probability outside
+    /// 0 to 1 is refused by its option's name.
+    pub fn impairments(&self, seed: u64) -> Result<Impairments> {
+        for (name, p) in [
+            ("loss", self.loss),
+            ("reorder", self.reorder),
+            ("duplicate", self.duplicate),
+            ("garbage", self.garbage),
+        ] {
+            anyhow::ensure!((0.0..=1.0).contains(&p), "--{name} {p} is not in 0..=1");
+        }
+        Ok(Impairments {
+            loss: self.loss,
+            reorder: self.reorder,
+            duplicate: self.duplicate,
+            garbage: self.garbage,
+            seed,
+        })
+    }
+}
+
 /// The take to play and the faults to inject.
 #[derive(Args, Clone)]
 pub struct TakeArgs {
@@ -48,18 +87,8 @@ pub struct TakeArgs {
     /// 1: real time; 2: twice as fast; 0: as fast as possible.
     #[arg(long, default_value_t = 1.0)]
     pub speed: f64,
-    /// Probability per message that it is never sent.
-    #[arg(long, default_value_t = 0.0)]
-    pub loss: f64,
-    /// Probability per message that it is sent after the next one.
-    #[arg(long, default_value_t = 0.0)]
-    pub reorder: f64,
-    /// Probability per message that it is sent twice.
-    #[arg(long, default_value_t = 0.0)]
-    pub duplicate: f64,
-    /// Probability per message that a datagram of random bytes goes first.
-    #[arg(long, default_value_t = 0.0)]
-    pub garbage: f64,
+    #[command(flatten)]
+    pub faults: Faults,
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
@@ -86,21 +115,7 @@ impl TakeArgs {
     }
 
     pub fn impairments(&self) -> Result<Impairments> {
-        for (name, p) in [
-            ("loss", self.loss),
-            ("reorder", self.reorder),
-            ("duplicate", self.duplicate),
-            ("garbage", self.garbage),
-        ] {
-            anyhow::ensure!((0.0..=1.0).contains(&p), "--{name} {p} is not in 0..=1");
-        }
-        Ok(Impairments {
-            loss: self.loss,
-            reorder: self.reorder,
-            duplicate: self.duplicate,
-            garbage: self.garbage,
-            seed: self.seed,
-        })
+        self.faults.impairments(self.seed)
     }
 }
 

@@ -13,7 +13,6 @@ use underfoot_drivers::ble::{
     BleConfig, BleInsoleDriver, BleSample, BtleplugTransport, ScanFilter, Uuid,
 };
 use underfoot_sim::session::session_subjects;
-use underfoot_sim::stream::Impairments;
 use underfoot_sim::stream::ble::SimBleConfig;
 use underfoot_sim::stream::ble_pair::{BleSideRun, stream_pair};
 use underfoot_sim::{Activity, Take, TakeConfig};
@@ -59,18 +58,8 @@ pub struct StreamBleArgs {
     /// Seed of the subject, the take and the faults.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Probability that a notification is lost.
-    #[arg(long, default_value_t = 0.0)]
-    pub loss: f64,
-    /// Probability that a notification is swapped with the next.
-    #[arg(long, default_value_t = 0.0)]
-    pub reorder: f64,
-    /// Probability that a notification is sent twice.
-    #[arg(long, default_value_t = 0.0)]
-    pub duplicate: f64,
-    /// Probability that a notification of random bytes goes first.
-    #[arg(long, default_value_t = 0.0)]
-    pub garbage: f64,
+    #[command(flatten)]
+    pub faults: crate::stream::Faults,
     /// Drop the connection after this many samples on each connection.
     #[arg(long)]
     pub drop_after: Option<u64>,
@@ -162,14 +151,7 @@ pub fn stream(args: StreamBleArgs) -> Result<()> {
         args.seconds.is_finite() && args.seconds > 0.0,
         "--seconds must be positive"
     );
-    for (name, p) in [
-        ("loss", args.loss),
-        ("reorder", args.reorder),
-        ("duplicate", args.duplicate),
-        ("garbage", args.garbage),
-    ] {
-        anyhow::ensure!((0.0..=1.0).contains(&p), "--{name} {p} is not in 0..=1");
-    }
+    let impairments = args.faults.impairments(args.seed)?;
     let subject = session_subjects(1, args.seed)
         .into_iter()
         .next()
@@ -182,13 +164,7 @@ pub fn stream(args: StreamBleArgs) -> Result<()> {
     );
     let config = SimBleConfig {
         speed: args.speed,
-        impairments: Impairments {
-            loss: args.loss,
-            reorder: args.reorder,
-            duplicate: args.duplicate,
-            garbage: args.garbage,
-            seed: args.seed,
-        },
+        impairments,
         drop_after: args.drop_after,
         serial: format!("SIM{:04}", args.seed % 10_000),
         first_sequence: 0,
