@@ -7,7 +7,10 @@
 //! and the devices' wire protocols (MVN network stream, OpenGo UDP, Xbus, our BLE
 //! insole profile). The live receivers sit
 //! behind cargo features (`live`: tokio and serialport; `ble`: btleplug) so that
-//! crates needing only the vocabulary do not compile serial or Bluetooth stacks.
+//! crates needing only the vocabulary do not compile serial or Bluetooth stacks;
+//! with `serde` the live samples and counters serialise as `underfoot listen`
+//! prints them (f32 values as their shortest decimal). The workspace's one
+//! quantile definition is [`quantile`].
 //!
 //! Conventions: metres, seconds, Z up, quaternions w, x, y, z (glam stores x, y, z, w);
 //! pressures in N/cm², accelerations in g, angular rates in dps.
