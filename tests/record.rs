@@ -329,14 +329,7 @@ fn sigterm_finishes_the_take_cleanly() {
     let child = start(dir.path(), &config, "t1", None);
     let sent = send(port, 100);
     std::thread::sleep(Duration::from_millis(200));
-    let pid = child.id().to_string();
-    assert!(
-        Command::new("kill")
-            .args(["-TERM", &pid])
-            .status()
-            .unwrap()
-            .success()
-    );
+    signal(&child, "-TERM");
     let (code, out, err) = output(child);
     assert_eq!(code, Some(0), "{out}\n{err}");
     // In the manifest's words, not Rust's variant names.
@@ -369,14 +362,7 @@ fn a_recorder_whose_output_pipe_closes_finishes_its_take() {
     drop(child.stdout.take());
     let sent = send(port, 100);
     std::thread::sleep(Duration::from_millis(200));
-    let pid = child.id().to_string();
-    assert!(
-        Command::new("kill")
-            .args(["-TERM", &pid])
-            .status()
-            .unwrap()
-            .success()
-    );
+    signal(&child, "-TERM");
     let status = child.wait().unwrap();
     // Killed by SIGPIPE it would have no exit code; panicking on its summary,
     // 101.
@@ -536,25 +522,12 @@ fn a_session_recorded_from_the_simulators_streams_builds_directly() {
     let (mut a, mut b) = (stream("mvn", suit), stream("opengo", insoles));
     assert!(a.wait().unwrap().success() && b.wait().unwrap().success());
     std::thread::sleep(Duration::from_millis(500));
-    let pid = child.id().to_string();
-    assert!(
-        Command::new("kill")
-            .args(["-INT", &pid])
-            .status()
-            .unwrap()
-            .success()
-    );
+    signal(&child, "-INT");
     let (code, out, err) = output(child);
     assert_eq!(code, Some(0), "{out}\n{err}");
     let session = dir.path().join("sessions/day1");
     let before = listing(&session);
-    let o = bin()
-        .arg("build")
-        .arg(&session)
-        .arg("--out")
-        .arg(dir.path().join("dataset"))
-        .output()
-        .unwrap();
+    let o = build_session(&session, &dir.path().join("dataset"));
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(
         o.status.success(),
@@ -579,16 +552,33 @@ fn a_session_recorded_from_the_simulators_streams_builds_directly() {
     assert!(!exported.starts_with(&canonical), "{exported:?}");
     assert!(!exported.exists(), "{exported:?}");
     // Built again from the session: the same raw input, nothing rebuilt.
-    let o = bin()
-        .arg("build")
-        .arg(&session)
-        .arg("--out")
-        .arg(dir.path().join("dataset"))
-        .output()
-        .unwrap();
+    let o = build_session(&session, &dir.path().join("dataset"));
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{text}");
     assert!(text.contains("0 takes built, 1 unchanged"), "{text}");
+}
+
+/// Sends `sig` (`-TERM`, `-INT`) to the recorder, as an operator's `kill` would.
+fn signal(child: &std::process::Child, sig: &str) {
+    let pid = child.id().to_string();
+    assert!(
+        Command::new("kill")
+            .args([sig, &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
+}
+
+/// `underfoot build SESSION --out DATASET`.
+fn build_session(session: &Path, dataset: &Path) -> std::process::Output {
+    bin()
+        .arg("build")
+        .arg(session)
+        .arg("--out")
+        .arg(dataset)
+        .output()
+        .unwrap()
 }
 
 /// Every file below `dir` with its length and contents' hash, sorted.

@@ -44,19 +44,6 @@ fn sim_take() -> Take {
     Take::new(&subject, TAKE, &config, 11)
 }
 
-fn subject_config(s: &Subject) -> SubjectConfig {
-    SubjectConfig {
-        id: s.id.clone(),
-        weight_kg: s.weight_kg,
-        height_m: s.height_cm / 100.0,
-        shoe_length_cm: s.shoe_length_cm,
-        insole_size: s.insole_size,
-        sex: s.sex.map(|x| x.code().to_string()),
-        age_years: s.age_years,
-        arm_span_cm: s.arm_span_cm,
-    }
-}
-
 /// What the test sent, for the assertions.
 struct Sent {
     /// Per pose sample counter that was delivered whole: time code and poses.
@@ -315,7 +302,7 @@ fn a_recorded_take_exports_what_was_sent_and_syncs() {
     let out = tempfile::tempdir().unwrap();
     let sim_subject = take.subject.subject.clone();
     let rec = Recording {
-        subject: subject_config(&sim_subject),
+        subject: SubjectConfig::from_subject(&sim_subject),
         garbage: Vec::new(),
         scale: true,
         ble: false,
@@ -490,7 +477,7 @@ fn garbage_is_counted_and_a_missing_take_is_named() {
     let session = tempfile::tempdir().unwrap();
     let out = tempfile::tempdir().unwrap();
     let rec = Recording {
-        subject: subject_config(&take.subject.subject),
+        subject: SubjectConfig::from_subject(&take.subject.subject),
         garbage: vec![b"MXTP02 this is not a datagram".to_vec()],
         scale: false,
         ble: false,
@@ -534,7 +521,7 @@ fn a_subject_without_its_metadata_exports_with_empty_cells() {
     let take = sim_take();
     let session = tempfile::tempdir().unwrap();
     let out = tempfile::tempdir().unwrap();
-    let mut subject = subject_config(&take.subject.subject);
+    let mut subject = SubjectConfig::from_subject(&take.subject.subject);
     subject.sex = None;
     subject.age_years = None;
     subject.arm_span_cm = None;
@@ -571,7 +558,7 @@ fn two_ble_insoles_export_on_one_grid_with_their_lost_frames_absent() {
     let session = tempfile::tempdir().unwrap();
     let out = tempfile::tempdir().unwrap();
     let rec = Recording {
-        subject: subject_config(&take.subject.subject),
+        subject: SubjectConfig::from_subject(&take.subject.subject),
         garbage: Vec::new(),
         scale: true,
         ble: true,
