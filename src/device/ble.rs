@@ -1,21 +1,16 @@
-//! `underfoot listen-ble` and `underfoot stream-ble`: BLE insoles of the
-//! underfoot profile (docs/ble-profile.md), live through btleplug or played
-//! from a simulated take through the same driver.
+//! `underfoot listen ble`: a live BLE insole of the underfoot profile
+//! (docs/ble-profile.md) through btleplug.
 
 use std::time::Duration;
 
 use anyhow::{Context, Result};
 use clap::Args;
 
-use crate::listen::{counters_text, print_counters};
+use crate::listen::print_counters;
 use underfoot_drivers::ble::profile::SERVICE_UUID;
 use underfoot_drivers::ble::{
     BleConfig, BleInsoleDriver, BleSample, BtleplugTransport, ScanFilter, Uuid,
 };
-use underfoot_sim::session::session_subjects;
-use underfoot_sim::stream::ble::SimBleConfig;
-use underfoot_sim::stream::ble_pair::{BleSideRun, stream_pair};
-use underfoot_sim::{Activity, Take, TakeConfig};
 
 #[derive(Args)]
 pub struct ListenBleArgs {
@@ -40,32 +35,6 @@ pub struct ListenBleArgs {
         value_parser = crate::arg_value::seconds
     )]
     pub scan_seconds: f64,
-}
-
-#[derive(Args)]
-pub struct StreamBleArgs {
-    /// Seconds of walking in the simulated take (sync jumps come on top).
-    #[arg(
-        long,
-        default_value_t = 10.0,
-        allow_negative_numbers = true,
-        value_parser = crate::arg_value::seconds
-    )]
-    pub seconds: f64,
-    /// Pace relative to real time (0: as fast as the driver takes them).
-    #[arg(long, default_value_t = 1.0)]
-    pub speed: f64,
-    /// Seed of the subject, the take and the faults.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    #[command(flatten)]
-    pub faults: crate::stream::Faults,
-    /// Drop the connection after this many samples on each connection.
-    #[arg(long)]
-    pub drop_after: Option<u64>,
-    /// Print one JSON object per side instead of text.
-    #[arg(long)]
-    pub json: bool,
 }
 
 fn parse_service(s: Option<&str>) -> Result<Option<Uuid>> {
@@ -142,65 +111,4 @@ fn print_sample(s: &BleSample, as_json: bool) -> Result<()> {
         );
     }
     Ok(())
-}
-
-/// `underfoot stream-ble`: a simulated take's insoles through the simulated
-/// BLE transport into the driver; what was injected against what was counted.
-pub fn stream(args: StreamBleArgs) -> Result<()> {
-    anyhow::ensure!(
-        args.seconds.is_finite() && args.seconds > 0.0,
-        "--seconds must be positive"
-    );
-    let impairments = args.faults.impairments(args.seed)?;
-    let subject = session_subjects(1, args.seed)
-        .into_iter()
-        .next()
-        .context("no simulated subject")?;
-    let take = Take::new(
-        &subject,
-        "ble",
-        &TakeConfig::new(Activity::Walk, args.seconds),
-        args.seed,
-    );
-    let config = SimBleConfig {
-        speed: args.speed,
-        impairments,
-        drop_after: args.drop_after,
-        serial: format!("SIM{:04}", args.seed % 10_000),
-        first_sequence: 0,
-    };
-    let runs = crate::listen::runtime()?.block_on(stream_pair(&take, &config));
-    for run in &runs {
-        if args.json {
-            println!("{}", serde_json::to_string(run)?);
-        } else {
-            print_side_text(run);
-        }
-    }
-    Ok(())
-}
-
-fn print_side_text(run: &BleSideRun) {
-    let i = run.report.injected;
-    println!(
-        "{}: {} samples, {} delivered\n  injected: sent {}, dropped {}, reordered {}, duplicated {}, garbage {}, connection drops {}\n  counted:  {}\n  {}",
-        run.side.name(),
-        run.samples,
-        run.delivered,
-        i.sent,
-        i.dropped,
-        i.reordered,
-        i.duplicated,
-        i.garbage,
-        run.report.drops,
-        counters_text(&run.counters, &[("reconnects", run.reconnects)]),
-        if run.counters_match() {
-            "counters match the injected faults"
-        } else {
-            "counters DIFFER from the injected faults"
-        }
-    );
-    if let Some(e) = run.abnormal_end() {
-        println!("  ended: {e}");
-    }
 }

@@ -1,5 +1,5 @@
-//! What `listen`, `sim stream` and `inspect` print of the devices that have
-//! more than one of them: an Xbus tracker and the BLE insoles.
+//! What `listen` and `inspect` print of the devices that have more than one
+//! of them: an Xbus tracker and the BLE insoles.
 
 pub mod ble;
 pub mod xbus;

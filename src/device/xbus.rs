@@ -1,18 +1,16 @@
 //! Xbus (Xsens MTi) on the command line: the messages of a raw capture
-//! (`inspect --format xbus FILE --messages`), a live tracker on a serial port
-//! (`listen xbus`) and a simulated one on a pseudo-terminal (`stream xbus`).
+//! (`inspect --format xbus FILE --messages`) and a live tracker on a serial
+//! port (`listen xbus`).
 
 use std::fs;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
-use std::time::Duration;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use underfoot_drivers::xbus::data_id::NumberFormat;
 use underfoot_drivers::xbus::frame::{DecodeEvent, FrameDecoder, MAX_DATA_LEN};
 use underfoot_drivers::xbus::{XbusDevice, decode_mtdata2, message_id};
-use underfoot_sim::stream::xbus::{MtiConfig, MtiEmitter, PtyPair, default_outputs};
-use underfoot_sim::{Activity, Take, TakeConfig};
+use underfoot_sim::stream::xbus::default_outputs;
 
 /// Every Xbus message of a raw capture as one lowercase hex line (preamble
 /// through checksum), or with `json` one object per MTData2 message. Bytes
@@ -181,90 +179,6 @@ pub fn listen(args: ListenXbusArgs) -> Result<()> {
             ("skipped_bytes", st.skipped_bytes),
         ],
         args.json,
-    );
-    Ok(())
-}
-
-#[derive(clap::Args, Debug, Clone)]
-pub struct StreamXbusArgs {
-    /// Path of a symlink to create, pointing at the pseudo-terminal's slave.
-    #[arg(long)]
-    pub pty: PathBuf,
-    /// Pace: 1 is real time, 10 ten times faster.
-    #[arg(long, default_value_t = 1.0)]
-    pub speed: f64,
-    /// Device seconds to stream once measuring.
-    #[arg(
-        long,
-        default_value_t = 30.0,
-        allow_negative_numbers = true,
-        value_parser = crate::arg_value::seconds
-    )]
-    pub seconds: f64,
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// Probability per frame of a garbage burst.
-    #[arg(long, default_value_t = 0.0)]
-    pub garbage: f64,
-    /// PacketCounter of the first sample.
-    #[arg(long, default_value_t = 0)]
-    pub start_counter: u16,
-    /// Number format before a host configures one: float32, fixed1220, fixed1632, float64.
-    #[arg(long, default_value_t = NumberFormat::Float32)]
-    pub format: NumberFormat,
-}
-
-/// Plays a simulated MTi on a pseudo-terminal until `seconds` of data have
-/// been streamed (it waits in configuration mode for GoToMeasurement, as a
-/// host configures it first), then prints what it injected.
-pub fn stream(args: StreamXbusArgs) -> Result<()> {
-    if !(args.speed > 0.0 && args.speed.is_finite()) {
-        bail!("--speed must be a positive number, not {}", args.speed);
-    }
-    if !(0.0..=1.0).contains(&args.garbage) {
-        bail!("--garbage is a probability in 0..=1, not {}", args.garbage);
-    }
-    let mut pty = PtyPair::open().context("cannot create a pseudo-terminal pair")?;
-    let slave_name = pty.slave_path().to_string();
-    if fs::symlink_metadata(&args.pty).is_ok_and(|m| m.file_type().is_symlink()) {
-        fs::remove_file(&args.pty)
-            .with_context(|| format!("cannot replace {}", args.pty.display()))?;
-    }
-    std::os::unix::fs::symlink(&slave_name, &args.pty)
-        .with_context(|| format!("cannot link {} to {slave_name}", args.pty.display()))?;
-    println!("{} -> {slave_name}", args.pty.display());
-    let subject = &underfoot_sim::session::session_subjects(1, args.seed)[0];
-    // The emitter loops the take: two minutes of walking are plenty.
-    let take = Take::new(
-        subject,
-        "xbus",
-        &TakeConfig::new(Activity::Walk, args.seconds.clamp(2.0, 120.0)),
-        args.seed,
-    );
-    let config = MtiConfig {
-        format: args.format,
-        speed: args.speed,
-        start_counter: args.start_counter,
-        duration_s: Some(args.seconds),
-        wall_limit: Some(Duration::from_secs_f64(args.seconds / args.speed + 600.0)),
-        garbage: args.garbage,
-        seed: args.seed,
-        ..MtiConfig::default()
-    };
-    let report = MtiEmitter::new(take, config).run_pty(&mut pty);
-    let _ = fs::remove_file(&args.pty);
-    let r = report?;
-    println!(
-        "sent {} samples (counters {:?}..{:?}), {} garbage bursts ({} bytes), {} commands answered ({} errors), {} write timeouts, stopped: {:?}",
-        r.samples_sent,
-        r.first_counter,
-        r.last_counter,
-        r.garbage_bursts,
-        r.garbage_bytes,
-        r.commands,
-        r.errors_sent,
-        r.write_timeouts,
-        r.stopped
     );
     Ok(())
 }

@@ -14,7 +14,8 @@ use underfoot_sim::stream::{
 };
 use underfoot_sim::{Activity, Take, TakeConfig};
 
-use crate::device::{ble, xbus};
+mod ble;
+mod xbus;
 
 #[derive(Subcommand)]
 pub enum Stream {
