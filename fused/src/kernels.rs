@@ -343,38 +343,7 @@ fn backward_weights(w: &[f32], s: ConvShape) -> Vec<f32> {
 /// inputs, 7]` and `bias` (`[outputs]`). Panics unless the slices have these
 /// shapes.
 pub fn conv_forward(x: &[f32], w: &[f32], bias: &[f32], s: ConvShape) -> Vec<f32> {
-    conv_then("conv_forward", x, w, bias, s, |z| z)
-}
-
-/// act(`conv_forward`), the activation applied in the same pass as the bias:
-/// the direct reference that the Winograd convolution is tested against.
-#[cfg(test)]
-pub fn conv_forward_activated(
-    x: &[f32],
-    w: &[f32],
-    bias: &[f32],
-    s: ConvShape,
-    act: Activation,
-) -> Vec<f32> {
-    const WHAT: &str = "conv_forward_activated";
-    match act {
-        Activation::Identity => conv_then(WHAT, x, w, bias, s, |z| z),
-        Activation::Elu => conv_then(WHAT, x, w, bias, s, elu),
-        Activation::Softplus => conv_then(WHAT, x, w, bias, s, softplus),
-    }
-}
-
-/// `conv_forward` then `f`, the shapes checked in the name of `what`.
-#[track_caller]
-fn conv_then(
-    what: &str,
-    x: &[f32],
-    w: &[f32],
-    bias: &[f32],
-    s: ConvShape,
-    f: impl Fn(f32) -> f32 + Sync,
-) -> Vec<f32> {
-    s.check(what, x, w, bias);
+    s.check("conv_forward", x, w, bias);
     let (t, c_in, c_out) = (s.frames, s.inputs, s.outputs);
     if s.batch * t == 0 {
         return Vec::new();
@@ -401,7 +370,7 @@ fn conv_then(
         .for_each(|(seq, block)| {
             for (row, src) in seq.chunks_exact_mut(c_out).zip(block.chunks_exact(c_out)) {
                 for ((v, &q), &b) in row.iter_mut().zip(src).zip(bias) {
-                    *v = f(q + b);
+                    *v = q + b;
                 }
             }
         });
@@ -975,13 +944,6 @@ mod tests {
     #[should_panic(expected = "conv_forward: the bias holds 1 values, its shape [2] needs 2")]
     fn conv_forward_refuses_a_short_bias() {
         conv_forward(&[0.0; 12], &[0.0; 28], &[0.0], small_conv());
-    }
-
-    #[test]
-    #[should_panic(expected = "conv_forward_activated: the input holds 13 values")]
-    fn conv_forward_activated_refuses_a_long_input() {
-        let s = small_conv();
-        conv_forward_activated(&[0.0; 13], &[0.0; 28], &[0.0; 2], s, Activation::Elu);
     }
 
     #[test]

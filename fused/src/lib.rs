@@ -74,11 +74,11 @@ mod microkernel;
 mod simd;
 mod winograd;
 
-use burn::backend::autodiff::Autodiff;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
+use burn::backend::autodiff::{Autodiff, NodeId};
 use burn::backend::tensor::FloatTensor;
 use burn::backend::{Dispatch, DispatchDevice, Flex, backend_extension};
 use burn::tensor::{DType, Device, Tensor, TensorData};
@@ -318,6 +318,20 @@ impl FusedBackend for Flex {
     }
 }
 
+/// Hands each parent that asked for a gradient (`Some` in `parents`) its
+/// gradient, in the parents' order.
+fn register<const N: usize>(
+    grads: &mut Gradients,
+    parents: [Option<NodeId>; N],
+    computed: [Option<FlexTensor>; N],
+) {
+    for (node, grad) in parents.into_iter().zip(computed) {
+        if let (Some(node), Some(grad)) = (node, grad) {
+            grads.register::<Flex>(node, grad);
+        }
+    }
+}
+
 #[derive(Debug)]
 struct ConvBackward;
 
@@ -326,7 +340,7 @@ impl Backward<Flex, 3> for ConvBackward {
     type State = (FlexTensor, FlexTensor, FlexTensor, ConvShape, Activation);
 
     fn backward(self, ops: Ops<Self::State, 3>, grads: &mut Gradients, _: &mut Checkpointer) {
-        let [node_x, node_w, node_b] = ops.parents;
+        let parents = ops.parents.map(|p| p.map(|node| node.id));
         let grad = f32_tensor(grads.consume::<Flex>(&ops.node));
         let (x, w, z, s, act) = ops.state;
         let (gx, gw, gb) = kernels::conv_backward(
@@ -336,25 +350,24 @@ impl Backward<Flex, 3> for ConvBackward {
             values(&z),
             act,
             s,
-            node_x.is_some(),
+            parents[0].is_some(),
         );
-        if let (Some(node), Some(gx)) = (node_x, gx) {
-            grads.register::<Flex>(node.id, flex(gx, vec![s.batch, s.frames, s.inputs]));
-        }
-        if let Some(node) = node_w {
-            grads.register::<Flex>(
-                node.id,
-                flex(gw, vec![s.outputs, s.inputs, kernels::KERNEL]),
-            );
-        }
-        if let Some(node) = node_b {
-            grads.register::<Flex>(node.id, flex(gb, vec![s.outputs]));
-        }
+        register(
+            grads,
+            parents,
+            [
+                gx.map(|gx| flex(gx, vec![s.batch, s.frames, s.inputs])),
+                Some(flex(gw, vec![s.outputs, s.inputs, kernels::KERNEL])),
+                Some(flex(gb, vec![s.outputs])),
+            ],
+        );
     }
 }
 
+/// A per-frame layer's backward: its parents are the input, the weights
+/// and, where `N` is 3, the bias.
 #[derive(Debug)]
-struct DenseBackward;
+struct DenseBackward<const N: usize>;
 
 /// Input, weights, pre-activations, `[rows, inputs, outputs]`, the input's
 /// shape, activation.
@@ -367,64 +380,29 @@ type DenseState = (
     Activation,
 );
 
-fn dense_gradients(
-    state: DenseState,
-    grad: FlexTensor,
-    need_x: bool,
-) -> (Option<FlexTensor>, FlexTensor, FlexTensor) {
-    let (x, w, z, dims, x_shape, act) = state;
-    let grad = f32_tensor(grad);
-    let (gx, gw, gb) = kernels::dense_backward(
-        values(&grad),
-        values(&x),
-        values(&w),
-        values(&z),
-        act,
-        dims,
-        need_x,
-    );
-    (
-        gx.map(|gx| flex(gx, x_shape)),
-        flex(gw, vec![dims[1], dims[2]]),
-        flex(gb, vec![dims[2]]),
-    )
-}
-
-impl Backward<Flex, 3> for DenseBackward {
+impl<const N: usize> Backward<Flex, N> for DenseBackward<N> {
     type State = DenseState;
 
-    fn backward(self, ops: Ops<Self::State, 3>, grads: &mut Gradients, _: &mut Checkpointer) {
-        let [node_x, node_w, node_b] = ops.parents;
-        let grad = grads.consume::<Flex>(&ops.node);
-        let (gx, gw, gb) = dense_gradients(ops.state, grad, node_x.is_some());
-        if let (Some(node), Some(gx)) = (node_x, gx) {
-            grads.register::<Flex>(node.id, gx);
-        }
-        if let Some(node) = node_w {
-            grads.register::<Flex>(node.id, gw);
-        }
-        if let Some(node) = node_b {
-            grads.register::<Flex>(node.id, gb);
-        }
-    }
-}
-
-#[derive(Debug)]
-struct DenseNoBiasBackward;
-
-impl Backward<Flex, 2> for DenseNoBiasBackward {
-    type State = DenseState;
-
-    fn backward(self, ops: Ops<Self::State, 2>, grads: &mut Gradients, _: &mut Checkpointer) {
-        let [node_x, node_w] = ops.parents;
-        let grad = grads.consume::<Flex>(&ops.node);
-        let (gx, gw, _) = dense_gradients(ops.state, grad, node_x.is_some());
-        if let (Some(node), Some(gx)) = (node_x, gx) {
-            grads.register::<Flex>(node.id, gx);
-        }
-        if let Some(node) = node_w {
-            grads.register::<Flex>(node.id, gw);
-        }
+    fn backward(self, ops: Ops<Self::State, N>, grads: &mut Gradients, _: &mut Checkpointer) {
+        let parents = ops.parents.map(|p| p.map(|node| node.id));
+        let grad = f32_tensor(grads.consume::<Flex>(&ops.node));
+        let (x, w, z, dims, x_shape, act) = ops.state;
+        let (gx, gw, gb) = kernels::dense_backward(
+            values(&grad),
+            values(&x),
+            values(&w),
+            values(&z),
+            act,
+            dims,
+            parents[0].is_some(),
+        );
+        let mut computed = [
+            gx.map(|gx| flex(gx, x_shape)),
+            Some(flex(gw, vec![dims[1], dims[2]])),
+            Some(flex(gb, vec![dims[2]])),
+        ];
+        // Without a bias (N = 2) the third has no parent to go to.
+        register(grads, parents, std::array::from_fn(|i| computed[i].take()));
     }
 }
 
@@ -445,6 +423,32 @@ fn dense_tracked(
 
 type AdTensor<C> = FloatTensor<Autodiff<Flex, C>>;
 
+/// A fused layer's backward, put on the autodiff graph with its layer.
+trait OnGraph<const N: usize>: Backward<Flex, N> {
+    /// The layer on the graph: `tracked` computes its output and what this
+    /// backward keeps where a parent needs a gradient, `untracked` the output
+    /// alone where none does (the inputs' graph nodes are taken before their
+    /// values, as burn requires).
+    fn on_graph<C: CheckpointStrategy>(
+        self,
+        inputs: [AdTensor<C>; N],
+        tracked: impl FnOnce([FlexTensor; N]) -> (Self::State, FlexTensor),
+        untracked: impl FnOnce([FlexTensor; N]) -> FlexTensor,
+    ) -> AdTensor<C> {
+        let nodes = inputs.each_ref().map(|t| t.node());
+        let inputs = inputs.map(|t| t.into_primitive());
+        match self.prepare::<C>(nodes).compute_bound().stateful() {
+            OpsKind::Tracked(prep) => {
+                let (state, y) = tracked(inputs);
+                prep.finish(state, y)
+            }
+            OpsKind::UnTracked(prep) => prep.finish(untracked(inputs)),
+        }
+    }
+}
+
+impl<B: Backward<Flex, N>, const N: usize> OnGraph<N> for B {}
+
 impl<C: CheckpointStrategy> FusedBackend for Autodiff<Flex, C> {
     fn fused_conv7(
         x: AdTensor<C>,
@@ -452,25 +456,18 @@ impl<C: CheckpointStrategy> FusedBackend for Autodiff<Flex, C> {
         bias: AdTensor<C>,
         activation: Activation,
     ) -> AdTensor<C> {
-        let nodes = [x.node(), weight.node(), bias.node()];
-        match ConvBackward.prepare::<C>(nodes).compute_bound().stateful() {
-            OpsKind::Tracked(prep) => {
-                let x = f32_tensor(x.into_primitive());
-                let w = f32_tensor(weight.into_primitive());
-                let b = f32_tensor(bias.into_primitive());
+        ConvBackward.on_graph::<C>(
+            [x, weight, bias],
+            |[x, w, b]| {
+                let (x, w, b) = (f32_tensor(x), f32_tensor(w), f32_tensor(b));
                 let (z, s) = conv_pre(&x, &w, &b);
                 let (y, z) = kernels::activate_keeping(z, activation);
                 let shape = vec![s.batch, s.frames, s.outputs];
                 let z = flex(z, shape.clone());
-                prep.finish((x, w, z, s, activation), flex(y, shape))
-            }
-            OpsKind::UnTracked(prep) => prep.finish(Flex::fused_conv7(
-                x.into_primitive(),
-                weight.into_primitive(),
-                bias.into_primitive(),
-                activation,
-            )),
-        }
+                ((x, w, z, s, activation), flex(y, shape))
+            },
+            |[x, w, b]| Flex::fused_conv7(x, w, b, activation),
+        )
     }
 
     fn fused_dense(
@@ -479,24 +476,11 @@ impl<C: CheckpointStrategy> FusedBackend for Autodiff<Flex, C> {
         bias: AdTensor<C>,
         activation: Activation,
     ) -> AdTensor<C> {
-        let nodes = [x.node(), weight.node(), bias.node()];
-        match DenseBackward.prepare::<C>(nodes).compute_bound().stateful() {
-            OpsKind::Tracked(prep) => {
-                let (state, y) = dense_tracked(
-                    x.into_primitive(),
-                    weight.into_primitive(),
-                    Some(bias.into_primitive()),
-                    activation,
-                );
-                prep.finish(state, y)
-            }
-            OpsKind::UnTracked(prep) => prep.finish(Flex::fused_dense(
-                x.into_primitive(),
-                weight.into_primitive(),
-                bias.into_primitive(),
-                activation,
-            )),
-        }
+        DenseBackward::<3>.on_graph::<C>(
+            [x, weight, bias],
+            |[x, w, b]| dense_tracked(x, w, Some(b), activation),
+            |[x, w, b]| Flex::fused_dense(x, w, b, activation),
+        )
     }
 
     fn fused_dense_no_bias(
@@ -504,27 +488,11 @@ impl<C: CheckpointStrategy> FusedBackend for Autodiff<Flex, C> {
         weight: AdTensor<C>,
         activation: Activation,
     ) -> AdTensor<C> {
-        let nodes = [x.node(), weight.node()];
-        match DenseNoBiasBackward
-            .prepare::<C>(nodes)
-            .compute_bound()
-            .stateful()
-        {
-            OpsKind::Tracked(prep) => {
-                let (state, y) = dense_tracked(
-                    x.into_primitive(),
-                    weight.into_primitive(),
-                    None,
-                    activation,
-                );
-                prep.finish(state, y)
-            }
-            OpsKind::UnTracked(prep) => prep.finish(Flex::fused_dense_no_bias(
-                x.into_primitive(),
-                weight.into_primitive(),
-                activation,
-            )),
-        }
+        DenseBackward::<2>.on_graph::<C>(
+            [x, weight],
+            |[x, w]| dense_tracked(x, w, None, activation),
+            |[x, w]| Flex::fused_dense_no_bias(x, w, activation),
+        )
     }
 }
 

@@ -143,8 +143,8 @@ fn kernel_transform(w: &[f32], s: ConvShape, packed: bool) -> Weights {
     Weights::Plain(u)
 }
 
-/// act(conv(edge-pad(x), w) + bias) as `kernels::conv_forward_activated`
-/// computes it, by F(2, 7): x `[batch, frames, inputs]`, w `[outputs, inputs,
+/// act(conv(edge-pad(x), w) + bias), `kernels::conv_forward`'s convolution
+/// activated, by F(2, 7): x `[batch, frames, inputs]`, w `[outputs, inputs,
 /// 7]`; `[batch, frames, outputs]`. Panics unless the slices have these
 /// shapes.
 pub fn conv_forward_activated(
@@ -399,7 +399,7 @@ impl Job<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::kernels::conv_forward_activated as direct;
+    use crate::kernels::{activate_in_place, conv_forward};
 
     fn noise(n: usize, seed: u64) -> Vec<f32> {
         let mut state = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
@@ -527,7 +527,9 @@ mod tests {
                 .flat_map(|a| paths.iter().map(move |&p| (a, p)))
             {
                 let ours = conv_with(&x, &w, &bias, s, act, packed);
-                let theirs = direct(&x, &w, &bias, s, act);
+                // The one-GEMM convolution, then the activation on its own.
+                let mut theirs = conv_forward(&x, &w, &bias, s);
+                activate_in_place(&mut theirs, act);
                 assert_eq!(ours.len(), theirs.len());
                 let scale = theirs.iter().fold(0.0f32, |m, v| m.max(v.abs()));
                 let worst = ours
