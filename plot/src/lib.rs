@@ -1,12 +1,15 @@
 //! What every underfoot figure (the sync jumps, the dataset's statistics,
 //! the evaluation report) needs from plotters: a TrueType font for its
-//! labels, registered once per process as `sans-serif`.
+//! labels, registered once per process as `sans-serif`, and the look its
+//! charts share ([`series`]: named lines and their legend).
 //!
 //! plotters built without its system-font backend draws no text until a font
 //! is registered; a figure without labels would be a silent defect, so
 //! drawing stops with [`FontError`] instead.
 
 #![forbid(unsafe_code)]
+
+pub mod series;
 
 use std::sync::OnceLock;
 

@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use thiserror::Error;
+use underfoot_plot::series::{legend, named_line};
 
 use crate::detect::JumpEvent;
 use crate::force::{SuitForce, insole_force, load_level, lowpass_rows};
@@ -170,18 +171,8 @@ fn draw_panel(
         .label_style(("sans-serif", 12))
         .draw()?;
     for (name, colour, trace) in traces {
-        chart
-            .draw_series(LineSeries::new(trace, colour.stroke_width(2)))?
-            .label(name)
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
-            });
+        named_line(&mut chart, name, colour, trace)?;
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 12))
-        .draw()?;
+    legend(&mut chart)?;
     Ok(())
 }

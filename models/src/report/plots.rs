@@ -7,8 +7,8 @@ use std::error::Error;
 use std::path::Path;
 
 use plotters::coord::Shift;
-use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
+use underfoot_plot::series::{Chart, legend, named_line};
 
 use crate::eval::{ModelReport, Trace};
 use crate::robustness::FootskateRobustness;
@@ -106,17 +106,9 @@ fn f1_chart(path: &Path, title: &str, x_desc: &str, series: &[(String, Vec<(f64,
         .draw()?;
     for (i, (name, line)) in series.iter().enumerate() {
         let c = COLOURS[i % COLOURS.len()];
-        chart
-            .draw_series(LineSeries::new(line.iter().copied(), c.stroke_width(2)))?
-            .label(name.clone())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c));
+        named_line(&mut chart, name, c, line.iter().copied())?;
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 12))
-        .draw()?;
+    legend(&mut chart)?;
     root.present()?;
     Ok(())
 }
@@ -140,8 +132,7 @@ fn plot_trace(path: &Path, r: &ModelReport, tr: &Trace) -> Drawn {
     Ok(())
 }
 
-type Panel<'a, 'b> =
-    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+type Panel<'a, 'b> = Chart<'a, BitMapBackend<'b>>;
 
 /// One foot's panel of [`plot_trace`] (side 0 left, 1 right).
 fn foot_panel(
@@ -177,26 +168,12 @@ fn foot_panel(
             .map(|(k, f)| (k as f64 / 100.0, f64::from(f[side])))
             .collect()
     };
-    chart
-        .draw_series(LineSeries::new(
-            line(&tr.measured_force),
-            BLACK.stroke_width(2),
-        ))?
-        .label("measured")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+    named_line(&mut chart, "measured", BLACK, line(&tr.measured_force))?;
     if let Some(e) = &tr.estimated_force {
-        chart
-            .draw_series(LineSeries::new(line(e), RED.stroke_width(2)))?
-            .label("estimated")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+        named_line(&mut chart, "estimated", RED, line(e))?;
     }
     contact_bars(&mut chart, tr, side)?;
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 12))
-        .draw()?;
+    legend(&mut chart)?;
     Ok(())
 }
 
