@@ -3,22 +3,9 @@
 
 use std::time::Duration;
 
-/// A finite, non-negative number of seconds. Its arguments take
-/// `allow_negative_numbers`, so that `-5` reaches this parser and is told it is
-/// negative rather than taken for an unknown option.
-pub fn seconds(s: &str) -> Result<f64, String> {
-    let v: f64 = s
-        .trim()
-        .parse()
-        .map_err(|_| format!("`{s}`: expected a number of seconds"))?;
-    if v < 0.0 {
-        return Err(format!("`{s}`: a number of seconds cannot be negative"));
-    }
-    if !v.is_finite() {
-        return Err(format!("`{s}`: expected a finite number of seconds"));
-    }
-    Ok(v)
-}
+/// A finite, non-negative number of seconds (the benches' options' parser:
+/// one definition for every command).
+pub use underfoot_bench::seconds::parse as seconds;
 
 /// `60s`, `2m`, `1.5m`, `500ms`, `1h` or plain seconds.
 pub fn duration(s: &str) -> Result<Duration, String> {
@@ -47,19 +34,6 @@ pub fn duration(s: &str) -> Result<Duration, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn negative_and_non_finite_seconds_are_refused_by_name() {
-        assert_eq!(seconds("2.5"), Ok(2.5));
-        assert_eq!(seconds("0"), Ok(0.0));
-        assert_eq!(
-            seconds("-5"),
-            Err("`-5`: a number of seconds cannot be negative".into())
-        );
-        assert!(seconds("inf").unwrap_err().contains("finite"));
-        assert!(seconds("NaN").unwrap_err().contains("finite"));
-        assert!(seconds("ten").unwrap_err().contains("expected a number"));
-    }
 
     #[test]
     fn durations_in_the_units_an_operator_types() {

@@ -6,10 +6,24 @@
 
 use std::fmt::Write as _;
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use crate::error::{BenchError, check};
+
+/// Where to write BENCHMARKS.md, at which sizes, with which PyTorch.
+#[derive(clap::Args, Clone, Debug)]
+pub struct Options {
+    #[arg(long, value_name = "FILE")]
+    pub markdown: Option<PathBuf>,
+    /// Small sizes: a check that every benchmark runs, not figures to report.
+    #[arg(long)]
+    pub quick: bool,
+    /// Passed to `bench models`: PyTorch timed in the same run, for the
+    /// ratios (without it, `models` prints none).
+    #[arg(long, value_name = "PYTHON")]
+    pub pytorch: Option<PathBuf>,
+}
 
 /// A benchmark: its subcommand, and the arguments of `--quick` (sizes that
 /// only show that it runs).
@@ -139,13 +153,14 @@ fn header(quick: bool, pytorch: bool) -> String {
 /// failed one said. With `pytorch`, `bench models` also times PyTorch with
 /// that interpreter.
 pub fn run(
+    options: &Options,
     program: &Path,
-    markdown: Option<&Path>,
-    quick: bool,
-    pytorch: Option<&Path>,
     out: &mut dyn Write,
     log: &mut dyn Write,
 ) -> Result<(), BenchError> {
+    let quick = options.quick;
+    let markdown = options.markdown.as_deref();
+    let pytorch = options.pytorch.as_deref();
     let mut md = header(quick, pytorch.is_some());
     let mut failed = Vec::new();
     for (name, small) in BENCHES {
@@ -199,4 +214,88 @@ pub fn run(
     check(failed.is_empty(), || {
         format!("failed: {}", failed.join(", "))
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::{Args, Command, FromArgMatches};
+
+    use super::*;
+
+    /// The options of bench `name` read from `args`, as `underfoot bench
+    /// name args...` reads them.
+    fn parse<O: Args + FromArgMatches>(
+        name: &'static str,
+        args: &[&str],
+    ) -> Result<O, clap::Error> {
+        let matches = O::augment_args(Command::new(name))
+            .try_get_matches_from(std::iter::once(name).chain(args.iter().copied()))?;
+        O::from_arg_matches(&matches)
+    }
+
+    fn quick(name: &str) -> &'static [&'static str] {
+        BENCHES.iter().find(|(n, _)| *n == name).unwrap().1
+    }
+
+    #[test]
+    fn every_quick_command_line_parses_as_its_bench_reads_it() {
+        let names: Vec<&str> = BENCHES.iter().map(|(n, _)| *n).collect();
+        assert_eq!(
+            names,
+            [
+                "formats", "sim", "build", "sync", "live", "record", "cleanup", "models", "recover"
+            ]
+        );
+        let f: crate::formats::Options = parse("formats", quick("formats")).unwrap();
+        assert_eq!((f.mvnx_mb, f.text_mb, f.runs), (2, 1, 1));
+        let s: crate::simulation::Options = parse("sim", quick("sim")).unwrap();
+        assert_eq!((s.minutes, s.jobs, s.out), (0.5, 0, None));
+        let b: crate::build::Options = parse("build", quick("build")).unwrap();
+        assert_eq!((b.minutes, b.jobs), (0.5, 0));
+        let y: crate::sync::Options = parse("sync", quick("sync")).unwrap();
+        assert_eq!((y.seeds, y.seconds, y.long_takes), (4, 5.0, 1));
+        assert_eq!(y.sensor_models, underfoot_sim::SensorModels::Random);
+        let l: crate::live::Options = parse("live", quick("live")).unwrap();
+        assert_eq!(
+            (l.suits, l.pairs, l.seconds, l.datagrams, l.json),
+            (2, 2, 1.0, 20_000, false)
+        );
+        let r: crate::record::Options = parse("record", quick("record")).unwrap();
+        assert_eq!((r.suits, r.pairs, r.seconds), (2, 2, 2.0));
+        let c: crate::cleanup::Options = parse("cleanup", quick("cleanup")).unwrap();
+        assert_eq!((c.frames, c.iterations, c.runs), (100, 5, 1));
+        assert_eq!(c.checkpoint, None);
+        let m: crate::models::Options = parse("models", quick("models")).unwrap();
+        assert_eq!((m.batch, m.frames, m.runs, m.check), (2, 16, 1, false));
+        assert_eq!((m.backend, m.pytorch), (None, None));
+        let v: crate::recover::Options = parse("recover", quick("recover")).unwrap();
+        assert_eq!((v.minutes, v.devices), (0.5, 6));
+        assert_eq!((v.child_scan, v.child_recover), (None, None));
+    }
+
+    #[test]
+    fn the_benches_defaults_and_refusals() {
+        let y: crate::sync::Options = parse("sync", &[]).unwrap();
+        assert_eq!((y.seeds, y.seconds, y.long_takes), (240, 15.0, 12));
+        let l: crate::live::Options = parse("live", &[]).unwrap();
+        assert_eq!(
+            (l.suits, l.pairs, l.seconds, l.datagrams),
+            (50, 100, 30.0, 4_000_000)
+        );
+        let r: crate::recover::Options = parse("recover", &["--child-scan", "t1.mcap"]).unwrap();
+        assert_eq!(r.child_scan, Some(PathBuf::from("t1.mcap")));
+        assert_eq!((r.minutes, r.devices), (60.0, 60));
+        let a: Options = parse("all", &["--quick", "--pytorch", "python3"]).unwrap();
+        assert!(a.quick);
+        assert_eq!(a.pytorch, Some(PathBuf::from("python3")));
+        assert_eq!(a.markdown, None);
+        let e = parse::<crate::record::Options>("record", &["--seconds", "-5"]).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("`-5`: a number of seconds cannot be negative"),
+            "{e}"
+        );
+        let e = parse::<crate::models::Options>("models", &["--underpressure", "up"]).unwrap_err();
+        assert_eq!(e.kind(), clap::error::ErrorKind::MissingRequiredArgument);
+    }
 }

@@ -11,9 +11,21 @@ use crate::simulation::{simulate_one_subject, threads};
 
 const MB: f64 = 1e6;
 
+/// How much to build, on how many threads.
+#[derive(clap::Args, Clone, Debug)]
+pub struct Options {
+    /// Minutes of recording to simulate.
+    #[arg(long, default_value_t = 34.0)]
+    pub minutes: f64,
+    /// Worker threads for the build (0: one per core).
+    #[arg(long, default_value_t = 0)]
+    pub jobs: usize,
+}
+
 /// Builds `minutes` of one simulated subject's takes on `jobs` threads (0:
 /// one per core).
-pub fn run(minutes: f64, jobs: usize, out: &mut dyn Write) -> Result<(), BenchError> {
+pub fn run(options: &Options, out: &mut dyn Write) -> Result<(), BenchError> {
+    let Options { minutes, jobs } = *options;
     let raw = tempfile::tempdir()?;
     let dataset = tempfile::tempdir()?;
     let summary = simulate_one_subject(minutes, 3, raw.path(), 0)?;

@@ -4,7 +4,7 @@
 //! does not depend on the weights).
 
 use std::io::Write;
-use std::path::Path;
+use std::path::PathBuf;
 
 use underfoot_models::cleanup::{CleanupConfig, Motion, cleanup, psi_network};
 use underfoot_models::footskate::FootHeights;
@@ -54,15 +54,30 @@ fn wobbled_walk(frames: usize) -> (Motion, FootHeights) {
     )
 }
 
+/// The walk to clean and the Ψ to clean it with.
+#[derive(clap::Args, Clone, Debug)]
+pub struct Options {
+    #[arg(long, default_value_t = 500)]
+    pub frames: usize,
+    #[arg(long, default_value_t = 100)]
+    pub iterations: usize,
+    #[arg(long, default_value_t = 2)]
+    pub runs: usize,
+    /// A Ψ checkpoint (default: Ψ freshly initialised; the time is the same).
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
+}
+
 /// Cleans a simulated walk of `frames` for `iterations`, best of `runs`, with
 /// Ψ from `checkpoint` (freshly initialised without one).
-pub fn run(
-    frames: usize,
-    iterations: usize,
-    runs: usize,
-    checkpoint: Option<&Path>,
-    out: &mut dyn Write,
-) -> Result<(), BenchError> {
+pub fn run(options: &Options, out: &mut dyn Write) -> Result<(), BenchError> {
+    let Options {
+        frames,
+        iterations,
+        runs,
+        ..
+    } = *options;
+    let checkpoint = options.checkpoint.as_deref();
     let device = Backend::Flex.device().autodiff();
     let trained = match checkpoint {
         Some(c) => load_checkpoint(c, &device)?.1,

@@ -15,9 +15,28 @@ use crate::error::{BenchError, check};
 
 const MB: f64 = 1e6;
 
+/// The files to generate and how often to read them.
+#[derive(clap::Args, Clone, Debug)]
+pub struct Options {
+    /// Size of the generated MVNX file, MB.
+    #[arg(long, default_value_t = 100)]
+    pub mvnx_mb: u64,
+    /// Size of the generated text export, MB.
+    #[arg(long, default_value_t = 20)]
+    pub text_mb: u64,
+    /// Timed repetitions; the best is reported.
+    #[arg(long, default_value_t = 3)]
+    pub runs: usize,
+}
+
 /// Reads an MVNX file of about `mvnx_mb` MB and a text export of about
 /// `text_mb` MB, best of `runs`.
-pub fn run(mvnx_mb: u64, text_mb: u64, runs: usize, out: &mut dyn Write) -> Result<(), BenchError> {
+pub fn run(options: &Options, out: &mut dyn Write) -> Result<(), BenchError> {
+    let &Options {
+        mvnx_mb,
+        text_mb,
+        runs,
+    } = options;
     let runs = runs.max(1);
     let dir = tempfile::tempdir()?;
     let mvnx = dir.path().join("bench.mvnx");
@@ -117,7 +136,12 @@ mod tests {
     #[test]
     fn a_small_run_reads_back_every_frame_and_row() {
         let mut out = Vec::new();
-        run(1, 1, 1, &mut out).unwrap();
+        let options = Options {
+            mvnx_mb: 1,
+            text_mb: 1,
+            runs: 1,
+        };
+        run(&options, &mut out).unwrap();
         let text = String::from_utf8(out).unwrap();
         let mvnx = text.lines().next().unwrap();
         assert!(mvnx.starts_with("MVNX "), "{text}");

@@ -21,6 +21,7 @@ pub mod live;
 pub mod models;
 pub mod record;
 pub mod recover;
+pub mod seconds;
 pub mod simulation;
 pub mod sync;
 pub mod usage;

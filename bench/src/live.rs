@@ -384,17 +384,41 @@ async fn receive(
     })
 }
 
+/// The devices on loopback and the datagrams to parse.
+#[derive(clap::Args, Clone, Debug)]
+pub struct Options {
+    #[arg(long, default_value_t = 50)]
+    pub suits: usize,
+    /// Insole pairs (one OpenGo datagram carries both sides).
+    #[arg(long, default_value_t = 100)]
+    pub pairs: usize,
+    /// Seconds on loopback (0: parsing only).
+    #[arg(
+        long,
+        default_value_t = 30.0,
+        allow_negative_numbers = true,
+        value_parser = crate::seconds::parse
+    )]
+    pub seconds: f64,
+    /// Datagrams per parsing run.
+    #[arg(long, default_value_t = 4_000_000)]
+    pub datagrams: u64,
+    /// The loopback figures only, as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
 /// With `json`, the loopback part only, as one JSON object.
 /// Parsing `datagrams` of each protocol, then `suits` and `pairs` received
 /// on loopback for `seconds` (none for 0).
-pub fn run(
-    suits: usize,
-    pairs: usize,
-    seconds: f64,
-    datagrams: u64,
-    json: bool,
-    out: &mut dyn Write,
-) -> Result<(), BenchError> {
+pub fn run(options: &Options, out: &mut dyn Write) -> Result<(), BenchError> {
+    let Options {
+        suits,
+        pairs,
+        seconds,
+        datagrams,
+        json,
+    } = *options;
     if !json {
         parsing(datagrams.max(1000), out)?;
     }

@@ -3,6 +3,7 @@
 //! given; and `--check`, the fused layers held to the generic ones.
 
 use std::io::Write;
+use std::path::PathBuf;
 
 use crate::error::{BenchError, check};
 
@@ -10,11 +11,41 @@ use crate::error::{BenchError, check};
 /// `python` in this same invocation.
 pub const PYTORCH_SCRIPT: &str = include_str!("../pytorch_psi.py");
 
+/// What to time (or, with `check`, to compare) and against which PyTorch.
+#[derive(clap::Args, Clone, Debug)]
+pub struct Options {
+    #[arg(long, default_value_t = 64)]
+    pub batch: usize,
+    #[arg(long, default_value_t = 240)]
+    pub frames: usize,
+    /// Timed repetitions; the best is reported.
+    #[arg(long, default_value_t = 3)]
+    pub runs: usize,
+    /// One backend only.
+    #[arg(long, value_enum)]
+    pub backend: Option<underfoot_models::Backend>,
+    /// A Python interpreter with PyTorch: times Ψ in PyTorch in this same
+    /// run (`bench/pytorch_psi.py`, at the same batch, frames, runs and
+    /// threads) and prints the ratios to it. Without it, no ratio is printed.
+    #[arg(long, value_name = "PYTHON")]
+    pub pytorch: Option<PathBuf>,
+    /// With --pytorch: time `DeepNetwork` from this checkout of the
+    /// published UnderPressure code instead of our PyTorch version of it.
+    #[arg(long, value_name = "DIR", requires = "pytorch")]
+    pub underpressure: Option<PathBuf>,
+    /// Instead of timing: hold the fused layers to the generic ones on
+    /// ndarray at this batch and length (outputs and every gradient,
+    /// within 1e-5 relative), print which gemm kernels this CPU runs,
+    /// and fail if any differs.
+    #[arg(long)]
+    pub check: bool,
+}
+
 /// How to time PyTorch: the interpreter, and optionally the user's checkout of
 /// the published code.
 pub struct PyTorch {
-    pub python: std::path::PathBuf,
-    pub underpressure: Option<std::path::PathBuf>,
+    pub python: PathBuf,
+    pub underpressure: Option<PathBuf>,
 }
 
 /// What the script measured.
@@ -92,10 +123,30 @@ fn time_pytorch(
     Ok(r)
 }
 
+/// With `check`, [`check_fused`] at `batch` x `frames`; otherwise [`time`],
+/// with PyTorch where `pytorch` names an interpreter.
+pub fn run(options: &Options, out: &mut dyn Write) -> Result<(), BenchError> {
+    if options.check {
+        return check_fused(options.batch, options.frames, out);
+    }
+    let pytorch = options.pytorch.clone().map(|python| PyTorch {
+        python,
+        underpressure: options.underpressure.clone(),
+    });
+    time(
+        options.batch,
+        options.frames,
+        options.runs,
+        options.backend,
+        pytorch.as_ref(),
+        out,
+    )
+}
+
 /// Times Ψ's inference and training step at `batch` x `frames` on each CPU
 /// backend (or `backend` only), best of `runs`, and PyTorch first where
 /// `pytorch` is given, for the ratios.
-pub fn run(
+pub fn time(
     batch: usize,
     frames: usize,
     runs: usize,

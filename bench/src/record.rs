@@ -23,13 +23,30 @@ use crate::usage::{process_cpu_seconds, thread_cpu_seconds};
 /// thread's CPU seconds.
 type Sent = (u64, f64);
 
+/// The devices to record and for how long.
+#[derive(clap::Args, Clone, Debug)]
+pub struct Options {
+    #[arg(long, default_value_t = 20)]
+    pub suits: usize,
+    /// Insole pairs (one OpenGo device each: 20 pairs are 40 insoles).
+    #[arg(long, default_value_t = 20)]
+    pub pairs: usize,
+    #[arg(
+        long,
+        default_value_t = 60.0,
+        allow_negative_numbers = true,
+        value_parser = crate::seconds::parse
+    )]
+    pub seconds: f64,
+}
+
 /// Records `suits` and `pairs` streaming a walk for `seconds` as one take.
-pub fn run(
-    suits: usize,
-    pairs: usize,
-    seconds: f64,
-    out: &mut dyn Write,
-) -> Result<(), BenchError> {
+pub fn run(options: &Options, out: &mut dyn Write) -> Result<(), BenchError> {
+    let Options {
+        suits,
+        pairs,
+        seconds,
+    } = *options;
     let dir = tempfile::tempdir()?;
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let subject = random_subject(&mut rng, "S1");
@@ -198,7 +215,12 @@ mod tests {
     #[test]
     fn a_suit_and_a_pair_lose_nothing_but_the_rows_the_app_skipped() {
         let mut out = Vec::new();
-        run(1, 1, 2.0, &mut out).unwrap();
+        let options = Options {
+            suits: 1,
+            pairs: 1,
+            seconds: 2.0,
+        };
+        run(&options, &mut out).unwrap();
         let text = String::from_utf8(out).unwrap();
         let lines: Vec<&str> = text.lines().collect();
         assert!(lines[0].starts_with("1 suits (240 Hz"), "{text}");

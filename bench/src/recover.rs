@@ -27,16 +27,26 @@ use underfoot_acquisition::samples::channel_spec;
 use crate::error::{BenchError, check};
 use crate::usage::status_kb;
 
-/// The take to tear and recover.
+/// The take to tear and recover, or the child's step to take.
+#[derive(clap::Args, Clone, Debug)]
 pub struct Options {
     /// Minutes of recording in the take.
+    #[arg(long, default_value_t = 60.0)]
     pub minutes: f64,
     /// Devices: a third MVN suits at 60 Hz, a third OpenGo insole pairs at
     /// 100 Hz, a third Xbus trackers at 100 Hz.
+    #[arg(long, default_value_t = 60)]
     pub devices: usize,
-    /// Folder to write the session into (a temporary folder when `None`,
+    /// Folder to write the session into (a temporary folder by default,
     /// removed after); it needs about twice the take's size.
-    pub dir: Option<PathBuf>,
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// (Internal) scan this raw log and print what it took, as JSON.
+    #[arg(long, hide = true)]
+    pub child_scan: Option<PathBuf>,
+    /// (Internal) recover this session and print what it took, as JSON.
+    #[arg(long, hide = true)]
+    pub child_recover: Option<PathBuf>,
 }
 
 /// What a child measured.
@@ -78,13 +88,20 @@ pub fn child_recover(dir: &Path, out: &mut dyn Write) -> Result<(), BenchError> 
 }
 
 /// Writes the torn take, then has `program` (underfoot) scan and recover it
-/// in child processes.
+/// in child processes; with `child_scan` or `child_recover`, that child's
+/// step ([`child_scan`], [`child_recover`]) instead.
 pub fn run(args: &Options, program: &Path, out: &mut dyn Write) -> Result<(), BenchError> {
+    if let Some(path) = &args.child_scan {
+        return child_scan(path, out);
+    }
+    if let Some(dir) = &args.child_recover {
+        return child_recover(dir, out);
+    }
     check(args.minutes > 0.0 && args.devices > 0, || {
         "--minutes and --devices must be positive".into()
     })?;
     let tmp;
-    let dir = match &args.dir {
+    let dir = match &args.out {
         Some(d) => {
             std::fs::create_dir_all(d).map_err(BenchError::file(d))?;
             d.clone()

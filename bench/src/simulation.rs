@@ -3,7 +3,7 @@
 //! truth) on disk.
 
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use underfoot_sim::session::{SessionSummary, simulate_session};
@@ -13,9 +13,32 @@ use crate::error::BenchError;
 
 const MB: f64 = 1e6;
 
+/// How much to simulate, and where.
+#[derive(clap::Args, Clone, Debug)]
+pub struct Options {
+    /// Minutes of recording to simulate.
+    #[arg(long, default_value_t = 60.0)]
+    pub minutes: f64,
+    /// Worker threads (0: one per core).
+    #[arg(long, default_value_t = 0)]
+    pub jobs: usize,
+    /// Folder to write into (a temporary folder by default, removed after).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
 /// Simulates `minutes` of recording of one subject on `jobs` threads (0:
-/// one per core) into `dir`.
-pub fn run(minutes: f64, jobs: usize, dir: &Path, out: &mut dyn Write) -> Result<(), BenchError> {
+/// one per core) into `out` (a temporary folder without one).
+pub fn run(options: &Options, out: &mut dyn Write) -> Result<(), BenchError> {
+    let Options { minutes, jobs, .. } = *options;
+    let tmp;
+    let dir = match &options.out {
+        Some(d) => d.as_path(),
+        None => {
+            tmp = tempfile::tempdir()?;
+            tmp.path()
+        }
+    };
     let start = Instant::now();
     let summary = simulate_one_subject(minutes, 1, dir, jobs)?;
     let wall = start.elapsed().as_secs_f64();

@@ -12,16 +12,31 @@ use underfoot_sync::{InsoleTrack, MotionTrack, SyncOptions, SyncResult, read_tak
 
 use crate::error::BenchError;
 
-const ACTIVITIES: [Activity; 8] = [
-    Activity::Walk,
-    Activity::Run,
-    Activity::Idle,
-    Activity::Hop,
-    Activity::StairsUp,
-    Activity::Jump,
-    Activity::Sit,
-    Activity::RunSideways,
-];
+/// The takes to sync.
+#[derive(clap::Args, Clone, Debug)]
+pub struct Options {
+    /// Simulated takes for the timing errors (activities in turn).
+    #[arg(long, default_value_t = 240)]
+    pub seeds: u64,
+    /// Activity seconds of those takes.
+    #[arg(
+        long,
+        default_value_t = 15.0,
+        allow_negative_numbers = true,
+        value_parser = crate::seconds::parse
+    )]
+    pub seconds: f64,
+    /// Takes with 60 s of activity for the drift errors.
+    #[arg(long, default_value_t = 12)]
+    pub long_takes: u64,
+    /// `random`: a sensor model drawn per take (IMU placement, filter, gyro,
+    /// suit acceleration source, noise, rate, ...); `fixed`: the reference one.
+    #[arg(long, default_value = "random")]
+    pub sensor_models: SensorModels,
+}
+
+/// Every activity of the rotation the sync's accuracy turns over.
+const ROTATION: usize = Activity::SYNC_ROTATION.len();
 
 /// A simulated take through its files' bytes, and the sync of it.
 pub fn simulate_and_sync(
@@ -93,17 +108,17 @@ struct Outcome {
 /// The sync's timing errors over `seeds` takes of `seconds` of activity, per
 /// sensor-model class, its drift errors and speed over `long_takes` takes
 /// of 60 s.
-pub fn run(
-    seeds: u64,
-    seconds: f64,
-    long_takes: u64,
-    sensors: SensorModels,
-    out: &mut dyn Write,
-) -> Result<(), BenchError> {
+pub fn run(options: &Options, out: &mut dyn Write) -> Result<(), BenchError> {
+    let Options {
+        seeds,
+        seconds,
+        long_takes,
+        sensor_models: sensors,
+    } = *options;
     let mut table: [[Vec<f64>; 3]; 2] = Default::default();
     let mut outcomes = Vec::new();
     for seed in 0..seeds {
-        let activity = ACTIVITIES[seed as usize % ACTIVITIES.len()];
+        let activity = Activity::sync_rotation(seed, ROTATION);
         let (take, _, _, r) = simulate_and_sync(activity, seconds, 10_000 + seed, sensors)?;
         let e = timing_errors(&take, &r);
         for side in 0..2 {
@@ -150,7 +165,7 @@ pub fn run(
     let mut drift = Vec::new();
     let mut speed = f64::INFINITY;
     for seed in 0..long_takes {
-        let activity = ACTIVITIES[seed as usize % ACTIVITIES.len()];
+        let activity = Activity::sync_rotation(seed, ROTATION);
         let (take, motion, insoles, r) = simulate_and_sync(activity, 60.0, 20_000 + seed, sensors)?;
         for e in clock_errors(&take, &r) {
             drift.push(e.drift_ppm.abs());

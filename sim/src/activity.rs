@@ -233,6 +233,54 @@ impl fmt::Display for Activity {
 #[error("unknown activity {0:?}; known: {known}", known = Activity::ALL.map(Activity::name).join(", "))]
 pub struct UnknownActivity(pub String);
 
+/// Why a list of activities was refused.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum ActivityListError {
+    #[error(transparent)]
+    Unknown(#[from] UnknownActivity),
+    #[error("no activity given")]
+    Empty,
+}
+
+impl Activity {
+    /// The activities the sync's accuracy is measured over, in the order its
+    /// runs take them (the tests over the first 6 or 7, `bench sync` over all 8).
+    pub const SYNC_ROTATION: [Activity; 8] = [
+        Activity::Walk,
+        Activity::Run,
+        Activity::Idle,
+        Activity::Hop,
+        Activity::StairsUp,
+        Activity::Jump,
+        Activity::Sit,
+        Activity::RunSideways,
+    ];
+
+    /// The activity of take `i` of a run that turns over the first `n` of
+    /// [`Activity::SYNC_ROTATION`] (`n` taken within 1..=8).
+    pub fn sync_rotation(i: u64, n: usize) -> Activity {
+        let n = n.clamp(1, Activity::SYNC_ROTATION.len());
+        Activity::SYNC_ROTATION[(i % n as u64) as usize]
+    }
+
+    /// Activities by name, as `sim --activities` lists them: `all` stands for
+    /// every activity of [`Activity::ALL`], in its order; names repeat as given.
+    pub fn parse_list<S: AsRef<str>>(names: &[S]) -> Result<Vec<Activity>, ActivityListError> {
+        let mut out = Vec::new();
+        for n in names {
+            if n.as_ref().trim() == "all" {
+                out.extend(Activity::ALL);
+            } else {
+                out.push(n.as_ref().parse::<Activity>()?);
+            }
+        }
+        if out.is_empty() {
+            return Err(ActivityListError::Empty);
+        }
+        Ok(out)
+    }
+}
+
 impl FromStr for Activity {
     type Err = UnknownActivity;
     fn from_str(s: &str) -> Result<Activity, UnknownActivity> {
@@ -314,5 +362,51 @@ mod tests {
         }
         let err = "moonwalk".parse::<Activity>().unwrap_err();
         assert!(err.to_string().contains("walk-slow"));
+    }
+
+    #[test]
+    fn activity_lists_expand_all_and_refuse_unknown_or_empty() {
+        assert_eq!(
+            Activity::parse_list(&["walk", " run "]),
+            Ok(vec![Activity::Walk, Activity::Run])
+        );
+        let all = Activity::parse_list(&["jump", "all"]).unwrap();
+        assert_eq!(all.len(), 16);
+        assert_eq!(all[0], Activity::Jump);
+        assert_eq!(all[1..], Activity::ALL);
+        assert_eq!(
+            Activity::parse_list(&["walk", "moonwalk"]),
+            Err(ActivityListError::Unknown(UnknownActivity(
+                "moonwalk".into()
+            )))
+        );
+        let none: [&str; 0] = [];
+        assert_eq!(Activity::parse_list(&none), Err(ActivityListError::Empty));
+        assert_eq!(ActivityListError::Empty.to_string(), "no activity given");
+    }
+
+    #[test]
+    fn the_sync_rotation_turns_over_its_first_n() {
+        let six: Vec<&str> = (0..8)
+            .map(|i| Activity::sync_rotation(i, 6).name())
+            .collect();
+        assert_eq!(
+            six,
+            [
+                "walk",
+                "run",
+                "idle",
+                "hop",
+                "stairs-up",
+                "jump",
+                "walk",
+                "run"
+            ]
+        );
+        assert_eq!(Activity::sync_rotation(7, 8), Activity::RunSideways);
+        assert_eq!(Activity::sync_rotation(6, 7), Activity::Sit);
+        assert_eq!(Activity::sync_rotation(13, 7), Activity::Sit);
+        assert_eq!(Activity::sync_rotation(3, 0), Activity::Walk);
+        assert_eq!(Activity::sync_rotation(9, 100), Activity::Run);
     }
 }

@@ -33,9 +33,9 @@ pub mod take;
 pub mod truth;
 pub mod vertical;
 
-pub use activity::Activity;
+pub use activity::{Activity, ActivityListError};
 pub use anthropometry::{SimSubject, random_subject};
 pub use sensor::{SensorModel, SensorModels};
 pub use session::{SessionConfig, simulate_session};
 pub use sync_check::{ClockErrors, SyncTruth};
-pub use take::{Take, TakeConfig};
+pub use take::{Take, TakeConfig, TakeError};

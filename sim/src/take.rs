@@ -85,7 +85,37 @@ pub struct Take {
     serials: [String; 2],
 }
 
+/// Why a take was refused.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum TakeError {
+    /// Its activity seconds are zero, negative or not finite (the option the
+    /// streams read them from is named).
+    #[error("--seconds must be positive")]
+    Seconds(f64),
+}
+
 impl Take {
+    /// The take `sim stream` plays: `seconds` of `activity` by the first
+    /// subject that `seed` draws (the S1 of `sim --seed`), its clocks and
+    /// sensors drawn from `seed` too, under the reference sensor model.
+    pub fn of_seed(
+        name: &str,
+        activity: Activity,
+        seconds: f64,
+        seed: u64,
+    ) -> Result<Take, TakeError> {
+        if !(seconds.is_finite() && seconds > 0.0) {
+            return Err(TakeError::Seconds(seconds));
+        }
+        let subject = crate::session::session_subjects(1, seed).remove(0);
+        Ok(Take::new(
+            &subject,
+            name,
+            &TakeConfig::new(activity, seconds),
+            seed,
+        ))
+    }
+
     /// Plans and integrates a take. The same subject, configuration and seed
     /// give the same take.
     pub fn new(subject: &SimSubject, name: &str, config: &TakeConfig, seed: u64) -> Take {
@@ -571,6 +601,32 @@ impl SuitNoise {
                 q.copy_from_slice(&[r.w, r.x, r.y, r.z].map(six));
             }
             frame.set(Element::Orientation, v);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::session::session_subjects;
+
+    #[test]
+    fn a_take_of_a_seed_is_its_first_subjects_and_refuses_no_seconds() {
+        let take = Take::of_seed("ble", Activity::Walk, 3.0, 7).unwrap();
+        let subject = &session_subjects(1, 7)[0];
+        let same = Take::new(subject, "ble", &TakeConfig::new(Activity::Walk, 3.0), 7);
+        assert_eq!(take.name, "ble");
+        assert_eq!(take.subject.subject.id, "S1");
+        assert_eq!(take.subject.subject.height_cm, subject.subject.height_cm);
+        assert_eq!(take.duration_s(), same.duration_s());
+        assert_eq!(take.suit_frames, same.suit_frames);
+        assert_eq!(take.file_bytes().unwrap(), same.file_bytes().unwrap());
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let Err(err) = Take::of_seed("x", Activity::Run, bad, 1) else {
+                panic!("{bad} seconds were taken");
+            };
+            assert!(matches!(err, TakeError::Seconds(s) if s.to_bits() == bad.to_bits()));
+            assert_eq!(err.to_string(), "--seconds must be positive");
         }
     }
 }

@@ -9,18 +9,6 @@ use indicatif::{ProgressBar, ProgressStyle};
 use underfoot_demo::{DemoConfig, Progress, Stage};
 use underfoot_models::model::ModelKind;
 
-/// The folder asked for, or a temporary one removed when the guard drops
-/// (`bench sim`'s `--out`).
-pub fn folder(out: Option<PathBuf>) -> Result<(PathBuf, Option<tempfile::TempDir>)> {
-    Ok(match out {
-        Some(d) => (d, None),
-        None => {
-            let t = tempfile::tempdir()?;
-            (t.path().to_path_buf(), Some(t))
-        }
-    })
-}
-
 pub fn run(out: Option<PathBuf>, config: Option<PathBuf>) -> Result<()> {
     let cfg = match &config {
         Some(p) => DemoConfig::read(p)?,

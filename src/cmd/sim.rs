@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
+use crate::arg_value::seconds;
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -27,12 +28,7 @@ pub struct SimArgs {
     #[arg(long, default_value = "walk,run", value_delimiter = ',')]
     pub activities: Vec<String>,
     /// Seconds of activity per take (the sync jumps and quiet standing come on top).
-    #[arg(
-        long,
-        default_value_t = 30.0,
-        allow_negative_numbers = true,
-        value_parser = crate::arg_value::seconds
-    )]
+    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true, value_parser = seconds)]
     pub seconds: f64,
     /// Random seed: the same seed writes the same bytes.
     #[arg(long, default_value_t = 1)]
@@ -63,19 +59,6 @@ pub enum SimCommand {
     },
 }
 
-pub fn parse_activities(names: &[String]) -> Result<Vec<Activity>> {
-    let mut out = Vec::new();
-    for n in names {
-        if n.trim() == "all" {
-            out.extend(Activity::ALL);
-        } else {
-            out.push(n.parse::<Activity>()?);
-        }
-    }
-    anyhow::ensure!(!out.is_empty(), "no activity given");
-    Ok(out)
-}
-
 pub fn config(args: &SimArgs) -> Result<SessionConfig> {
     anyhow::ensure!(args.subjects > 0, "--subjects must be at least 1");
     anyhow::ensure!(
@@ -85,7 +68,7 @@ pub fn config(args: &SimArgs) -> Result<SessionConfig> {
     );
     let mut cfg = SessionConfig::new(
         args.subjects,
-        parse_activities(&args.activities)?,
+        Activity::parse_list(&args.activities)?,
         args.seconds,
         args.seed,
     );

@@ -32,20 +32,14 @@ fn percentile(v: Vec<f64>, p: f64) -> f64 {
     underfoot_drivers::quantile::quantile(&v, p).expect("errors to rank")
 }
 
-const ACTIVITIES: [Activity; 6] = [
-    Activity::Walk,
-    Activity::Run,
-    Activity::Idle,
-    Activity::Hop,
-    Activity::StairsUp,
-    Activity::Jump,
-];
+/// The activities in turn: the first 6 of the sync's rotation.
+const ACTIVITIES: usize = 6;
 
 #[test]
 fn timing_errors_on_fifty_takes() {
     let mut all = Vec::new();
     for seed in 0..50u64 {
-        let activity = ACTIVITIES[seed as usize % ACTIVITIES.len()];
+        let activity = Activity::sync_rotation(seed, ACTIVITIES);
         let (take, motion, insoles) = simulated(activity, 15.0, 1000 + seed);
         let result = sync_take(
             activity.name(),
@@ -80,7 +74,7 @@ fn timing_errors_on_fifty_takes() {
 fn drift_errors_with_jumps_a_minute_apart() {
     let mut worst: f64 = 0.0;
     for seed in 0..6u64 {
-        let activity = ACTIVITIES[seed as usize % ACTIVITIES.len()];
+        let activity = Activity::sync_rotation(seed, ACTIVITIES);
         let (take, motion, insoles) = simulated_with(TakeConfig::new(activity, 60.0), 2000 + seed);
         let result = sync_take(
             activity.name(),

@@ -36,15 +36,8 @@ fn percentile(v: Vec<f64>, p: f64) -> f64 {
     underfoot_drivers::quantile::quantile(&v, p).expect("errors to rank")
 }
 
-const ACTIVITIES: [Activity; 7] = [
-    Activity::Walk,
-    Activity::Run,
-    Activity::Idle,
-    Activity::Hop,
-    Activity::StairsUp,
-    Activity::Jump,
-    Activity::Sit,
-];
+/// The activities in turn: the first 7 of the sync's rotation.
+const ACTIVITIES: usize = 7;
 
 #[test]
 fn random_sensor_models_sync_within_bounds_and_flag_their_errors() {
@@ -52,7 +45,7 @@ fn random_sensor_models_sync_within_bounds_and_flag_their_errors() {
     let mut good = Vec::new();
     let mut unflagged_bad = Vec::new();
     for seed in 0..42u64 {
-        let activity = ACTIVITIES[seed as usize % ACTIVITIES.len()];
+        let activity = Activity::sync_rotation(seed, ACTIVITIES);
         let cfg = TakeConfig {
             sensors: SensorModels::Random,
             ..TakeConfig::new(activity, 15.0)

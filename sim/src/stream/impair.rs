@@ -19,7 +19,62 @@ pub struct Impairments {
     pub seed: u64,
 }
 
+/// The faults a stream injects, each a probability per message (the
+/// command line's `--loss`, `--reorder`, `--duplicate` and `--garbage`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "clap", derive(clap::Args))]
+pub struct Faults {
+    /// Probability per message that it is never sent.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 0.0))]
+    pub loss: f64,
+    /// Probability per message that it is sent after the next one.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 0.0))]
+    pub reorder: f64,
+    /// Probability per message that it is sent twice.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 0.0))]
+    pub duplicate: f64,
+    /// Probability per message that one of random bytes goes first.
+    #[cfg_attr(feature = "clap", arg(long, default_value_t = 0.0))]
+    pub garbage: f64,
+}
+
+/// A fault's probability outside 0..=1, by the name of its option.
+#[derive(Debug, thiserror::Error, PartialEq)]
+#[error("--{option} {value} is not in 0..=1")]
+pub struct NotAProbability {
+    pub option: &'static str,
+    pub value: f64,
+}
+
 impl Impairments {
+    /// `faults` drawn from `seed`; a probability outside 0..=1 (or NaN) is
+    /// refused by its option's name, the first in the order of [`Faults`].
+    pub fn new(faults: Faults, seed: u64) -> Result<Impairments, NotAProbability> {
+        let Faults {
+            loss,
+            reorder,
+            duplicate,
+            garbage,
+        } = faults;
+        for (option, value) in [
+            ("loss", loss),
+            ("reorder", reorder),
+            ("duplicate", duplicate),
+            ("garbage", garbage),
+        ] {
+            if !(0.0..=1.0).contains(&value) {
+                return Err(NotAProbability { option, value });
+            }
+        }
+        Ok(Impairments {
+            loss,
+            reorder,
+            duplicate,
+            garbage,
+            seed,
+        })
+    }
+
     pub fn is_none(&self) -> bool {
         self.loss == 0.0 && self.reorder == 0.0 && self.duplicate == 0.0 && self.garbage == 0.0
     }
@@ -123,6 +178,46 @@ impl Impairer {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn impairments_take_probabilities_and_name_the_first_out_of_range() {
+        let faults = Faults {
+            loss: 0.25,
+            reorder: 0.0,
+            duplicate: 1.0,
+            garbage: 0.5,
+        };
+        assert_eq!(
+            Impairments::new(faults, 9),
+            Ok(Impairments {
+                loss: 0.25,
+                reorder: 0.0,
+                duplicate: 1.0,
+                garbage: 0.5,
+                seed: 9,
+            })
+        );
+        let bad = Faults {
+            reorder: -0.1,
+            garbage: 2.0,
+            ..faults
+        };
+        let err = Impairments::new(bad, 9).unwrap_err();
+        assert_eq!(
+            err,
+            NotAProbability {
+                option: "reorder",
+                value: -0.1
+            }
+        );
+        assert_eq!(err.to_string(), "--reorder -0.1 is not in 0..=1");
+        let nan = Faults {
+            garbage: f64::NAN,
+            ..Faults::default()
+        };
+        assert_eq!(Impairments::new(nan, 0).unwrap_err().option, "garbage");
+        assert!(Impairments::new(Faults::default(), 3).unwrap().is_none());
+    }
 
     #[test]
     fn faults_are_counted_and_first_and_last_survive() {

@@ -9,7 +9,7 @@ pub mod mvn;
 pub mod opengo;
 pub mod pace;
 
-pub use impair::{Impairer, Impairments, Injected};
+pub use impair::{Faults, Impairer, Impairments, Injected, NotAProbability};
 pub use mvn::{EmitterReport, MvnEmitterConfig, MvnExtras, emit_mvn};
 pub use opengo::{OpenGoEmitterConfig, emit_opengo};
 pub use pace::{Pacer, SendLog, Sent};

@@ -1,24 +1,20 @@
 //! `underfoot sim stream ble`: a simulated take's insoles as BLE
 //! notifications through the simulated link, into the driver.
 
-use anyhow::{Context, Result};
+use crate::arg_value::seconds;
+use anyhow::Result;
 use clap::Args;
 
 use crate::listen::counters_text;
-use underfoot_sim::session::session_subjects;
 use underfoot_sim::stream::ble::SimBleConfig;
 use underfoot_sim::stream::ble_pair::{BleSideRun, stream_pair};
-use underfoot_sim::{Activity, Take, TakeConfig};
+use underfoot_sim::stream::{Faults, Impairments};
+use underfoot_sim::{Activity, Take};
 
 #[derive(Args)]
 pub struct StreamBleArgs {
     /// Seconds of walking in the simulated take (sync jumps come on top).
-    #[arg(
-        long,
-        default_value_t = 10.0,
-        allow_negative_numbers = true,
-        value_parser = crate::arg_value::seconds
-    )]
+    #[arg(long, default_value_t = 10.0, allow_negative_numbers = true, value_parser = seconds)]
     pub seconds: f64,
     /// Pace relative to real time (0: as fast as the driver takes them).
     #[arg(long, default_value_t = 1.0)]
@@ -27,7 +23,7 @@ pub struct StreamBleArgs {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     #[command(flatten)]
-    pub faults: super::Faults,
+    pub faults: Faults,
     /// Drop the connection after this many samples on each connection.
     #[arg(long)]
     pub drop_after: Option<u64>,
@@ -39,21 +35,8 @@ pub struct StreamBleArgs {
 /// `underfoot stream-ble`: a simulated take's insoles through the simulated
 /// BLE transport into the driver; what was injected against what was counted.
 pub fn stream(args: StreamBleArgs) -> Result<()> {
-    anyhow::ensure!(
-        args.seconds.is_finite() && args.seconds > 0.0,
-        "--seconds must be positive"
-    );
-    let impairments = args.faults.impairments(args.seed)?;
-    let subject = session_subjects(1, args.seed)
-        .into_iter()
-        .next()
-        .context("no simulated subject")?;
-    let take = Take::new(
-        &subject,
-        "ble",
-        &TakeConfig::new(Activity::Walk, args.seconds),
-        args.seed,
-    );
+    let take = Take::of_seed("ble", Activity::Walk, args.seconds, args.seed)?;
+    let impairments = Impairments::new(args.faults, args.seed)?;
     let config = SimBleConfig {
         speed: args.speed,
         impairments,

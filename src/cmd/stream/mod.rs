@@ -4,15 +4,16 @@
 use std::net::SocketAddr;
 use std::sync::atomic::AtomicBool;
 
+use crate::arg_value::seconds;
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use underfoot_drivers::mvn_stream::Transport;
 use underfoot_drivers::opengo::UdpLayout;
-use underfoot_sim::session::session_subjects;
 use underfoot_sim::stream::{
-    EmitterReport, Impairments, MvnEmitterConfig, OpenGoEmitterConfig, emit_mvn, emit_opengo,
+    EmitterReport, Faults, Impairments, MvnEmitterConfig, OpenGoEmitterConfig, emit_mvn,
+    emit_opengo,
 };
-use underfoot_sim::{Activity, Take, TakeConfig};
+use underfoot_sim::{Activity, Take};
 
 mod ble;
 mod xbus;
@@ -29,45 +30,6 @@ pub enum Stream {
     Ble(ble::StreamBleArgs),
 }
 
-/// The faults a stream injects, each a probability per message.
-#[derive(Args, Clone)]
-pub struct Faults {
-    /// Probability per message that it is never sent.
-    #[arg(long, default_value_t = 0.0)]
-    pub loss: f64,
-    /// Probability per message that it is sent after the next one.
-    #[arg(long, default_value_t = 0.0)]
-    pub reorder: f64,
-    /// Probability per message that it is sent twice.
-    #[arg(long, default_value_t = 0.0)]
-    pub duplicate: f64,
-    /// Probability per message that one of random bytes goes first.
-    #[arg(long, default_value_t = 0.0)]
-    pub garbage: f64,
-}
-
-impl Faults {
-    /// The simulator's impairments, drawn from `seed`; a probability outside
-    /// 0 to 1 is refused by its option's name.
-    pub fn impairments(&self, seed: u64) -> Result<Impairments> {
-        for (name, p) in [
-            ("loss", self.loss),
-            ("reorder", self.reorder),
-            ("duplicate", self.duplicate),
-            ("garbage", self.garbage),
-        ] {
-            anyhow::ensure!((0.0..=1.0).contains(&p), "--{name} {p} is not in 0..=1");
-        }
-        Ok(Impairments {
-            loss: self.loss,
-            reorder: self.reorder,
-            duplicate: self.duplicate,
-            garbage: self.garbage,
-            seed,
-        })
-    }
-}
-
 /// The take to play and the faults to inject.
 #[derive(Args, Clone)]
 pub struct TakeArgs {
@@ -75,12 +37,7 @@ pub struct TakeArgs {
     #[arg(long, default_value = "walk")]
     pub activity: String,
     /// Seconds of activity (the sync jumps and quiet standing come on top).
-    #[arg(
-        long,
-        default_value_t = 30.0,
-        allow_negative_numbers = true,
-        value_parser = crate::arg_value::seconds
-    )]
+    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true, value_parser = seconds)]
     pub seconds: f64,
     /// Random seed of the subject, the take and the faults.
     #[arg(long, default_value_t = 1)]
@@ -98,25 +55,13 @@ pub struct TakeArgs {
 impl TakeArgs {
     pub fn take(&self) -> Result<Take> {
         let activity: Activity = self.activity.parse()?;
-        anyhow::ensure!(
-            self.seconds.is_finite() && self.seconds > 0.0,
-            "--seconds must be positive"
-        );
+        let take = Take::of_seed(&self.activity, activity, self.seconds, self.seed)?;
         anyhow::ensure!(self.speed >= 0.0, "--speed must not be negative");
-        let subject = session_subjects(1, self.seed)
-            .into_iter()
-            .next()
-            .context("no simulated subject")?;
-        Ok(Take::new(
-            &subject,
-            &self.activity,
-            &TakeConfig::new(activity, self.seconds),
-            self.seed,
-        ))
+        Ok(take)
     }
 
     pub fn impairments(&self) -> Result<Impairments> {
-        self.faults.impairments(self.seed)
+        Ok(Impairments::new(self.faults, self.seed)?)
     }
 }
 

@@ -4,10 +4,11 @@ use std::fs;
 use std::path::PathBuf;
 use std::time::Duration;
 
+use crate::arg_value::seconds;
 use anyhow::{Context, Result, bail};
 use underfoot_drivers::xbus::data_id::NumberFormat;
 use underfoot_sim::stream::xbus::{MtiConfig, MtiEmitter, PtyPair};
-use underfoot_sim::{Activity, Take, TakeConfig};
+use underfoot_sim::{Activity, Take};
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct StreamXbusArgs {
@@ -18,12 +19,7 @@ pub struct StreamXbusArgs {
     #[arg(long, default_value_t = 1.0)]
     pub speed: f64,
     /// Device seconds to stream once measuring.
-    #[arg(
-        long,
-        default_value_t = 30.0,
-        allow_negative_numbers = true,
-        value_parser = crate::arg_value::seconds
-    )]
+    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true, value_parser = seconds)]
     pub seconds: f64,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -57,14 +53,13 @@ pub fn stream(args: StreamXbusArgs) -> Result<()> {
     std::os::unix::fs::symlink(&slave_name, &args.pty)
         .with_context(|| format!("cannot link {} to {slave_name}", args.pty.display()))?;
     println!("{} -> {slave_name}", args.pty.display());
-    let subject = &underfoot_sim::session::session_subjects(1, args.seed)[0];
     // The emitter loops the take: two minutes of walking are plenty.
-    let take = Take::new(
-        subject,
+    let take = Take::of_seed(
         "xbus",
-        &TakeConfig::new(Activity::Walk, args.seconds.clamp(2.0, 120.0)),
+        Activity::Walk,
+        args.seconds.clamp(2.0, 120.0),
         args.seed,
-    );
+    )?;
     let config = MtiConfig {
         format: args.format,
         speed: args.speed,
