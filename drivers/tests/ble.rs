@@ -1,4 +1,4 @@
-#![cfg(feature = "ble")]
+#![cfg(feature = "mock")]
 //! BLE insoles: the profile's frame byte for byte and under arbitrary input,
 //! and the driver against a mocked transport (decoding, reconnection,
 //! reordering, duplicates, malformed frames, nothing found).
@@ -11,29 +11,10 @@ use glam::{Vec2, Vec3};
 use proptest::prelude::*;
 use underfoot_drivers::ble::profile::{SAMPLE_CHARACTERISTIC_UUID, SERVICE_UUID};
 use underfoot_drivers::ble::{
-    Backoff, BleConfig, BleError, BleInsoleDriver, BleTransport, BtleplugTransport, FRAME_LEN,
-    FrameError, InsoleFrame, NotificationStream, PeripheralInfo, ScanFilter, Uuid,
+    Backoff, BleConfig, BleError, BleInsoleDriver, BtleplugTransport, FRAME_LEN, FrameError,
+    InsoleFrame, MockBleTransport, NotificationStream, PeripheralInfo, ScanFilter, Uuid,
 };
 use underfoot_drivers::{Arrival, Counters, InsoleSample, Side};
-
-mockall::mock! {
-    pub Transport {}
-    #[async_trait::async_trait]
-    impl BleTransport for Transport {
-        async fn scan(
-            &mut self,
-            filter: &ScanFilter,
-            timeout: Duration,
-        ) -> Result<Vec<PeripheralInfo>, BleError>;
-        async fn connect(&mut self, id: &str) -> Result<(), BleError>;
-        async fn subscribe(
-            &mut self,
-            id: &str,
-            characteristic: Uuid,
-        ) -> Result<NotificationStream, BleError>;
-        async fn disconnect(&mut self, id: &str) -> Result<(), BleError>;
-    }
-}
 
 const EXAMPLE_BYTES: [u8; FRAME_LEN] = [
     0x01, 0x01, 0x04, 0x03, 0x02, 0x01, 0x0d, 0x0c, 0x0b, 0x0a, 0x00, 0x00, 0x01, 0x00, 0x02, 0x00,
@@ -243,8 +224,8 @@ fn config(max_reconnects: u32) -> BleConfig {
 
 /// A transport that finds the insole on the first `findable` scans, and
 /// hands out `streams` one per subscription.
-fn transport(findable: usize, streams: Vec<NotificationStream>) -> MockTransport {
-    let mut t = MockTransport::new();
+fn transport(findable: usize, streams: Vec<NotificationStream>) -> MockBleTransport {
+    let mut t = MockBleTransport::new();
     let scans = Arc::new(Mutex::new(0usize));
     t.expect_scan()
         .withf(|f, _| *f == ScanFilter::underfoot())
@@ -277,7 +258,7 @@ fn transport(findable: usize, streams: Vec<NotificationStream>) -> MockTransport
 
 /// Every delivered sample, and the error that ended the run.
 async fn drain(
-    d: &mut BleInsoleDriver<MockTransport>,
+    d: &mut BleInsoleDriver<MockBleTransport>,
 ) -> (Vec<underfoot_drivers::ble::BleSample>, BleError) {
     let mut out = Vec::new();
     loop {
@@ -463,7 +444,7 @@ async fn ble_finding_nothing_is_a_clear_error() {
 
 #[tokio::test]
 async fn ble_scan_by_name_reaches_the_transport() {
-    let mut t = MockTransport::new();
+    let mut t = MockBleTransport::new();
     t.expect_scan()
         .withf(|f, timeout| {
             f.name.as_deref() == Some("underfoot-insole-R")

@@ -9,7 +9,8 @@
 //! (62 bytes, little-endian, CRC-16/CCITT-FALSE; needs an ATT MTU of at least
 //! 65) and the decoders. With the `ble` feature it adds:
 //! - [`BleTransport`], the small async central trait the driver needs (scan,
-//!   connect, subscribe, disconnect), mockable and implemented by the simulator;
+//!   connect, subscribe, disconnect), implemented by the simulator and, with
+//!   the `mock` feature, mocked (`MockBleTransport`);
 //! - [`BtleplugTransport`], that trait over btleplug on the first adapter;
 //! - [`BleInsoleDriver`], which scans by name or service, connects, subscribes,
 //!   decodes, counts (sequence numbers through [`crate::SequenceTracker`]) and
@@ -32,6 +33,8 @@ pub mod transport;
 pub use btleplug_transport::BtleplugTransport;
 #[cfg(feature = "ble")]
 pub use driver::{Backoff, BleConfig, BleInsoleDriver, BleSample};
+#[cfg(feature = "mock")]
+pub use transport::MockBleTransport;
 #[cfg(feature = "ble")]
 pub use transport::{BleTransport, NotificationStream, PeripheralInfo, ScanFilter};
 #[cfg(feature = "ble")]

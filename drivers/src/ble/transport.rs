@@ -64,8 +64,9 @@ pub struct PeripheralInfo {
 /// side closes the channel when the connection is lost.
 pub type NotificationStream = tokio::sync::mpsc::Receiver<Vec<u8>>;
 
-/// A BLE central as the driver sees it.
-#[cfg_attr(test, mockall::automock)]
+/// A BLE central as the driver sees it (with the `mock` feature, mockall's
+/// `MockBleTransport` too).
+#[cfg_attr(feature = "mock", mockall::automock)]
 #[async_trait]
 pub trait BleTransport: Send {
     /// Scans for up to `timeout` and returns the peripherals that pass `filter`
