@@ -21,8 +21,8 @@ use crate::error::DatasetError;
 use crate::layout;
 use crate::split::{SplitPlan, Splits, plan_splits, read_splits, write_splits};
 use crate::take::{
-    SCHEMA_VERSION, SourceFile, SubjectMeta, TakeMetadata, UNITS, cell_areas_source, derive,
-    segment_names, write_take,
+    SCHEMA_VERSION, SourceFile, TakeMetadata, UNITS, cell_areas_source, derive, segment_names,
+    write_take,
 };
 use crate::take_metadata::{self, TakeFooter};
 
@@ -451,7 +451,7 @@ fn unchanged(job: &Job, sources: &[SourceFile], options: &BuildOptions) -> Optio
     let TakeFooter { metadata: m, rows } = take_metadata::read_footer(&job.out).ok()?;
     let same = m.schema_version == SCHEMA_VERSION
         && same_contents(&m.sources, sources)
-        && m.subject == as_written(&SubjectMeta::of(&job.subject))?
+        && m.subject == as_written(&job.subject)?
         && m.contact_params == as_written(&options.contact)?
         && m.gap_fill == gap_fill_name(options.gap_fill);
     same.then_some(rows)
@@ -529,7 +529,7 @@ fn build_take(
     let meta = TakeMetadata {
         schema_version: SCHEMA_VERSION,
         underfoot_version: env!("CARGO_PKG_VERSION"),
-        subject: SubjectMeta::of(&job.subject),
+        subject: &job.subject,
         take: &job.take,
         activity: Some(activity_of(&job.take)),
         frame_rate_hz: result.take.rate_hz,

@@ -16,6 +16,8 @@ pub mod columns;
 pub mod contact;
 pub mod error;
 pub mod export;
+#[cfg(test)]
+mod fixtures;
 pub mod layout;
 pub mod reader;
 pub mod split;

@@ -248,18 +248,14 @@ impl Dataset {
 #[cfg(test)]
 mod tests {
     use underfoot_drivers::underpressure::{read_subjects, write_subjects};
-    use underfoot_sim::session::simulate_session;
-    use underfoot_sim::{Activity, SessionConfig};
 
     use super::*;
-    use crate::build::{BuildOptions, Outcome, build};
+    use crate::build::Outcome;
+    use crate::fixtures::{built, raw_walks};
 
     #[test]
     fn a_subject_with_empty_fields_builds_with_a_warning_and_reads_back_as_unknown() {
-        let raw = tempfile::tempdir().unwrap();
-        let out = tempfile::tempdir().unwrap();
-        let cfg = SessionConfig::new(2, vec![Activity::Walk], 6.0, 5);
-        simulate_session(&cfg, raw.path(), 1, &mut |_| {}).unwrap();
+        let raw = raw_walks(2);
         // S1 as export-take writes a take of the minimal config (docs/recording.md):
         // no sex, age or arm span.
         let csv = raw.path().join("subjects.csv");
@@ -269,13 +265,7 @@ mod tests {
         subjects[0].arm_span_cm = None;
         write_subjects(&csv, &subjects).unwrap();
 
-        let reports = build(
-            raw.path(),
-            out.path(),
-            &BuildOptions::default(),
-            &mut |_, _, _| {},
-        )
-        .unwrap();
+        let (out, reports) = built(raw.path());
         assert_eq!(reports.len(), 2);
         for r in &reports {
             assert!(

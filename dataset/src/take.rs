@@ -174,7 +174,7 @@ impl SourceFile {
 pub struct TakeMetadata<'a> {
     pub schema_version: u32,
     pub underfoot_version: &'static str,
-    pub subject: SubjectMeta,
+    pub subject: &'a Subject,
     pub take: &'a str,
     pub activity: Option<&'a str>,
     pub frame_rate_hz: f64,
@@ -197,35 +197,6 @@ pub fn cell_areas_source(size: u8) -> &'static str {
         "published"
     } else {
         "derived"
-    }
-}
-
-/// The take's subject in its metadata JSON; the fields `subjects.csv` left
-/// empty are `null` (unknown), never a made-up value.
-#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
-pub struct SubjectMeta {
-    pub id: String,
-    pub sex: Option<String>,
-    pub age_years: Option<u32>,
-    pub height_cm: f32,
-    pub shoe_length_cm: f32,
-    pub arm_span_cm: Option<f32>,
-    pub weight_kg: f32,
-    pub insole_size: u8,
-}
-
-impl SubjectMeta {
-    pub fn of(s: &Subject) -> SubjectMeta {
-        SubjectMeta {
-            id: s.id.clone(),
-            sex: s.sex.map(|x| x.code().to_string()),
-            age_years: s.age_years,
-            height_cm: s.height_cm,
-            shoe_length_cm: s.shoe_length_cm,
-            arm_span_cm: s.arm_span_cm,
-            weight_kg: s.weight_kg,
-            insole_size: s.insole_size,
-        }
     }
 }
 

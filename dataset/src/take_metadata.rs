@@ -13,11 +13,12 @@ use serde::Deserialize;
 use serde::de::DeserializeOwned;
 use serde_json::{Map, Value};
 use thiserror::Error;
+use underfoot_drivers::Subject;
 
 use crate::contact::ContactParams;
 use crate::error::DatasetError;
 use crate::table::table_error;
-use crate::take::{SourceFile, SubjectMeta};
+use crate::take::SourceFile;
 
 /// The key of the take files' metadata entry.
 pub const METADATA_KEY: &str = "underfoot";
@@ -47,7 +48,7 @@ pub struct StoredMetadata {
     /// [`crate::take::SCHEMA_VERSION`] of the build that wrote the file.
     pub schema_version: u32,
     pub underfoot_version: String,
-    pub subject: SubjectMeta,
+    pub subject: Subject,
     pub take: String,
     pub activity: Option<String>,
     /// The aligned timeline's rate, Hz.
@@ -210,26 +211,13 @@ fn field<T: DeserializeOwned>(
 
 #[cfg(test)]
 mod tests {
-    use underfoot_sim::session::simulate_session;
-    use underfoot_sim::{Activity, SessionConfig};
-
     use super::*;
-    use crate::build::{BuildOptions, build};
+    use crate::fixtures::{built, raw_walks};
     use crate::take::SCHEMA_VERSION;
 
     /// One simulated walk built into a dataset: (the dataset, its take file).
     fn built_take() -> (tempfile::TempDir, std::path::PathBuf) {
-        let raw = tempfile::tempdir().unwrap();
-        let out = tempfile::tempdir().unwrap();
-        let cfg = SessionConfig::new(1, vec![Activity::Walk], 6.0, 5);
-        simulate_session(&cfg, raw.path(), 1, &mut |_| {}).unwrap();
-        let reports = build(
-            raw.path(),
-            out.path(),
-            &BuildOptions::default(),
-            &mut |_, _, _| {},
-        )
-        .unwrap();
+        let (out, reports) = built(raw_walks(1).path());
         let path = out.path().join(&reports[0].path);
         (out, path)
     }

@@ -6,6 +6,7 @@ use std::fs::File;
 
 use parquet::file::reader::{FileReader, SerializedFileReader};
 use underfoot_dataset::build::{BuildOptions, Outcome, build};
+use underfoot_dataset::take::COLUMNS;
 use underfoot_sim::session::simulate_session;
 use underfoot_sim::{Activity, SessionConfig};
 
@@ -52,33 +53,9 @@ fn builds_reads_back_and_rebuilds_incrementally() {
         .iter()
         .map(|f| f.name().to_string())
         .collect();
-    assert_eq!(
-        names,
-        [
-            "frame",
-            "time_s",
-            "position",
-            "orientation",
-            "pressure_left",
-            "pressure_right",
-            "vgrf_left",
-            "vgrf_right",
-            "force_left",
-            "force_right",
-            "cop_left",
-            "cop_right",
-            "acc_left",
-            "acc_right",
-            "gyro_left",
-            "gyro_right",
-            "filled_left",
-            "filled_right",
-            "contact_left_heel",
-            "contact_left_toe",
-            "contact_right_heel",
-            "contact_right_toe",
-        ]
-    );
+    // The take files' schema, in its order: every column, no other.
+    let schema: Vec<&str> = COLUMNS.iter().map(|(name, _)| *name).collect();
+    assert_eq!(names, schema);
     let kv = meta.key_value_metadata().unwrap();
     let json = kv
         .iter()

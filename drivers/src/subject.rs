@@ -34,14 +34,34 @@ impl fmt::Display for Sex {
     }
 }
 
+/// As its code, `"F"` or `"M"` (the dataset's take metadata).
+#[cfg(feature = "serde")]
+impl serde::Serialize for Sex {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.code())
+    }
+}
+
+#[cfg(feature = "serde")]
+impl<'de> serde::Deserialize<'de> for Sex {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Sex, D::Error> {
+        let code = String::deserialize(d)?;
+        Sex::from_code(&code).ok_or_else(|| {
+            serde::de::Error::invalid_value(serde::de::Unexpected::Str(&code), &"\"F\" or \"M\"")
+        })
+    }
+}
+
 /// A subject of a capture session.
 ///
 /// Sex, age and arm span are descriptive metadata that no stage computes
 /// with, so they may be unknown (`None`: an empty cell of `subjects.csv`, a
 /// session config that left them out); weight, height, shoe length and insole
 /// size are required (the vGRF divides by the weight, the cell areas follow
-/// the insole size).
+/// the insole size). With `serde` it is the dataset's take metadata's
+/// `subject`: the fields by these names, an unknown one `null`.
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Subject {
     /// Identifier, e.g. "S1".
     pub id: String,
@@ -114,5 +134,44 @@ impl Subject {
         .into_iter()
         .filter_map(|(name, missing)| missing.then_some(name))
         .collect()
+    }
+}
+
+#[cfg(all(test, feature = "serde"))]
+mod tests {
+    use super::*;
+
+    fn s1() -> Subject {
+        Subject {
+            id: "S1".into(),
+            sex: Some(Sex::Female),
+            age_years: None,
+            height_cm: 178.0,
+            shoe_length_cm: 27.5,
+            arm_span_cm: None,
+            weight_kg: 72.5,
+            insole_size: 7,
+        }
+    }
+
+    /// The take metadata's `subject`: the fields in order, the sex as its
+    /// code, an unknown field `null`; read back equal.
+    #[test]
+    fn a_subject_is_written_as_the_take_metadata_holds_it() {
+        let text = serde_json::to_string(&s1()).unwrap();
+        assert_eq!(
+            text,
+            r#"{"id":"S1","sex":"F","age_years":null,"height_cm":178.0,"shoe_length_cm":27.5,"arm_span_cm":null,"weight_kg":72.5,"insole_size":7}"#
+        );
+        assert_eq!(serde_json::from_str::<Subject>(&text).unwrap(), s1());
+    }
+
+    #[test]
+    fn a_sex_other_than_f_or_m_is_refused() {
+        let text = r#"{"id":"S1","sex":"X","age_years":null,"height_cm":178.0,"shoe_length_cm":27.5,"arm_span_cm":null,"weight_kg":72.5,"insole_size":7}"#;
+        let e = serde_json::from_str::<Subject>(text)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("\"X\"") && e.contains("\"F\" or \"M\""), "{e}");
     }
 }
