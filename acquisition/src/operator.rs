@@ -453,12 +453,15 @@ mod tests {
             .unwrap()
     }
 
-    fn free_port() -> u16 {
-        UdpSocket::bind("127.0.0.1:0")
-            .unwrap()
-            .local_addr()
-            .unwrap()
-            .port()
+    /// A loopback UDP socket on a port of its own, held by the test: the
+    /// recorders get clones of it ([`opengo_recorder`]), so that no other
+    /// program can take the port between its choice and a take.
+    fn insole_socket() -> UdpSocket {
+        UdpSocket::bind("127.0.0.1:0").unwrap()
+    }
+
+    fn port_of(socket: &UdpSocket) -> u16 {
+        socket.local_addr().unwrap().port()
     }
 
     /// A recorder in `dir` whose one device is `device` (a `[[device]]` body).
@@ -473,6 +476,14 @@ mod tests {
 
     fn opengo(port: u16) -> String {
         format!("name = \"insoles\"\nkind = \"opengo\"\nport = {port}\naddress = \"127.0.0.1\"\n")
+    }
+
+    /// A recorder in `dir` whose one device, OpenGo insoles, listens on
+    /// `socket` (handed over, not bound again).
+    fn opengo_recorder(dir: &Path, socket: &UdpSocket, operator: &str) -> Recorder {
+        let mut rec = recorder(dir, &opengo(port_of(socket)), operator);
+        rec.set_udp_socket("insoles", socket.try_clone().unwrap());
+        rec
     }
 
     /// A terminal view on a test backend, typing `script` (each key after its
@@ -505,20 +516,20 @@ mod tests {
             .collect()
     }
 
-    /// Runs a capture day on one OpenGo device listening on `port`, its files
-    /// in `dir`, driven from `console`: no jump is prompted and a take ends a
-    /// second after its end jump. Returns the recorder and, take by take, its
-    /// name and whether it was recorded.
+    /// Runs a capture day on one OpenGo device listening on `socket`, its
+    /// files in `dir`, driven from `console`: no jump is prompted and a take
+    /// ends a second after its end jump. Returns the recorder and, take by
+    /// take, its name and whether it was recorded.
     fn capture_day(
         rt: &Runtime,
         dir: &Path,
-        port: u16,
+        socket: &UdpSocket,
         console: &mut dyn Console,
     ) -> (Recorder, Vec<(String, bool)>) {
         let mut runs = Vec::new();
         let rec = run_session(
             rt,
-            recorder(dir, &opengo(port), "[operator]\nprompt_jumps = false\n"),
+            opengo_recorder(dir, socket, "[operator]\nprompt_jumps = false\n"),
             StopMode::AfterEndJump {
                 wait: Duration::from_secs(1),
                 prompt: false,
@@ -558,8 +569,9 @@ mod tests {
 
     #[test]
     fn a_port_in_use_ends_the_take_at_once_and_says_which() {
-        let port = free_port();
-        let _taken = UdpSocket::bind(("127.0.0.1", port)).unwrap();
+        // Held by another socket for the whole test: the recorder's own bind fails.
+        let taken = insole_socket();
+        let port = port_of(&taken);
         let dir = tempfile::tempdir().unwrap();
         let rt = runtime();
         for (i, console) in [
@@ -601,9 +613,9 @@ mod tests {
     #[test]
     fn a_bad_or_existing_take_name_ends_the_take_at_once() {
         let dir = tempfile::tempdir().unwrap();
-        let port = free_port();
+        let socket = insole_socket();
         let lines = fails_early(
-            || recorder(dir.path(), &opengo(port), ""),
+            || opengo_recorder(dir.path(), &socket, ""),
             ["../escape", "../escape"],
             |e| assert!(matches!(e, AcqError::TakeName { .. }), "{e:?}"),
         );
@@ -612,7 +624,7 @@ mod tests {
         // A short real take, then the same name again.
         let rt = runtime();
         let mut log = LogConsole::new(Vec::new(), None);
-        let rec = recorder(dir.path(), &opengo(port), "");
+        let rec = opengo_recorder(dir.path(), &socket, "");
         let (_, run) = run_take(
             &rt,
             rec,
@@ -624,7 +636,7 @@ mod tests {
         .unwrap();
         assert!(run.result.is_ok(), "{:?}", run.result);
         let lines = fails_early(
-            || recorder(dir.path(), &opengo(port), ""),
+            || opengo_recorder(dir.path(), &socket, ""),
             ["walk_1", "walk_1"],
             |e| assert!(matches!(e, AcqError::TakeExists { .. }), "{e:?}"),
         );
@@ -661,9 +673,9 @@ mod tests {
     #[test]
     fn a_manifest_that_cannot_be_saved_ends_the_take_at_once() {
         let dir = tempfile::tempdir().unwrap();
-        let port = free_port();
+        let socket = insole_socket();
         let make = || {
-            let rec = recorder(dir.path(), &opengo(port), "");
+            let rec = opengo_recorder(dir.path(), &socket, "");
             // The atomic save writes this temporary file first.
             let _ = std::fs::create_dir(rec.dir.join(".session.json.tmp"));
             rec
@@ -681,7 +693,7 @@ mod tests {
 
     #[test]
     fn a_session_tells_why_a_take_failed_and_goes_on() {
-        let port = free_port();
+        let socket = insole_socket();
         let rt = runtime();
         // The log form: commands on a channel.
         let dir = tempfile::tempdir().unwrap();
@@ -699,7 +711,7 @@ mod tests {
             tx.send(Command::Quit).unwrap();
             tx
         });
-        let (rec, runs) = capture_day(&rt, dir.path(), port, &mut log);
+        let (rec, runs) = capture_day(&rt, dir.path(), &socket, &mut log);
         let _tx = feeder.join().unwrap();
         assert_eq!(
             runs,
@@ -736,7 +748,7 @@ mod tests {
         // Typed once the take has stopped: `q` on the idle screen ends the day.
         script.push((Duration::from_millis(1200), Key::Char('q')));
         let mut term = screen(script);
-        let (rec, runs) = capture_day(&rt, dir.path(), port, &mut term);
+        let (rec, runs) = capture_day(&rt, dir.path(), &socket, &mut term);
         assert_eq!(
             rec.manifest.take("run_1").unwrap().status,
             TakeStatus::Complete
@@ -751,7 +763,7 @@ mod tests {
 
     #[test]
     fn quit_during_a_take_ends_the_session_after_that_take() {
-        let port = free_port();
+        let socket = insole_socket();
         let dir = tempfile::tempdir().unwrap();
         let rt = runtime();
         let (tx, rx) = mpsc::channel();
@@ -764,7 +776,7 @@ mod tests {
             std::thread::sleep(Duration::from_secs(5));
         });
         let t = Instant::now();
-        let (rec, runs) = capture_day(&rt, dir.path(), port, &mut log);
+        let (rec, runs) = capture_day(&rt, dir.path(), &socket, &mut log);
         assert!(t.elapsed() < Duration::from_secs(3), "{:?}", t.elapsed());
         assert_eq!(runs, [("walk_1".to_string(), true)]);
         assert_eq!(
