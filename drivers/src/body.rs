@@ -38,6 +38,14 @@ impl fmt::Display for Side {
     }
 }
 
+/// As its [`Side::name`].
+#[cfg(feature = "serde")]
+impl serde::Serialize for Side {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
 /// Declares [`Segment`], [`Segment::ALL`] and the MVN labels from one list, so
 /// the order (the wire IDs) and the labels cannot drift apart.
 macro_rules! segments {

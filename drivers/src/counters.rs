@@ -26,6 +26,18 @@ impl Counters {
     }
 }
 
+/// `received 10, lost 2, out of order 1, duplicated 3, malformed 4`: what
+/// the listeners print at the end.
+impl std::fmt::Display for Counters {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "received {}, lost {}, out of order {}, duplicated {}, malformed {}",
+            self.received, self.lost, self.out_of_order, self.duplicated, self.malformed
+        )
+    }
+}
+
 /// Counters followed by a device's own counts (reconnects, skipped bytes,
 /// ...): serialised as one flat object, the five counters first, then `extra`
 /// in its order (the listeners' `{"counters": ...}`).
@@ -33,6 +45,18 @@ impl Counters {
 pub struct CountersWith<'a> {
     pub counters: &'a Counters,
     pub extra: &'a [(&'a str, u64)],
+}
+
+/// The counters' text, then each of `extra` as `, name count` with the
+/// name's underscores as spaces (`, skipped bytes 17`).
+impl std::fmt::Display for CountersWith<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.counters)?;
+        for (name, count) in self.extra {
+            write!(f, ", {} {count}", name.replace('_', " "))?;
+        }
+        Ok(())
+    }
 }
 
 #[cfg(feature = "serde")]
@@ -243,6 +267,34 @@ mod tests {
         // 128 behind is still in the window.
         let (_, a) = run(1 << 32, &[0, 1, 130, 3]);
         assert_eq!(a[3], Arrival::Late);
+    }
+
+    #[test]
+    fn the_counters_text_names_each_count_then_the_device_s_own() {
+        let c = Counters {
+            received: 10,
+            lost: 2,
+            out_of_order: 1,
+            duplicated: 3,
+            malformed: 4,
+        };
+        assert_eq!(
+            c.to_string(),
+            "received 10, lost 2, out of order 1, duplicated 3, malformed 4"
+        );
+        let with = CountersWith {
+            counters: &c,
+            extra: &[("reconnects", 5), ("skipped_bytes", 17)],
+        };
+        assert_eq!(
+            with.to_string(),
+            "received 10, lost 2, out of order 1, duplicated 3, malformed 4, reconnects 5, skipped bytes 17"
+        );
+        let none = CountersWith {
+            counters: &c,
+            extra: &[],
+        };
+        assert_eq!(none.to_string(), c.to_string());
     }
 
     #[test]

@@ -3,9 +3,10 @@
 //! The lowest crate of the workspace: the 23-segment Xsens body model, the skeleton,
 //! motion and insole samples, subject metadata, readers and writers for the files
 //! the devices' software exports (MVNX, OpenGo text) and for the UnderPressure
-//! dataset layout (`subjects.csv`, `sync.csv`), which of those a file is ([`format`]),
-//! and the devices' wire protocols (MVN network stream, OpenGo UDP, Xbus, our BLE
-//! insole profile). The live receivers sit
+//! dataset layout (`subjects.csv`, `sync.csv`), which of those a file is
+//! ([`format`]) and what it holds ([`summary`]), and the devices' wire
+//! protocols (MVN network stream, OpenGo UDP, Xbus, our BLE insole profile).
+//! The live receivers sit
 //! behind cargo features (`live`: tokio and serialport; `ble`: btleplug) so that
 //! crates needing only the vocabulary do not compile serial or Bluetooth stacks;
 //! with `serde` the live samples and counters serialise as `underfoot listen`
@@ -33,6 +34,7 @@ pub mod skeleton;
 pub mod socket;
 pub mod stamp;
 pub mod subject;
+pub mod summary;
 pub mod underpressure;
 pub mod xbus;
 

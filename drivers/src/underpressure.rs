@@ -196,6 +196,7 @@ pub fn write_subjects_to(out: impl Write, subjects: &[Subject]) -> io::Result<()
 
 /// First and last frame index of a device's synchronised span, in its own frames.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct Span {
     pub start: i64,
     pub stop: i64,

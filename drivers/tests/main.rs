@@ -9,4 +9,5 @@ mod mvn_stream;
 mod mvnx;
 mod opengo;
 mod opengo_udp;
+mod summary;
 mod xbus;

@@ -6,7 +6,7 @@ use std::net::{Ipv4Addr, SocketAddr};
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use underfoot_drivers::counters::CountersWith;
-use underfoot_drivers::mvn_stream::{Body, MessageType, MvnPacket, MvnReceiver, Transport};
+use underfoot_drivers::mvn_stream::{MessageType, MvnReceiver, Transport};
 use underfoot_drivers::opengo::{OpenGoReceiver, UdpLayout};
 use underfoot_drivers::{Counters, HostClock};
 
@@ -80,59 +80,43 @@ pub fn runtime() -> Result<tokio::runtime::Runtime> {
         .context("starting the async runtime")
 }
 
+/// The counters' text (`Display` of [`CountersWith`]).
 pub fn counters_text(c: &Counters, extra: &[(&str, u64)]) -> String {
-    let mut t = format!(
-        "received {}, lost {}, out of order {}, duplicated {}, malformed {}",
-        c.received, c.lost, c.out_of_order, c.duplicated, c.malformed
-    );
-    for (k, v) in extra {
-        t.push_str(&format!(", {} {v}", k.replace('_', " ")));
-    }
-    t
+    CountersWith { counters: c, extra }.to_string()
 }
 
 /// Every listener ends with its counters on standard error (one JSON object
 /// `{"counters": {...}}` with `--json`), so that standard output holds
 /// only samples.
 pub fn print_counters(c: &Counters, extra: &[(&str, u64)], as_json: bool) {
+    let counters = CountersWith { counters: c, extra };
     if as_json {
-        let counters = CountersWith { counters: c, extra };
         eprintln!("{}", serde_json::json!({ "counters": counters }));
     } else {
-        eprintln!("{}", counters_text(c, extra));
+        eprintln!("{counters}");
     }
 }
 
-fn describe(p: &MvnPacket) -> String {
-    let h = &p.header;
-    let what = match &p.body {
-        Body::PoseQuaternion(v) | Body::Unity(v) => format!(
-            "{} segments, pelvis at {:.3?} m",
-            v.len(),
-            v.first().map(|s| s.position_m).unwrap_or_default()
-        ),
-        Body::PoseEuler(v) => format!("{} segments (Euler)", v.len()),
-        Body::Markers(v) => format!("{} markers", v.len()),
-        Body::Metadata(f) => f
-            .iter()
-            .map(|(k, v)| format!("{k}={v}"))
-            .collect::<Vec<_>>()
-            .join(" "),
-        Body::Scale(s) => format!("{} segments, {} points", s.segments.len(), s.points.len()),
-        Body::JointAngles(v) => format!("{} joints", v.len()),
-        Body::LinearKinematics(v) => format!("{} segments", v.len()),
-        Body::AngularKinematics(v) => format!("{} segments", v.len()),
-        Body::Trackers(v) => format!("{} trackers", v.len()),
-        Body::CentreOfMass(c) => format!("at {:.3?} m", c.position_m),
-        Body::TimeCode(t) => t.clone(),
-    };
-    format!(
-        "{} character {} sample {} at {} ms: {what}",
-        h.message_type.name(),
-        h.character,
-        h.sample_counter,
-        h.time_code_ms
-    )
+/// The listeners' loop: takes what `next` receives until it ends (`None`),
+/// `count` items have counted or Ctrl-C is pressed; `each` prints an item
+/// and says whether it counts towards `count`.
+pub async fn receive_until<T>(
+    count: Option<u64>,
+    mut next: impl AsyncFnMut() -> Option<T>,
+    mut each: impl FnMut(T) -> Result<bool>,
+) -> Result<()> {
+    let ctrl_c = tokio::signal::ctrl_c();
+    tokio::pin!(ctrl_c);
+    let mut counted = 0u64;
+    while count.is_none_or(|c| counted < c) {
+        let item = tokio::select! {
+            item = next() => item,
+            _ = &mut ctrl_c => None,
+        };
+        let Some(item) = item else { break };
+        counted += u64::from(each(item)?);
+    }
+    Ok(())
 }
 
 async fn mvn(a: NetArgs) -> Result<()> {
@@ -146,24 +130,20 @@ async fn mvn(a: NetArgs) -> Result<()> {
         .await
         .with_context(|| format!("binding {transport} port {}", a.port))?;
     eprintln!("listening for MVN on {} ({transport})", rx.local_addr());
-    let mut poses = 0u64;
-    let ctrl_c = tokio::signal::ctrl_c();
-    tokio::pin!(ctrl_c);
-    while a.count.is_none_or(|n| poses < n) {
-        let p = tokio::select! {
-            p = rx.next() => p.context("receiving MVN datagrams")?,
-            _ = &mut ctrl_c => break,
-        };
-        let is_pose = p.sample.header.message_type == MessageType::PoseQuaternion;
+    let next = async || Some(rx.next().await);
+    receive_until(a.count, next, |p| {
+        let p = p.context("receiving MVN datagrams")?;
         if a.json {
             if let Some(pose) = p.pose_record() {
                 println!("{}", serde_json::to_string(&pose)?);
             }
         } else {
-            println!("{:10.3} s  {}", p.stamp.host_time_s, describe(&p.sample));
+            println!("{:10.3} s  {}", p.stamp.host_time_s, p.sample);
         }
-        poses += u64::from(is_pose);
-    }
+        // --count counts poses: the metadata and time codes between them do not.
+        Ok(p.sample.header.message_type == MessageType::PoseQuaternion)
+    })
+    .await?;
     print_counters(&rx.counters(), &[], a.json);
     Ok(())
 }
@@ -180,27 +160,17 @@ async fn opengo(a: OpenGoArgs) -> Result<()> {
         .await
         .with_context(|| format!("binding UDP port {}", a.port))?;
     eprintln!("listening for OpenGo on {}", rx.local_addr()?);
-    let mut n = 0u64;
-    let ctrl_c = tokio::signal::ctrl_c();
-    tokio::pin!(ctrl_c);
-    while a.count.is_none_or(|c| n < c) {
-        let s = tokio::select! {
-            s = rx.next() => s.context("receiving OpenGo datagrams")?,
-            _ = &mut ctrl_c => break,
-        };
+    let next = async || Some(rx.next().await);
+    receive_until(a.count, next, |s| {
+        let s = s.context("receiving OpenGo datagrams")?;
         if a.json {
             println!("{}", serde_json::to_string(&s)?);
         } else {
-            println!(
-                "{:10.3} s  time {:.3} s  force left {} N right {} N",
-                s.stamp.host_time_s,
-                s.sample.time_s,
-                s.sample.left.total_force_n,
-                s.sample.right.total_force_n
-            );
+            println!("{s}");
         }
-        n += 1;
-    }
+        Ok(true)
+    })
+    .await?;
     print_counters(&rx.counters(), &[], a.json);
     Ok(())
 }

@@ -6,7 +6,7 @@ use std::time::Duration;
 use anyhow::{Context, Result};
 use clap::Args;
 
-use crate::listen::print_counters;
+use crate::listen::{print_counters, receive_until};
 use underfoot_drivers::ble::profile::SERVICE_UUID;
 use underfoot_drivers::ble::{
     BleConfig, BleInsoleDriver, BleSample, BtleplugTransport, ScanFilter, Uuid,
@@ -66,32 +66,18 @@ pub fn listen(args: ListenBleArgs) -> Result<()> {
             ..BleConfig::default()
         };
         let mut driver = BleInsoleDriver::new(transport, config);
-        let mut n = 0u64;
-        let ctrl_c = tokio::signal::ctrl_c();
-        tokio::pin!(ctrl_c);
-        let result = loop {
-            if args.count.is_some_and(|c| n >= c) {
-                break Ok(());
-            }
-            let next = tokio::select! {
-                r = driver.next() => r,
-                _ = &mut ctrl_c => None,
-            };
-            match next {
-                None => break Ok(()),
-                Some(Err(e)) => break Err(e),
-                Some(Ok(s)) => {
-                    n += 1;
-                    print_sample(&s, args.json)?;
-                }
-            }
-        };
+        let next = async || driver.next().await;
+        let result = receive_until(args.count, next, |s| {
+            print_sample(&s?, args.json)?;
+            Ok(true)
+        })
+        .await;
         print_counters(
             &driver.counters(),
             &[("reconnects", driver.reconnects())],
             args.json,
         );
-        Ok(result?)
+        result
     })
 }
 

@@ -392,6 +392,52 @@ impl Body {
     }
 }
 
+/// One line, as `listen mvn` prints a message: its type, character, sample
+/// and time code, then what it carries (`MXTP02 character 0 sample 7 at 29
+/// ms: 23 segments, pelvis at [0.100, -0.200, 0.950] m`).
+impl std::fmt::Display for MvnPacket {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let h = &self.header;
+        write!(
+            f,
+            "{} character {} sample {} at {} ms: ",
+            h.message_type.name(),
+            h.character,
+            h.sample_counter,
+            h.time_code_ms
+        )?;
+        match &self.body {
+            Body::PoseQuaternion(v) | Body::Unity(v) => write!(
+                f,
+                "{} segments, pelvis at {:.3?} m",
+                v.len(),
+                v.first().map(|s| s.position_m).unwrap_or_default()
+            ),
+            Body::PoseEuler(v) => write!(f, "{} segments (Euler)", v.len()),
+            Body::Markers(v) => write!(f, "{} markers", v.len()),
+            Body::Metadata(fields) => {
+                for (k, (tag, value)) in fields.iter().enumerate() {
+                    let sep = if k == 0 { "" } else { " " };
+                    write!(f, "{sep}{tag}={value}")?;
+                }
+                Ok(())
+            }
+            Body::Scale(s) => write!(
+                f,
+                "{} segments, {} points",
+                s.segments.len(),
+                s.points.len()
+            ),
+            Body::JointAngles(v) => write!(f, "{} joints", v.len()),
+            Body::LinearKinematics(v) => write!(f, "{} segments", v.len()),
+            Body::AngularKinematics(v) => write!(f, "{} segments", v.len()),
+            Body::Trackers(v) => write!(f, "{} trackers", v.len()),
+            Body::CentreOfMass(c) => write!(f, "at {:.3?} m", c.position_m),
+            Body::TimeCode(t) => f.write_str(t),
+        }
+    }
+}
+
 /// A received pose sample (type 02) as `listen mvn --json` prints it
 /// (serialised with feature `serde`): `sample_counter`, `time_code_ms`,
 /// `character`, `host_time_s` (the host's monotonic receive time), and
@@ -500,5 +546,105 @@ mod json_tests {
                 .pose_record()
                 .is_none()
         );
+    }
+}
+
+#[cfg(test)]
+mod display_tests {
+    use super::*;
+
+    fn packet(message_type: MessageType, body: Body) -> String {
+        let mut header = Header::new(message_type, 7, 29);
+        header.character = 2;
+        MvnPacket { header, body }.to_string()
+    }
+
+    #[test]
+    fn a_pose_names_its_segments_and_the_pelvis_position() {
+        let item = |x| QuatItem {
+            segment_id: 1,
+            position_m: [x, -0.2, 0.95],
+            orientation_wxyz: [1.0, 0.0, 0.0, 0.0],
+        };
+        assert_eq!(
+            packet(
+                MessageType::PoseQuaternion,
+                Body::PoseQuaternion(vec![item(0.1), item(0.5)])
+            ),
+            "MXTP02 character 2 sample 7 at 29 ms: 2 segments, pelvis at [0.100, -0.200, 0.950] m"
+        );
+        assert_eq!(
+            packet(MessageType::Unity, Body::Unity(Vec::new())),
+            "MXTP05 character 2 sample 7 at 29 ms: 0 segments, pelvis at [0.000, 0.000, 0.000] m"
+        );
+    }
+
+    #[test]
+    fn every_other_message_says_what_it_carries() {
+        let euler = EulerItem {
+            segment_id: 1,
+            position: [0.0; 3],
+            rotation_deg: [0.0; 3],
+        };
+        let marker = MarkerItem {
+            point_id: 3,
+            position_m: [0.0; 3],
+        };
+        let com = CentreOfMass {
+            position_m: [0.01, 0.0234, 1.0],
+            velocity_m_s: None,
+            acceleration_m_s2: None,
+        };
+        let scale = ScaleInfo {
+            segments: vec![("Pelvis".into(), [0.0; 3]), ("L5".into(), [0.0; 3])],
+            points: Vec::new(),
+        };
+        let cases = [
+            (
+                MessageType::PoseEuler,
+                Body::PoseEuler(vec![euler; 3]),
+                "3 segments (Euler)",
+            ),
+            (
+                MessageType::Markers,
+                Body::Markers(vec![marker; 4]),
+                "4 markers",
+            ),
+            (
+                MessageType::Metadata,
+                Body::Metadata(vec![
+                    ("name".into(), "S1".into()),
+                    ("xmid".into(), "00000001".into()),
+                ]),
+                "name=S1 xmid=00000001",
+            ),
+            (MessageType::Metadata, Body::Metadata(Vec::new()), ""),
+            (
+                MessageType::Scale,
+                Body::Scale(scale),
+                "2 segments, 0 points",
+            ),
+            (
+                MessageType::JointAngles,
+                Body::JointAngles(Vec::new()),
+                "0 joints",
+            ),
+            (
+                MessageType::CentreOfMass,
+                Body::CentreOfMass(com),
+                "at [0.010, 0.023, 1.000] m",
+            ),
+            (
+                MessageType::TimeCode,
+                Body::TimeCode("00:00:01.250".into()),
+                "00:00:01.250",
+            ),
+        ];
+        for (t, body, what) in cases {
+            assert_eq!(
+                packet(t, body),
+                format!("{} character 2 sample 7 at 29 ms: {what}", t.name())
+            );
+        }
     }
 }

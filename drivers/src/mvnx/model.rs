@@ -89,6 +89,14 @@ pub enum FrameType {
     Other(String),
 }
 
+/// As its [`FrameType::as_str`], the `type` attribute MVN writes.
+#[cfg(feature = "serde")]
+impl serde::Serialize for FrameType {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.as_str())
+    }
+}
+
 impl FrameType {
     pub fn parse(s: &str) -> FrameType {
         match s {
@@ -165,6 +173,14 @@ pub enum ElementGroup {
     ErgonomicJoints,
     FootContacts,
     CenterOfMass,
+}
+
+/// As its [`Element::tag`], the element's MVNX name.
+#[cfg(feature = "serde")]
+impl serde::Serialize for Element {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.tag())
+    }
 }
 
 impl Element {

@@ -11,6 +11,24 @@ pub enum OpenGoFormat {
     Legacy,
 }
 
+impl OpenGoFormat {
+    /// `current` or `legacy`, as `underfoot inspect` prints it.
+    pub fn name(self) -> &'static str {
+        match self {
+            OpenGoFormat::Current => "current",
+            OpenGoFormat::Legacy => "legacy",
+        }
+    }
+}
+
+/// As its [`OpenGoFormat::name`].
+#[cfg(feature = "serde")]
+impl serde::Serialize for OpenGoFormat {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
 /// The `#` lines before the column header.
 #[derive(Clone, Debug, PartialEq)]
 pub struct OpenGoHeader {

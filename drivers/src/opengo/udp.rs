@@ -319,6 +319,22 @@ pub struct UdpSample {
     pub right: SideValues,
 }
 
+/// One line, as `listen opengo` prints a sample: host time, the app's time
+/// and each side's total force (`NaN` for a side the layout lacks), e.g.
+/// `     1.250 s  time 0.010 s  force left 363 N right NaN N`.
+impl std::fmt::Display for crate::Stamped<UdpSample> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{:10.3} s  time {:.3} s  force left {} N right {} N",
+            self.stamp.host_time_s,
+            self.sample.time_s,
+            self.sample.left.total_force_n,
+            self.sample.right.total_force_n
+        )
+    }
+}
+
 impl UdpSample {
     pub fn missing() -> UdpSample {
         UdpSample {
@@ -399,5 +415,39 @@ mod json_tests {
             nulls(2)
         );
         assert_eq!(serde_json::to_string(&stamped).unwrap(), expected);
+    }
+}
+
+#[cfg(test)]
+mod display_tests {
+    use super::*;
+    use crate::{Stamp, Stamped};
+
+    #[test]
+    fn a_datagram_s_line_has_the_times_and_each_side_s_force() {
+        let mut right = SideValues::MISSING;
+        right.total_force_n = 363.0;
+        let mut x = Stamped {
+            stamp: Stamp {
+                device_time_s: Some(0.01),
+                host_time_s: 1.25,
+                utc_ns: 0,
+            },
+            sample: UdpSample {
+                time_s: 0.01,
+                left: SideValues::MISSING,
+                right,
+            },
+        };
+        assert_eq!(
+            x.to_string(),
+            "     1.250 s  time 0.010 s  force left NaN N right 363 N"
+        );
+        x.sample.left.total_force_n = 412.5;
+        x.stamp.host_time_s = 12345.6789;
+        assert_eq!(
+            x.to_string(),
+            " 12345.679 s  time 0.010 s  force left 412.5 N right 363 N"
+        );
     }
 }

@@ -10,12 +10,14 @@
 //! - [`mtdata2`]: MTData2 payloads decoded into an [`XbusSample`] (and encoded,
 //!   for emitters and tests);
 //! - [`output_config`]: the SetOutputConfiguration payload and its text form;
+//! - [`capture`]: a raw capture listed message by message, bad bytes at their offsets;
 //! - `device` (feature `live`): an MTi on a serial port, configured and read as an
 //!   async stream of stamped samples.
 //!
 //! Multi-byte fields are big-endian on the wire. Units: m/s², rad/s, degrees for
 //! Euler angles, quaternions w, x, y, z, SampleTimeFine in 10 kHz ticks.
 
+pub mod capture;
 pub mod data_id;
 #[cfg(feature = "live")]
 pub mod device;
@@ -24,6 +26,7 @@ pub mod message_id;
 pub mod mtdata2;
 pub mod output_config;
 
+pub use capture::{CaptureEntry, CaptureView, CaptureWarning, list_capture};
 pub use data_id::{CoordinateFrame, NumberFormat};
 #[cfg(feature = "live")]
 pub use device::{DeviceStats, XbusDevice, XbusRecord};

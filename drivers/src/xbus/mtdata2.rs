@@ -69,6 +69,35 @@ pub struct XbusSample {
     pub unknown: Vec<RawItem>,
 }
 
+/// One line, as `listen xbus` prints a sample: packet counter, host and
+/// device time, orientation, acceleration (m/s²) and rate of turn (rad/s),
+/// `-` for what the message lacks (`#7 host 1.250 s device 0.0700 s q [1.0000,
+/// 0.0000, 0.0000, 0.0000] acc [0.000, 0.000, 9.810] m/s² gyr - rad/s`).
+impl std::fmt::Display for crate::Stamped<XbusSample> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        fn or_dash(v: Option<String>) -> String {
+            v.unwrap_or_else(|| "-".into())
+        }
+        let s = &self.sample;
+        let vec3 = |v: Option<[f64; 3]>| {
+            or_dash(v.map(|v| format!("[{:.3}, {:.3}, {:.3}]", v[0], v[1], v[2])))
+        };
+        let q = or_dash(
+            s.quaternion
+                .map(|q| format!("[{:.4}, {:.4}, {:.4}, {:.4}]", q[0], q[1], q[2], q[3])),
+        );
+        write!(
+            f,
+            "#{} host {:.3} s device {} q {q} acc {} m/s² gyr {} rad/s",
+            or_dash(s.packet_counter.map(|c| c.to_string())),
+            self.stamp.host_time_s,
+            or_dash(self.stamp.device_time_s.map(|t| format!("{t:.4} s"))),
+            vec3(s.acceleration),
+            vec3(s.rate_of_turn),
+        )
+    }
+}
+
 /// Reads one value in `format` from the first `format.size()` bytes.
 /// The caller guarantees the length.
 fn read_value(b: &[u8], format: NumberFormat) -> f64 {
@@ -597,5 +626,42 @@ mod tests {
             // Every value above is exact in every format.
             assert_eq!(decode_mtdata2(&p).unwrap(), s, "{format}");
         }
+    }
+}
+
+#[cfg(test)]
+mod display_tests {
+    use super::*;
+    use crate::{Stamp, Stamped};
+
+    #[test]
+    fn a_sample_s_line_shows_what_it_has_and_a_dash_for_the_rest() {
+        let mut x = Stamped {
+            stamp: Stamp {
+                device_time_s: Some(0.07),
+                host_time_s: 1.25,
+                utc_ns: 0,
+            },
+            sample: XbusSample {
+                packet_counter: Some(7),
+                quaternion: Some([1.0, 0.0, 0.0, 0.0]),
+                acceleration: Some([-0.0001, 0.0022, 9.8106]),
+                ..XbusSample::default()
+            },
+        };
+        assert_eq!(
+            x.to_string(),
+            "#7 host 1.250 s device 0.0700 s q [1.0000, 0.0000, 0.0000, 0.0000] \
+             acc [-0.000, 0.002, 9.811] m/s² gyr - rad/s"
+        );
+        x.sample = XbusSample {
+            rate_of_turn: Some([0.5, -1.0, 0.0]),
+            ..XbusSample::default()
+        };
+        x.stamp.device_time_s = None;
+        assert_eq!(
+            x.to_string(),
+            "#- host 1.250 s device - q - acc - m/s² gyr [0.500, -1.000, 0.000] rad/s"
+        );
     }
 }
