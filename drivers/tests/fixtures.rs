@@ -11,7 +11,7 @@ use underfoot_drivers::{Segment, Side};
 
 /// The fixture `rel` of the running test, or None where it skips (see
 /// `underfoot_external`).
-fn fixture(rel: &str) -> Option<PathBuf> {
+pub fn fixture(rel: &str) -> Option<PathBuf> {
     underfoot_external::needs!()
         .fixture(rel)
         .check()

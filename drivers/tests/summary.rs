@@ -2,20 +2,13 @@
 //! `../shared/fixtures`: each test skips, saying why, where its file is
 //! absent, and fails instead under `UNDERFOOT_REQUIRE_EXTERNAL=1`.
 
-use std::path::PathBuf;
-
 use underfoot_drivers::Side;
 use underfoot_drivers::format::FileFormat;
 use underfoot_drivers::mvnx::{Element, FrameType};
 use underfoot_drivers::opengo::OpenGoFormat;
 use underfoot_drivers::summary::{FileSummary, PerSide};
 
-fn fixture(rel: &str) -> Option<PathBuf> {
-    underfoot_external::needs!()
-        .fixture(rel)
-        .check()
-        .map(|ext| ext.fixture(rel))
-}
+use crate::fixtures::fixture;
 
 #[test]
 fn meri_020_mvnx_summary() {
