@@ -19,18 +19,11 @@ use common::run_underfoot as underfoot;
 fn fresh_psi(path: &Path) {
     let device = Backend::Flex.device();
     device.seed(7);
-    let meta = CheckpointMeta {
-        kind: ModelKind::Vgrf,
-        underfoot_version: env!("CARGO_PKG_VERSION").to_string(),
-        step: 0,
-        epoch: 0,
-        validation_f1: None,
-        config: None,
-        thresholds: None,
-        source: "freshly initialised (test)".into(),
-        input: InputConvention::Raw,
-        provenance: None,
-    };
+    let meta = CheckpointMeta::untrained(
+        ModelKind::Vgrf,
+        "freshly initialised (test)".into(),
+        InputConvention::Raw,
+    );
     let net = Network::new(ModelKind::Vgrf, &device).unwrap();
     save_checkpoint(path, &meta, Some(&net)).unwrap();
 }

@@ -3,6 +3,7 @@
 //! `infer` on a 240 Hz MVNX file, resampled to 100 Hz.
 
 use arrow_array::Array;
+use underfoot_models::infer::INFERENCE_UNITS;
 
 use crate::common;
 
@@ -66,18 +67,8 @@ fn imported_checkpoint_infers_on_an_mvnx_file() {
     let expected = ((mvnx_frames - 1) as f64 / 2.4).floor() as usize + 1;
     assert_eq!(frames, expected);
     let schema = batches[0].schema();
-    for c in [
-        "frame",
-        "time_s",
-        "vgrf_left",
-        "vgrf_right",
-        "force_left",
-        "force_right",
-        "contact_left_heel",
-        "contact_left_toe",
-        "contact_right_heel",
-        "contact_right_toe",
-    ] {
+    // The frame number, then every column the inference documents a unit for.
+    for c in std::iter::once("frame").chain(INFERENCE_UNITS.map(|(name, _)| name)) {
         assert!(schema.column_with_name(c).is_some(), "{c}");
     }
     let force = batches[0]

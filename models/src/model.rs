@@ -393,6 +393,27 @@ pub struct CheckpointMeta {
     pub provenance: Option<Provenance>,
 }
 
+impl CheckpointMeta {
+    /// The metadata of weights not trained here (imported, or freshly
+    /// initialised): no step taken, nothing measured, no training
+    /// configuration, thresholds or provenance; `source` says where the
+    /// weights came from and `input` what positions they read.
+    pub fn untrained(kind: ModelKind, source: String, input: InputConvention) -> CheckpointMeta {
+        CheckpointMeta {
+            kind,
+            underfoot_version: env!("CARGO_PKG_VERSION").to_string(),
+            step: 0,
+            epoch: 0,
+            validation_f1: None,
+            config: None,
+            thresholds: None,
+            source,
+            input,
+            provenance: None,
+        }
+    }
+}
+
 /// `NAME.json` for a checkpoint path given as `NAME.bpk`, `NAME.json` or `NAME`;
 /// a run folder means its best checkpoint.
 pub fn checkpoint_paths(path: &Path) -> (PathBuf, PathBuf) {
@@ -493,6 +514,18 @@ pub fn load_checkpoint(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn untrained_weights_say_where_they_came_from_and_nothing_else() {
+        let m = CheckpointMeta::untrained(ModelKind::Vgrf, "imported".into(), InputConvention::Raw);
+        assert_eq!(m.kind, ModelKind::Vgrf);
+        assert_eq!(m.underfoot_version, env!("CARGO_PKG_VERSION"));
+        assert_eq!((m.step, m.epoch), (0, 0));
+        assert_eq!(m.validation_f1, None);
+        assert!(m.config.is_none() && m.thresholds.is_none() && m.provenance.is_none());
+        assert_eq!(m.source, "imported");
+        assert_eq!(m.input, InputConvention::Raw);
+    }
 
     /// A smooth walk-like sequence of positions (frames x 69), different per `seed`.
     fn sequence(frames: usize, seed: usize) -> Vec<f32> {

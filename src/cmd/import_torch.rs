@@ -28,21 +28,14 @@ pub fn run(args: ImportTorchArgs) -> Result<()> {
     if let Some(d) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
     }
-    let meta = CheckpointMeta {
-        kind: ModelKind::Vgrf,
-        underfoot_version: env!("CARGO_PKG_VERSION").to_string(),
-        step: 0,
-        epoch: 0,
-        validation_f1: None,
-        config: None,
-        thresholds: None,
-        source: format!("imported from PyTorch checkpoint {}", args.file.display()),
+    // Not trained here: the published Ψ trained on the public dataset's own
+    // subjects, which `eval` says it cannot check (no provenance).
+    let meta = CheckpointMeta::untrained(
+        ModelKind::Vgrf,
+        format!("imported from PyTorch checkpoint {}", args.file.display()),
         // The published Ψ reads global positions as captured.
-        input: InputConvention::Raw,
-        // Not trained here: the published Ψ trained on the public dataset's
-        // own subjects, which `eval` says it cannot check.
-        provenance: None,
-    };
+        InputConvention::Raw,
+    );
     save_checkpoint(&args.out, &meta, Some(&Network::Conv(net)))?;
     println!(
         "{}: 7 layers, 1,005,184 parameters imported -> {}",
