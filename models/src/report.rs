@@ -26,17 +26,25 @@ fn cell(v: Option<f64>, digits: usize) -> String {
     }
 }
 
+/// A Markdown table's two head lines: a header cell per name, then the rule
+/// under them.
+fn head<'a>(names: impl IntoIterator<Item = &'a str>) -> String {
+    let (mut cells, mut rule) = (String::from("|"), String::from("|"));
+    for name in names {
+        let _ = write!(cells, " {name} |");
+        rule.push_str("---|");
+    }
+    format!("{cells}\n{rule}\n")
+}
+
 /// The paper's Table 5.2 layout: one row per model, F1 overall and per category.
 pub fn table(reports: &[ModelReport]) -> String {
-    let mut s = String::from("| model | overall |");
-    for c in CATEGORIES {
-        let _ = write!(s, " {c} |");
-    }
-    s.push_str(" vGRF RMSE (% BW) | CoP median error (mm) |\n|---|---|");
-    for _ in CATEGORIES {
-        s.push_str("---|");
-    }
-    s.push_str("---|---|\n");
+    let mut s = head(
+        ["model", "overall"]
+            .into_iter()
+            .chain(CATEGORIES)
+            .chain(["vGRF RMSE (% BW)", "CoP median error (mm)"]),
+    );
     for r in reports {
         let _ = write!(s, "| {} | {:.3} |", r.model, r.f1);
         for c in CATEGORIES {
@@ -54,15 +62,8 @@ pub fn table(reports: &[ModelReport]) -> String {
 
 /// The footskate bins as a table: one row per bin, F1 per model.
 pub fn footskate_table(f: &FootskateRobustness) -> String {
-    let mut s = String::from("| footskate (m/s) | chunks |");
-    for m in &f.models {
-        let _ = write!(s, " {} |", m.model);
-    }
-    s.push_str("\n|---|---|");
-    for _ in &f.models {
-        s.push_str("---|");
-    }
-    s.push('\n');
+    let models = f.models.iter().map(|m| m.model.as_str());
+    let mut s = head(["footskate (m/s)", "chunks"].into_iter().chain(models));
     // Every model has the same bins: they come from the chunks' footskate.
     let Some(first) = f.models.first() else {
         return s;
@@ -219,15 +220,8 @@ pub fn report_markdown(
         dataset,
         table(reports)
     );
-    md.push_str("## vGRF RMSE per category (% body weight, per-foot total)\n\n| model |");
-    for c in CATEGORIES {
-        let _ = write!(md, " {c} |");
-    }
-    md.push_str("\n|---|");
-    for _ in CATEGORIES {
-        md.push_str("---|");
-    }
-    md.push('\n');
+    md.push_str("## vGRF RMSE per category (% body weight, per-foot total)\n\n");
+    md.push_str(&head(std::iter::once("model").chain(CATEGORIES)));
     for r in reports.iter().filter(|r| r.force_rmse_percent.is_some()) {
         let _ = write!(md, "| {} |", r.model);
         for c in CATEGORIES {
