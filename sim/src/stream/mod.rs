@@ -10,7 +10,7 @@ pub mod opengo;
 pub mod pace;
 
 pub use impair::{Faults, Impairer, Impairments, Injected, NotAProbability};
-pub use mvn::{EmitterReport, MvnEmitterConfig, MvnExtras, emit_mvn};
+pub use mvn::{EmitterReport, MvnEmitterConfig, MvnExtras, UnknownExtra, emit_mvn};
 pub use opengo::{OpenGoEmitterConfig, emit_opengo};
 pub use pace::{Pacer, SendLog, Sent};
 pub mod xbus;

@@ -27,6 +27,28 @@ pub struct MvnExtras {
     pub centre_of_mass: bool,
 }
 
+/// An optional message type that is not 21, 22 or 24.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+#[error("--extras {0}: expected 21, 22 or 24")]
+pub struct UnknownExtra(pub u8);
+
+impl MvnExtras {
+    /// The extras by their message types, as `sim stream mvn --extras` lists
+    /// them: 21 (linear), 22 (angular), 24 (centre of mass).
+    pub fn from_types(types: &[u8]) -> Result<MvnExtras, UnknownExtra> {
+        let mut extras = MvnExtras::default();
+        for &t in types {
+            match t {
+                21 => extras.linear = true,
+                22 => extras.angular = true,
+                24 => extras.centre_of_mass = true,
+                other => return Err(UnknownExtra(other)),
+            }
+        }
+        Ok(extras)
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct MvnEmitterConfig {
     pub to: SocketAddr,
@@ -84,6 +106,25 @@ pub struct EmitterReport {
     pub wall_s: f64,
     /// The receiver closed its TCP connection, which ended the emitter.
     pub receiver_closed: bool,
+}
+
+/// `1200 samples, 2410 datagrams in 5.25 s; injected: dropped 3, reordered
+/// 2, duplicated 1, garbage 4`: `sim stream mvn|opengo`'s line.
+impl std::fmt::Display for EmitterReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let i = self.injected;
+        write!(
+            f,
+            "{} samples, {} datagrams in {:.2} s; injected: dropped {}, reordered {}, duplicated {}, garbage {}",
+            self.samples,
+            self.datagrams,
+            self.wall_s,
+            i.dropped,
+            i.reordered,
+            i.duplicated,
+            i.garbage
+        )
+    }
 }
 
 /// As `sim stream mvn|opengo --json` prints it: `samples`, `datagrams`,
@@ -482,6 +523,28 @@ mod json_tests {
                 r#"{"samples":1200,"datagrams":2410,"wall_s":5.25,"receiver_closed":false,"#,
                 r#""injected":{"dropped":3,"reordered":2,"duplicated":1,"garbage":4}}"#
             )
+        );
+        assert_eq!(
+            report.to_string(),
+            "1200 samples, 2410 datagrams in 5.25 s; injected: dropped 3, reordered 2, duplicated 1, garbage 4"
+        );
+    }
+
+    #[test]
+    fn extras_by_their_message_types() {
+        assert_eq!(MvnExtras::from_types(&[]), Ok(MvnExtras::default()));
+        assert_eq!(
+            MvnExtras::from_types(&[24, 21, 21]),
+            Ok(MvnExtras {
+                linear: true,
+                angular: false,
+                centre_of_mass: true
+            })
+        );
+        assert_eq!(MvnExtras::from_types(&[22, 23]), Err(UnknownExtra(23)));
+        assert_eq!(
+            UnknownExtra(23).to_string(),
+            "--extras 23: expected 21, 22 or 24"
         );
     }
 }

@@ -104,6 +104,27 @@ pub struct EmitterReport {
     pub stopped: StopReason,
 }
 
+/// `sent 100 samples (counters Some(0)..Some(99)), 2 garbage bursts (30
+/// bytes), 5 commands answered (1 errors), 0 write timeouts, stopped:
+/// Duration`: `sim stream xbus`'s last line.
+impl std::fmt::Display for EmitterReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "sent {} samples (counters {:?}..{:?}), {} garbage bursts ({} bytes), {} commands answered ({} errors), {} write timeouts, stopped: {:?}",
+            self.samples_sent,
+            self.first_counter,
+            self.last_counter,
+            self.garbage_bursts,
+            self.garbage_bytes,
+            self.commands,
+            self.errors_sent,
+            self.write_timeouts,
+            self.stopped
+        )
+    }
+}
+
 /// The outputs a recorder asks for (see the drivers' `recording_outputs`).
 pub fn default_outputs(format: NumberFormat, rate_hz: u16) -> Vec<OutputSetting> {
     underfoot_drivers::xbus::output_config::recording_outputs(format, rate_hz)
@@ -474,6 +495,25 @@ mod tests {
     fn take() -> Take {
         let subject = &session_subjects(1, 3)[0];
         Take::new(subject, "walk", &TakeConfig::new(Activity::Walk, 4.0), 3)
+    }
+
+    #[test]
+    fn the_report_line_says_what_was_sent_and_why_it_stopped() {
+        let report = EmitterReport {
+            samples_sent: 100,
+            first_counter: Some(0),
+            last_counter: Some(99),
+            garbage_bursts: 2,
+            garbage_bytes: 30,
+            commands: 5,
+            errors_sent: 1,
+            write_timeouts: 0,
+            stopped: StopReason::Duration,
+        };
+        assert_eq!(
+            report.to_string(),
+            "sent 100 samples (counters Some(0)..Some(99)), 2 garbage bursts (30 bytes), 5 commands answered (1 errors), 0 write timeouts, stopped: Duration"
+        );
     }
 
     #[test]

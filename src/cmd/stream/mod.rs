@@ -10,7 +10,7 @@ use clap::{Args, Subcommand};
 use underfoot_drivers::mvn_stream::Transport;
 use underfoot_drivers::opengo::UdpLayout;
 use underfoot_sim::stream::{
-    EmitterReport, Faults, Impairments, MvnEmitterConfig, OpenGoEmitterConfig, emit_mvn,
+    EmitterReport, Faults, Impairments, MvnEmitterConfig, MvnExtras, OpenGoEmitterConfig, emit_mvn,
     emit_opengo,
 };
 use underfoot_sim::{Activity, Take};
@@ -117,14 +117,10 @@ pub fn run(what: Stream) -> Result<()> {
 }
 
 fn print_report(what: &str, r: &EmitterReport, as_json: bool) -> Result<()> {
-    let i = r.injected;
     if as_json {
         println!("{}", serde_json::to_string(r)?);
     } else {
-        println!(
-            "{what}: {} samples, {} datagrams in {:.2} s; injected: dropped {}, reordered {}, duplicated {}, garbage {}",
-            r.samples, r.datagrams, r.wall_s, i.dropped, i.reordered, i.duplicated, i.garbage
-        );
+        println!("{what}: {r}");
         if r.receiver_closed {
             println!("{what}: the receiver closed the connection");
         }
@@ -147,14 +143,7 @@ fn mvn(a: StreamMvnArgs) -> Result<()> {
     );
     cfg.senders = a.suits;
     cfg.characters_per_sender = a.characters;
-    for e in &a.extras {
-        match e {
-            21 => cfg.extras.linear = true,
-            22 => cfg.extras.angular = true,
-            24 => cfg.extras.centre_of_mass = true,
-            other => anyhow::bail!("--extras {other}: expected 21, 22 or 24"),
-        }
-    }
+    cfg.extras = MvnExtras::from_types(&a.extras)?;
     cfg.fingers = a.fingers;
     cfg.max_payload = a.max_payload;
     cfg.impair = a.take.impairments()?;

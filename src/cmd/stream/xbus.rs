@@ -72,18 +72,6 @@ pub fn stream(args: StreamXbusArgs) -> Result<()> {
     };
     let report = MtiEmitter::new(take, config).run_pty(&mut pty);
     let _ = fs::remove_file(&args.pty);
-    let r = report?;
-    println!(
-        "sent {} samples (counters {:?}..{:?}), {} garbage bursts ({} bytes), {} commands answered ({} errors), {} write timeouts, stopped: {:?}",
-        r.samples_sent,
-        r.first_counter,
-        r.last_counter,
-        r.garbage_bursts,
-        r.garbage_bytes,
-        r.commands,
-        r.errors_sent,
-        r.write_timeouts,
-        r.stopped
-    );
+    println!("{}", report?);
     Ok(())
 }
