@@ -174,3 +174,41 @@ async fn opengo(a: OpenGoArgs) -> Result<()> {
     print_counters(&rx.counters(), &[], a.json);
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// What `each` saw of `items` under `count`, even items counting.
+    fn received(count: Option<u64>, items: Vec<u32>, fail_at: u32) -> (Vec<u32>, Result<()>) {
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .unwrap();
+        let mut items = items.into_iter();
+        let mut seen = Vec::new();
+        let next = async || items.next();
+        let r = rt.block_on(receive_until(count, next, |x| {
+            seen.push(x);
+            anyhow::ensure!(x != fail_at, "item {x}");
+            Ok(x % 2 == 0)
+        }));
+        (seen, r)
+    }
+
+    #[test]
+    fn the_loop_ends_at_count_counted_items_at_the_end_or_at_an_error() {
+        // Odd items do not count: the fourth even one is 8.
+        let (seen, r) = received(Some(4), (1..=20).collect(), 0);
+        assert_eq!(seen, [1, 2, 3, 4, 5, 6, 7, 8]);
+        assert!(r.is_ok());
+        let (seen, r) = received(None, vec![1, 2, 3], 0);
+        assert_eq!(seen, [1, 2, 3]);
+        assert!(r.is_ok());
+        let (seen, _) = received(Some(0), vec![1], 0);
+        assert!(seen.is_empty());
+        let (seen, r) = received(None, (1..=20).collect(), 3);
+        assert_eq!(seen, [1, 2, 3]);
+        assert_eq!(r.unwrap_err().to_string(), "item 3");
+    }
+}
