@@ -20,6 +20,7 @@ pub mod recorder;
 pub mod recover;
 pub mod samples;
 pub mod status;
+pub mod take_summary;
 pub mod view;
 
 pub use config::SessionConfig;

@@ -432,3 +432,96 @@ fn mark_recovered(dir: &Path, name: &str, r: &Recovery, recovered: bool) -> Resu
     })?;
     Ok(())
 }
+
+/// What `underfoot recover` prints of a report on the session folder
+/// `session`: each take skipped and why, each take recovered with what was
+/// kept and resolved and its messages per topic, a line each.
+pub struct RecoverLines<'a> {
+    pub session: &'a Path,
+    pub report: &'a RecoverReport,
+}
+
+impl std::fmt::Display for RecoverLines<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let done = self.report;
+        if done.recovered.is_empty() && done.skipped.is_empty() {
+            writeln!(f, "{}: no interrupted take", self.session.display())?;
+        }
+        for s in &done.skipped {
+            writeln!(f, "take {}: {}", s.take, s.message)?;
+        }
+        for t in &done.recovered {
+            let s = &t.recovery.scan;
+            let original = match &t.recovery.original {
+                Some(o) => format!("; the original is {}", o.display()),
+                None => String::new(),
+            };
+            writeln!(
+                f,
+                "take {}: kept {} messages in {} chunks ({} of {} bytes readable){original}",
+                t.take, s.messages, s.chunks, s.readable_bytes, s.file_bytes,
+            )?;
+            for r in &t.resolved {
+                writeln!(f, "  {r}")?;
+            }
+            for (topic, n) in &t.recovery.per_topic {
+                writeln!(f, "  {topic}: {n}")?;
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod text_tests {
+    use super::*;
+
+    #[test]
+    fn nothing_to_recover_is_said_once() {
+        let report = RecoverReport::default();
+        let lines = RecoverLines {
+            session: Path::new("day1"),
+            report: &report,
+        };
+        assert_eq!(lines.to_string(), "day1: no interrupted take\n");
+    }
+
+    #[test]
+    fn a_recovered_take_says_what_it_kept_and_where_the_original_is() {
+        let report = RecoverReport {
+            recovered: vec![RecoveredTake {
+                take: "walk".into(),
+                recovery: Recovery {
+                    file: "day1/walk.mcap".into(),
+                    original: Some("day1/walk.mcap.interrupted".into()),
+                    scan: ScanSummary {
+                        file_bytes: 5000,
+                        readable_bytes: 4096,
+                        chunks: 3,
+                        messages: 120,
+                        ..ScanSummary::default()
+                    },
+                    per_topic: BTreeMap::from([("suit".to_string(), 100), ("insoles".into(), 20)]),
+                },
+                resolved: vec!["a .recovering copy was removed".into()],
+            }],
+            skipped: vec![SkippedTake {
+                take: "run".into(),
+                reason: SkipReason::Complete,
+                message: "complete, nothing to recover".into(),
+            }],
+        };
+        let lines = RecoverLines {
+            session: Path::new("day1"),
+            report: &report,
+        };
+        assert_eq!(
+            lines.to_string(),
+            "take run: complete, nothing to recover\n\
+             take walk: kept 120 messages in 3 chunks (4096 of 5000 bytes readable); the original is day1/walk.mcap.interrupted\n\
+             \x20 a .recovering copy was removed\n\
+             \x20 insoles: 20\n\
+             \x20 suit: 100\n"
+        );
+    }
+}

@@ -27,8 +27,10 @@ use crate::take::{
 use crate::take_metadata::{self, TakeFooter};
 
 mod out_folder;
+mod summary;
 use out_folder::Target;
 pub use out_folder::{Existing, RawInput};
+pub use summary::FolderChanges;
 
 #[derive(Clone, Debug)]
 pub struct BuildOptions {

@@ -12,6 +12,7 @@
 pub mod cleanup;
 pub mod config;
 pub mod error;
+mod lines;
 pub mod live;
 pub mod report;
 pub mod stages;

@@ -12,6 +12,8 @@ pub enum ModelError {
     },
     #[error(transparent)]
     Dataset(#[from] underfoot_dataset::DatasetError),
+    #[error(transparent)]
+    Sync(#[from] underfoot_sync::SyncError),
     #[error("configuration: {0}")]
     Config(String),
     #[error("{path}: {what}")]

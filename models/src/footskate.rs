@@ -8,6 +8,9 @@
 //! labels are ordered left heel, left toe, right heel, right toe, as
 //! everywhere in underfoot.
 
+use std::fmt;
+use std::path::Path;
+
 use glam::Vec3;
 use underfoot_drivers::body::Segment;
 use underfoot_drivers::motion::quat_wxyz;
@@ -176,6 +179,63 @@ pub fn footskate(points: &[[Vec3; 4]], contacts: &[[bool; 4]], rate_hz: f64) -> 
     }
 }
 
+/// A footskate (m/s) to four decimals, `-` when there is none (no step in
+/// contact).
+pub fn speed_text(m_s: Option<f64>) -> String {
+    m_s.map_or("-".to_string(), |x| format!("{x:.4}"))
+}
+
+/// A motion's footskate as `underfoot footskate` reports it: the file, its
+/// frames at 100 Hz, the measure and the contact points' heights; as text
+/// (a line, then one per location) or [`FootskateSummary::json`].
+pub struct FootskateSummary<'a> {
+    pub input: &'a Path,
+    pub frames: usize,
+    pub footskate: &'a Footskate,
+    pub heights: &'a FootHeights,
+}
+
+impl FootskateSummary<'_> {
+    /// One JSON object; the heights' f32 values as written.
+    pub fn json(&self) -> serde_json::Value {
+        let fs = self.footskate;
+        let per: serde_json::Map<String, serde_json::Value> = LOCATIONS
+            .iter()
+            .zip(fs.per_location_m_s)
+            .map(|(n, v)| (format!("{n}_m_s"), serde_json::json!(v)))
+            .collect();
+        serde_json::json!({
+            "footskate_m_s": fs.overall_m_s,
+            "per_location": per,
+            "steps_in_contact": fs.steps,
+            "frames": self.frames,
+            "heights": crate::written::json(self.heights),
+        })
+    }
+}
+
+impl fmt::Display for FootskateSummary<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let fs = self.footskate;
+        write!(
+            f,
+            "{}: {} frames at 100 Hz; footskate {} m/s (mean horizontal speed of the contact points in contact)",
+            self.input.display(),
+            self.frames,
+            speed_text(fs.overall_m_s)
+        )?;
+        for (l, n) in LOCATIONS.iter().enumerate() {
+            write!(
+                f,
+                "\n  {n:<10} {} m/s over {} steps",
+                speed_text(fs.per_location_m_s[l]),
+                fs.steps[l]
+            )?;
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -247,5 +307,33 @@ mod tests {
         assert_eq!(f.per_location_m_s[2], None);
         // Pooled: 2 steps at 1 m/s and 4 at 0 m/s.
         assert!((f.overall_m_s.unwrap() - 2.0 / 6.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn the_summary_reads_per_location_with_absent_speeds_as_a_dash() {
+        let fs = Footskate {
+            per_location_m_s: [Some(0.0125), None, Some(0.2), Some(0.03)],
+            overall_m_s: Some(0.05),
+            steps: [10, 0, 4, 6],
+        };
+        let heights = FootHeights {
+            heel_m: 0.1,
+            toe_m: 0.019,
+            source: HeightSource::RestPose,
+        };
+        let s = FootskateSummary {
+            input: Path::new("walk.mvnx"),
+            frames: 321,
+            footskate: &fs,
+            heights: &heights,
+        };
+        assert_eq!(
+            s.to_string(),
+            "walk.mvnx: 321 frames at 100 Hz; footskate 0.0500 m/s (mean horizontal speed of the contact points in contact)\n  left_heel  0.0125 m/s over 10 steps\n  left_toe   - m/s over 0 steps\n  right_heel 0.2000 m/s over 4 steps\n  right_toe  0.0300 m/s over 6 steps"
+        );
+        assert_eq!(
+            s.json().to_string(),
+            r#"{"footskate_m_s":0.05,"per_location":{"left_heel_m_s":0.0125,"left_toe_m_s":null,"right_heel_m_s":0.2,"right_toe_m_s":0.03},"steps_in_contact":[10,0,4,6],"frames":321,"heights":{"heel_m":0.1,"toe_m":0.019,"source":"rest-pose"}}"#
+        );
     }
 }

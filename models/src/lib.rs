@@ -28,6 +28,7 @@ pub mod thresholds;
 pub mod torch;
 pub mod train;
 pub mod whiten;
+pub mod written;
 
 pub use backend::Backend;
 pub use error::ModelError;

@@ -8,7 +8,7 @@ mod evaluation;
 #[cfg(feature = "plots")]
 pub mod plots;
 
-use std::fmt::Write as _;
+use std::fmt::{self, Write as _};
 
 pub use evaluation::{
     CheckedEvaluation, EvalNote, EvalRequest, Evaluation, check, evaluate_report,
@@ -260,6 +260,28 @@ pub fn report_markdown(
     md
 }
 
+/// What `underfoot eval` (and the demo) print of an evaluation: the
+/// footskate robustness's size and time when measured, then the F1 table
+/// and the footskate table.
+impl fmt::Display for Evaluation {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if let (Some(r), Some(s)) = (&self.footskate, self.footskate_seconds) {
+            writeln!(
+                f,
+                "footskate: {} blended chunks from {} distinct pairs, {} models, in {s:.1} s",
+                r.chunks,
+                r.distinct_pairs,
+                self.models.len()
+            )?;
+        }
+        f.write_str(&table(&self.models))?;
+        if let Some(r) = &self.footskate {
+            f.write_str(&footskate_table(r))?;
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use std::collections::BTreeMap;
@@ -343,5 +365,40 @@ mod tests {
         assert_eq!(json["dataset"], "/data/ds");
         assert_eq!(json["models"][0]["f1"], 0.9512);
         assert!(json.get("footskate").is_none());
+    }
+
+    #[test]
+    fn an_evaluation_prints_its_footskate_line_and_tables() {
+        let mut e = Evaluation {
+            models: vec![psi()],
+            footskate: None,
+            footskate_seconds: None,
+            dataset: None,
+            notes: Vec::new(),
+            plots: Ok(Vec::new()),
+        };
+        assert_eq!(e.to_string(), table(&[psi()]));
+        let robustness = FootskateRobustness {
+            chunks: 40,
+            distinct_pairs: 12,
+            qualifying_pairs: 30,
+            candidate_chunks: 50,
+            seed: 0,
+            chunk_frames: 80,
+            chunk_step_frames: 40,
+            max_offset_m: 0.5,
+            footskate_m_s: None,
+            models: Vec::new(),
+        };
+        e.footskate = Some(robustness.clone());
+        e.footskate_seconds = Some(2.34);
+        assert_eq!(
+            e.to_string(),
+            format!(
+                "footskate: 40 blended chunks from 12 distinct pairs, 1 models, in 2.3 s\n{}{}",
+                table(&[psi()]),
+                footskate_table(&robustness)
+            )
+        );
     }
 }

@@ -6,11 +6,14 @@ use std::time::Instant;
 use anyhow::{Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use underfoot_acquisition::export::{ExportOptions, TemporaryExport, export_session_for_build};
+use underfoot_acquisition::export::{
+    ExportOptions, SessionExportLines, TemporaryExport, export_session_for_build,
+};
 use underfoot_acquisition::manifest::MANIFEST_FILE;
 use underfoot_dataset::build::{
-    BuildOptions, Built, Existing, Outcome, Tally, Written, build_dataset,
+    BuildOptions, Existing, FolderChanges, Outcome, Tally, build_dataset,
 };
+use underfoot_drivers::opengo::gaps::GapFill;
 
 #[derive(Args)]
 pub struct BuildArgs {
@@ -42,15 +45,15 @@ pub struct BuildArgs {
     pub jobs: usize,
     /// Fill insole gaps by `linear` interpolation with edges replicated
     /// (UnderPressure) or with the `previous` sample (Moticon's library).
-    #[arg(long, value_enum, default_value_t = GapFillArg::Linear)]
-    pub gap_fill: GapFillArg,
+    #[arg(long, value_enum, default_value_t = GapFill::Linear)]
+    pub gap_fill: GapFill,
 }
 
-/// `--gap-fill`'s choices (the drivers' `GapFill`, which knows no command line).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum GapFillArg {
-    Linear,
-    Previous,
+/// A bar over takes (build, the demo's and `sim`'s simulation): the take
+/// at hand in its message.
+pub fn take_bar_style() -> ProgressStyle {
+    ProgressStyle::with_template("{bar:30} {pos}/{len} takes  {msg}  [{elapsed_precise} < {eta}]")
+        .expect("valid template")
 }
 
 /// A session's complete and recovered takes exported to a temporary raw
@@ -60,25 +63,13 @@ fn session_export(path: &Path) -> Result<Option<TemporaryExport>> {
         return Ok(None);
     }
     let temporary = export_session_for_build(path, &ExportOptions::default())?;
-    let session = &temporary.export;
-    for (take, status) in &session.skipped {
-        println!(
-            "session {}: take {take} is {status}, skipped",
-            path.display()
-        );
-    }
-    for s in &session.exported {
-        println!(
-            "session {}: exported {} ({} suit frames, {} insole rows)",
-            path.display(),
-            s.take,
-            s.suit_frames,
-            s.insole_rows
-        );
-        for note in &s.notes {
-            println!("  note: {note}");
+    print!(
+        "{}",
+        SessionExportLines {
+            session: path,
+            export: &temporary.export
         }
-    }
+    );
     Ok(Some(temporary))
 }
 
@@ -88,10 +79,7 @@ pub fn run(args: BuildArgs) -> Result<()> {
     let raw = export.as_ref().map_or(args.raw.as_path(), |e| e.raw_dir());
     let options = BuildOptions {
         jobs: args.jobs,
-        gap_fill: match args.gap_fill {
-            GapFillArg::Linear => underfoot_drivers::opengo::gaps::GapFill::Linear,
-            GapFillArg::Previous => underfoot_drivers::opengo::gaps::GapFill::Previous,
-        },
+        gap_fill: args.gap_fill,
         existing: if args.overwrite {
             Existing::Overwrite
         } else if args.update {
@@ -102,13 +90,7 @@ pub fn run(args: BuildArgs) -> Result<()> {
         session: export.as_ref().map(|e| e.session.clone()),
         ..BuildOptions::default()
     };
-    let bar = ProgressBar::new(0);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{bar:30} {pos}/{len} takes  {msg}  [{elapsed_precise} < {eta}]",
-        )
-        .expect("valid template"),
-    );
+    let bar = ProgressBar::new(0).with_style(take_bar_style());
     let start = Instant::now();
     let result = build_dataset(raw, &args.out, &options, &mut |r, done, total| {
         bar.set_length(total as u64);
@@ -125,48 +107,19 @@ pub fn run(args: BuildArgs) -> Result<()> {
     let done = result?;
     let t = Tally::of(&done.reports);
     println!(
-        "dataset {}: {} takes built, {} unchanged, {} failed; {:.1} min at 100 Hz; {:.1} s",
+        "dataset {}: {t}; {:.1} s",
         args.out.display(),
-        t.built,
-        t.unchanged,
-        t.failed,
-        t.minutes(),
         start.elapsed().as_secs_f64()
     );
-    print_folder(&done, &args.out);
+    print!(
+        "{}",
+        FolderChanges {
+            built: &done,
+            out: &args.out
+        }
+    );
     if t.failed > 0 {
         bail!("{} of {} takes failed", t.failed, done.reports.len());
     }
     Ok(())
-}
-
-/// What the build did to the out folder, and each failed take.
-fn print_folder(done: &Built, out: &Path) {
-    match done.written {
-        Written::New => {}
-        Written::Updated { same_input: true } => {}
-        Written::Updated { same_input: false } => println!(
-            "  updated in place from {} (--update): none of the other raw input's takes kept",
-            done.raw_input
-                .session
-                .as_deref()
-                .unwrap_or(&done.raw_input.path)
-        ),
-        Written::Replaced => println!(
-            "  replaced the dataset that was in {} (--overwrite)",
-            out.display()
-        ),
-    }
-    if !done.removed.is_empty() {
-        println!(
-            "  deleted {} take files the new take list lacks: {}",
-            done.removed.len(),
-            done.removed.join(", ")
-        );
-    }
-    for r in &done.reports {
-        if let Outcome::Failed(e) = &r.outcome {
-            println!("  failed {}/{}: {e}", r.subject, r.take);
-        }
-    }
 }

@@ -5,21 +5,13 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use underfoot_models::Backend;
+use underfoot_models::cleanup::summary::{CleanupSummary, FootskateChange, provenance};
 use underfoot_models::cleanup::{
-    CleanupConfig, CleanupReport, MotionInput, cleanup, psi_network, write_cleaned,
+    CleanupOverrides, CleanupReport, ContactsFrom, MotionInput, cleanup, psi_network, write_cleaned,
 };
 use underfoot_models::model::load_checkpoint;
-
-/// Where the contacts come from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum ContactsFrom {
-    /// Γ of Ψ's vGRFs (the checkpoint's).
-    Psi,
-    /// The input's own `contact_*` labels (a dataset take).
-    Dataset,
-}
 
 #[derive(Args)]
 pub struct CleanupArgs {
@@ -30,33 +22,8 @@ pub struct CleanupArgs {
     /// OUT.mvnx (MVNX 4, 100 Hz, the same segments) or OUT.parquet.
     #[arg(long)]
     pub out: PathBuf,
-    /// Adam iterations N (published: 100).
-    #[arg(long)]
-    pub iterations: Option<usize>,
-    /// Adam's learning rate (published: 1e-2).
-    #[arg(long)]
-    pub learning_rate: Option<f64>,
-    /// ω_q, quaternion norms (published: 1e-3).
-    #[arg(long)]
-    pub quaternion_weight: Option<f64>,
-    /// ω_t, pelvis velocity deviation (published: 1e2).
-    #[arg(long)]
-    pub trajectory_weight: Option<f64>,
-    /// ω_c, contact points to their targets (published: 1e-5).
-    #[arg(long)]
-    pub contact_weight: Option<f64>,
-    /// ω_v, MSLE of Ψ's vGRFs to the input's (published: 5e-5).
-    #[arg(long)]
-    pub vgrf_weight: Option<f64>,
-    /// The IK-only variant: ω_v = 0.
-    #[arg(long)]
-    pub no_vgrf_loss: bool,
-    /// Frames of each contact range's smoothed edges (published: 5).
-    #[arg(long)]
-    pub margin: Option<usize>,
-    /// Skip the published final smoothing pass.
-    #[arg(long)]
-    pub no_smoothing: bool,
+    #[command(flatten)]
+    pub overrides: CleanupOverrides,
     #[arg(long, value_enum, default_value = "psi")]
     pub contacts_from: ContactsFrom,
     /// Contact-point heights from the published regression even where the
@@ -72,25 +39,6 @@ pub struct CleanupArgs {
     pub allow_worse: bool,
     #[arg(long, value_enum, default_value_t = Backend::Flex)]
     pub backend: Backend,
-}
-
-fn config(args: &CleanupArgs) -> CleanupConfig {
-    let d = CleanupConfig::default();
-    CleanupConfig {
-        iterations: args.iterations.unwrap_or(d.iterations),
-        learning_rate: args.learning_rate.unwrap_or(d.learning_rate),
-        quaternion_weight: args.quaternion_weight.unwrap_or(d.quaternion_weight),
-        trajectory_weight: args.trajectory_weight.unwrap_or(d.trajectory_weight),
-        contact_weight: args.contact_weight.unwrap_or(d.contact_weight),
-        vgrf_weight: if args.no_vgrf_loss {
-            0.0
-        } else {
-            args.vgrf_weight.unwrap_or(d.vgrf_weight)
-        },
-        margin: args.margin.unwrap_or(d.margin),
-        smoothing: if args.no_smoothing { None } else { d.smoothing },
-        contact: d.contact,
-    }
 }
 
 pub fn run(args: CleanupArgs) -> Result<()> {
@@ -110,7 +58,7 @@ pub fn run(args: CleanupArgs) -> Result<()> {
             )
         })?),
     };
-    let cfg = config(&args);
+    let cfg = args.overrides.config();
     let out = cleanup(
         &net,
         convention,
@@ -121,18 +69,15 @@ pub fn run(args: CleanupArgs) -> Result<()> {
         &device,
     )?;
     let r = &out.report;
-    let provenance = serde_json::json!({
-        "input": args.input.display().to_string(),
-        "checkpoint": args.checkpoint.display().to_string(),
-        "model": meta.kind.name(),
-        "input_convention": convention.name(),
-        "contacts_from": format!("{:?}", args.contacts_from).to_lowercase(),
-        // f32 settings and heights as written, not widened (crate::written).
-        "config": crate::written::json(&cfg),
-        "report": crate::written::json(r),
-        "frame_rate_hz": 100.0,
-        "underfoot_version": env!("CARGO_PKG_VERSION"),
-    });
+    let provenance = provenance(
+        &args.input,
+        &args.checkpoint,
+        meta.kind,
+        convention,
+        args.contacts_from,
+        &cfg,
+        r,
+    );
     write_cleaned(&args.out, &input, &out, &provenance.to_string())?;
     print_cleanup(&args, out.motion.frames, r)
 }
@@ -140,46 +85,24 @@ pub fn run(args: CleanupArgs) -> Result<()> {
 /// The cleanup's summary line (or JSON object); an error after it when the
 /// output has more footskate than the input, unless `--allow-worse`.
 fn print_cleanup(args: &CleanupArgs, frames: usize, r: &CleanupReport) -> Result<()> {
-    let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.4}"));
+    let summary = CleanupSummary {
+        input: &args.input,
+        out: &args.out,
+        frames,
+        report: r,
+    };
     if args.json {
-        let summary = serde_json::json!({
-            "footskate_before_m_s": r.footskate_before_m_s,
-            "footskate_after_m_s": r.footskate_after_m_s,
-            "worse": r.worse,
-            "vgrf_msle": r.vgrf_msle,
-            "max_joint_displacement_m": r.max_joint_displacement_m,
-            "contact_frames": r.contact_frames,
-            "iterations": r.iterations,
-            "seconds": r.seconds,
-        });
-        println!("{summary}");
+        println!("{}", summary.json());
     } else {
-        println!(
-            "{}: {frames} frames, {} in contact; footskate {} -> {} m/s{}; vGRF MSLE {:.2e}; largest joint displacement {:.1} mm; {} iterations in {:.1} s -> {}",
-            args.input.display(),
-            r.contact_frames,
-            f(r.footskate_before_m_s),
-            f(r.footskate_after_m_s),
-            if r.worse {
-                " (worse: more footskate than the input)"
-            } else {
-                ""
-            },
-            r.vgrf_msle,
-            1000.0 * r.max_joint_displacement_m,
-            r.iterations,
-            r.seconds,
-            args.out.display()
-        );
+        println!("{summary}");
     }
     // The output stays written (its metadata's report says `worse`) so that
     // it can be looked at; the exit status is what a script sees.
     if r.worse && !args.allow_worse {
         bail!(
-            "the cleanup left {} with more footskate than it had ({} -> {} m/s); {} was written anyway; --allow-worse accepts it",
+            "the cleanup left {} with more footskate than it had ({}); {} was written anyway; --allow-worse accepts it",
             args.input.display(),
-            f(r.footskate_before_m_s),
-            f(r.footskate_after_m_s),
+            FootskateChange(r),
             args.out.display()
         );
     }

@@ -8,6 +8,7 @@ use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
 use underfoot_demo::{DemoConfig, Progress, Stage};
 use underfoot_models::model::ModelKind;
+use underfoot_models::train::TrainedLine;
 
 pub fn run(out: Option<PathBuf>, config: Option<PathBuf>) -> Result<()> {
     let cfg = match &config {
@@ -62,12 +63,7 @@ impl Printer {
 
 impl Progress for Printer {
     fn simulating(&mut self, p: &underfoot_sim::session::Progress) {
-        let bar = self.bar(|| {
-            ProgressStyle::with_template(
-                "{bar:30} {pos}/{len} takes  {msg}  [{elapsed_precise} < {eta}]",
-            )
-            .expect("valid template")
-        });
+        let bar = self.bar(crate::build::take_bar_style);
         bar.set_length(p.takes_total as u64);
         bar.set_position(p.takes_done as u64);
         bar.set_message(format!(
@@ -96,21 +92,9 @@ impl Progress for Printer {
 
 fn print_stage(stage: &Stage<'_>) {
     match stage {
-        Stage::Simulated(s) => println!(
-            "  simulated {} subjects x {} activities: {:.1} min recorded in {:.1} s",
-            s.subjects,
-            s.activities,
-            s.recorded_s / 60.0,
-            s.seconds
-        ),
+        Stage::Simulated(s) => println!("{s}"),
         Stage::Recorded(r) => print_live(r),
-        Stage::Built(b) => println!(
-            "  dataset   {}: {} takes, {:.1} min at 100 Hz, built in {:.1} s",
-            b.dataset.display(),
-            b.reports.len(),
-            b.frames as f64 / 6000.0,
-            b.seconds
-        ),
+        Stage::Built(b) => println!("{b}"),
         Stage::Stats(s) => print!("{}", crate::stats::minutes_table(s)),
         Stage::Split(s) => println!(
             "  split     train {} ({} validation windows), test {}",
@@ -118,14 +102,20 @@ fn print_stage(stage: &Stage<'_>) {
             s.validation.len(),
             s.test_subjects.join(",")
         ),
-        Stage::Trained(t) => print_trained(t),
+        Stage::Trained(t) => println!(
+            "{}",
+            TrainedLine {
+                summary: &t.summary,
+                backend: t.backend
+            }
+        ),
         Stage::Checked(notes) => {
             for note in notes.iter() {
                 eprintln!("note: {note}");
             }
         }
-        Stage::Evaluated(e) => print_evaluation(e),
-        Stage::Cleaned(c) => print_cleanup(c),
+        Stage::Evaluated(e) => print!("{e}"),
+        Stage::Cleaned(c) => println!("{c}"),
     }
 }
 
@@ -140,43 +130,5 @@ fn print_live(r: &underfoot_demo::Recorded) {
         live.skipped_by_app,
         live.jumps_confirmed,
         r.seconds
-    );
-}
-
-/// As `underfoot train` says it.
-fn print_trained(t: &underfoot_demo::Trained) {
-    println!(
-        "{}",
-        crate::train::trained_line(t.kind, t.backend, &t.summary)
-    );
-}
-
-/// As `underfoot eval` says it.
-fn print_evaluation(e: &underfoot_models::report::Evaluation) {
-    if let (Some(f), Some(s)) = (&e.footskate, e.footskate_seconds) {
-        println!(
-            "footskate: {} blended chunks from {} distinct pairs, {} models, in {s:.1} s",
-            f.chunks,
-            f.distinct_pairs,
-            e.models.len()
-        );
-    }
-    print!("{}", underfoot_models::report::table(&e.models));
-    if let Some(f) = &e.footskate {
-        print!("{}", underfoot_models::report::footskate_table(f));
-    }
-}
-
-fn print_cleanup(c: &underfoot_demo::Cleaned) {
-    let d = &c.cleanup;
-    println!(
-        "  cleanup   {}/{}: footskate {:.3} -> {:.3} m/s (wobbled), {:.3} -> {:.3} m/s (as recorded), in {:.1} s",
-        d.subject,
-        d.take,
-        d.wobbled.footskate_before_m_s.unwrap_or(f64::NAN),
-        d.wobbled.footskate_after_m_s.unwrap_or(f64::NAN),
-        d.as_recorded.footskate_before_m_s.unwrap_or(f64::NAN),
-        d.as_recorded.footskate_after_m_s.unwrap_or(f64::NAN),
-        c.seconds
     );
 }

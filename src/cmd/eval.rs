@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::Args;
 use underfoot_dataset::Split;
-use underfoot_models::report::{EvalNote, EvalRequest, Evaluation, check, footskate_table, table};
+use underfoot_models::report::{EvalNote, EvalRequest, Evaluation, check};
 use underfoot_models::robustness::FootskateConfig;
 use underfoot_models::{Backend, ModelError};
 
@@ -78,16 +78,7 @@ fn evaluate_all(
             n => eprintln!("note: {n}"),
         }
     }
-    let evaluation = checked.write_into(out)?;
-    if let (Some(f), Some(s)) = (&evaluation.footskate, evaluation.footskate_seconds) {
-        println!(
-            "footskate: {} blended chunks from {} distinct pairs, {} models, in {s:.1} s",
-            f.chunks,
-            f.distinct_pairs,
-            evaluation.models.len()
-        );
-    }
-    Ok(evaluation)
+    Ok(checked.write_into(out)?)
 }
 
 pub fn run(args: EvalArgs) -> Result<()> {
@@ -118,10 +109,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
         footskate,
         args.allow_leak,
     )?;
-    print!("{}", table(&evaluation.models));
-    if let Some(f) = &evaluation.footskate {
-        print!("{}", footskate_table(f));
-    }
+    print!("{evaluation}");
     println!("wrote {}", args.out.join("report.md").display());
     Ok(())
 }

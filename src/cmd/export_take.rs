@@ -46,22 +46,6 @@ pub fn run(args: ExportTakeArgs) -> Result<()> {
         println!("{}", serde_json::to_string(&s)?);
         return Ok(());
     }
-    println!(
-        "{} ({}): {} suit frames at {:.0} Hz ({} missing), {} insole rows ({} and {} missing)",
-        s.take,
-        s.subject,
-        s.suit_frames,
-        s.suit_rate_hz,
-        s.suit_frames_missing,
-        s.insole_rows,
-        s.insole_rows_missing[0],
-        s.insole_rows_missing[1]
-    );
-    for p in [&s.mvnx, &s.opengo, &s.subjects_csv] {
-        println!("  {}", p.display());
-    }
-    for n in &s.notes {
-        println!("  note: {n}");
-    }
+    print!("{s}");
     Ok(())
 }

@@ -7,11 +7,9 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use underfoot_models::Backend;
-use underfoot_models::cleanup::MotionInput;
-use underfoot_models::footskate::{LOCATIONS, contact_points, footskate};
+use underfoot_models::cleanup::{ContactsFrom, MotionInput};
+use underfoot_models::footskate::{FootskateSummary, contact_points, footskate};
 use underfoot_models::model::load_checkpoint;
-
-use crate::cmd::cleanup::ContactsFrom;
 
 #[derive(Args)]
 pub struct FootskateArgs {
@@ -63,41 +61,16 @@ pub fn run(args: FootskateArgs) -> Result<()> {
         &input.heights,
     );
     let fs = footskate(&points, &contacts, 100.0);
+    let summary = FootskateSummary {
+        input: &args.input,
+        frames,
+        footskate: &fs,
+        heights: &input.heights,
+    };
     if args.json {
-        let per: serde_json::Map<String, serde_json::Value> = LOCATIONS
-            .iter()
-            .enumerate()
-            .map(|(l, n)| {
-                (
-                    format!("{n}_m_s"),
-                    serde_json::json!(fs.per_location_m_s[l]),
-                )
-            })
-            .collect();
-        println!(
-            "{}",
-            serde_json::json!({
-                "footskate_m_s": fs.overall_m_s,
-                "per_location": per,
-                "steps_in_contact": fs.steps,
-                "frames": frames,
-                "heights": crate::written::json(&input.heights),
-            })
-        );
+        println!("{}", summary.json());
     } else {
-        let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.4}"));
-        println!(
-            "{}: {frames} frames at 100 Hz; footskate {} m/s (mean horizontal speed of the contact points in contact)",
-            args.input.display(),
-            f(fs.overall_m_s)
-        );
-        for (l, n) in LOCATIONS.iter().enumerate() {
-            println!(
-                "  {n:<10} {} m/s over {} steps",
-                f(fs.per_location_m_s[l]),
-                fs.steps[l]
-            );
-        }
+        println!("{summary}");
     }
     Ok(())
 }

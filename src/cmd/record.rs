@@ -1,6 +1,5 @@
 //! `underfoot record`: one take from a session config, and what `session`
-//! shares with it (the recorder opened from its config, the console, the
-//! take's JSON summary).
+//! shares with it (the recorder opened from its config, the console).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -8,10 +7,10 @@ use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use serde_json::json;
 use underfoot_acquisition::SessionConfig;
 use underfoot_acquisition::operator::{Command, Console, LogConsole, StopMode, run_take};
 use underfoot_acquisition::recorder::{Recorder, StopReason, TakeOutcome};
+use underfoot_acquisition::take_summary::TakeSummary;
 use underfoot_acquisition::view::{TerminalView, ViewMode};
 
 #[derive(Args)]
@@ -42,54 +41,19 @@ pub fn open(config: &Path) -> Result<Recorder> {
     Ok(Recorder::open(cfg, text)?)
 }
 
-pub fn summary_json(o: &TakeOutcome, reason: StopReason, dir: &Path) -> serde_json::Value {
-    json!({
-        "take": o.entry.name,
-        "file": o.file,
-        "session": dir,
-        "status": o.entry.status,
-        "stop": reason.as_str(),
-        "start_utc": o.entry.start_utc,
-        "stop_utc": o.entry.stop_utc,
-        "bytes": o.bytes,
-        "flushes": o.flushes,
-        "latency_p50_ms": o.latency.quantile(0.5),
-        "latency_p99_ms": o.latency.quantile(0.99),
-        "devices": o.entry.devices,
-        "jumps": o.entry.jumps,
-        "notes": o.entry.notes,
-        "error": o.error.as_ref().map(|e| e.to_string()),
-    })
-}
-
 /// The take's summary on standard output. A closed output (its reader gone)
 /// is no error of the take's, which is finished and on disk: the summary is
 /// then lost, not the exit status.
-fn print_summary(o: &TakeOutcome, reason: StopReason, dir: &Path, as_json: bool) {
+fn print_summary(outcome: &TakeOutcome, reason: StopReason, session: &Path, as_json: bool) {
+    let summary = TakeSummary {
+        outcome,
+        reason,
+        session,
+    };
     let text = if as_json {
-        summary_json(o, reason, dir).to_string()
+        summary.json().to_string()
     } else {
-        let mut t = format!(
-            "take {} ({}, stopped by {reason}): {} bytes in {} flushes; receive-to-disk p99 {:.1} ms",
-            o.entry.name,
-            o.entry.status,
-            o.bytes,
-            o.flushes,
-            o.latency.quantile(0.99).unwrap_or(f64::NAN)
-        );
-        for d in &o.entry.devices {
-            t.push_str(&format!(
-                "\n  {:<12} {:<7} received {:>8} lost {:>5} malformed {:>4} gaps {}",
-                d.name,
-                d.kind,
-                d.received,
-                d.lost,
-                d.malformed,
-                d.gaps.len()
-            ));
-        }
-        t.push_str(&format!("\n  sync jumps seen: {}", o.entry.jumps.len()));
-        t
+        summary.to_string()
     };
     let _ = writeln!(std::io::stdout(), "{text}");
 }

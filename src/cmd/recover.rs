@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use underfoot_acquisition::recover::recover_session;
+use underfoot_acquisition::recover::{RecoverLines, recover_session};
 
 #[derive(Args)]
 pub struct RecoverArgs {
@@ -23,28 +23,12 @@ pub fn run(args: RecoverArgs) -> Result<()> {
         println!("{}", serde_json::to_string(&done)?);
         return Ok(());
     }
-    if done.recovered.is_empty() && done.skipped.is_empty() {
-        println!("{}: no interrupted take", args.session.display());
-    }
-    for s in &done.skipped {
-        println!("take {}: {}", s.take, s.message);
-    }
-    for t in &done.recovered {
-        let s = &t.recovery.scan;
-        let original = match &t.recovery.original {
-            Some(o) => format!("; the original is {}", o.display()),
-            None => String::new(),
-        };
-        println!(
-            "take {}: kept {} messages in {} chunks ({} of {} bytes readable){original}",
-            t.take, s.messages, s.chunks, s.readable_bytes, s.file_bytes,
-        );
-        for r in &t.resolved {
-            println!("  {r}");
+    print!(
+        "{}",
+        RecoverLines {
+            session: &args.session,
+            report: &done
         }
-        for (topic, n) in &t.recovery.per_topic {
-            println!("  {topic}: {n}");
-        }
-    }
+    );
     Ok(())
 }

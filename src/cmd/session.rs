@@ -8,9 +8,10 @@ use std::time::Duration;
 use anyhow::Result;
 use clap::Args;
 use underfoot_acquisition::operator::{Command, StopMode, TakeRun, run_session};
+use underfoot_acquisition::take_summary::TakeSummary;
 use underfoot_acquisition::view::ViewMode;
 
-use crate::cmd::record::{console, open, summary_json};
+use crate::cmd::record::{console, open};
 
 #[derive(Args)]
 pub struct SessionArgs {
@@ -60,7 +61,12 @@ pub fn run(args: SessionArgs) -> Result<()> {
     let mut print = |run: &TakeRun| -> std::io::Result<()> {
         // The log form's standard output carries one JSON summary per take.
         if plain && let Ok((outcome, reason)) = &run.result {
-            let line = summary_json(outcome, *reason, &dir).to_string();
+            let summary = TakeSummary {
+                outcome,
+                reason: *reason,
+                session: &dir,
+            };
+            let line = summary.json().to_string();
             let mut out = std::io::stdout().lock();
             writeln!(out, "{line}")?;
             out.flush()?;

@@ -1,13 +1,13 @@
 //! `underfoot sync`: align one take's MVNX and OpenGo text export.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use underfoot_drivers::underpressure::{read_sync, write_sync};
 use underfoot_sync::{
-    InsoleTrack, MotionTrack, SyncOptions, SyncReport, SyncResult, check_quality, spans_of,
-    sync_take, sync_with_spans, write_aligned,
+    InsoleTrack, MotionTrack, SyncOptions, SyncResult, check_quality, spans_of, sync_take,
+    sync_with_spans, write_aligned,
 };
 
 #[derive(Args)]
@@ -43,13 +43,8 @@ pub struct SyncArgs {
     pub min_quality: f64,
 }
 
-/// Reads a take's two files into the sync's inputs.
-pub fn load(mvnx: &Path, text: &Path) -> Result<(MotionTrack, [InsoleTrack; 2])> {
-    Ok(underfoot_sync::open_take(mvnx, text)?)
-}
-
-pub fn align(args: &SyncArgs) -> Result<(SyncResult, MotionTrack, [InsoleTrack; 2])> {
-    let (motion, insoles) = load(&args.mvnx, &args.text)?;
+fn align(args: &SyncArgs) -> Result<(SyncResult, MotionTrack, [InsoleTrack; 2])> {
+    let (motion, insoles) = underfoot_sync::open_take(&args.mvnx, &args.text)?;
     let take = args
         .mvnx
         .file_stem()
@@ -84,7 +79,11 @@ pub fn run(args: SyncArgs) -> Result<()> {
     if let Some(path) = &args.plot {
         underfoot_sync::plot::plot_jumps(path, r, &motion, [&insoles[0], &insoles[1]])?;
     }
-    print_report(r, args.json)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(r)?);
+    } else {
+        print!("{r}");
+    }
     check_quality(r, args.min_quality)?;
     if let Some(path) = &args.write_sync_csv {
         write_sync(path, &spans_of(r, &motion, [&insoles[0], &insoles[1]]))
@@ -92,66 +91,6 @@ pub fn run(args: SyncArgs) -> Result<()> {
     }
     if let Some(path) = &args.out {
         write_aligned(path, &result.take).with_context(|| format!("writing {}", path.display()))?;
-    }
-    Ok(())
-}
-
-fn print_report(r: &SyncReport, json: bool) -> Result<()> {
-    if json {
-        println!("{}", serde_json::to_string_pretty(r)?);
-        return Ok(());
-    }
-    println!(
-        "take {} aligned by {} (quality {:.2}, {}{})",
-        r.take,
-        r.method,
-        r.quality,
-        if r.good { "good" } else { "check it" },
-        r.suit_acceleration
-            .map(|s| format!("; suit force from {s}"))
-            .unwrap_or_default()
-    );
-    for (name, fit) in [
-        ("left insole", &r.left_insole),
-        ("right insole", &r.right_insole),
-    ] {
-        println!(
-            "  {name:12}  t_suit = t_insole * (1 {:+.2e}) {:+.4} s   ({:+.1} ppm; from {}: {} jumps, {} windows{}{})",
-            fit.model.drift_ppm * 1e-6,
-            fit.model.offset_s,
-            fit.model.drift_ppm,
-            fit.source,
-            fit.jumps_used,
-            fit.windows_used,
-            fit.expected_error_ms
-                .map(|e| format!(
-                    "; expected error {e:.2} ms, residual {:.2} ms",
-                    fit.residual_ms
-                ))
-                .unwrap_or_default(),
-            fit.imu_lag_ms
-                .map(|l| format!("; IMU {l:+.1} ms behind the pressures"))
-                .unwrap_or_default()
-        );
-    }
-    for j in &r.jumps.suit {
-        println!(
-            "  jump (suit)   takeoff {:.3} s, landing {:.3} s, quality {:.2}",
-            j.takeoff_s, j.landing_s, j.quality
-        );
-    }
-    println!(
-        "  activity      {:.2}-{:.2} s on the suit clock: {} frames at 100 Hz",
-        r.activity.start_s, r.activity.stop_s, r.frames
-    );
-    for m in &r.missing {
-        println!(
-            "  missing       {} insole {:.2}-{:.2} s ({} frames)",
-            m.side, m.start_s, m.stop_s, m.frames
-        );
-    }
-    for n in &r.notes {
-        println!("  note          {n}");
     }
     Ok(())
 }

@@ -8,7 +8,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use underfoot_dataset::Split;
 use underfoot_models::Backend;
 use underfoot_models::model::ModelKind;
-use underfoot_models::train::{Progress, TrainConfig, TrainSummary, train};
+use underfoot_models::train::{Progress, TrainConfig, TrainSummary, TrainedLine, train};
 
 #[derive(Args)]
 pub struct TrainArgs {
@@ -68,7 +68,14 @@ pub fn train_with_bar(
     )
     .with_context(|| format!("training {} into {}", kind.name(), out.display()))?;
     bar.finish_and_clear();
-    println!("{}", trained_line(kind, cfg.backend, &summary));
+    let backend = cfg.backend;
+    println!(
+        "{}",
+        TrainedLine {
+            summary: &summary,
+            backend
+        }
+    );
     Ok(summary)
 }
 
@@ -83,29 +90,7 @@ pub fn step_bar_style() -> ProgressStyle {
 pub fn show_step(bar: &ProgressBar, p: &Progress) {
     bar.set_length(p.total_steps as u64);
     bar.set_position(p.step as u64);
-    bar.set_message(format!(
-        "loss {:.4}  F1 {}  best {}",
-        p.loss,
-        p.validation_f1.map_or("-".into(), |f| format!("{f:.3}")),
-        p.best_f1.map_or("-".into(), |f| format!("{f:.3}")),
-    ));
-}
-
-/// What a finished training says (`train`, and the demo for each model).
-pub fn trained_line(kind: ModelKind, backend: Backend, s: &TrainSummary) -> String {
-    format!(
-        "{}: {} steps ({} epochs) in {:.0} s on {}; best validation F1 {:.3} at step {}; {} training and {} validation windows; {}",
-        kind.name(),
-        s.steps,
-        s.epochs,
-        s.seconds,
-        backend.name(),
-        s.best_f1,
-        s.best_step,
-        s.training_windows,
-        s.validation_windows,
-        s.best.display()
-    )
+    bar.set_message(p.to_string());
 }
 
 pub fn run(args: TrainArgs) -> Result<()> {

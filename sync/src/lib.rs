@@ -37,6 +37,7 @@ pub mod motion;
 mod pairing;
 #[cfg(feature = "plots")]
 pub mod plot;
+mod report;
 pub mod resample;
 pub mod signal;
 #[cfg(test)]

@@ -329,23 +329,60 @@ pub fn read_take(
     Ok((motion, InsoleTrack::pair(text_name, &export)?))
 }
 
+/// A file opened for reading, an error naming it if it cannot be.
+fn open(p: &std::path::Path) -> Result<std::io::BufReader<std::fs::File>, SyncError> {
+    std::fs::File::open(p)
+        .map(|f| std::io::BufReader::with_capacity(1 << 16, f))
+        .map_err(|e| SyncError::Input {
+            file: p.display().to_string(),
+            what: e.to_string(),
+        })
+}
+
+impl MotionTrack {
+    /// A suit's motion from its MVNX file.
+    pub fn open(mvnx: &std::path::Path) -> Result<MotionTrack, SyncError> {
+        MotionTrack::read(open(mvnx)?, &mvnx.display().to_string())
+    }
+}
+
 /// A take's suit and insoles from its two files.
 pub fn open_take(
     mvnx: &std::path::Path,
     text: &std::path::Path,
 ) -> Result<(MotionTrack, [InsoleTrack; 2]), SyncError> {
-    let open = |p: &std::path::Path| {
-        std::fs::File::open(p)
-            .map(|f| std::io::BufReader::with_capacity(1 << 16, f))
-            .map_err(|e| SyncError::Input {
-                file: p.display().to_string(),
-                what: e.to_string(),
-            })
-    };
     read_take(
         open(mvnx)?,
         &mvnx.display().to_string(),
         open(text)?,
         &text.display().to_string(),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use underfoot_sim::Activity;
+
+    use super::MotionTrack;
+    use crate::simulated::simulated;
+
+    #[test]
+    fn a_motion_opens_from_its_file_and_a_missing_file_is_named() {
+        let (take, motion, _) = simulated(Activity::Walk, 5.0, 1);
+        let (mvnx, _) = take.file_bytes().expect("the take renders");
+        let path =
+            std::env::temp_dir().join(format!("underfoot-sync-open-{}.mvnx", std::process::id()));
+        std::fs::write(&path, &mvnx).expect("a temporary file");
+        let opened = MotionTrack::open(&path);
+        std::fs::remove_file(&path).expect("removed");
+        let opened = opened.expect("the file reads");
+        assert!(opened.len() > 100);
+        assert_eq!(opened.len(), motion.len());
+        assert_eq!(opened.positions_m, motion.positions_m);
+        let e = MotionTrack::open(&path).expect_err("the file is gone");
+        assert!(
+            e.to_string().starts_with(&format!("{}: ", path.display())),
+            "{e}"
+        );
+    }
 }

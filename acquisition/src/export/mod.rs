@@ -38,8 +38,10 @@ use crate::rawlog::{TAKE_METADATA, scan};
 mod insoles;
 mod session;
 mod suit;
+mod text;
 
 pub use session::{SessionExport, TemporaryExport, export_session, export_session_for_build};
+pub use text::SessionExportLines;
 
 use insoles::*;
 use suit::*;

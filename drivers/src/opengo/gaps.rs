@@ -18,6 +18,23 @@ pub enum GapFill {
     Previous,
 }
 
+/// `--gap-fill`'s choices by name. Written out rather than derived: a
+/// derived `ValueEnum` would add the variants' docs to the option's help,
+/// which already says what each does.
+#[cfg(feature = "clap")]
+impl clap::ValueEnum for GapFill {
+    fn value_variants<'a>() -> &'a [Self] {
+        &[GapFill::Linear, GapFill::Previous]
+    }
+
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        Some(clap::builder::PossibleValue::new(match self {
+            GapFill::Linear => "linear",
+            GapFill::Previous => "previous",
+        }))
+    }
+}
+
 /// Fills one channel's gaps on the time axis `time_s`; returns the filled values
 /// and the mask of rows that were filled. A channel with no present value stays
 /// all NaN and all unfilled.
@@ -70,6 +87,29 @@ pub fn fill_values(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[cfg(feature = "clap")]
+    #[test]
+    fn the_command_line_names_each_fill_and_nothing_else() {
+        use clap::ValueEnum;
+        assert_eq!(GapFill::from_str("linear", false), Ok(GapFill::Linear));
+        assert_eq!(GapFill::from_str("previous", false), Ok(GapFill::Previous));
+        assert!(GapFill::from_str("nearest", false).is_err());
+        let names: Vec<String> = GapFill::value_variants()
+            .iter()
+            .filter_map(|g| g.to_possible_value())
+            .map(|v| v.get_name().to_string())
+            .collect();
+        assert_eq!(names, ["linear", "previous"]);
+        // No help per value: the option's own help says what each does.
+        assert!(
+            GapFill::Linear
+                .to_possible_value()
+                .unwrap()
+                .get_help()
+                .is_none()
+        );
+    }
 
     #[test]
     fn linear_interpolates_in_time_and_replicates_edges() {

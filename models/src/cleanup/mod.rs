@@ -14,10 +14,12 @@
 
 pub mod adam;
 pub mod files;
+pub mod options;
 pub mod psi;
 pub mod ranges;
 pub mod rig;
 pub mod smooth;
+pub mod summary;
 
 use std::time::Instant;
 
@@ -36,6 +38,7 @@ use crate::model::{ModelKind, Network, Trained, vgrf_contacts};
 use crate::network::{ConvNet, InputConvention, values};
 use adam::Adam;
 pub use files::{MotionInput, write_cleaned};
+pub use options::{CleanupOverrides, ContactsFrom};
 use psi::psi_vgrf;
 use ranges::{ContactTargets, contact_ranges, contact_targets};
 use rig::{RIG_JOINTS, Rig};

@@ -14,6 +14,7 @@ mod init;
 mod run;
 #[cfg(test)]
 mod tests;
+mod text;
 mod trainer;
 mod windows;
 
@@ -21,6 +22,7 @@ use std::path::Path;
 
 pub use config::TrainConfig;
 pub use run::{Progress, RunPaths, TrainSummary, validation_f1};
+pub use text::TrainedLine;
 
 use crate::data::Data;
 use crate::error::ModelError;

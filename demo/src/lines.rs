@@ -1,0 +1,145 @@
+//! The stages' lines, as `underfoot demo` prints them when each completes:
+//! the simulated cohort, the dataset built and the cleaned take.
+
+use std::fmt;
+
+use crate::stages::{Built, Cleaned, Simulated};
+
+/// Subjects, activities, minutes recorded and the wall-clock seconds.
+impl fmt::Display for Simulated {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "  simulated {} subjects x {} activities: {:.1} min recorded in {:.1} s",
+            self.subjects,
+            self.activities,
+            self.recorded_s / 60.0,
+            self.seconds
+        )
+    }
+}
+
+/// The dataset's folder, takes and minutes at 100 Hz, and the seconds.
+impl fmt::Display for Built {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "  dataset   {}: {} takes, {:.1} min at 100 Hz, built in {:.1} s",
+            self.dataset.display(),
+            self.reports.len(),
+            self.frames as f64 / 6000.0,
+            self.seconds
+        )
+    }
+}
+
+/// The take's footskate before and after, wobbled and as recorded (m/s;
+/// NaN where nothing was in contact).
+impl fmt::Display for Cleaned {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let d = &self.cleanup;
+        write!(
+            f,
+            "  cleanup   {}/{}: footskate {:.3} -> {:.3} m/s (wobbled), {:.3} -> {:.3} m/s (as recorded), in {:.1} s",
+            d.subject,
+            d.take,
+            d.wobbled.footskate_before_m_s.unwrap_or(f64::NAN),
+            d.wobbled.footskate_after_m_s.unwrap_or(f64::NAN),
+            d.as_recorded.footskate_before_m_s.unwrap_or(f64::NAN),
+            d.as_recorded.footskate_after_m_s.unwrap_or(f64::NAN),
+            self.seconds
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use underfoot_dataset::build::{Outcome, TakeReport};
+    use underfoot_models::cleanup::{CleanupReport, LossTerms};
+    use underfoot_models::footskate::{FootHeights, Footskate, HeightSource};
+    use underfoot_sim::session::SessionSummary;
+
+    use super::*;
+    use crate::cleanup::DemoCleanup;
+
+    #[test]
+    fn the_simulation_and_the_build_say_their_size_and_time() {
+        let s = Simulated {
+            raw: "demo-out/raw".into(),
+            subjects: 4,
+            activities: 7,
+            summary: SessionSummary::default(),
+            recorded_s: 1530.0,
+            seconds: 12.34,
+        };
+        assert_eq!(
+            s.to_string(),
+            "  simulated 4 subjects x 7 activities: 25.5 min recorded in 12.3 s"
+        );
+        let take = |t: &str| TakeReport {
+            subject: "S1".into(),
+            take: t.into(),
+            path: String::new(),
+            outcome: Outcome::Built { frames: 6000 },
+            warnings: Vec::new(),
+        };
+        let b = Built {
+            dataset: "demo-out/dataset".into(),
+            reports: vec![take("walk"), take("run")],
+            frames: 12_600,
+            seconds: 3.04,
+        };
+        assert_eq!(
+            b.to_string(),
+            "  dataset   demo-out/dataset: 2 takes, 2.1 min at 100 Hz, built in 3.0 s"
+        );
+    }
+
+    fn report(before: Option<f64>, after: Option<f64>) -> CleanupReport {
+        let fs = |m_s| Footskate {
+            per_location_m_s: [m_s; 4],
+            overall_m_s: m_s,
+            steps: [1; 4],
+        };
+        CleanupReport {
+            footskate_before_m_s: before,
+            footskate_after_m_s: after,
+            footskate_before: fs(before),
+            footskate_after: fs(after),
+            worse: false,
+            vgrf_msle: 0.0,
+            max_joint_displacement_m: 0.0,
+            mean_joint_displacement_m: 0.0,
+            contact_frames: 0,
+            contact_ranges: 0,
+            iterations: 1,
+            seconds: 0.0,
+            heights: FootHeights {
+                heel_m: 0.1,
+                toe_m: 0.02,
+                source: HeightSource::Regression,
+            },
+            loss_first: LossTerms::default(),
+            loss_last: LossTerms::default(),
+        }
+    }
+
+    #[test]
+    fn the_cleanup_says_both_motions_before_and_after() {
+        let c = Cleaned {
+            cleanup: DemoCleanup {
+                subject: "S3".into(),
+                take: "walk_1".into(),
+                frames: 500,
+                as_recorded: report(Some(0.0123), None),
+                wobbled: report(Some(0.2), Some(0.05)),
+                wobbled_ik_only: report(None, None),
+            },
+            seconds: 9.87,
+        };
+        assert_eq!(
+            c.to_string(),
+            "  cleanup   S3/walk_1: footskate 0.200 -> 0.050 m/s (wobbled), 0.012 -> NaN m/s (as recorded), in 9.9 s"
+        );
+    }
+}
