@@ -29,12 +29,8 @@ pub fn run(options: &Options, out: &mut dyn Write) -> Result<(), BenchError> {
     let raw = tempfile::tempdir()?;
     let dataset = tempfile::tempdir()?;
     let summary = simulate_one_subject(minutes, 3, raw.path(), 0)?;
-    let bytes: u64 = summary
-        .takes
-        .iter()
-        .map(|t| t.mvnx_bytes + t.text_bytes)
-        .sum();
-    let recorded: f64 = summary.takes.iter().map(|t| t.seconds).sum::<f64>() / 60.0;
+    let bytes = summary.mvnx_bytes() + summary.text_bytes();
+    let recorded = summary.recorded_s() / 60.0;
     let options = BuildOptions {
         jobs,
         ..Default::default()

@@ -42,9 +42,9 @@ pub fn run(options: &Options, out: &mut dyn Write) -> Result<(), BenchError> {
     let start = Instant::now();
     let summary = simulate_one_subject(minutes, 1, dir, jobs)?;
     let wall = start.elapsed().as_secs_f64();
-    let recorded: f64 = summary.takes.iter().map(|t| t.seconds).sum::<f64>() / 60.0;
-    let mvnx: f64 = summary.takes.iter().map(|t| t.mvnx_bytes as f64).sum();
-    let text: f64 = summary.takes.iter().map(|t| t.text_bytes as f64).sum();
+    let recorded = summary.recorded_s() / 60.0;
+    let mvnx = summary.mvnx_bytes() as f64;
+    let text = summary.text_bytes() as f64;
     writeln!(
         out,
         "sim   {:.1} min recorded ({} takes, {} threads) in {wall:.1} s: {:.0}x real time; one subject-hour in {:.1} s",

@@ -123,6 +123,23 @@ pub struct SessionSummary {
     pub takes: Vec<TakeSummary>,
 }
 
+impl SessionSummary {
+    /// Seconds recorded over every take (jumps and quiet standing included).
+    pub fn recorded_s(&self) -> f64 {
+        self.takes.iter().map(|t| t.seconds).sum()
+    }
+
+    /// Bytes of every take's MVNX file.
+    pub fn mvnx_bytes(&self) -> u64 {
+        self.takes.iter().map(|t| t.mvnx_bytes).sum()
+    }
+
+    /// Bytes of every take's OpenGo text export.
+    pub fn text_bytes(&self) -> u64 {
+        self.takes.iter().map(|t| t.text_bytes).sum()
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct TakeSummary {
     pub subject: String,
@@ -293,4 +310,27 @@ fn atomic_write(
     out.flush().map_err(at(&part))?;
     drop(out);
     fs::rename(&part, path).map_err(at(path))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_summary_totals_its_takes() {
+        let take = |seconds, mvnx_bytes, text_bytes| TakeSummary {
+            subject: "S1".into(),
+            take: "walk".into(),
+            seconds,
+            mvnx_bytes,
+            text_bytes,
+        };
+        let summary = SessionSummary {
+            takes: vec![take(40.5, 1_000, 300), take(19.5, 2_500, 200)],
+        };
+        assert_eq!(summary.recorded_s(), 60.0);
+        assert_eq!(summary.mvnx_bytes(), 3_500);
+        assert_eq!(summary.text_bytes(), 500);
+        assert_eq!(SessionSummary::default().recorded_s(), 0.0);
+    }
 }

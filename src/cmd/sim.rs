@@ -59,7 +59,7 @@ pub enum SimCommand {
     },
 }
 
-pub fn config(args: &SimArgs) -> Result<SessionConfig> {
+fn config(args: &SimArgs) -> Result<SessionConfig> {
     anyhow::ensure!(args.subjects > 0, "--subjects must be at least 1");
     anyhow::ensure!(
         args.seconds.is_finite() && args.seconds >= 5.0,
@@ -79,18 +79,8 @@ pub fn config(args: &SimArgs) -> Result<SessionConfig> {
 }
 
 /// Runs a session with a progress bar; returns what was written.
-pub fn simulate(
-    cfg: &SessionConfig,
-    out: &std::path::Path,
-    jobs: usize,
-    quiet: bool,
-) -> Result<SessionSummary> {
-    let total = (cfg.subjects * cfg.activities.len()) as u64;
-    let bar = if quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(total)
-    };
+fn simulate(cfg: &SessionConfig, out: &std::path::Path, jobs: usize) -> Result<SessionSummary> {
+    let bar = ProgressBar::new((cfg.subjects * cfg.activities.len()) as u64);
     bar.set_style(
         ProgressStyle::with_template(
             "{bar:30} {pos}/{len} takes  {msg}  [{elapsed_precise} < {eta}]",
@@ -116,19 +106,17 @@ pub fn run(args: SimArgs) -> Result<()> {
     let out = args.out.clone().context("--out is required")?;
     let cfg = config(&args)?;
     let start = Instant::now();
-    let summary = simulate(&cfg, &out, args.jobs, false)?;
+    let summary = simulate(&cfg, &out, args.jobs)?;
     let elapsed = start.elapsed().as_secs_f64();
-    let seconds: f64 = summary.takes.iter().map(|t| t.seconds).sum();
-    let mvnx: u64 = summary.takes.iter().map(|t| t.mvnx_bytes).sum();
-    let text: u64 = summary.takes.iter().map(|t| t.text_bytes).sum();
+    let seconds = summary.recorded_s();
     println!(
         "wrote {} takes of {} subject(s) to {}: {:.1} min recorded, MVNX {:.1} MB, text {:.1} MB, in {:.1} s ({:.0}x real time)",
         summary.takes.len(),
         cfg.subjects,
         out.display(),
         seconds / 60.0,
-        mvnx as f64 / 1e6,
-        text as f64 / 1e6,
+        summary.mvnx_bytes() as f64 / 1e6,
+        summary.text_bytes() as f64 / 1e6,
         elapsed,
         seconds / elapsed.max(1e-9)
     );
