@@ -80,11 +80,6 @@ pub fn runtime() -> Result<tokio::runtime::Runtime> {
         .context("starting the async runtime")
 }
 
-/// The counters' text (`Display` of [`CountersWith`]).
-pub fn counters_text(c: &Counters, extra: &[(&str, u64)]) -> String {
-    CountersWith { counters: c, extra }.to_string()
-}
-
 /// Every listener ends with its counters on standard error (one JSON object
 /// `{"counters": {...}}` with `--json`), so that standard output holds
 /// only samples.

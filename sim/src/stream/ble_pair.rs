@@ -56,6 +56,41 @@ impl BleSideRun {
     }
 }
 
+/// `sim stream ble`'s text for a side: what it sent and delivered, what its
+/// insole injected, what its driver counted, whether the two agree, and an
+/// abnormal end on a last line.
+impl std::fmt::Display for BleSideRun {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let i = self.report.injected;
+        let counted = CountersWith {
+            counters: &self.counters,
+            extra: &[("reconnects", self.reconnects)],
+        };
+        write!(
+            f,
+            "{}: {} samples, {} delivered\n  injected: sent {}, dropped {}, reordered {}, duplicated {}, garbage {}, connection drops {}\n  counted:  {counted}\n  {}",
+            self.side.name(),
+            self.samples,
+            self.delivered,
+            i.sent,
+            i.dropped,
+            i.reordered,
+            i.duplicated,
+            i.garbage,
+            self.report.drops,
+            if self.counters_match() {
+                "counters match the injected faults"
+            } else {
+                "counters DIFFER from the injected faults"
+            }
+        )?;
+        if let Some(e) = self.abnormal_end() {
+            write!(f, "\n  ended: {e}")?;
+        }
+        Ok(())
+    }
+}
+
 /// As `sim stream ble --json` prints a side: `side`, `samples`, `delivered`,
 /// `injected` (`sent`, `dropped`, `reordered`, `duplicated`, `garbage`,
 /// `connection_drops`), `counted` (the driver's counters and `reconnects`),
@@ -164,6 +199,55 @@ mod tests {
     use crate::session::session_subjects;
     use crate::stream::Impairments;
     use crate::{Activity, TakeConfig};
+
+    #[test]
+    fn a_side_s_text_sets_what_was_injected_against_what_was_counted() {
+        let mut run = BleSideRun {
+            side: Side::Right,
+            samples: 500,
+            delivered: 489,
+            counters: Counters {
+                received: 490,
+                lost: 10,
+                out_of_order: 2,
+                duplicated: 1,
+                malformed: 3,
+            },
+            reconnects: 1,
+            report: SimBleReport {
+                injected: crate::stream::Injected {
+                    sent: 490,
+                    dropped: 10,
+                    reordered: 2,
+                    duplicated: 1,
+                    garbage: 3,
+                },
+                played: 500,
+                connections: 2,
+                drops: 1,
+                finished: true,
+            },
+            end: None,
+        };
+        assert_eq!(
+            run.to_string(),
+            "right: 500 samples, 489 delivered\n  injected: sent 490, dropped 10, reordered 2, duplicated 1, garbage 3, connection drops 1\n  counted:  received 490, lost 10, out of order 2, duplicated 1, malformed 3, reconnects 1\n  counters match the injected faults"
+        );
+        run.counters.lost = 9;
+        run.report.finished = false;
+        run.end = Some(BleError::ReconnectsExhausted {
+            attempts: 3,
+            last: "gone".into(),
+        });
+        let text = run.to_string();
+        assert!(text.contains("lost 9,"), "{text}");
+        assert!(
+            text.ends_with(
+                "\n  counters DIFFER from the injected faults\n  ended: BLE link lost and 3 reconnection attempts failed; last: gone"
+            ),
+            "{text}"
+        );
+    }
 
     #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
     async fn both_sides_count_exactly_the_injected_faults() {

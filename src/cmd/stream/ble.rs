@@ -5,9 +5,8 @@ use crate::arg_value::seconds;
 use anyhow::Result;
 use clap::Args;
 
-use crate::listen::counters_text;
 use underfoot_sim::stream::ble::SimBleConfig;
-use underfoot_sim::stream::ble_pair::{BleSideRun, stream_pair};
+use underfoot_sim::stream::ble_pair::stream_pair;
 use underfoot_sim::stream::{Faults, Impairments};
 use underfoot_sim::{Activity, Take};
 
@@ -49,33 +48,8 @@ pub fn stream(args: StreamBleArgs) -> Result<()> {
         if args.json {
             println!("{}", serde_json::to_string(run)?);
         } else {
-            print_side_text(run);
+            println!("{run}");
         }
     }
     Ok(())
-}
-
-fn print_side_text(run: &BleSideRun) {
-    let i = run.report.injected;
-    println!(
-        "{}: {} samples, {} delivered\n  injected: sent {}, dropped {}, reordered {}, duplicated {}, garbage {}, connection drops {}\n  counted:  {}\n  {}",
-        run.side.name(),
-        run.samples,
-        run.delivered,
-        i.sent,
-        i.dropped,
-        i.reordered,
-        i.duplicated,
-        i.garbage,
-        run.report.drops,
-        counters_text(&run.counters, &[("reconnects", run.reconnects)]),
-        if run.counters_match() {
-            "counters match the injected faults"
-        } else {
-            "counters DIFFER from the injected faults"
-        }
-    );
-    if let Some(e) = run.abnormal_end() {
-        println!("  ended: {e}");
-    }
 }
