@@ -1,9 +1,10 @@
 //! The stages' lines, as `underfoot demo` prints them when each completes:
-//! the simulated cohort, the dataset built and the cleaned take.
+//! the simulated cohort, the take recorded live, the dataset built and the
+//! cleaned take.
 
 use std::fmt;
 
-use crate::stages::{Built, Cleaned, Simulated};
+use crate::stages::{Built, Cleaned, Recorded, Simulated};
 
 /// Subjects, activities, minutes recorded and the wall-clock seconds.
 impl fmt::Display for Simulated {
@@ -14,6 +15,25 @@ impl fmt::Display for Simulated {
             self.subjects,
             self.activities,
             self.recorded_s / 60.0,
+            self.seconds
+        )
+    }
+}
+
+/// The live take: its bytes, what was lost (and how much of it the
+/// simulated app never sent), the jumps confirmed, the seconds.
+impl fmt::Display for Recorded {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let live = &self.take;
+        let lost: u64 = live.entry.devices.iter().map(|d| d.lost).sum();
+        write!(
+            f,
+            "  recorded  {} of {} live on loopback (MVN + OpenGo UDP): {} bytes of MCAP, {lost} lost ({} time stamps the simulated app skipped), {} sync jumps confirmed, exported in {:.1} s",
+            live.entry.name,
+            live.export.subject,
+            live.bytes,
+            live.skipped_by_app,
+            live.jumps_confirmed,
             self.seconds
         )
     }
@@ -61,6 +81,7 @@ mod tests {
 
     use super::*;
     use crate::cleanup::DemoCleanup;
+    use crate::live::LiveTake;
 
     #[test]
     fn the_simulation_and_the_build_say_their_size_and_time() {
@@ -140,6 +161,62 @@ mod tests {
         assert_eq!(
             c.to_string(),
             "  cleanup   S3/walk_1: footskate 0.200 -> 0.050 m/s (wobbled), 0.012 -> NaN m/s (as recorded), in 9.9 s"
+        );
+    }
+
+    #[test]
+    fn the_live_take_sums_what_its_devices_lost() {
+        use underfoot_acquisition::export::ExportSummary;
+        use underfoot_acquisition::manifest::{DeviceEntry, TakeEntry, TakeStatus};
+        let mut suit = DeviceEntry::new("suit", "mvn");
+        suit.lost = 2;
+        let mut insoles = DeviceEntry::new("insoles", "opengo");
+        insoles.lost = 5;
+        let r = Recorded {
+            take: LiveTake {
+                entry: TakeEntry {
+                    name: "walk_1".into(),
+                    file: "walk_1.mcap".into(),
+                    start_utc: String::new(),
+                    stop_utc: None,
+                    status: TakeStatus::Complete,
+                    subject: None,
+                    devices: vec![suit, insoles],
+                    jumps: Vec::new(),
+                    notes: Vec::new(),
+                },
+                export: ExportSummary {
+                    take: "walk_1".into(),
+                    subject: "S2".into(),
+                    mvnx: "a.mvnx".into(),
+                    opengo: "a.txt".into(),
+                    subjects_csv: "subjects.csv".into(),
+                    suit_device: "suit".into(),
+                    suit_frames: 0,
+                    suit_frames_missing: 0,
+                    suit_rate_hz: 240.0,
+                    suit_malformed: 0,
+                    suit_duplicates: 0,
+                    suit_calibrated: true,
+                    insole_devices: Vec::new(),
+                    insole_rows: 0,
+                    insole_rows_per_side: [0, 0],
+                    insole_rows_missing: [0, 0],
+                    insole_malformed: 0,
+                    insole_duplicates: 0,
+                    notes: Vec::new(),
+                },
+                session: "live".into(),
+                bytes: 4096,
+                latency_p99_ms: None,
+                jumps_confirmed: 2,
+                skipped_by_app: 4,
+            },
+            seconds: 6.02,
+        };
+        assert_eq!(
+            r.to_string(),
+            "  recorded  walk_1 of S2 live on loopback (MVN + OpenGo UDP): 4096 bytes of MCAP, 7 lost (4 time stamps the simulated app skipped), 2 sync jumps confirmed, exported in 6.0 s"
         );
     }
 }

@@ -93,7 +93,7 @@ impl Progress for Printer {
 fn print_stage(stage: &Stage<'_>) {
     match stage {
         Stage::Simulated(s) => println!("{s}"),
-        Stage::Recorded(r) => print_live(r),
+        Stage::Recorded(r) => println!("{r}"),
         Stage::Built(b) => println!("{b}"),
         Stage::Stats(s) => print!("{}", crate::stats::minutes_table(s)),
         Stage::Split(s) => println!(
@@ -117,18 +117,4 @@ fn print_stage(stage: &Stage<'_>) {
         Stage::Evaluated(e) => print!("{e}"),
         Stage::Cleaned(c) => println!("{c}"),
     }
-}
-
-fn print_live(r: &underfoot_demo::Recorded) {
-    let live = &r.take;
-    let lost: u64 = live.entry.devices.iter().map(|d| d.lost).sum();
-    println!(
-        "  recorded  {} of {} live on loopback (MVN + OpenGo UDP): {} bytes of MCAP, {lost} lost ({} time stamps the simulated app skipped), {} sync jumps confirmed, exported in {:.1} s",
-        live.entry.name,
-        live.export.subject,
-        live.bytes,
-        live.skipped_by_app,
-        live.jumps_confirmed,
-        r.seconds
-    );
 }
