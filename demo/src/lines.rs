@@ -75,8 +75,7 @@ impl fmt::Display for Cleaned {
 #[cfg(test)]
 mod tests {
     use underfoot_dataset::build::{Outcome, TakeReport};
-    use underfoot_models::cleanup::{CleanupReport, LossTerms};
-    use underfoot_models::footskate::{FootHeights, Footskate, HeightSource};
+    use underfoot_models::cleanup::CleanupReport;
     use underfoot_sim::session::SessionSummary;
 
     use super::*;
@@ -117,31 +116,10 @@ mod tests {
     }
 
     fn report(before: Option<f64>, after: Option<f64>) -> CleanupReport {
-        let fs = |m_s| Footskate {
-            per_location_m_s: [m_s; 4],
-            overall_m_s: m_s,
-            steps: [1; 4],
-        };
         CleanupReport {
             footskate_before_m_s: before,
             footskate_after_m_s: after,
-            footskate_before: fs(before),
-            footskate_after: fs(after),
-            worse: false,
-            vgrf_msle: 0.0,
-            max_joint_displacement_m: 0.0,
-            mean_joint_displacement_m: 0.0,
-            contact_frames: 0,
-            contact_ranges: 0,
-            iterations: 1,
-            seconds: 0.0,
-            heights: FootHeights {
-                heel_m: 0.1,
-                toe_m: 0.02,
-                source: HeightSource::Regression,
-            },
-            loss_first: LossTerms::default(),
-            loss_last: LossTerms::default(),
+            ..CleanupReport::default()
         }
     }
 

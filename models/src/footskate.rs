@@ -35,20 +35,23 @@ pub const CONTACT_PARENTS: [Segment; 4] = [
 pub const LOCATIONS: [&str; 4] = ["left_heel", "left_toe", "right_heel", "right_toe"];
 
 /// Where the heights of the contact points came from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum HeightSource {
     /// The rest pose stands on the floor (an MVNX identity frame): each
     /// point is at the floor in that pose.
     RestPose,
-    /// The published regression from the foot's length.
+    /// The published regression from the foot's length (what a motion
+    /// without an identity pose gets).
+    #[default]
     Regression,
 }
 
 /// How far below its parent's origin each contact point hangs, metres, along
 /// the parent's rest-pose vertical (the published contact joints: identity
-/// orientation relative to their parent, offset (0, 0, -height)).
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+/// orientation relative to their parent, offset (0, 0, -height)). The
+/// default, 0 m, puts each point at its parent's origin.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FootHeights {
     pub heel_m: f32,
     pub toe_m: f32,
@@ -146,7 +149,8 @@ pub fn contact_points(
 
 /// The footskate of a motion: mean horizontal speed of each contact point
 /// over the frame steps (t, t + 1) in which it is in contact at both ends.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+/// The default is the measure of a motion never in contact (no step).
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
 pub struct Footskate {
     /// Per location (label order), m/s; None without any step in contact.
     pub per_location_m_s: [Option<f64>; 4],
@@ -335,5 +339,17 @@ mod tests {
             s.json().to_string(),
             r#"{"footskate_m_s":0.05,"per_location":{"left_heel_m_s":0.0125,"left_toe_m_s":null,"right_heel_m_s":0.2,"right_toe_m_s":0.03},"steps_in_contact":[10,0,4,6],"frames":321,"heights":{"heel_m":0.1,"toe_m":0.019,"source":"rest-pose"}}"#
         );
+    }
+
+    #[test]
+    fn the_default_measure_is_that_of_a_motion_never_in_contact() {
+        let (positions, orientations) = still_body(5);
+        let heights = FootHeights::regressed(0.2);
+        let points = contact_points(&positions, &orientations, 5, &heights);
+        assert_eq!(
+            footskate(&points, &[[false; 4]; 5], 100.0),
+            Footskate::default()
+        );
+        assert_eq!(FootHeights::default().source, HeightSource::Regression);
     }
 }

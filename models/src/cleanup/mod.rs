@@ -173,8 +173,10 @@ pub struct LossTerms {
     pub total: f64,
 }
 
-/// What a cleanup did, with the measure before and after.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+/// What a cleanup did, with the measure before and after. The default is
+/// the report of nothing done (no iteration, nothing measured), for a
+/// report filled in field by field.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
 pub struct CleanupReport {
     /// Footskate (mean horizontal contact-point speed in contact, m/s) of
     /// the input and of the output, under Ψ's contacts of the input.

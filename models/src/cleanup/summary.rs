@@ -108,7 +108,6 @@ mod tests {
     use std::path::Path;
 
     use super::*;
-    use crate::cleanup::LossTerms;
     use crate::footskate::{FootHeights, Footskate, HeightSource};
 
     fn report(before: Option<f64>, after: Option<f64>) -> CleanupReport {
@@ -125,9 +124,7 @@ mod tests {
             worse: super::super::is_worse(before, after),
             vgrf_msle: 0.000123,
             max_joint_displacement_m: 0.0125,
-            mean_joint_displacement_m: 0.004,
             contact_frames: 40,
-            contact_ranges: 3,
             iterations: 100,
             seconds: 2.34,
             heights: FootHeights {
@@ -135,8 +132,7 @@ mod tests {
                 toe_m: 0.02,
                 source: HeightSource::Regression,
             },
-            loss_first: LossTerms::default(),
-            loss_last: LossTerms::default(),
+            ..CleanupReport::default()
         }
     }
 
