@@ -95,7 +95,7 @@ fn print_stage(stage: &Stage<'_>) {
         Stage::Simulated(s) => println!("{s}"),
         Stage::Recorded(r) => println!("{r}"),
         Stage::Built(b) => println!("{b}"),
-        Stage::Stats(s) => print!("{}", crate::stats::minutes_table(s)),
+        Stage::Stats(s) => print!("{}", s.minutes_table()),
         Stage::Split(s) => println!(
             "  split     train {} ({} validation windows), test {}",
             s.train_subjects.join(","),

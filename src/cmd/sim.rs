@@ -6,7 +6,7 @@ use std::time::Instant;
 use crate::arg_value::seconds;
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use underfoot_sim::session::{SessionSummary, simulate_session};
 use underfoot_sim::{Activity, SensorModels, SessionConfig};
 
@@ -81,12 +81,7 @@ fn config(args: &SimArgs) -> Result<SessionConfig> {
 /// Runs a session with a progress bar; returns what was written.
 fn simulate(cfg: &SessionConfig, out: &std::path::Path, jobs: usize) -> Result<SessionSummary> {
     let bar = ProgressBar::new((cfg.subjects * cfg.activities.len()) as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{bar:30} {pos}/{len} takes  {msg}  [{elapsed_precise} < {eta}]",
-        )
-        .expect("valid template"),
-    );
+    bar.set_style(crate::build::take_bar_style());
     let summary = simulate_session(cfg, out, jobs, &mut |p| {
         bar.set_position(p.takes_done as u64);
         bar.set_message(format!(
