@@ -40,13 +40,13 @@ pub fn take(seconds: f64, seed: u64) -> Take {
     )
 }
 
-/// A free local UDP port (bound and released: the recorder binds it next).
-fn free_port() -> u16 {
-    UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
+/// A UDP socket on loopback, any free port, and that port: handed to the
+/// recorder as it is ([`Recorder::set_udp_socket`]), so that no other
+/// program can take the port between its choice and the take.
+pub fn loopback_socket() -> (UdpSocket, u16) {
+    let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let port = socket.local_addr().unwrap().port();
+    (socket, port)
 }
 
 fn config(dir: &Path, take: &Take, devices: &str) -> SessionConfig {
@@ -108,7 +108,7 @@ fn four_devices_lose_nothing_every_byte_is_logged_and_the_take_exports_syncs_and
     let take = take(4.0, 7);
     let seconds = take.duration_s();
     let dir = tempfile::tempdir().unwrap();
-    let (mvn_port, og_port) = (free_port(), free_port());
+    let ((mvn_socket, mvn_port), (og_socket, og_port)) = (loopback_socket(), loopback_socket());
     let pty = PtyPair::open().unwrap();
     let devices = format!(
         r#"
@@ -138,6 +138,8 @@ path = "{}"
     );
     let cfg = config(dir.path(), &take, &devices);
     let mut rec = Recorder::open(cfg, devices.clone()).unwrap();
+    rec.set_udp_socket("suit", mvn_socket);
+    rec.set_udp_socket("insoles", og_socket);
     let ble_take = take_samples(&take, Side::Left);
     let ble_played = Arc::new(std::sync::Mutex::new(None));
     let played = ble_played.clone();
@@ -335,12 +337,13 @@ fn a_device_silent_for_two_seconds_is_reported_within_one_and_leaves_a_gap() {
     use underfoot_drivers::opengo::{UdpLayout, UdpSample};
     let take = take(4.0, 7);
     let dir = tempfile::tempdir().unwrap();
-    let port = free_port();
+    let (socket, port) = loopback_socket();
     let devices = format!(
         "[[device]]\nname = \"insoles\"\nkind = \"opengo\"\nport = {port}\naddress = \"127.0.0.1\"\n"
     );
     let cfg = config(dir.path(), &take, &devices);
     let mut rec = Recorder::open(cfg, devices).unwrap();
+    rec.set_udp_socket("insoles", socket);
     let (stop_tx, stop_rx) = watch::channel(false);
     let (status_tx, mut status_rx) = watch::channel(LiveStatus::idle("s"));
     let start = std::time::Instant::now();
@@ -425,13 +428,15 @@ fn a_device_silent_for_two_seconds_is_reported_within_one_and_leaves_a_gap() {
 fn a_device_that_cannot_be_opened_fails_the_take_cleanly() {
     let take = take(4.0, 7);
     let dir = tempfile::tempdir().unwrap();
-    let (free, taken) = (free_port(), UdpSocket::bind("127.0.0.1:0").unwrap());
-    let busy = taken.local_addr().unwrap().port();
+    let ((insoles, free), (taken, busy)) = (loopback_socket(), loopback_socket());
     let devices = format!(
         "[[device]]\nname = \"insoles\"\nkind = \"opengo\"\nport = {free}\naddress = \"127.0.0.1\"\n\n[[device]]\nname = \"suit\"\nkind = \"mvn\"\nport = {busy}\naddress = \"127.0.0.1\"\n"
     );
     let cfg = config(dir.path(), &take, &devices);
     let mut rec = Recorder::open(cfg, devices).unwrap();
+    // The insoles listen on a socket handed over (opened before the suit
+    // fails); the suit's port is held by another socket.
+    rec.set_udp_socket("insoles", insoles);
     let (_stop_tx, stop_rx) = watch::channel(false);
     let (status_tx, _status_rx) = watch::channel(LiveStatus::idle("s"));
     let e = runtime()
@@ -447,7 +452,9 @@ fn a_device_that_cannot_be_opened_fails_the_take_cleanly() {
     let s = scan(&dir.path().join("t1.mcap"), |_| {}).unwrap();
     assert!(s.complete);
     assert_eq!(s.messages, 0);
-    // The insoles' port was given back: another take can bind it.
+    // The insoles' port was given back: no copy of their socket outlives
+    // the failed take and its recorder, so another program can bind it.
+    drop(rec);
     UdpSocket::bind(("127.0.0.1", free)).unwrap();
     drop(taken);
 }

@@ -26,13 +26,7 @@ use underfoot_acquisition::recover::{SkipReason, recover_session};
 use underfoot_acquisition::status::LiveStatus;
 use underfoot_drivers::opengo::{UdpLayout, UdpSample};
 
-fn free_port() -> u16 {
-    UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
+use crate::record::loopback_socket;
 
 fn runtime() -> tokio::runtime::Runtime {
     tokio::runtime::Builder::new_multi_thread()
@@ -40,6 +34,16 @@ fn runtime() -> tokio::runtime::Runtime {
         .enable_all()
         .build()
         .unwrap()
+}
+
+/// A recorder of a session in `dir` whose one device, OpenGo insoles,
+/// listens on a loopback socket bound here and handed over; and its port.
+fn recorder(dir: &Path) -> (Recorder, u16) {
+    let (socket, port) = loopback_socket();
+    let (cfg, text) = config(dir, port);
+    let mut rec = Recorder::open(cfg, text).unwrap();
+    rec.set_udp_socket("insoles", socket);
+    (rec, port)
 }
 
 fn config(dir: &Path, port: u16) -> (SessionConfig, String) {
@@ -69,9 +73,7 @@ fn messages(path: &Path) -> u64 {
 #[test]
 fn a_take_being_recorded_is_skipped_by_recover_and_ends_complete_with_all_its_messages() {
     let dir = tempfile::tempdir().unwrap();
-    let port = free_port();
-    let (cfg, text) = config(dir.path(), port);
-    let mut rec = Recorder::open(cfg, text).unwrap();
+    let (mut rec, port) = recorder(dir.path());
     let (stop_tx, stop_rx) = watch::channel(false);
     let (status_tx, _status_rx) = watch::channel(LiveStatus::idle("s"));
     let session = dir.path().to_path_buf();
@@ -149,9 +151,7 @@ fn a_take_being_recorded_is_skipped_by_recover_and_ends_complete_with_all_its_me
 #[test]
 fn the_recorder_refuses_a_take_whose_lock_is_held() {
     let dir = tempfile::tempdir().unwrap();
-    let port = free_port();
-    let (cfg, text) = config(dir.path(), port);
-    let mut rec = Recorder::open(cfg, text).unwrap();
+    let (mut rec, _) = recorder(dir.path());
     let file = dir.path().join("t1.mcap");
     let held = TakeLock::try_acquire("t1", &file, "recover (pid 4242)").unwrap();
     let (_stop_tx, stop_rx) = watch::channel(false);
@@ -193,9 +193,7 @@ fn the_recorder_refuses_a_take_whose_lock_is_held() {
 #[test]
 fn a_take_whose_log_another_program_replaced_does_not_end_complete() {
     let dir = tempfile::tempdir().unwrap();
-    let port = free_port();
-    let (cfg, text) = config(dir.path(), port);
-    let mut rec = Recorder::open(cfg, text).unwrap();
+    let (mut rec, port) = recorder(dir.path());
     let (stop_tx, stop_rx) = watch::channel(false);
     let (status_tx, _status_rx) = watch::channel(LiveStatus::idle("s"));
     let file = dir.path().join("live.mcap");

@@ -26,10 +26,13 @@ use underfoot_drivers::underpressure::read_subjects;
 use underfoot_sim::stream::{MvnEmitterConfig, OpenGoEmitterConfig, emit_mvn, emit_opengo};
 use underfoot_sim::{Activity, Take, TakeConfig, random_subject};
 
+use crate::record::loopback_socket;
+
 const HEADER: &str = "Id,Gender,Age,Height,Shoe Length,Arm Length,Weight,Insoles Size\n";
 
 /// The minimal session config of docs/recording.md, as written there (its
-/// first TOML block), with free ports in place of its own.
+/// first TOML block), with the ports of sockets bound here in place of its
+/// own.
 fn readme_config(suit_port: u16, insole_port: u16) -> String {
     let page =
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/recording.md"))
@@ -47,15 +50,6 @@ fn readme_config(suit_port: u16, insole_port: u16) -> String {
         .replace("port = 8888", &format!("port = {insole_port}"))
 }
 
-/// A free local UDP port (bound and released: the recorder binds it next).
-fn free_port() -> u16 {
-    UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
 fn sim_take(seconds: f64) -> Take {
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let subject = random_subject(&mut rng, "S1");
@@ -67,12 +61,35 @@ fn sim_take(seconds: f64) -> Take {
     )
 }
 
+/// The suit's and the insoles' sockets, bound on loopback for the whole
+/// test (each recorder gets copies), and their ports.
+struct Sockets {
+    suit: UdpSocket,
+    insoles: UdpSocket,
+    ports: (u16, u16),
+}
+
+impl Sockets {
+    fn bind() -> Sockets {
+        let ((suit, suit_port), (insoles, insole_port)) = (loopback_socket(), loopback_socket());
+        Sockets {
+            suit,
+            insoles,
+            ports: (suit_port, insole_port),
+        }
+    }
+}
+
 /// Writes `text` as `<dir>/session.toml` and opens a recorder on it, as
-/// `underfoot record --config` does: each call reads the config again.
-fn open(dir: &Path, text: &str) -> Recorder {
+/// `underfoot record --config` does: each call reads the config again. The
+/// devices listen on copies of `sockets` (the config names their ports).
+fn open(dir: &Path, text: &str, sockets: &Sockets) -> Recorder {
     let path = dir.join("session.toml");
     std::fs::write(&path, text).unwrap();
-    Recorder::open(SessionConfig::load(&path).unwrap(), text.to_string()).unwrap()
+    let mut rec = Recorder::open(SessionConfig::load(&path).unwrap(), text.to_string()).unwrap();
+    rec.set_udp_socket("suit", sockets.suit.try_clone().unwrap());
+    rec.set_udp_socket("insoles", sockets.insoles.try_clone().unwrap());
+    rec
 }
 
 /// Records take `name` from the simulator's suit and insoles on loopback,
@@ -124,8 +141,9 @@ fn session_dir(config_dir: &Path) -> PathBuf {
 #[test]
 fn a_take_of_the_readme_minimal_config_exports_with_empty_cells_and_builds_with_a_warning() {
     let dir = tempfile::tempdir().unwrap();
-    let ports = (free_port(), free_port());
-    let mut rec = open(dir.path(), &readme_config(ports.0, ports.1));
+    let sockets = Sockets::bind();
+    let ports = sockets.ports;
+    let mut rec = open(dir.path(), &readme_config(ports.0, ports.1), &sockets);
     record(&mut rec, "walk_1", 4.0, ports);
     let session = session_dir(dir.path());
     let raw = dir.path().join("raw");
@@ -171,9 +189,10 @@ fn a_take_of_the_readme_minimal_config_exports_with_empty_cells_and_builds_with_
 #[test]
 fn a_subject_changed_between_two_takes_applies_to_the_next_and_each_exports_its_own() {
     let dir = tempfile::tempdir().unwrap();
-    let ports = (free_port(), free_port());
+    let sockets = Sockets::bind();
+    let ports = sockets.ports;
     let minimal = readme_config(ports.0, ports.1);
-    let mut rec = open(dir.path(), &minimal);
+    let mut rec = open(dir.path(), &minimal, &sockets);
     record(&mut rec, "walk_1", 2.0, ports);
     drop(rec);
     // The operator completes the subject (and weighs again) before the next
@@ -183,7 +202,7 @@ fn a_subject_changed_between_two_takes_applies_to_the_next_and_each_exports_its_
         "weight_kg = 74.0\nsex = \"F\"\nage_years = 31\narm_span_cm = 176.0",
     );
     assert_ne!(full, minimal);
-    let mut rec = open(dir.path(), &full);
+    let mut rec = open(dir.path(), &full, &sockets);
     record(&mut rec, "walk_2", 2.0, ports);
     drop(rec);
 
