@@ -191,6 +191,41 @@ fn negative_times_are_told_they_are_negative() {
     assert!(err.contains("cannot be negative"), "{err}");
 }
 
+/// A stream's bad option is refused before its take is simulated: asked for
+/// a day of activity, the command must still answer at once. (Without the
+/// order, it would simulate the day first; the child is killed at the bound.)
+#[test]
+fn a_stream_s_bad_option_is_refused_before_its_take_is_simulated() {
+    for (args, expected) in [
+        (&["ble", "--loss", "2"][..], "--loss 2 is not in 0..=1"),
+        (&["mvn", "--speed=-1"][..], "--speed must not be negative"),
+    ] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_underfoot"))
+            .args(["sim", "stream"])
+            .args(args)
+            .args(["--seconds", "86400"])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+        let status = loop {
+            if let Some(status) = child.try_wait().unwrap() {
+                break status;
+            }
+            if std::time::Instant::now() > deadline {
+                child.kill().unwrap();
+                panic!("sim stream {args:?} simulated its take before checking its options");
+            }
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        };
+        let mut err = String::new();
+        std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+        assert!(!status.success());
+        assert!(err.contains(expected), "{err}");
+    }
+}
+
 #[test]
 fn a_closed_output_pipe_ends_the_program_without_a_panic() {
     let dir = tempfile::tempdir().unwrap();

@@ -218,3 +218,37 @@ fn an_insole_absent_from_a_whole_take_fails_its_build() {
     );
     assert!(!out.path().join("data/subject=S1/walk_1.parquet").exists());
 }
+
+/// The take files' schema is a contract with the people who read them: the
+/// column table of docs/dataset.md, not the code's own list, is what it is
+/// held to (names, order and widths; `a_left/right` is two columns).
+#[test]
+fn the_written_schema_is_the_documented_one() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/dataset.md");
+    let doc = std::fs::read_to_string(path).unwrap();
+    let table = doc
+        .split("| column | width | unit, meaning |")
+        .nth(1)
+        .expect("docs/dataset.md has the take files' column table");
+    let mut documented: Vec<(String, usize)> = Vec::new();
+    for row in table.lines().skip(2).take_while(|l| l.starts_with('|')) {
+        let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+        // A width is a count of values per row, or a scalar's type.
+        let width = match cells[2].split_whitespace().next().unwrap() {
+            "int32" | "float64" | "bool" | "1" => 0,
+            n => n.parse().unwrap(),
+        };
+        for name in cells[1].split(", ") {
+            let name = name.trim_matches('`');
+            match name.strip_suffix("_left/right") {
+                Some(stem) => {
+                    documented.push((format!("{stem}_left"), width));
+                    documented.push((format!("{stem}_right"), width));
+                }
+                None => documented.push((name.to_string(), width)),
+            }
+        }
+    }
+    let written: Vec<(String, usize)> = COLUMNS.iter().map(|(n, w)| (n.to_string(), *w)).collect();
+    assert_eq!(written, documented);
+}

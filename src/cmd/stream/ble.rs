@@ -34,8 +34,9 @@ pub struct StreamBleArgs {
 /// `underfoot stream-ble`: a simulated take's insoles through the simulated
 /// BLE transport into the driver; what was injected against what was counted.
 pub fn stream(args: StreamBleArgs) -> Result<()> {
-    let take = Take::of_seed("ble", Activity::Walk, args.seconds, args.seed)?;
+    // The faults are checked before the take is simulated.
     let impairments = Impairments::new(args.faults, args.seed)?;
+    let take = Take::of_seed("ble", Activity::Walk, args.seconds, args.seed)?;
     let config = SimBleConfig {
         speed: args.speed,
         impairments,

@@ -55,9 +55,14 @@ pub struct TakeArgs {
 impl TakeArgs {
     pub fn take(&self) -> Result<Take> {
         let activity: Activity = self.activity.parse()?;
-        let take = Take::of_seed(&self.activity, activity, self.seconds, self.seed)?;
+        // Before the take is simulated: a bad option costs no simulation.
         anyhow::ensure!(self.speed >= 0.0, "--speed must not be negative");
-        Ok(take)
+        Ok(Take::of_seed(
+            &self.activity,
+            activity,
+            self.seconds,
+            self.seed,
+        )?)
     }
 
     pub fn impairments(&self) -> Result<Impairments> {
