@@ -76,6 +76,7 @@ impl fmt::Display for Cleaned {
 mod tests {
     use underfoot_dataset::build::{Outcome, TakeReport};
     use underfoot_models::cleanup::CleanupReport;
+    use underfoot_models::footskate::FootHeights;
     use underfoot_sim::session::SessionSummary;
 
     use super::*;
@@ -119,7 +120,7 @@ mod tests {
         CleanupReport {
             footskate_before_m_s: before,
             footskate_after_m_s: after,
-            ..CleanupReport::default()
+            ..CleanupReport::nothing_done(FootHeights::regressed(0.2))
         }
     }
 

@@ -17,9 +17,9 @@ use crate::subject::Subject;
 use crate::underpressure::{LayoutError, Span, SyncSpans, read_subjects, read_sync};
 
 /// UnderPressure's mocap rate: a `sync.csv`'s mocap indices count 240 Hz frames.
-pub const UNDERPRESSURE_MOCAP_HZ: f64 = 240.0;
+pub(crate) const UNDERPRESSURE_MOCAP_HZ: f64 = 240.0;
 /// UnderPressure's dataset rate: a synchronised take is resampled to 100 Hz.
-pub const UNDERPRESSURE_OUTPUT_HZ: f64 = 100.0;
+pub(crate) const UNDERPRESSURE_OUTPUT_HZ: f64 = 100.0;
 
 /// A file's summary, by format.
 #[derive(Clone, Debug, PartialEq)]
@@ -156,7 +156,7 @@ pub struct PerSide<T> {
 }
 
 impl<T> PerSide<T> {
-    pub fn from_fn(mut f: impl FnMut(Side) -> T) -> PerSide<T> {
+    pub(crate) fn from_fn(mut f: impl FnMut(Side) -> T) -> PerSide<T> {
         PerSide {
             left: f(Side::Left),
             right: f(Side::Right),
@@ -227,7 +227,8 @@ pub struct SyncSummary {
     pub mocap: Span,
     pub left_insole: Span,
     pub right_insole: Span,
-    /// Output frames at [`UNDERPRESSURE_OUTPUT_HZ`] ([`SyncSpans::output_frames`]).
+    /// Output frames at UnderPressure's dataset rate, 100 Hz, from the
+    /// mocap's 240 Hz indices ([`SyncSpans::output_frames`]).
     pub frames: usize,
     pub frame_rate_hz: f64,
 }

@@ -35,7 +35,7 @@ pub const CONTACT_PARENTS: [Segment; 4] = [
 pub const LOCATIONS: [&str; 4] = ["left_heel", "left_toe", "right_heel", "right_toe"];
 
 /// Where the heights of the contact points came from.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum HeightSource {
     /// The rest pose stands on the floor (an MVNX identity frame): each
@@ -43,15 +43,14 @@ pub enum HeightSource {
     RestPose,
     /// The published regression from the foot's length (what a motion
     /// without an identity pose gets).
-    #[default]
     Regression,
 }
 
 /// How far below its parent's origin each contact point hangs, metres, along
 /// the parent's rest-pose vertical (the published contact joints: identity
-/// orientation relative to their parent, offset (0, 0, -height)). The
-/// default, 0 m, puts each point at its parent's origin.
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+/// orientation relative to their parent, offset (0, 0, -height)). No
+/// default: heights are measured (a rest pose) or regressed, never assumed.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FootHeights {
     pub heel_m: f32,
     pub toe_m: f32,
@@ -185,7 +184,7 @@ pub fn footskate(points: &[[Vec3; 4]], contacts: &[[bool; 4]], rate_hz: f64) -> 
 
 /// A footskate (m/s) to four decimals, `-` when there is none (no step in
 /// contact).
-pub fn speed_text(m_s: Option<f64>) -> String {
+pub(crate) fn speed_text(m_s: Option<f64>) -> String {
     m_s.map_or("-".to_string(), |x| format!("{x:.4}"))
 }
 
@@ -350,6 +349,5 @@ mod tests {
             footskate(&points, &[[false; 4]; 5], 100.0),
             Footskate::default()
         );
-        assert_eq!(FootHeights::default().source, HeightSource::Regression);
     }
 }

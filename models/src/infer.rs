@@ -77,7 +77,10 @@ impl fmt::Display for Inferred {
 
 /// The (input, output) pairs of an inference: a dataset folder's takes, each
 /// to `out/<subject>_<take>.parquet` (`out` is created), or `input` to `out`.
-pub fn inference_files(input: &Path, out: &Path) -> Result<Vec<(PathBuf, PathBuf)>, ModelError> {
+pub(crate) fn inference_files(
+    input: &Path,
+    out: &Path,
+) -> Result<Vec<(PathBuf, PathBuf)>, ModelError> {
     if !input.is_dir() {
         return Ok(vec![(input.to_path_buf(), out.to_path_buf())]);
     }
@@ -98,7 +101,7 @@ pub fn inference_files(input: &Path, out: &Path) -> Result<Vec<(PathBuf, PathBuf
 
 /// Times (s) and segment positions (frames x 69, metres) at 100 Hz of an
 /// MVNX file at any rate (its own times) or a take Parquet file (from 0 s).
-pub fn read_positions(path: &Path) -> Result<(Vec<f64>, Vec<f32>), ModelError> {
+pub(crate) fn read_positions(path: &Path) -> Result<(Vec<f64>, Vec<f32>), ModelError> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
@@ -125,7 +128,8 @@ pub fn read_positions(path: &Path) -> Result<(Vec<f64>, Vec<f32>), ModelError> {
 
 /// Runs `model` (loaded from `checkpoint`, described by `meta`) over `input`
 /// (an MVNX file, a take Parquet file or a dataset folder) and writes each
-/// estimate as [`inference_files`] says, with Γ's default parameters; `each`
+/// estimate, with Γ's default parameters: a dataset folder's takes each to
+/// `out/<subject>_<take>.parquet` (`out` is created), a file to `out`; `each`
 /// hears of every input as soon as its output is written.
 pub fn infer_files(
     checkpoint: &Path,
@@ -338,16 +342,8 @@ mod tests {
 
     fn thresholds(t: Thresholds) -> (CheckpointMeta, Trained) {
         let meta = CheckpointMeta {
-            kind: ModelKind::Thresholds,
-            underfoot_version: env!("CARGO_PKG_VERSION").into(),
-            step: 0,
-            epoch: 0,
-            validation_f1: None,
-            config: None,
             thresholds: Some(t),
-            source: "test".into(),
-            input: InputConvention::Raw,
-            provenance: None,
+            ..CheckpointMeta::untrained(ModelKind::Thresholds, "test".into(), InputConvention::Raw)
         };
         (meta, Trained::Thresholds(t))
     }

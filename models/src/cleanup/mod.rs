@@ -173,10 +173,10 @@ pub struct LossTerms {
     pub total: f64,
 }
 
-/// What a cleanup did, with the measure before and after. The default is
-/// the report of nothing done (no iteration, nothing measured), for a
-/// report filled in field by field.
-#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+/// What a cleanup did, with the measure before and after.
+/// [`CleanupReport::nothing_done`] is the report of a cleanup that did
+/// nothing, for a report filled in field by field.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct CleanupReport {
     /// Footskate (mean horizontal contact-point speed in contact, m/s) of
     /// the input and of the output, under Ψ's contacts of the input.
@@ -205,6 +205,33 @@ pub struct CleanupReport {
     /// Loss terms at the first and the last iteration.
     pub loss_first: LossTerms,
     pub loss_last: LossTerms,
+}
+
+impl CleanupReport {
+    /// The report of a cleanup of contact points at `heights` that did
+    /// nothing and measured nothing: no iteration, no contact, no step in
+    /// contact before or after (each footskate None), no displacement, a
+    /// vGRF MSLE and loss terms of 0, not worse, 0 s. The heights are the
+    /// caller's: a report never claims heights nobody measured or regressed.
+    pub fn nothing_done(heights: FootHeights) -> CleanupReport {
+        CleanupReport {
+            footskate_before_m_s: None,
+            footskate_after_m_s: None,
+            footskate_before: Footskate::default(),
+            footskate_after: Footskate::default(),
+            worse: false,
+            vgrf_msle: 0.0,
+            max_joint_displacement_m: 0.0,
+            mean_joint_displacement_m: 0.0,
+            contact_frames: 0,
+            contact_ranges: 0,
+            iterations: 0,
+            seconds: 0.0,
+            heights,
+            loss_first: LossTerms::default(),
+            loss_last: LossTerms::default(),
+        }
+    }
 }
 
 /// A cleaned motion, the contacts it was cleaned under and its report.

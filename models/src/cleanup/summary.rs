@@ -127,12 +127,11 @@ mod tests {
             contact_frames: 40,
             iterations: 100,
             seconds: 2.34,
-            heights: FootHeights {
+            ..CleanupReport::nothing_done(FootHeights {
                 heel_m: 0.1,
                 toe_m: 0.02,
                 source: HeightSource::Regression,
-            },
-            ..CleanupReport::default()
+            })
         }
     }
 

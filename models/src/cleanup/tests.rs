@@ -707,3 +707,41 @@ fn psi_in_the_loop_is_the_estimate_for_both_input_conventions() {
         assert!(worst < 2e-5, "{input:?}: {worst} BW");
     }
 }
+
+#[test]
+fn the_report_of_nothing_done_measures_nothing_and_keeps_the_heights_it_is_given() {
+    let h = FootHeights::regressed(0.2);
+    let r = CleanupReport::nothing_done(h);
+    assert_eq!(r.heights, h);
+    let never_in_contact = Footskate {
+        per_location_m_s: [None; 4],
+        overall_m_s: None,
+        steps: [0; 4],
+    };
+    assert_eq!(r.footskate_before, never_in_contact);
+    assert_eq!(r.footskate_after, never_in_contact);
+    assert_eq!(
+        (r.footskate_before_m_s, r.footskate_after_m_s),
+        (None, None)
+    );
+    assert!(!r.worse);
+    assert_eq!(
+        (r.iterations, r.contact_frames, r.contact_ranges),
+        (0, 0, 0)
+    );
+    assert_eq!(
+        (
+            r.vgrf_msle,
+            r.max_joint_displacement_m,
+            r.mean_joint_displacement_m,
+            r.seconds
+        ),
+        (0.0, 0.0, 0.0, 0.0)
+    );
+    assert_eq!((r.loss_first.total, r.loss_last.total), (0.0, 0.0));
+    // The heights serialise as given, their source with them.
+    assert_eq!(
+        serde_json::to_value(&r).unwrap()["heights"]["source"],
+        "regression"
+    );
+}
