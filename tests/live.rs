@@ -19,30 +19,26 @@ fn run(args: &[&str]) -> (bool, String, String) {
     )
 }
 
-/// A free local port (bound, then released).
-fn free_port(udp: bool) -> u16 {
-    if udp {
-        std::net::UdpSocket::bind("127.0.0.1:0")
-            .unwrap()
-            .local_addr()
-            .unwrap()
-            .port()
-    } else {
-        std::net::TcpListener::bind("127.0.0.1:0")
-            .unwrap()
-            .local_addr()
-            .unwrap()
-            .port()
-    }
+/// In an emitter's arguments, where the listener's address goes: the
+/// listener binds port 0 (any free port, held from the moment it is chosen)
+/// and says which it got.
+const LISTENER: &str = "<the listener's address>";
+
+/// The port in the listener's "listening for ... on <address>" line.
+fn listening_port(line: &str) -> Option<u16> {
+    let addr = line.split(" on ").nth(1)?.split_whitespace().next()?;
+    Some(addr.parse::<std::net::SocketAddr>().ok()?.port())
 }
 
-/// Starts `listen`, waits until it says it is listening, runs the emitter,
-/// and returns the listener's standard output and error and the emitter's
-/// output. A listener still running 60 s later fails the test.
+/// Starts `listen` on port 0, waits until it says where it is listening,
+/// runs the emitter with that address in place of [`LISTENER`], and returns
+/// the listener's standard output and error and the emitter's output. A
+/// listener still running 60 s later fails the test.
 fn listen_while(listen: &[&str], emit: &[&str]) -> (String, String, String) {
     use std::io::{BufRead, BufReader, Read};
     let mut child = bin()
         .args(listen)
+        .args(["--port", "0"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -61,16 +57,24 @@ fn listen_while(listen: &[&str], emit: &[&str]) -> (String, String, String) {
         for line in BufReader::new(stderr).lines() {
             let line = line.unwrap_or_default();
             if line.starts_with("listening") {
-                let _ = tx.send(());
+                let _ = tx.send(listening_port(&line));
             }
             all.push_str(&line);
             all.push('\n');
         }
         all
     });
-    rx.recv_timeout(Duration::from_secs(30))
-        .expect("the listener did not start");
-    let (ok, emitted, err) = run(emit);
+    let port = rx
+        .recv_timeout(Duration::from_secs(30))
+        .expect("the listener did not start")
+        .expect("the listener names the address it listens on");
+    assert_ne!(port, 0);
+    let to = format!("127.0.0.1:{port}");
+    let emit: Vec<&str> = emit
+        .iter()
+        .map(|&a| if a == LISTENER { to.as_str() } else { a })
+        .collect();
+    let (ok, emitted, err) = run(&emit);
     assert!(ok, "{err}");
     let mut waited = 0;
     let status = loop {
@@ -93,15 +97,13 @@ fn listen_while(listen: &[&str], emit: &[&str]) -> (String, String, String) {
 #[test]
 fn listen_mvn_prints_pose_samples_as_json_lines_over_udp_and_tcp() {
     for tcp in [false, true] {
-        let port = free_port(!tcp).to_string();
-        let to = format!("127.0.0.1:{port}");
-        let mut listen = vec!["listen", "mvn", "--port", &port, "--count", "50", "--json"];
+        let mut listen = vec!["listen", "mvn", "--count", "50", "--json"];
         let mut emit = vec![
             "sim",
             "stream",
             "mvn",
             "--to",
-            &to,
+            LISTENER,
             "--seconds",
             "5",
             "--speed",
@@ -143,18 +145,14 @@ fn listen_mvn_prints_pose_samples_as_json_lines_over_udp_and_tcp() {
 
 #[test]
 fn listen_opengo_reads_both_sides_and_counts_injected_loss() {
-    let port = free_port(true).to_string();
-    let to = format!("127.0.0.1:{port}");
     let (out, err, emitted) = listen_while(
-        &[
-            "listen", "opengo", "--port", &port, "--count", "300", "--json",
-        ],
+        &["listen", "opengo", "--count", "300", "--json"],
         &[
             "sim",
             "stream",
             "opengo",
             "--to",
-            &to,
+            LISTENER,
             "--seconds",
             "5",
             "--speed",
