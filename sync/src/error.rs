@@ -35,6 +35,17 @@ pub enum SyncError {
         drift_ppm: f64,
         seen: String,
     },
+    /// Two jumps or more were paired, but no two of them agree on a clock
+    /// within the drift bound: each one left is named.
+    #[error(
+        "take {take}: no two of the {count} jump anchors of the {device} agree on a clock within 500 ppm and a few ms (anchors at {seen}); {HINT}"
+    )]
+    Inconsistent {
+        take: String,
+        device: String,
+        count: usize,
+        seen: String,
+    },
     #[error("take {take}: the suit and the {device} overlap for {overlap_s:.1} s only; {HINT}")]
     Overlap {
         take: String,

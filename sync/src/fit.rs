@@ -3,6 +3,7 @@
 //! agree with the jumps, and checked for drift and overlap.
 
 use crate::clock::{self, Anchor, ClockFit, ClockModel, ClockSource, GyroState};
+use crate::consensus::{self, Point, RejectedAnchor};
 use crate::detect::{self, JumpEvent};
 use crate::error::SyncError;
 use crate::force::SuitForce;
@@ -13,6 +14,10 @@ use crate::{gyro_state, matching, signal};
 
 /// The largest clock drift believed, ppm: beyond it a fit is an error.
 pub(crate) const MAX_DRIFT_PPM: f64 = 500.0;
+/// How far a jump's force-matched anchor may lie from the clock the others
+/// agree on, beyond three of its standard errors, seconds: the sync's own
+/// error bound (95th percentile 3 ms).
+pub(crate) const ANCHOR_TOLERANCE_S: f64 = 0.003;
 /// The least an insole's recording must overlap the suit's, seconds.
 pub(crate) const MIN_OVERLAP_S: f64 = 5.0;
 /// Whole-take matching windows, seconds (half overlapping).
@@ -33,6 +38,8 @@ pub(crate) struct JumpFit {
     refinement_ms: Vec<f64>,
     scores: Vec<f64>,
     imu_lag_ms: Option<f64>,
+    /// Anchors left out: off the clock the others agree on.
+    pub(crate) rejected: Vec<RejectedAnchor>,
 }
 
 /// This insole's own flight nearest a joint one (within 0.1 s), else the joint.
@@ -136,6 +143,27 @@ pub(crate) fn jump_anchors(
             anchors.push(a);
         }
     }
+    // The anchors at the clock's own jumps (the first `own.len()`) outweigh
+    // the activity's together.
+    let points: Vec<Point> = anchors
+        .iter()
+        .enumerate()
+        .map(|(k, a)| Point {
+            device_s: a.device_s,
+            suit_s: a.suit_s,
+            tolerance_s: ANCHOR_TOLERANCE_S + 3.0 * a.sigma_s,
+            weight: if k < own.len() {
+                anchors.len() as f64
+            } else {
+                1.0
+            },
+        })
+        .collect();
+    let mut rejected = Vec::new();
+    if let Some(c) = consensus::consistent(take, d.name, &points)? {
+        rejected = consensus::rejected(d.name, &points, &c);
+        anchors = c.inliers.iter().map(|&k| anchors[k]).collect();
+    }
     let line = (anchors.len() >= 2)
         .then(|| clock::fit_anchors(&anchors))
         .flatten();
@@ -162,6 +190,7 @@ pub(crate) fn jump_anchors(
         own: own.into_iter().map(|p| p.1).collect(),
         refinement_ms,
         scores,
+        rejected,
     })
 }
 
@@ -432,6 +461,7 @@ mod tests {
             refinement_ms: vec![0.1, -0.2],
             scores: vec![0.99, 0.98],
             imu_lag_ms: Some(4.0),
+            rejected: Vec::new(),
         }
     }
 
@@ -506,7 +536,9 @@ mod tests {
             Insole::new(&tracks[0], &suit),
             Insole::new(&tracks[1], &suit),
         ];
-        let (pairs, _) = paired_jumps("walk", &motion, &suit, &mut d).unwrap();
+        let pairs = paired_jumps("walk", &motion, &suit, &mut d)
+            .unwrap()
+            .matched;
         let jumps = [0, 1].map(|k| jump_anchors("walk", &suit, &d[k], &pairs, &pairs).unwrap());
         let windows = window_anchors(&suit, [&d[0], &d[1]], [jumps[0].model, jumps[1].model]);
         for (k, side) in [Side::Left, Side::Right].into_iter().enumerate() {

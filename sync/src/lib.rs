@@ -27,6 +27,7 @@
 
 pub mod aligned_csv;
 pub mod clock;
+mod consensus;
 pub mod detect;
 pub mod error;
 mod fit;
@@ -52,13 +53,14 @@ use serde::Serialize;
 pub use aligned_csv::write_aligned;
 use clock::GyroState;
 pub use clock::{ClockFit, ClockModel};
+pub use consensus::RejectedAnchor;
 pub use detect::JumpEvent;
 pub use error::SyncError;
 use fit::{check_overlap, final_fit, jump_anchors, window_anchors};
 use force::SuitForce;
 use insole::Insole;
 pub use motion::{ResampledMotion, resample_motion};
-use pairing::{JumpPair, paired_jumps};
+use pairing::{JumpPair, Paired, paired_jumps};
 pub use resample::{AlignedInsole, AlignedTake, MissingSpan};
 pub use spans::{spans_of, sync_with_spans};
 use timeline::{timeline, trimmed};
@@ -137,6 +139,10 @@ pub struct SyncReport {
     pub trimmed: Vec<TimeSpan>,
     pub frames: usize,
     pub missing: Vec<MissingSpan>,
+    /// Jump pairings and anchors left out of the clocks because they disagreed
+    /// with the clock the others agree on (absent from the JSON when none).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub rejected: Vec<RejectedAnchor>,
     pub notes: Vec<String>,
 }
 
@@ -172,9 +178,14 @@ pub fn sync_take(
 ) -> Result<SyncResult, SyncError> {
     let suit = SuitForce::new(motion);
     let mut devices = insoles.map(|track| Insole::new(track, &suit));
-    let (matched, sync_counts) = paired_jumps(take, motion, &suit, &mut devices)?;
-    // The clock rests on the first and last matched jumps: the sync jumps when
-    // both devices saw them.
+    let Paired {
+        matched,
+        counts: sync_counts,
+        mut rejected,
+        suit_sync,
+    } = paired_jumps(take, motion, &suit, &mut devices)?;
+    // The clock rests on the first and last matched jumps that agree with the
+    // others: the sync jumps when both devices saw them.
     let pairs: Vec<JumpPair> = match matched.as_slice() {
         [one] => vec![*one],
         [first, .., last] => vec![*first, *last],
@@ -189,7 +200,9 @@ pub fn sync_take(
     }
     let mut at_jumps = Vec::new();
     for d in &devices {
-        at_jumps.push(jump_anchors(take, &suit, d, &pairs, &matched)?);
+        let fit = jump_anchors(take, &suit, d, &pairs, &matched)?;
+        rejected.extend(fit.rejected.iter().cloned());
+        at_jumps.push(fit);
     }
     let windows = if pairs.len() >= 2 {
         window_anchors(
@@ -220,7 +233,7 @@ pub fn sync_take(
     let suit_used: Vec<JumpEvent> = pairs.iter().map(|p| p.0).collect();
     let [left_fit, right_fit]: [ClockFit; 2] = fits.try_into().expect("two insoles");
     let span = if options.trim {
-        trim::activity_span(motion, &suit_used)
+        trim::activity_span(motion, &suit_sync)
     } else {
         (motion.time_s(0), motion.end_s())
     };
@@ -254,6 +267,7 @@ pub fn sync_take(
         activity,
         frames: aligned.frames(),
         missing,
+        rejected,
         notes,
     };
     check_quality(&report, options.min_quality)?;

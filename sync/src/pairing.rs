@@ -1,6 +1,7 @@
 //! Jump pairing: the flights of the suit's centre of mass and of both insoles'
 //! summed load, paired across the devices' unrelated clocks.
 
+use crate::consensus::{self, Point, RejectedAnchor};
 use crate::detect::{self, JumpEvent};
 use crate::error::SyncError;
 use crate::force::{self, SuitForce};
@@ -10,15 +11,33 @@ use crate::track::MotionTrack;
 /// A jump seen by the suit and by the insoles, each on its own clock.
 pub(crate) type JumpPair = (JumpEvent, JumpEvent);
 
+/// How far a pair's flight centres may lie from the clock the other pairs
+/// agree on, seconds: the flights' edges are found within a couple of 100 Hz
+/// rows, and a neighbouring hop is 0.3 s away or more.
+pub(crate) const PAIR_TOLERANCE_S: f64 = 0.03;
+
+/// The jumps both devices saw, paired.
+pub(crate) struct Paired {
+    /// In time order, those that agree on one clock.
+    pub(crate) matched: Vec<JumpPair>,
+    /// Sync jumps each side found (suit, insoles).
+    pub(crate) counts: [usize; 2],
+    /// Pairs left out: off the clock the others agree on.
+    pub(crate) rejected: Vec<RejectedAnchor>,
+    /// The suit's own sync jumps (its first and last framed by quiet
+    /// standing), which the activity lies between whichever pairs held.
+    pub(crate) suit_sync: Vec<JumpEvent>,
+}
+
 /// The jumps both the suit and the insoles saw, paired across devices in time
-/// order, with the number of sync jumps each side found; fills each insole's
-/// own flights.
+/// order and kept where they agree on one clock, with the number of sync
+/// jumps each side found; fills each insole's own flights.
 pub(crate) fn paired_jumps(
     take: &str,
     motion: &MotionTrack,
     suit: &SuitForce,
     devices: &mut [Insole<'_>; 2],
-) -> Result<(Vec<JumpPair>, [usize; 2]), SyncError> {
+) -> Result<Paired, SyncError> {
     let (suit_t, suit_s) = suit.series();
     let suit_all = detect::body_jumps(&suit_t, &suit_s);
     let describe_suit = || {
@@ -75,7 +94,44 @@ pub(crate) fn paired_jumps(
         detect::sync_jumps(&suit_all).len(),
         detect::sync_jumps(&insole_all).len(),
     ];
-    Ok((matched, counts))
+    let suit_sync = detect::sync_jumps(&suit_all);
+    let (matched, rejected) = consistent_pairs(take, &matched, &suit_sync)?;
+    Ok(Paired {
+        matched,
+        counts,
+        rejected,
+        suit_sync,
+    })
+}
+
+/// The pairs that agree on one clock (flight centres within
+/// [`PAIR_TOLERANCE_S`]), in time order, and those left out; a pair at one
+/// of the suit's sync jumps outweighs all the others together.
+pub(crate) fn consistent_pairs(
+    take: &str,
+    matched: &[JumpPair],
+    suit_sync: &[JumpEvent],
+) -> Result<(Vec<JumpPair>, Vec<RejectedAnchor>), SyncError> {
+    let points: Vec<Point> = matched
+        .iter()
+        .map(|(s, i)| Point {
+            device_s: i.centre_s(),
+            suit_s: s.centre_s(),
+            tolerance_s: PAIR_TOLERANCE_S,
+            weight: if suit_sync.contains(s) {
+                matched.len() as f64
+            } else {
+                1.0
+            },
+        })
+        .collect();
+    match consensus::consistent(take, "insoles", &points)? {
+        Some(c) => Ok((
+            c.inliers.iter().map(|&k| matched[k]).collect(),
+            consensus::rejected("insoles", &points, &c),
+        )),
+        None => Ok((Vec::new(), Vec::new())),
+    }
 }
 
 /// Both insoles' load per export row in multiples of its standing level, and
@@ -218,8 +274,11 @@ mod tests {
         let (take, motion, tracks) = simulated(Activity::Walk, 8.0, 11);
         let suit = SuitForce::new(&motion);
         let mut d = devices(&tracks, &suit);
-        let (pairs, counts) = paired_jumps("walk", &motion, &suit, &mut d).unwrap();
-        assert_eq!(counts, [2, 2]);
+        let paired = paired_jumps("walk", &motion, &suit, &mut d).unwrap();
+        assert_eq!(paired.counts, [2, 2]);
+        assert!(paired.rejected.is_empty());
+        assert_eq!(paired.suit_sync, [paired.matched[0].0, paired.matched[1].0]);
+        let pairs = paired.matched;
         assert_eq!(pairs.len(), 2);
         let clock = take.schedule.timing(Side::Left).clock;
         for ((s, i), truth) in pairs.iter().zip(&take.plan.jumps) {

@@ -62,6 +62,24 @@ impl fmt::Display for SyncReport {
                 m.side, m.start_s, m.stop_s, m.frames
             )?;
         }
+        if !self.rejected.is_empty() {
+            let which: Vec<String> = self
+                .rejected
+                .iter()
+                .map(|r| {
+                    format!(
+                        "{} {:.3} s (suit {:.3} s, {:+.1} ms)",
+                        r.device, r.device_s, r.suit_s, r.miss_ms
+                    )
+                })
+                .collect();
+            writeln!(
+                f,
+                "  rejected      {} jump anchor(s) off the clock the others agree on: {}",
+                self.rejected.len(),
+                which.join(", ")
+            )?;
+        }
         for n in &self.notes {
             writeln!(f, "  note          {n}")?;
         }
@@ -76,7 +94,9 @@ mod tests {
     use crate::clock::ClockSource;
     use crate::force::AccelerationSource;
     use crate::simulated::simulated;
-    use crate::{ClockModel, JumpEvent, MissingSpan, SyncOptions, TimeSpan, sync_take};
+    use crate::{
+        ClockModel, JumpEvent, MissingSpan, RejectedAnchor, SyncOptions, TimeSpan, sync_take,
+    };
 
     #[test]
     fn a_detected_alignment_reads_as_underfoot_sync_prints_it() {
@@ -126,6 +146,12 @@ mod tests {
             stop_s: 4.25,
             frames: 25,
         }];
+        r.rejected = vec![RejectedAnchor {
+            device: "insoles".into(),
+            device_s: 29.15,
+            suit_s: 28.658,
+            miss_ms: 70.24,
+        }];
         r.notes = vec!["one note".into()];
         assert_eq!(
             r.to_string(),
@@ -135,6 +161,7 @@ mod tests {
              \x20 jump (suit)   takeoff 1.500 s, landing 1.875 s, quality 0.50\n\
              \x20 activity      2.50-20.25 s on the suit clock: 1776 frames at 100 Hz\n\
              \x20 missing       left insole 4.00-4.25 s (25 frames)\n\
+             \x20 rejected      1 jump anchor(s) off the clock the others agree on: insoles 29.150 s (suit 28.658 s, +70.2 ms)\n\
              \x20 note          one note\n"
         );
         r.good = false;

@@ -119,6 +119,7 @@ pub fn sync_with_spans(
         ),
         frames: aligned.frames(),
         missing,
+        rejected: Vec::new(),
         notes,
     };
     Ok(SyncResult {

@@ -6,4 +6,5 @@
 mod accuracy;
 mod alignment;
 mod common;
+mod robust_pairing;
 mod sensor_models;
