@@ -85,7 +85,8 @@ flush_ms = 100
     SessionConfig::parse(&text, "test.toml").unwrap()
 }
 
-fn runtime() -> tokio::runtime::Runtime {
+/// The runtime each test's take records on.
+pub fn runtime() -> tokio::runtime::Runtime {
     tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()

@@ -26,15 +26,7 @@ use underfoot_acquisition::recover::{SkipReason, recover_session};
 use underfoot_acquisition::status::LiveStatus;
 use underfoot_drivers::opengo::{UdpLayout, UdpSample};
 
-use crate::record::loopback_socket;
-
-fn runtime() -> tokio::runtime::Runtime {
-    tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .unwrap()
-}
+use crate::record::{loopback_socket, runtime};
 
 /// A recorder of a session in `dir` whose one device, OpenGo insoles,
 /// listens on a loopback socket bound here and handed over; and its port.

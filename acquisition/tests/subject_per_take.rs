@@ -26,7 +26,7 @@ use underfoot_drivers::underpressure::read_subjects;
 use underfoot_sim::stream::{MvnEmitterConfig, OpenGoEmitterConfig, emit_mvn, emit_opengo};
 use underfoot_sim::{Activity, Take, TakeConfig, random_subject};
 
-use crate::record::loopback_socket;
+use crate::record::{loopback_socket, runtime};
 
 const HEADER: &str = "Id,Gender,Age,Height,Shoe Length,Arm Length,Weight,Insoles Size\n";
 
@@ -115,12 +115,7 @@ fn record(rec: &mut Recorder, name: &str, seconds: f64, ports: (u16, u16)) {
         thread::sleep(Duration::from_millis(300));
         stop_tx.send(true).unwrap();
     });
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .unwrap();
-    let (outcome, _) = runtime
+    let (outcome, _) = runtime()
         .block_on(rec.record_take(
             name,
             Some(Duration::from_secs_f64(seconds + 30.0)),
