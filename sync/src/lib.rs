@@ -18,10 +18,13 @@
 //! alignment can be written as one.
 //!
 //! `sync_take` runs the steps in order: pairing the jumps (`pairing`), each
-//! insole's clock (`fit`), the 100 Hz timeline (`timeline`); `spans` holds
-//! the `sync.csv` paths and [`aligned_csv`] the aligned take's CSV file;
-//! [`motion`] resamples a suit's motion alone (an MVNX file at any rate) onto
-//! the same 100 Hz timeline.
+//! insole's clock (`fit`), the 100 Hz timeline (`timeline`); before each
+//! clock is fitted, the pairings and then the anchors are put to a vote
+//! (`consensus`): those off the clock the others agree on (a hop paired with
+//! a sync jump, a flight read late) are left out and listed in the report.
+//! `spans` holds the `sync.csv` paths and [`aligned_csv`] the aligned take's
+//! CSV file; [`motion`] resamples a suit's motion alone (an MVNX file at any
+//! rate) onto the same 100 Hz timeline.
 
 #![forbid(unsafe_code)]
 
