@@ -6,7 +6,7 @@
 use crate::common::simulated;
 use underfoot_drivers::Side;
 use underfoot_sim::{Activity, Take};
-use underfoot_sync::{InsoleTrack, SyncOptions, sync_take};
+use underfoot_sync::{InsoleTrack, MotionTrack, SyncError, SyncOptions, sync_take};
 
 /// Both insoles' rows whose time (on the insoles' clock) lies in
 /// `from_s..to_s`, moved `rows` rows later: what the insoles saw there reads
@@ -33,25 +33,41 @@ fn delay_rows(insoles: &mut [InsoleTrack; 2], from_s: f64, to_s: f64, rows: usiz
 /// A take of `activity` whose last sync jump the insoles read 70 ms late,
 /// with where that jump's flight centre lies on the insoles' clock.
 fn late_last_jump(activity: Activity, seed: u64) -> (Take, f64, underfoot_sync::SyncResult) {
+    late_last_jump_with(activity, seed, &SyncOptions::default())
+}
+
+fn late_last_jump_with(
+    activity: Activity,
+    seed: u64,
+    options: &SyncOptions,
+) -> (Take, f64, underfoot_sync::SyncResult) {
+    let (take, motion, insoles) = late_insoles(activity, seed);
+    let result = sync_take(
+        activity.name(),
+        &motion,
+        [&insoles[0], &insoles[1]],
+        options,
+    )
+    .unwrap_or_else(|e| panic!("{} seed {seed}: {e}", activity.name()));
+    let clock = take.schedule.timing(Side::Left).clock;
+    let last = &take.plan.jumps[take.plan.jumps.len() - 1];
+    let centre = clock.from_suit(0.5 * (last.takeoff_s + last.landing_s));
+    (take, centre, result)
+}
+
+/// The take and its insoles with the last sync jump's rows 70 ms late.
+fn late_insoles(activity: Activity, seed: u64) -> (Take, MotionTrack, [InsoleTrack; 2]) {
     let (take, motion, mut insoles) = simulated(activity, 20.0, seed);
     let clock = take.schedule.timing(Side::Left).clock;
     let last = &take.plan.jumps[take.plan.jumps.len() - 1];
     let (takeoff_s, landing_s) = (last.takeoff_s, last.landing_s);
-    let centre = clock.from_suit(0.5 * (takeoff_s + landing_s));
     delay_rows(
         &mut insoles,
         clock.from_suit(takeoff_s - 0.6),
         clock.from_suit(landing_s + 0.6),
         7,
     );
-    let result = sync_take(
-        activity.name(),
-        &motion,
-        [&insoles[0], &insoles[1]],
-        &SyncOptions::default(),
-    )
-    .unwrap_or_else(|e| panic!("{} seed {seed}: {e}", activity.name()));
-    (take, centre, result)
+    (take, motion, insoles)
 }
 
 #[test]
@@ -59,7 +75,6 @@ fn a_jump_read_late_is_rejected_and_the_take_aligns_within_a_millisecond() {
     for (activity, seed) in [(Activity::Jump, 2), (Activity::Jump, 5)] {
         let (take, centre, result) = late_last_jump(activity, seed);
         let r = &result.report;
-        println!("{r}");
         let name = activity.name();
         // The late pairing is the one left out, 70 ms off the others' clock
         // (flight edges within a couple of rows).
@@ -90,5 +105,37 @@ fn a_jump_read_late_is_rejected_and_the_take_aligns_within_a_millisecond() {
             ),
             "{text}"
         );
+    }
+}
+
+#[test]
+fn a_one_legged_hop_take_that_lost_its_last_jump_is_flagged_not_silently_off() {
+    // One-legged hops load one insole only: with the last sync jump left out,
+    // the other insole's clock rests on the first sync jump and a hop whose
+    // force it cannot match, its flight edges alone (5 ms). The take is then
+    // refused by the quality gate, and its expected error covers the error.
+    let (take, motion, insoles) = late_insoles(Activity::Hop, 1);
+    let err = sync_take(
+        "hop",
+        &motion,
+        [&insoles[0], &insoles[1]],
+        &SyncOptions::default(),
+    )
+    .unwrap_err();
+    assert!(matches!(err, SyncError::LowQuality { .. }), "{err}");
+    let any = SyncOptions {
+        min_quality: 0.0,
+        ..SyncOptions::default()
+    };
+    let (_, _, result) = late_last_jump_with(Activity::Hop, 1, &any);
+    let r = &result.report;
+    assert_eq!(r.rejected.len(), 1, "{:?}", r.rejected);
+    assert!(!r.good);
+    for (side, fit) in [(Side::Left, &r.left_insole), (Side::Right, &r.right_insole)] {
+        let e = take.clock_errors(side, fit.model.offset_s, fit.model.drift_ppm);
+        let worst = e.timing_ms.iter().fold(0.0f64, |w, t| w.max(t.abs()));
+        let expected = fit.expected_error_ms.expect("a detected clock's error");
+        println!("hop {side:?}: worst {worst:.2} ms, expected {expected:.2} ms");
+        assert!(worst <= expected, "{side:?}: {e:?} beyond {expected} ms");
     }
 }
